@@ -1,0 +1,192 @@
+//! `ringside inspect`: load capture files and print what the import found and decided.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::Args;
+use ringside_core::normalize::LengthUnit;
+use ringside_core::roles::JointRole;
+use ringside_core::{Capture, LoadOptions, RoleMap, load_capture};
+use serde::Serialize;
+
+/// Arguments of `ringside inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// Capture files (.bvh, .mvnx).
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Force the length unit (m, cm, mm, in, cmu) instead of detecting it.
+    #[arg(long, value_parser = parse_unit)]
+    pub unit: Option<LengthUnit>,
+    /// A JSON joint-name map (`{"JointName": "LeftHand", ...}`) to use instead of the built-in ones.
+    #[arg(long)]
+    pub roles: Option<PathBuf>,
+}
+
+fn parse_unit(text: &str) -> Result<LengthUnit, String> {
+    LengthUnit::parse(text).ok_or_else(|| format!("unknown unit `{text}` (m, cm, mm, in, cmu)"))
+}
+
+#[derive(Serialize)]
+struct FileReport<'a> {
+    file: String,
+    ok: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joints: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    root: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    role_map: Option<&'a str>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    roles_found: Vec<(String, &'a str)>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    roles_missing: Vec<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    import: Option<&'a ringside_core::ImportReport>,
+}
+
+/// Runs `ringside inspect`.
+pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
+    let mut options = LoadOptions::default();
+    options.normalize.unit = args.unit;
+    if let Some(path) = &args.roles {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading role map {}", path.display()))?;
+        let map =
+            RoleMap::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        options.role_map = Some(map);
+    }
+    let results: Vec<(PathBuf, Result<Capture, String>)> = args
+        .files
+        .iter()
+        .map(|f| {
+            (
+                f.clone(),
+                load_capture(f, &options).map_err(|e| e.to_string()),
+            )
+        })
+        .collect();
+    let all_ok = results.iter().all(|(_, r)| r.is_ok());
+    if args.json {
+        let reports: Vec<FileReport<'_>> = results.iter().map(|(p, r)| report(p, r)).collect();
+        println!("{}", serde_json::to_string_pretty(&reports)?);
+    } else {
+        for (_, result) in &results {
+            match result {
+                Ok(capture) => print_text(capture),
+                Err(message) => println!("error: {message}"),
+            }
+        }
+    }
+    Ok(if all_ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+fn report<'a>(path: &std::path::Path, result: &'a Result<Capture, String>) -> FileReport<'a> {
+    match result {
+        Err(message) => FileReport {
+            file: path.display().to_string(),
+            ok: false,
+            error: Some(message.clone()),
+            joints: None,
+            root: None,
+            role_map: None,
+            roles_found: Vec::new(),
+            roles_missing: Vec::new(),
+            import: None,
+        },
+        Ok(c) => FileReport {
+            file: path.display().to_string(),
+            ok: true,
+            error: None,
+            joints: Some(c.clip.joint_count()),
+            root: c.clip.skeleton.joints.first().map(|j| j.name.as_str()),
+            role_map: Some(c.roles.map_name.as_str()),
+            roles_found: c
+                .roles
+                .found()
+                .map(|(r, j)| (r.to_string(), c.clip.skeleton.joints[j].name.as_str()))
+                .collect(),
+            roles_missing: missing_optional(c),
+            import: Some(&c.report),
+        },
+    }
+}
+
+fn missing_optional(c: &Capture) -> Vec<String> {
+    JointRole::ALL
+        .iter()
+        .filter(|r| c.roles.get(**r).is_none())
+        .map(ToString::to_string)
+        .collect()
+}
+
+fn print_text(c: &Capture) {
+    let r = &c.report;
+    println!("{}", c.path.display());
+    println!("  format      {:?}", r.format);
+    println!(
+        "  joints      {} (root {}), names matched by the {} map",
+        c.clip.joint_count(),
+        c.clip
+            .skeleton
+            .joints
+            .first()
+            .map_or("-", |j| j.name.as_str()),
+        c.roles.map_name
+    );
+    let found: Vec<String> = c
+        .roles
+        .found()
+        .map(|(role, j)| format!("{role}={}", c.clip.skeleton.joints[j].name))
+        .collect();
+    println!("  roles found {}", found.join(" "));
+    let missing = missing_optional(c);
+    println!(
+        "  roles missing {}",
+        if missing.is_empty() {
+            "none".to_owned()
+        } else {
+            format!("{} (optional)", missing.join(", "))
+        }
+    );
+    println!(
+        "  source      {} frames at {:.3} Hz, {:.3} s{}",
+        r.source_frames,
+        r.source_fps,
+        r.source_duration_s,
+        r.declared_frames
+            .map(|d| format!(" (header says {d})"))
+            .unwrap_or_default()
+    );
+    println!(
+        "  resampled   {} frames at {:.0} Hz, {:.3} s",
+        r.frames, r.fps, r.duration_s
+    );
+    println!(
+        "  units       {} ({} m per unit): {}",
+        r.unit.unit.symbol(),
+        r.unit.metres_per_unit,
+        r.unit.reason
+    );
+    println!("  height      {:.3} m standing", r.unit.standing_height_m);
+    println!("  axes        {}", r.axes);
+    if let Some(contacts) = &c.xsens_contacts {
+        println!(
+            "  contacts    Xsens footContacts: {}",
+            contacts.labels.join(", ")
+        );
+    }
+    for w in &r.warnings {
+        println!("  warning     {w}");
+    }
+}

@@ -1,0 +1,43 @@
+//! Command-line interface: argument definitions and dispatch to one module per sub-command.
+
+mod inspect;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Ringside: a motion-capture workstation for interactive boxing controllers.
+#[derive(Debug, Parser)]
+#[command(name = "ringside", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// Sub-commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Load capture files and report format, joints, roles, frames, units and warnings.
+    Inspect(inspect::InspectArgs),
+}
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Some(Command::Inspect(args)) => inspect::run(&args),
+        None => {
+            eprintln!(
+                "The workstation GUI is not built yet. Inspect a capture instead:\n  ringside inspect {}",
+                default_take().display()
+            );
+            Ok(ExitCode::from(2))
+        }
+    }
+}
+
+/// The shipped sample take, relative to the repository root.
+pub fn default_take() -> PathBuf {
+    PathBuf::from("sample_data/sparring_2min.bvh")
+}

@@ -1,0 +1,70 @@
+//! `ringside inspect` end to end: exit codes, one error line per bad file, JSON output.
+
+use std::process::Command;
+
+fn ringside() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ringside"))
+}
+
+#[test]
+fn a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected() {
+    let dir = std::env::temp_dir().join(format!("ringside-inspect-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n}\n").unwrap();
+    let mvnx = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/mocap/xsens_upper_body_60hz.mvnx");
+    let mut cmd = ringside();
+    cmd.arg("inspect").arg(&bad);
+    let have_real = mvnx.exists();
+    if have_real {
+        cmd.arg(&mvnx);
+    }
+    let out = cmd.output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    let error_lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(error_lines.len(), 1, "{stdout}");
+    assert!(
+        error_lines[0].contains("bad.bvh: line 4: expected OFFSET with 3 numbers"),
+        "{stdout}"
+    );
+    if have_real {
+        assert!(
+            stdout.contains("names matched by the Xsens MVNX map"),
+            "{stdout}"
+        );
+    }
+
+    let out = ringside()
+        .args(["inspect", "--json"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json[0]["ok"], false);
+    assert!(json[0]["error"].as_str().unwrap().contains("line 4"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_good_file_exits_zero_with_json() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/mocap/boxing_warmup_100hz.bvh");
+    if !path.exists() {
+        eprintln!("skipping: {} is missing", path.display());
+        return;
+    }
+    let out = ringside()
+        .args(["inspect", "--json"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let import = &json[0]["import"];
+    assert_eq!(import["source_frames"], 3070);
+    assert_eq!(import["declared_frames"], 3069);
+    assert_eq!(import["frames"], 1842);
+    assert_eq!(import["unit"]["unit"], "centimetre");
+}

@@ -1,0 +1,238 @@
+//! Loading a capture file: read (BVH or MVNX), find joint roles, normalize to the canonical
+//! clip, and report every decision taken on the way.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::clip::Clip;
+use crate::error::LoadError;
+use crate::io::bvh_read::parse_bvh;
+use crate::io::mvnx::{XsensContacts, read_mvnx};
+use crate::normalize::{
+    LengthUnit, NormalizeOptions, UnitDecision, decide_unit, nearest_source_frame, resample,
+    rest_height, scale_clip,
+};
+use crate::roles::{RoleMap, RoleTable, detect_roles};
+
+/// File formats Ringside reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CaptureFormat {
+    /// Biovision hierarchy.
+    Bvh,
+    /// Xsens MVNX XML.
+    Mvnx,
+}
+
+impl CaptureFormat {
+    /// Format from a file extension (`.bvh`, `.mvnx`, case-insensitive).
+    #[must_use]
+    pub fn from_path(path: &Path) -> Option<Self> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "bvh" => Some(Self::Bvh),
+            "mvnx" => Some(Self::Mvnx),
+            _ => None,
+        }
+    }
+}
+
+/// Options of [`load_capture`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// Rate and unit settings.
+    pub normalize: NormalizeOptions,
+    /// A user-supplied joint-name map used instead of the built-in ones.
+    pub role_map: Option<RoleMap>,
+}
+
+/// What happened to a capture on its way in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImportReport {
+    /// File format.
+    pub format: CaptureFormat,
+    /// Frame rate of the file, Hz.
+    pub source_fps: f64,
+    /// Frames of motion in the file.
+    pub source_frames: usize,
+    /// Frames the header claims (BVH), when different from `source_frames`.
+    pub declared_frames: Option<usize>,
+    /// Duration in the file, seconds.
+    pub source_duration_s: f64,
+    /// Frames after resampling.
+    pub frames: usize,
+    /// Rate after resampling, Hz.
+    pub fps: f64,
+    /// Duration after resampling, seconds.
+    pub duration_s: f64,
+    /// The unit decision.
+    pub unit: UnitDecision,
+    /// The file's up axis and what was done about it.
+    pub axes: String,
+    /// Recoverable problems.
+    pub warnings: Vec<String>,
+}
+
+/// A capture ready for every algorithm: canonical clip, roles, report.
+#[derive(Clone, Debug)]
+pub struct Capture {
+    /// The file it came from.
+    pub path: PathBuf,
+    /// Canonical clip: metres, Y up, `report.fps` Hz.
+    pub clip: Clip,
+    /// Joint of each role.
+    pub roles: RoleTable,
+    /// Xsens' own foot contacts resampled to the clip's frames (MVNX only).
+    pub xsens_contacts: Option<XsensContacts>,
+    /// What the import decided.
+    pub report: ImportReport,
+}
+
+/// Loads and normalizes a capture file.
+pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadError> {
+    let format = CaptureFormat::from_path(path).ok_or_else(|| LoadError::UnknownFormat {
+        path: path.to_owned(),
+    })?;
+    let io_err = |source| LoadError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    match format {
+        CaptureFormat::Bvh => {
+            let bytes = std::fs::read(path).map_err(io_err)?;
+            load_bvh_bytes(path, &bytes, options)
+        }
+        CaptureFormat::Mvnx => {
+            let file = File::open(path).map_err(io_err)?;
+            load_mvnx_reader(path, BufReader::with_capacity(1 << 16, file), options)
+        }
+    }
+}
+
+/// Loads a BVH capture from bytes (`path` is used in messages only).
+pub fn load_bvh_bytes(
+    path: &Path,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    let bvh = parse_bvh(bytes).map_err(|source| LoadError::Bvh {
+        path: path.to_owned(),
+        source,
+    })?;
+    let (clip, clip_warnings) = bvh.to_clip();
+    let mut warnings = bvh.warnings.clone();
+    warnings.extend(clip_warnings);
+    let declared = (bvh.declared_frames != clip.frame_count()).then_some(bvh.declared_frames);
+    finish(
+        path,
+        CaptureFormat::Bvh,
+        clip,
+        None,
+        None,
+        declared,
+        "Y up (BVH convention)".to_owned(),
+        warnings,
+        options,
+    )
+}
+
+/// Loads an MVNX capture from any buffered reader (`path` is used in messages only).
+pub fn load_mvnx_reader(
+    path: &Path,
+    reader: impl std::io::BufRead,
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    let mvnx = read_mvnx(reader).map_err(|source| LoadError::Mvnx {
+        path: path.to_owned(),
+        source,
+    })?;
+    finish(
+        path,
+        CaptureFormat::Mvnx,
+        mvnx.clip,
+        mvnx.contacts,
+        Some(LengthUnit::Metre),
+        None,
+        "Z up (Xsens); converted to Y up, facing +Z: (x, y, z) = (y, z, x) of the file".to_owned(),
+        mvnx.warnings,
+        options,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    path: &Path,
+    format: CaptureFormat,
+    mut clip: Clip,
+    contacts: Option<XsensContacts>,
+    known_unit: Option<LengthUnit>,
+    declared_frames: Option<usize>,
+    axes: String,
+    mut warnings: Vec<String>,
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    let target_fps = options.normalize.target_fps;
+    if !(target_fps.is_finite() && target_fps > 0.0) {
+        return Err(LoadError::BadOptions(format!(
+            "target frame rate must be positive, got {target_fps}"
+        )));
+    }
+    let roles = detect_roles(&clip.skeleton, options.role_map.as_ref());
+    let missing = roles.missing_required();
+    if !missing.is_empty() {
+        let names: Vec<&str> = clip.skeleton.names().take(40).collect();
+        return Err(LoadError::MissingRoles {
+            path: path.to_owned(),
+            missing,
+            map: roles.map_name.clone(),
+            joints: names.join(", "),
+        });
+    }
+    let source_fps = clip.fps();
+    let source_frames = clip.frame_count();
+    let source_duration_s = clip.duration_s();
+    let unit = decide_unit(rest_height(&clip), options.normalize.unit, known_unit);
+    if !(1.0..=2.5).contains(&unit.standing_height_m) {
+        warnings.push(format!(
+            "standing height {:.2} m is outside 1.0-2.5 m; check the unit ({})",
+            unit.standing_height_m, unit.reason
+        ));
+    }
+    scale_clip(&mut clip, unit.metres_per_unit);
+    let clip = resample(&clip, target_fps);
+    let xsens_contacts = contacts.map(|c| {
+        let width = c.labels.len();
+        let mut flags = Vec::with_capacity(clip.frame_count() * width);
+        for i in 0..clip.frame_count() {
+            let s = nearest_source_frame(i, target_fps, 1.0 / source_fps, source_frames);
+            flags.extend_from_slice(&c.flags[s * width..(s + 1) * width]);
+        }
+        XsensContacts {
+            labels: c.labels,
+            flags,
+        }
+    });
+    let report = ImportReport {
+        format,
+        source_fps,
+        source_frames,
+        declared_frames,
+        source_duration_s,
+        frames: clip.frame_count(),
+        fps: target_fps,
+        duration_s: clip.duration_s(),
+        unit,
+        axes,
+        warnings,
+    };
+    debug_assert!(clip.is_consistent());
+    Ok(Capture {
+        path: path.to_owned(),
+        clip,
+        roles,
+        xsens_contacts,
+        report,
+    })
+}

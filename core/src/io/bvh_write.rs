@@ -1,0 +1,141 @@
+//! Writes a [`Clip`] as BVH, Xsens style: one space of indent per level, six decimals.
+
+use std::fmt::Write as _;
+
+use glam::{DQuat, EulerRot, Quat};
+
+use crate::clip::Clip;
+use crate::skeleton::{Channel, euler_order};
+
+/// Rotation channels a joint without a full X/Y/Z permutation is written with.
+const DEFAULT_ROTATION: [Channel; 3] = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
+
+/// Renders the clip as BVH text. Joints keep their channel layout; a joint whose rotation
+/// channels are not a permutation of X, Y, Z is written with `Zrotation Xrotation Yrotation`
+/// (plus its position channels), so any rotation survives the round trip.
+#[must_use]
+pub fn bvh_string(clip: &Clip) -> String {
+    let skeleton = &clip.skeleton;
+    let n = skeleton.len();
+    let layouts: Vec<Vec<Channel>> = skeleton
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            if euler_order(&j.channels).is_some() {
+                j.channels.clone()
+            } else {
+                let mut c: Vec<Channel> = if i == 0 {
+                    vec![Channel::Xposition, Channel::Yposition, Channel::Zposition]
+                } else {
+                    j.channels
+                        .iter()
+                        .copied()
+                        .filter(|c| !c.is_rotation())
+                        .collect()
+                };
+                c.extend(DEFAULT_ROTATION);
+                c
+            }
+        })
+        .collect();
+    let mut children: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, j) in skeleton.joints.iter().enumerate() {
+        if let Some(p) = j.parent {
+            children[p].push(i);
+        }
+    }
+
+    let mut out = String::with_capacity(64 * n + clip.frame_count() * n * 30);
+    out.push_str("HIERARCHY\n");
+    // Iterative depth-first walk: (joint, depth, entering?).
+    let mut stack: Vec<(usize, usize, bool)> = Vec::new();
+    if n > 0 {
+        stack.push((0, 0, true));
+    }
+    while let Some((j, depth, entering)) = stack.pop() {
+        let pad = " ".repeat(depth);
+        if !entering {
+            if let Some(end) = skeleton.joints[j].end_site {
+                let _ = writeln!(out, "{pad} End Site\n{pad} {{");
+                let _ = writeln!(out, "{pad}  OFFSET {:.6} {:.6} {:.6}", end.x, end.y, end.z);
+                let _ = writeln!(out, "{pad} }}");
+            }
+            let _ = writeln!(out, "{pad}}}");
+            continue;
+        }
+        let joint = &skeleton.joints[j];
+        let kind = if joint.parent.is_none() {
+            "ROOT"
+        } else {
+            "JOINT"
+        };
+        let _ = writeln!(out, "{pad}{kind} {}\n{pad}{{", joint.name);
+        let o = joint.offset;
+        let _ = writeln!(out, "{pad} OFFSET {:.6} {:.6} {:.6}", o.x, o.y, o.z);
+        let names: Vec<&str> = layouts[j].iter().map(|c| c.name()).collect();
+        let _ = writeln!(out, "{pad} CHANNELS {} {}", names.len(), names.join(" "));
+        stack.push((j, depth, false));
+        for &c in children[j].iter().rev() {
+            stack.push((c, depth + 1, true));
+        }
+    }
+    let _ = writeln!(
+        out,
+        "MOTION\nFrames: {}\nFrame Time: {:.6}",
+        clip.frame_count(),
+        clip.frame_time_s
+    );
+    let orders: Vec<EulerRot> = layouts
+        .iter()
+        .map(|l| euler_order(l).unwrap_or(EulerRot::ZXY))
+        .collect();
+    for f in 0..clip.frame_count() {
+        let rotations = clip.frame_rotations(f);
+        let mut first = true;
+        for j in 0..n {
+            let joint = &skeleton.joints[j];
+            let euler = euler_angles_deg(rotations[j], orders[j]);
+            let mut rot_k = 0;
+            for c in &layouts[j] {
+                let v = if c.is_rotation() {
+                    rot_k += 1;
+                    euler[rot_k - 1]
+                } else if j == 0 {
+                    f64::from(clip.root_positions[f][c.axis_index()] - joint.offset[c.axis_index()])
+                } else {
+                    // Non-root position channels hold the fixed bone (absolute, Xsens style).
+                    f64::from(joint.offset[c.axis_index()])
+                };
+                if !first {
+                    out.push(' ');
+                }
+                first = false;
+                push_fixed6(&mut out, v);
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Euler angles in degrees in the order of `order`'s axes, decomposed in f64 (f32 loses
+/// about 1e-3 rad near gimbal lock).
+fn euler_angles_deg(q: Quat, order: EulerRot) -> [f64; 3] {
+    let q = DQuat::from_xyzw(
+        f64::from(q.x),
+        f64::from(q.y),
+        f64::from(q.z),
+        f64::from(q.w),
+    )
+    .normalize();
+    let (a, b, c) = q.to_euler(order);
+    [a.to_degrees(), b.to_degrees(), c.to_degrees()]
+}
+
+/// Appends `v` with six decimals (like `%.6f`), avoiding `-0.000000`.
+fn push_fixed6(out: &mut String, v: f64) {
+    let rounded = (v * 1e6).round() / 1e6;
+    let rounded = if rounded == 0.0 { 0.0 } else { rounded };
+    let _ = write!(out, "{rounded:.6}");
+}

@@ -1,0 +1,21 @@
+//! Ringside core: the capture data model and every algorithm that needs no GUI or thread.
+//!
+//! Data flow: a file is read by [`io`] (BVH or MVNX) into a [`Clip`] in file units, joint
+//! roles are found by [`roles`], and [`capture::load_capture`] normalizes it
+//! ([`normalize`]: metres, Y up, 60 Hz) into a [`Capture`]. [`fk`] turns local rotations into
+//! world positions for every later step.
+
+pub mod capture;
+pub mod clip;
+pub mod error;
+pub mod fk;
+pub mod io;
+pub mod normalize;
+pub mod roles;
+pub mod skeleton;
+
+pub use capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
+pub use clip::Clip;
+pub use error::{BvhError, LoadError, MvnxError};
+pub use roles::{JointRole, RoleMap, RoleTable};
+pub use skeleton::{Channel, Joint, Skeleton};

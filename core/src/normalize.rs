@@ -1,0 +1,236 @@
+//! Turns any capture into Ringside's canonical clip: metres, Y up, 60 Hz, continuous
+//! quaternions, with the decisions taken recorded in an [`ImportReport`].
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use crate::clip::Clip;
+use crate::fk::rest_pose;
+
+/// The canonical frame rate of every normalized clip.
+pub const CANONICAL_FPS: f64 = 60.0;
+
+/// A length unit a capture may use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LengthUnit {
+    /// Metres (MVNX, many game exports).
+    Metre,
+    /// Centimetres (Xsens BVH, Motion Builder).
+    Centimetre,
+    /// Millimetres (optical systems).
+    Millimetre,
+    /// Inches.
+    Inch,
+    /// CMU BVH conversions: 1 unit = 1/0.45 inch = 0.056444 m.
+    Cmu,
+}
+
+impl LengthUnit {
+    /// Every unit, in the order they are reported.
+    pub const ALL: [LengthUnit; 5] = [
+        LengthUnit::Metre,
+        LengthUnit::Centimetre,
+        LengthUnit::Millimetre,
+        LengthUnit::Inch,
+        LengthUnit::Cmu,
+    ];
+
+    /// Metres per unit.
+    #[must_use]
+    pub fn metres(self) -> f64 {
+        match self {
+            LengthUnit::Metre => 1.0,
+            LengthUnit::Centimetre => 0.01,
+            LengthUnit::Millimetre => 0.001,
+            LengthUnit::Inch => 0.0254,
+            LengthUnit::Cmu => 0.0254 / 0.45,
+        }
+    }
+
+    /// Short name (`m`, `cm`, `mm`, `in`, `cmu`).
+    #[must_use]
+    pub fn symbol(self) -> &'static str {
+        match self {
+            LengthUnit::Metre => "m",
+            LengthUnit::Centimetre => "cm",
+            LengthUnit::Millimetre => "mm",
+            LengthUnit::Inch => "in",
+            LengthUnit::Cmu => "cmu",
+        }
+    }
+
+    /// Parses `m`, `cm`, `mm`, `in`/`inch`, `cmu`.
+    #[must_use]
+    pub fn parse(text: &str) -> Option<Self> {
+        let t = text.trim().to_ascii_lowercase();
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|u| u.symbol() == t)
+            .or(match t.as_str() {
+                "metre" | "meter" | "metres" | "meters" => Some(LengthUnit::Metre),
+                "centimetre" | "centimeter" => Some(LengthUnit::Centimetre),
+                "inch" | "inches" => Some(LengthUnit::Inch),
+                _ => None,
+            })
+    }
+}
+
+/// The adult standing height unit detection aims for, metres.
+pub const TYPICAL_HEIGHT_M: f64 = 1.75;
+
+/// Options of normalization.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NormalizeOptions {
+    /// Target frame rate, Hz (default 60).
+    pub target_fps: f64,
+    /// Force a unit instead of detecting it from the standing height.
+    pub unit: Option<LengthUnit>,
+}
+
+impl Default for NormalizeOptions {
+    fn default() -> Self {
+        Self {
+            target_fps: CANONICAL_FPS,
+            unit: None,
+        }
+    }
+}
+
+/// What normalization decided and why.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UnitDecision {
+    /// The unit chosen.
+    pub unit: LengthUnit,
+    /// Metres per file unit.
+    pub metres_per_unit: f64,
+    /// Rest-pose height in file units.
+    pub height_units: f64,
+    /// Standing height after scaling, metres.
+    pub standing_height_m: f64,
+    /// One sentence saying why.
+    pub reason: String,
+}
+
+/// Rest-pose height (top of the highest joint or end site minus the lowest), file units.
+#[must_use]
+pub fn rest_height(clip: &Clip) -> f64 {
+    let pose = rest_pose(clip);
+    let mut lo = f32::INFINITY;
+    let mut hi = f32::NEG_INFINITY;
+    for j in 0..clip.joint_count() {
+        for p in [pose.world_positions[j], pose.end_site_position(clip, j)] {
+            lo = lo.min(p.y);
+            hi = hi.max(p.y);
+        }
+    }
+    if hi >= lo { f64::from(hi - lo) } else { 0.0 }
+}
+
+/// Chooses the unit whose scaled standing height is closest (in ratio) to an adult's.
+#[must_use]
+pub fn decide_unit(
+    height_units: f64,
+    forced: Option<LengthUnit>,
+    known: Option<LengthUnit>,
+) -> UnitDecision {
+    let make = |unit: LengthUnit, reason: String| UnitDecision {
+        unit,
+        metres_per_unit: unit.metres(),
+        height_units,
+        standing_height_m: height_units * unit.metres(),
+        reason,
+    };
+    if let Some(unit) = forced {
+        return make(unit, format!("{} set by the user", unit.symbol()));
+    }
+    if let Some(unit) = known {
+        return make(unit, format!("the format stores {}", unit.symbol()));
+    }
+    let score = |u: LengthUnit| (height_units * u.metres() / TYPICAL_HEIGHT_M).ln().abs();
+    let best = LengthUnit::ALL
+        .iter()
+        .copied()
+        .min_by(|a, b| score(*a).total_cmp(&score(*b)))
+        .unwrap_or(LengthUnit::Metre);
+    let alternatives: Vec<String> = LengthUnit::ALL
+        .iter()
+        .filter(|u| **u != best)
+        .map(|u| format!("{} {:.2} m", u.symbol(), height_units * u.metres()))
+        .collect();
+    make(
+        best,
+        format!(
+            "the skeleton stands {height_units:.2} units tall; as {} that is {:.2} m, the closest to an adult's {TYPICAL_HEIGHT_M} m (as {})",
+            best.symbol(),
+            height_units * best.metres(),
+            alternatives.join(", ")
+        ),
+    )
+}
+
+/// Scales every length of a clip (offsets, end sites, root path).
+pub fn scale_clip(clip: &mut Clip, metres_per_unit: f64) {
+    let s = metres_per_unit as f32;
+    clip.skeleton.scale(s);
+    for p in &mut clip.root_positions {
+        *p *= s;
+    }
+}
+
+/// Resamples a clip to `fps` by slerp on rotations and linear interpolation of the root,
+/// after making quaternions continuous. Frame `i` of the result is at `i / fps` seconds;
+/// the last frame is the last one inside the source's duration.
+#[must_use]
+pub fn resample(clip: &Clip, fps: f64) -> Clip {
+    let mut source = clip.clone();
+    source.make_quaternions_continuous();
+    let src_frames = source.frame_count();
+    // Exporters round the frame time to six decimals (0.016667 s for 60 Hz): treat rates
+    // within 0.1 % of the target as the target rather than interpolating every frame.
+    if (source.fps() - fps).abs() < 1e-3 * fps || src_frames < 2 {
+        source.frame_time_s = 1.0 / fps;
+        return source;
+    }
+    let n = source.joint_count();
+    let duration = source.duration_s();
+    let out_frames = (duration * fps + 1e-6).floor() as usize + 1;
+    let mut rotations = Vec::with_capacity(out_frames * n);
+    let mut root_positions: Vec<Vec3> = Vec::with_capacity(out_frames);
+    for i in 0..out_frames {
+        let s = (i as f64 / fps) / source.frame_time_s;
+        let i0 = (s.floor() as usize).min(src_frames - 1);
+        let i1 = (i0 + 1).min(src_frames - 1);
+        let a = (s - i0 as f64).clamp(0.0, 1.0) as f32;
+        let r0 = source.frame_rotations(i0);
+        let r1 = source.frame_rotations(i1);
+        if a == 0.0 || i0 == i1 {
+            rotations.extend_from_slice(r0);
+        } else {
+            rotations.extend(r0.iter().zip(r1).map(|(q0, q1)| q0.slerp(*q1, a)));
+        }
+        root_positions.push(source.root_positions[i0].lerp(source.root_positions[i1], a));
+    }
+    let mut out = Clip {
+        skeleton: source.skeleton,
+        frame_time_s: 1.0 / fps,
+        rotations,
+        root_positions,
+    };
+    out.make_quaternions_continuous();
+    out
+}
+
+/// Source frame nearest to output frame `i` after [`resample`] (for per-frame tracks such
+/// as Xsens' contacts).
+#[must_use]
+pub fn nearest_source_frame(
+    i: usize,
+    fps: f64,
+    source_frame_time_s: f64,
+    source_frames: usize,
+) -> usize {
+    let s = (i as f64 / fps) / source_frame_time_s;
+    (s.round() as usize).min(source_frames.saturating_sub(1))
+}

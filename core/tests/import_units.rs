@@ -1,0 +1,213 @@
+//! Unit checks of the import pieces: number parsing, rotation composition, resampling,
+//! role maps and unit detection.
+
+use glam::{EulerRot, Quat, Vec3};
+use ringside_core::io::bvh_read::parse_number;
+use ringside_core::normalize::{LengthUnit, decide_unit, resample};
+use ringside_core::roles::{JointRole, RoleMap, builtin_maps, detect_roles};
+use ringside_core::skeleton::compose_rotation;
+use ringside_core::{Channel, Clip, Joint, Skeleton};
+
+#[test]
+fn fast_number_parser_agrees_with_the_standard_library() {
+    let tokens = [
+        "0",
+        "-0.000000",
+        "86.390162",
+        "-5.826342",
+        ".0083333",
+        "1e-5",
+        "-2.5E-1",
+        "+3.25",
+        "123456789012345.6",
+        "0.1234567890123456789",
+        "1.",
+        "17",
+        "-180.000000",
+        "1e400",
+    ];
+    for t in tokens {
+        let ours = parse_number(t.as_bytes());
+        let std: Option<f64> = t.parse().ok();
+        assert_eq!(ours, std, "{t}");
+    }
+    for bad in ["", "-", ".", "1.2.3", "abc", "1,5", "--1"] {
+        assert_eq!(parse_number(bad.as_bytes()), None, "{bad}");
+    }
+    // Every six-decimal value between -200 and 200 in a coarse sweep is exact.
+    for i in -200_000..200_000 {
+        let v = f64::from(i) * 0.001_37;
+        let t = format!("{v:.6}");
+        assert_eq!(parse_number(t.as_bytes()), t.parse().ok(), "{t}");
+    }
+}
+
+#[test]
+fn channel_composition_is_intrinsic_in_channel_order() {
+    let (z, x, y) = (0.3_f32, -1.1_f32, 2.0_f32);
+    let q = compose_rotation(
+        &[Channel::Zrotation, Channel::Xrotation, Channel::Yrotation],
+        [z, x, y].into_iter(),
+    );
+    let expected = Quat::from_euler(EulerRot::ZXY, z, x, y);
+    assert!(q.dot(expected).abs() > 1.0 - 1e-6);
+    // = Rz * Rx * Ry applied to a vector.
+    let v = Vec3::new(0.2, 0.5, -0.7);
+    let manual =
+        Quat::from_rotation_z(z) * (Quat::from_rotation_x(x) * (Quat::from_rotation_y(y) * v));
+    assert!((q * v - manual).length() < 1e-6);
+}
+
+fn two_joint_clip(frames: usize, fps: f64) -> Clip {
+    let skeleton = Skeleton {
+        joints: vec![
+            Joint {
+                name: "Hips".into(),
+                parent: None,
+                offset: Vec3::ZERO,
+                channels: vec![],
+                end_site: None,
+            },
+            Joint {
+                name: "Chest".into(),
+                parent: Some(0),
+                offset: Vec3::Y,
+                channels: vec![],
+                end_site: None,
+            },
+        ],
+    };
+    let mut rotations = Vec::new();
+    let mut root_positions = Vec::new();
+    for f in 0..frames {
+        let t = f as f64 / fps;
+        rotations.push(Quat::from_rotation_y(t as f32));
+        // Alternate signs: the same rotations, a discontinuous sign.
+        let q = Quat::from_rotation_x(0.5 * t as f32);
+        rotations.push(if f % 2 == 0 { q } else { -q });
+        root_positions.push(Vec3::new(t as f32, 1.0, 0.0));
+    }
+    Clip {
+        skeleton,
+        frame_time_s: 1.0 / fps,
+        rotations,
+        root_positions,
+    }
+}
+
+#[test]
+fn resampling_120_to_60_keeps_every_second_frame() {
+    let clip = two_joint_clip(121, 120.0);
+    let out = resample(&clip, 60.0);
+    assert_eq!(out.frame_count(), 61);
+    for i in 0..61 {
+        let src = clip.frame_rotations(2 * i);
+        let dst = out.frame_rotations(i);
+        for j in 0..2 {
+            assert!(src[j].dot(dst[j]).abs() > 1.0 - 1e-6, "frame {i} joint {j}");
+        }
+        assert!((out.root_positions[i] - clip.root_positions[2 * i]).length() < 1e-6);
+    }
+    // Signs were made continuous.
+    for i in 1..61 {
+        assert!(out.frame_rotations(i)[1].dot(out.frame_rotations(i - 1)[1]) >= 0.0);
+    }
+}
+
+#[test]
+fn resampling_30_to_60_interpolates_by_slerp() {
+    let clip = two_joint_clip(31, 30.0);
+    let out = resample(&clip, 60.0);
+    assert_eq!(out.frame_count(), 61);
+    // Frame 1 of the output is halfway between source frames 0 and 1: rotation 0.5/60 s * 1 rad/s about Y.
+    let expected = Quat::from_rotation_y(1.0 / 60.0);
+    assert!(out.frame_rotations(1)[0].dot(expected).abs() > 1.0 - 1e-7);
+    let expected_x = Quat::from_rotation_x(0.5 / 60.0);
+    assert!(
+        out.frame_rotations(1)[1].dot(expected_x).abs() > 1.0 - 1e-7,
+        "slerp across a sign flip"
+    );
+    assert!((out.root_positions[1].x - 1.0 / 60.0).abs() < 1e-6);
+}
+
+#[test]
+fn unit_detection_picks_the_plausible_unit_and_explains() {
+    assert_eq!(decide_unit(175.0, None, None).unit, LengthUnit::Centimetre);
+    assert_eq!(decide_unit(1.8, None, None).unit, LengthUnit::Metre);
+    assert_eq!(decide_unit(1700.0, None, None).unit, LengthUnit::Millimetre);
+    assert_eq!(decide_unit(69.0, None, None).unit, LengthUnit::Inch);
+    assert_eq!(decide_unit(31.0, None, None).unit, LengthUnit::Cmu);
+    let d = decide_unit(175.0, None, None);
+    assert!((d.standing_height_m - 1.75).abs() < 1e-9);
+    assert!(
+        d.reason.contains("175.00 units") && d.reason.contains("1.75 m"),
+        "{}",
+        d.reason
+    );
+    let forced = decide_unit(175.0, Some(LengthUnit::Millimetre), None);
+    assert_eq!(forced.metres_per_unit, 0.001);
+}
+
+fn skeleton_of(names: &[&str]) -> Skeleton {
+    Skeleton {
+        joints: names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| Joint {
+                name: (*n).into(),
+                parent: (i > 0).then_some(0),
+                offset: Vec3::ZERO,
+                channels: vec![],
+                end_site: None,
+            })
+            .collect(),
+    }
+}
+
+#[test]
+fn mixamo_names_are_recognized_through_their_prefix() {
+    let names = [
+        "mixamorig:Hips",
+        "mixamorig:Spine",
+        "mixamorig:Neck",
+        "mixamorig:Head",
+        "mixamorig:LeftShoulder",
+        "mixamorig:LeftArm",
+        "mixamorig:LeftForeArm",
+        "mixamorig:LeftHand",
+        "mixamorig:RightShoulder",
+        "mixamorig:RightArm",
+        "mixamorig:RightForeArm",
+        "mixamorig:RightHand",
+        "mixamorig:LeftUpLeg",
+        "mixamorig:LeftLeg",
+        "mixamorig:LeftFoot",
+        "mixamorig:LeftToeBase",
+        "mixamorig:RightUpLeg",
+        "mixamorig:RightLeg",
+        "mixamorig:RightFoot",
+        "mixamorig1:RightToeBase",
+    ];
+    let table = detect_roles(&skeleton_of(&names), None);
+    assert!(
+        table.missing_required().is_empty(),
+        "{:?}",
+        table.missing_required()
+    );
+    assert_eq!(table.get(JointRole::LeftUpperArm), Some(5));
+    assert_eq!(table.get(JointRole::RightToe), Some(19));
+}
+
+#[test]
+fn a_user_json_map_assigns_roles_and_rejects_unknown_ones() {
+    let map = RoleMap::from_json(r#"{"pelvis": "Hips", "l_hand": "LeftHand"}"#).unwrap();
+    let table = map.apply(&skeleton_of(&["Pelvis", "L_Hand"]));
+    assert_eq!(table.get(JointRole::Hips), Some(0));
+    assert_eq!(table.get(JointRole::LeftHand), Some(1));
+    let err = RoleMap::from_json(r#"{"pelvis": "Tail"}"#).unwrap_err();
+    assert!(
+        err.contains("joint `pelvis` has unknown role `Tail`"),
+        "{err}"
+    );
+    assert!(builtin_maps().len() >= 6);
+}

@@ -1,0 +1,411 @@
+//! A generated corpus of broken captures: every case returns an error (or a warning plus a
+//! usable clip), none panics, and none allocates more than a small multiple of its size.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::fmt::Write as _;
+use std::io::Cursor;
+use std::path::Path;
+
+use ringside_core::capture::{load_bvh_bytes, load_mvnx_reader};
+use ringside_core::io::bvh_read::parse_bvh;
+use ringside_core::{BvhError, LoadError, LoadOptions};
+
+/// Counts live heap bytes per thread and remembers the peak, so each test measures only
+/// its own allocations even when tests run in parallel.
+struct PeakCounter;
+
+thread_local! {
+    static LIVE: Cell<usize> = const { Cell::new(0) };
+    static PEAK: Cell<usize> = const { Cell::new(0) };
+}
+
+#[allow(unsafe_code)]
+// SAFETY: forwards to the system allocator unchanged; only counts sizes.
+unsafe impl GlobalAlloc for PeakCounter {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = LIVE.try_with(|l| {
+            let v = l.get() + layout.size();
+            l.set(v);
+            let _ = PEAK.try_with(|p| p.set(p.get().max(v)));
+        });
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        let _ = LIVE.try_with(|l| l.set(l.get().saturating_sub(layout.size())));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: PeakCounter = PeakCounter;
+
+/// Peak bytes allocated (above what was live before) while running `f`.
+fn peak_during<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let base = LIVE.with(Cell::get);
+    PEAK.with(|p| p.set(base));
+    let out = f();
+    (out, PEAK.with(Cell::get) - base)
+}
+
+const GOOD: &str = "HIERARCHY
+ROOT Hips
+{
+\tOFFSET 0 0 0
+\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+\tJOINT Chest
+\t{
+\t\tOFFSET 0 10 0
+\t\tCHANNELS 3 Zrotation Xrotation Yrotation
+\t\tEnd Site
+\t\t{
+\t\t\tOFFSET 0 5 0
+\t\t}
+\t}
+}
+MOTION
+Frames: 3
+Frame Time: 0.033333
+0 90 0 0 0 0 1 2 3
+0.5 90 0 1e1 -2.5E-1 0 4 5 6
+1 90 0 20 0 0 7 8 9
+";
+
+fn parse(text: &[u8]) -> Result<ringside_core::io::bvh_read::BvhFile, BvhError> {
+    parse_bvh(text)
+}
+
+fn assert_bounded(name: &str, size: usize, peak: usize) {
+    // A small multiple of the input plus a fixed allowance for tables and messages.
+    let bound = 8 * size + 64 * 1024;
+    assert!(
+        peak <= bound,
+        "{name}: peak {peak} bytes for {size} bytes of input"
+    );
+}
+
+#[test]
+fn the_good_file_parses() {
+    let bvh = parse(GOOD.as_bytes()).unwrap();
+    assert_eq!(bvh.frame_count(), 3);
+    assert_eq!(bvh.motion[12], 10.0);
+    assert_eq!(bvh.motion[13], -0.25);
+    assert!(bvh.warnings.is_empty());
+}
+
+#[test]
+fn truncation_at_every_byte_gives_an_error_or_a_usable_clip() {
+    let bytes = GOOD.as_bytes();
+    let motion_start = GOOD.find("0 90 0 0").unwrap();
+    for cut in 0..bytes.len() {
+        let (result, peak) = peak_during(|| parse(&bytes[..cut]));
+        assert_bounded("truncated", cut, peak);
+        match result {
+            Ok(bvh) => {
+                // Only a cut inside the motion section can be salvaged, with a warning
+                // whenever frames are missing.
+                assert!(cut > motion_start, "cut {cut} parsed");
+                assert!(bvh.frame_count() >= 1);
+                if bvh.frame_count() < 3 {
+                    assert!(!bvh.warnings.is_empty(), "cut {cut}: no warning");
+                }
+            }
+            Err(e) => {
+                let message = e.to_string();
+                assert!(message.starts_with("line "), "cut {cut}: {message}");
+            }
+        }
+    }
+}
+
+fn expect_err(name: &str, text: &[u8], needle: &str) -> String {
+    let (result, peak) = peak_during(|| parse(text));
+    assert_bounded(name, text.len(), peak);
+    let e = result.err().unwrap_or_else(|| panic!("{name}: parsed"));
+    let message = e.to_string();
+    println!("{name}: {message}");
+    assert!(
+        message.contains(needle),
+        "{name}: `{message}` lacks `{needle}`"
+    );
+    message
+}
+
+#[test]
+fn each_broken_header_names_its_line_and_problem() {
+    let m = expect_err("empty", b"", "ends here");
+    assert!(m.contains("HIERARCHY"));
+    expect_err(
+        "wrong channel count",
+        GOOD.replace(
+            "CHANNELS 3 Zrotation Xrotation Yrotation",
+            "CHANNELS 3 Zrotation Xrotation",
+        )
+        .as_bytes(),
+        "line 9: joint `Chest` declares CHANNELS 3 but lists 2",
+    );
+    expect_err(
+        "unknown channel",
+        GOOD.replace(
+            "Zrotation Xrotation Yrotation\n\t\tEnd",
+            "Zrotation Xrotation Wrotation\n\t\tEnd",
+        )
+        .as_bytes(),
+        "unknown channel `Wrotation`",
+    );
+    let no_motion = &GOOD[..GOOD.find("MOTION").unwrap()];
+    expect_err("missing MOTION", no_motion.as_bytes(), "expected MOTION");
+    expect_err(
+        "no frames line",
+        GOOD.replace("Frames: 3", "Frame: 3").as_bytes(),
+        "line 17: expected `Frames: N`",
+    );
+    expect_err(
+        "Frames: -1",
+        GOOD.replace("Frames: 3", "Frames: -1").as_bytes(),
+        "line 17: `-1` is not a valid frame count",
+    );
+    expect_err(
+        "zero frame time",
+        GOOD.replace("0.033333", "0").as_bytes(),
+        "frame time must be positive",
+    );
+    expect_err(
+        "NaN",
+        GOOD.replace("0 90 0 0 0 0 1 2 3", "0 90 0 0 NaN 0 1 2 3")
+            .as_bytes(),
+        "line 19: value 4 of frame 0 is not finite",
+    );
+    expect_err(
+        "inf",
+        GOOD.replace("7 8 9", "7 8 inf").as_bytes(),
+        "not finite",
+    );
+    expect_err(
+        "huge",
+        GOOD.replace("7 8 9", "7 8 1e999").as_bytes(),
+        "not finite",
+    );
+    expect_err(
+        "letters",
+        GOOD.replace("4 5 6", "4 five 6").as_bytes(),
+        "line 20: value 7 of frame 1 is not a number: `five`",
+    );
+    expect_err(
+        "short middle row",
+        GOOD.replace("4 5 6", "4 5").as_bytes(),
+        "line 20: frame 1 has 8 values, expected 9",
+    );
+    expect_err(
+        "missing offset",
+        GOOD.replace("\t\tOFFSET 0 10 0\n", "").as_bytes(),
+        "`Chest` has no OFFSET",
+    );
+    expect_err(
+        "offset with 2 numbers",
+        GOOD.replace("OFFSET 0 10 0", "OFFSET 0 10").as_bytes(),
+        "OFFSET with 3 numbers",
+    );
+    expect_err(
+        "second root",
+        GOOD.replace("MOTION", "ROOT B\n{\n}\nMOTION").as_bytes(),
+        "expected MOTION",
+    );
+    expect_err(
+        "unbalanced",
+        GOOD.replace("\t}\n}\nMOTION", "\t}\nMOTION").as_bytes(),
+        "line 15",
+    );
+    let mut latin1 = GOOD.as_bytes().to_vec();
+    let at = GOOD.find("Chest").unwrap();
+    latin1[at + 1] = 0xE9;
+    expect_err(
+        "non-UTF-8 name",
+        &latin1,
+        "line 6: the text is not valid UTF-8",
+    );
+    let mut binary_motion = GOOD.as_bytes().to_vec();
+    let at = GOOD.find("7 8 9").unwrap();
+    binary_motion[at] = 0xFF;
+    expect_err(
+        "non-UTF-8 motion",
+        &binary_motion,
+        "line 21: value 6 of frame 2 is not a number",
+    );
+}
+
+#[test]
+fn a_huge_frame_count_with_two_rows_loads_two_frames_without_a_giant_allocation() {
+    let text = GOOD
+        .replace("Frames: 3", "Frames: 999999999")
+        .replace("1 90 0 20 0 0 7 8 9\n", "");
+    let (result, peak) = peak_during(|| parse(text.as_bytes()));
+    assert_bounded("Frames: 999999999", text.len(), peak);
+    let bvh = result.unwrap();
+    assert_eq!(bvh.frame_count(), 2);
+    assert!(bvh.warnings[0].contains("999999999") && bvh.warnings[0].contains("holds 2"));
+}
+
+#[test]
+fn a_truncated_last_row_is_dropped_with_a_warning() {
+    let text = &GOOD[..GOOD.len() - 4];
+    let bvh = parse(text.as_bytes()).unwrap();
+    assert_eq!(bvh.frame_count(), 2);
+    assert!(
+        bvh.warnings
+            .iter()
+            .any(|w| w.contains("line 21") && w.contains("7 of 9")),
+        "{:?}",
+        bvh.warnings
+    );
+}
+
+#[test]
+fn a_100000_deep_hierarchy_neither_overflows_nor_loads() {
+    let depth = 100_000;
+    let mut text = String::from(
+        "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n",
+    );
+    for i in 0..depth {
+        let _ = write!(
+            text,
+            "JOINT j{i}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+        );
+    }
+    text.push_str(&"}\n".repeat(depth + 1));
+    text.push_str("MOTION\nFrames: 1\nFrame Time: 0.01\n");
+    text.push_str(&"0 ".repeat(3 * (depth + 1)));
+    text.push('\n');
+    let (bvh, peak) = peak_during(|| parse(text.as_bytes()));
+    assert_bounded("deep", text.len(), peak);
+    let bvh = bvh.unwrap();
+    assert_eq!(bvh.skeleton.len(), depth + 1);
+    // It has none of the roles Ringside needs: the loader says which.
+    let err = load_bvh_bytes(
+        Path::new("deep.bvh"),
+        text.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .unwrap_err();
+    let message = err.to_string();
+    assert!(matches!(err, LoadError::MissingRoles { .. }));
+    assert!(
+        message.starts_with("deep.bvh: the skeleton has no joint for Head, LeftUpperArm"),
+        "{message}"
+    );
+}
+
+#[test]
+fn a_skeleton_without_roles_names_the_missing_ones() {
+    let err = load_bvh_bytes(
+        Path::new("tiny.bvh"),
+        GOOD.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .unwrap_err();
+    let message = err.to_string();
+    assert!(
+        message.contains("LeftHand") && message.contains("RightFoot"),
+        "{message}"
+    );
+    let missing = message.split(" (best").next().unwrap();
+    assert!(!missing.contains("Hips"), "Hips is present: {message}");
+}
+
+const MVNX_HEAD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<mvnx version="4"><subject frameRate="60" segmentCount="2"><segments>
+<segment label="Pelvis" id="1"><points><point label="pHipOrigin"><pos_b>0 0 0</pos_b></point><point label="jL5S1"><pos_b>0 0 0.1</pos_b></point></points></segment>
+<segment label="L5" id="2"><points><point label="jL5S1"><pos_b>0 0 0</pos_b></point><point label="top"><pos_b>0 0 0.1</pos_b></point></points></segment>
+</segments><joints><joint label="jL5S1"><connector1>Pelvis/jL5S1</connector1><connector2>L5/jL5S1</connector2></joint></joints>
+<frames segmentCount="2">"#;
+
+fn mvnx(frames: &str) -> String {
+    format!("{MVNX_HEAD}{frames}</frames></subject></mvnx>")
+}
+
+const GOOD_FRAME: &str = r#"<frame time="0" index="0" type="normal"><orientation>1 0 0 0 1 0 0 0</orientation><position>0 0 1 0 0 1.1</position><footContacts>1 0 0 1</footContacts></frame>"#;
+
+fn mvnx_err(name: &str, text: &str, needle: &str) {
+    let (result, peak) =
+        peak_during(|| ringside_core::io::mvnx::read_mvnx(Cursor::new(text.as_bytes())));
+    assert_bounded(name, text.len(), peak);
+    let message = result
+        .err()
+        .unwrap_or_else(|| panic!("{name}: parsed"))
+        .to_string();
+    println!("{name}: {message}");
+    assert!(
+        message.contains(needle),
+        "{name}: `{message}` lacks `{needle}`"
+    );
+}
+
+#[test]
+fn a_two_segment_mvnx_reads_and_converts_axes() {
+    let file =
+        ringside_core::io::mvnx::read_mvnx(Cursor::new(mvnx(GOOD_FRAME).into_bytes())).unwrap();
+    assert_eq!(file.clip.frame_count(), 1);
+    // Z up (pelvis 1 m high) becomes Y up.
+    assert!((file.clip.root_positions[0] - glam::Vec3::new(0.0, 1.0, 0.0)).length() < 1e-6);
+    assert!((file.clip.skeleton.joints[1].offset - glam::Vec3::new(0.0, 0.1, 0.0)).length() < 1e-6);
+    assert_eq!(file.contacts.unwrap().flags, [true, false, false, true]);
+}
+
+#[test]
+fn broken_mvnx_files_are_refused_with_the_reason() {
+    mvnx_err("no frames", &mvnx(""), "normal <frame> elements is missing");
+    mvnx_err(
+        "frame without position",
+        &mvnx(
+            r#"<frame index="7" type="normal"><orientation>1 0 0 0 1 0 0 0</orientation></frame>"#,
+        ),
+        "frame 7: `<position>` is missing",
+    );
+    mvnx_err(
+        "short orientation",
+        &mvnx(
+            r#"<frame index="3" type="normal"><orientation>1 0 0 0 1 0 0</orientation><position>0 0 1 0 0 1</position></frame>"#,
+        ),
+        "frame 3: `<orientation>` has 7 values, expected 8",
+    );
+    mvnx_err(
+        "nan position",
+        &mvnx(
+            r#"<frame index="2" type="normal"><orientation>1 0 0 0 1 0 0 0</orientation><position>0 0 nan 0 0 1</position></frame>"#,
+        ),
+        "frame 2: `<position>` has a value that is not a finite number",
+    );
+    mvnx_err(
+        "no frame rate",
+        &mvnx(GOOD_FRAME).replace("frameRate=\"60\"", ""),
+        "frameRate",
+    );
+    mvnx_err("truncated", &mvnx(GOOD_FRAME)[..MVNX_HEAD.len() + 40], "");
+    mvnx_err("empty", "", "missing");
+    mvnx_err("not xml", "\u{0}\u{1}garbage<<<", "");
+    let deep = format!("{}{}", "<a>".repeat(100_000), "</a>".repeat(100_000));
+    mvnx_err("deeply nested", &deep, "deeper than 64 levels");
+    let huge_attribute = format!(
+        "<mvnx><subject frameRate=\"60\" junk=\"{}\"></subject></mvnx>",
+        "x".repeat(5_000_000)
+    );
+    mvnx_err("huge attribute", &huge_attribute, "<segments> is missing");
+    let entity_bomb = format!(
+        "<?xml version=\"1.0\"?><!DOCTYPE lolz [<!ENTITY lol \"lol\"><!ENTITY lol2 \"&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;\">]><mvnx><subject frameRate=\"60\">&lol2;{}</subject></mvnx>",
+        "&lol2;".repeat(1000)
+    );
+    mvnx_err("entity bomb", &entity_bomb, "<segments> is missing");
+}
+
+#[test]
+fn mvnx_load_errors_name_the_file() {
+    let err = load_mvnx_reader(
+        Path::new("take.mvnx"),
+        Cursor::new(mvnx("").into_bytes()),
+        &LoadOptions::default(),
+    )
+    .unwrap_err();
+    assert!(err.to_string().starts_with("take.mvnx: "), "{err}");
+}

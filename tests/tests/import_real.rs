@@ -1,0 +1,260 @@
+//! Real captures: every file in `../shared/mocap` loads with the right roles, units and rate;
+//! our BVH reader agrees with `bvh_anim`; the MVNX and BVH of the same take agree.
+
+use std::path::Path;
+
+use ringside_core::io::bvh_read::parse_bvh;
+use ringside_core::{CaptureFormat, JointRole, LoadOptions, fk, load_capture};
+use ringside_tests::{mocap_dir, mocap_file};
+
+/// (file, source fps, joints, unit symbol, height range in m, toes present)
+type Case = (&'static str, f64, usize, &'static str, (f64, f64), bool);
+
+#[test]
+fn every_real_capture_loads_with_roles_units_and_60_hz() {
+    let Some(dir) = mocap_dir("every_real_capture_loads") else {
+        return;
+    };
+    // (file, source fps, joints, expected unit symbol, height range m, toes present)
+    let cases: [Case; 6] = [
+        ("boxing_warmup_100hz.bvh", 100.0, 21, "cm", (1.5, 2.0), true),
+        // CMU's 3ds-Max BVH has a shortened torso: at 0.0564 m/unit it stands 1.37 m.
+        (
+            "cmu_131_01_walk_start_stop_120hz.bvh",
+            120.0,
+            31,
+            "cmu",
+            (1.3, 1.45),
+            true,
+        ),
+        (
+            "cmu_131_03_hop_start_stop_120hz.bvh",
+            120.0,
+            31,
+            "cmu",
+            (1.3, 1.45),
+            true,
+        ),
+        ("mocapbank_30hz_crlf.bvh", 30.0, 19, "cm", (1.5, 2.0), false),
+        (
+            "xsens_upper_body_60hz.bvh",
+            60.0,
+            23,
+            "cm",
+            (1.5, 2.0),
+            true,
+        ),
+        (
+            "xsens_upper_body_60hz.mvnx",
+            60.0,
+            23,
+            "m",
+            (1.5, 2.0),
+            true,
+        ),
+    ];
+    for (name, fps, joints, unit, (lo, hi), toes) in cases {
+        let c = load_capture(&dir.join(name), &LoadOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let r = &c.report;
+        println!(
+            "{name}: {} -> {} frames, {:.2} m, unit {}",
+            r.source_frames,
+            r.frames,
+            r.unit.standing_height_m,
+            r.unit.unit.symbol()
+        );
+        assert!(
+            (r.source_fps - fps).abs() < 0.01 * fps,
+            "{name}: fps {}",
+            r.source_fps
+        );
+        assert!((r.fps - 60.0).abs() < 1e-9);
+        assert_eq!(c.clip.joint_count(), joints, "{name}");
+        assert_eq!(r.unit.unit.symbol(), unit, "{name}");
+        assert!(
+            (lo..=hi).contains(&r.unit.standing_height_m),
+            "{name}: height {}",
+            r.unit.standing_height_m
+        );
+        assert!(c.roles.missing_required().is_empty(), "{name}");
+        assert_eq!(c.roles.get(JointRole::LeftToe).is_some(), toes, "{name}");
+        // Duration is kept: 60 Hz frames cover the source duration to within one frame.
+        assert!(
+            (r.duration_s - r.source_duration_s).abs() <= 1.0 / 60.0 + 1e-9,
+            "{name}"
+        );
+        assert!(
+            c.clip
+                .rotations
+                .iter()
+                .all(|q| q.is_finite() && (q.length() - 1.0).abs() < 1e-3)
+        );
+    }
+}
+
+#[test]
+fn boxing_file_warns_about_its_frame_count() {
+    let Some(path) = mocap_file("boxing_file_warns", "boxing_warmup_100hz.bvh") else {
+        return;
+    };
+    let c = load_capture(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(c.report.source_frames, 3070);
+    assert_eq!(c.report.declared_frames, Some(3069));
+    assert!(
+        c.report
+            .warnings
+            .iter()
+            .any(|w| w.contains("3069") && w.contains("3070")),
+        "{:?}",
+        c.report.warnings
+    );
+    // 30.69 s at 60 Hz.
+    assert_eq!(c.report.frames, 1842);
+}
+
+/// Our reader and `bvh_anim` agree on names, offsets, channels and every motion value (1e-4).
+#[test]
+fn bvh_reader_matches_bvh_anim_on_every_file_it_accepts() {
+    let Some(dir) = mocap_dir("bvh_reader_matches_bvh_anim") else {
+        return;
+    };
+    let mut compared = 0;
+    let mut entries: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    entries.sort();
+    for path in entries
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "bvh"))
+    {
+        let bytes = std::fs::read(path).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy();
+        let Ok(oracle) = bvh_anim::from_bytes(&bytes) else {
+            println!("{name}: bvh_anim rejects it; skipped");
+            continue;
+        };
+        let ours = parse_bvh(&bytes).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let theirs: Vec<_> = oracle.joints().collect();
+        assert_eq!(theirs.len(), ours.skeleton.len(), "{name}: joint count");
+        for (t, o) in theirs.iter().zip(&ours.skeleton.joints) {
+            let data = t.data();
+            assert_eq!(data.name().to_string(), o.name, "{name}");
+            let off = data.offset();
+            let off = glam::Vec3::new(off.x, off.y, off.z);
+            assert!(
+                (off - o.offset).abs().max_element() < 1e-4,
+                "{name}: offset of {}",
+                o.name
+            );
+            let their_channels: Vec<&str> = data
+                .channels()
+                .iter()
+                .map(|c| c.channel_type().as_str())
+                .collect();
+            let our_channels: Vec<&str> = o.channels.iter().map(|c| c.name()).collect();
+            assert_eq!(
+                their_channels, our_channels,
+                "{name}: channels of {}",
+                o.name
+            );
+            if let Some(end) = data.end_site() {
+                let ours_end = o.end_site.expect("end site");
+                let end = glam::Vec3::new(end.x, end.y, end.z);
+                assert!(
+                    (end - ours_end).abs().max_element() < 1e-4,
+                    "{name}: end of {}",
+                    o.name
+                );
+            }
+        }
+        assert_eq!(oracle.frames().len(), ours.frame_count(), "{name}: frames");
+        let cc = ours.skeleton.channel_count();
+        let mut worst = 0.0_f32;
+        for (f, frame) in oracle.frames().enumerate() {
+            for (k, v) in frame.as_slice().iter().enumerate() {
+                let d = (v - ours.motion[f * cc + k]).abs() / v.abs().max(1.0);
+                worst = worst.max(d);
+            }
+        }
+        println!(
+            "{name}: {} frames, largest relative difference {worst:e}",
+            ours.frame_count()
+        );
+        assert!(worst < 1e-4, "{name}");
+        assert!((oracle.frame_time().as_secs_f64() - ours.frame_time_s).abs() < 1e-6);
+        compared += 1;
+    }
+    assert!(compared >= 4, "only {compared} files compared");
+}
+
+/// The MVNX and BVH exports of the same take give the same world joint positions.
+#[test]
+fn mvnx_and_bvh_of_one_take_agree_within_1_cm() {
+    let Some(dir) = mocap_dir("mvnx_and_bvh_agree") else {
+        return;
+    };
+    let bvh = load_capture(
+        &dir.join("xsens_upper_body_60hz.bvh"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let mvnx = load_capture(
+        &dir.join("xsens_upper_body_60hz.mvnx"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(mvnx.report.format, CaptureFormat::Mvnx);
+    assert_eq!(bvh.clip.frame_count(), mvnx.clip.frame_count());
+    let pb = fk::world_positions(&bvh.clip);
+    let pm = fk::world_positions(&mvnx.clip);
+    let (nb, nm) = (bvh.clip.joint_count(), mvnx.clip.joint_count());
+    let mut worst = 0.0_f32;
+    let mut pairs = 0;
+    for f in 1..bvh.clip.frame_count() {
+        for role in JointRole::ALL {
+            let (Some(jb), Some(jm)) = (bvh.roles.get(role), mvnx.roles.get(role)) else {
+                continue;
+            };
+            let d = (pb[f * nb + jb] - pm[f * nm + jm]).length();
+            worst = worst.max(d);
+            pairs += 1;
+        }
+    }
+    println!(
+        "MVNX vs BVH: {pairs} joint-frames, worst {:.4} mm",
+        worst * 1000.0
+    );
+    assert_eq!(pairs, 111 * 23);
+    assert!(worst < 0.01, "worst {worst} m");
+    // Xsens' own contacts survive the import: 4 per frame, all set in this upper-body take.
+    let contacts = mvnx.xsens_contacts.as_ref().expect("footContacts");
+    assert_eq!(
+        contacts.labels,
+        [
+            "LeftFoot_Heel",
+            "LeftFoot_Toe",
+            "RightFoot_Heel",
+            "RightFoot_Toe"
+        ]
+    );
+    assert_eq!(contacts.frame_count(), mvnx.clip.frame_count());
+    assert!(contacts.flags.iter().all(|&c| c));
+}
+
+#[test]
+fn unit_override_is_applied_and_reported() {
+    let Some(path) = mocap_file("unit_override", "mocapbank_30hz_crlf.bvh") else {
+        return;
+    };
+    let mut options = LoadOptions::default();
+    options.normalize.unit = Some(ringside_core::normalize::LengthUnit::Millimetre);
+    let c = load_capture(Path::new(&path), &options).unwrap();
+    assert_eq!(c.report.unit.metres_per_unit, 0.001);
+    assert!(c.report.unit.reason.contains("set by the user"));
+    assert!((c.report.unit.standing_height_m - 0.16726).abs() < 1e-3);
+    // ...and out-of-range heights are flagged.
+    assert!(c.report.warnings.iter().any(|w| w.contains("outside")));
+}
