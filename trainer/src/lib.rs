@@ -1,5 +1,5 @@
 //! Ringside trainer: the Mode-Adaptive Neural Network (gating network plus blended experts),
-//! its hand-written backprop, the AdamWR optimizer, the training loop and model files.
+//! its hand-written backprop, the `AdamWR` optimizer, the training loop and model files.
 //!
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) goes into training, which
 //! produces a model file; the live controller loads that model. This crate never depends on
