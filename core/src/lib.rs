@@ -3,16 +3,23 @@
 //! Data flow: a file is read by [`io`] (BVH or MVNX) into a [`Clip`] in file units, joint
 //! roles are found by [`roles`], and [`capture::load_capture`] normalizes it
 //! ([`normalize`]: metres, Y up, 60 Hz) into a [`Capture`]. [`fk`] turns local rotations into
-//! world positions for every later step.
+//! world positions for every later step; [`local_frame`] gives the character-local frame all
+//! features live in, and [`ik`] the two-bone solver. [`synth`] makes procedural sparring takes
+//! with ground truth (the shipped sample data), written atomically ([`atomic`]).
 
+pub mod atomic;
 pub mod capture;
 pub mod clip;
 pub mod error;
 pub mod fk;
+pub mod ik;
 pub mod io;
+pub mod local_frame;
 pub mod normalize;
 pub mod roles;
+pub mod side;
 pub mod skeleton;
+pub mod synth;
 
 pub use capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
 pub use clip::Clip;

@@ -1,6 +1,7 @@
 //! Command-line interface: argument definitions and dispatch to one module per sub-command.
 
 mod inspect;
+mod synth;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,12 +22,15 @@ pub struct Cli {
 pub enum Command {
     /// Load capture files and report format, joints, roles, frames, units and warnings.
     Inspect(inspect::InspectArgs),
+    /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
+    Synth(synth::SynthArgs),
 }
 
 /// Runs the parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Some(Command::Inspect(args)) => inspect::run(&args),
+        Some(Command::Synth(args)) => synth::run(&args),
         None => {
             eprintln!(
                 "The workstation GUI is not built yet. Inspect a capture instead:\n  ringside inspect {}",

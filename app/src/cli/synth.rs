@@ -1,0 +1,64 @@
+//! `ringside synth`: write a procedural sparring take and its ground truth.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::Args;
+use ringside_core::synth::{ArtifactParams, SynthParams, synthesize, write_take};
+
+/// Arguments of `ringside synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Length of the take in minutes.
+    #[arg(long, default_value_t = 2.0)]
+    pub minutes: f64,
+    /// Seed; the same seed writes the same bytes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Suit artifacts: none, default or heavy.
+    #[arg(long, default_value = "default")]
+    pub artifacts: String,
+    /// Boxer height in metres.
+    #[arg(long, default_value_t = 1.78)]
+    pub height: f32,
+    /// Also write the take without artifacts as NAME.clean.bvh.
+    #[arg(long)]
+    pub clean: bool,
+    /// Output BVH; the truth goes to NAME.truth.json beside it.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `ringside synth`.
+pub fn run(args: &SynthArgs) -> anyhow::Result<ExitCode> {
+    let artifacts = ArtifactParams::preset(&args.artifacts).with_context(|| {
+        format!(
+            "--artifacts `{}`: expected none, default or heavy",
+            args.artifacts
+        )
+    })?;
+    let params = SynthParams {
+        minutes: args.minutes,
+        seed: args.seed,
+        height_m: args.height,
+        artifacts,
+    };
+    let take = synthesize(&params).map_err(|e| anyhow::anyhow!("synth: {e}"))?;
+    let written = write_take(&take, &args.out, args.clean)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    let t = &take.truth;
+    let halves = t.punches.iter().filter(|p| p.half).count();
+    println!(
+        "{} frames ({:.1} s at 60 Hz): {} punches ({} half), {} foot steps",
+        t.frames,
+        t.frames as f64 / t.fps,
+        t.punches.len(),
+        halves,
+        t.steps.len()
+    );
+    for path in written {
+        println!("wrote {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,662 @@
+//! The sparring-session synthesizer: a procedural, deterministic 60 Hz boxing take on the
+//! Xsens skeleton, with its ground truth, and optionally the suit artifacts a real capture has.
+//!
+//! Flow: [`script::plan`] decides every step and punch from the seed; a first pass poses
+//! the torso (weight shifts, breathing, twist coupled to punches) so each punch target can be
+//! placed within reach of its shoulder; a second pass solves arms and legs by two-bone IK
+//! ([`crate::ik`]) onto the wrist paths (minimum-jerk out and back) and the foot plants. The
+//! artifact take re-runs the same script with sliding feet, jitter and root drift.
+
+pub mod body;
+pub mod params;
+pub mod rng;
+pub mod script;
+pub mod truth;
+
+use std::f32::consts::PI;
+use std::io;
+use std::path::{Path, PathBuf};
+
+use glam::{Quat, Vec2, Vec3};
+
+use crate::clip::Clip;
+use crate::fk::{Pose, pose_at};
+use crate::ik::{aim, two_bone_ik};
+use crate::io::bvh_write::bvh_string;
+use crate::local_frame::local_frame_of;
+use crate::roles::{JointRole, RoleTable};
+use crate::side::Side;
+use crate::skeleton::Skeleton;
+pub use params::{ArtifactParams, SynthParams};
+use rng::Rng;
+use script::{PunchPlan, Script, heading_to_world};
+pub use truth::{PunchKind, StepDirection, Truth, TruthContacts, TruthPunch, TruthStep};
+
+/// Forward lean of the hips in guard, radians.
+const HIPS_LEAN: f32 = 0.08;
+
+/// Frames per second of every synthesized take.
+pub const FPS: f64 = 60.0;
+
+/// A synthesized take: the take with artifacts, the same motion without them, and the truth.
+#[derive(Clone, Debug)]
+pub struct SynthTake {
+    /// The take as a suit would record it (metres, Y up, 60 Hz).
+    pub clip: Clip,
+    /// The same motion without suit artifacts.
+    pub clean: Clip,
+    /// Roles of the skeleton.
+    pub roles: RoleTable,
+    /// Ground truth.
+    pub truth: Truth,
+}
+
+fn min_jerk(t: f32) -> f32 {
+    let t = t.clamp(0.0, 1.0);
+    t * t * t * (10.0 - 15.0 * t + 6.0 * t * t)
+}
+
+/// 0 -> 1 at the apex (minimum jerk) -> 0 at the end.
+fn punch_bump(p: &PunchPlan, f: usize) -> f32 {
+    if f <= p.start || f >= p.end {
+        0.0
+    } else if f <= p.apex {
+        min_jerk((f - p.start) as f32 / (p.apex - p.start) as f32)
+    } else {
+        1.0 - min_jerk((f - p.apex) as f32 / (p.end - p.apex) as f32)
+    }
+}
+
+/// Indices of the joints the synthesizer drives.
+struct Joints {
+    hips: usize,
+    spine: [usize; 4],
+    neck: usize,
+    head: usize,
+    collar: [usize; 2],
+    arm: [[usize; 3]; 2],
+    leg: [[usize; 4]; 2],
+}
+
+impl Joints {
+    fn new(roles: &RoleTable) -> Self {
+        let r = |role| roles.joint(role);
+        let arm = |s: Side| s.arm().map(r);
+        let leg = |s: Side| s.leg().map(r);
+        Self {
+            hips: r(JointRole::Hips),
+            spine: [
+                JointRole::Spine,
+                JointRole::Spine1,
+                JointRole::Spine2,
+                JointRole::Spine3,
+            ]
+            .map(r),
+            neck: r(JointRole::Neck),
+            head: r(JointRole::Head),
+            collar: [r(JointRole::LeftShoulder), r(JointRole::RightShoulder)],
+            arm: [arm(Side::Left), arm(Side::Right)],
+            leg: [leg(Side::Left), leg(Side::Right)],
+        }
+    }
+}
+
+/// World rotations and positions built joint by joint (parents first).
+struct Poser<'a> {
+    skeleton: &'a Skeleton,
+    rot: Vec<Quat>,
+    pos: Vec<Vec3>,
+}
+
+impl Poser<'_> {
+    fn place(&mut self, j: usize, world_rotation: Quat) {
+        let joint = &self.skeleton.joints[j];
+        if let Some(p) = joint.parent {
+            self.pos[j] = self.pos[p] + self.rot[p] * joint.offset;
+        }
+        self.rot[j] = world_rotation;
+    }
+
+    fn locals(&self, out: &mut Vec<Quat>) {
+        for (j, joint) in self.skeleton.joints.iter().enumerate() {
+            out.push(match joint.parent {
+                None => self.rot[j],
+                Some(p) => (self.rot[p].inverse() * self.rot[j]).normalize(),
+            });
+        }
+    }
+
+    /// Two-bone IK for joints (a, b, c) onto `target` bending towards `pole`; sets the world
+    /// rotations of a and b and places c.
+    fn two_bone(&mut self, [a, b, c]: [usize; 3], target: Vec3, pole: Vec3, rest_side: Vec3) {
+        let l1 = self.skeleton.joints[b].offset.length();
+        let l2 = self.skeleton.joints[c].offset.length();
+        let root = self.pos[a];
+        let solution = two_bone_ik(root, target, l1, l2, pole);
+        let r1 = aim(
+            self.skeleton.joints[b].offset,
+            rest_side,
+            solution.mid - root,
+            pole,
+        );
+        self.rot[a] = r1;
+        self.pos[b] = root + r1 * self.skeleton.joints[b].offset;
+        let r2 = aim(
+            self.skeleton.joints[c].offset,
+            rest_side,
+            solution.end - self.pos[b],
+            pole,
+        );
+        self.rot[b] = r2;
+        self.pos[c] = self.pos[b] + r2 * self.skeleton.joints[c].offset;
+    }
+}
+
+/// Per-frame state of one foot.
+#[derive(Clone, Copy)]
+struct FootState {
+    xz: Vec2,
+    yaw: f32,
+    lift_m: f32,
+    planted: bool,
+    /// Progress of the current swing (0 when planted).
+    swing_phase: f32,
+}
+
+fn foot_states(script: &Script, frames: usize) -> [Vec<FootState>; 2] {
+    let mut out = [Vec::with_capacity(frames), Vec::with_capacity(frames)];
+    for side in Side::BOTH {
+        let i = side.index();
+        let swings: Vec<_> = script.swings.iter().filter(|s| s.foot == side).collect();
+        let mut xz = script::STANCE[i];
+        let mut yaw = script::FOOT_YAW[i];
+        let mut k = 0;
+        for f in 0..frames {
+            while k < swings.len() && f >= swings[k].land {
+                xz = swings[k].to;
+                yaw = swings[k].yaw.1;
+                k += 1;
+            }
+            let state = match swings.get(k) {
+                Some(s) if f > s.lift && f < s.land => {
+                    let tau = (f - s.lift) as f32 / (s.land - s.lift) as f32;
+                    let m = min_jerk(tau);
+                    FootState {
+                        xz: s.from.lerp(s.to, m),
+                        yaw: s.yaw.0 + (s.yaw.1 - s.yaw.0) * m,
+                        lift_m: s.height * (PI * tau).sin(),
+                        planted: false,
+                        swing_phase: tau,
+                    }
+                }
+                _ => FootState {
+                    xz,
+                    yaw,
+                    lift_m: 0.0,
+                    planted: true,
+                    swing_phase: 0.0,
+                },
+            };
+            out[i].push(state);
+        }
+    }
+    out
+}
+
+fn headings(script: &Script, frames: usize) -> Vec<f32> {
+    // Each pivot's new heading holds from 20 frames before its landing; a centred 21-frame
+    // mean turns the steps into ramps.
+    let raw: Vec<f32> = (0..frames)
+        .map(|f| {
+            script
+                .headings
+                .iter()
+                .take_while(|(frame, _)| f + 20 >= *frame)
+                .last()
+                .map_or(0.0, |(_, h)| *h)
+        })
+        .collect();
+    (0..frames)
+        .map(|f| {
+            let lo = f.saturating_sub(10);
+            let hi = (f + 10).min(frames - 1);
+            raw[lo..=hi].iter().sum::<f32>() / (hi - lo + 1) as f32
+        })
+        .collect()
+}
+
+/// Inputs of one frame's pose that do not depend on the arms.
+struct TorsoFrame {
+    root: Vec3,
+    hips_yaw: f32,
+    twist: f32,
+    heading: f32,
+}
+
+/// Generates a take.
+pub fn synthesize(params: &SynthParams) -> Result<SynthTake, String> {
+    params.validate()?;
+    let frames = (params.minutes * 60.0 * FPS).round() as usize;
+    if frames < 120 {
+        return Err(format!(
+            "a take needs at least 2 s, {} minutes is {frames} frames",
+            params.minutes
+        ));
+    }
+    let mut rng = Rng::new(params.seed);
+    let skeleton = body::xsens_skeleton(params.height_m);
+    let roles = body::xsens_roles();
+    let joints = Joints::new(&roles);
+    let mut script = script::plan(&mut rng, frames, params.artifacts.half_punch_fraction);
+    let feet = foot_states(&script, frames);
+    let heading = headings(&script, frames);
+
+    // Body proportions.
+    let leg_drop = {
+        let l = &joints.leg[0];
+        let toe = &skeleton.joints[l[3]];
+        -(skeleton.joints[l[0]].offset.y
+            + skeleton.joints[l[1]].offset.y
+            + skeleton.joints[l[2]].offset.y
+            + toe.offset.y
+            + toe.end_site.map_or(0.0, |e| e.y))
+    };
+    let ankle_height = -(skeleton.joints[joints.leg[0][3]].offset.y
+        + skeleton.joints[joints.leg[0][3]]
+            .end_site
+            .map_or(0.0, |e| e.y));
+    let hips_height = 0.93 * leg_drop;
+    let arm_length = skeleton.joints[joints.arm[0][1]].offset.length()
+        + skeleton.joints[joints.arm[0][2]].offset.length();
+    let breath_phase = rng.range(0.0, 2.0 * PI);
+
+    let torso: Vec<TorsoFrame> = (0..frames)
+        .map(|f| {
+            let t = f as f32 / FPS as f32;
+            let [l, r] = [feet[0][f], feet[1][f]];
+            let mut xz = (l.xz + r.xz) * 0.5;
+            let mut dip = 0.0;
+            for (me, other) in [(l, r), (r, l)] {
+                if !me.planted {
+                    let bump = (PI * me.swing_phase).sin();
+                    xz += (other.xz - xz) * 0.3 * bump;
+                    dip += 0.012 * bump;
+                }
+            }
+            let twist: f32 = script
+                .punches
+                .iter()
+                .filter(|p| f > p.start && f < p.end)
+                .map(|p| {
+                    let amp = match p.kind {
+                        PunchKind::Jab => 0.12,
+                        PunchKind::Cross => 0.45,
+                        PunchKind::Hook => 0.40,
+                        PunchKind::Uppercut => 0.30,
+                    } * if p.half { 0.5 } else { 1.0 };
+                    -p.hand.sign() * amp * punch_bump(p, f)
+                })
+                .sum();
+            let sway = 0.02 * (t * 0.7 + breath_phase).sin();
+            let mut root = Vec3::new(
+                xz.x + sway,
+                hips_height + 0.004 * (2.0 * PI * 0.25 * t + breath_phase).sin() - dip,
+                xz.y,
+            );
+            let hips_yaw = heading[f] - 0.45;
+            // Lower the hips where a wide stance would over-stretch a leg (98 % of its length).
+            let hips_rot =
+                Quat::from_rotation_y(hips_yaw + 0.4 * twist) * Quat::from_rotation_x(HIPS_LEAN);
+            for (side, foot) in [(Side::Left, l), (Side::Right, r)] {
+                let [up, low, ankle, _] = joints.leg[side.index()];
+                let reach = 0.98
+                    * (skeleton.joints[low].offset.length()
+                        + skeleton.joints[ankle].offset.length());
+                let hip = root + hips_rot * skeleton.joints[up].offset;
+                let target = Vec3::new(foot.xz.x, ankle_height + foot.lift_m, foot.xz.y);
+                let horizontal = Vec2::new(hip.x - target.x, hip.z - target.z).length();
+                let max_drop = (reach * reach - horizontal * horizontal).max(0.0).sqrt();
+                let excess = (hip.y - target.y) - max_drop;
+                if excess > 0.0 {
+                    root.y -= excess;
+                }
+            }
+            TorsoFrame {
+                root,
+                hips_yaw,
+                twist,
+                heading: heading[f],
+            }
+        })
+        .collect();
+
+    let mut poser = Poser {
+        skeleton: &skeleton,
+        rot: vec![Quat::IDENTITY; skeleton.len()],
+        pos: vec![Vec3::ZERO; skeleton.len()],
+    };
+    let pose_torso = |poser: &mut Poser<'_>, tf: &TorsoFrame, jitter: &mut dyn FnMut() -> Quat| {
+        poser.pos[joints.hips] = tf.root;
+        let lean = HIPS_LEAN;
+        poser.place(
+            joints.hips,
+            Quat::from_rotation_y(tf.hips_yaw + 0.4 * tf.twist)
+                * Quat::from_rotation_x(lean)
+                * jitter(),
+        );
+        for (k, &s) in joints.spine.iter().enumerate() {
+            let share = 0.4 + 0.15 * (k + 1) as f32;
+            let q = Quat::from_rotation_y(tf.hips_yaw + 0.2 + share * tf.twist)
+                * Quat::from_rotation_x(lean + 0.03 * k as f32);
+            poser.place(s, q * jitter());
+        }
+        let head = Quat::from_rotation_y(tf.heading - 0.1) * Quat::from_rotation_x(0.15);
+        poser.place(
+            joints.neck,
+            poser.rot[joints.spine[3]].slerp(head, 0.5) * jitter(),
+        );
+        poser.place(joints.head, head * jitter());
+        for c in joints.collar {
+            poser.place(c, poser.rot[joints.spine[3]] * jitter());
+        }
+        for side in Side::BOTH {
+            let a = joints.arm[side.index()][0];
+            let p = skeleton.joints[a].parent.unwrap_or(0);
+            poser.pos[a] = poser.pos[p] + poser.rot[p] * skeleton.joints[a].offset;
+        }
+    };
+    let guard = |poser: &Poser<'_>, side: Side| {
+        let chest = poser.rot[joints.spine[3]];
+        let lead = side == Side::Left;
+        poser.pos[joints.neck]
+            + chest
+                * Vec3::new(
+                    side.sign() * 0.10,
+                    if lead { 0.07 } else { 0.05 },
+                    if lead { 0.26 } else { 0.20 },
+                )
+                * (params.height_m / 1.78)
+    };
+
+    // Pass 1: place every punch target within reach of its shoulder at the apex.
+    let mut no_jitter = || Quat::IDENTITY;
+    for p in &mut script.punches {
+        pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
+        let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+        let h = torso[p.apex].heading;
+        let origin = Vec3::new(torso[p.apex].root.x, 0.0, torso[p.apex].root.z);
+        let desired_xz = heading_to_world(Vec2::new(p.lateral_m, 0.6), h);
+        let desired = origin
+            + Vec3::new(
+                desired_xz.x,
+                p.height_fraction * params.height_m,
+                desired_xz.y,
+            );
+        let dir = (desired - shoulder).normalize_or(Vec3::Z);
+        p.target = shoulder + dir * p.extension * arm_length;
+    }
+
+    // Pass 2: full poses, clean and with artifacts.
+    let art = params.artifacts;
+    let slide: Vec<Vec2> = script
+        .swings
+        .iter()
+        .map(|_| {
+            let a = rng.range(0.0, 2.0 * PI);
+            Vec2::new(a.cos(), a.sin()) * art.foot_slide_m * rng.range(0.5, 1.5)
+        })
+        .collect();
+    let drift_phase = rng.range(0.0, 2.0 * PI);
+    let mut jitter_rng = Rng::new(params.seed.wrapping_mul(31).wrapping_add(7));
+    let mut clips = Vec::new();
+    for with_artifacts in [false, true] {
+        let mut rotations = Vec::with_capacity(frames * skeleton.len());
+        let mut root_positions = Vec::with_capacity(frames);
+        let jitter_rad = art.jitter_deg.to_radians();
+        let mut jitter = || {
+            if with_artifacts && jitter_rad > 0.0 {
+                let v = Vec3::new(
+                    jitter_rng.normal(),
+                    jitter_rng.normal(),
+                    jitter_rng.normal(),
+                ) * jitter_rad;
+                Quat::from_scaled_axis(v)
+            } else {
+                Quat::IDENTITY
+            }
+        };
+        for f in 0..frames {
+            let tf = &torso[f];
+            pose_torso(&mut poser, tf, &mut jitter);
+            for side in Side::BOTH {
+                let i = side.index();
+                let mut wrist = guard(&poser, side);
+                let chest = poser.rot[joints.spine[3]];
+                let mut pole = chest * Vec3::new(side.sign() * 0.5, -1.0, -0.3);
+                for p in script
+                    .punches
+                    .iter()
+                    .filter(|p| p.hand == side && f > p.start && f < p.end)
+                {
+                    let out = f <= p.apex;
+                    let s = if out {
+                        min_jerk((f - p.start) as f32 / (p.apex - p.start) as f32)
+                    } else {
+                        1.0 - min_jerk((f - p.apex) as f32 / (p.end - p.apex) as f32)
+                    };
+                    let arc = (PI * s).sin();
+                    let heading_rot = Quat::from_rotation_y(tf.heading);
+                    let offset = match p.kind {
+                        PunchKind::Hook => heading_rot * Vec3::new(side.sign() * 0.18, 0.04, -0.05),
+                        PunchKind::Uppercut => heading_rot * Vec3::new(0.0, -0.15, -0.02),
+                        _ => Vec3::ZERO,
+                    };
+                    wrist = wrist.lerp(p.target, s) + offset * arc * if out { 1.0 } else { 0.5 };
+                    if p.kind == PunchKind::Hook {
+                        pole =
+                            pole.lerp(chest * Vec3::new(side.sign(), -0.2, 0.0), punch_bump(p, f));
+                    }
+                }
+                poser.two_bone(
+                    joints.arm[i][..3].try_into().unwrap_or([0, 0, 0]),
+                    wrist,
+                    pole,
+                    Vec3::NEG_Y,
+                );
+                let hand = joints.arm[i][2];
+                poser.rot[hand] = poser.rot[joints.arm[i][1]] * jitter();
+            }
+            for side in Side::BOTH {
+                let i = side.index();
+                let state = feet[i][f];
+                let mut xz = state.xz;
+                if with_artifacts && art.foot_slide_m > 0.0 {
+                    xz += slide_offset(&script, &slide, side, f);
+                }
+                let ankle = Vec3::new(xz.x, ankle_height + state.lift_m, xz.y);
+                let foot_rot = Quat::from_rotation_y(state.yaw);
+                let knee_dir = foot_rot * Vec3::new(side.sign() * 0.15, 0.0, 1.0);
+                let [up, low, foot, toe] = joints.leg[i];
+                let hip = up;
+                let parent = skeleton.joints[hip].parent.unwrap_or(0);
+                poser.pos[hip] =
+                    poser.pos[parent] + poser.rot[parent] * skeleton.joints[hip].offset;
+                poser.two_bone([up, low, foot], ankle, knee_dir, Vec3::Z);
+                poser.rot[foot] = foot_rot * jitter();
+                poser.place(toe, poser.rot[foot]);
+            }
+            poser.locals(&mut rotations);
+            let mut root = tf.root;
+            if with_artifacts {
+                root.y += art.root_drift_m
+                    * (2.0 * PI * f as f32 / (FPS as f32 * 37.0) + drift_phase).sin();
+            }
+            root_positions.push(root);
+        }
+        clips.push(Clip {
+            skeleton: skeleton.clone(),
+            frame_time_s: 1.0 / FPS,
+            rotations,
+            root_positions,
+        });
+    }
+    let clip = clips.pop().unwrap_or_else(|| unreachable!());
+    let clean = clips.pop().unwrap_or_else(|| unreachable!());
+    let truth = make_truth(params, &script, &feet, &clean, &roles);
+    Ok(SynthTake {
+        clip,
+        clean,
+        roles,
+        truth,
+    })
+}
+
+/// Horizontal drift of a planted foot (artifact): grows over each contact, and is taken back
+/// during the next swing so landings match the clean take.
+fn slide_offset(script: &Script, slide: &[Vec2], side: Side, f: usize) -> Vec2 {
+    let mine: Vec<(usize, &script::Swing)> = script
+        .swings
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.foot == side)
+        .collect();
+    // The contact span containing f runs from the previous landing to the next lift.
+    let next = mine.iter().position(|(_, s)| f <= s.lift);
+    let (span_start, span_end, k) = match next {
+        Some(n) if n > 0 => (mine[n - 1].1.land, mine[n].1.lift, mine[n].0),
+        Some(n) => (0, mine[n].1.lift, mine[n].0),
+        None => {
+            // After the last lift: in its swing or on the final contact.
+            let (idx, last) = mine.last().copied().unwrap_or((0, &script.swings[0]));
+            if mine.is_empty() {
+                return Vec2::ZERO;
+            }
+            if f < last.land {
+                let tau = (f - last.lift) as f32 / (last.land - last.lift) as f32;
+                return slide[idx] * (1.0 - min_jerk(tau));
+            }
+            return slide[idx] * 0.0;
+        }
+    };
+    if f < span_start {
+        // In the swing before this span: decaying the previous drift.
+        let prev = next.and_then(|n| n.checked_sub(1)).map(|p| mine[p]);
+        if let Some((idx, s)) = prev {
+            let tau = (f.saturating_sub(s.lift)) as f32 / (s.land - s.lift) as f32;
+            return slide[idx] * (1.0 - min_jerk(tau));
+        }
+        return Vec2::ZERO;
+    }
+    let tau = (f - span_start) as f32 / (span_end - span_start).max(1) as f32;
+    slide[k] * tau
+}
+
+fn make_truth(
+    params: &SynthParams,
+    script: &Script,
+    feet: &[Vec<FootState>; 2],
+    clean: &Clip,
+    roles: &RoleTable,
+) -> Truth {
+    let frames = clean.frame_count();
+    let mut pose = Pose::default();
+    let mut wrists: [Vec<Vec3>; 2] = [Vec::with_capacity(frames), Vec::with_capacity(frames)];
+    let mut frames_local = Vec::with_capacity(frames);
+    for f in 0..frames {
+        pose_at(clean, f, &mut pose);
+        for side in Side::BOTH {
+            wrists[side.index()].push(pose.world_positions[roles.joint(side.arm()[2])]);
+        }
+        frames_local.push(local_frame_of(&pose, roles));
+    }
+    let punches = script
+        .punches
+        .iter()
+        .map(|p| {
+            let w = &wrists[p.hand.index()];
+            let peak = (p.start.max(1)..p.end.min(frames - 1))
+                .map(|f| (w[f + 1] - w[f - 1]).length() * FPS as f32 / 2.0)
+                .fold(0.0_f32, f32::max);
+            TruthPunch {
+                hand: p.hand,
+                kind: p.kind,
+                start: p.start,
+                apex: p.apex,
+                end: p.end,
+                target_world: p.target.to_array(),
+                target_local: frames_local[p.apex].point_to_local(p.target).to_array(),
+                peak_wrist_speed_m_s: peak,
+                half: p.half,
+            }
+        })
+        .collect();
+    let steps = script
+        .swings
+        .iter()
+        .map(|s| TruthStep {
+            foot: s.foot,
+            lift: s.lift,
+            land: s.land,
+            displacement_m: (s.to - s.from).to_array(),
+            direction: s.direction,
+        })
+        .collect();
+    let contacts = TruthContacts {
+        labels: [
+            "LeftFoot_Heel",
+            "LeftFoot_Toe",
+            "RightFoot_Heel",
+            "RightFoot_Toe",
+        ]
+        .map(str::to_owned),
+        frames: [0, 0, 1, 1].map(|foot: usize| {
+            feet[foot]
+                .iter()
+                .map(|s| if s.planted { '1' } else { '0' })
+                .collect()
+        }),
+    };
+    Truth {
+        version: truth::TRUTH_VERSION,
+        fps: FPS,
+        frames,
+        seed: params.seed,
+        height_m: params.height_m,
+        artifacts: params.artifacts,
+        punches,
+        steps,
+        contacts,
+    }
+}
+
+/// The BVH text of a clip in centimetres, as Xsens exports it.
+#[must_use]
+pub fn xsens_bvh(clip: &Clip) -> String {
+    let mut cm = clip.clone();
+    crate::normalize::scale_clip(&mut cm, 100.0);
+    bvh_string(&cm)
+}
+
+/// Path of the truth file beside a take: `take.bvh` -> `take.truth.json`.
+#[must_use]
+pub fn truth_path(take: &Path) -> PathBuf {
+    take.with_extension("truth.json")
+}
+
+/// Writes the take (BVH, cm) and its truth file atomically; with `clean`, also
+/// `NAME.clean.bvh`. Returns the paths written.
+pub fn write_take(take: &SynthTake, path: &Path, clean: bool) -> io::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    crate::atomic::write_atomic(path, xsens_bvh(&take.clip).as_bytes())?;
+    written.push(path.to_owned());
+    let truth = serde_json::to_vec_pretty(&take.truth).map_err(io::Error::other)?;
+    let tp = truth_path(path);
+    crate::atomic::write_atomic(&tp, &truth)?;
+    written.push(tp);
+    if clean {
+        let cp = path.with_extension("clean.bvh");
+        crate::atomic::write_atomic(&cp, xsens_bvh(&take.clean).as_bytes())?;
+        written.push(cp);
+    }
+    Ok(written)
+}

@@ -1,0 +1,118 @@
+//! The ground truth written beside every synthesized take (`FILE.truth.json`).
+
+use serde::{Deserialize, Serialize};
+
+use super::params::ArtifactParams;
+use crate::side::Side;
+
+/// The four punch kinds the synthesizer throws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PunchKind {
+    /// Straight lead-hand punch.
+    Jab,
+    /// Straight rear-hand punch.
+    Cross,
+    /// Horizontal arc, elbow up.
+    Hook,
+    /// Rising punch from below.
+    Uppercut,
+}
+
+/// Direction class of a step in character-local space.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepDirection {
+    /// Towards +Z.
+    Forward,
+    /// Towards -Z.
+    Back,
+    /// Towards +X.
+    Left,
+    /// Towards -X.
+    Right,
+    /// A turn about the other foot.
+    Pivot,
+}
+
+/// One punch as scripted.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthPunch {
+    /// Punching hand.
+    pub hand: Side,
+    /// Kind of punch.
+    pub kind: PunchKind,
+    /// First frame of the outward motion.
+    pub start: usize,
+    /// Frame the wrist reaches the target.
+    pub apex: usize,
+    /// Frame the wrist is back in guard.
+    pub end: usize,
+    /// Target, world metres.
+    pub target_world: [f32; 3],
+    /// Target in the character-local frame of the apex frame, metres.
+    pub target_local: [f32; 3],
+    /// Peak wrist speed during the punch in the clean take, m/s.
+    pub peak_wrist_speed_m_s: f32,
+    /// A too-slow half punch (the keep-or-drop dilemma).
+    pub half: bool,
+}
+
+/// One foot leaving the floor and landing.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthStep {
+    /// Stepping foot.
+    pub foot: Side,
+    /// Last frame in contact before the swing.
+    pub lift: usize,
+    /// First frame in contact after the swing.
+    pub land: usize,
+    /// Horizontal displacement of the ankle, world metres (x, z).
+    pub displacement_m: [f32; 2],
+    /// Direction class in the character-local frame at lift.
+    pub direction: StepDirection,
+}
+
+/// Per-frame contacts of the four foot effectors, one string per effector with one
+/// character per frame (`1` planted, `0` not): compact, and still readable frame by frame.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthContacts {
+    /// Effector names, in the order of `frames`.
+    pub labels: [String; 4],
+    /// Per effector, `frames` characters of `0`/`1`.
+    pub frames: [String; 4],
+}
+
+impl TruthContacts {
+    /// Whether `effector` (index into `labels`) is planted at `frame`.
+    #[must_use]
+    pub fn planted(&self, effector: usize, frame: usize) -> bool {
+        self.frames[effector].as_bytes().get(frame) == Some(&b'1')
+    }
+}
+
+/// Everything known about a synthesized take.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Schema version of this file.
+    pub version: u32,
+    /// Frame rate, Hz.
+    pub fps: f64,
+    /// Frames in the take.
+    pub frames: usize,
+    /// Seed it was made from.
+    pub seed: u64,
+    /// Boxer height, metres.
+    pub height_m: f32,
+    /// Artifacts of the take this truth sits beside.
+    pub artifacts: ArtifactParams,
+    /// Every punch, in start order.
+    pub punches: Vec<TruthPunch>,
+    /// Every foot swing, in lift order.
+    pub steps: Vec<TruthStep>,
+    /// Per-frame foot contacts (heel = ankle, toe) of each foot.
+    pub contacts: TruthContacts,
+}
+
+/// Current schema version of truth files.
+pub const TRUTH_VERSION: u32 = 1;
