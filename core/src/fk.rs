@@ -56,14 +56,22 @@ pub fn pose_from_locals(clip: &Clip, locals: &[Quat], root_position: Vec3, out: 
 /// (`positions[frame * joints + joint]`).
 #[must_use]
 pub fn world_positions(clip: &Clip) -> Vec<Vec3> {
+    world_transforms(clip).1
+}
+
+/// World rotations and positions of every joint on every frame, frame-major.
+#[must_use]
+pub fn world_transforms(clip: &Clip) -> (Vec<Quat>, Vec<Vec3>) {
     let n = clip.joint_count();
-    let mut out = Vec::with_capacity(clip.frame_count() * n);
+    let mut rotations = Vec::with_capacity(clip.frame_count() * n);
+    let mut positions = Vec::with_capacity(clip.frame_count() * n);
     let mut pose = Pose::default();
     for f in 0..clip.frame_count() {
         pose_at(clip, f, &mut pose);
-        out.extend_from_slice(&pose.world_positions);
+        rotations.extend_from_slice(&pose.world_rotations);
+        positions.extend_from_slice(&pose.world_positions);
     }
-    out
+    (rotations, positions)
 }
 
 /// The rest pose (identity rotations, root at the origin).

@@ -6,15 +6,20 @@
 //! world positions for every later step; [`local_frame`] gives the character-local frame all
 //! features live in, and [`ik`] the two-bone solver. [`synth`] makes procedural sparring takes
 //! with ground truth (the shipped sample data), written atomically ([`atomic`]).
+//! [`contacts`] finds planted feet, [`cleanup`] pins them (IK) and fixes root drift, and
+//! [`metrics`] measures foot skating before and after.
 
 pub mod atomic;
 pub mod capture;
+pub mod cleanup;
 pub mod clip;
+pub mod contacts;
 pub mod error;
 pub mod fk;
 pub mod ik;
 pub mod io;
 pub mod local_frame;
+pub mod metrics;
 pub mod normalize;
 pub mod roles;
 pub mod side;

@@ -1,5 +1,6 @@
 //! Command-line interface: argument definitions and dispatch to one module per sub-command.
 
+mod clean;
 mod inspect;
 mod synth;
 
@@ -22,6 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Load capture files and report format, joints, roles, frames, units and warnings.
     Inspect(inspect::InspectArgs),
+    /// Detect foot contacts, pin planted feet and fix root drift; report foot skating.
+    Clean(clean::CleanArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -31,6 +34,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Synth(args)) => synth::run(&args),
+        Some(Command::Clean(args)) => clean::run(&args),
         None => {
             eprintln!(
                 "The workstation GUI is not built yet. Inspect a capture instead:\n  ringside inspect {}",

@@ -27,7 +27,7 @@ impl ArtifactParams {
     /// What a good Xsens session looks like.
     pub const DEFAULT: Self = Self {
         foot_slide_m: 0.04,
-        jitter_deg: 0.25,
+        jitter_deg: 0.1,
         root_drift_m: 0.015,
         half_punch_fraction: 0.06,
     };

@@ -1,0 +1,104 @@
+//! `ringside clean`: detect foot contacts, pin planted feet, fix root drift; report foot
+//! skating before and after, and write the cleaned take.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::Args;
+use ringside_core::cleanup::{CleanupParams, clean};
+use ringside_core::synth::xsens_bvh;
+use ringside_core::{LoadOptions, load_capture};
+use serde_json::json;
+
+/// Arguments of `ringside clean`.
+#[derive(Debug, Args)]
+pub struct CleanArgs {
+    /// The capture to clean (.bvh or .mvnx); it is never modified.
+    pub input: PathBuf,
+    /// Where to write the cleaned take (BVH, centimetres, 60 Hz).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Cleanup parameters as JSON (any subset of the fields; the rest keep their defaults).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `ringside clean`.
+pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
+    let params: CleanupParams = match &args.params {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?
+        }
+        None => CleanupParams::default(),
+    };
+    let capture = load_capture(&args.input, &LoadOptions::default())?;
+    let result = clean(&capture.clip, &capture.roles, &params)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    if let Some(out) = &args.out {
+        if out == &args.input {
+            anyhow::bail!(
+                "--out {} would overwrite the source capture; choose another file",
+                out.display()
+            );
+        }
+        ringside_core::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
+            .with_context(|| format!("writing {}", out.display()))?;
+    }
+    let c = &result.contacts;
+    if args.json {
+        let spans: Vec<_> = (0..c.labels.len())
+            .map(|e| json!({ "effector": c.labels[e], "spans": c.spans(e).iter().map(|s| [s.start, s.end]).collect::<Vec<_>>() }))
+            .collect();
+        let report = json!({
+            "file": args.input.display().to_string(),
+            "frames": result.clip.frame_count(),
+            "contacts": spans,
+            "before": result.before,
+            "after": result.after,
+            "written": args.out.as_ref().map(|p| p.display().to_string()),
+        });
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{}: {} frames",
+        args.input.display(),
+        result.clip.frame_count()
+    );
+    for e in 0..c.labels.len() {
+        let spans = c.spans(e);
+        let planted: usize = spans.iter().map(|s| s.end - s.start).sum();
+        let shown: Vec<String> = spans
+            .iter()
+            .take(8)
+            .map(|s| format!("{}-{}", s.start, s.end - 1))
+            .collect();
+        println!(
+            "  {:<15} {:>4} spans, {:>5.1} % planted: {}{}",
+            c.labels[e],
+            spans.len(),
+            100.0 * planted as f64 / c.frame_count().max(1) as f64,
+            shown.join(" "),
+            if spans.len() > 8 { " ..." } else { "" }
+        );
+    }
+    println!(
+        "  FSE      {:.4} cm -> {:.4} cm",
+        result.before.fse_cm, result.after.fse_cm
+    );
+    println!(
+        "  sliding  {:.4} m/s -> {:.4} m/s (planted feet)",
+        result.before.sliding_m_s, result.after.sliding_m_s
+    );
+    if let Some(out) = &args.out {
+        println!("wrote {}", out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
