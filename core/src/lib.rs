@@ -7,8 +7,10 @@
 //! features live in, and [`ik`] the two-bone solver. [`synth`] makes procedural sparring takes
 //! with ground truth (the shipped sample data), written atomically ([`atomic`]).
 //! [`contacts`] finds planted feet, [`cleanup`] pins them (IK) and fixes root drift, and
-//! [`metrics`] measures foot skating before and after.
+//! [`metrics`] measures foot skating before and after. [`annotate`] labels punches and steps
+//! (auto and manual, undoable), and [`take`] keeps everything done to a capture beside it.
 
+pub mod annotate;
 pub mod atomic;
 pub mod capture;
 pub mod cleanup;
@@ -25,6 +27,7 @@ pub mod roles;
 pub mod side;
 pub mod skeleton;
 pub mod synth;
+pub mod take;
 
 pub use capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
 pub use clip::Clip;

@@ -247,6 +247,6 @@ fn the_shipped_sample_is_what_its_command_makes() {
     assert_eq!(truth, take.truth);
     assert_eq!(
         (truth.frames, truth.punches.len(), truth.steps.len()),
-        (7200, 95, 98)
+        (7200, 108, 80)
     );
 }

@@ -1,5 +1,6 @@
 //! Command-line interface: argument definitions and dispatch to one module per sub-command.
 
+mod annotate;
 mod clean;
 mod inspect;
 mod synth;
@@ -25,6 +26,8 @@ pub enum Command {
     Inspect(inspect::InspectArgs),
     /// Detect foot contacts, pin planted feet and fix root drift; report foot skating.
     Clean(clean::CleanArgs),
+    /// Label punches and steps, print them with statistics, save the take file.
+    Annotate(annotate::AnnotateArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -35,6 +38,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Inspect(args)) => inspect::run(&args),
         Some(Command::Synth(args)) => synth::run(&args),
         Some(Command::Clean(args)) => clean::run(&args),
+        Some(Command::Annotate(args)) => annotate::run(&args),
         None => {
             eprintln!(
                 "The workstation GUI is not built yet. Inspect a capture instead:\n  ringside inspect {}",

@@ -99,7 +99,9 @@ struct Planner<'a> {
 impl Planner<'_> {
     fn punch(&mut self, hand: Side, kind: PunchKind, start: usize) -> Option<usize> {
         let start = start.max(self.hand_free[hand.index()]);
-        let half = self.rng.chance(self.half_fraction);
+        // Half punches are slow straight punches (the real keep-or-drop case).
+        let straight = matches!(kind, PunchKind::Jab | PunchKind::Cross);
+        let half = straight && self.rng.chance(self.half_fraction * 1.5);
         let (base, spread) = match kind {
             PunchKind::Jab => (22.0, 4.0),
             PunchKind::Cross => (26.0, 4.0),
@@ -108,7 +110,7 @@ impl Planner<'_> {
         };
         let mut duration = self.rng.range(base - spread, base + spread);
         if half {
-            duration *= 1.45;
+            duration *= 1.9;
         }
         let duration = (duration.round() as usize).clamp(15, 45);
         let end = start + duration;
@@ -133,7 +135,7 @@ impl Planner<'_> {
             PunchKind::Uppercut => self.rng.range(0.68, 0.78),
         };
         if half {
-            extension *= 0.82;
+            extension *= 0.8;
         }
         self.script.punches.push(PunchPlan {
             hand,

@@ -1,0 +1,134 @@
+//! `ringside annotate`: label punches and steps, print them with statistics, and save the
+//! take file (keeping every manual label already in it).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::Args;
+use ringside_core::annotate::{
+    AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all, label_stats,
+};
+use ringside_core::cleanup::clean;
+use ringside_core::take::{Fingerprint, TakeFile, load_take, save_take, take_path};
+use ringside_core::{LoadOptions, load_capture};
+use serde_json::json;
+
+/// Arguments of `ringside annotate`.
+#[derive(Debug, Args)]
+pub struct AnnotateArgs {
+    /// The capture (.bvh or .mvnx); it is never modified.
+    pub input: PathBuf,
+    /// Annotation thresholds as JSON (any subset of `AnnotationParams`); default: the take
+    /// file's, else the built-in defaults.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Take file to read and write; default `INPUT.ringside.json` beside the capture.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `ringside annotate`.
+pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
+    let bytes =
+        std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    let capture = load_capture(&args.input, &LoadOptions::default())?;
+    let fingerprint = Fingerprint::of(&args.input, &bytes, capture.clip.frame_count());
+    let take_file = args.out.clone().unwrap_or_else(|| take_path(&args.input));
+    let mut take = if take_file.exists() {
+        let take = load_take(&take_file)?;
+        if let Some(message) = take.capture.mismatch(&fingerprint) {
+            eprintln!("warning: {}: {message}", take_file.display());
+        }
+        take
+    } else {
+        TakeFile::new(fingerprint.clone())
+    };
+    if let Some(path) = &args.params {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        take.annotation = serde_json::from_str::<AnnotationParams>(&text)
+            .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
+    }
+    let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
+        .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+    let clip = if take.cleanup_enabled {
+        &cleaned.clip
+    } else {
+        &capture.clip
+    };
+    let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
+    let auto = detect_all(&input, &cleaned.contacts, &take.annotation)
+        .map_err(|e| anyhow::anyhow!("annotation: {e}"))?;
+    let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
+    labels
+        .apply(Edit::ReplaceAuto(auto))
+        .map_err(|e| anyhow::anyhow!(e))?;
+    take.labels = labels.labels().to_vec();
+    take.capture = fingerprint;
+    let stats = label_stats(&take.labels);
+    let saved = save_take(&take_file, &take);
+
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "file": args.input.display().to_string(),
+                "take_file": take_file.display().to_string(),
+                "saved": saved.is_ok(),
+                "labels": take.labels,
+                "stats": stats,
+            }))?
+        );
+    } else {
+        println!(
+            "{:<11} {:>6} {:>6} {:>6} {:>7} {:>9}  {:<8} target (local, m)",
+            "track", "start", "apex", "end", "frames", "speed m/s", "origin"
+        );
+        for l in &take.labels {
+            let target = l
+                .target_local
+                .map(|t| format!("{:+.2} {:+.2} {:+.2}", t[0], t[1], t[2]))
+                .unwrap_or_default();
+            let extra = l.step_direction.map_or(target, |d| format!("{d:?}"));
+            println!(
+                "{:<11} {:>6} {:>6} {:>6} {:>7} {:>9.2}  {:<8} {extra}",
+                format!("{:?}", l.track),
+                l.start,
+                l.apex,
+                l.end,
+                l.duration_frames(),
+                l.peak_speed_m_s,
+                format!("{:?}", l.origin).to_lowercase()
+            );
+        }
+        println!(
+            "punches: left {} (mean {:.1} frames), right {} (mean {:.1} frames); steps: left {}, right {} (mean {:.1} frames)",
+            stats.punches[0],
+            stats.mean_punch_frames[0],
+            stats.punches[1],
+            stats.mean_punch_frames[1],
+            stats.steps[0],
+            stats.steps[1],
+            stats.mean_step_frames
+        );
+        println!(
+            "(reference, real boxing: 451 punches in 10 min, mean 27 frames; steps mean 20 frames)"
+        );
+    }
+    match saved {
+        Ok(()) => {
+            if !args.json {
+                println!("saved {}", take_file.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            eprintln!("error: the take file was not saved: {e}");
+            Ok(ExitCode::FAILURE)
+        }
+    }
+}

@@ -1,0 +1,303 @@
+//! The detectors: punches from the wrist's motion relative to the shoulder in the
+//! character-local frame, steps from the heel contact track.
+
+use glam::Vec3;
+
+use super::label::{Label, Origin, Track};
+use super::params::{AnnotationParams, PunchParams, StepParams};
+use crate::clip::Clip;
+use crate::contacts::ContactTrack;
+use crate::fk::world_positions;
+use crate::local_frame::{LocalFrame, local_frames};
+use crate::roles::RoleTable;
+use crate::side::Side;
+use crate::synth::StepDirection;
+
+/// Per-hand signals the punch detector works on (also drawn by the GUI).
+#[derive(Clone, Debug, Default)]
+pub struct ArmSignals {
+    /// Shoulder-to-wrist distance over arm length, per frame.
+    pub extension: Vec<f32>,
+    /// Speed of the wrist relative to the shoulder in the character-local frame, m/s.
+    pub speed_m_s: Vec<f32>,
+    /// Wrist in world space, per frame.
+    pub wrist_world: Vec<Vec3>,
+}
+
+/// Everything annotation derives from a clip before thresholds apply; computed once, so
+/// re-annotating with new thresholds (a slider moving) only re-runs the cheap part.
+#[derive(Clone, Debug, Default)]
+pub struct AnnotationInput {
+    /// Local frame per frame.
+    pub frames: Vec<LocalFrame>,
+    /// Left and right arm signals.
+    pub arms: [ArmSignals; 2],
+    /// Heel (ankle) position per foot per frame, world.
+    pub heels: [Vec<Vec3>; 2],
+    /// Seconds per frame.
+    pub frame_time_s: f64,
+}
+
+impl AnnotationInput {
+    /// Computes the signals of a clip.
+    #[must_use]
+    pub fn new(clip: &Clip, roles: &RoleTable, params: &AnnotationParams) -> Self {
+        let positions = world_positions(clip);
+        let n = clip.joint_count();
+        let frames = local_frames(clip, roles, params.facing_smoothing_frames);
+        let count = clip.frame_count();
+        let window = params.punch.speed_window_frames.max(1);
+        let arms = Side::BOTH.map(|side| {
+            let [upper, fore, hand] = side.arm().map(|r| roles.joint(r));
+            let length = clip.skeleton.joints[fore].offset.length()
+                + clip.skeleton.joints[hand].offset.length();
+            let relative: Vec<Vec3> = (0..count)
+                .map(|f| {
+                    frames[f].vector_to_local(positions[f * n + hand] - positions[f * n + upper])
+                })
+                .collect();
+            let extension = relative
+                .iter()
+                .map(|r| r.length() / length.max(1e-6))
+                .collect();
+            let speed_m_s = (0..count)
+                .map(|f| {
+                    let a = f.saturating_sub(window);
+                    let b = (f + window).min(count.saturating_sub(1));
+                    if b <= a {
+                        0.0
+                    } else {
+                        (relative[b] - relative[a]).length()
+                            / ((b - a) as f64 * clip.frame_time_s) as f32
+                    }
+                })
+                .collect();
+            let wrist_world = (0..count).map(|f| positions[f * n + hand]).collect();
+            ArmSignals {
+                extension,
+                speed_m_s,
+                wrist_world,
+            }
+        });
+        let heels = Side::BOTH.map(|side| {
+            let ankle = roles.joint(side.leg()[2]);
+            (0..count).map(|f| positions[f * n + ankle]).collect()
+        });
+        Self {
+            frames,
+            arms,
+            heels,
+            frame_time_s: clip.frame_time_s,
+        }
+    }
+}
+
+/// Frames either side of the extension peak searched for the slowest frame (the apex).
+const APEX_SEARCH_FRAMES: usize = 4;
+
+/// A punch whose peak speed is low settles at this fraction of its peak instead.
+const SLOW_SETTLE_FRACTION: f32 = 0.3;
+
+/// Start and end of the punch around `apex`: back (and forward) down into the apex's speed
+/// dip and through its slow frames, then through the outward (return) motion to where the
+/// wrist's speed falls under `settle`.
+fn punch_bounds(v: &[f32], ext: &[f32], apex: usize, settle: f32, limit: usize) -> (usize, usize) {
+    let n = v.len();
+    // Walk one way until the wrist settles; repeat while the arm is still more than half
+    // way out from its guard extension (a slow punch can pause on its way).
+    let guard = ext[apex.saturating_sub(limit)..(apex + limit).min(n)]
+        .iter()
+        .copied()
+        .fold(f32::INFINITY, f32::min);
+    let half_way = 0.5 * (ext[apex] + guard);
+    let walk = |forward: bool| {
+        let mut f = apex;
+        let step = |f: usize| if forward { f + 1 } else { f - 1 };
+        let can = |f: usize| {
+            if forward {
+                f + 1 < n && f - apex < limit
+            } else {
+                f > 0 && apex - f < limit
+            }
+        };
+        loop {
+            while can(f) && (v[step(f)] <= v[f] || v[f] < settle) {
+                f = step(f);
+            }
+            while can(f) && v[f] >= settle {
+                f = step(f);
+            }
+            let still_out = ext[f] > half_way;
+            if !(still_out && can(f)) {
+                return f;
+            }
+            f = step(f);
+        }
+    };
+    (walk(false), walk(true))
+}
+
+/// Punches of one hand.
+#[must_use]
+pub fn detect_punches(input: &AnnotationInput, hand: Side, params: &PunchParams) -> Vec<Label> {
+    let arm = &input.arms[hand.index()];
+    let ext = &arm.extension;
+    let v = &arm.speed_m_s;
+    let n = ext.len();
+    let mut out: Vec<Label> = Vec::new();
+    if n < 3 {
+        return out;
+    }
+    let mut f = 1;
+    while f + 1 < n {
+        // Apex candidates: local maxima of extension above the threshold.
+        let is_peak =
+            ext[f] >= params.extension_threshold && ext[f] >= ext[f - 1] && ext[f] > ext[f + 1];
+        if !is_peak {
+            f += 1;
+            continue;
+        }
+        let peak = f;
+        let apex = peak;
+        let (mut s, mut e) = punch_bounds(
+            v,
+            ext,
+            apex,
+            params.settle_speed_m_s,
+            params.max_duration_frames,
+        );
+        // A slow punch settles relative to its own speed.
+        let peak_speed = v[s..=e].iter().copied().fold(0.0_f32, f32::max);
+        if peak_speed * SLOW_SETTLE_FRACTION < params.settle_speed_m_s {
+            (s, e) = punch_bounds(
+                v,
+                ext,
+                apex,
+                peak_speed * SLOW_SETTLE_FRACTION,
+                params.max_duration_frames,
+            );
+        }
+        // The wrist stops at its target: the apex is the frame near the extension peak where
+        // the wrist is slowest in world space (extension plateaus there, and keeps growing
+        // when the body moves on after the hit).
+        let w = &arm.wrist_world;
+        let world_speed = |f: usize| (w[(f + 1).min(n - 1)] - w[f.saturating_sub(1)]).length();
+        let near =
+            apex.saturating_sub(APEX_SEARCH_FRAMES).max(s)..=(apex + APEX_SEARCH_FRAMES).min(e);
+        let apex = near
+            .min_by(|a, b| world_speed(*a).total_cmp(&world_speed(*b)))
+            .unwrap_or(apex);
+        let peak_out = v[s..=apex].iter().copied().fold(0.0_f32, f32::max);
+        let duration = e - s + 1;
+        let gain = ext[apex] - ext[s].min(ext[e]);
+        let fast_enough = peak_out >= params.lowest_speed();
+        let shaped = duration >= params.min_duration_frames
+            && duration <= params.max_duration_frames
+            && gain >= params.extension_gain;
+        let clear_of_previous = out
+            .last()
+            .is_none_or(|p| s >= p.end + params.min_gap_frames);
+        if fast_enough && shaped && clear_of_previous {
+            let frame = &input.frames[apex];
+            let target = arm.wrist_world[apex];
+            let speed_score = (peak_out / params.speed_threshold_m_s).min(1.0);
+            let ext_score = ((ext[apex] - params.extension_threshold) / 0.2 + 0.5).clamp(0.0, 1.0);
+            out.push(Label {
+                id: 0,
+                track: Track::punch(hand),
+                start: s,
+                end: e,
+                apex,
+                target_local: Some(frame.point_to_local(target).to_array()),
+                target_world: Some(target.to_array()),
+                punch_kind: None,
+                step_direction: None,
+                displacement_m: None,
+                peak_speed_m_s: peak_out,
+                confidence: speed_score * ext_score,
+                origin: Origin::Auto,
+            });
+            f = e.max(peak + 1);
+        } else {
+            f = peak + 1;
+        }
+    }
+    out
+}
+
+/// Steps of one foot from its heel contact spans.
+#[must_use]
+pub fn detect_steps(
+    input: &AnnotationInput,
+    contacts: &ContactTrack,
+    foot: Side,
+    params: &StepParams,
+) -> Vec<Label> {
+    let heel = 2 * foot.index();
+    let spans = contacts.spans(heel);
+    let track = &input.heels[foot.index()];
+    let mut out = Vec::new();
+    for pair in spans.windows(2) {
+        let lift = pair[0].end - 1;
+        let land = pair[1].start;
+        let swing = land - lift - 1;
+        if swing < params.min_duration_frames || swing > params.max_duration_frames {
+            continue;
+        }
+        let d = track[land] - track[lift];
+        let horizontal = Vec3::new(d.x, 0.0, d.z);
+        if horizontal.length() < params.min_displacement_m {
+            continue;
+        }
+        let turn = (input.frames[land].yaw - input.frames[lift].yaw + std::f32::consts::PI)
+            .rem_euclid(std::f32::consts::TAU)
+            - std::f32::consts::PI;
+        let local = input.frames[lift].vector_to_local(horizontal);
+        let direction = if turn.abs() > params.pivot_angle_deg.to_radians() {
+            StepDirection::Pivot
+        } else if local.z.abs() >= local.x.abs() {
+            if local.z > 0.0 {
+                StepDirection::Forward
+            } else {
+                StepDirection::Back
+            }
+        } else if local.x > 0.0 {
+            StepDirection::Left
+        } else {
+            StepDirection::Right
+        };
+        out.push(Label {
+            id: 0,
+            track: Track::step(foot),
+            start: lift,
+            end: land,
+            apex: usize::midpoint(lift, land),
+            target_local: None,
+            target_world: None,
+            punch_kind: None,
+            step_direction: Some(direction),
+            displacement_m: Some([horizontal.x, horizontal.z]),
+            peak_speed_m_s: 0.0,
+            confidence: 1.0,
+            origin: Origin::Auto,
+        });
+    }
+    out
+}
+
+/// All auto labels of a clip (ids 0; the label set numbers them).
+pub fn detect_all(
+    input: &AnnotationInput,
+    contacts: &ContactTrack,
+    params: &AnnotationParams,
+) -> Result<Vec<Label>, String> {
+    params.validate()?;
+    let mut labels = Vec::new();
+    for side in Side::BOTH {
+        labels.extend(detect_punches(input, side, &params.punch));
+    }
+    for side in Side::BOTH {
+        labels.extend(detect_steps(input, contacts, side, &params.step));
+    }
+    Ok(labels)
+}

@@ -1,0 +1,411 @@
+//! The label set and its edits: every edit is a command that yields its own inverse, so
+//! any sequence can be undone and redone exactly. Editing an auto label makes it manual.
+
+use serde::{Deserialize, Serialize};
+
+use super::label::{Label, Origin, Track};
+use crate::synth::PunchKind;
+
+/// An edit a user (or re-annotation) makes.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Edit {
+    /// Add a label (its id is assigned).
+    Add(Label),
+    /// Delete a label.
+    Delete(u64),
+    /// Move the start and end frames.
+    SetRange {
+        /// Label.
+        id: u64,
+        /// New first frame.
+        start: usize,
+        /// New last frame.
+        end: usize,
+    },
+    /// Move the apex.
+    SetApex {
+        /// Label.
+        id: u64,
+        /// New apex frame.
+        apex: usize,
+    },
+    /// Set the punch target.
+    SetTarget {
+        /// Label.
+        id: u64,
+        /// Local target.
+        local: [f32; 3],
+        /// World target.
+        world: [f32; 3],
+    },
+    /// Set the punch kind.
+    SetPunchKind {
+        /// Label.
+        id: u64,
+        /// Kind, or none.
+        kind: Option<PunchKind>,
+    },
+    /// Move a label to another track (change hand or foot).
+    SetTrack {
+        /// Label.
+        id: u64,
+        /// New track.
+        track: Track,
+    },
+    /// Split a label in two at `at` (the second part starts there).
+    Split {
+        /// Label.
+        id: u64,
+        /// First frame of the second part.
+        at: usize,
+    },
+    /// Merge two labels of one track into the first.
+    Merge {
+        /// Kept label.
+        first: u64,
+        /// Absorbed label.
+        second: u64,
+    },
+    /// Replace every auto label with these (re-annotation); manual labels stay, and new
+    /// auto labels that overlap a manual one on its track are dropped.
+    ReplaceAuto(Vec<Label>),
+}
+
+/// A change of the label set: labels removed (by id) and labels inserted.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Patch {
+    /// Labels before the change (removed by it).
+    pub removed: Vec<Label>,
+    /// Labels after the change (inserted by it).
+    pub inserted: Vec<Label>,
+}
+
+impl Patch {
+    /// The patch that undoes this one.
+    #[must_use]
+    pub fn inverse(&self) -> Self {
+        Self {
+            removed: self.inserted.clone(),
+            inserted: self.removed.clone(),
+        }
+    }
+}
+
+/// The labels of a take, kept sorted by (track, start, id), with undo and redo.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LabelSet {
+    labels: Vec<Label>,
+    next_id: u64,
+    #[serde(skip)]
+    undo: Vec<Patch>,
+    #[serde(skip)]
+    redo: Vec<Patch>,
+}
+
+impl LabelSet {
+    /// A set holding `labels` (ids are renumbered where 0 or repeated).
+    #[must_use]
+    pub fn from_labels(labels: Vec<Label>) -> Self {
+        let mut set = Self::default();
+        let mut seen = std::collections::HashSet::new();
+        for l in &labels {
+            set.next_id = set.next_id.max(l.id + 1);
+        }
+        for mut l in labels {
+            if l.id == 0 || !seen.insert(l.id) {
+                set.next_id += 1;
+                l.id = set.next_id;
+                seen.insert(l.id);
+            }
+            set.labels.push(l);
+        }
+        set.next_id += 1;
+        set.sort();
+        set
+    }
+
+    fn sort(&mut self) {
+        self.labels.sort_by_key(|l| (l.track, l.start, l.id));
+    }
+
+    /// All labels, sorted by track then start.
+    #[must_use]
+    pub fn labels(&self) -> &[Label] {
+        &self.labels
+    }
+
+    /// One label by id.
+    #[must_use]
+    pub fn get(&self, id: u64) -> Option<&Label> {
+        self.labels.iter().find(|l| l.id == id)
+    }
+
+    /// Labels of one track, in start order.
+    pub fn track(&self, track: Track) -> impl Iterator<Item = &Label> {
+        self.labels.iter().filter(move |l| l.track == track)
+    }
+
+    /// True when there is something to undo.
+    #[must_use]
+    pub fn can_undo(&self) -> bool {
+        !self.undo.is_empty()
+    }
+
+    /// True when there is something to redo.
+    #[must_use]
+    pub fn can_redo(&self) -> bool {
+        !self.redo.is_empty()
+    }
+
+    fn fresh_id(&mut self) -> u64 {
+        let id = self.next_id.max(1);
+        self.next_id = id + 1;
+        id
+    }
+
+    fn find(&self, id: u64) -> Result<&Label, String> {
+        self.get(id).ok_or_else(|| format!("no label with id {id}"))
+    }
+
+    /// Applies an edit and records it for undo; returns the id of the label it created or
+    /// changed (for selection), if one.
+    pub fn apply(&mut self, edit: Edit) -> Result<Option<u64>, String> {
+        let (patch, focus) = self.patch_for(edit)?;
+        self.apply_patch(&patch);
+        self.undo.push(patch);
+        self.redo.clear();
+        Ok(focus)
+    }
+
+    /// Undoes the last edit; false when there is none.
+    pub fn undo(&mut self) -> bool {
+        let Some(patch) = self.undo.pop() else {
+            return false;
+        };
+        self.apply_patch(&patch.inverse());
+        self.redo.push(patch);
+        true
+    }
+
+    /// Redoes the last undone edit; false when there is none.
+    pub fn redo(&mut self) -> bool {
+        let Some(patch) = self.redo.pop() else {
+            return false;
+        };
+        self.apply_patch(&patch);
+        self.undo.push(patch);
+        true
+    }
+
+    fn apply_patch(&mut self, patch: &Patch) {
+        let removed: std::collections::HashSet<u64> = patch.removed.iter().map(|l| l.id).collect();
+        self.labels.retain(|l| !removed.contains(&l.id));
+        self.labels.extend(patch.inserted.iter().cloned());
+        for l in &patch.inserted {
+            self.next_id = self.next_id.max(l.id + 1);
+        }
+        self.sort();
+    }
+
+    /// A corrected label: manual, full confidence.
+    fn corrected(label: &Label) -> Label {
+        Label {
+            origin: Origin::Manual,
+            confidence: 1.0,
+            ..label.clone()
+        }
+    }
+
+    fn patch_for(&mut self, edit: Edit) -> Result<(Patch, Option<u64>), String> {
+        let one = |old: &Label, new: Label| Patch {
+            removed: vec![old.clone()],
+            inserted: vec![new],
+        };
+        Ok(match edit {
+            Edit::Add(mut label) => {
+                check_range(label.start, label.end, label.apex)?;
+                label.id = self.fresh_id();
+                let id = label.id;
+                (
+                    Patch {
+                        removed: vec![],
+                        inserted: vec![label],
+                    },
+                    Some(id),
+                )
+            }
+            Edit::Delete(id) => (
+                Patch {
+                    removed: vec![self.find(id)?.clone()],
+                    inserted: vec![],
+                },
+                None,
+            ),
+            Edit::SetRange { id, start, end } => {
+                let old = self.find(id)?;
+                let apex = old.apex.clamp(start.min(end), end.max(start));
+                check_range(start, end, apex)?;
+                (
+                    one(
+                        old,
+                        Label {
+                            start,
+                            end,
+                            apex,
+                            ..Self::corrected(old)
+                        },
+                    ),
+                    Some(id),
+                )
+            }
+            Edit::SetApex { id, apex } => {
+                let old = self.find(id)?;
+                check_range(old.start, old.end, apex)?;
+                (
+                    one(
+                        old,
+                        Label {
+                            apex,
+                            ..Self::corrected(old)
+                        },
+                    ),
+                    Some(id),
+                )
+            }
+            Edit::SetTarget { id, local, world } => {
+                let old = self.find(id)?;
+                if !local.iter().chain(&world).all(|v| v.is_finite()) {
+                    return Err("a punch target must be finite".to_owned());
+                }
+                (
+                    one(
+                        old,
+                        Label {
+                            target_local: Some(local),
+                            target_world: Some(world),
+                            ..Self::corrected(old)
+                        },
+                    ),
+                    Some(id),
+                )
+            }
+            Edit::SetPunchKind { id, kind } => {
+                let old = self.find(id)?;
+                (
+                    one(
+                        old,
+                        Label {
+                            punch_kind: kind,
+                            ..Self::corrected(old)
+                        },
+                    ),
+                    Some(id),
+                )
+            }
+            Edit::SetTrack { id, track } => {
+                let old = self.find(id)?;
+                if old.track.is_punch() != track.is_punch() {
+                    return Err(format!(
+                        "a {:?} label cannot move to the {track:?} track",
+                        old.track
+                    ));
+                }
+                (
+                    one(
+                        old,
+                        Label {
+                            track,
+                            ..Self::corrected(old)
+                        },
+                    ),
+                    Some(id),
+                )
+            }
+            Edit::Split { id, at } => {
+                let old = self.find(id)?.clone();
+                if at <= old.start || at > old.end {
+                    return Err(format!(
+                        "split frame {at} must lie in {}..={}",
+                        old.start + 1,
+                        old.end
+                    ));
+                }
+                let first = Label {
+                    end: at - 1,
+                    apex: old.apex.min(at - 1),
+                    ..Self::corrected(&old)
+                };
+                let second_id = self.fresh_id();
+                let second = Label {
+                    id: second_id,
+                    start: at,
+                    apex: old.apex.max(at),
+                    ..Self::corrected(&old)
+                };
+                (
+                    Patch {
+                        removed: vec![old],
+                        inserted: vec![first, second],
+                    },
+                    Some(id),
+                )
+            }
+            Edit::Merge { first, second } => {
+                let a = self.find(first)?.clone();
+                let b = self.find(second)?.clone();
+                if a.track != b.track || first == second {
+                    return Err("only two different labels of one track can merge".to_owned());
+                }
+                let merged = Label {
+                    start: a.start.min(b.start),
+                    end: a.end.max(b.end),
+                    ..Self::corrected(&a)
+                };
+                (
+                    Patch {
+                        removed: vec![a, b],
+                        inserted: vec![merged],
+                    },
+                    Some(first),
+                )
+            }
+            Edit::ReplaceAuto(new) => {
+                let removed: Vec<Label> = self
+                    .labels
+                    .iter()
+                    .filter(|l| l.origin == Origin::Auto)
+                    .cloned()
+                    .collect();
+                let manual: Vec<(Track, usize, usize)> = self
+                    .labels
+                    .iter()
+                    .filter(|l| l.origin == Origin::Manual)
+                    .map(|l| (l.track, l.start, l.end))
+                    .collect();
+                let mut inserted = Vec::new();
+                for mut label in new {
+                    let overlaps_manual = manual.iter().any(|&(track, start, end)| {
+                        track == label.track && start <= label.end && label.start <= end
+                    });
+                    if overlaps_manual {
+                        continue;
+                    }
+                    label.origin = Origin::Auto;
+                    label.id = self.fresh_id();
+                    inserted.push(label);
+                }
+                (Patch { removed, inserted }, None)
+            }
+        })
+    }
+}
+
+fn check_range(start: usize, end: usize, apex: usize) -> Result<(), String> {
+    if start > end {
+        return Err(format!("start {start} is after end {end}"));
+    }
+    if apex < start || apex > end {
+        return Err(format!("apex {apex} must lie in {start}..={end}"));
+    }
+    Ok(())
+}

@@ -1,0 +1,18 @@
+//! Automatic punch and step annotation with tunable thresholds, editable labels with undo,
+//! and the per-frame label signals training reads.
+//!
+//! Flow: [`AnnotationInput::new`] derives the wrist and heel signals once; [`detect_all`]
+//! applies [`AnnotationParams`] to them (cheap, so a GUI slider re-runs it live); the result
+//! goes into a [`LabelSet`] through [`Edit::ReplaceAuto`], which keeps every manual label.
+
+pub mod detect;
+pub mod edit;
+pub mod label;
+pub mod params;
+pub mod signals;
+
+pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
+pub use edit::{Edit, LabelSet, Patch};
+pub use label::{Label, Origin, Track, interval_iou};
+pub use params::{AnnotationParams, PunchParams, StepParams};
+pub use signals::{LabelStats, PunchSignal, label_stats, punch_signals};

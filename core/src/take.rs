@@ -1,0 +1,209 @@
+//! The take file: everything a user did to one capture (trim, cleanup, contact and
+//! annotation parameters, labels), stored beside it as versioned JSON. The capture itself is
+//! never modified; a fingerprint ties the take file to it.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::annotate::{AnnotationParams, Label};
+use crate::atomic::write_atomic;
+use crate::cleanup::CleanupParams;
+
+/// Schema version this build writes and reads.
+pub const TAKE_SCHEMA_VERSION: u32 = 1;
+
+/// What identifies a capture file.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Fingerprint {
+    /// File name (no directory).
+    pub file_name: String,
+    /// Size in bytes.
+    pub size_bytes: u64,
+    /// Frames after import (60 Hz).
+    pub frames: usize,
+    /// FNV-1a 64 of the bytes, hex (a change detector, not a security hash).
+    pub hash: String,
+}
+
+impl Fingerprint {
+    /// Fingerprint of a capture's bytes.
+    #[must_use]
+    pub fn of(path: &Path, bytes: &[u8], frames: usize) -> Self {
+        Self {
+            file_name: path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+            size_bytes: bytes.len() as u64,
+            frames,
+            hash: format!("{:016x}", fnv1a64(bytes)),
+        }
+    }
+
+    /// A sentence naming what differs from `other`, or `None` when they match.
+    #[must_use]
+    pub fn mismatch(&self, other: &Fingerprint) -> Option<String> {
+        let mut diffs = Vec::new();
+        if self.size_bytes != other.size_bytes {
+            diffs.push(format!(
+                "size {} bytes, take file expects {}",
+                other.size_bytes, self.size_bytes
+            ));
+        }
+        if self.frames != other.frames {
+            diffs.push(format!(
+                "{} frames, take file expects {}",
+                other.frames, self.frames
+            ));
+        }
+        if self.hash != other.hash {
+            diffs.push(format!(
+                "content hash {}, take file expects {}",
+                other.hash, self.hash
+            ));
+        }
+        (!diffs.is_empty()).then(|| {
+            format!(
+                "the capture changed since its take file was saved ({}); labels were kept, check them",
+                diffs.join("; ")
+            )
+        })
+    }
+}
+
+/// FNV-1a, 64 bit.
+#[must_use]
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Everything done to a take.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TakeFile {
+    /// Schema version ([`TAKE_SCHEMA_VERSION`]).
+    pub schema_version: u32,
+    /// The capture this belongs to.
+    pub capture: Fingerprint,
+    /// Cleanup (including contacts and trim).
+    pub cleanup: CleanupParams,
+    /// Whether cleanup is applied.
+    #[serde(default = "default_true")]
+    pub cleanup_enabled: bool,
+    /// Annotation thresholds.
+    pub annotation: AnnotationParams,
+    /// Labels, auto and manual.
+    pub labels: Vec<Label>,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl TakeFile {
+    /// A fresh take file for a capture.
+    #[must_use]
+    pub fn new(capture: Fingerprint) -> Self {
+        Self {
+            schema_version: TAKE_SCHEMA_VERSION,
+            capture,
+            cleanup: CleanupParams::default(),
+            cleanup_enabled: true,
+            annotation: AnnotationParams::default(),
+            labels: Vec::new(),
+        }
+    }
+}
+
+/// Why a take file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TakeError {
+    /// Reading or writing failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The take file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// Not valid take-file JSON.
+    #[error("{}: line {line}, column {column}: {message}", path.display())]
+    Json {
+        /// The take file.
+        path: PathBuf,
+        /// Line of the error.
+        line: usize,
+        /// Column of the error.
+        column: usize,
+        /// serde's message.
+        message: String,
+    },
+    /// Written by a newer Ringside.
+    #[error("{}: written by a newer Ringside (schema version {found}, this build reads up to {supported}); it was not loaded and is left untouched", path.display())]
+    NewerSchema {
+        /// The take file.
+        path: PathBuf,
+        /// Its version.
+        found: u64,
+        /// Ours.
+        supported: u32,
+    },
+}
+
+/// Where the take file of a capture lives: `take.bvh` -> `take.bvh.ringside.json`.
+#[must_use]
+pub fn take_path(capture: &Path) -> PathBuf {
+    let mut name = capture
+        .file_name()
+        .map(std::ffi::OsStr::to_os_string)
+        .unwrap_or_default();
+    name.push(".ringside.json");
+    capture.with_file_name(name)
+}
+
+/// Reads a take file; a newer schema is refused without touching the file.
+pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TakeError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let json_err = |e: serde_json::Error| TakeError::Json {
+        path: path.to_owned(),
+        line: e.line(),
+        column: e.column(),
+        message: e.to_string(),
+    };
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(json_err)?;
+    let version = value
+        .get("schema_version")
+        .and_then(serde_json::Value::as_u64)
+        .unwrap_or(0);
+    if version > u64::from(TAKE_SCHEMA_VERSION) {
+        return Err(TakeError::NewerSchema {
+            path: path.to_owned(),
+            found: version,
+            supported: TAKE_SCHEMA_VERSION,
+        });
+    }
+    serde_json::from_value(value).map_err(json_err)
+}
+
+/// Writes a take file atomically (temp file, fsync, rename).
+pub fn save_take(path: &Path, take: &TakeFile) -> Result<(), TakeError> {
+    let bytes = serde_json::to_vec_pretty(take).map_err(|e| TakeError::Json {
+        path: path.to_owned(),
+        line: 0,
+        column: 0,
+        message: e.to_string(),
+    })?;
+    write_atomic(path, &bytes).map_err(|source| TakeError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}

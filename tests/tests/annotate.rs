@@ -1,0 +1,400 @@
+//! Annotation against the synthesizer's truth, threshold monotonicity, the slow-punch
+//! switch, edits with undo/redo, re-annotation keeping manual labels, the take file.
+
+use std::sync::OnceLock;
+
+use glam::Vec3;
+use ringside_core::annotate::{
+    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, Origin, Track, detect_all,
+    interval_iou,
+};
+use ringside_core::contacts::{ContactParams, ContactTrack, detect_contacts};
+use ringside_core::side::Side;
+use ringside_core::synth::{SynthParams, SynthTake, TruthPunch, synthesize};
+
+struct Fixture {
+    take: SynthTake,
+    contacts: ContactTrack,
+    input: AnnotationInput,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let take = synthesize(&SynthParams {
+            minutes: 10.0,
+            seed: 7,
+            ..SynthParams::default()
+        })
+        .expect("synth");
+        let contacts =
+            detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
+        let input = AnnotationInput::new(&take.clip, &take.roles, &AnnotationParams::default());
+        Fixture {
+            take,
+            contacts,
+            input,
+        }
+    })
+}
+
+/// Greedy one-to-one matching by `IoU` >= 0.5 on the same track; returns (label, truth) pairs.
+fn match_punches<'a>(
+    labels: &'a [Label],
+    truth: &'a [TruthPunch],
+) -> Vec<(&'a Label, &'a TruthPunch)> {
+    let mut used = vec![false; truth.len()];
+    let mut out = Vec::new();
+    for l in labels.iter().filter(|l| l.track.is_punch()) {
+        let best = truth
+            .iter()
+            .enumerate()
+            .filter(|(i, t)| !used[*i] && Track::punch(t.hand) == l.track)
+            .map(|(i, t)| (i, interval_iou((l.start, l.end), (t.start, t.end))))
+            .filter(|(_, iou)| *iou >= 0.5)
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, _)) = best {
+            used[i] = true;
+            out.push((l, &truth[i]));
+        }
+    }
+    out
+}
+
+#[test]
+fn punches_and_steps_match_the_truth() {
+    let f = fixture();
+    let labels = detect_all(&f.input, &f.contacts, &AnnotationParams::default()).unwrap();
+    let truth: Vec<TruthPunch> = f
+        .take
+        .truth
+        .punches
+        .iter()
+        .filter(|p| !p.half)
+        .cloned()
+        .collect();
+    let found: Vec<Label> = labels
+        .iter()
+        .filter(|l| l.track.is_punch())
+        .cloned()
+        .collect();
+    let matched = match_punches(&found, &truth);
+    let precision = matched.len() as f64 / found.len() as f64;
+    let recall = matched.len() as f64 / truth.len() as f64;
+    let apex_err = matched
+        .iter()
+        .map(|(l, t)| l.apex.abs_diff(t.apex))
+        .max()
+        .unwrap();
+    let target_err = matched
+        .iter()
+        .map(|(l, t)| (Vec3::from(l.target_world.unwrap()) - Vec3::from(t.target_world)).length())
+        .fold(0.0_f32, f32::max);
+    println!(
+        "punches: {} found, {} true, precision {precision:.3}, recall {recall:.3}, worst apex {apex_err} frames, worst target {:.1} mm",
+        found.len(),
+        truth.len(),
+        target_err * 1000.0
+    );
+    let full_speed = matched
+        .iter()
+        .map(|(l, _)| l.peak_speed_m_s)
+        .fold(f32::INFINITY, f32::min);
+    println!("slowest matched full punch {full_speed:.2} m/s");
+    assert!(precision >= 0.95 && recall >= 0.95);
+    assert!(apex_err <= 2);
+    assert!(target_err <= 0.03);
+
+    // Steps: same foot, IoU >= 0.5 between [lift, land].
+    let steps: Vec<&Label> = labels.iter().filter(|l| !l.track.is_punch()).collect();
+    let truth_steps = &f.take.truth.steps;
+    let mut used = vec![false; truth_steps.len()];
+    let mut hits = 0;
+    let mut same_direction = 0;
+    for s in &steps {
+        if let Some(i) = (0..truth_steps.len()).find(|&i| {
+            !used[i]
+                && Track::step(truth_steps[i].foot) == s.track
+                && interval_iou((s.start, s.end), (truth_steps[i].lift, truth_steps[i].land)) >= 0.5
+        }) {
+            used[i] = true;
+            hits += 1;
+            same_direction += usize::from(s.step_direction == Some(truth_steps[i].direction));
+        }
+    }
+    let (sp, sr) = (
+        f64::from(hits) / steps.len() as f64,
+        f64::from(hits) / truth_steps.len() as f64,
+    );
+    println!(
+        "steps: {} found, {} true, precision {sp:.3}, recall {sr:.3}, direction agrees on {same_direction} of {hits}",
+        steps.len(),
+        truth_steps.len()
+    );
+    assert!(sp >= 0.9 && sr >= 0.9);
+}
+
+#[test]
+fn raising_the_speed_threshold_never_adds_punches() {
+    let f = fixture();
+    let mut previous: Option<Vec<(Track, usize, usize)>> = None;
+    for speed in [1.0, 1.3, 1.6, 2.0, 2.5, 3.0, 4.0] {
+        let mut p = AnnotationParams::default();
+        p.punch.speed_threshold_m_s = speed;
+        p.punch.slow_speed_threshold_m_s = speed.min(p.punch.slow_speed_threshold_m_s);
+        let punches: Vec<(Track, usize, usize)> = detect_all(&f.input, &f.contacts, &p)
+            .unwrap()
+            .iter()
+            .filter(|l| l.track.is_punch())
+            .map(|l| (l.track, l.start, l.end))
+            .collect();
+        if let Some(prev) = &previous {
+            assert!(
+                punches.iter().all(|p| prev.contains(p)),
+                "threshold {speed} added a punch"
+            );
+        }
+        println!("speed threshold {speed} m/s: {} punches", punches.len());
+        previous = Some(punches);
+    }
+}
+
+#[test]
+fn the_slow_punch_switch_adds_exactly_the_half_punches() {
+    let f = fixture();
+    let normal = detect_all(&f.input, &f.contacts, &AnnotationParams::default()).unwrap();
+    let mut p = AnnotationParams::default();
+    p.punch.keep_slow_punches = true;
+    let with_slow = detect_all(&f.input, &f.contacts, &p).unwrap();
+    let key = |l: &Label| (l.track, l.start, l.end);
+    let normal_keys: Vec<_> = normal
+        .iter()
+        .filter(|l| l.track.is_punch())
+        .map(key)
+        .collect();
+    let added: Vec<Label> = with_slow
+        .iter()
+        .filter(|l| l.track.is_punch() && !normal_keys.contains(&key(l)))
+        .cloned()
+        .collect();
+    let halves: Vec<TruthPunch> = f
+        .take
+        .truth
+        .punches
+        .iter()
+        .filter(|p| p.half)
+        .cloned()
+        .collect();
+    let matched = match_punches(&added, &halves);
+    println!(
+        "slow switch added {} punches; {} half punches in the truth; {} matched",
+        added.len(),
+        halves.len(),
+        matched.len()
+    );
+    assert_eq!(added.len(), halves.len());
+    assert_eq!(matched.len(), halves.len());
+}
+
+fn label(track: Track, start: usize, end: usize) -> Label {
+    Label {
+        id: 0,
+        track,
+        start,
+        end,
+        apex: usize::midpoint(start, end),
+        target_local: None,
+        target_world: None,
+        punch_kind: None,
+        step_direction: None,
+        displacement_m: None,
+        peak_speed_m_s: 0.0,
+        confidence: 1.0,
+        origin: Origin::Auto,
+    }
+}
+
+/// A tiny deterministic generator for the property test.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self, n: u64) -> u64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 33) % n
+    }
+}
+
+#[test]
+fn any_sequence_of_edits_undoes_and_redoes_exactly() {
+    for seed in 0..40 {
+        let mut rng = Lcg(seed);
+        let start: Vec<Label> = (0..6)
+            .map(|i| label(Track::ALL[i % 4], 100 * i, 100 * i + 30))
+            .collect();
+        let mut set = LabelSet::from_labels(start);
+        let initial = set.labels().to_vec();
+        let mut applied = 0;
+        for _ in 0..30 {
+            let ids: Vec<u64> = set.labels().iter().map(|l| l.id).collect();
+            let pick = |rng: &mut Lcg| ids[rng.next(ids.len() as u64) as usize];
+            let edit = match rng.next(9) {
+                0 => Edit::Add(label(
+                    Track::ALL[rng.next(4) as usize],
+                    700 + rng.next(200) as usize,
+                    950,
+                )),
+                1 if !ids.is_empty() => Edit::Delete(pick(&mut rng)),
+                2 if !ids.is_empty() => {
+                    let s = rng.next(50) as usize;
+                    Edit::SetRange {
+                        id: pick(&mut rng),
+                        start: s,
+                        end: s + 10 + rng.next(40) as usize,
+                    }
+                }
+                3 if !ids.is_empty() => {
+                    let id = pick(&mut rng);
+                    let l = set.get(id).unwrap();
+                    Edit::SetApex {
+                        id,
+                        apex: l.start + rng.next((l.end - l.start + 1) as u64) as usize,
+                    }
+                }
+                4 if !ids.is_empty() => Edit::SetTarget {
+                    id: pick(&mut rng),
+                    local: [0.1, 1.5, 0.5],
+                    world: [1.0, 1.5, 2.0],
+                },
+                5 if !ids.is_empty() => {
+                    let id = pick(&mut rng);
+                    let l = set.get(id).unwrap();
+                    Edit::Split {
+                        id,
+                        at: l.start + 1 + rng.next((l.end - l.start).max(1) as u64) as usize,
+                    }
+                }
+                6 if ids.len() >= 2 => Edit::Merge {
+                    first: ids[0],
+                    second: ids[1],
+                },
+                7 if !ids.is_empty() => {
+                    let id = pick(&mut rng);
+                    Edit::SetTrack {
+                        id,
+                        track: set.get(id).unwrap().track.mirrored(),
+                    }
+                }
+                _ => Edit::ReplaceAuto(vec![
+                    label(Track::LeftPunch, 2000, 2020),
+                    label(Track::RightStep, 2100, 2120),
+                ]),
+            };
+            if set.apply(edit).is_ok() {
+                applied += 1;
+            }
+        }
+        let end = set.labels().to_vec();
+        for _ in 0..applied {
+            assert!(set.undo());
+        }
+        assert!(!set.undo());
+        assert_eq!(
+            set.labels(),
+            initial.as_slice(),
+            "seed {seed}: undo did not restore"
+        );
+        for _ in 0..applied {
+            assert!(set.redo());
+        }
+        assert_eq!(
+            set.labels(),
+            end.as_slice(),
+            "seed {seed}: redo did not restore"
+        );
+    }
+}
+
+#[test]
+fn re_annotation_keeps_every_manual_label_and_correction() {
+    let f = fixture();
+    let auto = detect_all(&f.input, &f.contacts, &AnnotationParams::default()).unwrap();
+    let mut set = LabelSet::default();
+    set.apply(Edit::ReplaceAuto(auto)).unwrap();
+    let punches: Vec<u64> = set.track(Track::LeftPunch).map(|l| l.id).take(3).collect();
+    // Three corrections and one hand-made label.
+    set.apply(Edit::SetApex {
+        id: punches[0],
+        apex: set.get(punches[0]).unwrap().start + 1,
+    })
+    .unwrap();
+    set.apply(Edit::SetTrack {
+        id: punches[1],
+        track: Track::RightPunch,
+    })
+    .unwrap();
+    set.apply(Edit::SetTarget {
+        id: punches[2],
+        local: [0.0, 1.6, 0.6],
+        world: [0.0, 1.6, 0.6],
+    })
+    .unwrap();
+    let made = set
+        .apply(Edit::Add(Label {
+            origin: Origin::Manual,
+            ..label(Track::RightStep, 5, 25)
+        }))
+        .unwrap()
+        .unwrap();
+    let manual_before: Vec<Label> = set
+        .labels()
+        .iter()
+        .filter(|l| l.origin == Origin::Manual)
+        .cloned()
+        .collect();
+    assert_eq!(manual_before.len(), 4);
+    for speed in [1.0, 3.0] {
+        let mut p = AnnotationParams::default();
+        p.punch.speed_threshold_m_s = speed;
+        p.punch.slow_speed_threshold_m_s = 0.5;
+        set.apply(Edit::ReplaceAuto(
+            detect_all(&f.input, &f.contacts, &p).unwrap(),
+        ))
+        .unwrap();
+        for m in &manual_before {
+            assert_eq!(
+                set.get(m.id),
+                Some(m),
+                "manual label {} lost at speed {speed}",
+                m.id
+            );
+        }
+    }
+    assert!(set.get(made).is_some());
+    // No auto label sits on top of a manual one.
+    for m in &manual_before {
+        assert!(
+            set.track(m.track)
+                .filter(|l| l.origin == Origin::Auto)
+                .all(|l| l.end < m.start || l.start > m.end)
+        );
+    }
+}
+
+#[test]
+fn label_signals_rise_to_one_at_the_apex() {
+    let mut l = label(Track::RightPunch, 10, 30);
+    l.apex = 20;
+    l.target_local = Some([0.1, 1.5, 0.6]);
+    let [left, right] = ringside_core::annotate::punch_signals(&[l], 40);
+    assert!(left.label.iter().all(|v| *v == 0.0));
+    assert_eq!(right.label[10], 0.0);
+    assert_eq!(right.label[15], 0.5);
+    assert_eq!(right.label[20], 1.0);
+    assert_eq!(right.label[25], 0.5);
+    assert_eq!(right.label[30], 0.0);
+    assert_eq!(right.target[20], Some([0.1, 1.5, 0.6]));
+    assert_eq!(right.target[35], None);
+    let _ = Side::Left;
+}

@@ -1,0 +1,162 @@
+//! The take file: round trip, a save interrupted after the temp write, a newer schema, a
+//! changed capture; and real-data annotation of the boxing take.
+
+use std::path::PathBuf;
+
+use ringside_core::annotate::{
+    AnnotationInput, AnnotationParams, Edit, LabelSet, Track, detect_all, label_stats,
+};
+use ringside_core::atomic::write_atomic_with;
+use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::take::{Fingerprint, TakeError, TakeFile, load_take, save_take, take_path};
+use ringside_core::{LoadOptions, load_capture};
+use ringside_tests::mocap_file;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ringside-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+fn sample_take() -> TakeFile {
+    let bytes = b"pretend capture bytes";
+    let mut take = TakeFile::new(Fingerprint::of(std::path::Path::new("a.bvh"), bytes, 100));
+    let mut set = LabelSet::default();
+    let mut l = ringside_core::annotate::Label {
+        id: 0,
+        track: Track::LeftPunch,
+        start: 10,
+        end: 30,
+        apex: 18,
+        target_local: Some([0.1, 1.5, 0.6]),
+        target_world: Some([0.2, 1.5, 0.7]),
+        punch_kind: Some(ringside_core::synth::PunchKind::Jab),
+        step_direction: None,
+        displacement_m: None,
+        peak_speed_m_s: 3.0,
+        confidence: 0.9,
+        origin: ringside_core::annotate::Origin::Auto,
+    };
+    set.apply(Edit::ReplaceAuto(vec![l.clone()]))
+        .expect("replace");
+    l.origin = ringside_core::annotate::Origin::Manual;
+    l.track = Track::RightPunch;
+    set.apply(Edit::Add(l)).expect("add");
+    take.labels = set.labels().to_vec();
+    take.annotation.punch.speed_threshold_m_s = 2.2;
+    take.cleanup.blend_frames = 7;
+    take
+}
+
+#[test]
+fn a_take_file_round_trips() {
+    let dir = temp_dir("roundtrip");
+    let path = dir.join("a.bvh.ringside.json");
+    let take = sample_take();
+    save_take(&path, &take).unwrap();
+    assert_eq!(load_take(&path).unwrap(), take);
+    assert_eq!(take_path(&dir.join("a.bvh")), path);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_save_interrupted_after_the_temp_write_leaves_the_old_file() {
+    let dir = temp_dir("interrupted");
+    let path = dir.join("t.ringside.json");
+    let old = sample_take();
+    save_take(&path, &old).unwrap();
+    let mut new = old.clone();
+    new.labels.clear();
+    let bytes = serde_json::to_vec(&new).unwrap();
+    let crash = write_atomic_with(&path, &bytes, || {
+        Err(std::io::Error::other("simulated crash"))
+    });
+    assert!(crash.is_err());
+    assert_eq!(
+        load_take(&path).unwrap(),
+        old,
+        "the previous take file must survive"
+    );
+    // No temp file is left behind either.
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path() != path)
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_newer_schema_is_refused_and_left_untouched() {
+    let dir = temp_dir("newer");
+    let path = dir.join("t.ringside.json");
+    let mut value = serde_json::to_value(sample_take()).unwrap();
+    value["schema_version"] = serde_json::json!(7);
+    value["something_new"] = serde_json::json!({"from": "the future"});
+    let text = serde_json::to_string_pretty(&value).unwrap();
+    std::fs::write(&path, &text).unwrap();
+    let err = load_take(&path).unwrap_err();
+    assert!(matches!(err, TakeError::NewerSchema { found: 7, .. }));
+    assert!(
+        err.to_string()
+            .contains("written by a newer Ringside (schema version 7"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), text);
+    // Broken JSON names line and column.
+    std::fs::write(&path, "{\n  \"schema_version\": 1,\n  oops\n}").unwrap();
+    let err = load_take(&path).unwrap_err().to_string();
+    assert!(err.contains("line 3, column"), "{err}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_changed_capture_is_reported_and_its_labels_kept() {
+    let take = sample_take();
+    let now = Fingerprint::of(
+        std::path::Path::new("a.bvh"),
+        b"pretend capture bytes, edited",
+        100,
+    );
+    let message = take.capture.mismatch(&now).unwrap();
+    assert!(
+        message.contains("size 29 bytes, take file expects 21")
+            && message.contains("labels were kept"),
+        "{message}"
+    );
+    assert!(take.capture.mismatch(&take.capture).is_none());
+}
+
+#[test]
+fn the_real_boxing_take_annotates_both_hands() {
+    let Some(path) = mocap_file("boxing_annotation", "boxing_warmup_100hz.bvh") else {
+        return;
+    };
+    let capture = load_capture(&path, &LoadOptions::default()).unwrap();
+    let contacts =
+        detect_contacts(&capture.clip, &capture.roles, &ContactParams::default()).unwrap();
+    let params = AnnotationParams::default();
+    let input = AnnotationInput::new(&capture.clip, &capture.roles, &params);
+    let labels = detect_all(&input, &contacts, &params).unwrap();
+    println!(
+        "{:<11} {:>6} {:>6} {:>6} {:>9}",
+        "track", "start", "apex", "end", "speed m/s"
+    );
+    for l in &labels {
+        println!(
+            "{:<11} {:>6} {:>6} {:>6} {:>9.2}",
+            format!("{:?}", l.track),
+            l.start,
+            l.apex,
+            l.end,
+            l.peak_speed_m_s
+        );
+    }
+    let stats = label_stats(&labels);
+    println!(
+        "punches left {} right {}, steps {:?}",
+        stats.punches[0], stats.punches[1], stats.steps
+    );
+    assert!(stats.punches[0] >= 1 && stats.punches[1] >= 1);
+}
