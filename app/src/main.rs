@@ -1,10 +1,9 @@
-//! The `ringside` command: sub-commands for batch work (`inspect`, `synth`, ...).
-
-mod cli;
+//! The `ringside` binary: parses the command line and runs a sub-command or the GUI.
 
 use std::process::ExitCode;
 
 use clap::Parser;
+use ringside_app::cli;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();

@@ -1,9 +1,9 @@
 //! Command-line interface: argument definitions and dispatch to one module per sub-command.
 
-mod annotate;
-mod clean;
-mod inspect;
-mod synth;
+pub mod annotate;
+pub mod clean;
+pub mod inspect;
+pub mod synth;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -11,12 +11,25 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 /// Ringside: a motion-capture workstation for interactive boxing controllers.
+///
+/// With no sub-command, opens the workstation on FILE (else the last take, else the
+/// shipped sample take).
 #[derive(Debug, Parser)]
-#[command(name = "ringside", version, about)]
+#[command(
+    name = "ringside",
+    version,
+    about,
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// A capture to open in the workstation.
+    pub file: Option<PathBuf>,
+    /// Render the default take, save a PNG of the window here, and exit (1 = not blank).
+    #[arg(long)]
+    pub screenshot: Option<PathBuf>,
 }
 
 /// Sub-commands.
@@ -39,17 +52,19 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Synth(args)) => synth::run(&args),
         Some(Command::Clean(args)) => clean::run(&args),
         Some(Command::Annotate(args)) => annotate::run(&args),
-        None => {
-            eprintln!(
-                "The workstation GUI is not built yet. Inspect a capture instead:\n  ringside inspect {}",
-                default_take().display()
-            );
-            Ok(ExitCode::from(2))
-        }
+        None => crate::gui::run(cli.file, cli.screenshot),
     }
 }
 
-/// The shipped sample take, relative to the repository root.
+/// The shipped sample take: `sample_data/` of the working directory, else of the source tree
+/// this binary was built from.
+#[must_use]
 pub fn default_take() -> PathBuf {
-    PathBuf::from("sample_data/sparring_2min.bvh")
+    let relative = PathBuf::from("sample_data/sparring_2min.bvh");
+    if relative.exists() {
+        return relative;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(relative)
 }

@@ -100,6 +100,8 @@ pub struct LabelSet {
     undo: Vec<Patch>,
     #[serde(skip)]
     redo: Vec<Patch>,
+    #[serde(skip)]
+    last_was_reannotation: bool,
 }
 
 impl LabelSet {
@@ -174,7 +176,22 @@ impl LabelSet {
         self.apply_patch(&patch);
         self.undo.push(patch);
         self.redo.clear();
+        self.last_was_reannotation = false;
         Ok(focus)
+    }
+
+    /// Applies a re-annotation; when the previous undo step was also a re-annotation made
+    /// this way, the two become one step (a slider dragged over many values undoes at once).
+    pub fn apply_merging_reannotation(&mut self, auto: Vec<Label>) -> Result<(), String> {
+        if self.last_was_reannotation
+            && self.undo.last().is_some()
+            && let Some(previous) = self.undo.pop()
+        {
+            self.apply_patch(&previous.inverse());
+        }
+        self.apply(Edit::ReplaceAuto(auto))?;
+        self.last_was_reannotation = true;
+        Ok(())
     }
 
     /// Undoes the last edit; false when there is none.

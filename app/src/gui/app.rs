@@ -1,0 +1,697 @@
+//! The workstation: menus, panels, viewport, timeline, playback, keyboard shortcuts, saving,
+//! autosave and recovery, and the window state that persists between runs.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use egui::{Key, Modifiers, Ui};
+use serde::{Deserialize, Serialize};
+
+use super::camera::OrbitCamera;
+use super::document::{Command, Document};
+use super::jobs::LoadJob;
+use super::panels;
+use super::timeline::{TimelinePanel, new_label};
+use super::viewport::{ViewOptions, viewport_ui};
+
+/// Seconds between autosaves while there are unsaved changes.
+const AUTOSAVE_EVERY: Duration = Duration::from_secs(5);
+
+/// Window state saved between runs.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Persisted {
+    /// Recently opened takes, newest first.
+    pub recent: Vec<PathBuf>,
+    /// The take open at exit.
+    pub last_take: Option<PathBuf>,
+    /// Camera.
+    pub camera: OrbitCamera,
+    /// Viewport toggles.
+    pub view: ViewOptions,
+    /// The side panel's tab.
+    pub tab: Tab,
+    /// A folder of captures listed in the side panel.
+    pub folder: Option<PathBuf>,
+}
+
+/// Tabs of the side panel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Tab {
+    /// Annotation thresholds.
+    #[default]
+    Annotate,
+    /// Cleanup.
+    Clean,
+    /// Statistics plots.
+    Stats,
+    /// Takes of the folder.
+    Takes,
+}
+
+/// Playback state.
+#[derive(Debug)]
+struct Playback {
+    frame: usize,
+    playing: bool,
+    speed: f32,
+    accumulated_s: f64,
+    loop_range: Option<(usize, usize)>,
+}
+
+/// The app.
+pub struct RingsideApp {
+    /// Saved state.
+    pub persisted: Persisted,
+    /// The open take.
+    pub doc: Option<Document>,
+    /// A take being loaded.
+    pub loading: Option<LoadJob>,
+    /// The selected label.
+    pub selected: Option<u64>,
+    /// Errors and notices to show.
+    pub messages: Vec<String>,
+    timeline: TimelinePanel,
+    playback: Playback,
+    last_autosave: Instant,
+    confirm_close: bool,
+    /// Screenshot mode: where to write the PNG, and frames rendered so far.
+    screenshot: Option<(PathBuf, u32)>,
+    /// Set when the app should exit (screenshot done, close confirmed).
+    pub quit: bool,
+    /// Outcome of screenshot mode (true when the image had content).
+    pub screenshot_ok: std::sync::Arc<std::sync::atomic::AtomicU8>,
+}
+
+impl RingsideApp {
+    /// A new app; `open` is loaded in the background (else the last take, else the sample).
+    #[must_use]
+    pub fn new(persisted: Persisted, open: Option<PathBuf>, ctx: Option<&egui::Context>) -> Self {
+        let mut app = Self {
+            persisted,
+            doc: None,
+            loading: None,
+            selected: None,
+            messages: Vec::new(),
+            timeline: TimelinePanel::default(),
+            playback: Playback {
+                frame: 0,
+                playing: false,
+                speed: 1.0,
+                accumulated_s: 0.0,
+                loop_range: None,
+            },
+            last_autosave: Instant::now(),
+            confirm_close: false,
+            screenshot: None,
+            quit: false,
+            screenshot_ok: std::sync::Arc::default(),
+        };
+        let target = open
+            .or_else(|| app.persisted.last_take.clone().filter(|p| p.exists()))
+            .unwrap_or_else(crate::cli::default_take);
+        app.open(target, ctx);
+        app
+    }
+
+    /// Screenshot mode: render a few frames, write `path`, quit.
+    #[must_use]
+    pub fn with_screenshot(mut self, path: PathBuf) -> Self {
+        self.screenshot = Some((path, 0));
+        self
+    }
+
+    /// Starts loading a take (in the background when a context is given, else at once).
+    pub fn open(&mut self, path: PathBuf, ctx: Option<&egui::Context>) {
+        if let Some(ctx) = ctx {
+            let ctx = ctx.clone();
+            match LoadJob::start(path.clone(), move || ctx.request_repaint()) {
+                Ok(job) => self.loading = Some(job),
+                Err(e) => self
+                    .messages
+                    .push(format!("{}: cannot start loading: {e}", path.display())),
+            }
+        } else {
+            let result = Document::load(&path).map_err(|e| format!("{e:#}"));
+            self.finish_load(path, result);
+        }
+    }
+
+    fn finish_load(&mut self, path: PathBuf, result: Result<Document, String>) {
+        match result {
+            Ok(doc) => {
+                self.messages.extend(
+                    doc.notices
+                        .iter()
+                        .map(|n| format!("{}: {n}", path.display())),
+                );
+                self.persisted.recent.retain(|p| p != &path);
+                self.persisted.recent.insert(0, path.clone());
+                self.persisted.recent.truncate(12);
+                self.persisted.last_take = Some(path);
+                self.playback.frame = 0;
+                self.playback.loop_range = None;
+                self.selected = None;
+                self.timeline.mapping = None;
+                self.doc = Some(doc);
+            }
+            Err(e) => self.messages.push(e),
+        }
+    }
+
+    /// Applies a command to the open take, reporting errors.
+    pub fn command(&mut self, command: Command) {
+        let Some(doc) = self.doc.as_mut() else { return };
+        match doc.apply(command) {
+            Ok(Some(id)) => self.selected = Some(id),
+            Ok(None) => {}
+            Err(e) => self.messages.push(format!("{e:#}")),
+        }
+        if let Some(id) = self.selected
+            && doc.labels.get(id).is_none()
+        {
+            self.selected = None;
+        }
+        let frames = doc.frame_count();
+        self.playback.frame = self.playback.frame.min(frames.saturating_sub(1));
+    }
+
+    /// Saves the take file.
+    pub fn save(&mut self) {
+        if let Some(doc) = self.doc.as_mut() {
+            match doc.save() {
+                Ok(path) => self.messages.push(format!("saved {}", path.display())),
+                Err(e) => self.messages.push(format!("not saved: {e:#}")),
+            }
+        }
+    }
+
+    /// (start, id) of every label, by start.
+    fn label_starts(&self) -> Vec<(usize, u64)> {
+        let mut v: Vec<(usize, u64)> = self
+            .doc
+            .as_ref()
+            .map(|d| d.labels.labels().iter().map(|l| (l.start, l.id)).collect())
+            .unwrap_or_default();
+        v.sort_unstable();
+        v
+    }
+
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let frames = self.doc.as_ref().map_or(0, Document::frame_count);
+        // Shifted and Ctrl+Shift combinations first: a plain binding also matches them.
+        let (redo, undo, save, space, sleft, sright, left, right, home, end, delete, add) = ctx
+            .input_mut(|i| {
+                (
+                    i.consume_key(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z)
+                        || i.consume_key(Modifiers::COMMAND, Key::Y),
+                    i.consume_key(Modifiers::COMMAND, Key::Z),
+                    i.consume_key(Modifiers::COMMAND, Key::S),
+                    i.consume_key(Modifiers::NONE, Key::Space),
+                    i.consume_key(Modifiers::SHIFT, Key::ArrowLeft),
+                    i.consume_key(Modifiers::SHIFT, Key::ArrowRight),
+                    i.consume_key(Modifiers::NONE, Key::ArrowLeft),
+                    i.consume_key(Modifiers::NONE, Key::ArrowRight),
+                    i.consume_key(Modifiers::NONE, Key::Home),
+                    i.consume_key(Modifiers::NONE, Key::End),
+                    i.consume_key(Modifiers::NONE, Key::Delete),
+                    i.consume_key(Modifiers::NONE, Key::N),
+                )
+            });
+        if redo {
+            self.command(Command::Redo);
+        } else if undo {
+            self.command(Command::Undo);
+        }
+        if save {
+            self.save();
+        }
+        let f = &mut self.playback.frame;
+        if space {
+            self.playback.playing = !self.playback.playing;
+        }
+        if left {
+            *f = f.saturating_sub(1);
+        }
+        if right {
+            *f = (*f + 1).min(frames.saturating_sub(1));
+        }
+        if home {
+            *f = 0;
+        }
+        if end {
+            *f = frames.saturating_sub(1);
+        }
+        if sleft || sright {
+            // Jump to the previous/next label start and select that label.
+            let starts = self.label_starts();
+            let f = self.playback.frame;
+            let target = if sleft {
+                starts.iter().rev().find(|s| s.0 < f).copied()
+            } else {
+                starts.iter().find(|s| s.0 > f).copied()
+            };
+            if let Some((t, id)) = target {
+                self.playback.frame = t;
+                self.selected = Some(id);
+            }
+        }
+        if delete && let Some(id) = self.selected {
+            self.command(Command::Edit(ringside_core::annotate::Edit::Delete(id)));
+        }
+        if add {
+            // N adds a label on the selected label's track (left punch otherwise) at the playhead.
+            let track = self
+                .selected
+                .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| l.track))
+                .unwrap_or(ringside_core::annotate::Track::LeftPunch);
+            let label = new_label(track, self.playback.frame, frames);
+            self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+        }
+    }
+
+    fn advance_playback(&mut self, ctx: &egui::Context) {
+        let Some(doc) = self.doc.as_ref() else { return };
+        if !self.playback.playing {
+            return;
+        }
+        let dt = f64::from(ctx.input(|i| i.stable_dt)).min(0.1);
+        self.playback.accumulated_s += dt * f64::from(self.playback.speed);
+        let frame_time = doc.clip().frame_time_s;
+        let (lo, hi) = self
+            .playback
+            .loop_range
+            .unwrap_or((0, doc.frame_count().saturating_sub(1)));
+        while self.playback.accumulated_s >= frame_time {
+            self.playback.accumulated_s -= frame_time;
+            self.playback.frame += 1;
+            if self.playback.frame > hi {
+                self.playback.frame = lo;
+            }
+        }
+        ctx.request_repaint();
+    }
+
+    /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
+    pub fn logic(&mut self, ctx: &egui::Context) {
+        if let Some(job) = self.loading.as_mut()
+            && let Some(result) = job.poll()
+        {
+            let path = job.path.clone();
+            self.loading = None;
+            self.finish_load(path, result);
+        }
+        if let Some(doc) = self.doc.as_ref()
+            && doc.dirty
+            && self.last_autosave.elapsed() >= AUTOSAVE_EVERY
+        {
+            if let Err(e) = doc.autosave() {
+                self.messages.push(format!("autosave failed: {e:#}"));
+            }
+            self.last_autosave = Instant::now();
+        }
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            self.open(p, Some(ctx));
+        }
+        self.shortcuts(ctx);
+        self.advance_playback(ctx);
+        if ctx.input(|i| i.viewport().close_requested())
+            && self.doc.as_ref().is_some_and(|d| d.dirty)
+            && !self.quit
+        {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.confirm_close = true;
+        }
+    }
+
+    fn menu(&mut self, ui: &mut Ui) {
+        egui::MenuBar::new().ui(ui, |ui| {
+            ui.menu_button("File", |ui| {
+                if ui.button("Open...").clicked() {
+                    if let Some(p) = rfd::FileDialog::new()
+                        .add_filter("captures", &["bvh", "mvnx", "BVH", "MVNX"])
+                        .pick_file()
+                    {
+                        self.open(p, Some(ui.ctx()));
+                    }
+                    ui.close();
+                }
+                if ui.button("Open folder...").clicked() {
+                    if let Some(p) = rfd::FileDialog::new().pick_folder() {
+                        self.persisted.folder = Some(p);
+                        self.persisted.tab = Tab::Takes;
+                    }
+                    ui.close();
+                }
+                ui.menu_button("Recent", |ui| {
+                    for p in self.persisted.recent.clone() {
+                        if ui.button(p.display().to_string()).clicked() {
+                            self.open(p, Some(ui.ctx()));
+                            ui.close();
+                        }
+                    }
+                });
+                if ui
+                    .add_enabled(
+                        self.doc.is_some(),
+                        egui::Button::new("Save take file (Ctrl+S)"),
+                    )
+                    .clicked()
+                {
+                    self.save();
+                    ui.close();
+                }
+            });
+            ui.menu_button("Edit", |ui| {
+                let (can_undo, can_redo) = self.doc.as_ref().map_or((false, false), |d| {
+                    (d.labels.can_undo(), d.labels.can_redo())
+                });
+                if ui
+                    .add_enabled(can_undo, egui::Button::new("Undo (Ctrl+Z)"))
+                    .clicked()
+                {
+                    self.command(Command::Undo);
+                }
+                if ui
+                    .add_enabled(can_redo, egui::Button::new("Redo (Ctrl+Shift+Z)"))
+                    .clicked()
+                {
+                    self.command(Command::Redo);
+                }
+            });
+            ui.menu_button("View", |ui| {
+                let v = &mut self.persisted.view;
+                ui.checkbox(&mut v.follow, "Follow character");
+                ui.checkbox(&mut v.ghost, "Original as ghost");
+                ui.checkbox(&mut v.show_contacts, "Foot contacts");
+                ui.checkbox(&mut v.show_local_frame, "Character frame");
+                ui.checkbox(&mut v.show_trajectory, "Trajectory window");
+                ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
+                ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
+                if ui.button("Reset camera").clicked() {
+                    self.persisted.camera = OrbitCamera::default();
+                }
+            });
+            if let Some(job) = &self.loading {
+                ui.spinner();
+                ui.label(format!("loading {}", job.path.display()));
+            }
+            if let Some(doc) = &self.doc {
+                ui.label(format!(
+                    "{}{}",
+                    doc.path.display(),
+                    if doc.dirty { " (unsaved)" } else { "" }
+                ));
+            }
+        });
+    }
+
+    fn side_panel(&mut self, ui: &mut Ui) {
+        ui.horizontal(|ui| {
+            for (tab, name) in [
+                (Tab::Annotate, "Annotate"),
+                (Tab::Clean, "Clean"),
+                (Tab::Stats, "Stats"),
+                (Tab::Takes, "Takes"),
+            ] {
+                ui.selectable_value(&mut self.persisted.tab, tab, name);
+            }
+        });
+        ui.separator();
+        let mut commands = Vec::new();
+        egui::ScrollArea::vertical().show(ui, |ui| {
+            match (self.persisted.tab, self.doc.as_ref()) {
+                (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc),
+                (Tab::Clean, Some(doc)) => {
+                    commands = panels::cleanup_ui(ui, doc, self.playback.frame);
+                }
+                (Tab::Stats, Some(doc)) => panels::stats_ui(ui, doc),
+                (Tab::Takes, _) => self.takes_ui(ui),
+                (_, None) => {
+                    ui.label("No take open.");
+                }
+            }
+            if let Some(doc) = self.doc.as_ref() {
+                ui.separator();
+                ui.heading("Selected label");
+                commands.extend(panels::inspector_ui(ui, doc, self.selected));
+            }
+        });
+        for c in commands {
+            self.command(c);
+        }
+    }
+
+    fn takes_ui(&mut self, ui: &mut Ui) {
+        let Some(folder) = self.persisted.folder.clone() else {
+            ui.label("File > Open folder... lists its captures here.");
+            return;
+        };
+        ui.label(folder.display().to_string());
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.path())
+                    .filter(|p| ringside_core::CaptureFormat::from_path(p).is_some())
+                    .collect()
+            })
+            .unwrap_or_default();
+        files.sort();
+        for f in files {
+            let open = self.doc.as_ref().is_some_and(|d| d.path == f);
+            let labelled = ringside_core::take::take_path(&f).exists();
+            let name = format!(
+                "{}{}",
+                f.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                if labelled { "  (labelled)" } else { "" }
+            );
+            if ui.selectable_label(open, name).clicked() {
+                self.open(f, Some(ui.ctx()));
+            }
+        }
+    }
+
+    fn playback_bar(&mut self, ui: &mut Ui) {
+        let frames = self.doc.as_ref().map_or(0, Document::frame_count);
+        ui.horizontal(|ui| {
+            if ui
+                .button(if self.playback.playing {
+                    "Pause"
+                } else {
+                    "Play"
+                })
+                .clicked()
+            {
+                self.playback.playing = !self.playback.playing;
+            }
+            if ui.button("<").clicked() {
+                self.playback.frame = self.playback.frame.saturating_sub(1);
+            }
+            if ui.button(">").clicked() {
+                self.playback.frame = (self.playback.frame + 1).min(frames.saturating_sub(1));
+            }
+            egui::ComboBox::from_label("Speed")
+                .selected_text(format!("{}x", self.playback.speed))
+                .show_ui(ui, |ui| {
+                    for s in [0.1, 0.25, 0.5, 1.0, 2.0] {
+                        ui.selectable_value(&mut self.playback.speed, s, format!("{s}x"));
+                    }
+                });
+            let mut f = self.playback.frame;
+            ui.add(
+                egui::DragValue::new(&mut f)
+                    .range(0..=frames.saturating_sub(1))
+                    .prefix("frame "),
+            );
+            self.playback.frame = f;
+            ui.label(format!("/ {frames}  ({:.2} s)", f as f64 / 60.0));
+            let looping = self.playback.loop_range.is_some();
+            if ui.selectable_label(looping, "Loop selection").clicked() {
+                self.playback.loop_range = if looping {
+                    None
+                } else {
+                    self.selected
+                        .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| (l.start, l.end)))
+                };
+            }
+        });
+    }
+
+    /// Draws everything (the eframe `ui` hook, also driven by tests).
+    pub fn draw(&mut self, ui: &mut Ui) {
+        egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
+        if let Some(doc) = self.doc.as_mut()
+            && let Some(recovery) = doc.recovery.clone()
+        {
+            let mut restore = false;
+            let mut discard = false;
+            egui::Panel::top("recovery").show(ui, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label(format!(
+                        "Unsaved changes from an earlier session were found ({}).",
+                        recovery.display()
+                    ));
+                    restore = ui.button("Restore").clicked();
+                    discard = ui.button("Discard").clicked();
+                });
+            });
+            if restore {
+                if let Err(e) = doc.restore_recovery() {
+                    self.messages.push(format!("{e:#}"));
+                }
+            } else if discard {
+                doc.discard_recovery();
+            }
+        }
+        if !self.messages.is_empty() {
+            let mut clear = false;
+            egui::Panel::bottom("messages").show(ui, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label(self.messages.last().cloned().unwrap_or_default());
+                    clear = ui.small_button("dismiss").clicked();
+                });
+            });
+            if clear {
+                self.messages.clear();
+            }
+        }
+        egui::Panel::left("side")
+            .default_size(330.0)
+            .resizable(true)
+            .show(ui, |ui| self.side_panel(ui));
+        if self.doc.is_some() {
+            egui::Panel::bottom("timeline")
+                .resizable(false)
+                .show(ui, |ui| {
+                    self.playback_bar(ui);
+                    let Some(doc) = self.doc.as_ref() else { return };
+                    let out = self
+                        .timeline
+                        .ui(ui, doc, self.playback.frame, self.selected);
+                    if let Some(f) = out.playhead {
+                        self.playback.frame = f;
+                    }
+                    if let Some(sel) = out.select {
+                        self.selected = sel;
+                    }
+                    for c in out.commands {
+                        self.command(c);
+                    }
+                });
+        }
+        egui::CentralPanel::default().show(ui, |ui| {
+            if let Some(doc) = self.doc.as_ref() {
+                viewport_ui(
+                    ui,
+                    doc,
+                    self.playback.frame,
+                    &mut self.persisted.camera,
+                    &self.persisted.view,
+                );
+            } else if self.loading.is_some() {
+                ui.centered_and_justified(egui::Ui::spinner);
+            } else {
+                ui.centered_and_justified(|ui| {
+                    ui.label("Drop a .bvh or .mvnx here, or File > Open.")
+                });
+            }
+        });
+        if self.confirm_close {
+            egui::Modal::new(egui::Id::unique("confirm_close")).show(ui.ctx(), |ui| {
+                ui.label("The take has unsaved changes.");
+                ui.horizontal(|ui| {
+                    if ui.button("Save and quit").clicked() {
+                        self.save();
+                        self.quit = true;
+                    }
+                    if ui.button("Quit without saving").clicked() {
+                        self.quit = true;
+                    }
+                    if ui.button("Cancel").clicked() {
+                        self.confirm_close = false;
+                    }
+                });
+            });
+            if self.quit {
+                self.confirm_close = false;
+                ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+            }
+        }
+        self.screenshot_step(ui.ctx());
+    }
+
+    fn screenshot_step(&mut self, ctx: &egui::Context) {
+        let Some((path, frames)) = self.screenshot.as_mut() else {
+            return;
+        };
+        if self.doc.is_none() && self.loading.is_some() {
+            ctx.request_repaint();
+            return;
+        }
+        *frames += 1;
+        ctx.request_repaint();
+        if *frames == 5 {
+            let path = path.clone();
+            let ok = self.screenshot_ok.clone();
+            let ctx2 = ctx.clone();
+            ctx.request_screenshot(move |image| {
+                let result = super::screenshot::write_png(&path, &image);
+                ok.store(
+                    if result.is_ok_and(|distinct| distinct > 16) {
+                        1
+                    } else {
+                        2
+                    },
+                    std::sync::atomic::Ordering::SeqCst,
+                );
+                ctx2.request_repaint();
+            });
+        }
+        if *frames > 5 && self.screenshot_ok.load(std::sync::atomic::Ordering::SeqCst) != 0 {
+            self.quit = true;
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+        if *frames > 600 {
+            self.messages.push("screenshot timed out".to_owned());
+            self.screenshot_ok
+                .store(2, std::sync::atomic::Ordering::SeqCst);
+            self.quit = true;
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+    }
+}
+
+impl eframe::App for RingsideApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        RingsideApp::logic(self, ctx);
+    }
+
+    fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
+        self.draw(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.screenshot.is_none() {
+            eframe::set_value(storage, eframe::APP_KEY, &self.persisted);
+        }
+    }
+}
+
+/// Whether a path looks like a capture Ringside opens.
+#[must_use]
+pub fn is_capture(path: &Path) -> bool {
+    ringside_core::CaptureFormat::from_path(path).is_some()
+}

@@ -1,0 +1,288 @@
+//! One open take: the source capture, its take file (cleanup and annotation parameters),
+//! the labels with undo, and caches for drawing. Every change goes through
+//! [`Document::apply`], the one place that edits the document and records history.
+
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
+
+use anyhow::Context as _;
+use glam::Vec3;
+use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
+use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
+use ringside_core::fk::world_positions;
+use ringside_core::take::{Fingerprint, TakeFile, load_take, save_take, take_path};
+use ringside_core::{Capture, Clip, LoadOptions, load_capture};
+
+/// What the UI asks the document to do.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Command {
+    /// A label edit (undoable).
+    Edit(Edit),
+    /// Undo the last label edit.
+    Undo,
+    /// Redo the last undone edit.
+    Redo,
+    /// New annotation thresholds: re-annotate, keeping manual labels.
+    SetAnnotation(AnnotationParams),
+    /// New cleanup parameters: clean again, then re-annotate.
+    SetCleanup(CleanupParams),
+    /// Apply or revert cleanup.
+    SetCleanupEnabled(bool),
+}
+
+/// An open take.
+pub struct Document {
+    /// The capture file.
+    pub path: PathBuf,
+    /// The source capture (never modified).
+    pub capture: Capture,
+    /// The capture's fingerprint now.
+    pub fingerprint: Fingerprint,
+    /// Parameters as saved in the take file (labels live in `labels`).
+    pub take: TakeFile,
+    /// Labels with undo history.
+    pub labels: LabelSet,
+    /// Cleanup of the source with `take.cleanup`.
+    pub cleaned: CleanupResult,
+    /// Annotation signals of the current clip.
+    pub input: AnnotationInput,
+    /// World positions of the source, frame-major (drawing cache).
+    pub source_positions: Vec<Vec3>,
+    /// World positions of the cleaned clip (drawing cache).
+    pub clean_positions: Vec<Vec3>,
+    /// Unsaved changes.
+    pub dirty: bool,
+    /// Messages for the user (fingerprint mismatch, recovery).
+    pub notices: Vec<String>,
+    /// A recovery file newer than the take file, offered back to the user.
+    pub recovery: Option<PathBuf>,
+}
+
+/// The recovery file written while there are unsaved changes.
+#[must_use]
+pub fn recovery_path(capture: &Path) -> PathBuf {
+    let mut p = take_path(capture).into_os_string();
+    p.push(".recovery");
+    PathBuf::from(p)
+}
+
+fn modified(path: &Path) -> Option<SystemTime> {
+    std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+impl Document {
+    /// Loads a capture and its take file (if any) and applies it.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let capture = load_capture(path, &LoadOptions::default())?;
+        let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
+        let mut notices: Vec<String> = capture.report.warnings.clone();
+        let take_file = take_path(path);
+        let take = if take_file.exists() {
+            let take = load_take(&take_file)?;
+            if let Some(m) = take.capture.mismatch(&fingerprint) {
+                notices.push(m);
+            }
+            take
+        } else {
+            TakeFile::new(fingerprint.clone())
+        };
+        let recovery = recovery_path(path);
+        let recovery =
+            (recovery.exists() && modified(&recovery) > modified(&take_file)).then_some(recovery);
+        let labels = LabelSet::from_labels(take.labels.clone());
+        let fresh = take.labels.is_empty();
+        let mut doc = Self::assemble(
+            path.to_owned(),
+            capture,
+            fingerprint,
+            take,
+            labels,
+            notices,
+            recovery,
+        )?;
+        if fresh {
+            doc.reannotate(false)?;
+        }
+        Ok(doc)
+    }
+
+    fn assemble(
+        path: PathBuf,
+        capture: Capture,
+        fingerprint: Fingerprint,
+        take: TakeFile,
+        labels: LabelSet,
+        notices: Vec<String>,
+        recovery: Option<PathBuf>,
+    ) -> anyhow::Result<Self> {
+        let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
+            .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+        let clip = if take.cleanup_enabled {
+            &cleaned.clip
+        } else {
+            &capture.clip
+        };
+        let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
+        let source_positions = world_positions(&capture.clip);
+        let clean_positions = world_positions(&cleaned.clip);
+        Ok(Self {
+            path,
+            capture,
+            fingerprint,
+            take,
+            labels,
+            cleaned,
+            input,
+            source_positions,
+            clean_positions,
+            dirty: false,
+            notices,
+            recovery,
+        })
+    }
+
+    /// The clip shown and annotated: cleaned when cleanup is on.
+    #[must_use]
+    pub fn clip(&self) -> &Clip {
+        if self.take.cleanup_enabled {
+            &self.cleaned.clip
+        } else {
+            &self.capture.clip
+        }
+    }
+
+    /// World positions of the shown clip.
+    #[must_use]
+    pub fn positions(&self) -> &[Vec3] {
+        if self.take.cleanup_enabled {
+            &self.clean_positions
+        } else {
+            &self.source_positions
+        }
+    }
+
+    /// Frames of the shown clip.
+    #[must_use]
+    pub fn frame_count(&self) -> usize {
+        self.clip().frame_count()
+    }
+
+    /// Re-runs auto-annotation; `merge` folds it into a previous re-annotation's undo step
+    /// (a slider being dragged makes one undo step, not hundreds).
+    fn reannotate(&mut self, merge: bool) -> anyhow::Result<()> {
+        let auto = detect_all(&self.input, &self.cleaned.contacts, &self.take.annotation)
+            .map_err(|e| anyhow::anyhow!(e))?;
+        if merge {
+            self.labels
+                .apply_merging_reannotation(auto)
+                .map_err(|e| anyhow::anyhow!(e))?;
+        } else {
+            self.labels
+                .apply(Edit::ReplaceAuto(auto))
+                .map_err(|e| anyhow::anyhow!(e))?;
+        }
+        Ok(())
+    }
+
+    fn recompute_cleanup(&mut self) -> anyhow::Result<()> {
+        self.cleaned = clean(&self.capture.clip, &self.capture.roles, &self.take.cleanup)
+            .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+        self.clean_positions = world_positions(&self.cleaned.clip);
+        self.input = AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
+        Ok(())
+    }
+
+    /// Applies a command; returns the label id to select, if any.
+    pub fn apply(&mut self, command: Command) -> anyhow::Result<Option<u64>> {
+        let mut focus = None;
+        match command {
+            Command::Edit(edit) => {
+                focus = self.labels.apply(edit).map_err(|e| anyhow::anyhow!(e))?;
+            }
+            Command::Undo => {
+                self.labels.undo();
+            }
+            Command::Redo => {
+                self.labels.redo();
+            }
+            Command::SetAnnotation(params) => {
+                params.validate().map_err(|e| anyhow::anyhow!(e))?;
+                let smoothing_changed = params.facing_smoothing_frames
+                    != self.take.annotation.facing_smoothing_frames
+                    || params.punch.speed_window_frames
+                        != self.take.annotation.punch.speed_window_frames;
+                self.take.annotation = params;
+                if smoothing_changed {
+                    self.input = AnnotationInput::new(
+                        self.clip(),
+                        &self.capture.roles,
+                        &self.take.annotation,
+                    );
+                }
+                self.reannotate(true)?;
+            }
+            Command::SetCleanup(params) => {
+                params
+                    .validate(self.capture.clip.frame_count())
+                    .map_err(|e| anyhow::anyhow!(e))?;
+                self.take.cleanup = params;
+                self.recompute_cleanup()?;
+                self.reannotate(true)?;
+            }
+            Command::SetCleanupEnabled(on) => {
+                self.take.cleanup_enabled = on;
+                self.input =
+                    AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
+                self.reannotate(false)?;
+            }
+        }
+        self.dirty = true;
+        Ok(focus)
+    }
+
+    /// The take file as it would be saved now.
+    #[must_use]
+    pub fn take_file(&self) -> TakeFile {
+        TakeFile {
+            labels: self.labels.labels().to_vec(),
+            capture: self.fingerprint.clone(),
+            ..self.take.clone()
+        }
+    }
+
+    /// Saves the take file atomically and removes the recovery file.
+    pub fn save(&mut self) -> anyhow::Result<PathBuf> {
+        let path = take_path(&self.path);
+        save_take(&path, &self.take_file())?;
+        let _ = std::fs::remove_file(recovery_path(&self.path));
+        self.dirty = false;
+        Ok(path)
+    }
+
+    /// Writes the recovery file (autosave while there are unsaved changes).
+    pub fn autosave(&self) -> anyhow::Result<()> {
+        save_take(&recovery_path(&self.path), &self.take_file())?;
+        Ok(())
+    }
+
+    /// Replaces the labels and parameters with the recovery file's.
+    pub fn restore_recovery(&mut self) -> anyhow::Result<()> {
+        let Some(path) = self.recovery.take() else {
+            return Ok(());
+        };
+        let take = load_take(&path)?;
+        self.labels = LabelSet::from_labels(take.labels.clone());
+        self.take = take;
+        self.recompute_cleanup()?;
+        self.dirty = true;
+        Ok(())
+    }
+
+    /// Drops the recovery file.
+    pub fn discard_recovery(&mut self) {
+        if let Some(path) = self.recovery.take() {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}

@@ -1,0 +1,72 @@
+//! The workstation GUI (eframe/egui): open takes, view them in 3D, play, clean, annotate
+//! and correct labels.
+//!
+//! Data flow: [`document::Document`] holds one take and is changed only through
+//! [`document::Command`]s applied in one place; panels and the timeline return commands.
+//! Loading runs on a named thread ([`jobs::LoadJob`]).
+
+pub mod app;
+pub mod camera;
+pub mod document;
+pub mod jobs;
+pub mod panels;
+pub mod screenshot;
+pub mod timeline;
+pub mod timeline_mapping;
+pub mod viewport;
+
+use std::path::PathBuf;
+
+/// Opens the workstation window; `screenshot` renders a few frames, writes a PNG and exits.
+pub fn run(
+    open: Option<PathBuf>,
+    screenshot: Option<PathBuf>,
+) -> anyhow::Result<std::process::ExitCode> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1400.0, 860.0])
+            .with_title("Ringside")
+            .with_drag_and_drop(true),
+        persist_window: screenshot.is_none(),
+        ..Default::default()
+    };
+    let status = std::sync::Arc::new(std::sync::atomic::AtomicU8::new(0));
+    let status_in = status.clone();
+    let shot = screenshot.clone();
+    eframe::run_native(
+        "Ringside",
+        options,
+        Box::new(move |cc| {
+            let persisted = if shot.is_some() {
+                app::Persisted::default()
+            } else {
+                cc.storage
+                    .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
+                    .unwrap_or_default()
+            };
+            let mut app = app::RingsideApp::new(persisted, open, Some(&cc.egui_ctx));
+            app.screenshot_ok = status_in;
+            if let Some(path) = shot {
+                app = app.with_screenshot(path);
+            }
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("the window could not be opened: {e}"))?;
+    Ok(
+        match (screenshot, status.load(std::sync::atomic::Ordering::SeqCst)) {
+            (None, _) => std::process::ExitCode::SUCCESS,
+            (Some(path), 1) => {
+                println!("wrote {}", path.display());
+                std::process::ExitCode::SUCCESS
+            }
+            (Some(path), _) => {
+                eprintln!(
+                    "ringside: the screenshot {} is blank or was not written",
+                    path.display()
+                );
+                std::process::ExitCode::from(3)
+            }
+        },
+    )
+}

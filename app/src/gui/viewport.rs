@@ -1,0 +1,239 @@
+//! The 3D viewport: floor grid, skeleton, contacts, character-local frame, trajectory window,
+//! punch targets, and the original-vs-cleaned ghost, painted with egui's painter.
+
+use egui::{Color32, Pos2, Sense, Stroke, Ui};
+use glam::Vec3;
+use ringside_core::annotate::Track;
+use ringside_core::local_frame::LocalFrame;
+use serde::{Deserialize, Serialize};
+
+use super::camera::{OrbitCamera, Projection};
+use super::document::Document;
+
+/// What the viewport shows (saved between runs).
+// Independent on/off toggles of a view, not a state machine in disguise.
+#[allow(clippy::struct_excessive_bools)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViewOptions {
+    /// Keep the camera on the character.
+    pub follow: bool,
+    /// Draw the source skeleton faintly behind the cleaned one.
+    pub ghost: bool,
+    /// Colour planted feet.
+    pub show_contacts: bool,
+    /// Draw the root/facing arrow.
+    pub show_local_frame: bool,
+    /// Draw trajectory samples.
+    pub show_trajectory: bool,
+    /// Trajectory half-width, frames.
+    pub window_frames: usize,
+    /// Trajectory sample step, frames.
+    pub step_frames: usize,
+}
+
+impl Default for ViewOptions {
+    fn default() -> Self {
+        Self {
+            follow: true,
+            ghost: false,
+            show_contacts: true,
+            show_local_frame: true,
+            show_trajectory: true,
+            window_frames: 14,
+            step_frames: 3,
+        }
+    }
+}
+
+fn pos(p: [f32; 2]) -> Pos2 {
+    Pos2::new(p[0], p[1])
+}
+
+/// Draws one frame and handles camera input. Returns true when the camera moved.
+pub fn viewport_ui(
+    ui: &mut Ui,
+    doc: &Document,
+    frame: usize,
+    camera: &mut OrbitCamera,
+    view: &ViewOptions,
+) -> bool {
+    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+    let mut moved = false;
+    if response.dragged_by(egui::PointerButton::Primary) {
+        let d = response.drag_delta();
+        camera.orbit(d.x * 0.01, d.y * 0.01);
+        moved = true;
+    }
+    if response.dragged_by(egui::PointerButton::Secondary)
+        || response.dragged_by(egui::PointerButton::Middle)
+    {
+        let d = response.drag_delta();
+        camera.pan(d.x / rect.height(), d.y / rect.height());
+        moved = true;
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        if scroll != 0.0 {
+            camera.zoom((scroll * 0.005).exp());
+            moved = true;
+        }
+    }
+    let n = doc.clip().joint_count();
+    let frame = frame.min(doc.frame_count().saturating_sub(1));
+    let positions = &doc.positions()[frame * n..(frame + 1) * n];
+    if view.follow {
+        let hips = positions[doc.capture.roles.joint(ringside_core::JointRole::Hips)];
+        camera.target = [hips.x, 1.0, hips.z];
+    }
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+    let proj = camera.projection(rect.left(), rect.top(), rect.width(), rect.height());
+    draw_grid(&painter, &proj, Vec3::from(camera.target));
+
+    let skeleton = &doc.clip().skeleton;
+    if view.ghost && doc.take.cleanup_enabled {
+        let ghost = &doc.source_positions[frame * n..(frame + 1) * n];
+        draw_skeleton(
+            &painter,
+            &proj,
+            skeleton,
+            ghost,
+            Color32::from_rgba_unmultiplied(160, 160, 160, 90),
+            1.5,
+        );
+    }
+    draw_skeleton(
+        &painter,
+        &proj,
+        skeleton,
+        positions,
+        Color32::from_rgb(230, 230, 235),
+        2.5,
+    );
+
+    if view.show_contacts {
+        let contacts = &doc.cleaned.contacts;
+        for (e, &joint) in contacts.joints.iter().enumerate() {
+            if contacts.planted[e].get(frame).copied().unwrap_or(false)
+                && let Some(p) = proj.project(positions[joint])
+            {
+                painter.circle_filled(pos(p), 5.0, Color32::from_rgb(80, 220, 120));
+            }
+        }
+    }
+    let local: Option<&LocalFrame> = doc.input.frames.get(frame);
+    if let (true, Some(lf)) = (view.show_local_frame, local)
+        && let (Some(a), Some(b)) = (
+            proj.project(lf.origin),
+            proj.project(lf.origin + lf.facing() * 0.5),
+        )
+    {
+        painter.circle_stroke(
+            pos(a),
+            4.0,
+            Stroke::new(2.0, Color32::from_rgb(255, 200, 60)),
+        );
+        painter.arrow(
+            pos(a),
+            pos(b) - pos(a),
+            Stroke::new(2.0, Color32::from_rgb(255, 200, 60)),
+        );
+    }
+    if view.show_trajectory && view.step_frames > 0 {
+        let k = (view.window_frames / view.step_frames) as isize;
+        for i in -k..=k {
+            let f = frame as isize + i * view.step_frames as isize;
+            if f < 0 || f as usize >= doc.frame_count() {
+                continue;
+            }
+            let f = f as usize;
+            let color = if i < 0 {
+                Color32::from_rgb(120, 160, 255)
+            } else {
+                Color32::from_rgb(255, 140, 90)
+            };
+            if let Some(lf) = doc.input.frames.get(f)
+                && let Some(p) = proj.project(lf.origin)
+            {
+                painter.circle_filled(pos(p), 2.5, color);
+            }
+            for arm in &doc.input.arms {
+                if let Some(p) = arm.wrist_world.get(f).and_then(|w| proj.project(*w)) {
+                    painter.circle_filled(pos(p), 2.0, color.gamma_multiply(0.8));
+                }
+            }
+        }
+    }
+    // Targets of the punches under way.
+    for label in doc
+        .labels
+        .labels()
+        .iter()
+        .filter(|l| l.track.is_punch() && l.contains(frame))
+    {
+        if let Some(p) = label.target_world.and_then(|t| proj.project(Vec3::from(t))) {
+            let c = if label.track == Track::LeftPunch {
+                Color32::from_rgb(90, 200, 255)
+            } else {
+                Color32::from_rgb(255, 90, 120)
+            };
+            let s = 7.0;
+            painter.line_segment(
+                [pos(p) - egui::vec2(s, s), pos(p) + egui::vec2(s, s)],
+                Stroke::new(2.0, c),
+            );
+            painter.line_segment(
+                [pos(p) - egui::vec2(s, -s), pos(p) + egui::vec2(s, -s)],
+                Stroke::new(2.0, c),
+            );
+        }
+    }
+    moved
+}
+
+fn draw_grid(painter: &egui::Painter, proj: &Projection, centre: Vec3) {
+    let step = 0.5_f32;
+    let half = 10;
+    let cx = (centre.x / step).round() * step;
+    let cz = (centre.z / step).round() * step;
+    let stroke = Stroke::new(1.0, Color32::from_gray(55));
+    for i in -half..=half {
+        let o = i as f32 * step;
+        let lines = [
+            (
+                Vec3::new(cx + o, 0.0, cz - half as f32 * step),
+                Vec3::new(cx + o, 0.0, cz + half as f32 * step),
+            ),
+            (
+                Vec3::new(cx - half as f32 * step, 0.0, cz + o),
+                Vec3::new(cx + half as f32 * step, 0.0, cz + o),
+            ),
+        ];
+        for (a, b) in lines {
+            if let (Some(a), Some(b)) = (proj.project(a), proj.project(b)) {
+                painter.line_segment([pos(a), pos(b)], stroke);
+            }
+        }
+    }
+}
+
+fn draw_skeleton(
+    painter: &egui::Painter,
+    proj: &Projection,
+    skeleton: &ringside_core::Skeleton,
+    positions: &[Vec3],
+    color: Color32,
+    width: f32,
+) {
+    let screen: Vec<Option<[f32; 2]>> = positions.iter().map(|p| proj.project(*p)).collect();
+    for (j, joint) in skeleton.joints.iter().enumerate() {
+        if let Some(p) = joint.parent
+            && let (Some(a), Some(b)) = (screen[p], screen[j])
+        {
+            painter.line_segment([pos(a), pos(b)], Stroke::new(width, color));
+        }
+        if let Some(a) = screen[j] {
+            painter.circle_filled(pos(a), width * 0.9, color);
+        }
+    }
+}

@@ -1,0 +1,154 @@
+//! The workstation driven by `egui_kittest` without a GPU: open the sample take, move a
+//! threshold slider and see the punch count change, select and delete a label, undo
+//! restores it, save, reopen, and the edit is there.
+
+use std::path::PathBuf;
+
+use egui::accesskit::Role;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use ringside_app::gui::app::{Persisted, RingsideApp};
+
+/// A private copy of the sample take (each test its own folder: tests run in parallel).
+fn sample_copy(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ringside-gui-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("take.bvh");
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    std::fs::copy(sample, &path).expect("copy sample");
+    path
+}
+
+fn punches(app: &RingsideApp) -> usize {
+    app.doc.as_ref().map_or(0, |d| {
+        d.labels
+            .labels()
+            .iter()
+            .filter(|l| l.track.is_punch())
+            .count()
+    })
+}
+
+fn harness(app: RingsideApp) -> Harness<'static, RingsideApp> {
+    Harness::builder()
+        .with_size([1400.0, 900.0])
+        .build_ui_state(
+            |ui, app: &mut RingsideApp| {
+                app.logic(ui.ctx());
+                app.draw(ui);
+            },
+            app,
+        )
+}
+
+#[test]
+fn edit_undo_save_and_reopen() {
+    let path = sample_copy("edit");
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    assert!(app.doc.is_some(), "{:?}", app.messages);
+    let mut h = harness(app);
+    h.run_steps(3);
+    let before = punches(h.state());
+    assert!(before > 50, "{before} punches on the sample take");
+
+    // A much higher speed threshold keeps only the fastest punches.
+    h.get_by_role_and_label(Role::Slider, "Speed threshold")
+        .set_value_accesskit(3.5);
+    h.run_steps(3);
+    let after = punches(h.state());
+    println!("punches: {before} at the default threshold, {after} at 3.5 m/s");
+    assert!(after < before);
+    assert!(
+        (h.state()
+            .doc
+            .as_ref()
+            .unwrap()
+            .take
+            .annotation
+            .punch
+            .speed_threshold_m_s
+            - 3.5)
+            .abs()
+            < 1e-6
+    );
+
+    // Shift+Right selects the next label (once the slider gives up keyboard focus, as a
+    // click elsewhere would do); the inspector deletes it.
+    h.ctx.memory_mut(|m| {
+        if let Some(id) = m.focused() {
+            m.surrender_focus(id);
+        }
+    });
+    h.run_steps(1);
+    h.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowRight);
+    h.run_steps(2);
+    let selected = h.state().selected.expect("a label is selected");
+    h.get_by_label("Delete label").click();
+    h.run_steps(2);
+    let labels = |h: &Harness<'_, RingsideApp>| {
+        h.state()
+            .doc
+            .as_ref()
+            .unwrap()
+            .labels
+            .get(selected)
+            .cloned()
+    };
+    assert!(labels(&h).is_none(), "deleted");
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(2);
+    let restored = labels(&h).expect("undo restores the label");
+    h.key_press_modifiers(
+        egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,
+        egui::Key::Z,
+    );
+    h.run_steps(2);
+    assert!(labels(&h).is_none(), "redo deletes it again");
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::S);
+    h.run_steps(2);
+    assert!(!h.state().doc.as_ref().unwrap().dirty);
+    let saved_count = punches(h.state());
+
+    // Reopen: the threshold and the deletion are there.
+    let again = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let doc = again.doc.as_ref().unwrap();
+    assert!((doc.take.annotation.punch.speed_threshold_m_s - 3.5).abs() < 1e-6);
+    assert!(
+        doc.labels
+            .labels()
+            .iter()
+            .all(|l| !(l.track == restored.track
+                && l.start == restored.start
+                && l.end == restored.end))
+    );
+    assert_eq!(punches(&again), saved_count);
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+#[test]
+fn a_bad_file_shows_its_error_and_the_app_keeps_working() {
+    let dir = std::env::temp_dir().join(format!("ringside-gui-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("broken.bvh");
+    std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0\n}\n").unwrap();
+    let app = RingsideApp::new(Persisted::default(), Some(bad), None);
+    assert!(app.doc.is_none());
+    let message = app.messages.last().cloned().unwrap_or_default();
+    assert!(
+        message.contains("broken.bvh: line 4: expected OFFSET with 3 numbers"),
+        "{message}"
+    );
+    let mut h = harness(app);
+    h.run_steps(2);
+    assert!(
+        h.query_by_label_contains("line 4").is_some(),
+        "the error is shown"
+    );
+    // Opening a good take afterwards works.
+    let good = sample_copy("after-bad");
+    h.state_mut().open(good.clone(), None);
+    h.run_steps(2);
+    assert!(h.state().doc.is_some());
+    std::fs::remove_dir_all(dir).ok();
+    std::fs::remove_dir_all(good.parent().unwrap()).ok();
+}
