@@ -9,6 +9,8 @@
 //! [`contacts`] finds planted feet, [`cleanup`] pins them (IK) and fixes root drift, and
 //! [`metrics`] measures foot skating before and after. [`annotate`] labels punches and steps
 //! (auto and manual, undoable), and [`take`] keeps everything done to a capture beside it.
+//! [`features`] builds the thesis' X/G/Y rows (one builder for training and the live
+//! controller) and [`dataset`] cuts, splits, normalizes and stores them as `.npy`.
 
 pub mod annotate;
 pub mod atomic;
@@ -16,7 +18,9 @@ pub mod capture;
 pub mod cleanup;
 pub mod clip;
 pub mod contacts;
+pub mod dataset;
 pub mod error;
+pub mod features;
 pub mod fk;
 pub mod ik;
 pub mod io;

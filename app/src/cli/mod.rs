@@ -2,6 +2,7 @@
 
 pub mod annotate;
 pub mod clean;
+pub mod dataset;
 pub mod inspect;
 pub mod synth;
 
@@ -41,6 +42,8 @@ pub enum Command {
     Clean(clean::CleanArgs),
     /// Label punches and steps, print them with statistics, save the take file.
     Annotate(annotate::AnnotateArgs),
+    /// Build a training set (X, G, Y as .npy with a JSON header) from labelled takes.
+    Dataset(dataset::DatasetArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -52,6 +55,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Synth(args)) => synth::run(&args),
         Some(Command::Clean(args)) => clean::run(&args),
         Some(Command::Annotate(args)) => annotate::run(&args),
+        Some(Command::Dataset(args)) => dataset::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot),
     }
 }

@@ -1,0 +1,348 @@
+//! Training-set rows: column counts, replay equals export, mirroring, targets and root
+//! updates against the synthesizer's truth, `.npy` files, bad input.
+
+use std::sync::OnceLock;
+
+use glam::Vec3;
+use ringside_core::annotate::{AnnotationInput, AnnotationParams, Label, detect_all};
+use ringside_core::contacts::{ContactParams, ContactTrack, detect_contacts};
+use ringside_core::dataset::{
+    DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, load_dataset, mirror_pairs,
+    save_dataset,
+};
+use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
+use ringside_core::local_frame::LocalFrame;
+use ringside_core::synth::{SynthParams, SynthTake, synthesize};
+
+struct Fixture {
+    take: SynthTake,
+    contacts: ContactTrack,
+    labels: Vec<Label>,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let take = synthesize(&SynthParams {
+            minutes: 1.0,
+            seed: 3,
+            ..SynthParams::default()
+        })
+        .expect("synth");
+        let contacts =
+            detect_contacts(&take.clean, &take.roles, &ContactParams::default()).expect("contacts");
+        let input = AnnotationInput::new(&take.clean, &take.roles, &AnnotationParams::default());
+        let labels = detect_all(&input, &contacts, &AnnotationParams::default()).expect("labels");
+        Fixture {
+            take,
+            contacts,
+            labels,
+        }
+    })
+}
+
+fn recorded(edges: EdgeMode) -> RecordedTake {
+    let f = fixture();
+    RecordedTake::new(
+        "synth",
+        &f.take.clean,
+        &f.take.roles,
+        &f.contacts,
+        &f.labels,
+        edges,
+    )
+    .expect("recorded")
+}
+
+fn layout(w: usize, fs: usize) -> FeatureLayout {
+    let f = fixture();
+    layout_for(
+        &f.take.clean,
+        &f.take.roles,
+        &DatasetParams {
+            window_frames: w,
+            step_frames: fs,
+            ..DatasetParams::default()
+        },
+    )
+    .expect("layout")
+}
+
+#[test]
+fn column_counts_follow_the_formula() {
+    let joints = 23;
+    for (w, fs) in [(14, 3), (10, 2), (6, 6), (12, 4), (9, 1)] {
+        let l = layout(w, fs);
+        let s = 2 * (w / fs) + 1;
+        let future = w / fs + 1;
+        let x = s * 6 + 2 * s * 6 + 2 + 6 + joints * 6;
+        let g = 2 * s + 2 * s + 6 * s + 6 + 2 + 12 + 12;
+        let y = future * 6 + 2 * future * 6 + 2 + 6 + 3 + 4 + joints * 6;
+        let (dx, dg, dy) = RowBuilder::new(l.clone()).dims();
+        assert_eq!((dx, dg, dy), (x, g, y), "w={w} fs={fs}");
+        assert_eq!(l.x_columns().len(), dx);
+        if (w, fs) == (14, 3) {
+            println!(
+                "w=14, fs=3: X {dx}, G {dg}, Y {dy} columns; 9 samples {:?}",
+                l.offsets()
+            );
+        }
+    }
+    let l = layout(14, 3);
+    assert!(
+        l.x_columns()
+            .iter()
+            .any(|c| c.name == "traj.root.pos.x[-9]")
+    );
+    assert!(
+        l.x_columns()
+            .iter()
+            .any(|c| c.name == "joint.LeftWrist.vel.y")
+    );
+}
+
+/// A source that only knows frames pushed so far, as the live controller does.
+struct Replay<'a> {
+    full: &'a RecordedTake,
+    pushed: usize,
+}
+
+impl FrameSource for Replay<'_> {
+    fn frame_time_s(&self) -> f64 {
+        self.full.frame_time_s()
+    }
+    fn local(&self, f: usize) -> LocalFrame {
+        assert!(
+            f < self.pushed,
+            "frame {f} read before it was pushed ({})",
+            self.pushed
+        );
+        self.full.local(f)
+    }
+    fn joint_position(&self, f: usize, j: usize) -> Vec3 {
+        assert!(f < self.pushed);
+        self.full.joint_position(f, j)
+    }
+    fn punch(&self, f: usize, hand: usize) -> (f32, Vec3) {
+        assert!(f < self.pushed);
+        self.full.punch(f, hand)
+    }
+    fn contact(&self, f: usize, e: usize) -> bool {
+        assert!(f < self.pushed);
+        self.full.contact(f, e)
+    }
+}
+
+#[test]
+fn replaying_a_take_through_the_builder_gives_the_exported_rows() {
+    let take = recorded(EdgeMode::Skip);
+    let l = layout(14, 3);
+    let params = DatasetParams {
+        validation_fraction: 0.0,
+        ..DatasetParams::default()
+    };
+    let d = build_dataset(&l, &[(take.clone(), None)], None, &params).unwrap();
+    let builder = RowBuilder::new(l.clone());
+    let (dx, dg, dy) = builder.dims();
+    let frames = take.row_frames(&l);
+    let mut replay = Replay {
+        full: &take,
+        pushed: 0,
+    };
+    let (mut x, mut g, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    let reach = l.reach().1;
+    for (row, f) in frames.enumerate() {
+        replay.pushed = f + reach + 1;
+        builder.build(&replay, f, &mut x, &mut g, &mut y);
+        assert_eq!(x, d.train.x[row * dx..(row + 1) * dx], "x of frame {f}");
+        assert_eq!(g, d.train.g[row * dg..(row + 1) * dg]);
+        assert_eq!(y, d.train.y[row * dy..(row + 1) * dy]);
+    }
+    assert!(
+        d.train
+            .x
+            .iter()
+            .chain(&d.train.g)
+            .chain(&d.train.y)
+            .all(|v| v.is_finite())
+    );
+    println!("replayed {} rows", d.header.train_rows);
+}
+
+#[test]
+fn mirroring_twice_is_the_identity_and_once_swaps_the_hands() {
+    let f = fixture();
+    let take = recorded(EdgeMode::Skip);
+    let pairs = mirror_pairs(&f.take.clean, &f.take.roles);
+    let twice = take.mirrored(&pairs).mirrored(&pairs);
+    let l = layout(14, 3);
+    let b = RowBuilder::new(l.clone());
+    let (mut a, mut ga, mut ya) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut c, mut gc, mut yc) = (Vec::new(), Vec::new(), Vec::new());
+    for fr in take.row_frames(&l).step_by(37) {
+        b.build(&take, fr, &mut a, &mut ga, &mut ya);
+        b.build(&twice, fr, &mut c, &mut gc, &mut yc);
+        assert_eq!((&a, &ga, &ya), (&c, &gc, &yc), "frame {fr}");
+    }
+    // Once: the left hand's punch label is the right hand's.
+    let once = take.mirrored(&pairs);
+    for fr in 0..take.frame_count() {
+        assert_eq!(once.punch(fr, 0).0, take.punch(fr, 1).0);
+    }
+    let params = DatasetParams {
+        mirror: true,
+        validation_fraction: 0.0,
+        ..DatasetParams::default()
+    };
+    let d = build_dataset(&l, &[(take.clone(), None)], Some(&pairs), &params).unwrap();
+    assert_eq!(d.header.train_rows, 2 * take.row_frames(&l).len());
+}
+
+#[test]
+fn target_columns_match_the_truth_and_root_updates_integrate_to_the_path() {
+    let f = fixture();
+    let take = recorded(EdgeMode::Skip);
+    let l = layout(14, 3);
+    let b = RowBuilder::new(l.clone());
+    let cols = l.y_columns();
+    let col = |name: &str| cols.iter().position(|c| c.name == name).unwrap();
+    let (lt, rt, dxc, dzc, dyawc) = (
+        col("action.left.target.x"),
+        col("action.right.target.x"),
+        col("root.update.dx"),
+        col("root.update.dz"),
+        col("root.update.dyaw"),
+    );
+    let (mut x, mut g, mut y) = (Vec::new(), Vec::new(), Vec::new());
+    let mut worst = 0.0_f32;
+    let mut checked = 0;
+    for p in &f.take.truth.punches {
+        let start = p.apex.saturating_sub(3);
+        for fr in start..=(p.apex + 3).min(p.end) {
+            if !take.row_frames(&l).contains(&fr) || take.punch(fr, p.hand.index()).0 <= 0.0 {
+                continue;
+            }
+            b.build(&take, fr, &mut x, &mut g, &mut y);
+            let c = if p.hand.index() == 0 { lt } else { rt };
+            let ours = Vec3::new(y[c], y[c + 1], y[c + 2]);
+            let truth = take.local(fr).point_to_local(Vec3::from(p.target_world));
+            worst = worst.max((ours - truth).length());
+            checked += 1;
+        }
+    }
+    println!(
+        "target columns: {checked} punch frames, worst {:.1} mm from the truth",
+        worst * 1000.0
+    );
+    assert!(checked > 100);
+    assert!(worst < 0.03);
+
+    // Integrate the root updates over 10 s (600 frames) from a start frame.
+    let frames = take.row_frames(&l);
+    let start = frames.start;
+    let mut pos = take.local(start).origin;
+    let mut yaw = take.local(start).yaw;
+    let mut worst_path = 0.0_f32;
+    for fr in start..start + 600 {
+        b.build(&take, fr, &mut x, &mut g, &mut y);
+        let step = LocalFrame { origin: pos, yaw }.rotation() * Vec3::new(y[dxc], 0.0, y[dzc]);
+        pos += step;
+        yaw += y[dyawc];
+        worst_path = worst_path.max((pos - take.local(fr + 1).origin).length());
+    }
+    println!(
+        "root updates integrated over 600 frames: worst {:.3} mm off the path",
+        worst_path * 1000.0
+    );
+    assert!(worst_path < 0.01);
+}
+
+#[test]
+fn the_dataset_folder_round_trips_and_numpy_reads_it() {
+    let f = fixture();
+    let take = recorded(EdgeMode::Mirror);
+    let l = layout(14, 3);
+    let pairs = mirror_pairs(&f.take.clean, &f.take.roles);
+    let params = DatasetParams {
+        mirror: true,
+        edges: EdgeMode::Mirror,
+        ..DatasetParams::default()
+    };
+    let d = build_dataset(&l, &[(take.clone(), None)], Some(&pairs), &params).unwrap();
+    assert_eq!(
+        d.header.train_rows + d.header.validation_rows,
+        2 * take.frame_count() - 2 * (l.reach().0 + l.reach().1).min(take.frame_count() / 20)
+    );
+    let dir = std::env::temp_dir().join(format!("ringside-dataset-{}", std::process::id()));
+    save_dataset(&dir, &d).unwrap();
+    let back = load_dataset(&dir).unwrap();
+    assert_eq!(back, d);
+    // numpy, where present, reads the files as they are.
+    let script = format!(
+        "import json, numpy as np\nh = json.load(open('{0}/header.json'))\nx = np.load('{0}/X_train.npy')\ny = np.load('{0}/Y_val.npy')\nassert x.dtype == np.float32 and x.shape == (h['train_rows'], len(h['x_columns'])), x.shape\nassert y.shape == (h['validation_rows'], len(h['y_columns'])), y.shape\nprint('numpy', x.shape, y.shape)",
+        dir.display()
+    );
+    match std::process::Command::new("python3")
+        .args(["-c", &script])
+        .output()
+    {
+        Ok(out) if out.status.success() => println!("{}", String::from_utf8_lossy(&out.stdout)),
+        Ok(out) if String::from_utf8_lossy(&out.stderr).contains("No module named 'numpy'") => {
+            println!("numpy not installed; our reader checked the files");
+        }
+        Ok(out) => panic!(
+            "numpy check failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ),
+        Err(e) => println!("python3 not available ({e}); our reader checked the files"),
+    }
+    // A truncated file is refused with its shape.
+    let y = dir.join("Y_train.npy");
+    let bytes = std::fs::read(&y).unwrap();
+    std::fs::write(&y, &bytes[..bytes.len() - 8]).unwrap();
+    let err = load_dataset(&dir).unwrap_err();
+    assert!(
+        err.contains("Y_train.npy") && err.contains("bytes of data"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bad_input_is_refused_clearly() {
+    let f = fixture();
+    let no_labels = RecordedTake::new(
+        "empty",
+        &f.take.clean,
+        &f.take.roles,
+        &f.contacts,
+        &[],
+        EdgeMode::Skip,
+    )
+    .unwrap_err();
+    assert!(no_labels.contains("no punch labels"), "{no_labels}");
+    let bad = |w, fs| {
+        layout_for(
+            &f.take.clean,
+            &f.take.roles,
+            &DatasetParams {
+                window_frames: w,
+                step_frames: fs,
+                ..DatasetParams::default()
+            },
+        )
+        .unwrap_err()
+    };
+    assert!(bad(2, 3).contains("w (2) must be at least fs (3)"));
+    assert!(bad(14, 0).contains("fs (frame step) must be at least 1"));
+    let e = layout_for(
+        &f.take.clean,
+        &f.take.roles,
+        &DatasetParams {
+            gating_groups: Some(vec!["tail".into()]),
+            ..DatasetParams::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.contains("unknown gating group `tail`"), "{e}");
+}
