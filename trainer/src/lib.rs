@@ -1,7 +1,14 @@
 //! Ringside trainer: the Mode-Adaptive Neural Network (gating network plus blended experts),
-//! its hand-written backprop, the `AdamWR` optimizer, the training loop and model files.
+//! its hand-written backprop, the `AdamW` optimizer with cosine warm restarts, the training
+//! loop and model files.
 //!
-//! Data flow: a dataset from `ringside_core` (X, G, Y matrices) goes into training, which
-//! produces a model file; the live controller loads that model. This crate never depends on
-//! egui. The network lands with the trainer issue; for now the crate only fixes its place in
-//! the workspace (app -> trainer -> core).
+//! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
+//! [`train::train`], which runs [`network::Mann`] forward and backward and steps
+//! [`optimizer::AdamW`]; the result is a [`model::Model`] saved as one safetensors file. The
+//! live controller loads that model and calls [`model::Model::predict`]. This crate never
+//! depends on egui.
+
+pub mod model;
+pub mod network;
+pub mod optimizer;
+pub mod train;

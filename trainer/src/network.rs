@@ -1,0 +1,405 @@
+//! The Mode-Adaptive Neural Network: a gating network (3 dense layers, ELU, softmax over K
+//! experts) whose output blends K expert networks (3 layers, ELU after the first two).
+//!
+//! Blending weights and blending outputs are the same for a linear layer
+//! (`sum_k a_k (W_k x + b_k)`), so each expert layer is one GEMM against all K experts
+//! stacked side by side, then a per-sample weighted sum; backward is likewise a few large
+//! GEMMs. Generic over `f32` (training) and `f64` (gradient checks).
+
+use ndarray::linalg::general_mat_mul;
+use ndarray::{Array2, ArrayView2, Axis, Zip};
+
+/// The float types the network runs in.
+pub trait Real:
+    num_traits::Float
+    + ndarray::LinalgScalar
+    + ndarray::ScalarOperand
+    + std::iter::Sum
+    + Default
+    + std::ops::AddAssign
+    + std::ops::MulAssign
+    + Send
+    + Sync
+    + std::fmt::Debug
+    + 'static
+{
+    /// Conversion from f64.
+    fn of(v: f64) -> Self;
+}
+
+impl Real for f32 {
+    fn of(v: f64) -> Self {
+        v as f32
+    }
+}
+
+impl Real for f64 {
+    fn of(v: f64) -> Self {
+        v
+    }
+}
+
+/// Sizes of a network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Dims {
+    /// MPN input width.
+    pub x: usize,
+    /// Gating input width.
+    pub g: usize,
+    /// Output width.
+    pub y: usize,
+    /// MPN hidden units.
+    pub hidden: usize,
+    /// Gating hidden units.
+    pub gating_hidden: usize,
+    /// Number of experts K.
+    pub experts: usize,
+}
+
+/// Index of each parameter tensor in [`Mann::params`].
+pub mod param {
+    /// Gating layer 0 weights (g x gh).
+    pub const V0: usize = 0;
+    /// Gating layer 0 bias (1 x gh).
+    pub const C0: usize = 1;
+    /// Gating layer 1 weights.
+    pub const V1: usize = 2;
+    /// Gating layer 1 bias.
+    pub const C1: usize = 3;
+    /// Gating layer 2 weights (gh x K).
+    pub const V2: usize = 4;
+    /// Gating layer 2 bias.
+    pub const C2: usize = 5;
+    /// Expert layer 0 weights (x x K*h), experts side by side.
+    pub const W0: usize = 6;
+    /// Expert layer 0 biases (K x h).
+    pub const B0: usize = 7;
+    /// Expert layer 1 weights (h x K*h).
+    pub const W1: usize = 8;
+    /// Expert layer 1 biases.
+    pub const B1: usize = 9;
+    /// Expert layer 2 weights (h x K*y).
+    pub const W2: usize = 10;
+    /// Expert layer 2 biases (K x y).
+    pub const B2: usize = 11;
+    /// Names in the model file.
+    pub const NAMES: [&str; 12] = [
+        "gating.0.weight",
+        "gating.0.bias",
+        "gating.1.weight",
+        "gating.1.bias",
+        "gating.2.weight",
+        "gating.2.bias",
+        "experts.0.weight",
+        "experts.0.bias",
+        "experts.1.weight",
+        "experts.1.bias",
+        "experts.2.weight",
+        "experts.2.bias",
+    ];
+}
+
+/// The network's parameters: twelve matrices (biases are 1 x n or K x n).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mann<F: Real> {
+    /// Sizes.
+    pub dims: Dims,
+    /// Parameters in [`param`] order.
+    pub params: Vec<Array2<F>>,
+}
+
+/// Shapes of the parameters, in [`param`] order.
+#[must_use]
+pub fn shapes(d: &Dims) -> [(usize, usize); 12] {
+    let k = d.experts;
+    [
+        (d.g, d.gating_hidden),
+        (1, d.gating_hidden),
+        (d.gating_hidden, d.gating_hidden),
+        (1, d.gating_hidden),
+        (d.gating_hidden, k),
+        (1, k),
+        (d.x, k * d.hidden),
+        (k, d.hidden),
+        (d.hidden, k * d.hidden),
+        (k, d.hidden),
+        (d.hidden, k * d.y),
+        (k, d.y),
+    ]
+}
+
+fn elu<F: Real>(v: F) -> F {
+    if v > F::zero() { v } else { v.exp() - F::one() }
+}
+
+fn elu_grad<F: Real>(pre: F) -> F {
+    if pre > F::zero() { F::one() } else { pre.exp() }
+}
+
+/// What forward keeps for backward (reused between batches of one size).
+#[derive(Clone, Debug, Default)]
+pub struct Cache<F: Real> {
+    /// Inputs of the six layers after dropout: g, gh0, gh1, x, h0, h1.
+    inputs: [Array2<F>; 6],
+    /// Pre-activations of the four hidden layers: gating 0, 1; experts 0, 1.
+    pre: [Array2<F>; 4],
+    /// Stacked expert outputs (before blending) of the three expert layers.
+    stacked: [Array2<F>; 3],
+    /// Dropout masks (scaled: 0 or 1/keep) of the six layer inputs; empty when off.
+    masks: [Array2<F>; 6],
+    /// Gating output.
+    pub alpha: Array2<F>,
+    /// Network output.
+    pub output: Array2<F>,
+}
+
+/// Source of dropout randomness.
+pub trait DropoutRng {
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64;
+}
+
+fn matmul<F: Real>(a: ArrayView2<'_, F>, b: ArrayView2<'_, F>, out: &mut Array2<F>) {
+    let shape = (a.nrows(), b.ncols());
+    if out.dim() != shape {
+        *out = Array2::zeros(shape);
+    }
+    general_mat_mul(F::one(), &a, &b, F::zero(), out);
+}
+
+fn add_bias<F: Real>(m: &mut Array2<F>, bias: &Array2<F>) {
+    for mut row in m.rows_mut() {
+        row += &bias.row(0);
+    }
+}
+
+/// out[b, o] = `sum_k` alpha[b, k] (stacked[b, k*O + o] + bias[k, o]).
+fn blend<F: Real>(stacked: &Array2<F>, bias: &Array2<F>, alpha: &Array2<F>, out: &mut Array2<F>) {
+    let (k, o) = bias.dim();
+    let b = stacked.nrows();
+    if out.dim() != (b, o) {
+        *out = Array2::zeros((b, o));
+    }
+    for r in 0..b {
+        let s = stacked.row(r);
+        let mut dst = out.row_mut(r);
+        dst.fill(F::zero());
+        for e in 0..k {
+            let a = alpha[[r, e]];
+            let src = s.slice(ndarray::s![e * o..(e + 1) * o]);
+            Zip::from(&mut dst)
+                .and(&src)
+                .and(&bias.row(e))
+                .for_each(|d, &v, &bb| *d += a * (v + bb));
+        }
+    }
+}
+
+impl<F: Real> Mann<F> {
+    /// A network initialized as the original MANN code: expert weights uniform in
+    /// `+-sqrt(6 / (fan_in * fan_out))`, gating weights in `+-sqrt(6 / (fan_in + fan_out))`,
+    /// zero biases. `uniform` yields values in [0, 1).
+    pub fn init(dims: Dims, mut uniform: impl FnMut() -> f64) -> Self {
+        let params = shapes(&dims)
+            .iter()
+            .enumerate()
+            .map(|(i, &(r, c))| {
+                if i % 2 == 1 {
+                    return Array2::zeros((r, c));
+                }
+                let fan_out = if i >= param::W0 { c / dims.experts } else { c };
+                let bound = if i >= param::W0 {
+                    (6.0 / (r * fan_out) as f64).sqrt()
+                } else {
+                    (6.0 / (r + fan_out) as f64).sqrt()
+                };
+                Array2::from_shape_fn((r, c), |_| F::of((uniform() * 2.0 - 1.0) * bound))
+            })
+            .collect();
+        Self { dims, params }
+    }
+
+    /// Number of parameters.
+    #[must_use]
+    pub fn parameter_count(&self) -> usize {
+        self.params.iter().map(Array2::len).sum()
+    }
+
+    fn dropout(
+        input: ArrayView2<'_, F>,
+        keep: f64,
+        rng: &mut Option<&mut dyn DropoutRng>,
+        mask: &mut Array2<F>,
+        out: &mut Array2<F>,
+    ) {
+        if out.dim() != input.dim() {
+            *out = Array2::zeros(input.dim());
+        }
+        match rng {
+            Some(rng) if keep < 1.0 => {
+                let scale = F::of(1.0 / keep);
+                if mask.dim() != input.dim() {
+                    *mask = Array2::zeros(input.dim());
+                }
+                for (m, (o, &i)) in mask.iter_mut().zip(out.iter_mut().zip(input.iter())) {
+                    *m = if rng.unit() < keep { scale } else { F::zero() };
+                    *o = i * *m;
+                }
+            }
+            _ => {
+                *mask = Array2::zeros((0, 0));
+                out.assign(&input);
+            }
+        }
+    }
+
+    /// Forward pass of a batch; with `rng`, dropout keeps each input with probability `keep`.
+    pub fn forward(
+        &self,
+        x: ArrayView2<'_, F>,
+        g: ArrayView2<'_, F>,
+        keep: f64,
+        mut rng: Option<&mut dyn DropoutRng>,
+        c: &mut Cache<F>,
+    ) {
+        use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
+        let p = &self.params;
+        // Gating network.
+        let mut tmp = Array2::zeros((0, 0));
+        Self::dropout(g, keep, &mut rng, &mut c.masks[0], &mut c.inputs[0]);
+        for (layer, (w, b)) in [(V0, C0), (V1, C1)].into_iter().enumerate() {
+            matmul(c.inputs[layer].view(), p[w].view(), &mut c.pre[layer]);
+            add_bias(&mut c.pre[layer], &p[b]);
+            tmp = c.pre[layer].mapv(elu);
+            Self::dropout(
+                tmp.view(),
+                keep,
+                &mut rng,
+                &mut c.masks[layer + 1],
+                &mut c.inputs[layer + 1],
+            );
+        }
+        let mut logits = Array2::zeros((0, 0));
+        matmul(c.inputs[2].view(), p[V2].view(), &mut logits);
+        add_bias(&mut logits, &p[C2]);
+        for mut row in logits.rows_mut() {
+            let m = row.iter().copied().fold(F::neg_infinity(), F::max);
+            row.mapv_inplace(|v| (v - m).exp());
+            let s: F = row.iter().copied().sum();
+            row.mapv_inplace(|v| v / s);
+        }
+        c.alpha = logits;
+        // Motion prediction network.
+        Self::dropout(x, keep, &mut rng, &mut c.masks[3], &mut c.inputs[3]);
+        for (layer, (w, b)) in [(W0, B0), (W1, B1)].into_iter().enumerate() {
+            matmul(
+                c.inputs[3 + layer].view(),
+                p[w].view(),
+                &mut c.stacked[layer],
+            );
+            let mut pre = std::mem::take(&mut c.pre[2 + layer]);
+            blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
+            tmp = pre.mapv(elu);
+            c.pre[2 + layer] = pre;
+            Self::dropout(
+                tmp.view(),
+                keep,
+                &mut rng,
+                &mut c.masks[4 + layer],
+                &mut c.inputs[4 + layer],
+            );
+        }
+        matmul(c.inputs[5].view(), p[W2].view(), &mut c.stacked[2]);
+        let mut out = std::mem::take(&mut c.output);
+        blend(&c.stacked[2], &p[B2], &c.alpha, &mut out);
+        c.output = out;
+        let _ = tmp;
+    }
+
+    /// Backward pass from `d_output` (gradient of the loss with respect to the output)
+    /// into `grads` (same shapes as `params`, overwritten).
+    pub fn backward(&self, c: &Cache<F>, d_output: &Array2<F>, grads: &mut [Array2<F>]) {
+        use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
+        let p = &self.params;
+        let k = self.dims.experts;
+        let batch = d_output.nrows();
+        let mut d_alpha = Array2::<F>::zeros((batch, k));
+        // Expert layers, last to first.
+        let mut delta = d_output.clone();
+        for (layer, (w, b)) in [(W2, B2), (W1, B1), (W0, B0)].into_iter().enumerate() {
+            let l = 2 - layer;
+            let o = p[b].ncols();
+            // d stacked = alpha (x) delta; d alpha += sum_o delta * (stacked + bias); d bias.
+            let mut d_stacked = Array2::<F>::zeros((batch, k * o));
+            let mut d_bias = Array2::<F>::zeros((k, o));
+            for r in 0..batch {
+                for e in 0..k {
+                    let a = c.alpha[[r, e]];
+                    let mut acc = F::zero();
+                    for j in 0..o {
+                        let dv = delta[[r, j]];
+                        d_stacked[[r, e * o + j]] = a * dv;
+                        d_bias[[e, j]] += a * dv;
+                        acc += dv * (c.stacked[l][[r, e * o + j]] + p[b][[e, j]]);
+                    }
+                    d_alpha[[r, e]] += acc;
+                }
+            }
+            matmul(c.inputs[3 + l].t(), d_stacked.view(), &mut grads[w]);
+            grads[b] = d_bias;
+            if l > 0 {
+                let mut d_in = Array2::zeros((0, 0));
+                matmul(d_stacked.view(), p[w].t(), &mut d_in);
+                delta = Self::through_dropout_and_elu(d_in, &c.masks[3 + l], &c.pre[2 + l - 1]);
+            }
+        }
+        // Softmax.
+        let mut d_logits = Array2::<F>::zeros((batch, k));
+        for r in 0..batch {
+            let dot: F = (0..k).map(|e| c.alpha[[r, e]] * d_alpha[[r, e]]).sum();
+            for e in 0..k {
+                d_logits[[r, e]] = c.alpha[[r, e]] * (d_alpha[[r, e]] - dot);
+            }
+        }
+        // Gating layers, last to first.
+        let mut delta = d_logits;
+        for (layer, (w, b)) in [(V2, C2), (V1, C1), (V0, C0)].into_iter().enumerate() {
+            let l = 2 - layer;
+            matmul(c.inputs[l].t(), delta.view(), &mut grads[w]);
+            grads[b] = delta.sum_axis(Axis(0)).insert_axis(Axis(0));
+            if l > 0 {
+                let mut d_in = Array2::zeros((0, 0));
+                matmul(delta.view(), p[w].t(), &mut d_in);
+                delta = Self::through_dropout_and_elu(d_in, &c.masks[l], &c.pre[l - 1]);
+            }
+        }
+    }
+
+    fn through_dropout_and_elu(mut d: Array2<F>, mask: &Array2<F>, pre: &Array2<F>) -> Array2<F> {
+        if mask.dim() == d.dim() {
+            d *= mask;
+        }
+        Zip::from(&mut d)
+            .and(pre)
+            .for_each(|v, &p| *v *= elu_grad(p));
+        d
+    }
+}
+
+/// Mean squared error of `output` against `target` and its gradient (into `grad`).
+pub fn mse<F: Real>(output: &Array2<F>, target: ArrayView2<'_, F>, grad: &mut Array2<F>) -> F {
+    let n = F::of(output.len() as f64);
+    if grad.dim() != output.dim() {
+        *grad = Array2::zeros(output.dim());
+    }
+    let mut loss = F::zero();
+    Zip::from(grad)
+        .and(output)
+        .and(&target)
+        .for_each(|g, &o, &t| {
+            let d = o - t;
+            loss += d * d;
+            *g = F::of(2.0) * d / n;
+        });
+    loss / n
+}

@@ -1,0 +1,154 @@
+//! Adam with decoupled weight decay and cosine warm restarts (`AdamWR`), stepped per batch.
+//! The schedule is a pure function of the step, tested against hand-written values.
+
+use ndarray::{Array2, Zip};
+use serde::{Deserialize, Serialize};
+
+/// How weight decay is scaled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightDecayMode {
+    /// `wd` as given.
+    Plain,
+    /// The original MANN code: `wd * sqrt(1 / (batches_per_epoch * period_epochs))`.
+    Normalized,
+}
+
+/// Optimizer settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AdamWConfig {
+    /// Base learning rate.
+    pub learning_rate: f64,
+    /// Decoupled weight decay.
+    pub weight_decay: f64,
+    /// How `weight_decay` is scaled.
+    pub weight_decay_mode: WeightDecayMode,
+    /// First restart period, epochs (10); each period doubles.
+    pub restart_epochs: usize,
+    /// Adam beta1 (0.9).
+    pub beta1: f64,
+    /// Adam beta2 (0.999).
+    pub beta2: f64,
+    /// Adam epsilon (1e-8).
+    pub epsilon: f64,
+}
+
+impl Default for AdamWConfig {
+    fn default() -> Self {
+        Self {
+            learning_rate: 1e-3,
+            weight_decay: 2.5e-3,
+            weight_decay_mode: WeightDecayMode::Normalized,
+            restart_epochs: 10,
+            beta1: 0.9,
+            beta2: 0.999,
+            epsilon: 1e-8,
+        }
+    }
+}
+
+/// Position in the warm-restart schedule at a global batch step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SchedulePoint {
+    /// Cosine multiplier in [0, 1] (1 right after a restart).
+    pub multiplier: f64,
+    /// Length of the current period, epochs.
+    pub period_epochs: usize,
+}
+
+/// The cosine warm-restart multiplier at `step` (batches since the start):
+/// `0.5 (1 + cos(pi t / T))` with `t` batches into a period of `T` batches; periods last
+/// `restart_epochs`, then double.
+#[must_use]
+pub fn schedule(step: usize, batches_per_epoch: usize, restart_epochs: usize) -> SchedulePoint {
+    let mut period = restart_epochs.max(1);
+    let mut start = 0usize;
+    loop {
+        let len = period * batches_per_epoch.max(1);
+        if step < start + len {
+            let t = (step - start) as f64 / len as f64;
+            return SchedulePoint {
+                multiplier: 0.5 * (1.0 + (std::f64::consts::PI * t).cos()),
+                period_epochs: period,
+            };
+        }
+        start += len;
+        period *= 2;
+    }
+}
+
+/// Adam moments of every parameter and the step count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdamW {
+    /// Settings.
+    pub config: AdamWConfig,
+    /// First moments.
+    pub m: Vec<Array2<f32>>,
+    /// Second moments.
+    pub v: Vec<Array2<f32>>,
+    /// Batches stepped so far.
+    pub step: usize,
+}
+
+impl AdamW {
+    /// Zero state for parameters of these shapes.
+    #[must_use]
+    pub fn new(config: AdamWConfig, params: &[Array2<f32>]) -> Self {
+        let zeros = || params.iter().map(|p| Array2::zeros(p.dim())).collect();
+        Self {
+            config,
+            m: zeros(),
+            v: zeros(),
+            step: 0,
+        }
+    }
+
+    /// Learning rate and weight decay that the next step uses.
+    #[must_use]
+    pub fn rates(&self, batches_per_epoch: usize) -> (f64, f64) {
+        let s = schedule(self.step, batches_per_epoch, self.config.restart_epochs);
+        let wd = match self.config.weight_decay_mode {
+            WeightDecayMode::Plain => self.config.weight_decay,
+            WeightDecayMode::Normalized => {
+                self.config.weight_decay
+                    * (1.0 / (batches_per_epoch.max(1) * s.period_epochs) as f64).sqrt()
+            }
+        };
+        (self.config.learning_rate * s.multiplier, wd * s.multiplier)
+    }
+
+    /// One step: Adam on the gradients plus decoupled weight decay, both scaled by the
+    /// schedule. Returns the learning rate used.
+    pub fn step(
+        &mut self,
+        params: &mut [Array2<f32>],
+        grads: &[Array2<f32>],
+        batches_per_epoch: usize,
+    ) -> f64 {
+        let (lr, wd) = self.rates(batches_per_epoch);
+        self.step += 1;
+        let c = &self.config;
+        let t = self.step as i32;
+        let bias1 = 1.0 - c.beta1.powi(t);
+        let bias2 = 1.0 - c.beta2.powi(t);
+        let (b1, b2) = (c.beta1 as f32, c.beta2 as f32);
+        let step_size = (lr / bias1) as f32;
+        let inv_bias2_sqrt = (1.0 / bias2.sqrt()) as f32;
+        let eps = c.epsilon as f32;
+        let decay = wd as f32;
+        for (((p, g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            Zip::from(p).and(g).and(m).and(v).for_each(|p, &g, m, v| {
+                *m = b1 * *m + (1.0 - b1) * g;
+                *v = b2 * *v + (1.0 - b2) * g * g;
+                let update = step_size * *m / ((*v).sqrt() * inv_bias2_sqrt + eps);
+                *p -= update + decay * *p;
+            });
+        }
+        lr
+    }
+}

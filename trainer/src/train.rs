@@ -1,0 +1,564 @@
+//! The training loop: normalized rows, reshuffled every epoch, MSE, `AdamWR` per batch,
+//! events to a callback that may stop the run, checkpoints that resume to the same numbers,
+//! and a clear error on a non-finite loss.
+
+use std::path::{Path, PathBuf};
+
+use ndarray::{Array2, ArrayView2, Axis};
+use ringside_core::dataset::{Dataset, Normalization};
+use ringside_core::synth::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::model::{MODEL_FORMAT_VERSION, Model, ModelHeader};
+use crate::network::{Cache, Dims, DropoutRng, Mann, mse, param};
+use crate::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
+
+/// Training settings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// Experts K.
+    pub experts: usize,
+    /// MPN hidden units.
+    pub hidden: usize,
+    /// Gating hidden units.
+    pub gating_hidden: usize,
+    /// Rows per batch.
+    pub batch_size: usize,
+    /// Epochs to run.
+    pub epochs: usize,
+    /// Dropout keep probability (1 = off).
+    pub keep_probability: f64,
+    /// Optimizer.
+    pub optimizer: AdamWConfig,
+    /// Seed of initialization, shuffling and dropout.
+    pub seed: u64,
+    /// Rows of the validation set whose gating activations are reported each epoch.
+    pub probe_rows: usize,
+    /// Write a checkpoint every this many epochs (0 = never).
+    pub checkpoint_every: usize,
+    /// Where checkpoints go.
+    pub checkpoint_path: Option<PathBuf>,
+}
+
+impl TrainConfig {
+    /// The thesis' best settings: lr 1e-3, 8 experts, 512 hidden, batch 32.
+    #[must_use]
+    pub fn thesis() -> Self {
+        Self {
+            experts: 8,
+            hidden: 512,
+            gating_hidden: 32,
+            batch_size: 32,
+            epochs: 150,
+            keep_probability: 1.0,
+            optimizer: AdamWConfig {
+                learning_rate: 1e-3,
+                ..AdamWConfig::default()
+            },
+            seed: 1,
+            probe_rows: 64,
+            checkpoint_every: 10,
+            checkpoint_path: None,
+        }
+    }
+
+    /// The original MANN code: lr 1e-4, wd 2.5e-3, keep 0.7, gating hidden 32, 150 epochs.
+    #[must_use]
+    pub fn mann_paper() -> Self {
+        Self {
+            keep_probability: 0.7,
+            optimizer: AdamWConfig {
+                learning_rate: 1e-4,
+                weight_decay: 2.5e-3,
+                weight_decay_mode: WeightDecayMode::Normalized,
+                ..AdamWConfig::default()
+            },
+            ..Self::thesis()
+        }
+    }
+
+    /// A small, fast setting for trying the pipeline (4 experts, 64 hidden, 10 epochs).
+    #[must_use]
+    pub fn quick() -> Self {
+        Self {
+            experts: 4,
+            hidden: 64,
+            gating_hidden: 16,
+            epochs: 10,
+            checkpoint_every: 0,
+            ..Self::thesis()
+        }
+    }
+
+    /// A preset by name: `thesis`, `mann`, `quick`.
+    #[must_use]
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "thesis" => Some(Self::thesis()),
+            "mann" => Some(Self::mann_paper()),
+            "quick" => Some(Self::quick()),
+            _ => None,
+        }
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.experts == 0 || self.hidden == 0 || self.gating_hidden == 0 || self.batch_size == 0
+        {
+            return Err(
+                "experts, hidden, gating_hidden and batch_size must be at least 1".to_owned(),
+            );
+        }
+        if !(self.keep_probability > 0.0 && self.keep_probability <= 1.0) {
+            return Err(format!(
+                "keep_probability must be in (0, 1], got {}",
+                self.keep_probability
+            ));
+        }
+        if !(self.optimizer.learning_rate.is_finite() && self.optimizer.learning_rate > 0.0) {
+            return Err(format!(
+                "learning rate must be positive, got {}",
+                self.optimizer.learning_rate
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the run reports.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// A batch finished.
+    Batch {
+        /// Epoch (0-based).
+        epoch: usize,
+        /// Batch within the epoch.
+        batch: usize,
+        /// Batches per epoch.
+        batches: usize,
+        /// Its loss.
+        loss: f64,
+    },
+    /// An epoch finished.
+    Epoch {
+        /// Epoch (0-based).
+        epoch: usize,
+        /// Mean training loss.
+        train_loss: f64,
+        /// Validation loss (`None` without validation rows).
+        validation_loss: Option<f64>,
+        /// Learning rate at the epoch's end.
+        learning_rate: f64,
+        /// Gating activations of the probe rows (rows x K).
+        gating: Vec<Vec<f32>>,
+    },
+    /// A checkpoint was written.
+    Checkpoint(PathBuf),
+}
+
+/// The callback's answer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Flow {
+    /// Keep going.
+    Continue,
+    /// Stop after this step and return the model so far.
+    Stop,
+}
+
+/// Why training failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// Bad settings or data.
+    #[error("{0}")]
+    Invalid(String),
+    /// The loss became NaN or infinite.
+    #[error(
+        "the loss became {loss} at epoch {epoch}, batch {batch}; training stopped (the last checkpoint, if any, is intact)"
+    )]
+    NonFinite {
+        /// Epoch.
+        epoch: usize,
+        /// Batch.
+        batch: usize,
+        /// The value.
+        loss: f64,
+    },
+    /// A checkpoint could not be read or written.
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint {
+        /// File.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Normalized training matrices.
+pub struct TrainingData {
+    /// Train X, G, Y.
+    pub train: [Array2<f32>; 3],
+    /// Validation X, G, Y.
+    pub validation: [Array2<f32>; 3],
+}
+
+fn normalize(data: &[f32], cols: usize, n: &Normalization) -> Result<Array2<f32>, String> {
+    let rows = data.len() / cols.max(1);
+    let mut a = Array2::from_shape_vec((rows, cols), data.to_vec()).map_err(|e| e.to_string())?;
+    for mut row in a.rows_mut() {
+        for ((v, m), s) in row.iter_mut().zip(&n.mean).zip(&n.std) {
+            *v = (*v - m) / s;
+        }
+    }
+    Ok(a)
+}
+
+impl TrainingData {
+    /// Normalizes a dataset with its own statistics.
+    pub fn from_dataset(d: &Dataset) -> Result<Self, String> {
+        let h = &d.header;
+        let (dx, dg, dy) = (h.x_columns.len(), h.g_columns.len(), h.y_columns.len());
+        Ok(Self {
+            train: [
+                normalize(&d.train.x, dx, &h.x_norm)?,
+                normalize(&d.train.g, dg, &h.g_norm)?,
+                normalize(&d.train.y, dy, &h.y_norm)?,
+            ],
+            validation: [
+                normalize(&d.validation.x, dx, &h.x_norm)?,
+                normalize(&d.validation.g, dg, &h.g_norm)?,
+                normalize(&d.validation.y, dy, &h.y_norm)?,
+            ],
+        })
+    }
+}
+
+struct RngDrop<'a>(&'a mut Rng);
+
+impl DropoutRng for RngDrop<'_> {
+    fn unit(&mut self) -> f64 {
+        f64::from(self.0.unit())
+    }
+}
+
+/// Everything a resumed run needs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// Weights.
+    pub network: Mann<f32>,
+    /// Optimizer state.
+    pub optimizer: AdamW,
+    /// Epochs completed.
+    pub epochs_done: usize,
+    /// Random stream state.
+    pub rng_state: u64,
+}
+
+impl Checkpoint {
+    /// Writes the checkpoint (safetensors: weights and moments, JSON metadata) atomically.
+    pub fn save(&self, path: &Path) -> Result<(), TrainError> {
+        let err = |message: String| TrainError::Checkpoint {
+            path: path.display().to_string(),
+            message,
+        };
+        let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
+        for (group, tensors) in [
+            ("param", &self.network.params),
+            ("adam.m", &self.optimizer.m),
+            ("adam.v", &self.optimizer.v),
+        ] {
+            for (i, t) in tensors.iter().enumerate() {
+                owned.push((
+                    format!("{group}.{i}"),
+                    vec![t.nrows(), t.ncols()],
+                    t.iter().flat_map(|v| v.to_le_bytes()).collect(),
+                ));
+            }
+        }
+        let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = owned
+            .iter()
+            .map(|(n, s, d)| {
+                safetensors::tensor::TensorView::new(safetensors::tensor::Dtype::F32, s.clone(), d)
+                    .map(|v| (n.clone(), v))
+                    .map_err(|e| err(e.to_string()))
+            })
+            .collect::<Result<_, _>>()?;
+        let meta = serde_json::json!({
+            "dims": self.network.dims,
+            "optimizer": self.optimizer.config,
+            "step": self.optimizer.step,
+            "epochs_done": self.epochs_done,
+            "rng_state": self.rng_state.to_string(),
+        });
+        let mut m = std::collections::HashMap::new();
+        m.insert("ringside_checkpoint".to_owned(), meta.to_string());
+        let bytes = safetensors::serialize(views, Some(m)).map_err(|e| err(e.to_string()))?;
+        ringside_core::atomic::write_atomic(path, &bytes).map_err(|e| err(e.to_string()))
+    }
+
+    /// Reads a checkpoint.
+    pub fn load(path: &Path) -> Result<Self, TrainError> {
+        let err = |message: String| TrainError::Checkpoint {
+            path: path.display().to_string(),
+            message,
+        };
+        let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
+        let (_, metadata) =
+            safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| err(e.to_string()))?;
+        let tensors =
+            safetensors::SafeTensors::deserialize(&bytes).map_err(|e| err(e.to_string()))?;
+        let json = metadata
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get("ringside_checkpoint"))
+            .ok_or_else(|| err("not a Ringside checkpoint".to_owned()))?;
+        let v: serde_json::Value = serde_json::from_str(json).map_err(|e| err(e.to_string()))?;
+        let dims: Dims =
+            serde_json::from_value(v["dims"].clone()).map_err(|e| err(e.to_string()))?;
+        let config: AdamWConfig =
+            serde_json::from_value(v["optimizer"].clone()).map_err(|e| err(e.to_string()))?;
+        let read = |group: &str| -> Result<Vec<Array2<f32>>, TrainError> {
+            crate::network::shapes(&dims)
+                .iter()
+                .enumerate()
+                .map(|(i, &(r, c))| {
+                    let t = tensors
+                        .tensor(&format!("{group}.{i}"))
+                        .map_err(|_| err(format!("tensor {group}.{i} is missing")))?;
+                    if t.shape() != [r, c] {
+                        return Err(err(format!(
+                            "tensor {group}.{i} has shape {:?}, expected [{r}, {c}]",
+                            t.shape()
+                        )));
+                    }
+                    let vals = t
+                        .data()
+                        .chunks_exact(4)
+                        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                        .collect();
+                    Array2::from_shape_vec((r, c), vals).map_err(|e| err(e.to_string()))
+                })
+                .collect()
+        };
+        let step = v["step"]
+            .as_u64()
+            .ok_or_else(|| err("no step".to_owned()))? as usize;
+        let rng_state = v["rng_state"]
+            .as_str()
+            .and_then(|s| s.parse().ok())
+            .ok_or_else(|| err("no rng_state".to_owned()))?;
+        Ok(Self {
+            network: Mann {
+                dims,
+                params: read("param")?,
+            },
+            optimizer: AdamW {
+                config,
+                m: read("adam.m")?,
+                v: read("adam.v")?,
+                step,
+            },
+            epochs_done: v["epochs_done"].as_u64().unwrap_or(0) as usize,
+            rng_state,
+        })
+    }
+}
+
+fn rows(a: &Array2<f32>, idx: &[usize]) -> Array2<f32> {
+    a.select(Axis(0), idx)
+}
+
+/// Mean loss over `data` in batches (no dropout).
+fn evaluate(net: &Mann<f32>, data: &[Array2<f32>; 3], batch: usize) -> Option<f64> {
+    let n = data[0].nrows();
+    if n == 0 {
+        return None;
+    }
+    let mut cache = Cache::default();
+    let mut grad = Array2::zeros((0, 0));
+    let mut total = 0.0;
+    for start in (0..n).step_by(batch.max(256)) {
+        let end = (start + batch.max(256)).min(n);
+        let s = ndarray::s![start..end, ..];
+        net.forward(data[0].slice(s), data[1].slice(s), 1.0, None, &mut cache);
+        total += f64::from(mse(&cache.output, data[2].slice(s), &mut grad)) * (end - start) as f64;
+    }
+    Some(total / n as f64)
+}
+
+/// Trains a network (from scratch, or continuing `resume`).
+pub fn train(
+    config: &TrainConfig,
+    dataset: &Dataset,
+    data: &TrainingData,
+    resume: Option<Checkpoint>,
+    mut on_event: impl FnMut(&Event) -> Flow,
+) -> Result<Model, TrainError> {
+    config.validate().map_err(TrainError::Invalid)?;
+    let n = data.train[0].nrows();
+    if n == 0 {
+        return Err(TrainError::Invalid(
+            "the dataset has no training rows".to_owned(),
+        ));
+    }
+    let dims = Dims {
+        x: data.train[0].ncols(),
+        g: data.train[1].ncols(),
+        y: data.train[2].ncols(),
+        hidden: config.hidden,
+        gating_hidden: config.gating_hidden,
+        experts: config.experts,
+    };
+    let (mut net, mut opt, start_epoch, mut rng) = if let Some(c) = resume {
+        if c.network.dims != dims {
+            return Err(TrainError::Invalid(format!(
+                "the checkpoint's network {:?} does not fit this dataset and config {dims:?}",
+                c.network.dims
+            )));
+        }
+        (
+            c.network,
+            c.optimizer,
+            c.epochs_done,
+            Rng::from_state(c.rng_state),
+        )
+    } else {
+        let mut rng = Rng::new(config.seed);
+        let net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
+        let opt = AdamW::new(config.optimizer, &net.params);
+        (net, opt, 0, rng)
+    };
+    let batches = n.div_ceil(config.batch_size);
+    let probe: Vec<usize> = (0..data.validation[0].nrows().min(config.probe_rows)).collect();
+    let mut cache = Cache::default();
+    let mut d_out = Array2::zeros((0, 0));
+    let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut last = (None, None);
+    let mut epochs = start_epoch;
+    'epochs: for epoch in start_epoch..config.epochs {
+        // Fisher-Yates shuffle of the identity from the run's stream (so a resumed run, which
+        // restores only the stream, shuffles alike).
+        for (i, o) in order.iter_mut().enumerate() {
+            *o = i;
+        }
+        for i in (1..n).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+        let mut sum = 0.0;
+        let mut stop = false;
+        for b in 0..batches {
+            let idx = &order[b * config.batch_size..((b + 1) * config.batch_size).min(n)];
+            let (x, g, y) = (
+                rows(&data.train[0], idx),
+                rows(&data.train[1], idx),
+                rows(&data.train[2], idx),
+            );
+            let mut drop = RngDrop(&mut rng);
+            let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
+                Some(&mut drop)
+            } else {
+                None
+            };
+            net.forward(
+                x.view(),
+                g.view(),
+                config.keep_probability,
+                dropout,
+                &mut cache,
+            );
+            let loss = f64::from(mse(&cache.output, y.view(), &mut d_out));
+            if !loss.is_finite() {
+                return Err(TrainError::NonFinite {
+                    epoch,
+                    batch: b,
+                    loss,
+                });
+            }
+            net.backward(&cache, &d_out, &mut grads);
+            opt.step(&mut net.params, &grads, batches);
+            sum += loss;
+            if on_event(&Event::Batch {
+                epoch,
+                batch: b,
+                batches,
+                loss,
+            }) == Flow::Stop
+            {
+                stop = true;
+                break;
+            }
+        }
+        epochs = epoch + 1;
+        let train_loss = sum / batches as f64;
+        let validation_loss = evaluate(&net, &data.validation, config.batch_size);
+        last = (Some(train_loss), validation_loss);
+        let gating = if probe.is_empty() {
+            Vec::new()
+        } else {
+            let (x, g) = (
+                rows(&data.validation[0], &probe),
+                rows(&data.validation[1], &probe),
+            );
+            net.forward(x.view(), g.view(), 1.0, None, &mut cache);
+            cache.alpha.rows().into_iter().map(|r| r.to_vec()).collect()
+        };
+        let learning_rate = opt.rates(batches).0;
+        let flow = on_event(&Event::Epoch {
+            epoch,
+            train_loss,
+            validation_loss,
+            learning_rate,
+            gating,
+        });
+        if let (Some(path), true) = (
+            &config.checkpoint_path,
+            config.checkpoint_every > 0 && (epoch + 1) % config.checkpoint_every == 0,
+        ) {
+            Checkpoint {
+                network: net.clone(),
+                optimizer: opt.clone(),
+                epochs_done: epoch + 1,
+                rng_state: rng.state(),
+            }
+            .save(path)?;
+            on_event(&Event::Checkpoint(path.clone()));
+        }
+        if stop || flow == Flow::Stop {
+            break 'epochs;
+        }
+    }
+    let header = ModelHeader {
+        format_version: MODEL_FORMAT_VERSION,
+        dims,
+        dataset: dataset.header.clone(),
+        training: serde_json::to_value(config).unwrap_or_default(),
+        final_train_loss: last.0,
+        final_validation_loss: last.1,
+        epochs,
+    };
+    let _ = param::NAMES;
+    Ok(Model {
+        header,
+        network: net,
+    })
+}
+
+/// A checkpoint of a finished or stopped run's state is also what `--resume` reads; this
+/// view lets a test or the CLI split a run in two.
+#[must_use]
+pub fn checkpoint_of(model: &Model, optimizer: AdamW, rng_state: u64) -> Checkpoint {
+    Checkpoint {
+        network: model.network.clone(),
+        optimizer,
+        epochs_done: model.header.epochs,
+        rng_state,
+    }
+}
+
+/// Reads rows without normalization from a matrix view (helper for tools).
+#[must_use]
+pub fn view_rows(a: &Array2<f32>, start: usize, end: usize) -> ArrayView2<'_, f32> {
+    a.slice(ndarray::s![start..end, ..])
+}

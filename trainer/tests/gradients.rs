@@ -1,0 +1,142 @@
+//! Every gradient of the network against central finite differences in f64, the schedule
+//! against hand-written values, and learning a known smooth function.
+
+use ndarray::Array2;
+use ringside_trainer::network::{Cache, Dims, Mann, mse};
+use ringside_trainer::optimizer::schedule;
+
+struct Lcg(u64);
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn loss(net: &Mann<f64>, x: &Array2<f64>, g: &Array2<f64>, y: &Array2<f64>) -> f64 {
+    let mut c = Cache::default();
+    net.forward(x.view(), g.view(), 1.0, None, &mut c);
+    let mut grad = Array2::zeros((0, 0));
+    mse(&c.output, y.view(), &mut grad)
+}
+
+#[test]
+fn every_parameter_gradient_matches_finite_differences() {
+    let dims = Dims {
+        x: 5,
+        g: 4,
+        y: 3,
+        hidden: 6,
+        gating_hidden: 5,
+        experts: 3,
+    };
+    let mut rng = Lcg(42);
+    let mut net = Mann::<f64>::init(dims, || rng.unit());
+    // Non-zero biases so their gradients are exercised away from zero.
+    for p in &mut net.params {
+        p.mapv_inplace(|v| v + 0.1 * (rng.unit() - 0.5));
+    }
+    let b = 4;
+    let x = Array2::from_shape_fn((b, dims.x), |_| rng.unit() * 2.0 - 1.0);
+    let g = Array2::from_shape_fn((b, dims.g), |_| rng.unit() * 2.0 - 1.0);
+    let y = Array2::from_shape_fn((b, dims.y), |_| rng.unit() * 2.0 - 1.0);
+    let mut c = Cache::default();
+    net.forward(x.view(), g.view(), 1.0, None, &mut c);
+    let mut d_out = Array2::zeros((0, 0));
+    mse(&c.output, y.view(), &mut d_out);
+    let mut grads: Vec<Array2<f64>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    net.backward(&c, &d_out, &mut grads);
+    let h = 1e-5;
+    for (t, name) in ringside_trainer::network::param::NAMES.iter().enumerate() {
+        let mut worst = 0.0_f64;
+        for idx in 0..net.params[t].len() {
+            let (r, col) = (idx / net.params[t].ncols(), idx % net.params[t].ncols());
+            let orig = net.params[t][[r, col]];
+            net.params[t][[r, col]] = orig + h;
+            let up = loss(&net, &x, &g, &y);
+            net.params[t][[r, col]] = orig - h;
+            let down = loss(&net, &x, &g, &y);
+            net.params[t][[r, col]] = orig;
+            let numeric = (up - down) / (2.0 * h);
+            let analytic = grads[t][[r, col]];
+            let rel = (numeric - analytic).abs() / numeric.abs().max(analytic.abs()).max(1e-6);
+            worst = worst.max(rel);
+        }
+        println!("{name:<18} worst relative error {worst:.2e}");
+        assert!(worst < 1e-5, "{name}: {worst}");
+    }
+}
+
+#[test]
+fn the_warm_restart_schedule_matches_hand_written_values() {
+    // 2 batches per epoch, first period 1 epoch (2 batches), then 2 epochs (4), then 4 (8).
+    // multiplier = 0.5 (1 + cos(pi t / T)).
+    let expected = [
+        (0, 1.0, 1),
+        (1, 0.5, 1),
+        (2, 1.0, 2), // restart
+        (3, 0.853_553_390_593_273_8, 2),
+        (4, 0.5, 2),
+        (5, 0.146_446_609_406_726_24, 2),
+        (6, 1.0, 4), // restart
+        (10, 0.5, 4),
+    ];
+    for (step, m, period) in expected {
+        let s = schedule(step, 2, 1);
+        assert!(
+            (s.multiplier - m).abs() < 1e-12,
+            "step {step}: {} vs {m}",
+            s.multiplier
+        );
+        assert_eq!(s.period_epochs, period, "step {step}");
+    }
+}
+
+#[test]
+fn a_small_network_learns_a_smooth_function() {
+    use ringside_trainer::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
+    let dims = Dims {
+        x: 2,
+        g: 2,
+        y: 1,
+        hidden: 32,
+        gating_hidden: 8,
+        experts: 4,
+    };
+    let mut rng = Lcg(7);
+    let mut net = Mann::<f32>::init(dims, || rng.unit());
+    let config = AdamWConfig {
+        learning_rate: 3e-3,
+        weight_decay: 0.0,
+        weight_decay_mode: WeightDecayMode::Plain,
+        restart_epochs: 1000,
+        ..AdamWConfig::default()
+    };
+    let mut opt = AdamW::new(config, &net.params);
+    let f = |a: f32, b: f32| (2.0 * a).sin() * (1.5 * b).cos();
+    let sample = |rng: &mut Lcg, n: usize| {
+        let x = Array2::from_shape_fn((n, 2), |_| (rng.unit() * 2.0 - 1.0) as f32);
+        let y = Array2::from_shape_fn((n, 1), |(r, _)| f(x[[r, 0]], x[[r, 1]]));
+        (x, y)
+    };
+    let (vx, vy) = sample(&mut rng, 512);
+    let mut cache = Cache::default();
+    let mut grad = Array2::zeros((0, 0));
+    let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    net.forward(vx.view(), vx.view(), 1.0, None, &mut cache);
+    let start = mse(&cache.output, vy.view(), &mut grad);
+    for _ in 0..3000 {
+        let (x, y) = sample(&mut rng, 32);
+        net.forward(x.view(), x.view(), 1.0, None, &mut cache);
+        mse(&cache.output, y.view(), &mut grad);
+        net.backward(&cache, &grad, &mut grads);
+        opt.step(&mut net.params, &grads, 100);
+    }
+    net.forward(vx.view(), vx.view(), 1.0, None, &mut cache);
+    let end = mse(&cache.output, vy.view(), &mut grad);
+    println!("validation MSE {start:.4} -> {end:.5} after 3000 batches");
+    assert!(end < 0.005, "{end}");
+}

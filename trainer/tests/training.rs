@@ -1,0 +1,190 @@
+//! Training runs on a small synthesized dataset: the loss goes down, a resumed run equals
+//! one that never stopped, Stop keeps a usable model, the model file round-trips
+//! bit-identically and broken files are refused.
+
+use std::sync::OnceLock;
+
+use ringside_core::annotate::{AnnotationInput, AnnotationParams, detect_all};
+use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::dataset::{Dataset, DatasetParams, RecordedTake, build_dataset, layout_for};
+use ringside_core::synth::{SynthParams, synthesize};
+use ringside_trainer::model::Model;
+use ringside_trainer::train::{Checkpoint, Event, Flow, TrainConfig, TrainingData, train};
+
+fn dataset() -> &'static Dataset {
+    static D: OnceLock<Dataset> = OnceLock::new();
+    D.get_or_init(|| {
+        let take = synthesize(&SynthParams {
+            minutes: 0.5,
+            seed: 9,
+            ..SynthParams::default()
+        })
+        .expect("synth");
+        let contacts =
+            detect_contacts(&take.clean, &take.roles, &ContactParams::default()).expect("contacts");
+        let input = AnnotationInput::new(&take.clean, &take.roles, &AnnotationParams::default());
+        let labels = detect_all(&input, &contacts, &AnnotationParams::default()).expect("labels");
+        let params = DatasetParams {
+            window_frames: 6,
+            step_frames: 3,
+            ..DatasetParams::default()
+        };
+        let layout = layout_for(&take.clean, &take.roles, &params).expect("layout");
+        let rec = RecordedTake::new(
+            "synth",
+            &take.clean,
+            &take.roles,
+            &contacts,
+            &labels,
+            params.edges,
+        )
+        .expect("recorded");
+        build_dataset(&layout, &[(rec, None)], None, &params).expect("dataset")
+    })
+}
+
+fn small() -> TrainConfig {
+    TrainConfig {
+        experts: 4,
+        hidden: 32,
+        gating_hidden: 8,
+        batch_size: 32,
+        epochs: 4,
+        checkpoint_every: 0,
+        ..TrainConfig::thesis()
+    }
+}
+
+#[test]
+fn the_loss_goes_down_on_a_real_dataset() {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let mut losses = Vec::new();
+    let model = train(&small(), d, &data, None, |e| {
+        if let Event::Epoch {
+            train_loss,
+            validation_loss,
+            gating,
+            ..
+        } = e
+        {
+            losses.push((*train_loss, validation_loss.unwrap()));
+            assert!(
+                gating
+                    .iter()
+                    .all(|a| (a.iter().sum::<f32>() - 1.0).abs() < 1e-4)
+            );
+        }
+        Flow::Continue
+    })
+    .unwrap();
+    println!(
+        "rows {}; (train, validation) loss per epoch {losses:?}",
+        d.header.train_rows
+    );
+    assert!(losses.last().unwrap().0 < 0.5 * losses[0].0);
+    assert!(losses.last().unwrap().1 < losses[0].1);
+    assert_eq!(model.header.epochs, 4);
+}
+
+#[test]
+fn a_resumed_run_gives_the_same_losses_as_one_that_never_stopped() {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let dir = std::env::temp_dir().join(format!("ringside-train-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ckpt = dir.join("run.ckpt");
+    let epochs = |e: &Event, out: &mut Vec<f64>| {
+        if let Event::Epoch { train_loss, .. } = e {
+            out.push(*train_loss);
+        }
+        Flow::Continue
+    };
+    let mut straight = Vec::new();
+    let full = train(&small(), d, &data, None, |e| epochs(e, &mut straight)).unwrap();
+    // Same run, checkpointing every 2 epochs and stopped after epoch 2.
+    let config = TrainConfig {
+        checkpoint_every: 2,
+        checkpoint_path: Some(ckpt.clone()),
+        ..small()
+    };
+    let mut first = Vec::new();
+    let _ = train(&config, d, &data, None, |e| {
+        let f = epochs(e, &mut first);
+        if first.len() == 2 { Flow::Stop } else { f }
+    })
+    .unwrap();
+    let resumed_state = Checkpoint::load(&ckpt).unwrap();
+    assert_eq!(resumed_state.epochs_done, 2);
+    let mut second = Vec::new();
+    let resumed = train(&small(), d, &data, Some(resumed_state), |e| {
+        epochs(e, &mut second)
+    })
+    .unwrap();
+    first.extend(second);
+    println!("straight {straight:?}\nresumed  {first:?}");
+    assert_eq!(straight, first);
+    assert_eq!(full.network, resumed.network);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let mut batches = 0;
+    let model = train(&small(), d, &data, None, |e| {
+        if matches!(e, Event::Batch { .. }) {
+            batches += 1;
+        }
+        if batches >= 10 {
+            Flow::Stop
+        } else {
+            Flow::Continue
+        }
+    })
+    .unwrap();
+    assert_eq!(model.header.epochs, 1);
+    let bytes = model.to_bytes().unwrap();
+    let back = Model::from_bytes(&bytes).unwrap();
+    assert_eq!(back, model);
+    let (dx, dg, dy, k) = (
+        d.header.x_columns.len(),
+        d.header.g_columns.len(),
+        d.header.y_columns.len(),
+        4,
+    );
+    let (x, g) = (&d.validation.x[..dx], &d.validation.g[..dg]);
+    let (mut y1, mut a1, mut y2, mut a2) =
+        (vec![0.0; dy], vec![0.0; k], vec![0.0; dy], vec![0.0; k]);
+    model.predictor().predict(x, g, &mut y1, &mut a1);
+    back.predictor().predict(x, g, &mut y2, &mut a2);
+    assert_eq!(y1, y2, "bit-identical predictions");
+    assert_eq!(a1, a2);
+    assert!(y1.iter().all(|v| v.is_finite()) && (a1.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    // The predictor agrees with the batched forward pass.
+    let mut cache = ringside_trainer::network::Cache::default();
+    let xn = ndarray::Array2::from_shape_fn((1, dx), |(_, c)| {
+        (x[c] - d.header.x_norm.mean[c]) / d.header.x_norm.std[c]
+    });
+    let gn = ndarray::Array2::from_shape_fn((1, dg), |(_, c)| {
+        (g[c] - d.header.g_norm.mean[c]) / d.header.g_norm.std[c]
+    });
+    model
+        .network
+        .forward(xn.view(), gn.view(), 1.0, None, &mut cache);
+    for (c, ours) in y1.iter().enumerate() {
+        let raw = cache.output[[0, c]] * d.header.y_norm.std[c] + d.header.y_norm.mean[c];
+        assert!(
+            (raw - ours).abs() <= 1e-3 * raw.abs().max(1.0),
+            "column {c}: {raw} vs {ours}"
+        );
+    }
+    // Truncated and mismatched files are refused with a reason.
+    let e = Model::from_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    assert!(e.contains("not a safetensors file"), "{e}");
+    let mut wrong = model.clone();
+    wrong.header.dims.hidden += 1;
+    let e = Model::from_bytes(&wrong.to_bytes().unwrap()).unwrap_err();
+    assert!(e.contains("tensor `experts.0.weight` has shape"), "{e}");
+}
