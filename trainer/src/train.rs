@@ -526,6 +526,19 @@ pub fn train(
             on_event(&Event::Checkpoint(path.clone()));
         }
         if stop || flow == Flow::Stop {
+            // Keep where the run stood: a stop inside an epoch resumes at that epoch's start
+            // with the weights reached so far.
+            if let Some(path) = &config.checkpoint_path {
+                let epochs_done = if stop { epoch } else { epoch + 1 };
+                Checkpoint {
+                    network: net.clone(),
+                    optimizer: opt.clone(),
+                    epochs_done,
+                    rng_state: rng.state(),
+                }
+                .save(path)?;
+                on_event(&Event::Checkpoint(path.clone()));
+            }
             break 'epochs;
         }
     }

@@ -5,6 +5,7 @@ pub mod clean;
 pub mod dataset;
 pub mod inspect;
 pub mod synth;
+pub mod train;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -44,6 +45,8 @@ pub enum Command {
     Annotate(annotate::AnnotateArgs),
     /// Build a training set (X, G, Y as .npy with a JSON header) from labelled takes.
     Dataset(dataset::DatasetArgs),
+    /// Train a Mode-Adaptive Neural Network on a dataset folder.
+    Train(train::TrainArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -56,6 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Clean(args)) => clean::run(&args),
         Some(Command::Annotate(args)) => annotate::run(&args),
         Some(Command::Dataset(args)) => dataset::run(&args),
+        Some(Command::Train(args)) => train::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot),
     }
 }

@@ -1,0 +1,166 @@
+//! Training and inference benchmark at the sizes of the `PyTorch` reference (`../shared/bench`):
+//! K=8, input 400, hidden 512, output 350, gating 40 -> 32 -> 32 -> 8, batch 32, 36,000
+//! synthetic rows. Prints samples/s, achieved GFLOP/s (31.0 MFLOP per sample per step),
+//! peak memory, and one-frame inference latency.
+//!
+//! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400]`
+
+use std::time::Instant;
+
+use ndarray::Array2;
+use ringside_trainer::network::{Cache, Dims, Mann, mse};
+use ringside_trainer::optimizer::{AdamW, AdamWConfig};
+
+struct Lcg(u64);
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(0.0, |kb| kb / 1024.0)
+}
+
+fn main() {
+    // matrixmultiply's thread pool reads MATMUL_NUM_THREADS (default 1 here).
+    let threads = std::env::var("MATMUL_NUM_THREADS").unwrap_or_else(|_| "1".to_owned());
+    let steps: usize = std::env::args()
+        .skip_while(|a| a != "--steps")
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1125);
+    let dims = Dims {
+        x: 400,
+        g: 40,
+        y: 350,
+        hidden: 512,
+        gating_hidden: 32,
+        experts: 8,
+    };
+    let rows = 36_000;
+    let mut rng = Lcg(1);
+    let x = Array2::from_shape_fn((rows, dims.x), |_| (rng.unit() * 2.0 - 1.0) as f32);
+    let g = Array2::from_shape_fn((rows, dims.g), |_| (rng.unit() * 2.0 - 1.0) as f32);
+    let y = Array2::from_shape_fn((rows, dims.y), |_| (rng.unit() * 2.0 - 1.0) as f32);
+    let mut net = Mann::<f32>::init(dims, || rng.unit());
+    let mut opt = AdamW::new(AdamWConfig::default(), &net.params);
+    let mut cache = Cache::default();
+    let mut d_out = Array2::zeros((0, 0));
+    let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    let batch = 32;
+    let batches = rows / batch;
+    let order: Vec<usize> = (0..rows).collect();
+    let mut run = |net: &mut Mann<f32>, n: usize| {
+        let mut loss = 0.0;
+        for b in 0..n {
+            let idx = &order[(b % batches) * batch..(b % batches + 1) * batch];
+            let (xb, gb, yb) = (
+                x.select(ndarray::Axis(0), idx),
+                g.select(ndarray::Axis(0), idx),
+                y.select(ndarray::Axis(0), idx),
+            );
+            net.forward(xb.view(), gb.view(), 1.0, None, &mut cache);
+            loss = mse(&cache.output, yb.view(), &mut d_out);
+            net.backward(&cache, &d_out, &mut grads);
+            opt.step(&mut net.params, &grads, batches);
+        }
+        loss
+    };
+    run(&mut net, 20);
+    let t = Instant::now();
+    let loss = run(&mut net, steps);
+    let s = t.elapsed().as_secs_f64();
+    let samples = (steps * batch) as f64;
+    println!(
+        "training, batch 32, {threads} thread(s) (ndarray + matrixmultiply): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
+        samples / s,
+        samples * 31.03e6 / s / 1e9,
+        s * 1000.0 / steps as f64
+    );
+    println!("peak memory (VmHWM): {:.0} MiB", peak_rss_mib());
+    // Batch-1 inference.
+    let model = ringside_trainer::model::Model {
+        header: fake_header(dims),
+        network: net,
+    };
+    let mut p = model.predictor();
+    let (mut yo, mut a) = (vec![0.0; dims.y], vec![0.0; dims.experts]);
+    let xs = x.row(0).to_vec();
+    let gs = g.row(0).to_vec();
+    for _ in 0..200 {
+        p.predict(&xs, &gs, &mut yo, &mut a);
+    }
+    let mut times: Vec<f64> = (0..2000)
+        .map(|_| {
+            let t = Instant::now();
+            p.predict(&xs, &gs, &mut yo, &mut a);
+            t.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!(
+        "batch-1 inference (allocation-free predictor, 1 thread): median {:.0} us, p90 {:.0} us",
+        times[1000], times[1800]
+    );
+}
+
+fn fake_header(d: Dims) -> ringside_trainer::model::ModelHeader {
+    use ringside_core::dataset::{DatasetHeader, DatasetParams, Normalization};
+    use ringside_core::features::{Column, EffectorJoints, FeatureLayout};
+    let cols = |n: usize, p: &str| {
+        (0..n)
+            .map(|i| Column {
+                name: format!("{p}{i}"),
+                group: p.to_owned(),
+            })
+            .collect::<Vec<_>>()
+    };
+    let norm = |n: usize| Normalization {
+        mean: vec![0.0; n],
+        std: vec![1.0; n],
+    };
+    let layout = FeatureLayout::new(
+        3,
+        3,
+        vec!["j".into()],
+        EffectorJoints {
+            hands: [0, 0],
+            feet: [0, 0, 0, 0],
+        },
+    )
+    .expect("layout");
+    ringside_trainer::model::ModelHeader {
+        format_version: 1,
+        dims: d,
+        dataset: DatasetHeader {
+            version: 1,
+            params: DatasetParams::default(),
+            layout,
+            x_columns: cols(d.x, "x"),
+            g_columns: cols(d.g, "g"),
+            y_columns: cols(d.y, "y"),
+            train_rows: 0,
+            validation_rows: 0,
+            x_norm: norm(d.x),
+            g_norm: norm(d.g),
+            y_norm: norm(d.y),
+            sources: vec![],
+        },
+        training: serde_json::Value::Null,
+        final_train_loss: None,
+        final_validation_loss: None,
+        epochs: 0,
+    }
+}
