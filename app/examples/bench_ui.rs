@@ -1,0 +1,68 @@
+//! UI frame benchmark: one egui frame of the workstation (layout and painting of the side
+//! panel, viewport and the timeline with every label) on a 10-minute take, without a GPU.
+//! Tessellation and the GL upload are not included.
+//!
+//! Run: `cargo run --release -p ringside_app --example bench_ui`
+
+use std::time::Instant;
+
+use egui_kittest::Harness;
+use ringside_app::gui::app::{Persisted, RingsideApp};
+use ringside_core::synth::{SynthParams, synthesize, write_take};
+
+fn main() {
+    let dir = std::env::temp_dir().join(format!("ringside-bench-ui-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("ten_minutes.bvh");
+    let take = synthesize(&SynthParams {
+        minutes: 10.0,
+        seed: 7,
+        ..SynthParams::default()
+    })
+    .expect("synth");
+    write_take(&take, &path, false).expect("write");
+    let t = Instant::now();
+    let app = RingsideApp::new(Persisted::default(), Some(path), None);
+    let load = t.elapsed().as_secs_f64();
+    let labels = app.doc.as_ref().map_or(0, |d| d.labels.labels().len());
+    let mut h = Harness::builder()
+        .with_size([1600.0, 1000.0])
+        .build_ui_state(
+            |ui, app: &mut RingsideApp| {
+                app.logic(ui.ctx());
+                app.draw(ui);
+            },
+            app,
+        );
+    h.run_steps(5);
+    let mut frames: Vec<f64> = (0..60)
+        .map(|_| {
+            let t = Instant::now();
+            h.step();
+            t.elapsed().as_secs_f64() * 1000.0
+        })
+        .collect();
+    frames.sort_by(f64::total_cmp);
+    println!(
+        "10-minute take (36,000 frames, {labels} labels): load {load:.2} s; UI frame median {:.2} ms, p90 {:.2} ms (60 frames)",
+        frames[30], frames[54]
+    );
+    // Re-annotation as a slider moves.
+    let t = Instant::now();
+    let mut p = h
+        .state()
+        .doc
+        .as_ref()
+        .map(|d| d.take.annotation)
+        .unwrap_or_default();
+    for i in 0..20 {
+        p.punch.speed_threshold_m_s = 1.2 + 0.05 * f64::from(i) as f32;
+        h.state_mut()
+            .command(ringside_app::gui::document::Command::SetAnnotation(p));
+    }
+    println!(
+        "re-annotation on a slider move: {:.1} ms each",
+        t.elapsed().as_secs_f64() * 1000.0 / 20.0
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
