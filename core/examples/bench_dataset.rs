@@ -5,8 +5,8 @@
 
 use std::time::Instant;
 
-use ringside_core::annotate::{AnnotationInput, AnnotationParams, detect_all};
-use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::annotate::{AnnotationParams, auto_annotate};
+use ringside_core::contacts::ContactParams;
 use ringside_core::dataset::{
     DatasetParams, RecordedTake, build_dataset, layout_for, mirror_pairs,
 };
@@ -40,17 +40,19 @@ fn main() {
         ..SynthParams::default()
     })
     .expect("synth");
-    let contacts =
-        detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
-    let input = AnnotationInput::new(&take.clip, &take.roles, &AnnotationParams::default());
-    let labels = detect_all(&input, &contacts, &AnnotationParams::default()).expect("labels");
+    let (contacts, labels) = auto_annotate(
+        &take.clip,
+        &take.roles,
+        &ContactParams::default(),
+        &AnnotationParams::default(),
+    )
+    .expect("labels");
     let params = DatasetParams {
         mirror: true,
         ..DatasetParams::default()
     };
     let layout = layout_for(&take.clip, &take.roles, &params).expect("layout");
     let pairs = mirror_pairs(&take.clip, &take.roles);
-    drop(input);
     let before = current_rss().unwrap_or(0);
     let t = Instant::now();
     let recorded = RecordedTake::new(

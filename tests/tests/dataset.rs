@@ -4,8 +4,8 @@
 use std::sync::OnceLock;
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationInput, AnnotationParams, Label, detect_all};
-use ringside_core::contacts::{ContactParams, ContactTrack, detect_contacts};
+use ringside_core::annotate::{AnnotationParams, Label, auto_annotate};
+use ringside_core::contacts::{ContactParams, ContactTrack};
 use ringside_core::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, load_dataset, mirror_pairs,
     save_dataset,
@@ -29,10 +29,13 @@ fn fixture() -> &'static Fixture {
             ..SynthParams::default()
         })
         .expect("synth");
-        let contacts =
-            detect_contacts(&take.clean, &take.roles, &ContactParams::default()).expect("contacts");
-        let input = AnnotationInput::new(&take.clean, &take.roles, &AnnotationParams::default());
-        let labels = detect_all(&input, &contacts, &AnnotationParams::default()).expect("labels");
+        let (contacts, labels) = auto_annotate(
+            &take.clean,
+            &take.roles,
+            &ContactParams::default(),
+            &AnnotationParams::default(),
+        )
+        .expect("labels");
         Fixture {
             take,
             contacts,

@@ -4,10 +4,10 @@
 use std::path::PathBuf;
 
 use ringside_core::annotate::{
-    AnnotationInput, AnnotationParams, Edit, LabelSet, Track, detect_all, label_stats,
+    AnnotationParams, Edit, LabelSet, Track, auto_annotate, label_stats,
 };
 use ringside_core::atomic::write_atomic_with;
-use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::contacts::ContactParams;
 use ringside_core::take::{Fingerprint, TakeError, TakeFile, load_take, save_take, take_path};
 use ringside_core::{LoadOptions, load_capture};
 use ringside_tests::mocap_file;
@@ -134,11 +134,13 @@ fn the_real_boxing_take_annotates_both_hands() {
         return;
     };
     let capture = load_capture(&path, &LoadOptions::default()).unwrap();
-    let contacts =
-        detect_contacts(&capture.clip, &capture.roles, &ContactParams::default()).unwrap();
-    let params = AnnotationParams::default();
-    let input = AnnotationInput::new(&capture.clip, &capture.roles, &params);
-    let labels = detect_all(&input, &contacts, &params).unwrap();
+    let (_, labels) = auto_annotate(
+        &capture.clip,
+        &capture.roles,
+        &ContactParams::default(),
+        &AnnotationParams::default(),
+    )
+    .unwrap();
     println!(
         "{:<11} {:>6} {:>6} {:>6} {:>9}",
         "track", "start", "apex", "end", "speed m/s"

@@ -8,19 +8,9 @@
 use std::time::Instant;
 
 use ndarray::Array2;
+use ringside_core::synth::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
 use ringside_trainer::optimizer::{AdamW, AdamWConfig};
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
@@ -50,11 +40,17 @@ fn main() {
         experts: 8,
     };
     let rows = 36_000;
-    let mut rng = Lcg(1);
-    let x = Array2::from_shape_fn((rows, dims.x), |_| (rng.unit() * 2.0 - 1.0) as f32);
-    let g = Array2::from_shape_fn((rows, dims.g), |_| (rng.unit() * 2.0 - 1.0) as f32);
-    let y = Array2::from_shape_fn((rows, dims.y), |_| (rng.unit() * 2.0 - 1.0) as f32);
-    let mut net = Mann::<f32>::init(dims, || rng.unit());
+    let mut rng = Rng::new(1);
+    let x = Array2::from_shape_fn((rows, dims.x), |_| {
+        (f64::from(rng.unit()) * 2.0 - 1.0) as f32
+    });
+    let g = Array2::from_shape_fn((rows, dims.g), |_| {
+        (f64::from(rng.unit()) * 2.0 - 1.0) as f32
+    });
+    let y = Array2::from_shape_fn((rows, dims.y), |_| {
+        (f64::from(rng.unit()) * 2.0 - 1.0) as f32
+    });
+    let mut net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
     let mut opt = AdamW::new(AdamWConfig::default(), &net.params);
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));

@@ -2,19 +2,9 @@
 //! against hand-written values, and learning a known smooth function.
 
 use ndarray::Array2;
+use ringside_core::synth::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
 use ringside_trainer::optimizer::schedule;
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 fn loss(net: &Mann<f64>, x: &Array2<f64>, g: &Array2<f64>, y: &Array2<f64>) -> f64 {
     let mut c = Cache::default();
@@ -33,16 +23,16 @@ fn every_parameter_gradient_matches_finite_differences() {
         gating_hidden: 5,
         experts: 3,
     };
-    let mut rng = Lcg(42);
-    let mut net = Mann::<f64>::init(dims, || rng.unit());
+    let mut rng = Rng::new(42);
+    let mut net = Mann::<f64>::init(dims, || f64::from(rng.unit()));
     // Non-zero biases so their gradients are exercised away from zero.
     for p in &mut net.params {
-        p.mapv_inplace(|v| v + 0.1 * (rng.unit() - 0.5));
+        p.mapv_inplace(|v| v + 0.1 * (f64::from(rng.unit()) - 0.5));
     }
     let b = 4;
-    let x = Array2::from_shape_fn((b, dims.x), |_| rng.unit() * 2.0 - 1.0);
-    let g = Array2::from_shape_fn((b, dims.g), |_| rng.unit() * 2.0 - 1.0);
-    let y = Array2::from_shape_fn((b, dims.y), |_| rng.unit() * 2.0 - 1.0);
+    let x = Array2::from_shape_fn((b, dims.x), |_| f64::from(rng.unit()) * 2.0 - 1.0);
+    let g = Array2::from_shape_fn((b, dims.g), |_| f64::from(rng.unit()) * 2.0 - 1.0);
+    let y = Array2::from_shape_fn((b, dims.y), |_| f64::from(rng.unit()) * 2.0 - 1.0);
     let mut c = Cache::default();
     net.forward(x.view(), g.view(), 1.0, None, &mut c);
     let mut d_out = Array2::zeros((0, 0));
@@ -106,8 +96,8 @@ fn a_small_network_learns_a_smooth_function() {
         gating_hidden: 8,
         experts: 4,
     };
-    let mut rng = Lcg(7);
-    let mut net = Mann::<f32>::init(dims, || rng.unit());
+    let mut rng = Rng::new(7);
+    let mut net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
     let config = AdamWConfig {
         learning_rate: 3e-3,
         weight_decay: 0.0,
@@ -117,8 +107,8 @@ fn a_small_network_learns_a_smooth_function() {
     };
     let mut opt = AdamW::new(config, &net.params);
     let f = |a: f32, b: f32| (2.0 * a).sin() * (1.5 * b).cos();
-    let sample = |rng: &mut Lcg, n: usize| {
-        let x = Array2::from_shape_fn((n, 2), |_| (rng.unit() * 2.0 - 1.0) as f32);
+    let sample = |rng: &mut Rng, n: usize| {
+        let x = Array2::from_shape_fn((n, 2), |_| (f64::from(rng.unit()) * 2.0 - 1.0) as f32);
         let y = Array2::from_shape_fn((n, 1), |(r, _)| f(x[[r, 0]], x[[r, 1]]));
         (x, y)
     };

@@ -4,8 +4,8 @@
 
 use std::sync::OnceLock;
 
-use ringside_core::annotate::{AnnotationInput, AnnotationParams, detect_all};
-use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::annotate::{AnnotationParams, auto_annotate};
+use ringside_core::contacts::ContactParams;
 use ringside_core::dataset::{Dataset, DatasetParams, RecordedTake, build_dataset, layout_for};
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::model::Model;
@@ -20,10 +20,13 @@ fn dataset() -> &'static Dataset {
             ..SynthParams::default()
         })
         .expect("synth");
-        let contacts =
-            detect_contacts(&take.clean, &take.roles, &ContactParams::default()).expect("contacts");
-        let input = AnnotationInput::new(&take.clean, &take.roles, &AnnotationParams::default());
-        let labels = detect_all(&input, &contacts, &AnnotationParams::default()).expect("labels");
+        let (contacts, labels) = auto_annotate(
+            &take.clean,
+            &take.roles,
+            &ContactParams::default(),
+            &AnnotationParams::default(),
+        )
+        .expect("labels");
         let params = DatasetParams {
             window_frames: 6,
             step_frames: 3,

@@ -16,3 +16,17 @@ pub use edit::{Edit, LabelSet, Patch};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
 pub use signals::{LabelStats, PunchSignal, label_stats, punch_signals};
+
+/// Contacts and auto labels of a clip in one call (detect contacts, derive the signals,
+/// apply the thresholds): what a fresh take gets before anyone edits it.
+pub fn auto_annotate(
+    clip: &crate::Clip,
+    roles: &crate::RoleTable,
+    contacts: &crate::contacts::ContactParams,
+    params: &AnnotationParams,
+) -> Result<(crate::contacts::ContactTrack, Vec<Label>), String> {
+    let track = crate::contacts::detect_contacts(clip, roles, contacts)?;
+    let input = AnnotationInput::new(clip, roles, params);
+    let labels = detect_all(&input, &track, params)?;
+    Ok((track, labels))
+}
