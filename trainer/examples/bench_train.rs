@@ -4,6 +4,7 @@
 //! peak memory, and one-frame inference latency.
 //!
 //! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400]`
+//! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system OpenBLAS).
 
 use std::time::Instant;
 
@@ -26,6 +27,11 @@ fn peak_rss_mib() -> f64 {
 fn main() {
     // matrixmultiply's thread pool reads MATMUL_NUM_THREADS (default 1 here).
     let threads = std::env::var("MATMUL_NUM_THREADS").unwrap_or_else(|_| "1".to_owned());
+    let backend = if cfg!(feature = "openblas") {
+        "OpenBLAS"
+    } else {
+        "matrixmultiply"
+    };
     let steps: usize = std::env::args()
         .skip_while(|a| a != "--steps")
         .nth(1)
@@ -80,7 +86,7 @@ fn main() {
     let s = t.elapsed().as_secs_f64();
     let samples = (steps * batch) as f64;
     println!(
-        "training, batch 32, {threads} thread(s) (ndarray + matrixmultiply): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
+        "training, batch 32, {threads} thread(s) (ndarray + {backend}): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
         samples / s,
         samples * 31.03e6 / s / 1e9,
         s * 1000.0 / steps as f64

@@ -12,3 +12,7 @@ pub mod model;
 pub mod network;
 pub mod optimizer;
 pub mod train;
+
+// Link the BLAS implementation when the `openblas` feature is on.
+#[cfg(feature = "openblas")]
+extern crate blas_src;
