@@ -4,7 +4,7 @@
 //! peak memory, and one-frame inference latency.
 //!
 //! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400]`
-//! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system OpenBLAS).
+//! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system `OpenBLAS`).
 
 use std::time::Instant;
 
