@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::clip::Clip;
 use crate::contacts::{ContactParams, ContactTrack, Span, detect_contacts};
-use crate::fk::{Pose, pose_at, pose_from_locals};
+use crate::fk::{Pose, pose_at};
 use crate::ik::{aim, two_bone_ik};
 use crate::metrics::{FootSkating, foot_skating};
 use crate::roles::RoleTable;
@@ -412,17 +412,4 @@ fn weights(frames: usize, spans: &[Span], blend: usize) -> Vec<Pin> {
         }
     }
     out
-}
-
-/// World positions of one frame of a clip whose locals were edited (for checks).
-#[must_use]
-pub fn frame_positions(clip: &Clip, frame: usize) -> Vec<Vec3> {
-    let mut pose = Pose::default();
-    pose_from_locals(
-        clip,
-        clip.frame_rotations(frame),
-        clip.root_positions[frame],
-        &mut pose,
-    );
-    pose.world_positions
 }

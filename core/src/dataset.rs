@@ -110,7 +110,6 @@ impl RecordedTake {
                     .filter(|l| l.track == crate::annotate::Track::punch(side) && l.contains(f))
                     .find_map(|l| l.target_world)
                     .map_or(Vec3::ZERO, Vec3::from);
-                let _ = &s.target;
                 punches[side.index()].push((s.label[f], target));
             }
         }

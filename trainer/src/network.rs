@@ -265,14 +265,13 @@ impl<F: Real> Mann<F> {
         use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
         let p = &self.params;
         // Gating network.
-        let mut tmp = Array2::zeros((0, 0));
         Self::dropout(g, keep, &mut rng, &mut c.masks[0], &mut c.inputs[0]);
         for (layer, (w, b)) in [(V0, C0), (V1, C1)].into_iter().enumerate() {
             matmul(c.inputs[layer].view(), p[w].view(), &mut c.pre[layer]);
             add_bias(&mut c.pre[layer], &p[b]);
-            tmp = c.pre[layer].mapv(elu);
+            let activated = c.pre[layer].mapv(elu);
             Self::dropout(
-                tmp.view(),
+                activated.view(),
                 keep,
                 &mut rng,
                 &mut c.masks[layer + 1],
@@ -299,10 +298,10 @@ impl<F: Real> Mann<F> {
             );
             let mut pre = std::mem::take(&mut c.pre[2 + layer]);
             blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
-            tmp = pre.mapv(elu);
+            let activated = pre.mapv(elu);
             c.pre[2 + layer] = pre;
             Self::dropout(
-                tmp.view(),
+                activated.view(),
                 keep,
                 &mut rng,
                 &mut c.masks[4 + layer],
@@ -313,7 +312,6 @@ impl<F: Real> Mann<F> {
         let mut out = std::mem::take(&mut c.output);
         blend(&c.stacked[2], &p[B2], &c.alpha, &mut out);
         c.output = out;
-        let _ = tmp;
     }
 
     /// Backward pass from `d_output` (gradient of the loss with respect to the output)

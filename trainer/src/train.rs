@@ -4,13 +4,13 @@
 
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::{Array2, Axis};
 use ringside_core::dataset::{Dataset, Normalization};
 use ringside_core::synth::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{MODEL_FORMAT_VERSION, Model, ModelHeader};
-use crate::network::{Cache, Dims, DropoutRng, Mann, mse, param};
+use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
 
 /// Training settings.
@@ -551,27 +551,8 @@ pub fn train(
         final_validation_loss: last.1,
         epochs,
     };
-    let _ = param::NAMES;
     Ok(Model {
         header,
         network: net,
     })
-}
-
-/// A checkpoint of a finished or stopped run's state is also what `--resume` reads; this
-/// view lets a test or the CLI split a run in two.
-#[must_use]
-pub fn checkpoint_of(model: &Model, optimizer: AdamW, rng_state: u64) -> Checkpoint {
-    Checkpoint {
-        network: model.network.clone(),
-        optimizer,
-        epochs_done: model.header.epochs,
-        rng_state,
-    }
-}
-
-/// Reads rows without normalization from a matrix view (helper for tools).
-#[must_use]
-pub fn view_rows(a: &Array2<f32>, start: usize, end: usize) -> ArrayView2<'_, f32> {
-    a.slice(ndarray::s![start..end, ..])
 }

@@ -1,7 +1,7 @@
 //! The workstation: menus, panels, viewport, timeline, playback, keyboard shortcuts, saving,
 //! autosave and recovery, and the window state that persists between runs.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use egui::{Key, Modifiers, Ui};
@@ -688,10 +688,4 @@ impl eframe::App for RingsideApp {
             eframe::set_value(storage, eframe::APP_KEY, &self.persisted);
         }
     }
-}
-
-/// Whether a path looks like a capture Ringside opens.
-#[must_use]
-pub fn is_capture(path: &Path) -> bool {
-    ringside_core::CaptureFormat::from_path(path).is_some()
 }

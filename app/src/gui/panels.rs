@@ -330,7 +330,7 @@ pub fn inspector_ui(ui: &mut Ui, doc: &Document, selected: Option<u64>) -> Vec<C
         if kind != label.punch_kind {
             out.push(Command::Edit(Edit::SetPunchKind { id, kind }));
         }
-        if let (Some(mut local), Some(world)) = (label.target_local, label.target_world) {
+        if let Some(mut local) = label.target_local {
             let before = local;
             ui.horizontal(|ui| {
                 ui.label("target (local m)");
@@ -347,7 +347,6 @@ pub fn inspector_ui(ui: &mut Ui, doc: &Document, selected: Option<u64>) -> Vec<C
                     .copied()
                     .unwrap_or_default();
                 let world_new = lf.point_to_world(glam::Vec3::from(local)).to_array();
-                let _ = world;
                 out.push(Command::Edit(Edit::SetTarget {
                     id,
                     local,
