@@ -111,6 +111,22 @@ pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadE
     }
 }
 
+/// Loads a capture already read into memory, by its extension (MVNX is parsed from the
+/// bytes; [`load_capture`] streams it from the file instead).
+pub fn load_bvh_or_mvnx(
+    path: &Path,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    match CaptureFormat::from_path(path) {
+        Some(CaptureFormat::Bvh) => load_bvh_bytes(path, bytes, options),
+        Some(CaptureFormat::Mvnx) => load_mvnx_reader(path, bytes, options),
+        None => Err(LoadError::UnknownFormat {
+            path: path.to_owned(),
+        }),
+    }
+}
+
 /// Loads a BVH capture from bytes (`path` is used in messages only).
 pub fn load_bvh_bytes(
     path: &Path,

@@ -207,3 +207,60 @@ pub fn save_take(path: &Path, take: &TakeFile) -> Result<(), TakeError> {
         source,
     })
 }
+
+/// A capture opened together with its take file.
+#[derive(Clone, Debug)]
+pub struct OpenedTake {
+    /// The normalized capture.
+    pub capture: crate::Capture,
+    /// Its fingerprint now.
+    pub fingerprint: Fingerprint,
+    /// The take file (a fresh one when there was none).
+    pub take: TakeFile,
+    /// Whether a take file existed.
+    pub existed: bool,
+    /// Things the user should know (import warnings, a changed capture).
+    pub notices: Vec<String>,
+}
+
+/// Why a take could not be opened.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OpenError {
+    /// The capture did not load.
+    #[error(transparent)]
+    Capture(#[from] crate::LoadError),
+    /// The take file did not load.
+    #[error(transparent)]
+    Take(#[from] TakeError),
+}
+
+/// Loads a capture and its take file (if any); a capture that changed since the take file
+/// was saved is reported in `notices`, and its labels are kept.
+pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake, OpenError> {
+    let bytes = std::fs::read(path).map_err(|source| crate::LoadError::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    let capture = crate::capture::load_bvh_or_mvnx(path, &bytes, options)?;
+    let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
+    let mut notices = capture.report.warnings.clone();
+    let file = take_path(path);
+    let existed = file.exists();
+    let take = if existed {
+        let take = load_take(&file)?;
+        if let Some(m) = take.capture.mismatch(&fingerprint) {
+            notices.push(m);
+        }
+        take
+    } else {
+        TakeFile::new(fingerprint.clone())
+    };
+    Ok(OpenedTake {
+        capture,
+        fingerprint,
+        take,
+        existed,
+        notices,
+    })
+}

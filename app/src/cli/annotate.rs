@@ -6,12 +6,12 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
+use ringside_core::LoadOptions;
 use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all, label_stats,
 };
 use ringside_core::cleanup::clean;
-use ringside_core::take::{Fingerprint, TakeFile, load_take, save_take, take_path};
-use ringside_core::{LoadOptions, load_capture};
+use ringside_core::take::{load_take, open_take, save_take, take_path};
 use serde_json::json;
 
 /// Arguments of `ringside annotate`.
@@ -33,20 +33,15 @@ pub struct AnnotateArgs {
 
 /// Runs `ringside annotate`.
 pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
-    let bytes =
-        std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
-    let capture = load_capture(&args.input, &LoadOptions::default())?;
-    let fingerprint = Fingerprint::of(&args.input, &bytes, capture.clip.frame_count());
+    let opened = open_take(&args.input, &LoadOptions::default())?;
+    for notice in &opened.notices {
+        eprintln!("warning: {}: {notice}", args.input.display());
+    }
+    let (capture, fingerprint, mut take) = (opened.capture, opened.fingerprint, opened.take);
     let take_file = args.out.clone().unwrap_or_else(|| take_path(&args.input));
-    let mut take = if take_file.exists() {
-        let take = load_take(&take_file)?;
-        if let Some(message) = take.capture.mismatch(&fingerprint) {
-            eprintln!("warning: {}: {message}", take_file.display());
-        }
-        take
-    } else {
-        TakeFile::new(fingerprint.clone())
-    };
+    if args.out.is_some() && take_file.exists() {
+        take = load_take(&take_file)?;
+    }
     if let Some(path) = &args.params {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;

@@ -6,12 +6,12 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
+use ringside_core::LoadOptions;
 use ringside_core::cleanup::clean;
 use ringside_core::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs, save_dataset,
 };
-use ringside_core::take::{Fingerprint, load_take, take_path};
-use ringside_core::{LoadOptions, load_capture};
+use ringside_core::take::{open_take, take_path};
 
 /// Arguments of `ringside dataset`.
 #[derive(Debug, Args)]
@@ -58,17 +58,15 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     let mut pairs = None;
     let mut first_names: Option<Vec<String>> = None;
     for path in &args.takes {
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        let capture = load_capture(path, &LoadOptions::default())?;
-        let take_file = take_path(path);
-        if !take_file.exists() {
+        let opened = open_take(path, &LoadOptions::default())?;
+        if !opened.existed {
             anyhow::bail!(
                 "{}: no take file ({}); label the take first with `ringside annotate`",
                 path.display(),
-                take_file.display()
+                take_path(path).display()
             );
         }
-        let take = load_take(&take_file)?;
+        let (capture, take, fingerprint) = (opened.capture, opened.take, opened.fingerprint);
         let names: Vec<String> = capture.clip.skeleton.names().map(str::to_owned).collect();
         match &first_names {
             None => first_names = Some(names),
@@ -102,10 +100,7 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
                 Some(layout_for(clip, &capture.roles, &params).map_err(|e| anyhow::anyhow!(e))?);
             pairs = Some(mirror_pairs(clip, &capture.roles));
         }
-        takes.push((
-            recorded,
-            Some(Fingerprint::of(path, &bytes, capture.clip.frame_count())),
-        ));
+        takes.push((recorded, Some(fingerprint)));
     }
     let layout = layout.context("no takes")?;
     let d = build_dataset(&layout, &takes, pairs.as_deref(), &params)

@@ -5,13 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
-use anyhow::Context as _;
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
 use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
 use ringside_core::fk::world_positions;
-use ringside_core::take::{Fingerprint, TakeFile, load_take, save_take, take_path};
-use ringside_core::{Capture, Clip, LoadOptions, load_capture};
+use ringside_core::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
+use ringside_core::{Capture, Clip, LoadOptions};
 
 /// What the UI asks the document to do.
 #[derive(Clone, Debug, PartialEq)]
@@ -73,20 +72,14 @@ fn modified(path: &Path) -> Option<SystemTime> {
 impl Document {
     /// Loads a capture and its take file (if any) and applies it.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-        let capture = load_capture(path, &LoadOptions::default())?;
-        let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
-        let mut notices: Vec<String> = capture.report.warnings.clone();
+        let opened = open_take(path, &LoadOptions::default())?;
+        let (capture, fingerprint, take, notices) = (
+            opened.capture,
+            opened.fingerprint,
+            opened.take,
+            opened.notices,
+        );
         let take_file = take_path(path);
-        let take = if take_file.exists() {
-            let take = load_take(&take_file)?;
-            if let Some(m) = take.capture.mismatch(&fingerprint) {
-                notices.push(m);
-            }
-            take
-        } else {
-            TakeFile::new(fingerprint.clone())
-        };
         let recovery = recovery_path(path);
         let recovery =
             (recovery.exists() && modified(&recovery) > modified(&take_file)).then_some(recovery);
