@@ -264,3 +264,22 @@ pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake
         notices,
     })
 }
+
+/// The clip a take works on (cleaned when its cleanup is on, else the source) and that
+/// clip's foot contacts.
+pub fn working_clip(
+    capture: &crate::Capture,
+    take: &TakeFile,
+) -> Result<(crate::Clip, crate::contacts::ContactTrack), String> {
+    if take.cleanup_enabled {
+        let r = crate::cleanup::clean(&capture.clip, &capture.roles, &take.cleanup)?;
+        Ok((r.clip, r.contacts))
+    } else {
+        let contacts = crate::contacts::detect_contacts(
+            &capture.clip,
+            &capture.roles,
+            &take.cleanup.contacts,
+        )?;
+        Ok((capture.clip.clone(), contacts))
+    }
+}

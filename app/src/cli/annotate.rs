@@ -10,8 +10,7 @@ use ringside_core::LoadOptions;
 use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all, label_stats,
 };
-use ringside_core::cleanup::clean;
-use ringside_core::take::{load_take, open_take, save_take, take_path};
+use ringside_core::take::{load_take, open_take, save_take, take_path, working_clip};
 use serde_json::json;
 
 /// Arguments of `ringside annotate`.
@@ -48,15 +47,10 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
         take.annotation = serde_json::from_str::<AnnotationParams>(&text)
             .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
     }
-    let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
-        .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
-    let clip = if take.cleanup_enabled {
-        &cleaned.clip
-    } else {
-        &capture.clip
-    };
-    let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
-    let auto = detect_all(&input, &cleaned.contacts, &take.annotation)
+    let (clip, contacts) =
+        working_clip(&capture, &take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+    let input = AnnotationInput::new(&clip, &capture.roles, &take.annotation);
+    let auto = detect_all(&input, &contacts, &take.annotation)
         .map_err(|e| anyhow::anyhow!("annotation: {e}"))?;
     let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
     labels

@@ -7,11 +7,10 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Args;
 use ringside_core::LoadOptions;
-use ringside_core::cleanup::clean;
 use ringside_core::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs, save_dataset,
 };
-use ringside_core::take::{open_take, take_path};
+use ringside_core::take::{open_take, take_path, working_clip};
 
 /// Arguments of `ringside dataset`.
 #[derive(Debug, Args)]
@@ -78,19 +77,15 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
             ),
             Some(_) => {}
         }
-        let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
+        let (clip, contacts) = working_clip(&capture, &take)
             .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
-        let clip = if take.cleanup_enabled {
-            &cleaned.clip
-        } else {
-            &capture.clip
-        };
+        let clip = &clip;
         let name = path.display().to_string();
         let recorded = RecordedTake::new(
             &name,
             clip,
             &capture.roles,
-            &cleaned.contacts,
+            &contacts,
             &take.labels,
             params.edges,
         )

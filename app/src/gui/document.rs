@@ -8,6 +8,7 @@ use std::time::SystemTime;
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
 use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
+use ringside_core::contacts::{ContactTrack, detect_contacts};
 use ringside_core::fk::world_positions;
 use ringside_core::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
 use ringside_core::{Capture, Clip, LoadOptions};
@@ -43,6 +44,8 @@ pub struct Document {
     pub labels: LabelSet,
     /// Cleanup of the source with `take.cleanup`.
     pub cleaned: CleanupResult,
+    /// Contacts of the untouched source (shown and annotated when cleanup is off).
+    pub source_contacts: ContactTrack,
     /// Annotation signals of the current clip.
     pub input: AnnotationInput,
     /// World positions of the source, frame-major (drawing cache).
@@ -117,6 +120,9 @@ impl Document {
             &capture.clip
         };
         let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
+        let source_contacts =
+            detect_contacts(&capture.clip, &capture.roles, &take.cleanup.contacts)
+                .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         let source_positions = world_positions(&capture.clip);
         let clean_positions = world_positions(&cleaned.clip);
         Ok(Self {
@@ -126,6 +132,7 @@ impl Document {
             take,
             labels,
             cleaned,
+            source_contacts,
             input,
             source_positions,
             clean_positions,
@@ -142,6 +149,16 @@ impl Document {
             &self.cleaned.clip
         } else {
             &self.capture.clip
+        }
+    }
+
+    /// Contacts of the shown clip.
+    #[must_use]
+    pub fn contacts(&self) -> &ContactTrack {
+        if self.take.cleanup_enabled {
+            &self.cleaned.contacts
+        } else {
+            &self.source_contacts
         }
     }
 
@@ -164,7 +181,7 @@ impl Document {
     /// Re-runs auto-annotation; `merge` folds it into a previous re-annotation's undo step
     /// (a slider being dragged makes one undo step, not hundreds).
     fn reannotate(&mut self, merge: bool) -> anyhow::Result<()> {
-        let auto = detect_all(&self.input, &self.cleaned.contacts, &self.take.annotation)
+        let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)
             .map_err(|e| anyhow::anyhow!(e))?;
         if merge {
             self.labels
@@ -182,6 +199,12 @@ impl Document {
         self.cleaned = clean(&self.capture.clip, &self.capture.roles, &self.take.cleanup)
             .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
         self.clean_positions = world_positions(&self.cleaned.clip);
+        self.source_contacts = detect_contacts(
+            &self.capture.clip,
+            &self.capture.roles,
+            &self.take.cleanup.contacts,
+        )
+        .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         self.input = AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
         Ok(())
     }

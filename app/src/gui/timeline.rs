@@ -65,7 +65,7 @@ impl TimelinePanel {
         let xsens = doc.capture.xsens_contacts.as_ref();
         let rows = 1
             + Track::ALL.len()
-            + doc.cleaned.contacts.labels.len()
+            + doc.contacts().labels.len()
             + xsens.map_or(0, |x| x.labels.len());
         let label_w = 110.0;
         let (rect, response) = ui.allocate_exact_size(
@@ -193,7 +193,7 @@ impl TimelinePanel {
             .labels
             .iter()
             .cloned()
-            .zip(doc.cleaned.contacts.planted.iter().cloned())
+            .zip(doc.contacts().planted.iter().cloned())
             .collect();
         if let Some(x) = xsens {
             let width = x.labels.len();

@@ -112,7 +112,7 @@ pub fn viewport_ui(
     );
 
     if view.show_contacts {
-        let contacts = &doc.cleaned.contacts;
+        let contacts = doc.contacts();
         for (e, &joint) in contacts.joints.iter().enumerate() {
             if contacts.planted[e].get(frame).copied().unwrap_or(false)
                 && let Some(p) = proj.project(positions[joint])
