@@ -162,3 +162,40 @@ fn the_real_boxing_take_annotates_both_hands() {
     );
     assert!(stats.punches[0] >= 1 && stats.punches[1] >= 1);
 }
+
+#[test]
+fn the_working_clip_and_its_contacts_always_have_the_same_frames() {
+    let take = ringside_core::synth::synthesize(&ringside_core::synth::SynthParams {
+        minutes: 0.2,
+        seed: 4,
+        ..ringside_core::synth::SynthParams::default()
+    })
+    .unwrap();
+    let text = ringside_core::synth::xsens_bvh(&take.clip);
+    let capture = ringside_core::capture::load_bvh_bytes(
+        std::path::Path::new("synth.bvh"),
+        text.as_bytes(),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let mut file = TakeFile::new(Fingerprint::of(
+        std::path::Path::new("synth.bvh"),
+        b"x",
+        take.clip.frame_count(),
+    ));
+    file.cleanup.trim = Some(ringside_core::cleanup::FrameRange {
+        start: 100,
+        end: 500,
+    });
+    for enabled in [true, false] {
+        file.cleanup_enabled = enabled;
+        let (clip, contacts) = ringside_core::take::working_clip(&capture, &file).unwrap();
+        let expected = if enabled {
+            400
+        } else {
+            capture.clip.frame_count()
+        };
+        assert_eq!(clip.frame_count(), expected, "cleanup {enabled}");
+        assert_eq!(contacts.frame_count(), expected, "cleanup {enabled}");
+    }
+}
