@@ -8,7 +8,7 @@ use std::time::SystemTime;
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
 use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
-use ringside_core::contacts::{ContactTrack, detect_contacts};
+use ringside_core::contacts::{ContactTrack, Span, detect_contacts, spans_of};
 use ringside_core::fk::world_positions;
 use ringside_core::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
 use ringside_core::{Capture, Clip, LoadOptions};
@@ -46,6 +46,8 @@ pub struct Document {
     pub cleaned: CleanupResult,
     /// Contacts of the untouched source (shown and annotated when cleanup is off).
     pub source_contacts: ContactTrack,
+    /// Timeline strips: contact spans of the shown clip per effector, then Xsens' own.
+    pub contact_strips: Vec<(String, Vec<Span>)>,
     /// Annotation signals of the current clip.
     pub input: AnnotationInput,
     /// World positions of the source, frame-major (drawing cache).
@@ -125,7 +127,7 @@ impl Document {
                 .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         let source_positions = world_positions(&capture.clip);
         let clean_positions = world_positions(&cleaned.clip);
-        Ok(Self {
+        let mut doc = Self {
             path,
             capture,
             fingerprint,
@@ -133,13 +135,37 @@ impl Document {
             labels,
             cleaned,
             source_contacts,
+            contact_strips: Vec::new(),
             input,
             source_positions,
             clean_positions,
             dirty: false,
             notices,
             recovery,
-        })
+        };
+        doc.refresh_strips();
+        Ok(doc)
+    }
+
+    /// Recomputes the timeline's contact strips (after contacts or cleanup change).
+    fn refresh_strips(&mut self) {
+        let ours = self.contacts();
+        let mut strips: Vec<(String, Vec<Span>)> = ours
+            .labels
+            .iter()
+            .zip(&ours.planted)
+            .map(|(l, p)| (l.clone(), spans_of(p)))
+            .collect();
+        if let Some(x) = &self.capture.xsens_contacts {
+            let width = x.labels.len();
+            for (e, l) in x.labels.iter().enumerate() {
+                let flags: Vec<bool> = (0..x.frame_count())
+                    .map(|f| x.flags[f * width + e])
+                    .collect();
+                strips.push((format!("Xsens {l}"), spans_of(&flags)));
+            }
+        }
+        self.contact_strips = strips;
     }
 
     /// The clip shown and annotated: cleaned when cleanup is on.
@@ -206,6 +232,7 @@ impl Document {
         )
         .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         self.input = AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
+        self.refresh_strips();
         Ok(())
     }
 
@@ -248,6 +275,7 @@ impl Document {
             }
             Command::SetCleanupEnabled(on) => {
                 self.take.cleanup_enabled = on;
+                self.refresh_strips();
                 self.input =
                     AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
                 self.reannotate(false)?;

@@ -62,11 +62,7 @@ impl TimelinePanel {
     ) -> TimelineOutput {
         let mut out = TimelineOutput::default();
         let frames = doc.frame_count();
-        let xsens = doc.capture.xsens_contacts.as_ref();
-        let rows = 1
-            + Track::ALL.len()
-            + doc.contacts().labels.len()
-            + xsens.map_or(0, |x| x.labels.len());
+        let rows = 1 + Track::ALL.len() + doc.contact_strips.len();
         let label_w = 110.0;
         let (rect, response) = ui.allocate_exact_size(
             vec2(ui.available_width(), ROW * rows as f32 + 6.0),
@@ -186,30 +182,10 @@ impl TimelinePanel {
             }
         }
         // Contact strips.
-        let mut i = 1 + Track::ALL.len();
-        let mut strips: Vec<(String, Vec<bool>)> = doc
-            .cleaned
-            .contacts
-            .labels
-            .iter()
-            .cloned()
-            .zip(doc.contacts().planted.iter().cloned())
-            .collect();
-        if let Some(x) = xsens {
-            let width = x.labels.len();
-            for (e, l) in x.labels.iter().enumerate() {
-                strips.push((
-                    format!("Xsens {l}"),
-                    (0..x.frame_count())
-                        .map(|f| x.flags[f * width + e])
-                        .collect(),
-                ));
-            }
-        }
-        for (label, flags) in &strips {
+        for (i, (label, spans)) in (1 + Track::ALL.len()..).zip(&doc.contact_strips) {
             name(i, label);
             let r = row_rect(i);
-            for span in ringside_core::contacts::spans_of(flags) {
+            for span in spans {
                 let x0 = mapping.frame_to_x(span.start as f64).max(strip.left());
                 let x1 = mapping.frame_to_x(span.end as f64).min(strip.right());
                 if x1 > x0 {
@@ -223,7 +199,6 @@ impl TimelinePanel {
                     );
                 }
             }
-            i += 1;
         }
         // Playhead.
         let px = mapping.frame_to_x(playhead as f64 + 0.5);
