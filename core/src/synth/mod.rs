@@ -406,6 +406,7 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, String> {
             Vec2::new(a.cos(), a.sin()) * art.foot_slide_m * rng.range(0.5, 1.5)
         })
         .collect();
+    let slides = slide_tracks(&script, &slide, frames);
     let drift_phase = rng.range(0.0, 2.0 * PI);
     let mut jitter_rng = Rng::new(params.seed.wrapping_mul(31).wrapping_add(7));
     let mut clips = Vec::new();
@@ -471,7 +472,7 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, String> {
                 let state = feet[i][f];
                 let mut xz = state.xz;
                 if with_artifacts && art.foot_slide_m > 0.0 {
-                    xz += slide_offset(&script, &slide, side, f);
+                    xz += slides[i][f];
                 }
                 let ankle = Vec3::new(xz.x, ankle_height + state.lift_m, xz.y);
                 let foot_rot = Quat::from_rotation_y(state.yaw);
@@ -511,44 +512,42 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, String> {
     })
 }
 
-/// Horizontal drift of a planted foot (artifact): grows over each contact, and is taken back
-/// during the next swing so landings match the clean take.
-fn slide_offset(script: &Script, slide: &[Vec2], side: Side, f: usize) -> Vec2 {
-    let mine: Vec<(usize, &script::Swing)> = script
-        .swings
-        .iter()
-        .enumerate()
-        .filter(|(_, s)| s.foot == side)
-        .collect();
-    // The contact span containing f runs from the previous landing to the next lift.
-    let next = mine.iter().position(|(_, s)| f <= s.lift);
-    let (span_start, span_end, k) = match next {
-        Some(n) if n > 0 => (mine[n - 1].1.land, mine[n].1.lift, mine[n].0),
-        Some(n) => (0, mine[n].1.lift, mine[n].0),
-        None => {
-            // After the last lift: in its swing or on the final contact.
-            let (idx, last) = mine.last().copied().unwrap_or((0, &script.swings[0]));
-            if mine.is_empty() {
-                return Vec2::ZERO;
+/// Horizontal drift of each planted foot per frame (artifact), computed once: it grows
+/// linearly over each contact up to that contact's slide, and is taken back during the next
+/// swing so landings match the clean take; the final contact does not slide.
+fn slide_tracks(script: &Script, slide: &[Vec2], frames: usize) -> [Vec<Vec2>; 2] {
+    Side::BOTH.map(|side| {
+        let mut out = vec![Vec2::ZERO; frames];
+        let mut span_start = 0usize;
+        for (idx, s) in script
+            .swings
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.foot == side)
+        {
+            let contact_end = (s.lift + 1).min(frames);
+            for (f, o) in out
+                .iter_mut()
+                .enumerate()
+                .take(contact_end)
+                .skip(span_start)
+            {
+                let tau = (f - span_start) as f32 / (s.lift - span_start).max(1) as f32;
+                *o = slide[idx] * tau;
             }
-            if f < last.land {
-                let tau = (f - last.lift) as f32 / (last.land - last.lift) as f32;
-                return slide[idx] * (1.0 - min_jerk(tau));
+            for (f, o) in out
+                .iter_mut()
+                .enumerate()
+                .take(s.land.min(frames))
+                .skip(s.lift + 1)
+            {
+                let tau = (f - s.lift) as f32 / (s.land - s.lift) as f32;
+                *o = slide[idx] * (1.0 - min_jerk(tau));
             }
-            return slide[idx] * 0.0;
+            span_start = s.land;
         }
-    };
-    if f < span_start {
-        // In the swing before this span: decaying the previous drift.
-        let prev = next.and_then(|n| n.checked_sub(1)).map(|p| mine[p]);
-        if let Some((idx, s)) = prev {
-            let tau = (f.saturating_sub(s.lift)) as f32 / (s.land - s.lift) as f32;
-            return slide[idx] * (1.0 - min_jerk(tau));
-        }
-        return Vec2::ZERO;
-    }
-    let tau = (f - span_start) as f32 / (span_end - span_start).max(1) as f32;
-    slide[k] * tau
+        out
+    })
 }
 
 fn make_truth(
