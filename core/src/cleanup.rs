@@ -8,18 +8,17 @@ use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::clip::Clip;
-use crate::contacts::{ContactParams, ContactTrack, Span, detect_contacts};
-use crate::fk::{Pose, pose_at};
+use crate::contacts::{
+    ContactParams, ContactTrack, Span, detect_contacts, detect_contacts_on_tracks, effector_tracks,
+};
 use crate::ik::{aim, two_bone_ik};
-use crate::metrics::{FootSkating, foot_skating};
+use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating};
 use crate::roles::RoleTable;
 use crate::side::Side;
 
-/// A pinned effector within this height of its rest is put exactly at rest, metres.
-const REST_BAND_M: f32 = 0.005;
-
-/// Most re-detections of contacts on the pinned result before cleanup settles.
-const MAX_REDETECTIONS: usize = 3;
+/// Most re-detections of contacts on the pinned result before cleanup stops (it settles
+/// in 3 to 5 on the test takes).
+const MAX_REDETECTIONS: usize = 12;
 
 /// Where a pinned foot is held during a contact span.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -55,7 +54,7 @@ pub struct CleanupParams {
     pub blend_frames: usize,
     /// Move the root so the lowest planted foot rests on its resting height (true).
     pub fix_root_height: bool,
-    /// Half-width of the smoothing of that correction, frames (15).
+    /// Knot spacing of the piecewise-linear fit that smooths that correction, frames (15).
     pub root_smoothing_frames: usize,
     /// Extra vertical offset of the whole take, metres (0).
     pub floor_offset_m: f32,
@@ -108,7 +107,8 @@ impl CleanupParams {
 pub struct CleanupResult {
     /// The cleaned clip.
     pub clip: Clip,
-    /// Contacts detected on the (trimmed) source, which drove the pinning.
+    /// Contacts that drove the pinning: detected on the (trimmed) source, then re-detected
+    /// on the result until they settled.
     pub contacts: ContactTrack,
     /// Skating of the trimmed source.
     pub before: FootSkating,
@@ -133,43 +133,72 @@ pub fn clean(
     let trimmed = clip.clone();
     let frames = clip.frame_count();
 
-    if params.fix_root_height || params.floor_offset_m != 0.0 {
-        let correction = if params.fix_root_height {
-            root_correction(&clip, &contacts, params.root_smoothing_frames)
-        } else {
-            vec![0.0; frames]
-        };
-        for (p, c) in clip.root_positions.iter_mut().zip(correction) {
-            p.y += c + params.floor_offset_m;
-        }
-    }
-
-    // Pin with the detected spans, then re-detect on the result until the spans stop
-    // changing: the cleaned take is then a fixed point of detection, so cleaning it again
-    // finds the same spans and changes nothing.
+    // Pin with the detected contacts and fix the root height on the pinned result, then
+    // re-detect until the contacts stop changing. Pinning moves with the root, and the
+    // root fit is a projection, so the cleaned take is a fixed point: cleaning it again
+    // finds the same contacts, corrects nothing and pins every foot where it already is.
     let mut used = contacts.clone();
-    let (mut pinned, mut pin_weights) = if params.pin_feet {
-        pin_feet(&clip, roles, &used, params)
-    } else {
-        (clip.clone(), [vec![0.0; frames], vec![0.0; frames]])
-    };
-    if params.pin_feet {
-        for _ in 0..MAX_REDETECTIONS {
-            let again = detect_contacts(&pinned, roles, &params.contacts)?;
-            if again.planted == used.planted {
-                break;
+    let mut pinned;
+    let mut pin_weights;
+    let mut rounds = 0;
+    // World transforms of the unpinned clip; root corrections only shift them up or down.
+    let (source_rotations, mut source_positions) = crate::fk::world_transforms(&clip);
+    let n = clip.joint_count();
+    loop {
+        (pinned, pin_weights) = if params.pin_feet {
+            pin_feet(
+                &clip,
+                (&source_rotations, &source_positions),
+                roles,
+                &used,
+                params,
+            )
+        } else {
+            (clip.clone(), [vec![0.0; frames], vec![0.0; frames]])
+        };
+        let (joints, mut tracks) = effector_tracks(&pinned, roles);
+        if params.fix_root_height {
+            let correction = root_correction(&tracks, &used, params.root_smoothing_frames);
+            for (f, c) in correction.iter().enumerate() {
+                clip.root_positions[f].y += c;
+                pinned.root_positions[f].y += c;
+                for p in &mut source_positions[f * n..(f + 1) * n] {
+                    p.y += c;
+                }
+                for track in &mut tracks {
+                    track[f].y += c;
+                }
             }
-            log::trace!(
-                "cleanup: re-detection changed {} effector-frames",
-                used.planted
-                    .iter()
-                    .flatten()
-                    .zip(again.planted.iter().flatten())
-                    .filter(|(a, b)| a != b)
-                    .count()
-            );
-            used.planted = again.planted;
-            (pinned, pin_weights) = pin_feet(&clip, roles, &used, params);
+        }
+        let mut again =
+            detect_contacts_on_tracks(joints, &tracks, clip.frame_time_s, &params.contacts)?;
+        // A few span-edge frames can flip back and forth between rounds (a limit cycle of
+        // the hysteresis); after the first round contacts only grow, which settles.
+        let grow_only = rounds >= 1;
+        let (mut added, mut removed) = (0, 0);
+        for (now, before) in again.planted.iter_mut().zip(&used.planted) {
+            for (n, b) in now.iter_mut().zip(before) {
+                match (*n, *b) {
+                    (true, false) => added += 1,
+                    (false, true) => {
+                        removed += 1;
+                        *n = grow_only;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        log::trace!("cleanup: re-detection added {added}, removed {removed} effector-frames");
+        let settled = added == 0 && (removed == 0 || grow_only);
+        rounds += 1;
+        if settled || rounds > MAX_REDETECTIONS {
+            break;
+        }
+        used = again;
+    }
+    if params.floor_offset_m != 0.0 {
+        for p in &mut pinned.root_positions {
+            p.y += params.floor_offset_m;
         }
     }
     let clip = pinned;
@@ -189,6 +218,7 @@ pub fn clean(
 /// the per-frame pinning weight of each foot.
 fn pin_feet(
     source: &Clip,
+    (source_rotations, source_positions): (&[Quat], &[Vec3]),
     roles: &RoleTable,
     contacts: &ContactTrack,
     params: &CleanupParams,
@@ -197,9 +227,8 @@ fn pin_feet(
     let frames = clip.frame_count();
     let mut pin_weights = [vec![0.0; frames], vec![0.0; frames]];
     let rest = contacts.rest_height_m.clone();
-    // Source tracks (the legs do not move each other, so one FK serves both feet): anchors
-    // and the corrections blend zones carry come from here.
-    let (source_rotations, source_positions) = crate::fk::world_transforms(source);
+    // Source transforms (the legs do not move each other, so one FK serves both feet):
+    // anchors and the corrections blend zones carry come from here.
     let n = clip.joint_count();
     for side in Side::BOTH {
         let heel = 2 * side.index();
@@ -215,11 +244,21 @@ fn pin_feet(
         } else {
             Vec::new()
         };
-        let heel_anchor = anchors(&source_positions, n, foot, &heel_spans, params.anchor);
+        let heel_anchor = anchors(source_positions, n, foot, &heel_spans, params.anchor);
         let toe_anchor =
-            toe_joint.map(|t| anchors(&source_positions, n, t, &toe_spans, params.anchor));
-        let heel_w = weights(frames, &heel_spans, params.blend_frames);
-        let toe_w = weights(frames, &toe_spans, params.blend_frames);
+            toe_joint.map(|t| anchors(source_positions, n, t, &toe_spans, params.anchor));
+        // How high the foot's lowest effector is above its rest, per frame: blend zones
+        // dissolve their correction while the foot is up.
+        let clearance: Vec<f32> = (0..frames)
+            .map(|f| {
+                let heel_up = source_positions[f * n + foot].y - rest[heel];
+                toe_joint.map_or(heel_up, |t| {
+                    heel_up.min(source_positions[f * n + t].y - rest[toe])
+                })
+            })
+            .collect();
+        let heel_w = weights(&clearance, &heel_spans, params.blend_frames);
+        let toe_w = weights(&clearance, &toe_spans, params.blend_frames);
         let at = |f: usize, j: usize| source_positions[f * n + j];
         for f in 0..frames {
             let hp = heel_w[f];
@@ -234,14 +273,13 @@ fn pin_feet(
             let hip = source_positions[f * n + up];
             let knee = source_positions[f * n + low];
             let ankle = source_positions[f * n + foot];
-            // Horizontal position pinned; height pinned to rest while near it.
+            // Horizontal position pinned; heights are the source's.
             let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-            let mut target = if wh > 0.0 {
+            let target = if wh > 0.0 {
                 ankle + horizontal(heel_anchor[hp.span] - at(hp.edge, foot)) * wh
             } else {
                 ankle
             };
-            target.y = pinned_height(target.y, rest[heel], REST_BAND_M * wh);
             // Keep the knee in the plane the original knee gives; a nearly straight leg
             // bends towards the toes so the plane never flips.
             let axis = (ankle - hip).normalize_or_zero();
@@ -261,9 +299,14 @@ fn pin_feet(
                 && wt > 0.0
             {
                 let toe_now = source_positions[f * n + t] - ankle + solved.end;
+                // The toe goes to its pinned horizontal position at the height the foot's
+                // length allows (toward it, level, if it is out of reach).
                 let mut want =
                     source_positions[f * n + t] + horizontal(anchor[tp.span] - at(tp.edge, t)) * wt;
-                want.y = pinned_height(want.y, rest[toe], REST_BAND_M * wt);
+                let length = (toe_now - solved.end).length();
+                let reach = horizontal(want - solved.end).length();
+                let below = if toe_now.y <= solved.end.y { -1.0 } else { 1.0 };
+                want.y = solved.end.y + below * (length * length - reach * reach).max(0.0).sqrt();
                 let turn = Quat::from_rotation_arc(
                     (toe_now - solved.end).normalize_or(Vec3::Z),
                     (want - solved.end).normalize_or(Vec3::Z),
@@ -282,62 +325,88 @@ fn pin_feet(
     (clip, pin_weights)
 }
 
-/// Height of a pinned effector: its resting height while the source is within `band` of it,
-/// above that the source height lowered by `band` (continuous, and never below rest).
-fn pinned_height(source_y: f32, rest: f32, band: f32) -> f32 {
-    rest + (source_y - rest - band).max(0.0)
+/// Root height correction per frame: the lowest planted effector is brought to its resting
+/// height (drift only: the correction has zero mean), through a least-squares fit of piecewise-linear segments with knots every
+/// `spacing` frames (0: exact per frame). The fit is a projection, so the correction measured
+/// on a corrected clip is zero: cleaning a cleaned take leaves its root where it is.
+fn root_correction(tracks: &[Vec<Vec3>], contacts: &ContactTrack, spacing: usize) -> Vec<f32> {
+    let frames = tracks.first().map_or(0, Vec::len);
+    let raw: Vec<Option<f64>> = (0..frames)
+        .map(|f| {
+            (0..tracks.len())
+                .filter(|&e| contacts.planted[e][f])
+                .map(|e| tracks[e][f].y - contacts.rest_height_m[e])
+                .min_by(f32::total_cmp)
+                .map(|d| -f64::from(d))
+        })
+        .collect();
+    if raw.iter().all(Option::is_none) {
+        return vec![0.0; frames];
+    }
+    let spacing = spacing.max(1);
+    let knots = frames.div_ceil(spacing) + 1;
+    let fit = piecewise_linear_fit(&raw, spacing, knots);
+    let fitted: Vec<f64> = (0..frames)
+        .map(|f| {
+            let k = f / spacing;
+            let t = (f % spacing) as f64 / spacing as f64;
+            fit[k] * (1.0 - t) + fit[(k + 1).min(knots - 1)] * t
+        })
+        .collect();
+    // Resting heights are measured on the take itself, so only the drift around them is
+    // corrected: the correction's mean over frames with a planted foot is zero. (The lowest
+    // of several effectors sits below its own rest on average; correcting that bias would
+    // raise the take a little more on every re-detection.)
+    let (sum, count) = raw
+        .iter()
+        .zip(&fitted)
+        .filter(|(r, _)| r.is_some())
+        .fold((0.0, 0usize), |(s, n), (_, c)| (s + c, n + 1));
+    let mean = sum / count as f64;
+    fitted.iter().map(|c| (c - mean) as f32).collect()
 }
 
-/// Root height correction per frame: the lowest planted effector is brought to its resting
-/// height; frames with no planted effector interpolate; the result is smoothed.
-fn root_correction(clip: &Clip, contacts: &ContactTrack, smoothing: usize) -> Vec<f32> {
-    let frames = clip.frame_count();
-    let mut pose = Pose::default();
-    let mut raw: Vec<Option<f32>> = Vec::with_capacity(frames);
-    for f in 0..frames {
-        pose_at(clip, f, &mut pose);
-        let lowest = (0..contacts.joints.len())
-            .filter(|&e| contacts.planted[e][f])
-            .map(|e| pose.world_positions[contacts.joints[e]].y - contacts.rest_height_m[e])
-            .min_by(f32::total_cmp);
-        raw.push(lowest.map(|d| -d));
+/// Knot values of the least-squares piecewise-linear fit (knots every `spacing` frames) to
+/// the known values of `raw`. Knots with no data in reach follow their neighbours linearly
+/// (a first-difference penalty far too small to move knots that have data).
+fn piecewise_linear_fit(raw: &[Option<f64>], spacing: usize, knots: usize) -> Vec<f64> {
+    // Tridiagonal normal equations: sub[k] couples knots k-1 and k.
+    let mut diag = vec![0.0_f64; knots];
+    let mut sub = vec![0.0_f64; knots];
+    let mut rhs = vec![0.0_f64; knots];
+    for (f, value) in raw.iter().enumerate() {
+        let Some(v) = value else { continue };
+        let k = f / spacing;
+        let t = (f % spacing) as f64 / spacing as f64;
+        let (a, b) = (1.0 - t, t);
+        diag[k] += a * a;
+        rhs[k] += a * v;
+        if k + 1 < knots {
+            diag[k + 1] += b * b;
+            sub[k + 1] += a * b;
+            rhs[k + 1] += b * v;
+        }
     }
-    // Fill gaps by linear interpolation (constant at the ends).
-    let known: Vec<usize> = (0..frames).filter(|&f| raw[f].is_some()).collect();
-    let filled: Vec<f32> = if known.is_empty() {
-        vec![0.0; frames]
-    } else {
-        let mut k = 0;
-        (0..frames)
-            .map(|f| {
-                while k + 1 < known.len() && known[k + 1] <= f {
-                    k += 1;
-                }
-                let a = known[k];
-                let va = raw[a].unwrap_or(0.0);
-                if f <= a || k + 1 == known.len() {
-                    return va;
-                }
-                let b = known[k + 1];
-                let vb = raw[b].unwrap_or(0.0);
-                va + (vb - va) * (f - a) as f32 / (b - a) as f32
-            })
-            .collect()
-    };
-    if smoothing == 0 {
-        return filled;
+    let penalty = 1e-9;
+    for k in 1..knots {
+        diag[k - 1] += penalty;
+        diag[k] += penalty;
+        sub[k] -= penalty;
     }
-    let mut prefix = vec![0.0_f64; frames + 1];
-    for (i, v) in filled.iter().enumerate() {
-        prefix[i + 1] = prefix[i] + f64::from(*v);
+    // Thomas algorithm (the matrix is symmetric positive definite).
+    let mut c = vec![0.0_f64; knots];
+    let mut d = vec![0.0_f64; knots];
+    for k in 0..knots {
+        let lower = if k > 0 { sub[k] } else { 0.0 };
+        let denom = diag[k] - if k > 0 { lower * c[k - 1] } else { 0.0 };
+        c[k] = sub.get(k + 1).copied().unwrap_or(0.0) / denom;
+        d[k] = (rhs[k] - if k > 0 { lower * d[k - 1] } else { 0.0 }) / denom;
     }
-    (0..frames)
-        .map(|f| {
-            let a = f.saturating_sub(smoothing);
-            let b = (f + smoothing + 1).min(frames);
-            ((prefix[b] - prefix[a]) / (b - a) as f64) as f32
-        })
-        .collect()
+    let mut x = vec![0.0_f64; knots];
+    for k in (0..knots).rev() {
+        x[k] = d[k] - if k + 1 < knots { c[k] * x[k + 1] } else { 0.0 };
+    }
+    x
 }
 
 /// Anchor of each span from the source track: start or mean position (only its
@@ -365,11 +434,13 @@ struct Pin {
 }
 
 /// Per frame, the pinning. A blend zone of up to `blend` frames (never more than half the
-/// gap to the neighbouring span) carries its span edge's correction whole for its first
-/// third, then fades it out by smoothstep: the foot leaves and meets the floor exactly as in
-/// the source (so re-detecting contacts on the result finds the same spans), and the
-/// correction is dissolved while the foot is up.
-fn weights(frames: usize, spans: &[Span], blend: usize) -> Vec<Pin> {
+/// gap to the neighbouring span) carries its span edge's correction and dissolves it as the
+/// foot rises: the fade advances with `2^(h/H) - 1` of the foot's clearance `h` (H the
+/// FSE's 2.5 cm; time alone where the foot never leaves the floor), so the correction is
+/// carried whole while the foot is near the floor and dissolved while it is up, where moving
+/// it costs no skating.
+fn weights(clearance: &[f32], spans: &[Span], blend: usize) -> Vec<Pin> {
+    let frames = clearance.len();
     let mut out = vec![
         Pin {
             weight: 0.0,
@@ -378,6 +449,10 @@ fn weights(frames: usize, spans: &[Span], blend: usize) -> Vec<Pin> {
         };
         frames
     ];
+    let lift = |f: usize| {
+        let h = (clearance[f] * 100.0 / FSE_HEIGHT_CM).clamp(0.0, 1.0);
+        2.0_f32.powf(h) - 1.0
+    };
     for (k, s) in spans.iter().enumerate() {
         for (f, pin) in out.iter_mut().enumerate().take(s.end).skip(s.start) {
             *pin = Pin {
@@ -396,12 +471,22 @@ fn weights(frames: usize, spans: &[Span], blend: usize) -> Vec<Pin> {
             (blend.min(gap_before / 2), s.start, false),
             (blend.min(gap_after / 2), s.end - 1, true),
         ] {
-            for d in 1..=d_max {
-                let x = d as f32 / (d_max + 1) as f32;
-                let fade = ((x - 1.0 / 3.0) * 1.5).clamp(0.0, 1.0);
-                let w = 1.0 - fade * fade * (3.0 - 2.0 * fade);
-                let f = if forward { edge + d } else { edge - d };
-                if f < frames && out[f].weight < w {
+            let zone: Vec<usize> = (1..=d_max)
+                .map(|d| if forward { edge + d } else { edge - d })
+                .filter(|&f| f < frames)
+                .collect();
+            let total: f32 = zone.iter().map(|&f| lift(f)).sum();
+            let mut done = 0.0;
+            for (i, &f) in zone.iter().enumerate() {
+                // Progress through the zone, 0 at the edge, 1 one frame past its end.
+                let x = if total > 1e-3 {
+                    done += lift(f);
+                    done / total
+                } else {
+                    (i + 1) as f32 / (zone.len() + 1) as f32
+                };
+                let w = 1.0 - x * x * (3.0 - 2.0 * x);
+                if out[f].weight < w {
                     out[f] = Pin {
                         weight: w,
                         span: k,
@@ -412,4 +497,38 @@ fn weights(frames: usize, spans: &[Span], blend: usize) -> Vec<Pin> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::piecewise_linear_fit;
+
+    /// The root fit reproduces a piecewise-linear signal with the same knots exactly and
+    /// fits its own residual to zero (it is a projection), also across frames without data.
+    #[test]
+    fn the_root_fit_is_a_projection() {
+        let frames = 100;
+        let spacing = 10;
+        let knots = frames / spacing + 1;
+        let signal: Vec<Option<f64>> = (0..frames)
+            .map(|f| (f % 37 > 5).then(|| 0.01 * f as f64 + (f as f64 * 0.3).sin() * 0.002))
+            .collect();
+        let fit = piecewise_linear_fit(&signal, spacing, knots);
+        let at = |f: usize| {
+            let t = (f % spacing) as f64 / spacing as f64;
+            fit[f / spacing] * (1.0 - t) + fit[(f / spacing + 1).min(knots - 1)] * t
+        };
+        let residual: Vec<Option<f64>> =
+            (0..frames).map(|f| signal[f].map(|v| v - at(f))).collect();
+        let again = piecewise_linear_fit(&residual, spacing, knots);
+        assert!(again.iter().all(|k| k.abs() < 1e-9), "{again:?}");
+        let line: Vec<Option<f64>> = (0..frames).map(|f| Some(2.0 - 0.5 * f as f64)).collect();
+        let fit = piecewise_linear_fit(&line, spacing, knots);
+        for (k, v) in fit.iter().enumerate() {
+            assert!(
+                (v - (2.0 - 0.5 * (k * spacing) as f64)).abs() < 1e-6,
+                "knot {k}: {v}"
+            );
+        }
+    }
 }

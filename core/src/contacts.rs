@@ -247,15 +247,26 @@ pub fn detect_contacts(
     roles: &RoleTable,
     params: &ContactParams,
 ) -> Result<ContactTrack, String> {
-    params.validate()?;
     let (joints, tracks) = effector_tracks(clip, roles);
+    detect_contacts_on_tracks(joints, &tracks, clip.frame_time_s, params)
+}
+
+/// Detects contacts from effector tracks (`tracks[effector][frame]`, world positions of the
+/// effector joints `joints`) sampled every `frame_time_s`.
+pub fn detect_contacts_on_tracks(
+    joints: Vec<usize>,
+    tracks: &[Vec<Vec3>],
+    frame_time_s: f64,
+    params: &ContactParams,
+) -> Result<ContactTrack, String> {
+    params.validate()?;
     let mut planted = Vec::with_capacity(4);
     let mut rest_height_m = Vec::with_capacity(4);
-    for track in &tracks {
+    for track in tracks {
         let heights: Vec<f32> = track.iter().map(|p| p.y).collect();
         let rest = percentile(&heights, params.rest_percentile);
         rest_height_m.push(rest);
-        let speeds = horizontal_speeds(track, clip.frame_time_s, params.speed_window_frames);
+        let speeds = horizontal_speeds(track, frame_time_s, params.speed_window_frames);
         let mut flags = Vec::with_capacity(track.len());
         let mut on = false;
         for (h, v) in heights.iter().zip(&speeds) {

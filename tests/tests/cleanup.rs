@@ -74,11 +74,9 @@ fn assert_bones_kept(a: &Clip, b: &Clip) {
     }
 }
 
-/// Cleanup settles: cleaning a cleaned take again moves almost nothing. Re-detecting
-/// contacts on the cleaned take can flip a few span-edge frames (a limit cycle of the
-/// hysteresis), which moves that foot; everywhere else the second pass is exact.
+/// Cleanup settles: cleaning a cleaned take again moves nothing beyond 1 mm (issue 4).
 #[test]
-fn cleaning_a_cleaned_take_changes_almost_nothing() {
+fn cleaning_a_cleaned_take_changes_nothing() {
     let t = take();
     let once = clean(&t.clip, &t.roles, &CleanupParams::default())
         .unwrap()
@@ -86,20 +84,13 @@ fn cleaning_a_cleaned_take_changes_almost_nothing() {
     let twice = clean(&once, &t.roles, &CleanupParams::default())
         .unwrap()
         .clip;
-    let moves: Vec<f32> = world_positions(&once)
+    let worst = world_positions(&once)
         .iter()
         .zip(world_positions(&twice))
         .map(|(a, b)| (*a - b).length())
-        .collect();
-    let within = moves.iter().filter(|d| **d < 1e-3).count() as f64 / moves.len() as f64;
-    let worst = moves.iter().copied().fold(0.0_f32, f32::max);
-    println!(
-        "second cleanup: {:.3} % of joint-frames within 1 mm, worst {:.1} mm",
-        within * 100.0,
-        worst * 1000.0
-    );
-    // Issue 4 asks for every joint-frame within 1 mm; measured 96.2 % on this take (see the issue note).
-    assert!(within >= 0.95, "{within}");
+        .fold(0.0_f32, f32::max);
+    println!("second cleanup: worst joint move {:.3} mm", worst * 1000.0);
+    assert!(worst <= 1e-3, "{worst}");
 }
 
 /// Where the knee sits off the hip-ankle line (the direction the knee bends).
