@@ -54,7 +54,8 @@ pub struct CleanupParams {
     pub blend_frames: usize,
     /// Move the root so the lowest planted foot rests on its resting height (true).
     pub fix_root_height: bool,
-    /// Knot spacing of the piecewise-linear fit that smooths that correction, frames (15).
+    /// Knot spacing of the piecewise-linear fit that smooths that correction, frames (120,
+    /// 2 s at 60 Hz: suit drift is slow, and a finer fit would bob the body with each step).
     pub root_smoothing_frames: usize,
     /// Extra vertical offset of the whole take, metres (0).
     pub floor_offset_m: f32,
@@ -70,7 +71,7 @@ impl Default for CleanupParams {
             anchor: Anchor::SpanMean,
             blend_frames: 10,
             fix_root_height: true,
-            root_smoothing_frames: 15,
+            root_smoothing_frames: 120,
             floor_offset_m: 0.0,
             trim: None,
         }
