@@ -28,9 +28,9 @@ fn main() {
     // matrixmultiply's thread pool reads MATMUL_NUM_THREADS (default 1 here).
     let threads = std::env::var("MATMUL_NUM_THREADS").unwrap_or_else(|_| "1".to_owned());
     let backend = if cfg!(feature = "openblas") {
-        "OpenBLAS"
+        "Ringside kernel for x.w, OpenBLAS for the rest"
     } else {
-        "matrixmultiply"
+        "Ringside kernel for x.w, matrixmultiply for the rest"
     };
     let steps: usize = std::env::args()
         .skip_while(|a| a != "--steps")
@@ -64,7 +64,9 @@ fn main() {
     let batch = 32;
     let batches = rows / batch;
     let order: Vec<usize> = (0..rows).collect();
-    let mut run = |net: &mut Mann<f32>, n: usize| {
+    // Seconds spent in forward (with the loss), backward and the optimizer.
+    let mut stages = [0.0_f64; 3];
+    let mut run = |net: &mut Mann<f32>, n: usize, stages: &mut [f64; 3]| {
         let mut loss = 0.0;
         for b in 0..n {
             let idx = &order[(b % batches) * batch..(b % batches + 1) * batch];
@@ -73,23 +75,36 @@ fn main() {
                 g.select(ndarray::Axis(0), idx),
                 y.select(ndarray::Axis(0), idx),
             );
+            let t0 = Instant::now();
             net.forward(xb.view(), gb.view(), 1.0, None, &mut cache);
             loss = mse(&cache.output, yb.view(), &mut d_out);
+            let t1 = Instant::now();
             net.backward(&cache, &d_out, &mut grads);
+            let t2 = Instant::now();
             opt.step(&mut net.params, &grads, batches);
+            stages[0] += (t1 - t0).as_secs_f64();
+            stages[1] += (t2 - t1).as_secs_f64();
+            stages[2] += t2.elapsed().as_secs_f64();
         }
         loss
     };
-    run(&mut net, 20);
+    run(&mut net, 20, &mut [0.0; 3]);
     let t = Instant::now();
-    let loss = run(&mut net, steps);
+    let loss = run(&mut net, steps, &mut stages);
     let s = t.elapsed().as_secs_f64();
     let samples = (steps * batch) as f64;
     println!(
-        "training, batch 32, {threads} thread(s) (ndarray + {backend}): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
+        "training, batch 32, {threads} thread(s) ({backend}): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
         samples / s,
         samples * 31.03e6 / s / 1e9,
         s * 1000.0 / steps as f64
+    );
+    let per_step = |v: f64| v * 1000.0 / steps as f64;
+    println!(
+        "  per step: forward + loss {:.2} ms, backward {:.2} ms, AdamW {:.2} ms",
+        per_step(stages[0]),
+        per_step(stages[1]),
+        per_step(stages[2])
     );
     println!("peak memory (VmHWM): {:.0} MiB", peak_rss_mib());
     // Batch-1 inference.

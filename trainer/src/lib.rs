@@ -5,9 +5,10 @@
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
 //! [`train::train`], which runs [`network::Mann`] forward and backward and steps
 //! [`optimizer::AdamW`]; the result is a [`model::Model`] saved as one safetensors file. The
-//! live controller loads that model and calls [`model::Model::predict`]. This crate never
-//! depends on egui.
+//! live controller loads that model and calls [`model::Model::predict`]. The large products
+//! run on [`gemm`]'s kernels. This crate never depends on egui.
 
+pub mod gemm;
 pub mod model;
 pub mod network;
 pub mod optimizer;

@@ -7,7 +7,7 @@
 //! GEMMs. Generic over `f32` (training) and `f64` (gradient checks).
 
 use ndarray::linalg::general_mat_mul;
-use ndarray::{Array2, ArrayView2, Axis, Zip};
+use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis, Zip};
 
 /// The float types the network runs in.
 pub trait Real:
@@ -25,11 +25,30 @@ pub trait Real:
 {
     /// Conversion from f64.
     fn of(v: f64) -> Self;
+
+    /// `out = a . b` with the crate's own kernels where they apply (see [`crate::gemm`]);
+    /// `false` when the caller should use ndarray's product.
+    #[must_use]
+    fn fast_matmul(
+        _a: ArrayView2<'_, Self>,
+        _b: ArrayView2<'_, Self>,
+        _out: ArrayViewMut2<'_, Self>,
+    ) -> bool {
+        false
+    }
 }
 
 impl Real for f32 {
     fn of(v: f64) -> Self {
         v as f32
+    }
+
+    fn fast_matmul(
+        a: ArrayView2<'_, f32>,
+        b: ArrayView2<'_, f32>,
+        out: ArrayViewMut2<'_, f32>,
+    ) -> bool {
+        crate::gemm::matmul(a, b, out)
     }
 }
 
@@ -164,7 +183,9 @@ fn matmul<F: Real>(a: ArrayView2<'_, F>, b: ArrayView2<'_, F>, out: &mut Array2<
     if out.dim() != shape {
         *out = Array2::zeros(shape);
     }
-    general_mat_mul(F::one(), &a, &b, F::zero(), out);
+    if !F::fast_matmul(a, b, out.view_mut()) {
+        general_mat_mul(F::one(), &a, &b, F::zero(), out);
+    }
 }
 
 fn add_bias<F: Real>(m: &mut Array2<F>, bias: &Array2<F>) {

@@ -1,7 +1,7 @@
 //! Adam with decoupled weight decay and cosine warm restarts (`AdamWR`), stepped per batch.
 //! The schedule is a pure function of the step, tested against hand-written values.
 
-use ndarray::{Array2, Zip};
+use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 
 /// How weight decay is scaled.
@@ -77,6 +77,9 @@ pub fn schedule(step: usize, batches_per_epoch: usize, restart_epochs: usize) ->
     }
 }
 
+/// A run of parameters with their gradients and moments (p, g, m, v), updated by one thread.
+type Chunk<'a> = (&'a mut [f32], &'a [f32], &'a mut [f32], &'a mut [f32]);
+
 /// Adam moments of every parameter and the step count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AdamW {
@@ -136,19 +139,75 @@ impl AdamW {
         let inv_bias2_sqrt = (1.0 / bias2.sqrt()) as f32;
         let eps = c.epsilon as f32;
         let decay = wd as f32;
+        let update = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+            let n = p.len();
+            let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+            for i in 0..n {
+                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                let update = step_size * m[i] / (v[i].sqrt() * inv_bias2_sqrt + eps);
+                p[i] -= update + decay * p[i];
+            }
+        };
+        // Memory traffic bounds this (four reads and three writes per parameter), so the
+        // large tensors are split over the GEMM threads; each element's update is the same
+        // whatever the split.
+        let threads = crate::gemm::threads();
+        let mut jobs: Vec<Vec<Chunk<'_>>> = (0..threads).map(|_| Vec::new()).collect();
         for (((p, g), m), v) in params
             .iter_mut()
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
-            Zip::from(p).and(g).and(m).and(v).for_each(|p, &g, m, v| {
-                *m = b1 * *m + (1.0 - b1) * g;
-                *v = b2 * *v + (1.0 - b2) * g * g;
-                let update = step_size * *m / ((*v).sqrt() * inv_bias2_sqrt + eps);
-                *p -= update + decay * *p;
-            });
+            let (Some(p), Some(g), Some(m), Some(v)) = (
+                p.as_slice_mut(),
+                g.as_slice(),
+                m.as_slice_mut(),
+                v.as_slice_mut(),
+            ) else {
+                unreachable!("parameters, gradients and moments are standard-layout arrays");
+            };
+            let chunk = p.len().div_ceil(threads).max(1);
+            for (t, (((p, g), m), v)) in p
+                .chunks_mut(chunk)
+                .zip(g.chunks(chunk))
+                .zip(m.chunks_mut(chunk))
+                .zip(v.chunks_mut(chunk))
+                .enumerate()
+            {
+                jobs[t].push((p, g, m, v));
+            }
         }
+        let run = |job: Vec<Chunk<'_>>| {
+            for (p, g, m, v) in job {
+                update(p, g, m, v);
+            }
+        };
+        let mut jobs = jobs.into_iter();
+        let first = jobs.next().unwrap_or_default();
+        std::thread::scope(|s| {
+            let handles: Vec<_> = jobs
+                .filter(|job| !job.is_empty())
+                .map(|job| {
+                    let run = &run;
+                    std::thread::Builder::new()
+                        .name("ringside-adam".to_owned())
+                        .spawn_scoped(s, move || run(job))
+                })
+                .collect();
+            run(first);
+            for h in handles {
+                match h {
+                    Ok(h) => {
+                        if let Err(panic) = h.join() {
+                            std::panic::resume_unwind(panic);
+                        }
+                    }
+                    Err(e) => panic!("could not start an optimizer thread: {e}"),
+                }
+            }
+        });
         lr
     }
 }
