@@ -232,20 +232,50 @@ pub struct Predictor<'a> {
     h: [Vec<f32>; 2],
 }
 
-/// `out = input . w` for a row-major `w` (in x out), accumulating rows (streams `w` once).
+/// `out = input . w` for a row-major `w` (in x out), eight rows at a time: eight streams
+/// from memory in flight and an eighth of the passes over `out`, compiled for the best vector
+/// unit found at run time. Batch-1 inference is bound by reading `w`: one row at a time
+/// streamed at about 13 GB/s here, eight at about 21 GB/s (1.5 ms -> 0.98 ms per frame).
 fn vec_mat(input: &[f32], w: &Array2<f32>, out: &mut [f32]) {
-    out.fill(0.0);
-    let w = w.as_slice().unwrap_or(&[]);
-    let cols = out.len();
-    for (i, &v) in input.iter().enumerate() {
-        if v == 0.0 {
-            continue;
-        }
-        let row = &w[i * cols..(i + 1) * cols];
-        for (o, &wv) in out.iter_mut().zip(row) {
-            *o += v * wv;
+    /// Rows streamed together.
+    const R: usize = 8;
+    struct VecMat<'a> {
+        input: &'a [f32],
+        w: &'a [f32],
+        out: &'a mut [f32],
+    }
+    impl pulp::WithSimd for VecMat<'_> {
+        type Output = ();
+        // pulp compiles this with AVX2/FMA only if it inlines into its dispatch.
+        #[allow(clippy::inline_always)]
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let Self { input, w, out } = self;
+            out.fill(0.0);
+            let cols = out.len();
+            let full = input.len() / R * R;
+            for (block, vs) in w[..full * cols]
+                .chunks_exact(R * cols)
+                .zip(input.chunks_exact(R))
+            {
+                let r: [&[f32]; R] = std::array::from_fn(|q| &block[q * cols..(q + 1) * cols]);
+                for j in 0..cols {
+                    let mut acc = out[j];
+                    for q in 0..R {
+                        acc = vs[q].mul_add(r[q][j], acc);
+                    }
+                    out[j] = acc;
+                }
+            }
+            for (row, &v) in w[full * cols..].chunks_exact(cols).zip(&input[full..]) {
+                for (o, &a) in out.iter_mut().zip(row) {
+                    *o = v.mul_add(a, *o);
+                }
+            }
         }
     }
+    let w = w.as_slice().unwrap_or(&[]);
+    pulp::Arch::new().dispatch(VecMat { input, w, out });
 }
 
 fn elu(v: f32) -> f32 {
