@@ -1,4 +1,5 @@
-//! The three products of an expert layer at batch 32 (32 x 400 x 4096), ours against ndarray's
+//! The three products of an expert layer at batch 32 (32 x 400 x 4096): forward `x . w`,
+//! weight gradient `x^T . dy`, input gradient `dy . w^T`; Ringside's kernels against ndarray's
 //! matrixmultiply. Threads: `MATMUL_NUM_THREADS` (default 1).
 //!
 //! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_gemm`
@@ -39,10 +40,24 @@ fn main() {
         general_mat_mul(1.0, &x, &w, 0.0, &mut out);
     });
     let mut dw = Array2::<f32>::zeros((k, n));
+    time("x^T . dy, Ringside kernel", flop, &mut || {
+        assert!(ringside_trainer::gemm::matmul(
+            x.t(),
+            dy.view(),
+            dw.view_mut()
+        ));
+    });
     time("x^T . dy, matrixmultiply", flop, &mut || {
         general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut dw);
     });
     let mut dx = Array2::<f32>::zeros((m, k));
+    time("dy . w^T, Ringside kernel", flop, &mut || {
+        assert!(ringside_trainer::gemm::matmul(
+            dy.view(),
+            w.t(),
+            dx.view_mut()
+        ));
+    });
     time("dy . w^T, matrixmultiply", flop, &mut || {
         general_mat_mul(1.0, &dy, &w.t(), 0.0, &mut dx);
     });

@@ -1,16 +1,15 @@
-//! The forward product of the MANN's expert layers, `x . w` (a batch of a few dozen rows
-//! against a weight matrix of a few MB), with an AVX2/FMA kernel chosen at run time by
-//! `pulp` and split over threads by output columns.
+//! The products of the MANN's expert layers at batch size (a few dozen rows against weight
+//! matrices of a few MB), with AVX2/FMA kernels chosen at run time by `pulp`, split over
+//! threads: forward `x . w` and input gradient `dy . w^T` by output columns (each thread
+//! streams its share of the weights), weight gradient `x^T . dy` by output rows.
 //!
-//! ndarray's matrixmultiply packs the whole weight matrix for every call, which costs as
-//! much as the arithmetic at batch 32; here the weights are packed 64 columns at a time into
-//! a buffer that stays in cache (a power-of-two row stride would otherwise map every row of a
-//! tile to the same cache set). Measured at 32 x 400 x 4096 on the 2-core Zen 1 EPYC this was
-//! written on: 33.2 GFLOP/s on one thread and 42.8 on two, against matrixmultiply's 26.1 and
-//! 32.0 (`cargo run --release -p ringside_trainer --example bench_gemm`). The transposed
-//! products of the backward pass are left to matrixmultiply, which does them at 32-36
-//! GFLOP/s on one thread, as fast as this kernel would. Each output element is
-//! computed by one thread in a fixed order, so results do not depend on the thread count.
+//! ndarray's matrixmultiply packs the whole weight matrix on every call, which costs as much
+//! as the arithmetic at batch 32, and its threads slow `dy . w^T` down. Here the weights are
+//! packed a block of columns at a time into a buffer that stays in cache (a power-of-two row
+//! stride would otherwise map every row of a tile to the same cache set), and `dy . w^T` is
+//! dot products of rows in explicit vectors. Each output element is computed by one thread in
+//! a fixed order, so results do not depend on the thread count. Figures:
+//! `cargo run --release -p ringside_trainer --example bench_gemm` (README).
 
 use std::sync::OnceLock;
 
@@ -19,8 +18,9 @@ use pulp::{Arch, Simd, WithSimd};
 
 /// Output columns of a micro-tile (two 8-lane vectors).
 const NR: usize = 16;
-/// Columns packed together from the weights.
-const NB: usize = 64;
+/// Columns packed together from the weights (128: fewer page walks than 64, steadier on two
+/// threads: 48-52 against 39-59 GFLOP/s here).
+const NB: usize = 128;
 /// Products smaller than this many multiply-adds are left to ndarray.
 const MIN_WORK: usize = 1 << 18;
 
@@ -38,47 +38,195 @@ pub fn threads() -> usize {
     })
 }
 
-/// `out = a . b` for row-major `a` and `b` with `b`'s columns a multiple of 16 and enough
+/// `out = a . b` for row-major `a`, and `b` either row-major with its columns a multiple of
+/// 16 or the transpose of a row-major matrix with its columns a multiple of 4, and enough
 /// work; otherwise `false`, `out` untouched, for the caller's fallback. `out` must already have shape `(a.rows, b.cols)`.
 #[must_use]
 pub fn matmul(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>, out: ArrayViewMut2<'_, f32>) -> bool {
+    matmul_on(threads(), a, b, out)
+}
+
+/// [`matmul`] on `threads` threads.
+fn matmul_on(
+    threads: usize,
+    a: ArrayView2<'_, f32>,
+    b: ArrayView2<'_, f32>,
+    out: ArrayViewMut2<'_, f32>,
+) -> bool {
     let (m, k) = a.dim();
     let n = b.ncols();
     if b.nrows() != k || out.dim() != (m, n) || m * n * k < MIN_WORK || m == 0 {
         return false;
     }
-    if a.is_standard_layout() && b.is_standard_layout() && n.is_multiple_of(NR) {
-        let panels = pack_rows(&a);
-        let b = b.as_slice().unwrap_or(&[]);
-        split_columns(out, n, NR, |col0, part| {
-            Arch::new().dispatch(RowsTimesB {
-                panels: &panels,
-                rows: m,
-                b,
+    if a.is_standard_layout() && b.t().is_standard_layout() && n.is_multiple_of(4) {
+        // b = w^T with w (n x k) row-major: dot products of rows.
+        let wt = b.reversed_axes();
+        let (Some(a), Some(w)) = (a.to_slice(), wt.to_slice()) else {
+            return false;
+        };
+        split_columns(threads, out, n, 4, |col0, part| {
+            Arch::new().dispatch(RowsDotRows {
+                a,
+                w,
                 k,
-                n,
                 col0,
                 out: part,
             });
         });
         return true;
     }
+    if b.is_standard_layout() && n.is_multiple_of(NR) {
+        let b = b.as_slice().unwrap_or(&[]);
+        if a.is_standard_layout() {
+            // x . w: split by columns, so each thread streams its share of the weights.
+            let panels = pack_rows(&a);
+            split_columns(threads, out, n, NR, |col0, mut part| {
+                let width = part.ncols();
+                let mut buf = vec![0.0_f32; m * width];
+                Arch::new().dispatch(RowsTimesB {
+                    panels: &panels,
+                    rows: m,
+                    b,
+                    k,
+                    n,
+                    col0,
+                    out: &mut buf,
+                });
+                for (mut dst, src) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
+                    for (d, v) in dst.iter_mut().zip(src) {
+                        *d = *v;
+                    }
+                }
+            });
+            return true;
+        }
+        if a.t().is_standard_layout() && threads > 1 {
+            // x^T . dy: split by rows (a short reduction, a large output written once). On
+            // one thread matrixmultiply does this one a little faster (35 against 31 GFLOP/s).
+            let Some(out) = out.into_slice() else {
+                return false;
+            };
+            let per = m.div_ceil(threads).next_multiple_of(MR);
+            let parts: Vec<(usize, &mut [f32])> = out
+                .chunks_mut(per * n)
+                .enumerate()
+                .map(|(t, chunk)| (t * per, chunk))
+                .collect();
+            parallel(parts, |(row0, chunk)| {
+                let rows = chunk.len() / n;
+                let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + rows, ..]));
+                Arch::new().dispatch(RowsTimesB {
+                    panels: &panels,
+                    rows,
+                    b,
+                    k,
+                    n,
+                    col0: 0,
+                    out: chunk,
+                });
+            });
+            return true;
+        }
+    }
     false
 }
 
-/// Splits `out` by columns (in multiples of `align`) over [`threads`] and runs `work` on each
-/// part with its first column; the calling thread takes the first part.
+/// Reduction length per pass of [`RowsDotRows`] (its rows of `a` stay in L2).
+const KC: usize = 1024;
+
+/// `out[:, c] = a . w[col0 + c, :]^T` for every column `c` of `out`: dot products of 3 rows
+/// of `a` with 4 rows of `w` at a time, in explicit vectors (the autovectorizer does not
+/// find this one).
+struct RowsDotRows<'a, 'o> {
+    a: &'a [f32],
+    w: &'a [f32],
+    k: usize,
+    col0: usize,
+    out: ArrayViewMut2<'o, f32>,
+}
+
+impl WithSimd for RowsDotRows<'_, '_> {
+    type Output = ();
+
+    // pulp compiles this with AVX2/FMA only if it inlines into its dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        let Self {
+            a,
+            w,
+            k,
+            col0,
+            mut out,
+        } = self;
+        let (m, width) = out.dim();
+        out.fill(0.0);
+        let mut k0 = 0;
+        while k0 < k {
+            let kc = KC.min(k - k0);
+            for i in (0..width).step_by(4) {
+                let wrows: [&[f32]; 4] = std::array::from_fn(|c| {
+                    let row = col0 + i + c;
+                    &w[row * k + k0..row * k + k0 + kc]
+                });
+                let mut r = 0;
+                while r < m {
+                    let rows = (m - r).min(3);
+                    // Short blocks repeat their last row; only `rows` results are kept.
+                    let arows: [&[f32]; 3] = std::array::from_fn(|q| {
+                        let row = r + q.min(rows - 1);
+                        &a[row * k + k0..row * k + k0 + kc]
+                    });
+                    let sums = dots_3x4(simd, arows, wrows);
+                    for (q, row_sums) in sums.iter().enumerate().take(rows) {
+                        for (c, v) in row_sums.iter().enumerate() {
+                            out[[r + q, i + c]] += *v;
+                        }
+                    }
+                    r += rows;
+                }
+            }
+            k0 += kc;
+        }
+    }
+}
+
+/// Dot products of 3 rows with 4 rows, all of one length.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn dots_3x4<S: Simd>(simd: S, a: [&[f32]; 3], w: [&[f32]; 4]) -> [[f32; 4]; 3] {
+    let x = a.map(|row| S::as_simd_f32s(row));
+    let y = w.map(|row| S::as_simd_f32s(row));
+    let mut acc = [simd.splat_f32s(0.0); 12];
+    for j in 0..x[0].0.len() {
+        let xv = [x[0].0[j], x[1].0[j], x[2].0[j]];
+        let yv = [y[0].0[j], y[1].0[j], y[2].0[j], y[3].0[j]];
+        for q in 0..3 {
+            for c in 0..4 {
+                acc[q * 4 + c] = simd.mul_add_f32s(xv[q], yv[c], acc[q * 4 + c]);
+            }
+        }
+    }
+    let mut out = [[0.0_f32; 4]; 3];
+    for (q, row) in out.iter_mut().enumerate() {
+        for (c, v) in row.iter_mut().enumerate() {
+            let tail: f32 = x[q].1.iter().zip(y[c].1).map(|(p, r)| p * r).sum();
+            *v = simd.reduce_sum_f32s(acc[q * 4 + c]) + tail;
+        }
+    }
+    out
+}
+
+/// Splits `out` by columns (in multiples of `align`) over `threads` and runs `work` on each
+/// part with its first column.
 fn split_columns(
+    threads: usize,
     out: ArrayViewMut2<'_, f32>,
     n: usize,
     align: usize,
     work: impl Fn(usize, ArrayViewMut2<'_, f32>) + Sync,
 ) {
-    let t = threads().min(n / align).max(1);
-    if t == 1 {
-        work(0, out);
-        return;
-    }
+    let t = threads.min(n / align).max(1);
     let units = n / align;
     let mut parts = Vec::with_capacity(t);
     let mut rest = out;
@@ -94,20 +242,25 @@ fn split_columns(
         rest = tail;
         start = end;
     }
+    parallel(parts, |(col0, part)| work(col0, part));
+}
+
+/// Runs `work` on every part, one thread each (named); the calling thread takes the first.
+fn parallel<T: Send>(parts: Vec<T>, work: impl Fn(T) + Sync) {
+    let mut parts = parts.into_iter();
+    let Some(first) = parts.next() else {
+        return;
+    };
     std::thread::scope(|s| {
-        let mut parts = parts.into_iter();
-        let first = parts.next();
         let handles: Vec<_> = parts
-            .map(|(col0, part)| {
+            .map(|part| {
                 let work = &work;
                 std::thread::Builder::new()
                     .name("ringside-gemm".to_owned())
-                    .spawn_scoped(s, move || work(col0, part))
+                    .spawn_scoped(s, move || work(part))
             })
             .collect();
-        if let Some((col0, part)) = first {
-            work(col0, part);
-        }
+        work(first);
         for h in handles {
             match h {
                 Ok(h) => {
@@ -137,17 +290,18 @@ fn pack_rows(a: &ArrayView2<'_, f32>) -> Vec<f32> {
 const MR: usize = 6;
 
 /// `out[:, cols] = a . b[:, col0..]` from packed row panels of `a`.
-struct RowsTimesB<'a, 'o> {
+struct RowsTimesB<'a> {
     panels: &'a [f32],
     rows: usize,
     b: &'a [f32],
     k: usize,
     n: usize,
     col0: usize,
-    out: ArrayViewMut2<'o, f32>,
+    /// `rows x width`, row-major.
+    out: &'a mut [f32],
 }
 
-impl WithSimd for RowsTimesB<'_, '_> {
+impl WithSimd for RowsTimesB<'_> {
     type Output = ();
 
     // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
@@ -161,9 +315,9 @@ impl WithSimd for RowsTimesB<'_, '_> {
             k,
             n,
             col0,
-            mut out,
+            out,
         } = self;
-        let width = out.ncols();
+        let width = out.len() / rows.max(1);
         let mut packed = vec![0.0_f32; k * NB];
         let mut tile = [[0.0_f32; NR]; MR];
         let mut j0 = 0;
@@ -184,15 +338,8 @@ impl WithSimd for RowsTimesB<'_, '_> {
                         if i >= rows {
                             break;
                         }
-                        let at = j0 + t * NR;
-                        let mut row = out.row_mut(i);
-                        if let Some(dst) = row.as_slice_mut() {
-                            dst[at..at + NR].copy_from_slice(values);
-                        } else {
-                            for (o, v) in row.iter_mut().skip(at).zip(values) {
-                                *o = *v;
-                            }
-                        }
+                        let at = i * width + j0 + t * NR;
+                        out[at..at + NR].copy_from_slice(values);
                     }
                 }
             }
@@ -218,7 +365,7 @@ fn micro_tile(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
 
 #[cfg(test)]
 mod tests {
-    use super::matmul;
+    use super::matmul_on;
     use ndarray::Array2;
     use ndarray::linalg::general_mat_mul;
 
@@ -229,9 +376,9 @@ mod tests {
         })
     }
 
-    /// The kernel agrees with ndarray's product to float rounding, including a row count that
-    /// is not a multiple of the micro-tile and a column count that is not a multiple of the
-    /// packing block; layouts it does not take are refused.
+    /// The kernels agree with ndarray's product to float rounding in all three layouts,
+    /// including a row count that is not a multiple of the micro-tile and a column count that
+    /// is not a multiple of the packing block; shapes they do not take are refused.
     #[test]
     fn kernels_match_the_reference_product() {
         for (m, k, n) in [(32, 400, 4096), (7, 96, 2800), (13, 512, 1024)] {
@@ -247,12 +394,28 @@ mod tests {
                     .fold(0.0_f32, f32::max);
                 assert!(worst < 1e-4 * k as f32, "{what} {m}x{k}x{n}: {worst}");
             };
-            let mut got = Array2::zeros((m, n));
-            assert!(matmul(a.view(), b.view(), got.view_mut()));
-            check(&got, "a.b");
-            let at = a.t().as_standard_layout().into_owned();
-            let mut got = Array2::zeros((m, n));
-            assert!(!matmul(at.t(), b.view(), got.view_mut()));
+            for threads in [1, 2] {
+                let mut got = Array2::zeros((m, n));
+                assert!(matmul_on(threads, a.view(), b.view(), got.view_mut()));
+                check(&got, "a.b");
+                let bt = b.t().as_standard_layout().into_owned();
+                let mut got = Array2::zeros((m, n));
+                assert!(matmul_on(threads, a.view(), bt.t(), got.view_mut()));
+                check(&got, "a.b^T");
+                // On one thread a^T.b is left to matrixmultiply.
+                let at = a.t().as_standard_layout().into_owned();
+                let mut got = Array2::zeros((m, n));
+                assert_eq!(
+                    matmul_on(threads, at.t(), b.view(), got.view_mut()),
+                    threads > 1
+                );
+                if threads > 1 {
+                    check(&got, "a^T.b");
+                }
+                let cut = ndarray::s![.., ..n - 8];
+                let mut got = Array2::zeros((m, n - 8));
+                assert!(!matmul_on(threads, a.view(), b.slice(cut), got.view_mut()));
+            }
         }
     }
 }

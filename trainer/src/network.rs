@@ -352,15 +352,23 @@ impl<F: Real> Mann<F> {
             let mut d_stacked = Array2::<F>::zeros((batch, k * o));
             let mut d_bias = Array2::<F>::zeros((k, o));
             for r in 0..batch {
+                let dv = delta.row(r);
+                let stacked = c.stacked[l].row(r);
+                let mut d_row = d_stacked.row_mut(r);
                 for e in 0..k {
                     let a = c.alpha[[r, e]];
+                    let cols = ndarray::s![e * o..(e + 1) * o];
                     let mut acc = F::zero();
-                    for j in 0..o {
-                        let dv = delta[[r, j]];
-                        d_stacked[[r, e * o + j]] = a * dv;
-                        d_bias[[e, j]] += a * dv;
-                        acc += dv * (c.stacked[l][[r, e * o + j]] + p[b][[e, j]]);
-                    }
+                    Zip::from(d_row.slice_mut(cols))
+                        .and(d_bias.row_mut(e))
+                        .and(&dv)
+                        .and(stacked.slice(cols))
+                        .and(p[b].row(e))
+                        .for_each(|ds, db, &d, &s, &bias| {
+                            *ds = a * d;
+                            *db += a * d;
+                            acc += d * (s + bias);
+                        });
                     d_alpha[[r, e]] += acc;
                 }
             }
