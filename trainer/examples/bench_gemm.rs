@@ -40,13 +40,16 @@ fn main() {
         general_mat_mul(1.0, &x, &w, 0.0, &mut out);
     });
     let mut dw = Array2::<f32>::zeros((k, n));
-    time("x^T . dy, Ringside kernel", flop, &mut || {
-        assert!(ringside_trainer::gemm::matmul(
-            x.t(),
-            dy.view(),
-            dw.view_mut()
-        ));
-    });
+    if threads > 1 {
+        // On one thread the kernels leave this product to matrixmultiply.
+        time("x^T . dy, Ringside kernel", flop, &mut || {
+            assert!(ringside_trainer::gemm::matmul(
+                x.t(),
+                dy.view(),
+                dw.view_mut()
+            ));
+        });
+    }
     time("x^T . dy, matrixmultiply", flop, &mut || {
         general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut dw);
     });

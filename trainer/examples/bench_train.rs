@@ -28,9 +28,9 @@ fn main() {
     // matrixmultiply's thread pool reads MATMUL_NUM_THREADS (default 1 here).
     let threads = std::env::var("MATMUL_NUM_THREADS").unwrap_or_else(|_| "1".to_owned());
     let backend = if cfg!(feature = "openblas") {
-        "Ringside kernel for x.w, OpenBLAS for the rest"
+        "Ringside kernels, OpenBLAS for what they leave"
     } else {
-        "Ringside kernel for x.w, matrixmultiply for the rest"
+        "Ringside kernels, matrixmultiply for what they leave"
     };
     let steps: usize = std::env::args()
         .skip_while(|a| a != "--steps")
