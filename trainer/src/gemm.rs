@@ -245,8 +245,9 @@ fn split_columns(
     parallel(parts, |(col0, part)| work(col0, part));
 }
 
-/// Runs `work` on every part, one thread each (named); the calling thread takes the first.
-fn parallel<T: Send>(parts: Vec<T>, work: impl Fn(T) + Sync) {
+/// Runs `work` on every part, one thread each (named `ringside-gemm`); the calling thread
+/// takes the first. A panic in any part is passed on.
+pub(crate) fn parallel<T: Send>(parts: Vec<T>, work: impl Fn(T) + Sync) {
     let mut parts = parts.into_iter();
     let Some(first) = parts.next() else {
         return;

@@ -184,30 +184,8 @@ impl AdamW {
                 update(p, g, m, v);
             }
         };
-        let mut jobs = jobs.into_iter();
-        let first = jobs.next().unwrap_or_default();
-        std::thread::scope(|s| {
-            let handles: Vec<_> = jobs
-                .filter(|job| !job.is_empty())
-                .map(|job| {
-                    let run = &run;
-                    std::thread::Builder::new()
-                        .name("ringside-adam".to_owned())
-                        .spawn_scoped(s, move || run(job))
-                })
-                .collect();
-            run(first);
-            for h in handles {
-                match h {
-                    Ok(h) => {
-                        if let Err(panic) = h.join() {
-                            std::panic::resume_unwind(panic);
-                        }
-                    }
-                    Err(e) => panic!("could not start an optimizer thread: {e}"),
-                }
-            }
-        });
+        jobs.retain(|job| !job.is_empty());
+        crate::gemm::parallel(jobs, run);
         lr
     }
 }
