@@ -61,12 +61,13 @@ fn main() {
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
     let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    let mut d_stacked: [Array2<f32>; 3] = Default::default();
     let batch = 32;
     let batches = rows / batch;
     let order: Vec<usize> = (0..rows).collect();
-    // Seconds spent in forward (with the loss), backward and the optimizer.
-    let mut stages = [0.0_f64; 3];
-    let mut run = |net: &mut Mann<f32>, n: usize, stages: &mut [f64; 3]| {
+    // Seconds spent in forward (with the loss) and in backward with the optimizer step.
+    let mut stages = [0.0_f64; 2];
+    let mut run = |net: &mut Mann<f32>, n: usize, stages: &mut [f64; 2]| {
         let mut loss = 0.0;
         for b in 0..n {
             let idx = &order[(b % batches) * batch..(b % batches + 1) * batch];
@@ -79,16 +80,21 @@ fn main() {
             net.forward(xb.view(), gb.view(), 1.0, None, &mut cache);
             loss = mse(&cache.output, yb.view(), &mut d_out);
             let t1 = Instant::now();
-            net.backward(&cache, &d_out, &mut grads);
-            let t2 = Instant::now();
-            opt.step(&mut net.params, &grads, batches);
+            net.backward_and_step(
+                &cache,
+                &d_out,
+                &mut grads,
+                &mut d_stacked,
+                &mut opt,
+                batches,
+            );
+
             stages[0] += (t1 - t0).as_secs_f64();
-            stages[1] += (t2 - t1).as_secs_f64();
-            stages[2] += t2.elapsed().as_secs_f64();
+            stages[1] += t1.elapsed().as_secs_f64();
         }
         loss
     };
-    run(&mut net, 20, &mut [0.0; 3]);
+    run(&mut net, 20, &mut [0.0; 2]);
     let t = Instant::now();
     let loss = run(&mut net, steps, &mut stages);
     let s = t.elapsed().as_secs_f64();
@@ -101,10 +107,9 @@ fn main() {
     );
     let per_step = |v: f64| v * 1000.0 / steps as f64;
     println!(
-        "  per step: forward + loss {:.2} ms, backward {:.2} ms, AdamW {:.2} ms",
+        "  per step: forward + loss {:.2} ms, backward + AdamW {:.2} ms",
         per_step(stages[0]),
-        per_step(stages[1]),
-        per_step(stages[2])
+        per_step(stages[1])
     );
     println!("peak memory (VmHWM): {:.0} MiB", peak_rss_mib());
     // Batch-1 inference.

@@ -90,7 +90,10 @@ fn matmul_on(
                     k,
                     n,
                     col0,
-                    out: &mut buf,
+                    width,
+                    sink: |i: usize, at: usize, values: &[f32; NR]| {
+                        buf[i * width + at..i * width + at + NR].copy_from_slice(values);
+                    },
                 });
                 for (mut dst, src) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
                     for (d, v) in dst.iter_mut().zip(src) {
@@ -122,13 +125,118 @@ fn matmul_on(
                     k,
                     n,
                     col0: 0,
-                    out: chunk,
+                    width: n,
+                    sink: |i: usize, at: usize, values: &[f32; NR]| {
+                        chunk[i * n + at..i * n + at + NR].copy_from_slice(values);
+                    },
                 });
             });
             return true;
         }
     }
     false
+}
+
+/// The weight gradient `x^T . dy` consumed as it is made: each finished 16-wide piece of a
+/// row goes straight to `update(w, g, m, v)` with the same piece of the weights and their
+/// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`),
+/// so the gradient is never stored and the optimizer's pass over the weights runs while
+/// the products are computed. Split by rows over `threads` (2 or more; `false` otherwise,
+/// or when the shapes do not fit, with nothing changed).
+#[must_use]
+pub fn weight_gradient_update(
+    threads: usize,
+    x: ArrayView2<'_, f32>,
+    dy: ArrayView2<'_, f32>,
+    (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
+    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+) -> bool {
+    let (batch, rows) = x.dim();
+    let n = dy.ncols();
+    if threads < 2
+        || dy.nrows() != batch
+        || !n.is_multiple_of(NR)
+        || !dy.is_standard_layout()
+        || w.len() != rows * n
+        || m.len() != w.len()
+        || v.len() != w.len()
+        || rows * n * batch < MIN_WORK
+    {
+        return false;
+    }
+    let a = x.t();
+    // dy packed once as 16-column tiles (`batch x 16` each), shared by the threads.
+    let dy = dy.as_slice().unwrap_or(&[]);
+    let mut tiles = vec![0.0_f32; batch * n];
+    for kk in 0..batch {
+        for (t, chunk) in dy[kk * n..(kk + 1) * n].chunks_exact(NR).enumerate() {
+            tiles[t * batch * NR + kk * NR..t * batch * NR + kk * NR + NR].copy_from_slice(chunk);
+        }
+    }
+    let per = rows.div_ceil(threads).next_multiple_of(MR);
+    let parts: Vec<_> = w
+        .chunks_mut(per * n)
+        .zip(m.chunks_mut(per * n))
+        .zip(v.chunks_mut(per * n))
+        .enumerate()
+        .map(|(t, ((w, m), v))| (t * per, w, m, v))
+        .collect();
+    parallel(parts, |(row0, w, m, v)| {
+        let count = w.len() / n;
+        let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]));
+        Arch::new().dispatch(RowsTimesTiles {
+            panels: &panels,
+            rows: count,
+            tiles: &tiles,
+            k: batch,
+            sink: |i: usize, at: usize, g: &[f32; NR]| {
+                let span = i * n + at..i * n + at + NR;
+                update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+            },
+        });
+    });
+    true
+}
+
+/// `a . b` with `b` already packed as 16-column tiles, a block of 6 output rows at a time
+/// across all columns, each finished piece handed to `sink(row, column, values)`: the sink
+/// sees rows in order, so what it updates streams through memory.
+struct RowsTimesTiles<'a, Sk> {
+    panels: &'a [f32],
+    rows: usize,
+    tiles: &'a [f32],
+    k: usize,
+    sink: Sk,
+}
+
+impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesTiles<'_, Sk> {
+    type Output = ();
+
+    // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let Self {
+            panels,
+            rows,
+            tiles,
+            k,
+            mut sink,
+        } = self;
+        let mut tile = [[0.0_f32; NR]; MR];
+        for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
+            for (t, tile_b) in tiles.chunks_exact(k * NR).enumerate() {
+                micro_tile(panel, tile_b, &mut tile);
+                for (r, values) in tile.iter().enumerate() {
+                    let i = block * MR + r;
+                    if i >= rows {
+                        break;
+                    }
+                    sink(i, t * NR, values);
+                }
+            }
+        }
+    }
 }
 
 /// Reduction length per pass of [`RowsDotRows`] (its rows of `a` stay in L2).
@@ -290,19 +398,20 @@ fn pack_rows(a: &ArrayView2<'_, f32>) -> Vec<f32> {
 /// Rows per micro-tile of `a . b` (12 accumulators of 8 lanes).
 const MR: usize = 6;
 
-/// `out[:, cols] = a . b[:, col0..]` from packed row panels of `a`.
-struct RowsTimesB<'a> {
+/// `a . b[:, col0..col0 + width]` from packed row panels of `a`, each finished 16-column piece
+/// of a row handed to `sink(row, column, values)` (columns counted from `col0`).
+struct RowsTimesB<'a, Sk> {
     panels: &'a [f32],
     rows: usize,
     b: &'a [f32],
     k: usize,
     n: usize,
     col0: usize,
-    /// `rows x width`, row-major.
-    out: &'a mut [f32],
+    width: usize,
+    sink: Sk,
 }
 
-impl WithSimd for RowsTimesB<'_> {
+impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
     type Output = ();
 
     // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
@@ -316,9 +425,9 @@ impl WithSimd for RowsTimesB<'_> {
             k,
             n,
             col0,
-            out,
+            width,
+            mut sink,
         } = self;
-        let width = out.len() / rows.max(1);
         let mut packed = vec![0.0_f32; k * NB];
         let mut tile = [[0.0_f32; NR]; MR];
         let mut j0 = 0;
@@ -339,8 +448,7 @@ impl WithSimd for RowsTimesB<'_> {
                         if i >= rows {
                             break;
                         }
-                        let at = i * width + j0 + t * NR;
-                        out[at..at + NR].copy_from_slice(values);
+                        sink(i, j0 + t * NR, values);
                     }
                 }
             }
@@ -366,7 +474,7 @@ fn micro_tile(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
 
 #[cfg(test)]
 mod tests {
-    use super::matmul_on;
+    use super::{matmul_on, weight_gradient_update};
     use ndarray::Array2;
     use ndarray::linalg::general_mat_mul;
 
@@ -418,5 +526,61 @@ mod tests {
                 assert!(!matmul_on(threads, a.view(), b.slice(cut), got.view_mut()));
             }
         }
+    }
+
+    /// The fused weight-gradient update hands every element its own gradient exactly once:
+    /// the same result as forming `x^T . dy` and then updating, on 2 and 3 threads and with
+    /// a row count that is not a multiple of the micro-tile.
+    #[test]
+    fn fused_update_sees_each_gradient_once() {
+        let (batch, rows, n) = (32, 70, 2048);
+        let x = filled(batch, rows, 3);
+        let dy = filled(batch, n, 4);
+        let mut g = Array2::zeros((rows, n));
+        general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut g);
+        let update = |w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+            for (((w, g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                *w -= 0.5 * g;
+                *m += g;
+                *v += 1.0;
+            }
+        };
+        for threads in [2, 3] {
+            let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
+            let start = w.clone();
+            let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
+            assert!(weight_gradient_update(
+                threads,
+                x.view(),
+                dy.view(),
+                (&mut w, &mut m, &mut v),
+                &update
+            ));
+            let g = g.as_slice().unwrap();
+            let worst = (0..rows * n)
+                .map(|i| {
+                    (m[i] - g[i])
+                        .abs()
+                        .max((w[i] - (start[i] - 0.5 * g[i])).abs())
+                })
+                .fold(0.0_f32, f32::max);
+            assert!(worst < 1e-4 * batch as f32, "{threads} threads: {worst}");
+            assert!(
+                v.iter().all(|c| *c == 1.0),
+                "an element updated other than once"
+            );
+        }
+        let (mut w, mut m, mut v) = (
+            vec![0.0; rows * n],
+            vec![0.0; rows * n],
+            vec![0.0; rows * n],
+        );
+        assert!(!weight_gradient_update(
+            1,
+            x.view(),
+            dy.view(),
+            (&mut w, &mut m, &mut v),
+            &update
+        ));
     }
 }

@@ -338,6 +338,30 @@ impl<F: Real> Mann<F> {
     /// Backward pass from `d_output` (gradient of the loss with respect to the output)
     /// into `grads` (same shapes as `params`, overwritten).
     pub fn backward(&self, c: &Cache<F>, d_output: &Array2<F>, grads: &mut [Array2<F>]) {
+        self.backward_keeping(c, d_output, grads, None);
+    }
+
+    /// [`Self::backward`] without forming the gradients of the expert weights `W0..W2`
+    /// (left as they are in `grads`): each is `inputs[3 + l]^T . d_stacked[l]`, with the
+    /// layer inputs in the cache and `d_stacked` written here, so the optimizer can consume
+    /// the products as they are made ([`crate::optimizer::AdamW::step_with_products`]).
+    pub fn backward_deferring_expert_weights(
+        &self,
+        c: &Cache<F>,
+        d_output: &Array2<F>,
+        grads: &mut [Array2<F>],
+        d_stacked: &mut [Array2<F>; 3],
+    ) {
+        self.backward_keeping(c, d_output, grads, Some(d_stacked));
+    }
+
+    fn backward_keeping(
+        &self,
+        c: &Cache<F>,
+        d_output: &Array2<F>,
+        grads: &mut [Array2<F>],
+        mut keep: Option<&mut [Array2<F>; 3]>,
+    ) {
         use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
         let p = &self.params;
         let k = self.dims.experts;
@@ -372,12 +396,15 @@ impl<F: Real> Mann<F> {
                     d_alpha[[r, e]] += acc;
                 }
             }
-            matmul(c.inputs[3 + l].t(), d_stacked.view(), &mut grads[w]);
             grads[b] = d_bias;
             if l > 0 {
                 let mut d_in = Array2::zeros((0, 0));
                 matmul(d_stacked.view(), p[w].t(), &mut d_in);
                 delta = Self::through_dropout_and_elu(d_in, &c.masks[3 + l], &c.pre[2 + l - 1]);
+            }
+            match keep.as_deref_mut() {
+                Some(kept) => kept[l] = d_stacked,
+                None => matmul(c.inputs[3 + l].t(), d_stacked.view(), &mut grads[w]),
             }
         }
         // Softmax.
@@ -410,6 +437,28 @@ impl<F: Real> Mann<F> {
             .and(pre)
             .for_each(|v, &p| *v *= elu_grad(p));
         d
+    }
+}
+
+impl Mann<f32> {
+    /// Backward pass and one `AdamW` step after [`Self::forward`]: the expert weight
+    /// gradients are consumed as they are made instead of being stored and read back
+    /// ([`crate::optimizer::AdamW::step_with_products`]); `d_stacked` is scratch. Returns the
+    /// learning rate used. Same updates as `backward` then `AdamW::step`, to float rounding.
+    pub fn backward_and_step(
+        &mut self,
+        c: &Cache<f32>,
+        d_output: &Array2<f32>,
+        grads: &mut [Array2<f32>],
+        d_stacked: &mut [Array2<f32>; 3],
+        optimizer: &mut crate::optimizer::AdamW,
+        batches_per_epoch: usize,
+    ) -> f64 {
+        use param::{W0, W1, W2};
+        self.backward_deferring_expert_weights(c, d_output, grads, d_stacked);
+        let products = [(W0, 0), (W1, 1), (W2, 2)]
+            .map(|(w, l)| (w, c.inputs[3 + l].view(), d_stacked[l].view()));
+        optimizer.step_with_products(&mut self.params, grads, batches_per_epoch, &products)
     }
 }
 

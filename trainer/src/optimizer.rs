@@ -1,7 +1,7 @@
 //! Adam with decoupled weight decay and cosine warm restarts (`AdamWR`), stepped per batch.
 //! The schedule is a pure function of the step, tested against hand-written values.
 
-use ndarray::Array2;
+use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
 /// How weight decay is scaled.
@@ -128,38 +128,72 @@ impl AdamW {
         grads: &[Array2<f32>],
         batches_per_epoch: usize,
     ) -> f64 {
-        let (lr, wd) = self.rates(batches_per_epoch);
-        self.step += 1;
-        let c = &self.config;
-        let t = self.step as i32;
-        let bias1 = 1.0 - c.beta1.powi(t);
-        let bias2 = 1.0 - c.beta2.powi(t);
-        let (b1, b2) = (c.beta1 as f32, c.beta2 as f32);
-        let step_size = (lr / bias1) as f32;
-        let inv_bias2_sqrt = (1.0 / bias2.sqrt()) as f32;
-        let eps = c.epsilon as f32;
-        let decay = wd as f32;
-        let update = |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
-            let n = p.len();
-            let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
-            for i in 0..n {
-                m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                let update = step_size * m[i] / (v[i].sqrt() * inv_bias2_sqrt + eps);
-                p[i] -= update + decay * p[i];
+        let (lr, update) = self.begin_step(batches_per_epoch);
+        self.apply_all(&update, params, grads, &[]);
+        lr
+    }
+
+    /// [`Self::step`] where the gradients of some parameters are given as products `x^T . dy`
+    /// (`(parameter index, x, dy)`) instead of in `grads`: on two or more threads each such
+    /// gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
+    /// it (never stored, the optimizer's pass riding on the product), otherwise it is
+    /// formed first. The update of every element is the same either way.
+    pub fn step_with_products(
+        &mut self,
+        params: &mut [Array2<f32>],
+        grads: &mut [Array2<f32>],
+        batches_per_epoch: usize,
+        products: &[(usize, ArrayView2<'_, f32>, ArrayView2<'_, f32>)],
+    ) -> f64 {
+        let (lr, update) = self.begin_step(batches_per_epoch);
+        let apply =
+            |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| update.apply(p, g, m, v);
+        let threads = crate::gemm::threads();
+        let mut consumed = Vec::with_capacity(products.len());
+        for &(i, x, dy) in products {
+            let (Some(p), Some(m), Some(v)) = (
+                params[i].as_slice_mut(),
+                self.m[i].as_slice_mut(),
+                self.v[i].as_slice_mut(),
+            ) else {
+                unreachable!("parameters and moments are standard-layout arrays");
+            };
+            if crate::gemm::weight_gradient_update(threads, x, dy, (p, m, v), &apply) {
+                consumed.push(i);
+            } else {
+                let g = &mut grads[i];
+                if g.dim() != (x.ncols(), dy.ncols()) {
+                    *g = Array2::zeros((x.ncols(), dy.ncols()));
+                }
+                ndarray::linalg::general_mat_mul(1.0, &x.t(), &dy, 0.0, g);
             }
-        };
-        // Memory traffic bounds this (four reads and three writes per parameter), so the
-        // large tensors are split over the GEMM threads; each element's update is the same
-        // whatever the split.
+        }
+        self.apply_all(&update, params, grads, &consumed);
+        lr
+    }
+
+    /// Applies `update` to every parameter but those in `skip`, the large tensors split over
+    /// the GEMM threads (memory traffic bounds this: four reads and three writes per
+    /// parameter).
+    fn apply_all(
+        &mut self,
+        update: &Update,
+        params: &mut [Array2<f32>],
+        grads: &[Array2<f32>],
+        skip: &[usize],
+    ) {
         let threads = crate::gemm::threads();
         let mut jobs: Vec<Vec<Chunk<'_>>> = (0..threads).map(|_| Vec::new()).collect();
-        for (((p, g), m), v) in params
+        for (i, (((p, g), m), v)) in params
             .iter_mut()
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v)
+            .enumerate()
         {
+            if skip.contains(&i) {
+                continue;
+            }
             let (Some(p), Some(g), Some(m), Some(v)) = (
                 p.as_slice_mut(),
                 g.as_slice(),
@@ -179,13 +213,63 @@ impl AdamW {
                 jobs[t].push((p, g, m, v));
             }
         }
-        let run = |job: Vec<Chunk<'_>>| {
-            for (p, g, m, v) in job {
-                update(p, g, m, v);
-            }
-        };
         jobs.retain(|job| !job.is_empty());
-        crate::gemm::parallel(jobs, run);
-        lr
+        crate::gemm::parallel(jobs, |job: Vec<Chunk<'_>>| {
+            for (p, g, m, v) in job {
+                update.apply(p, g, m, v);
+            }
+        });
+    }
+
+    /// Advances the step count and returns the learning rate and the update this step applies.
+    fn begin_step(&mut self, batches_per_epoch: usize) -> (f64, Update) {
+        let (lr, wd) = self.rates(batches_per_epoch);
+        self.step += 1;
+        let c = &self.config;
+        let t = self.step as i32;
+        let bias1 = 1.0 - c.beta1.powi(t);
+        let bias2 = 1.0 - c.beta2.powi(t);
+        let update = Update {
+            b1: c.beta1 as f32,
+            b2: c.beta2 as f32,
+            step_size: (lr / bias1) as f32,
+            inv_bias2_sqrt: (1.0 / bias2.sqrt()) as f32,
+            eps: c.epsilon as f32,
+            decay: wd as f32,
+        };
+        (lr, update)
+    }
+}
+
+/// The coefficients of one `AdamW` step.
+#[derive(Clone, Copy)]
+struct Update {
+    b1: f32,
+    b2: f32,
+    step_size: f32,
+    inv_bias2_sqrt: f32,
+    eps: f32,
+    decay: f32,
+}
+
+impl Update {
+    /// Updates parameters `p` and moments `m`, `v` from gradients `g` (all one length).
+    fn apply(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+        let Self {
+            b1,
+            b2,
+            step_size,
+            inv_bias2_sqrt,
+            eps,
+            decay,
+        } = *self;
+        let n = p.len();
+        let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+        for i in 0..n {
+            m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+            v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+            let update = step_size * m[i] / (v[i].sqrt() * inv_bias2_sqrt + eps);
+            p[i] -= update + decay * p[i];
+        }
     }
 }

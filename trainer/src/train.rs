@@ -433,6 +433,7 @@ pub fn train(
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
     let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+    let mut d_stacked: [Array2<f32>; 3] = Default::default();
     let mut order: Vec<usize> = (0..n).collect();
     let mut last = (None, None);
     let mut epochs = start_epoch;
@@ -476,8 +477,14 @@ pub fn train(
                     loss,
                 });
             }
-            net.backward(&cache, &d_out, &mut grads);
-            opt.step(&mut net.params, &grads, batches);
+            net.backward_and_step(
+                &cache,
+                &d_out,
+                &mut grads,
+                &mut d_stacked,
+                &mut opt,
+                batches,
+            );
             sum += loss;
             if on_event(&Event::Batch {
                 epoch,
