@@ -353,34 +353,49 @@ fn split_columns(
     parallel(parts, |(col0, part)| work(col0, part));
 }
 
-/// Runs `work` on every part, one thread each (named `ringside-gemm`); the calling thread
-/// takes the first. A panic in any part is passed on.
+/// Runs `work` on every part: the first on the calling thread, the others on a pool of
+/// `threads - 1` named threads that lives as long as the process (spawning threads per call
+/// cost about 40 us each here, ten times a training step). A panic in any part is passed on.
 pub(crate) fn parallel<T: Send>(parts: Vec<T>, work: impl Fn(T) + Sync) {
     let mut parts = parts.into_iter();
     let Some(first) = parts.next() else {
         return;
     };
-    std::thread::scope(|s| {
-        let handles: Vec<_> = parts
-            .map(|part| {
-                let work = &work;
-                std::thread::Builder::new()
-                    .name("ringside-gemm".to_owned())
-                    .spawn_scoped(s, move || work(part))
-            })
-            .collect();
+    let rest: Vec<T> = parts.collect();
+    if rest.is_empty() {
         work(first);
-        for h in handles {
-            match h {
-                Ok(h) => {
-                    if let Err(panic) = h.join() {
-                        std::panic::resume_unwind(panic);
-                    }
-                }
-                Err(e) => panic!("could not start a GEMM thread: {e}"),
+        return;
+    }
+    match pool() {
+        Some(pool) => pool.in_place_scope(|s| {
+            for part in rest {
+                let work = &work;
+                s.spawn(move |_| work(part));
+            }
+            work(first);
+        }),
+        None => {
+            work(first);
+            for part in rest {
+                work(part);
             }
         }
-    });
+    }
+}
+
+/// The worker threads behind [`parallel`]; `None` (work runs on the caller) if the
+/// operating system refuses them.
+fn pool() -> Option<&'static rayon::ThreadPool> {
+    static POOL: OnceLock<Option<rayon::ThreadPool>> = OnceLock::new();
+    POOL.get_or_init(|| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads().saturating_sub(1).max(1))
+            .thread_name(|i| format!("ringside-gemm-{i}"))
+            .build()
+            .map_err(|e| log::warn!("no GEMM threads ({e}); running on one"))
+            .ok()
+    })
+    .as_ref()
 }
 
 /// Rows of `a` in panels of 6: `panel[block][kk * 6 + r] = a[block * 6 + r, kk]`, the last
