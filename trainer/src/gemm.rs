@@ -366,19 +366,18 @@ pub(crate) fn parallel<T: Send>(parts: Vec<T>, work: impl Fn(T) + Sync) {
         work(first);
         return;
     }
-    match pool() {
-        Some(pool) => pool.in_place_scope(|s| {
+    if let Some(pool) = pool() {
+        pool.in_place_scope(|s| {
             for part in rest {
                 let work = &work;
                 s.spawn(move |_| work(part));
             }
             work(first);
-        }),
-        None => {
-            work(first);
-            for part in rest {
-                work(part);
-            }
+        });
+    } else {
+        work(first);
+        for part in rest {
+            work(part);
         }
     }
 }
