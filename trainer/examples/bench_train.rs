@@ -81,7 +81,7 @@ fn main() {
             loss = mse(&cache.output, yb.view(), &mut d_out);
             let t1 = Instant::now();
             net.backward_and_step(
-                &cache,
+                &mut cache,
                 &d_out,
                 &mut grads,
                 &mut d_stacked,

@@ -141,8 +141,9 @@ fn matmul_on(
 /// row goes straight to `update(w, g, m, v)` with the same piece of the weights and their
 /// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`),
 /// so the gradient is never stored and the optimizer's pass over the weights runs while
-/// the products are computed. Split by rows over `threads` (2 or more; `false` otherwise,
-/// or when the shapes do not fit, with nothing changed).
+/// the products are computed. The updated weights are also written to `packed`, the layout
+/// [`matmul_packed`] reads, for the next forward pass. Split by rows over `threads` (2 or
+/// more; `false` otherwise, or when the shapes do not fit, with nothing changed).
 #[must_use]
 pub fn weight_gradient_update(
     threads: usize,
@@ -150,6 +151,7 @@ pub fn weight_gradient_update(
     dy: ArrayView2<'_, f32>,
     (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
     update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+    packed: &mut PackedWeights,
 ) -> bool {
     let (batch, rows) = x.dim();
     let n = dy.ncols();
@@ -174,14 +176,15 @@ pub fn weight_gradient_update(
         }
     }
     let per = rows.div_ceil(threads).next_multiple_of(MR);
+    packed.reshape(rows, n, per);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
         .zip(m.chunks_mut(per * n))
         .zip(v.chunks_mut(per * n))
-        .enumerate()
-        .map(|(t, ((w, m), v))| (t * per, w, m, v))
+        .zip(packed.parts.iter_mut())
+        .map(|(((w, m), v), (row0, p))| (*row0, w, m, v, p))
         .collect();
-    parallel(parts, |(row0, w, m, v)| {
+    parallel(parts, |(row0, w, m, v, p)| {
         let count = w.len() / n;
         let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]));
         Arch::new().dispatch(RowsTimesTiles {
@@ -191,11 +194,152 @@ pub fn weight_gradient_update(
             k: batch,
             sink: |i: usize, at: usize, g: &[f32; NR]| {
                 let span = i * n + at..i * n + at + NR;
-                update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                update(
+                    &mut w[span.clone()],
+                    g,
+                    &mut m[span.clone()],
+                    &mut v[span.clone()],
+                );
+                let to = (at / NR) * count * NR + i * NR;
+                p[to..to + NR].copy_from_slice(&w[span]);
             },
         });
     });
     true
+}
+
+/// A weight matrix (`rows x n`) laid out for [`matmul_packed`]: split by rows into the
+/// parts [`weight_gradient_update`] gives its threads, each part stored as 16-column tiles
+/// (`count x 16`, row-major), so the forward product reads every tile contiguously.
+#[derive(Clone, Debug, Default)]
+pub struct PackedWeights {
+    rows: usize,
+    n: usize,
+    /// First row of each part and its tiles.
+    parts: Vec<(usize, Vec<f32>)>,
+}
+
+impl PackedWeights {
+    /// Sizes the parts for a `rows x n` matrix split every `per` rows.
+    fn reshape(&mut self, rows: usize, n: usize, per: usize) {
+        let layout: Vec<(usize, usize)> = (0..rows)
+            .step_by(per.max(1))
+            .map(|r0| (r0, per.min(rows - r0)))
+            .collect();
+        let same = self.rows == rows
+            && self.n == n
+            && self.parts.len() == layout.len()
+            && self
+                .parts
+                .iter()
+                .zip(&layout)
+                .all(|((r0, p), (l0, c))| r0 == l0 && p.len() == c * n);
+        if !same {
+            self.rows = rows;
+            self.n = n;
+            self.parts = layout
+                .into_iter()
+                .map(|(r0, c)| (r0, vec![0.0; c * n]))
+                .collect();
+        }
+    }
+
+    /// Shape `(rows, n)` of the matrix held.
+    #[must_use]
+    pub fn dim(&self) -> (usize, usize) {
+        (self.rows, self.n)
+    }
+}
+
+/// `out = a . w` with `w` given packed (see [`PackedWeights`]), split by columns over
+/// [`threads`]; `false` when the shapes do not match.
+#[must_use]
+pub fn matmul_packed(
+    a: ArrayView2<'_, f32>,
+    w: &PackedWeights,
+    out: ArrayViewMut2<'_, f32>,
+) -> bool {
+    let (m, k) = a.dim();
+    let n = w.n;
+    if w.rows != k || out.dim() != (m, n) || !a.is_standard_layout() || w.parts.is_empty() || m == 0
+    {
+        return false;
+    }
+    let panels = pack_rows(&a);
+    split_columns(threads(), out, n, NR, |col0, mut part| {
+        let width = part.ncols();
+        let mut buf = vec![0.0_f32; m * width];
+        Arch::new().dispatch(RowsTimesPacked {
+            panels: &panels,
+            rows: m,
+            k,
+            n,
+            parts: &w.parts,
+            col0,
+            width,
+            out: &mut buf,
+        });
+        for (mut dst, src) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
+            for (d, v) in dst.iter_mut().zip(src) {
+                *d = *v;
+            }
+        }
+    });
+    true
+}
+
+/// `out = a . w[:, col0..col0 + width]` from packed row panels of `a` and packed `w` (`n`
+/// columns in all).
+struct RowsTimesPacked<'a> {
+    panels: &'a [f32],
+    rows: usize,
+    k: usize,
+    n: usize,
+    parts: &'a [(usize, Vec<f32>)],
+    col0: usize,
+    width: usize,
+    out: &'a mut [f32],
+}
+
+impl WithSimd for RowsTimesPacked<'_> {
+    type Output = ();
+
+    // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, _simd: S) {
+        let Self {
+            panels,
+            rows,
+            k,
+            n,
+            parts,
+            col0,
+            width,
+            out,
+        } = self;
+        for t in 0..width / NR {
+            let tile_index = col0 / NR + t;
+            for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
+                let mut acc = [[0.0_f32; NR]; MR];
+                for (row0, p) in parts {
+                    let count = p.len() / n;
+                    micro_tile_acc(
+                        &panel[row0 * MR..(row0 + count) * MR],
+                        &p[tile_index * count * NR..(tile_index + 1) * count * NR],
+                        &mut acc,
+                    );
+                }
+                for (r, values) in acc.iter().enumerate() {
+                    let i = block * MR + r;
+                    if i >= rows {
+                        break;
+                    }
+                    out[i * width + t * NR..i * width + (t + 1) * NR].copy_from_slice(values);
+                }
+            }
+        }
+    }
 }
 
 /// `a . b` with `b` already packed as 16-column tiles, a block of 6 output rows at a time
@@ -475,7 +619,15 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn micro_tile(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
-    let mut acc = [[0.0_f32; NR]; MR];
+    *tile = [[0.0_f32; NR]; MR];
+    micro_tile_acc(panel, tile_b, tile);
+}
+
+/// `acc += panel^T . tile_b` (shapes as [`micro_tile`]).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn micro_tile_acc(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
+    let mut acc = *tile;
     for (a, brow) in panel.chunks_exact(MR).zip(tile_b.chunks_exact(NR)) {
         for r in 0..MR {
             for c in 0..NR {
@@ -488,7 +640,7 @@ fn micro_tile(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
 
 #[cfg(test)]
 mod tests {
-    use super::{matmul_on, weight_gradient_update};
+    use super::{PackedWeights, matmul_on, matmul_packed, weight_gradient_update};
     use ndarray::Array2;
     use ndarray::linalg::general_mat_mul;
 
@@ -544,7 +696,8 @@ mod tests {
 
     /// The fused weight-gradient update hands every element its own gradient exactly once:
     /// the same result as forming `x^T . dy` and then updating, on 2 and 3 threads and with
-    /// a row count that is not a multiple of the micro-tile.
+    /// a row count that is not a multiple of the micro-tile; its packed copy of the updated
+    /// weights gives the same forward product as the weights themselves.
     #[test]
     fn fused_update_sees_each_gradient_once() {
         let (batch, rows, n) = (32, 70, 2048);
@@ -563,13 +716,28 @@ mod tests {
             let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
             let start = w.clone();
             let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
+            let mut packed = PackedWeights::default();
             assert!(weight_gradient_update(
                 threads,
                 x.view(),
                 dy.view(),
                 (&mut w, &mut m, &mut v),
-                &update
+                &update,
+                &mut packed
             ));
+            // The packed copy is the updated weights: the forward product from it matches.
+            let inputs = filled(9, rows, 6);
+            let w_now = Array2::from_shape_vec((rows, n), w.clone()).unwrap();
+            let mut want = Array2::zeros((9, n));
+            general_mat_mul(1.0, &inputs, &w_now, 0.0, &mut want);
+            let mut got = Array2::zeros((9, n));
+            assert!(matmul_packed(inputs.view(), &packed, got.view_mut()));
+            let off = got
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0_f32, f32::max);
+            assert!(off < 1e-4 * rows as f32, "packed product off by {off}");
             let g = g.as_slice().unwrap();
             let worst = (0..rows * n)
                 .map(|i| {
@@ -594,7 +762,8 @@ mod tests {
             x.view(),
             dy.view(),
             (&mut w, &mut m, &mut v),
-            &update
+            &update,
+            &mut PackedWeights::default()
         ));
     }
 }

@@ -36,6 +36,17 @@ pub trait Real:
     ) -> bool {
         false
     }
+
+    /// `out = a . w` from weights packed by the optimizer ([`crate::gemm::PackedWeights`]);
+    /// `false` when the caller should multiply by the weights themselves.
+    #[must_use]
+    fn packed_matmul(
+        _a: ArrayView2<'_, Self>,
+        _w: &crate::gemm::PackedWeights,
+        _out: ArrayViewMut2<'_, Self>,
+    ) -> bool {
+        false
+    }
 }
 
 impl Real for f32 {
@@ -49,6 +60,14 @@ impl Real for f32 {
         out: ArrayViewMut2<'_, f32>,
     ) -> bool {
         crate::gemm::matmul(a, b, out)
+    }
+
+    fn packed_matmul(
+        a: ArrayView2<'_, f32>,
+        w: &crate::gemm::PackedWeights,
+        out: ArrayViewMut2<'_, f32>,
+    ) -> bool {
+        crate::gemm::matmul_packed(a, w, out)
     }
 }
 
@@ -170,6 +189,19 @@ pub struct Cache<F: Real> {
     pub alpha: Array2<F>,
     /// Network output.
     pub output: Array2<F>,
+    /// The expert weights `W0..W2` as [`Mann::backward_and_step`] last left them, laid out
+    /// for the forward product; used only while `packed_fresh` (nothing else changed the
+    /// weights since).
+    packed: [crate::gemm::PackedWeights; 3],
+    packed_fresh: bool,
+}
+
+impl<F: Real> Cache<F> {
+    /// Drops the packed weights [`Mann::backward_and_step`] left (after the weights were
+    /// changed some other way).
+    pub fn forget_packed(&mut self) {
+        self.packed_fresh = false;
+    }
 }
 
 /// Source of dropout randomness.
@@ -274,6 +306,25 @@ impl<F: Real> Mann<F> {
         }
     }
 
+    /// `stacked[l] = inputs[3 + l] . w`, from the optimizer's packed copy of `w` while it is
+    /// fresh.
+    fn expert_product(c: &mut Cache<F>, l: usize, w: &Array2<F>) {
+        let shape = (c.inputs[3 + l].nrows(), w.ncols());
+        if c.packed_fresh && c.packed[l].dim() == w.dim() {
+            if c.stacked[l].dim() != shape {
+                c.stacked[l] = Array2::zeros(shape);
+            }
+            if F::packed_matmul(
+                c.inputs[3 + l].view(),
+                &c.packed[l],
+                c.stacked[l].view_mut(),
+            ) {
+                return;
+            }
+        }
+        matmul(c.inputs[3 + l].view(), w.view(), &mut c.stacked[l]);
+    }
+
     /// Forward pass of a batch; with `rng`, dropout keeps each input with probability `keep`.
     pub fn forward(
         &self,
@@ -312,11 +363,7 @@ impl<F: Real> Mann<F> {
         // Motion prediction network.
         Self::dropout(x, keep, &mut rng, &mut c.masks[3], &mut c.inputs[3]);
         for (layer, (w, b)) in [(W0, B0), (W1, B1)].into_iter().enumerate() {
-            matmul(
-                c.inputs[3 + layer].view(),
-                p[w].view(),
-                &mut c.stacked[layer],
-            );
+            Self::expert_product(c, layer, &p[w]);
             let mut pre = std::mem::take(&mut c.pre[2 + layer]);
             blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
             let activated = pre.mapv(elu);
@@ -329,7 +376,7 @@ impl<F: Real> Mann<F> {
                 &mut c.inputs[4 + layer],
             );
         }
-        matmul(c.inputs[5].view(), p[W2].view(), &mut c.stacked[2]);
+        Self::expert_product(c, 2, &p[W2]);
         let mut out = std::mem::take(&mut c.output);
         blend(&c.stacked[2], &p[B2], &c.alpha, &mut out);
         c.output = out;
@@ -443,11 +490,14 @@ impl<F: Real> Mann<F> {
 impl Mann<f32> {
     /// Backward pass and one `AdamW` step after [`Self::forward`]: the expert weight
     /// gradients are consumed as they are made instead of being stored and read back
-    /// ([`crate::optimizer::AdamW::step_with_products`]); `d_stacked` is scratch. Returns the
-    /// learning rate used. Same updates as `backward` then `AdamW::step`, to float rounding.
+    /// ([`crate::optimizer::AdamW::step_with_products`]), and the updated expert weights are
+    /// left in `c` packed for the next forward pass with this cache; `d_stacked` is scratch.
+    /// Returns the learning rate used. Same updates as `backward` then `AdamW::step`, to float
+    /// rounding. Change the weights by any other way and the next forward with this cache
+    /// must not follow: use a fresh cache (or call [`Cache::forget_packed`]).
     pub fn backward_and_step(
         &mut self,
-        c: &Cache<f32>,
+        c: &mut Cache<f32>,
         d_output: &Array2<f32>,
         grads: &mut [Array2<f32>],
         d_stacked: &mut [Array2<f32>; 3],
@@ -458,7 +508,15 @@ impl Mann<f32> {
         self.backward_deferring_expert_weights(c, d_output, grads, d_stacked);
         let products = [(W0, 0), (W1, 1), (W2, 2)]
             .map(|(w, l)| (w, c.inputs[3 + l].view(), d_stacked[l].view()));
-        optimizer.step_with_products(&mut self.params, grads, batches_per_epoch, &products)
+        let (lr, all_packed) = optimizer.step_with_products(
+            &mut self.params,
+            grads,
+            batches_per_epoch,
+            &products,
+            &mut c.packed,
+        );
+        c.packed_fresh = all_packed;
+        lr
     }
 }
 

@@ -136,21 +136,24 @@ impl AdamW {
     /// [`Self::step`] where the gradients of some parameters are given as products `x^T . dy`
     /// (`(parameter index, x, dy)`) instead of in `grads`: on two or more threads each such
     /// gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
-    /// it (never stored, the optimizer's pass riding on the product), otherwise it is
-    /// formed first. The update of every element is the same either way.
+    /// it (never stored, the optimizer's pass riding on the product, the updated weights
+    /// also written to the matching `packed`), otherwise it is formed first (in `grads`).
+    /// The update of every element is the same either way. Returns the learning rate and
+    /// whether every product was consumed (so every `packed` is current).
     pub fn step_with_products(
         &mut self,
         params: &mut [Array2<f32>],
         grads: &mut [Array2<f32>],
         batches_per_epoch: usize,
         products: &[(usize, ArrayView2<'_, f32>, ArrayView2<'_, f32>)],
-    ) -> f64 {
+        packed: &mut [crate::gemm::PackedWeights],
+    ) -> (f64, bool) {
         let (lr, update) = self.begin_step(batches_per_epoch);
         let apply =
             |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| update.apply(p, g, m, v);
         let threads = crate::gemm::threads();
         let mut consumed = Vec::with_capacity(products.len());
-        for &(i, x, dy) in products {
+        for (&(i, x, dy), packed) in products.iter().zip(packed.iter_mut()) {
             let (Some(p), Some(m), Some(v)) = (
                 params[i].as_slice_mut(),
                 self.m[i].as_slice_mut(),
@@ -158,7 +161,7 @@ impl AdamW {
             ) else {
                 unreachable!("parameters and moments are standard-layout arrays");
             };
-            if crate::gemm::weight_gradient_update(threads, x, dy, (p, m, v), &apply) {
+            if crate::gemm::weight_gradient_update(threads, x, dy, (p, m, v), &apply, packed) {
                 consumed.push(i);
             } else {
                 let g = &mut grads[i];
@@ -169,7 +172,7 @@ impl AdamW {
             }
         }
         self.apply_all(&update, params, grads, &consumed);
-        lr
+        (lr, consumed.len() == products.len())
     }
 
     /// Applies `update` to every parameter but those in `skip`, the large tensors split over

@@ -478,7 +478,7 @@ pub fn train(
                 });
             }
             net.backward_and_step(
-                &cache,
+                &mut cache,
                 &d_out,
                 &mut grads,
                 &mut d_stacked,
