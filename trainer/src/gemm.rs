@@ -95,11 +95,7 @@ fn matmul_on(
                         buf[i * width + at..i * width + at + NR].copy_from_slice(values);
                     },
                 });
-                for (mut dst, src) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
-                    for (d, v) in dst.iter_mut().zip(src) {
-                        *d = *v;
-                    }
-                }
+                copy_rows(&buf, width, &mut part);
             });
             return true;
         }
@@ -279,11 +275,7 @@ pub fn matmul_packed(
             width,
             out: &mut buf,
         });
-        for (mut dst, src) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
-            for (d, v) in dst.iter_mut().zip(src) {
-                *d = *v;
-            }
-        }
+        copy_rows(&buf, width, &mut part);
     });
     true
 }
@@ -541,14 +533,29 @@ fn pool() -> Option<&'static rayon::ThreadPool> {
     .as_ref()
 }
 
+/// Copies row-major `src` (rows of `width`) into `dst`, whose rows are contiguous (a
+/// column block of a row-major matrix).
+fn copy_rows(src: &[f32], width: usize, dst: &mut ArrayViewMut2<'_, f32>) {
+    for (mut row, values) in dst.rows_mut().into_iter().zip(src.chunks_exact(width)) {
+        if let Some(row) = row.as_slice_mut() {
+            row.copy_from_slice(values);
+        } else {
+            row.iter_mut().zip(values).for_each(|(d, v)| *d = *v);
+        }
+    }
+}
+
 /// Rows of `a` in panels of 6: `panel[block][kk * 6 + r] = a[block * 6 + r, kk]`, the last
 /// panel padded with zeros.
 fn pack_rows(a: &ArrayView2<'_, f32>) -> Vec<f32> {
     let (m, k) = a.dim();
     let blocks = m.div_ceil(MR);
     let mut panels = vec![0.0_f32; blocks * k * MR];
-    for ((i, kk), v) in a.indexed_iter() {
-        panels[(i / MR) * k * MR + kk * MR + i % MR] = *v;
+    for (i, row) in a.rows().into_iter().enumerate() {
+        let base = (i / MR) * k * MR + i % MR;
+        for (dst, v) in panels[base..].iter_mut().step_by(MR).zip(row) {
+            *dst = *v;
+        }
     }
     panels
 }
