@@ -1,5 +1,5 @@
 //! Turns any capture into Ringside's canonical clip: metres, Y up, 60 Hz, continuous
-//! quaternions, with the decisions taken recorded in an [`ImportReport`].
+//! quaternions, with the decisions taken recorded in an [`ImportReport`](crate::capture::ImportReport).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};

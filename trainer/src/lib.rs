@@ -3,10 +3,12 @@
 //! loop and model files.
 //!
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
-//! [`train::train`], which runs [`network::Mann`] forward and backward and steps
-//! [`optimizer::AdamW`]; the result is a [`model::Model`] saved as one safetensors file. The
-//! live controller loads that model and calls [`model::Model::predict`]. The large products
-//! run on [`gemm`]'s kernels. This crate never depends on egui.
+//! [`train::train`], which runs [`network::Mann`] forward, then backward and one
+//! [`optimizer::AdamW`] step together (`Mann::backward_and_step`: the expert weight gradients
+//! are consumed as they are made and the updated weights left packed for the next forward);
+//! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
+//! that model and calls [`model::Predictor::predict`] (from [`model::Model::predictor`]). The large products run on [`gemm`]'s
+//! kernels. This crate never depends on egui.
 
 pub mod gemm;
 pub mod model;
