@@ -190,17 +190,17 @@ pub struct Cache<F: Real> {
     /// Network output.
     pub output: Array2<F>,
     /// The expert weights `W0..W2` as [`Mann::backward_and_step`] last left them, laid out
-    /// for the forward product; used only while `packed_fresh` (nothing else changed the
-    /// weights since).
+    /// for the forward product; each used only while its `packed_fresh` is set (nothing else
+    /// changed the weights since).
     packed: [crate::gemm::PackedWeights; 3],
-    packed_fresh: bool,
+    packed_fresh: [bool; 3],
 }
 
 impl<F: Real> Cache<F> {
     /// Drops the packed weights [`Mann::backward_and_step`] left (after the weights were
     /// changed some other way).
     pub fn forget_packed(&mut self) {
-        self.packed_fresh = false;
+        self.packed_fresh = [false; 3];
     }
 }
 
@@ -310,7 +310,7 @@ impl<F: Real> Mann<F> {
     /// fresh.
     fn expert_product(c: &mut Cache<F>, l: usize, w: &Array2<F>) {
         let shape = (c.inputs[3 + l].nrows(), w.ncols());
-        if c.packed_fresh && c.packed[l].dim() == w.dim() {
+        if c.packed_fresh[l] && c.packed[l].dim() == w.dim() {
             if c.stacked[l].dim() != shape {
                 c.stacked[l] = Array2::zeros(shape);
             }
@@ -508,14 +508,16 @@ impl Mann<f32> {
         self.backward_deferring_expert_weights(c, d_output, grads, d_stacked);
         let products = [(W0, 0), (W1, 1), (W2, 2)]
             .map(|(w, l)| (w, c.inputs[3 + l].view(), d_stacked[l].view()));
-        let (lr, all_packed) = optimizer.step_with_products(
+        let (lr, packed) = optimizer.step_with_products(
             &mut self.params,
             grads,
             batches_per_epoch,
             &products,
             &mut c.packed,
         );
-        c.packed_fresh = all_packed;
+        for (fresh, p) in c.packed_fresh.iter_mut().zip(packed) {
+            *fresh = p;
+        }
         lr
     }
 }

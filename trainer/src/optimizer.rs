@@ -138,8 +138,8 @@ impl AdamW {
     /// gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
     /// it (never stored, the optimizer's pass riding on the product, the updated weights
     /// also written to the matching `packed`), otherwise it is formed first (in `grads`).
-    /// The update of every element is the same either way. Returns the learning rate and
-    /// whether every product was consumed (so every `packed` is current).
+    /// The update of every element is the same either way. Returns the learning rate and,
+    /// per product, whether it was consumed (so its `packed` is current).
     pub fn step_with_products(
         &mut self,
         params: &mut [Array2<f32>],
@@ -147,7 +147,7 @@ impl AdamW {
         batches_per_epoch: usize,
         products: &[(usize, ArrayView2<'_, f32>, ArrayView2<'_, f32>)],
         packed: &mut [crate::gemm::PackedWeights],
-    ) -> (f64, bool) {
+    ) -> (f64, Vec<bool>) {
         let (lr, update) = self.begin_step(batches_per_epoch);
         let apply =
             |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| update.apply(p, g, m, v);
@@ -172,7 +172,11 @@ impl AdamW {
             }
         }
         self.apply_all(&update, params, grads, &consumed);
-        (lr, consumed.len() == products.len())
+        let packed = products
+            .iter()
+            .map(|(i, _, _)| consumed.contains(i))
+            .collect();
+        (lr, packed)
     }
 
     /// Applies `update` to every parameter but those in `skip`, the large tensors split over
