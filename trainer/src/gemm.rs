@@ -80,22 +80,21 @@ fn matmul_on(
         if a.is_standard_layout() {
             // x . w: split by columns, so each thread streams its share of the weights.
             let panels = pack_rows(&a);
-            split_columns(threads, out, n, NR, |col0, mut part| {
-                let width = part.ncols();
-                let mut buf = vec![0.0_f32; m * width];
-                Arch::new().dispatch(RowsTimesB {
-                    panels: &panels,
-                    rows: m,
-                    b,
-                    k,
-                    n,
-                    col0,
-                    width,
-                    sink: |i: usize, at: usize, values: &[f32; NR]| {
-                        buf[i * width + at..i * width + at + NR].copy_from_slice(values);
-                    },
+            split_columns(threads, out, n, NR, |col0, part| {
+                through_buffer(part, |width, buf| {
+                    Arch::new().dispatch(RowsTimesB {
+                        panels: &panels,
+                        rows: m,
+                        b,
+                        k,
+                        n,
+                        col0,
+                        width,
+                        sink: |i: usize, at: usize, values: &[f32; NR]| {
+                            buf[i * width + at..i * width + at + NR].copy_from_slice(values);
+                        },
+                    });
                 });
-                copy_rows(&buf, width, &mut part);
             });
             return true;
         }
@@ -105,7 +104,7 @@ fn matmul_on(
             let Some(out) = out.into_slice() else {
                 return false;
             };
-            let per = m.div_ceil(threads).next_multiple_of(MR);
+            let per = rows_per_part(m, threads);
             let parts: Vec<(usize, &mut [f32])> = out
                 .chunks_mut(per * n)
                 .enumerate()
@@ -171,7 +170,7 @@ pub fn weight_gradient_update(
             tiles[t * batch * NR + kk * NR..t * batch * NR + kk * NR + NR].copy_from_slice(chunk);
         }
     }
-    let per = rows.div_ceil(threads).next_multiple_of(MR);
+    let per = rows_per_part(rows, threads);
     packed.reshape(rows, n, per);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
@@ -202,6 +201,12 @@ pub fn weight_gradient_update(
         });
     });
     true
+}
+
+/// Rows per thread when a product is split by rows: whole micro-tile blocks (the split
+/// [`PackedWeights`] records).
+fn rows_per_part(rows: usize, threads: usize) -> usize {
+    rows.div_ceil(threads).next_multiple_of(MR)
 }
 
 /// A weight matrix (`rows x n`) laid out for [`matmul_packed`]: split by rows into the
@@ -262,20 +267,19 @@ pub fn matmul_packed(
         return false;
     }
     let panels = pack_rows(&a);
-    split_columns(threads(), out, n, NR, |col0, mut part| {
-        let width = part.ncols();
-        let mut buf = vec![0.0_f32; m * width];
-        Arch::new().dispatch(RowsTimesPacked {
-            panels: &panels,
-            rows: m,
-            k,
-            n,
-            parts: &w.parts,
-            col0,
-            width,
-            out: &mut buf,
+    split_columns(threads(), out, n, NR, |col0, part| {
+        through_buffer(part, |width, buf| {
+            Arch::new().dispatch(RowsTimesPacked {
+                panels: &panels,
+                rows: m,
+                k,
+                n,
+                parts: &w.parts,
+                col0,
+                width,
+                out: buf,
+            });
         });
-        copy_rows(&buf, width, &mut part);
     });
     true
 }
@@ -533,10 +537,13 @@ fn pool() -> Option<&'static rayon::ThreadPool> {
     .as_ref()
 }
 
-/// Copies row-major `src` (rows of `width`) into `dst`, whose rows are contiguous (a
-/// column block of a row-major matrix).
-fn copy_rows(src: &[f32], width: usize, dst: &mut ArrayViewMut2<'_, f32>) {
-    for (mut row, values) in dst.rows_mut().into_iter().zip(src.chunks_exact(width)) {
+/// Runs `fill(width, buf)` on a row-major buffer the shape of `part` (a column block of a
+/// row-major matrix, whose rows are contiguous), then copies it into `part` row by row.
+fn through_buffer(mut part: ArrayViewMut2<'_, f32>, fill: impl FnOnce(usize, &mut [f32])) {
+    let width = part.ncols();
+    let mut buf = vec![0.0_f32; part.nrows() * width];
+    fill(width, &mut buf);
+    for (mut row, values) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
         if let Some(row) = row.as_slice_mut() {
             row.copy_from_slice(values);
         } else {
