@@ -1,7 +1,7 @@
 //! Training and inference benchmark at the sizes of the `PyTorch` reference (`../shared/bench`):
 //! K=8, input 400, hidden 512, output 350, gating 40 -> 32 -> 32 -> 8, batch 32, 36,000
 //! synthetic rows. Prints samples/s, achieved GFLOP/s (31.0 MFLOP per sample per step),
-//! peak memory, and one-frame inference latency.
+//! peak memory, and one-frame inference latency on one and two threads.
 //!
 //! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400]`
 //! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system `OpenBLAS`).
@@ -117,25 +117,38 @@ fn main() {
         header: fake_header(dims),
         network: net,
     };
-    let mut p = model.predictor();
     let (mut yo, mut a) = (vec![0.0; dims.y], vec![0.0; dims.experts]);
     let xs = x.row(0).to_vec();
     let gs = g.row(0).to_vec();
-    for _ in 0..200 {
-        p.predict(&xs, &gs, &mut yo, &mut a);
-    }
-    let mut times: Vec<f64> = (0..2000)
-        .map(|_| {
-            let t = Instant::now();
+    // Back to back, then one frame every 4 ms (the workers sleep between frames, as they do
+    // in a 60 Hz controller, and are woken at the start of each frame).
+    for (threads, pause_ms) in [(1, 0), (2, 0), (2, 4)] {
+        let mut p = model.predictor_on(threads);
+        for _ in 0..200 {
             p.predict(&xs, &gs, &mut yo, &mut a);
-            t.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    times.sort_by(f64::total_cmp);
-    println!(
-        "batch-1 inference (allocation-free predictor, 1 thread): median {:.0} us, p90 {:.0} us",
-        times[1000], times[1800]
-    );
+        }
+        let frames = if pause_ms == 0 { 2000 } else { 300 };
+        let mut times: Vec<f64> = (0..frames)
+            .map(|_| {
+                std::thread::sleep(std::time::Duration::from_millis(pause_ms));
+                let t = Instant::now();
+                p.predict(&xs, &gs, &mut yo, &mut a);
+                t.elapsed().as_secs_f64() * 1e6
+            })
+            .collect();
+        times.sort_by(f64::total_cmp);
+        let pacing = if pause_ms == 0 {
+            "back to back".to_owned()
+        } else {
+            format!("one frame every {pause_ms} ms")
+        };
+        println!(
+            "batch-1 inference (allocation-free predictor, {} thread(s), {pacing}): median {:.0} us, p90 {:.0} us",
+            p.threads(),
+            times[frames / 2],
+            times[frames * 9 / 10]
+        );
+    }
 }
 
 fn fake_header(d: Dims) -> ringside_trainer::model::ModelHeader {

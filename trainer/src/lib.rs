@@ -7,13 +7,15 @@
 //! [`optimizer::AdamW`] step together (`Mann::backward_and_step`: the expert weight gradients
 //! are consumed as they are made and the updated weights left packed for the next forward);
 //! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
-//! that model and calls [`model::Predictor::predict`] (from [`model::Model::predictor`]). The large products run on [`gemm`]'s
-//! kernels. This crate never depends on egui.
+//! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
+//! one frame without allocating, on one core or several). The large training products run
+//! on [`gemm`]'s kernels. This crate never depends on egui.
 
 pub mod gemm;
 pub mod model;
 pub mod network;
 pub mod optimizer;
+pub mod predictor;
 pub mod train;
 
 // Link the BLAS implementation when the `openblas` feature is on.

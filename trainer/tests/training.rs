@@ -183,6 +183,33 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
             "column {c}: {raw} vs {ours}"
         );
     }
+    // Predictors splitting the products over 2 and 3 threads give the one-thread result up to
+    // float rounding (1e-5 relative), frame after frame, also after their workers went to
+    // sleep (2 ms pause > the 1 ms spin).
+    let mut one = model.predictor();
+    for threads in [2, 3] {
+        let mut split = model.predictor_on(threads);
+        assert_eq!(split.threads(), threads);
+        for frame in 0..40 {
+            if frame % 10 == 9 {
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
+            let row = frame % d.header.validation_rows;
+            let (x, g) = (
+                &d.validation.x[row * dx..(row + 1) * dx],
+                &d.validation.g[row * dg..(row + 1) * dg],
+            );
+            one.predict(x, g, &mut y1, &mut a1);
+            split.predict(x, g, &mut y2, &mut a2);
+            assert_eq!(a1, a2, "the gating runs on the calling thread alone");
+            for (c, (a, b)) in y1.iter().zip(&y2).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-5 * a.abs().max(1.0),
+                    "{threads} threads, frame {frame}, column {c}: {a} vs {b}"
+                );
+            }
+        }
+    }
     // Truncated and mismatched files are refused with a reason.
     let e = Model::from_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
     assert!(e.contains("not a safetensors file"), "{e}");

@@ -1,0 +1,426 @@
+//! One-frame inference for the live controller: allocation-free, on one core or several.
+//!
+//! Batch-1 inference reads every expert weight once per frame (20.7 MB at the thesis
+//! sizes), so it is bound by memory bandwidth, not arithmetic. One core streams about
+//! 21 GB/s here; a second core streaming the other half of each weight matrix nearly doubles
+//! that. [`Model::predictor_on`] with `threads > 1` starts persistent worker threads, each
+//! owning a copy of its rows of the three expert weight matrices; per layer the caller posts
+//! the layer input, computes its own rows, and adds the workers' partial sums.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::thread::{JoinHandle, Thread};
+use std::time::{Duration, Instant};
+
+use ndarray::Array2;
+
+use crate::model::Model;
+use crate::network::param;
+
+/// The expert weight tensors, in layer order.
+const EXPERT_LAYERS: [usize; 3] = [param::W0, param::W1, param::W2];
+
+/// How long an idle worker spins for the next layer before it sleeps. Layers of one frame
+/// come a few hundred microseconds apart; frames of a 60 Hz controller 16.7 ms apart, so the
+/// worker sleeps between frames and is woken (at the start of `predict`) for the next.
+const SPIN_BEFORE_SLEEP: Duration = Duration::from_millis(1);
+
+/// Posted job word: `(job number << 2) | layer`; layer 3 tells the worker to stop.
+const STOP: u64 = 3;
+
+impl Model {
+    /// A one-thread predictor with its buffers allocated once.
+    #[must_use]
+    pub fn predictor(&self) -> Predictor<'_> {
+        self.predictor_on(1)
+    }
+
+    /// A predictor splitting every expert product over `threads` cores (the caller's and
+    /// `threads - 1` workers, which copy their rows of the weights once here). Results
+    /// differ from the one-thread predictor only by float rounding (partial sums are added
+    /// in a different order). Falls back to fewer threads, with a warning in the log, when
+    /// a worker cannot be started.
+    #[must_use]
+    pub fn predictor_on(&self, threads: usize) -> Predictor<'_> {
+        let d = self.network.dims;
+        let parts = threads.clamp(1, 16);
+        let mut helpers = Vec::new();
+        for part in 1..parts {
+            match Helper::start(self, part, parts) {
+                Ok(h) => helpers.push(h),
+                Err(e) => {
+                    log::warn!("predictor: no worker thread {part} ({e}); running on fewer");
+                    break;
+                }
+            }
+        }
+        // Rows the caller computes itself: up to the first worker's first row.
+        let own_rows = std::array::from_fn(|i| {
+            helpers
+                .first()
+                .map_or(self.network.params[EXPERT_LAYERS[i]].nrows(), |h| h.rows[i].0)
+        });
+        Predictor {
+            model: self,
+            xn: vec![0.0; d.x],
+            gn: vec![0.0; d.g],
+            gh: [vec![0.0; d.gating_hidden], vec![0.0; d.gating_hidden]],
+            stacked: vec![0.0; d.experts * d.hidden.max(d.y)],
+            h: [vec![0.0; d.hidden], vec![0.0; d.hidden]],
+            own_rows,
+            helpers,
+        }
+    }
+}
+
+/// One-frame inference without allocation (for the live controller).
+pub struct Predictor<'a> {
+    model: &'a Model,
+    xn: Vec<f32>,
+    gn: Vec<f32>,
+    gh: [Vec<f32>; 2],
+    stacked: Vec<f32>,
+    h: [Vec<f32>; 2],
+    /// Weight rows of each expert layer the calling thread computes.
+    own_rows: [usize; 3],
+    helpers: Vec<Helper>,
+}
+
+/// `out = input . w` for a row-major `w` (`input.len()` x `out.len()`), eight rows at a time:
+/// eight streams from memory in flight and an eighth of the passes over `out`, compiled for
+/// the best vector unit found at run time. One row at a time streams at about 13 GB/s here,
+/// eight at about 21 GB/s (1.5 ms -> 0.98 ms per frame on one core).
+fn vec_mat(input: &[f32], w: &[f32], out: &mut [f32]) {
+    /// Rows streamed together.
+    const R: usize = 8;
+    struct VecMat<'a> {
+        input: &'a [f32],
+        w: &'a [f32],
+        out: &'a mut [f32],
+    }
+    impl pulp::WithSimd for VecMat<'_> {
+        type Output = ();
+        // pulp compiles this with AVX2/FMA only if it inlines into its dispatch.
+        #[allow(clippy::inline_always)]
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _simd: S) {
+            let Self { input, w, out } = self;
+            out.fill(0.0);
+            let cols = out.len();
+            let full = input.len() / R * R;
+            for (block, vs) in w[..full * cols]
+                .chunks_exact(R * cols)
+                .zip(input.chunks_exact(R))
+            {
+                let r: [&[f32]; R] = std::array::from_fn(|q| &block[q * cols..(q + 1) * cols]);
+                for j in 0..cols {
+                    let mut acc = out[j];
+                    for q in 0..R {
+                        acc = vs[q].mul_add(r[q][j], acc);
+                    }
+                    out[j] = acc;
+                }
+            }
+            for (row, &v) in w[full * cols..].chunks_exact(cols).zip(&input[full..]) {
+                for (o, &a) in out.iter_mut().zip(row) {
+                    *o = v.mul_add(a, *o);
+                }
+            }
+        }
+    }
+    debug_assert_eq!(w.len(), input.len() * out.len());
+    pulp::Arch::new().dispatch(VecMat { input, w, out });
+}
+
+fn elu(v: f32) -> f32 {
+    if v > 0.0 { v } else { v.exp_m1() }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// What the caller and one worker share.
+struct Shared {
+    /// The last job posted (see [`STOP`] for the encoding).
+    posted: AtomicU64,
+    /// Number of the last job the worker finished.
+    finished: AtomicU64,
+    /// The worker's rows of the current layer's input.
+    input: Mutex<Vec<f32>>,
+    /// The worker's partial sums of the current layer (`K * out` values).
+    output: Mutex<Vec<f32>>,
+}
+
+/// The caller's side of one worker thread.
+struct Helper {
+    shared: Arc<Shared>,
+    thread: Option<JoinHandle<()>>,
+    /// Per expert layer, the weight rows `lo..hi` the worker computes.
+    rows: [(usize, usize); 3],
+    /// Jobs posted so far.
+    jobs: u64,
+}
+
+impl Helper {
+    /// Starts the worker for part `part` of `parts` (by weight rows, in multiples of 8).
+    fn start(model: &Model, part: usize, parts: usize) -> std::io::Result<Self> {
+        let d = model.network.dims;
+        // Part boundaries in multiples of 8 rows (the streaming block); the last part ends
+        // at the last row.
+        let bound = |n: usize, i: usize| {
+            if i == parts { n } else { (n * i / parts / 8 * 8).min(n) }
+        };
+        let rows = EXPERT_LAYERS.map(|l| {
+            let n = model.network.params[l].nrows();
+            (bound(n, part), bound(n, part + 1))
+        });
+        let weights: [(Vec<f32>, usize); 3] = std::array::from_fn(|i| {
+            let w = &model.network.params[EXPERT_LAYERS[i]];
+            let cols = w.ncols();
+            let (lo, hi) = rows[i];
+            (
+                w.as_slice().map_or_else(Vec::new, |s| s[lo * cols..hi * cols].to_vec()),
+                cols,
+            )
+        });
+        let widest_in = rows.iter().map(|(lo, hi)| hi - lo).max().unwrap_or(0);
+        let shared = Arc::new(Shared {
+            posted: AtomicU64::new(0),
+            finished: AtomicU64::new(0),
+            input: Mutex::new(vec![0.0; widest_in]),
+            output: Mutex::new(vec![0.0; d.experts * d.hidden.max(d.y)]),
+        });
+        let s = Arc::clone(&shared);
+        let thread = std::thread::Builder::new()
+            .name(format!("ringside-predict-{part}"))
+            .spawn(move || work(&s, &weights))?;
+        Ok(Self {
+            shared,
+            thread: Some(thread),
+            rows,
+            jobs: 0,
+        })
+    }
+
+    fn thread(&self) -> Option<&Thread> {
+        self.thread.as_ref().map(JoinHandle::thread)
+    }
+
+    /// Wakes the worker early so it is spinning when the first layer is posted.
+    fn wake(&self) {
+        if let Some(t) = self.thread() {
+            t.unpark();
+        }
+    }
+
+    /// Posts layer `layer`: hands the worker its rows of the layer `input`.
+    fn post(&mut self, layer: usize, input: &[f32]) {
+        let (lo, hi) = self.rows[layer];
+        lock(&self.shared.input)[..hi - lo].copy_from_slice(&input[lo..hi]);
+        self.jobs += 1;
+        self.shared
+            .posted
+            .store((self.jobs << 2) | layer as u64, Ordering::Release);
+        self.wake();
+    }
+
+    /// Waits for the posted layer and adds the worker's partial sums into `out`. Should the
+    /// worker have died (a bug), its rows are computed here from `w` from then on.
+    fn add_into(&mut self, layer: usize, w: &[f32], out: &mut [f32]) {
+        let finished = self.thread.is_some()
+            && spin_until(
+                || (self.shared.finished.load(Ordering::Acquire) >= self.jobs).then_some(true),
+                || {
+                    if self.thread.as_ref().is_none_or(JoinHandle::is_finished) {
+                        return Some(false);
+                    }
+                    std::thread::yield_now();
+                    None
+                },
+            );
+        if !finished {
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+                log::error!("predictor worker stopped; computing its rows on the caller");
+            }
+            let (lo, hi) = self.rows[layer];
+            let input = lock(&self.shared.input);
+            let mut part = lock(&self.shared.output);
+            let cols = out.len();
+            vec_mat(&input[..hi - lo], &w[lo * cols..hi * cols], &mut part[..cols]);
+        }
+        let part = lock(&self.shared.output);
+        for (o, p) in out.iter_mut().zip(part.iter()) {
+            *o += p;
+        }
+    }
+}
+
+impl Drop for Helper {
+    fn drop(&mut self) {
+        self.shared.posted.store(STOP, Ordering::Release);
+        self.wake();
+        if let Some(t) = self.thread.take() {
+            // A worker that panicked has nothing left to clean up.
+            let _ = t.join();
+        }
+    }
+}
+
+/// Spins until `ready` gives a value; after each [`SPIN_BEFORE_SLEEP`] of spinning calls
+/// `idle` (which sleeps or yields the core) and returns what `idle` gives, if anything.
+fn spin_until<T>(mut ready: impl FnMut() -> Option<T>, mut idle: impl FnMut() -> Option<T>) -> T {
+    let mut since = Instant::now();
+    let mut spins = 0_u32;
+    loop {
+        if let Some(v) = ready() {
+            return v;
+        }
+        spins = spins.wrapping_add(1);
+        if spins.is_multiple_of(256) && since.elapsed() > SPIN_BEFORE_SLEEP {
+            if let Some(v) = idle() {
+                return v;
+            }
+            since = Instant::now();
+        }
+        std::hint::spin_loop();
+    }
+}
+
+/// The worker loop: wait for a layer, multiply its rows, publish, until told to stop.
+fn work(shared: &Shared, weights: &[(Vec<f32>, usize); 3]) {
+    let mut done = 0_u64;
+    loop {
+        let job = spin_until(
+            || {
+                let p = shared.posted.load(Ordering::Acquire);
+                (p & 3 == STOP || p >> 2 > done).then_some(p)
+            },
+            || {
+                std::thread::park();
+                None
+            },
+        );
+        if job & 3 == STOP {
+            return;
+        }
+        let (w, cols) = &weights[(job & 3) as usize];
+        {
+            let input = lock(&shared.input);
+            let mut out = lock(&shared.output);
+            let rows = w.len() / (*cols).max(1);
+            vec_mat(&input[..rows], w, &mut out[..*cols]);
+        }
+        done = job >> 2;
+        shared.finished.store(done, Ordering::Release);
+    }
+}
+
+/// `out = input . w` with the rows past `own` given to the helpers (posted beforehand
+/// with [`Helper::post`] unless `post` is set).
+fn expert_product(
+    helpers: &mut [Helper],
+    layer: usize,
+    own: usize,
+    w: &Array2<f32>,
+    input: &[f32],
+    out: &mut [f32],
+    post: bool,
+) {
+    let w = w.as_slice().unwrap_or(&[]);
+    if post {
+        for h in helpers.iter_mut() {
+            h.post(layer, input);
+        }
+    }
+    let cols = out.len();
+    vec_mat(&input[..own], &w[..own * cols], out);
+    for h in helpers.iter_mut() {
+        h.add_into(layer, w, out);
+    }
+}
+
+impl Predictor<'_> {
+    /// Threads this predictor computes on (the caller's included).
+    #[must_use]
+    pub fn threads(&self) -> usize {
+        1 + self.helpers.len()
+    }
+
+    /// Predicts one frame from raw (unnormalized) `x` and `g`; writes the raw output into `y`
+    /// and the expert weights into `alpha`.
+    pub fn predict(&mut self, x: &[f32], g: &[f32], y: &mut [f32], alpha: &mut [f32]) {
+        for h in &self.helpers {
+            h.wake();
+        }
+        let m = self.model;
+        let d = m.network.dims;
+        let p = &m.network.params;
+        let ds = &m.header.dataset;
+        for (i, v) in self.xn.iter_mut().enumerate() {
+            *v = (x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i];
+        }
+        // The workers start on the first expert layer while this thread runs the gating.
+        for h in &mut self.helpers {
+            h.post(0, &self.xn);
+        }
+        for (i, v) in self.gn.iter_mut().enumerate() {
+            *v = (g[i] - ds.g_norm.mean[i]) / ds.g_norm.std[i];
+        }
+        let (a, b) = self.gh.split_at_mut(1);
+        vec_mat(&self.gn, p[param::V0].as_slice().unwrap_or(&[]), &mut a[0]);
+        for (v, c) in a[0].iter_mut().zip(p[param::C0].iter()) {
+            *v = elu(*v + c);
+        }
+        vec_mat(&a[0], p[param::V1].as_slice().unwrap_or(&[]), &mut b[0]);
+        for (v, c) in b[0].iter_mut().zip(p[param::C1].iter()) {
+            *v = elu(*v + c);
+        }
+        vec_mat(&b[0], p[param::V2].as_slice().unwrap_or(&[]), alpha);
+        let mut max = f32::NEG_INFINITY;
+        for (v, c) in alpha.iter_mut().zip(p[param::C2].iter()) {
+            *v += c;
+            max = max.max(*v);
+        }
+        let mut sum = 0.0;
+        for v in alpha.iter_mut() {
+            *v = (*v - max).exp();
+            sum += *v;
+        }
+        for v in alpha.iter_mut() {
+            *v /= sum;
+        }
+        let k = d.experts;
+        let blend =
+            |stacked: &[f32], bias: &Array2<f32>, alpha: &[f32], out: &mut [f32], act: bool| {
+                let o = out.len();
+                out.fill(0.0);
+                for e in 0..k {
+                    let a = alpha[e];
+                    for j in 0..o {
+                        out[j] += a * (stacked[e * o + j] + bias[[e, j]]);
+                    }
+                }
+                if act {
+                    for v in out.iter_mut() {
+                        *v = elu(*v);
+                    }
+                }
+            };
+        let hk = k * d.hidden;
+        let own = self.own_rows;
+        let stacked = &mut self.stacked[..hk];
+        expert_product(&mut self.helpers, 0, own[0], &p[param::W0], &self.xn, stacked, false);
+        blend(stacked, &p[param::B0], alpha, &mut self.h[0], true);
+        let (h0, h1) = self.h.split_at_mut(1);
+        expert_product(&mut self.helpers, 1, own[1], &p[param::W1], &h0[0], stacked, true);
+        blend(stacked, &p[param::B1], alpha, &mut h1[0], true);
+        let stacked = &mut self.stacked[..k * d.y];
+        expert_product(&mut self.helpers, 2, own[2], &p[param::W2], &h1[0], stacked, true);
+        blend(stacked, &p[param::B2], alpha, y, false);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v = *v * ds.y_norm.std[i] + ds.y_norm.mean[i];
+        }
+    }
+}
