@@ -3,7 +3,7 @@
 //! synthetic rows. Prints samples/s, achieved GFLOP/s (31.0 MFLOP per sample per step),
 //! peak memory, and one-frame inference latency on one and two threads.
 //!
-//! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400]`
+//! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400] [--no-infer]`
 //! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system `OpenBLAS`).
 
 use std::time::Instant;
@@ -112,6 +112,9 @@ fn main() {
         per_step(stages[1])
     );
     println!("peak memory (VmHWM): {:.0} MiB", peak_rss_mib());
+    if std::env::args().any(|a| a == "--no-infer") {
+        return;
+    }
     // Batch-1 inference.
     let model = ringside_trainer::model::Model {
         header: fake_header(dims),

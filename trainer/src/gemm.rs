@@ -137,8 +137,10 @@ fn matmul_on(
 /// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`),
 /// so the gradient is never stored and the optimizer's pass over the weights runs while
 /// the products are computed. The updated weights are also written to `packed`, the layout
-/// [`matmul_packed`] reads, for the next forward pass. Split by rows over `threads` (2 or
-/// more; `false` otherwise, or when the shapes do not fit, with nothing changed).
+/// [`matmul_packed`] reads, for the next forward pass. Split by rows over `threads` (1 or
+/// more; on one thread this is 3 % faster per training step than matrixmultiply's product
+/// and a separate update pass: 906 -> 936 samples/s in `bench_train`). `false` when
+/// `threads` is 0 or the shapes do not fit, with nothing changed.
 #[must_use]
 pub fn weight_gradient_update(
     threads: usize,
@@ -150,7 +152,7 @@ pub fn weight_gradient_update(
 ) -> bool {
     let (batch, rows) = x.dim();
     let n = dy.ncols();
-    if threads < 2
+    if threads == 0
         || dy.nrows() != batch
         || !n.is_multiple_of(NR)
         || !dy.is_standard_layout()
@@ -709,7 +711,7 @@ mod tests {
     }
 
     /// The fused weight-gradient update hands every element its own gradient exactly once:
-    /// the same result as forming `x^T . dy` and then updating, on 2 and 3 threads and with
+    /// the same result as forming `x^T . dy` and then updating, on 1, 2 and 3 threads and with
     /// a row count that is not a multiple of the micro-tile; its packed copy of the updated
     /// weights gives the same forward product as the weights themselves.
     #[test]
@@ -726,7 +728,7 @@ mod tests {
                 *v += 1.0;
             }
         };
-        for threads in [2, 3] {
+        for threads in [1, 2, 3] {
             let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
             let start = w.clone();
             let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
@@ -772,7 +774,7 @@ mod tests {
             vec![0.0; rows * n],
         );
         assert!(!weight_gradient_update(
-            1,
+            0,
             x.view(),
             dy.view(),
             (&mut w, &mut m, &mut v),

@@ -134,8 +134,8 @@ impl AdamW {
     }
 
     /// [`Self::step`] where the gradients of some parameters are given as products `x^T . dy`
-    /// (`(parameter index, x, dy)`) instead of in `grads`: on two or more threads each such
-    /// gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
+    /// (`(parameter index, x, dy)`) instead of in `grads`: where the shapes fit the kernels each
+    /// such gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
     /// it (never stored, the optimizer's pass riding on the product, the updated weights
     /// also written to the matching `packed`), otherwise it is formed first (in `grads`).
     /// The update of every element is the same either way. Returns the learning rate and,
