@@ -58,7 +58,9 @@ impl Model {
         let own_rows = std::array::from_fn(|i| {
             helpers
                 .first()
-                .map_or(self.network.params[EXPERT_LAYERS[i]].nrows(), |h| h.rows[i].0)
+                .map_or(self.network.params[EXPERT_LAYERS[i]].nrows(), |h| {
+                    h.rows[i].0
+                })
         });
         Predictor {
             model: self,
@@ -169,7 +171,11 @@ impl Helper {
         // Part boundaries in multiples of 8 rows (the streaming block); the last part ends
         // at the last row.
         let bound = |n: usize, i: usize| {
-            if i == parts { n } else { (n * i / parts / 8 * 8).min(n) }
+            if i == parts {
+                n
+            } else {
+                (n * i / parts / 8 * 8).min(n)
+            }
         };
         let rows = EXPERT_LAYERS.map(|l| {
             let n = model.network.params[l].nrows();
@@ -180,7 +186,8 @@ impl Helper {
             let cols = w.ncols();
             let (lo, hi) = rows[i];
             (
-                w.as_slice().map_or_else(Vec::new, |s| s[lo * cols..hi * cols].to_vec()),
+                w.as_slice()
+                    .map_or_else(Vec::new, |s| s[lo * cols..hi * cols].to_vec()),
                 cols,
             )
         });
@@ -248,7 +255,11 @@ impl Helper {
             let input = lock(&self.shared.input);
             let mut part = lock(&self.shared.output);
             let cols = out.len();
-            vec_mat(&input[..hi - lo], &w[lo * cols..hi * cols], &mut part[..cols]);
+            vec_mat(
+                &input[..hi - lo],
+                &w[lo * cols..hi * cols],
+                &mut part[..cols],
+            );
         }
         let part = lock(&self.shared.output);
         for (o, p) in out.iter_mut().zip(part.iter()) {
@@ -411,13 +422,37 @@ impl Predictor<'_> {
         let hk = k * d.hidden;
         let own = self.own_rows;
         let stacked = &mut self.stacked[..hk];
-        expert_product(&mut self.helpers, 0, own[0], &p[param::W0], &self.xn, stacked, false);
+        expert_product(
+            &mut self.helpers,
+            0,
+            own[0],
+            &p[param::W0],
+            &self.xn,
+            stacked,
+            false,
+        );
         blend(stacked, &p[param::B0], alpha, &mut self.h[0], true);
         let (h0, h1) = self.h.split_at_mut(1);
-        expert_product(&mut self.helpers, 1, own[1], &p[param::W1], &h0[0], stacked, true);
+        expert_product(
+            &mut self.helpers,
+            1,
+            own[1],
+            &p[param::W1],
+            &h0[0],
+            stacked,
+            true,
+        );
         blend(stacked, &p[param::B1], alpha, &mut h1[0], true);
         let stacked = &mut self.stacked[..k * d.y];
-        expert_product(&mut self.helpers, 2, own[2], &p[param::W2], &h1[0], stacked, true);
+        expert_product(
+            &mut self.helpers,
+            2,
+            own[2],
+            &p[param::W2],
+            &h1[0],
+            stacked,
+            true,
+        );
         blend(stacked, &p[param::B2], alpha, y, false);
         for (i, v) in y.iter_mut().enumerate() {
             *v = *v * ds.y_norm.std[i] + ds.y_norm.mean[i];
