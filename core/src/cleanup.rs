@@ -9,10 +9,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::clip::Clip;
 use crate::contacts::{
-    ContactParams, ContactTrack, Span, detect_contacts, detect_contacts_on_tracks, effector_tracks,
+    ContactParams, ContactTrack, Span, detect_contacts_on_tracks, effector_tracks,
+    effector_tracks_of,
 };
 use crate::ik::{aim, two_bone_ik};
-use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating};
+use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
 use crate::roles::RoleTable;
 use crate::side::Side;
 
@@ -130,9 +131,15 @@ pub fn clean(
     if let Some(t) = params.trim {
         clip.trim(t.start, t.end);
     }
-    let contacts = detect_contacts(&clip, roles, &params.contacts)?;
-    let trimmed = clip.clone();
     let frames = clip.frame_count();
+    let n = clip.joint_count();
+    // World transforms of the unpinned clip (one FK serves detection, pinning and the
+    // skating measured before); root corrections below only shift them up or down.
+    let (source_rotations, mut source_positions) = crate::fk::world_transforms(&clip);
+    let (joints, source_tracks) = effector_tracks_of(&source_positions, n, roles);
+    let contacts =
+        detect_contacts_on_tracks(joints, &source_tracks, clip.frame_time_s, &params.contacts)?;
+    let before = foot_skating_on_tracks(&source_tracks, clip.frame_time_s, &contacts);
 
     // Pin with the detected contacts and fix the root height on the pinned result, then
     // re-detect until the contacts stop changing. Pinning moves with the root, and the
@@ -141,10 +148,8 @@ pub fn clean(
     let mut used = contacts.clone();
     let mut pinned;
     let mut pin_weights;
+    let mut tracks;
     let mut rounds = 0;
-    // World transforms of the unpinned clip; root corrections only shift them up or down.
-    let (source_rotations, mut source_positions) = crate::fk::world_transforms(&clip);
-    let n = clip.joint_count();
     loop {
         (pinned, pin_weights) = if params.pin_feet {
             pin_feet(
@@ -157,7 +162,8 @@ pub fn clean(
         } else {
             (clip.clone(), [vec![0.0; frames], vec![0.0; frames]])
         };
-        let (joints, mut tracks) = effector_tracks(&pinned, roles);
+        let joints;
+        (joints, tracks) = effector_tracks(&pinned, roles);
         if params.fix_root_height {
             let correction = root_correction(&tracks, &used, params.root_smoothing_frames);
             for (f, c) in correction.iter().enumerate() {
@@ -201,10 +207,13 @@ pub fn clean(
         for p in &mut pinned.root_positions {
             p.y += params.floor_offset_m;
         }
+        for p in tracks.iter_mut().flatten() {
+            p.y += params.floor_offset_m;
+        }
     }
     let clip = pinned;
-    let before = foot_skating(&trimmed, roles, &contacts);
-    let after = foot_skating(&clip, roles, &contacts);
+    // `tracks` follow the result's root corrections and offset: they are its effector tracks.
+    let after = foot_skating_on_tracks(&tracks, clip.frame_time_s, &contacts);
     debug_assert!(clip.is_consistent());
     Ok(CleanupResult {
         clip,

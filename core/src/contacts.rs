@@ -209,8 +209,17 @@ pub fn percentile(values: &[f32], p: f32) -> f32 {
 /// Per-effector world positions of a clip: `tracks[effector][frame]`.
 #[must_use]
 pub fn effector_tracks(clip: &Clip, roles: &RoleTable) -> (Vec<usize>, Vec<Vec<Vec3>>) {
-    let positions = world_positions(clip);
-    let n = clip.joint_count();
+    effector_tracks_of(&world_positions(clip), clip.joint_count(), roles)
+}
+
+/// [`effector_tracks`] from world positions already computed (frame-major, `joint_count`
+/// joints per frame).
+#[must_use]
+pub fn effector_tracks_of(
+    positions: &[Vec3],
+    joint_count: usize,
+    roles: &RoleTable,
+) -> (Vec<usize>, Vec<Vec<Vec3>>) {
     let joints: Vec<usize> = EFFECTORS
         .iter()
         .map(|(role, _)| {
@@ -229,8 +238,9 @@ pub fn effector_tracks(clip: &Clip, roles: &RoleTable) -> (Vec<usize>, Vec<Vec<V
     let tracks = joints
         .iter()
         .map(|&j| {
-            (0..clip.frame_count())
-                .map(|f| positions[f * n + j])
+            positions
+                .chunks_exact(joint_count.max(1))
+                .map(|frame| frame[j])
                 .collect()
         })
         .collect();

@@ -26,7 +26,21 @@ pub struct FootSkating {
 #[must_use]
 pub fn foot_skating(clip: &Clip, roles: &RoleTable, contacts: &ContactTrack) -> FootSkating {
     let (_, tracks) = effector_tracks(clip, roles);
-    let frames = clip.frame_count().min(contacts.frame_count());
+    foot_skating_on_tracks(&tracks, clip.frame_time_s, contacts)
+}
+
+/// [`foot_skating`] from the effector tracks (as [`effector_tracks`] gives them) sampled
+/// every `frame_time_s`.
+#[must_use]
+pub fn foot_skating_on_tracks(
+    tracks: &[Vec<Vec3>],
+    frame_time_s: f64,
+    contacts: &ContactTrack,
+) -> FootSkating {
+    let frames = tracks
+        .first()
+        .map_or(0, Vec::len)
+        .min(contacts.frame_count());
     // Toe effectors are 1 (left) and 3 (right).
     let mut fse_sum = 0.0_f64;
     for f in 1..frames {
@@ -51,7 +65,7 @@ pub fn foot_skating(clip: &Clip, roles: &RoleTable, contacts: &ContactTrack) -> 
         for f in 1..frames {
             if contacts.planted[e][f] && contacts.planted[e][f - 1] {
                 let d = track[f] - track[f - 1];
-                speed_sum += f64::from(Vec3::new(d.x, 0.0, d.z).length()) / clip.frame_time_s;
+                speed_sum += f64::from(Vec3::new(d.x, 0.0, d.z).length()) / frame_time_s;
                 count += 1;
             }
         }

@@ -59,6 +59,17 @@ fn cleanup_removes_the_sliding_down_to_the_clean_take() {
     assert!(result.after.fse_cm <= 0.25 * result.before.fse_cm);
     assert!((result.after.fse_cm - reference.fse_cm).abs() <= 0.1);
     assert!(result.after.sliding_m_s < 0.5 * result.before.sliding_m_s);
+    // The reported figures are those of the two clips measured afresh (cleanup derives them
+    // from the tracks it already has), with the source's contacts, to 1e-6.
+    let source_contacts = detect_contacts(&t.clip, &t.roles, &ContactParams::default()).unwrap();
+    for (reported, clip) in [(result.before, &t.clip), (result.after, &result.clip)] {
+        let measured = foot_skating(clip, &t.roles, &source_contacts);
+        assert!(
+            (reported.fse_cm - measured.fse_cm).abs() < 1e-6,
+            "{reported:?} {measured:?}"
+        );
+        assert!((reported.sliding_m_s - measured.sliding_m_s).abs() < 1e-6);
+    }
     assert_bones_kept(&t.clip, &result.clip);
 }
 

@@ -60,8 +60,6 @@ fn main() {
     let mut opt = AdamW::new(AdamWConfig::default(), &net.params);
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
-    let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
-    let mut d_stacked: [Array2<f32>; 3] = Default::default();
     let batch = 32;
     let batches = rows / batch;
     let order: Vec<usize> = (0..rows).collect();
@@ -80,15 +78,7 @@ fn main() {
             net.forward(xb.view(), gb.view(), 1.0, None, &mut cache);
             loss = mse(&cache.output, yb.view(), &mut d_out);
             let t1 = Instant::now();
-            net.backward_and_step(
-                &mut cache,
-                &d_out,
-                &mut grads,
-                &mut d_stacked,
-                &mut opt,
-                batches,
-            );
-
+            net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
             stages[0] += (t1 - t0).as_secs_f64();
             stages[1] += t1.elapsed().as_secs_f64();
         }

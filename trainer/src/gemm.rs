@@ -167,11 +167,7 @@ pub fn weight_gradient_update(
     // dy packed once as 16-column tiles (`batch x 16` each), shared by the threads.
     let dy = dy.as_slice().unwrap_or(&[]);
     let mut tiles = vec![0.0_f32; batch * n];
-    for kk in 0..batch {
-        for (t, chunk) in dy[kk * n..(kk + 1) * n].chunks_exact(NR).enumerate() {
-            tiles[t * batch * NR + kk * NR..t * batch * NR + kk * NR + NR].copy_from_slice(chunk);
-        }
-    }
+    pack_tiles(dy, (batch, n), (0, n), &mut tiles);
     let per = rows_per_part(rows, threads);
     packed.reshape(rows, n, per);
     let parts: Vec<_> = w
@@ -328,13 +324,9 @@ impl WithSimd for RowsTimesPacked<'_> {
                         &mut acc,
                     );
                 }
-                for (r, values) in acc.iter().enumerate() {
-                    let i = block * MR + r;
-                    if i >= rows {
-                        break;
-                    }
+                for_rows(&acc, block, rows, |i, values| {
                     out[i * width + t * NR..i * width + (t + 1) * NR].copy_from_slice(values);
-                }
+                });
             }
         }
     }
@@ -369,13 +361,7 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesTiles<'_, Sk> {
         for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
             for (t, tile_b) in tiles.chunks_exact(k * NR).enumerate() {
                 micro_tile(panel, tile_b, &mut tile);
-                for (r, values) in tile.iter().enumerate() {
-                    let i = block * MR + r;
-                    if i >= rows {
-                        break;
-                    }
-                    sink(i, t * NR, values);
-                }
+                for_rows(&tile, block, rows, |i, values| sink(i, t * NR, values));
             }
         }
     }
@@ -607,27 +593,48 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
         let mut j0 = 0;
         while j0 < width {
             let nb = NB.min(width - j0);
-            for kk in 0..k {
-                let src = &b[kk * n + col0 + j0..kk * n + col0 + j0 + nb];
-                for (t, chunk) in src.chunks_exact(NR).enumerate() {
-                    packed[t * k * NR + kk * NR..t * k * NR + kk * NR + NR].copy_from_slice(chunk);
-                }
-            }
+            pack_tiles(b, (k, n), (col0 + j0, nb), &mut packed);
             for t in 0..nb / NR {
                 let tile_b = &packed[t * k * NR..(t + 1) * k * NR];
                 for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
                     micro_tile(panel, tile_b, &mut tile);
-                    for (r, values) in tile.iter().enumerate() {
-                        let i = block * MR + r;
-                        if i >= rows {
-                            break;
-                        }
-                        sink(i, j0 + t * NR, values);
-                    }
+                    for_rows(&tile, block, rows, |i, values| sink(i, j0 + t * NR, values));
                 }
             }
             j0 += nb;
         }
+    }
+}
+
+/// Columns `c0..c0 + width` of a row-major `k x n` matrix `b` as 16-column tiles, each
+/// `k x 16` row-major, one after another at the start of `out`.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), out: &mut [f32]) {
+    for kk in 0..k {
+        let src = &b[kk * n + c0..kk * n + c0 + width];
+        for (t, chunk) in src.chunks_exact(NR).enumerate() {
+            out[t * k * NR + kk * NR..t * k * NR + kk * NR + NR].copy_from_slice(chunk);
+        }
+    }
+}
+
+/// Hands each row of a finished micro-tile of row block `block` to `emit(row, values)`,
+/// leaving out the padding rows at or past `rows`.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn for_rows(
+    tile: &[[f32; NR]; MR],
+    block: usize,
+    rows: usize,
+    mut emit: impl FnMut(usize, &[f32; NR]),
+) {
+    for (r, values) in tile.iter().enumerate() {
+        let i = block * MR + r;
+        if i >= rows {
+            break;
+        }
+        emit(i, values);
     }
 }
 

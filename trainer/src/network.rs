@@ -194,6 +194,10 @@ pub struct Cache<F: Real> {
     /// changed the weights since).
     packed: [crate::gemm::PackedWeights; 3],
     packed_fresh: [bool; 3],
+    /// Scratch of [`Mann::backward_and_step`]: the gradients of the tensors the optimizer
+    /// does not take as products, and the expert layers' stacked output gradients.
+    grads: Vec<Array2<F>>,
+    d_stacked: [Array2<F>; 3],
 }
 
 impl<F: Real> Cache<F> {
@@ -388,20 +392,11 @@ impl<F: Real> Mann<F> {
         self.backward_keeping(c, d_output, grads, None);
     }
 
-    /// [`Self::backward`] without forming the gradients of the expert weights `W0..W2`
-    /// (left as they are in `grads`): each is `inputs[3 + l]^T . d_stacked[l]`, with the
-    /// layer inputs in the cache and `d_stacked` written here, so the optimizer can consume
-    /// the products as they are made ([`crate::optimizer::AdamW::step_with_products`]).
-    pub fn backward_deferring_expert_weights(
-        &self,
-        c: &Cache<F>,
-        d_output: &Array2<F>,
-        grads: &mut [Array2<F>],
-        d_stacked: &mut [Array2<F>; 3],
-    ) {
-        self.backward_keeping(c, d_output, grads, Some(d_stacked));
-    }
-
+    /// [`Self::backward`]; with `keep`, the gradients of the expert weights `W0..W2` are not
+    /// formed (left as they are in `grads`): each is `inputs[3 + l]^T . keep[l]`, the layer
+    /// inputs in the cache and `keep[l]` the layer's stacked output gradient written here, so
+    /// the optimizer can consume the products as they are made
+    /// ([`crate::optimizer::AdamW::step_with_products`]).
     fn backward_keeping(
         &self,
         c: &Cache<F>,
@@ -491,26 +486,29 @@ impl Mann<f32> {
     /// Backward pass and one `AdamW` step after [`Self::forward`]: the expert weight
     /// gradients are consumed as they are made instead of being stored and read back
     /// ([`crate::optimizer::AdamW::step_with_products`]), and the updated expert weights are
-    /// left in `c` packed for the next forward pass with this cache; `d_stacked` is scratch.
-    /// Returns the learning rate used. Same updates as `backward` then `AdamW::step`, to float
-    /// rounding. Change the weights by any other way and the next forward with this cache
-    /// must not follow: use a fresh cache (or call [`Cache::forget_packed`]).
+    /// left in `c` packed for the next forward pass with this cache. Returns the learning
+    /// rate used. Same updates as `backward` then `AdamW::step`, to float rounding. Change
+    /// the weights by any other way and the next forward with this cache must not follow: use
+    /// a fresh cache (or call [`Cache::forget_packed`]).
     pub fn backward_and_step(
         &mut self,
         c: &mut Cache<f32>,
         d_output: &Array2<f32>,
-        grads: &mut [Array2<f32>],
-        d_stacked: &mut [Array2<f32>; 3],
         optimizer: &mut crate::optimizer::AdamW,
         batches_per_epoch: usize,
     ) -> f64 {
         use param::{W0, W1, W2};
-        self.backward_deferring_expert_weights(c, d_output, grads, d_stacked);
+        let mut grads = std::mem::take(&mut c.grads);
+        if grads.len() != self.params.len() {
+            grads = self.params.iter().map(|p| Array2::zeros(p.dim())).collect();
+        }
+        let mut d_stacked = std::mem::take(&mut c.d_stacked);
+        self.backward_keeping(c, d_output, &mut grads, Some(&mut d_stacked));
         let products = [(W0, 0), (W1, 1), (W2, 2)]
             .map(|(w, l)| (w, c.inputs[3 + l].view(), d_stacked[l].view()));
         let (lr, packed) = optimizer.step_with_products(
             &mut self.params,
-            grads,
+            &mut grads,
             batches_per_epoch,
             &products,
             &mut c.packed,
@@ -518,6 +516,8 @@ impl Mann<f32> {
         for (fresh, p) in c.packed_fresh.iter_mut().zip(packed) {
             *fresh = p;
         }
+        c.grads = grads;
+        c.d_stacked = d_stacked;
         lr
     }
 }

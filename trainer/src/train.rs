@@ -432,8 +432,6 @@ pub fn train(
     let probe: Vec<usize> = (0..data.validation[0].nrows().min(config.probe_rows)).collect();
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
-    let mut grads: Vec<Array2<f32>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
-    let mut d_stacked: [Array2<f32>; 3] = Default::default();
     let mut order: Vec<usize> = (0..n).collect();
     let mut last = (None, None);
     let mut epochs = start_epoch;
@@ -477,14 +475,7 @@ pub fn train(
                     loss,
                 });
             }
-            net.backward_and_step(
-                &mut cache,
-                &d_out,
-                &mut grads,
-                &mut d_stacked,
-                &mut opt,
-                batches,
-            );
+            net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
             sum += loss;
             if on_event(&Event::Batch {
                 epoch,

@@ -79,11 +79,10 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         }
         let (clip, contacts) = working_clip(&capture, &take)
             .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
-        let clip = &clip;
         let name = path.display().to_string();
         let recorded = RecordedTake::new(
             &name,
-            clip,
+            &clip,
             &capture.roles,
             &contacts,
             &take.labels,
@@ -92,8 +91,8 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         .map_err(|e| anyhow::anyhow!(e))?;
         if layout.is_none() {
             layout =
-                Some(layout_for(clip, &capture.roles, &params).map_err(|e| anyhow::anyhow!(e))?);
-            pairs = Some(mirror_pairs(clip, &capture.roles));
+                Some(layout_for(&clip, &capture.roles, &params).map_err(|e| anyhow::anyhow!(e))?);
+            pairs = Some(mirror_pairs(&clip, &capture.roles));
         }
         takes.push((recorded, Some(fingerprint)));
     }

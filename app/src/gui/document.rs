@@ -74,6 +74,19 @@ fn modified(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
+/// The take's cleanup of the source and the contacts of the untouched source (both kept,
+/// so switching cleanup off and on recomputes nothing).
+fn cleanup_and_contacts(
+    capture: &Capture,
+    take: &TakeFile,
+) -> anyhow::Result<(CleanupResult, ContactTrack)> {
+    let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
+        .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+    let source = detect_contacts(&capture.clip, &capture.roles, &take.cleanup.contacts)
+        .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
+    Ok((cleaned, source))
+}
+
 impl Document {
     /// Loads a capture and its take file (if any) and applies it.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
@@ -114,17 +127,13 @@ impl Document {
         notices: Vec<String>,
         recovery: Option<PathBuf>,
     ) -> anyhow::Result<Self> {
-        let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
-            .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+        let (cleaned, source_contacts) = cleanup_and_contacts(&capture, &take)?;
         let clip = if take.cleanup_enabled {
             &cleaned.clip
         } else {
             &capture.clip
         };
         let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
-        let source_contacts =
-            detect_contacts(&capture.clip, &capture.roles, &take.cleanup.contacts)
-                .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         let source_positions = world_positions(&capture.clip);
         let clean_positions = world_positions(&cleaned.clip);
         let mut doc = Self {
@@ -222,15 +231,8 @@ impl Document {
     }
 
     fn recompute_cleanup(&mut self) -> anyhow::Result<()> {
-        self.cleaned = clean(&self.capture.clip, &self.capture.roles, &self.take.cleanup)
-            .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+        (self.cleaned, self.source_contacts) = cleanup_and_contacts(&self.capture, &self.take)?;
         self.clean_positions = world_positions(&self.cleaned.clip);
-        self.source_contacts = detect_contacts(
-            &self.capture.clip,
-            &self.capture.roles,
-            &self.take.cleanup.contacts,
-        )
-        .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
         self.input = AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
         self.refresh_strips();
         Ok(())
