@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::clip::Clip;
 use crate::contacts::{
     ContactParams, ContactTrack, Span, detect_contacts_on_tracks, effector_tracks,
-    effector_tracks_of,
+    effector_tracks_of, percentile,
 };
 use crate::ik::{aim, two_bone_ik};
 use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
@@ -29,6 +29,25 @@ pub enum Anchor {
     SpanStart,
     /// The foot's mean position over the span.
     SpanMean,
+    /// The foot's median position over the span (per horizontal axis): frames where the
+    /// source foot strays, or where a pin was out of the leg's reach, do not move it, so a
+    /// cleaned take keeps its anchors when cleaned again.
+    SpanMedian,
+}
+
+impl Anchor {
+    /// Every choice, for menus.
+    pub const ALL: [Self; 3] = [Self::SpanMedian, Self::SpanMean, Self::SpanStart];
+
+    /// Short name for menus.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::SpanStart => "span start",
+            Self::SpanMean => "span mean",
+            Self::SpanMedian => "span median",
+        }
+    }
 }
 
 /// A frame range `start..end` (end exclusive).
@@ -48,7 +67,7 @@ pub struct CleanupParams {
     pub contacts: ContactParams,
     /// Pin planted feet with IK (true).
     pub pin_feet: bool,
-    /// Anchor of a pinned foot (span mean).
+    /// Anchor of a pinned foot (span median).
     pub anchor: Anchor,
     /// Frames over which pinning blends in before and out after a span (10); the blend carries
     /// the span edge's correction, fading it, so the foot never jumps back to where it slid.
@@ -69,7 +88,7 @@ impl Default for CleanupParams {
         Self {
             contacts: ContactParams::default(),
             pin_feet: true,
-            anchor: Anchor::SpanMean,
+            anchor: Anchor::SpanMedian,
             blend_frames: 10,
             fix_root_height: true,
             root_smoothing_frames: 120,
@@ -283,13 +302,22 @@ fn pin_feet(
             let hip = source_positions[f * n + up];
             let knee = source_positions[f * n + low];
             let ankle = source_positions[f * n + foot];
-            // Horizontal position pinned; heights are the source's.
+            // Horizontal positions pinned; heights are the source's. Where the heel is free
+            // the toe's correction moves the whole foot (a foot resting on its toe keeps
+            // its orientation); where both are pinned the foot turns towards the toe.
             let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-            let target = if wh > 0.0 {
-                ankle + horizontal(heel_anchor[hp.span] - at(hp.edge, foot)) * wh
+            let heel_shift = if wh > 0.0 {
+                horizontal(heel_anchor[hp.span] - at(hp.edge, foot)) * wh
             } else {
-                ankle
+                Vec3::ZERO
             };
+            let toe_shift = match (toe_joint, toe_anchor.as_ref()) {
+                (Some(t), Some(anchor)) if wt > 0.0 => {
+                    horizontal(anchor[tp.span] - at(tp.edge, t)) * wt
+                }
+                _ => Vec3::ZERO,
+            };
+            let target = ankle + heel_shift + toe_shift * (1.0 - wh);
             // Keep the knee in the plane the original knee gives; a nearly straight leg
             // bends towards the toes so the plane never flips.
             let axis = (ankle - hip).normalize_or_zero();
@@ -305,14 +333,14 @@ fn pin_feet(
             let rot_low = aim(ankle - knee, pole, solved.end - solved.mid, pole)
                 * source_rotations[f * n + low];
             let mut rot_foot = source_rotations[f * n + foot];
-            if let (Some(t), Some(anchor)) = (toe_joint, toe_anchor.as_ref())
+            if let Some(t) = toe_joint
                 && wt > 0.0
+                && wh > 0.0
             {
                 let toe_now = source_positions[f * n + t] - ankle + solved.end;
                 // The toe goes to its pinned horizontal position at the height the foot's
                 // length allows (toward it, level, if it is out of reach).
-                let mut want =
-                    source_positions[f * n + t] + horizontal(anchor[tp.span] - at(tp.edge, t)) * wt;
+                let mut want = source_positions[f * n + t] + toe_shift;
                 let length = (toe_now - solved.end).length();
                 let reach = horizontal(want - solved.end).length();
                 let below = if toe_now.y <= solved.end.y { -1.0 } else { 1.0 };
@@ -419,7 +447,7 @@ fn piecewise_linear_fit(raw: &[Option<f64>], spacing: usize, knots: usize) -> Ve
     x
 }
 
-/// Anchor of each span from the source track: start or mean position (only its
+/// Anchor of each span from the source track: start, mean or median position (only its
 /// horizontal part is used).
 fn anchors(positions: &[Vec3], n: usize, joint: usize, spans: &[Span], mode: Anchor) -> Vec<Vec3> {
     spans
@@ -429,6 +457,15 @@ fn anchors(positions: &[Vec3], n: usize, joint: usize, spans: &[Span], mode: Anc
             Anchor::SpanMean => {
                 let sum: Vec3 = (s.start..s.end).map(|f| positions[f * n + joint]).sum();
                 sum / (s.end - s.start) as f32
+            }
+            Anchor::SpanMedian => {
+                let axis = |a: fn(Vec3) -> f32| {
+                    let v: Vec<f32> = (s.start..s.end)
+                        .map(|f| a(positions[f * n + joint]))
+                        .collect();
+                    percentile(&v, 50.0)
+                };
+                Vec3::new(axis(|p| p.x), 0.0, axis(|p| p.z))
             }
         })
         .collect()

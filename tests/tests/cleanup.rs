@@ -130,12 +130,12 @@ fn cmu_walk_cleanup_halves_skating_without_knee_flips() {
         result.before.sliding_m_s,
         result.after.sliding_m_s
     );
-    // Issue 4 asks for at most half; measured 0.527 (0.1914 -> 0.1009 cm). Nearly half of
-    // this take's FSE is toes moving along the floor between contacts (shuffling at the
-    // start and stop), which pinning planted feet must not freeze; the planted part goes:
-    // sliding drops by over three quarters.
-    assert!(result.after.fse_cm <= 0.55 * result.before.fse_cm);
-    assert!(result.after.sliding_m_s <= 0.25 * result.before.sliding_m_s);
+    // Issue 4 asks for at most half; measured 0.490 (0.1914 -> 0.0938 cm). Most of what
+    // is left is toes moving low over the floor between contacts (toe-off, landing, turning
+    // on the heel at the stop), which pinning planted feet must not freeze; the planted part
+    // goes: sliding drops by over four fifths (0.1124 -> 0.0210 m/s).
+    assert!(result.after.fse_cm <= 0.5 * result.before.fse_cm);
+    assert!(result.after.sliding_m_s <= 0.2 * result.before.sliding_m_s);
 
     // Pinning only (no root correction): frames outside spans and blend zones are untouched.
     let params = CleanupParams {

@@ -157,13 +157,11 @@ pub fn cleanup_ui(ui: &mut Ui, doc: &Document, playhead: usize) -> Vec<Command> 
     let before = c;
     ui.checkbox(&mut c.pin_feet, "Pin planted feet (IK)");
     egui::ComboBox::from_label("Anchor")
-        .selected_text(match c.anchor {
-            Anchor::SpanMean => "span mean",
-            Anchor::SpanStart => "span start",
-        })
+        .selected_text(c.anchor.label())
         .show_ui(ui, |ui| {
-            ui.selectable_value(&mut c.anchor, Anchor::SpanMean, "span mean");
-            ui.selectable_value(&mut c.anchor, Anchor::SpanStart, "span start");
+            for anchor in Anchor::ALL {
+                ui.selectable_value(&mut c.anchor, anchor, anchor.label());
+            }
         });
     ui.add(
         Slider::new(&mut c.blend_frames, 0..=30)
