@@ -17,6 +17,7 @@ fn main() {
     .expect("synth");
     let mut detect = Vec::new();
     let mut full = Vec::new();
+    let mut rounds = 0;
     for _ in 0..3 {
         let t = Instant::now();
         std::hint::black_box(
@@ -24,15 +25,14 @@ fn main() {
         );
         detect.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
-        std::hint::black_box(
-            clean(&take.clip, &take.roles, &CleanupParams::default()).expect("clean"),
-        );
+        let result = clean(&take.clip, &take.roles, &CleanupParams::default()).expect("clean");
+        rounds = std::hint::black_box(result).rounds;
         full.push(t.elapsed().as_secs_f64());
     }
     detect.sort_by(f64::total_cmp);
     full.sort_by(f64::total_cmp);
     println!(
-        "10-minute take (36,000 frames): contacts {:.3} s; contacts + cleanup {:.3} s (median of 3, one thread)",
+        "10-minute take (36,000 frames): contacts {:.3} s; contacts + cleanup {:.3} s in {rounds} rounds (median of 3, one thread)",
         detect[1], full[1]
     );
 }

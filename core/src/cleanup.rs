@@ -9,17 +9,23 @@ use serde::{Deserialize, Serialize};
 
 use crate::clip::Clip;
 use crate::contacts::{
-    ContactParams, ContactTrack, Span, detect_contacts_on_tracks, effector_tracks,
-    effector_tracks_of, percentile,
+    ContactParams, ContactTrack, Span, detect_contacts_on_tracks, effector_tracks_of, percentile,
 };
 use crate::ik::{aim, two_bone_ik};
 use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
 use crate::roles::RoleTable;
 use crate::side::Side;
 
-/// Most re-detections of contacts on the pinned result before cleanup stops (it settles
-/// in 3 to 5 on the test takes).
-const MAX_REDETECTIONS: usize = 12;
+/// Most rounds of pinning, root fit and re-detection before cleanup stops (it settles in
+/// 6 to 12 on the test takes; the root's last tenths of a millimetre take the longest).
+const MAX_REDETECTIONS: usize = 24;
+
+/// Fraction of the leg's length a pin may stretch it to: a leg never locks straight, so its
+/// knee keeps the plane it bends in.
+const REACH: f32 = 0.999;
+
+/// Root corrections smaller than this (metres) count as settled.
+const ROOT_SETTLED_M: f32 = 1e-4;
 
 /// Where a pinned foot is held during a contact span.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -137,6 +143,8 @@ pub struct CleanupResult {
     pub after: FootSkating,
     /// Per-frame pinning weight of each foot (left, right): 1 inside spans, blending at edges.
     pub pin_weights: [Vec<f32>; 2],
+    /// Rounds of pinning, root fit and re-detection it took to settle.
+    pub rounds: usize,
 }
 
 /// Cleans a clip.
@@ -161,16 +169,18 @@ pub fn clean(
     let before = foot_skating_on_tracks(&source_tracks, clip.frame_time_s, &contacts);
 
     // Pin with the detected contacts and fix the root height on the pinned result, then
-    // re-detect until the contacts stop changing. Pinning moves with the root, and the
-    // root fit is a projection, so the cleaned take is a fixed point: cleaning it again
-    // finds the same contacts, corrects nothing and pins every foot where it already is.
+    // re-detect until the contacts stop growing and the root stops moving. The cleaned take
+    // is then a fixed point: cleaning it again finds contacts that are a subset of those
+    // used (a foot not re-pinned stays where it is), the root fit of its own contacts is
+    // zero (the fit is a projection), the span medians are the anchors its feet already
+    // sit on, and blend zones carry what their span edges achieved, which is nothing.
     let mut used = contacts.clone();
     let mut pinned;
     let mut pin_weights;
     let mut tracks;
     let mut rounds = 0;
     loop {
-        (pinned, pin_weights) = if params.pin_feet {
+        (pinned, pin_weights, tracks) = if params.pin_feet {
             pin_feet(
                 &clip,
                 (&source_rotations, &source_positions),
@@ -179,13 +189,19 @@ pub fn clean(
                 params,
             )
         } else {
-            (clip.clone(), [vec![0.0; frames], vec![0.0; frames]])
+            let (_, tracks) = effector_tracks_of(&source_positions, n, roles);
+            (clip.clone(), [vec![0.0; frames], vec![0.0; frames]], tracks)
         };
-        let joints;
-        (joints, tracks) = effector_tracks(&pinned, roles);
+        let joints = used.joints.clone();
+        // Contacts on the pinned result as it stands: the root fit reads these (not the
+        // grown set pinning uses), as a second cleanup would.
+        let mut again =
+            detect_contacts_on_tracks(joints, &tracks, clip.frame_time_s, &params.contacts)?;
+        let mut largest_correction = 0.0_f32;
         if params.fix_root_height {
-            let correction = root_correction(&tracks, &used, params.root_smoothing_frames);
+            let correction = root_correction(&tracks, &again, params.root_smoothing_frames);
             for (f, c) in correction.iter().enumerate() {
+                largest_correction = largest_correction.max(c.abs());
                 clip.root_positions[f].y += c;
                 pinned.root_positions[f].y += c;
                 for p in &mut source_positions[f * n..(f + 1) * n] {
@@ -196,8 +212,6 @@ pub fn clean(
                 }
             }
         }
-        let mut again =
-            detect_contacts_on_tracks(joints, &tracks, clip.frame_time_s, &params.contacts)?;
         // A few span-edge frames can flip back and forth between rounds (a limit cycle of
         // the hysteresis); after the first round contacts only grow, which settles.
         let grow_only = rounds >= 1;
@@ -214,10 +228,19 @@ pub fn clean(
                 }
             }
         }
-        log::trace!("cleanup: re-detection added {added}, removed {removed} effector-frames");
-        let settled = added == 0 && (removed == 0 || grow_only);
+        log::trace!(
+            "cleanup: re-detection added {added}, removed {removed} effector-frames, root moved up to {largest_correction} m"
+        );
+        let settled =
+            added == 0 && (removed == 0 || grow_only) && largest_correction < ROOT_SETTLED_M;
         rounds += 1;
-        if settled || rounds > MAX_REDETECTIONS {
+        if settled {
+            break;
+        }
+        if rounds >= MAX_REDETECTIONS {
+            log::debug!(
+                "cleanup: stopped after {rounds} rounds (root still moving up to {largest_correction} m, {added} effector-frames added)"
+            );
             break;
         }
         used = again;
@@ -240,6 +263,7 @@ pub fn clean(
         before,
         after,
         pin_weights,
+        rounds,
     })
 }
 
@@ -251,10 +275,11 @@ fn pin_feet(
     roles: &RoleTable,
     contacts: &ContactTrack,
     params: &CleanupParams,
-) -> (Clip, [Vec<f32>; 2]) {
+) -> (Clip, [Vec<f32>; 2], Vec<Vec<Vec3>>) {
     let mut clip = source.clone();
     let frames = clip.frame_count();
     let mut pin_weights = [vec![0.0; frames], vec![0.0; frames]];
+    let (_, mut tracks) = effector_tracks_of(source_positions, clip.joint_count(), roles);
     let rest = contacts.rest_height_m.clone();
     // Source transforms (the legs do not move each other, so one FK serves both feet):
     // anchors and the corrections blend zones carry come from here.
@@ -289,35 +314,29 @@ fn pin_feet(
         let heel_w = weights(&clearance, &heel_spans, params.blend_frames);
         let toe_w = weights(&clearance, &toe_spans, params.blend_frames);
         let at = |f: usize, j: usize| source_positions[f * n + j];
-        for f in 0..frames {
-            let hp = heel_w[f];
-            let tp = toe_w[f];
-            let (wh, wt) = (hp.weight, tp.weight);
-            pin_weights[side.index()][f] = wh.max(wt);
-            if wh <= 0.0 && wt <= 0.0 {
-                continue;
-            }
-            let l1 = clip.skeleton.joints[low].offset.length();
-            let l2 = clip.skeleton.joints[foot].offset.length();
-            let hip = source_positions[f * n + up];
-            let knee = source_positions[f * n + low];
-            let ankle = source_positions[f * n + foot];
+        let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+        let l1 = clip.skeleton.joints[low].offset.length();
+        let l2 = clip.skeleton.joints[foot].offset.length();
+        let parent_of_up = clip.skeleton.joints[up].parent;
+        // What a span frame asks for: the horizontal move onto its anchor.
+        let heel_wanted = |f: usize| horizontal(heel_anchor[heel_w[f].span] - at(f, foot));
+        let toe_wanted = |f: usize| match (toe_joint, toe_anchor.as_ref()) {
+            (Some(t), Some(anchor)) => horizontal(anchor[toe_w[f].span] - at(f, t)),
+            _ => Vec3::ZERO,
+        };
+        let solve = |f: usize, heel_shift: Vec3, toe_shift: Vec3, wh: f32, wt: f32| {
+            let hip = at(f, up);
+            let knee = at(f, low);
+            let ankle = at(f, foot);
             // Horizontal positions pinned; heights are the source's. Where the heel is free
             // the toe's correction moves the whole foot (a foot resting on its toe keeps
             // its orientation); where both are pinned the foot turns towards the toe.
-            let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-            let heel_shift = if wh > 0.0 {
-                horizontal(heel_anchor[hp.span] - at(hp.edge, foot)) * wh
-            } else {
-                Vec3::ZERO
-            };
-            let toe_shift = match (toe_joint, toe_anchor.as_ref()) {
-                (Some(t), Some(anchor)) if wt > 0.0 => {
-                    horizontal(anchor[tp.span] - at(tp.edge, t)) * wt
-                }
-                _ => Vec3::ZERO,
-            };
-            let target = ankle + heel_shift + toe_shift * (1.0 - wh);
+            let target = within_reach(
+                hip,
+                ankle,
+                ankle + heel_shift + toe_shift * (1.0 - wh),
+                REACH * (l1 + l2),
+            );
             // Keep the knee in the plane the original knee gives; a nearly straight leg
             // bends towards the toes so the plane never flips.
             let axis = (ankle - hip).normalize_or_zero();
@@ -325,7 +344,7 @@ fn pin_feet(
             let pole = if bend.length() > 0.01 * (l1 + l2) {
                 bend
             } else {
-                toe_joint.map_or(Vec3::Z, |t| source_positions[f * n + t] - ankle)
+                toe_joint.map_or(Vec3::Z, |t| at(f, t) - ankle)
             };
             let solved = two_bone_ik(hip, target, l1, l2, pole);
             let rot_up =
@@ -333,14 +352,15 @@ fn pin_feet(
             let rot_low = aim(ankle - knee, pole, solved.end - solved.mid, pole)
                 * source_rotations[f * n + low];
             let mut rot_foot = source_rotations[f * n + foot];
+            let mut toe_moved = horizontal(solved.end - ankle);
             if let Some(t) = toe_joint
                 && wt > 0.0
                 && wh > 0.0
             {
-                let toe_now = source_positions[f * n + t] - ankle + solved.end;
+                let toe_now = at(f, t) - ankle + solved.end;
                 // The toe goes to its pinned horizontal position at the height the foot's
                 // length allows (toward it, level, if it is out of reach).
-                let mut want = source_positions[f * n + t] + toe_shift;
+                let mut want = at(f, t) + toe_shift;
                 let length = (toe_now - solved.end).length();
                 let reach = horizontal(want - solved.end).length();
                 let below = if toe_now.y <= solved.end.y { -1.0 } else { 1.0 };
@@ -350,17 +370,109 @@ fn pin_feet(
                     (want - solved.end).normalize_or(Vec3::Z),
                 );
                 rot_foot = turn * rot_foot;
+                toe_moved = horizontal(solved.end + turn * (toe_now - solved.end) - at(f, t));
             }
-            let parent_of_up = clip.skeleton.joints[up]
-                .parent
-                .map_or(Quat::IDENTITY, |p| source_rotations[f * n + p]);
+            let parent = parent_of_up.map_or(Quat::IDENTITY, |p| source_rotations[f * n + p]);
+            let locals = [
+                (parent.inverse() * rot_up).normalize(),
+                (rot_up.inverse() * rot_low).normalize(),
+                (rot_low.inverse() * rot_foot).normalize(),
+            ];
+            (locals, horizontal(solved.end - ankle), toe_moved)
+        };
+        // Span frames first: what each achieved (less than asked where the leg cannot reach)
+        // is the correction its blend zone carries, so the foot never jumps at a span edge
+        // and a cleaned take carries nothing when cleaned again.
+        let in_heel_span = |f: usize| heel_w[f].weight > 0.0 && heel_w[f].edge == f;
+        let in_toe_span = |f: usize| toe_w[f].weight > 0.0 && toe_w[f].edge == f;
+        let mut achieved = vec![(Vec3::ZERO, Vec3::ZERO); frames];
+        // A span frame's solution, kept for the second pass when it asks for the same.
+        let mut first = vec![None; frames];
+        for f in (0..frames).filter(|&f| in_heel_span(f) || in_toe_span(f)) {
+            let (hp, tp) = (heel_w[f], toe_w[f]);
+            let heel_shift = if hp.weight > 0.0 {
+                heel_wanted(hp.edge) * hp.weight
+            } else {
+                Vec3::ZERO
+            };
+            let toe_shift = if tp.weight > 0.0 {
+                toe_wanted(tp.edge) * tp.weight
+            } else {
+                Vec3::ZERO
+            };
+            let (locals, ankle_moved, toe_moved) =
+                solve(f, heel_shift, toe_shift, hp.weight, tp.weight);
+            achieved[f] = (ankle_moved, toe_moved);
+            first[f] = Some((heel_shift, toe_shift, locals));
+        }
+        for f in 0..frames {
+            let (hp, tp) = (heel_w[f], toe_w[f]);
+            let (wh, wt) = (hp.weight, tp.weight);
+            pin_weights[side.index()][f] = wh.max(wt);
+            if wh <= 0.0 && wt <= 0.0 {
+                continue;
+            }
+            let heel_shift = if wh <= 0.0 {
+                Vec3::ZERO
+            } else if in_heel_span(f) {
+                heel_wanted(f)
+            } else {
+                achieved[hp.edge].0 * wh
+            };
+            let toe_shift = if wt <= 0.0 {
+                Vec3::ZERO
+            } else if in_toe_span(f) {
+                toe_wanted(f)
+            } else {
+                achieved[tp.edge].1 * wt
+            };
+            let [rot_up, rot_low, rot_foot] = match first[f] {
+                Some((h, t, locals)) if h == heel_shift && t == toe_shift => locals,
+                _ => solve(f, heel_shift, toe_shift, wh, wt).0,
+            };
+            // The effectors where forward kinematics of the new rotations puts them (the
+            // toe rides on the foot: the joints between keep their rotations).
+            let parent = parent_of_up.map_or(Quat::IDENTITY, |p| source_rotations[f * n + p]);
+            let world_up = parent * rot_up;
+            let world_low = world_up * rot_low;
+            let ankle = at(f, up)
+                + world_up * clip.skeleton.joints[low].offset
+                + world_low * clip.skeleton.joints[foot].offset;
+            let world_foot = world_low * rot_foot;
+            for (e, &j) in contacts.joints.iter().enumerate().skip(heel).take(2) {
+                if j == foot {
+                    tracks[e][f] = ankle;
+                } else if Some(j) == toe_joint {
+                    let in_foot =
+                        source_rotations[f * n + foot].inverse() * (at(f, j) - at(f, foot));
+                    tracks[e][f] = ankle + world_foot * in_foot;
+                }
+            }
             let locals = clip.frame_rotations_mut(f);
-            locals[up] = (parent_of_up.inverse() * rot_up).normalize();
-            locals[low] = (rot_up.inverse() * rot_low).normalize();
-            locals[foot] = (rot_low.inverse() * rot_foot).normalize();
+            locals[up] = rot_up;
+            locals[low] = rot_low;
+            locals[foot] = rot_foot;
         }
     }
-    (clip, pin_weights)
+    (clip, pin_weights, tracks)
+}
+
+/// The pin target, or where the pin stops when the leg cannot reach it: as far from `from`
+/// (the source ankle) towards `target` as a leg of length `reach` from `hip` allows. The
+/// ankle keeps its height and is still reached, so pinning a cleaned take again leaves it
+/// there (a leg pointed straight at an unreachable target would move on every cleanup).
+fn within_reach(hip: Vec3, from: Vec3, target: Vec3, reach: f32) -> Vec3 {
+    let a = from - hip;
+    let d = target - from;
+    let dd = d.length_squared();
+    if (target - hip).length_squared() <= reach * reach || dd < 1e-12 {
+        return target;
+    }
+    // |a + t d| = reach, the root with t >= 0; `from` within reach keeps it real.
+    let ad = a.dot(d);
+    let disc = (ad * ad - dd * (a.length_squared() - reach * reach)).max(0.0);
+    let t = ((disc.sqrt() - ad) / dd).clamp(0.0, 1.0);
+    from + d * t
 }
 
 /// Root height correction per frame: the lowest planted effector is brought to its resting
@@ -548,7 +660,32 @@ fn weights(clearance: &[f32], spans: &[Span], blend: usize) -> Vec<Pin> {
 
 #[cfg(test)]
 mod tests {
-    use super::piecewise_linear_fit;
+    use glam::Vec3;
+
+    use super::{piecewise_linear_fit, within_reach};
+
+    /// A reachable pin is kept; an unreachable one stops on the way at the source height,
+    /// exactly at the leg's reach, and asking again from there moves nothing.
+    #[test]
+    fn pins_stop_at_the_legs_reach() {
+        let hip = Vec3::new(0.0, 0.9, 0.0);
+        let ankle = Vec3::new(0.1, 0.1, 0.0);
+        let near = Vec3::new(0.2, 0.1, 0.0);
+        assert_eq!(within_reach(hip, ankle, near, 0.85), near);
+        let far = Vec3::new(0.6, 0.1, 0.2);
+        let stop = within_reach(hip, ankle, far, 0.85);
+        assert!(((stop - hip).length() - 0.85).abs() < 1e-5, "{stop}");
+        assert!((stop.y - 0.1).abs() < 1e-6);
+        // On the segment from the ankle towards the target.
+        let t = (stop - ankle).length() / (far - ankle).length();
+        assert!(t > 0.0 && t < 1.0);
+        assert!((ankle + (far - ankle) * t - stop).length() < 1e-5);
+        let again = within_reach(hip, stop, far, 0.85);
+        assert!((again - stop).length() < 1e-5, "{again} {stop}");
+        // A target on the ankle, or an ankle already out of reach, gives finite positions.
+        assert_eq!(within_reach(hip, ankle, ankle, 0.85), ankle);
+        assert!(within_reach(hip, far, far * 2.0, 0.5).is_finite());
+    }
 
     /// The root fit reproduces a piecewise-linear signal with the same knots exactly and
     /// fits its own residual to zero (it is a projection), also across frames without data.

@@ -104,6 +104,37 @@ fn cleaning_a_cleaned_take_changes_nothing() {
     assert!(worst <= 1e-3, "{worst}");
 }
 
+/// Real takes too: cleaning a cleaned capture moves no joint beyond 1 mm (measured 0.4 mm
+/// on both CMU takes, 0.1 mm on the boxing warm-up), though their contacts end with moving
+/// frames, their legs cannot always reach a pin and their roots drift.
+#[test]
+fn cleaning_a_cleaned_capture_changes_nothing() {
+    for name in [
+        "cmu_131_01_walk_start_stop_120hz.bvh",
+        "cmu_131_03_hop_start_stop_120hz.bvh",
+        "boxing_warmup_100hz.bvh",
+    ] {
+        let Some(path) = mocap_file("cleaned_capture_fixed_point", name) else {
+            return;
+        };
+        let capture = load_capture(&path, &LoadOptions::default()).unwrap();
+        let params = CleanupParams::default();
+        let once = clean(&capture.clip, &capture.roles, &params).unwrap();
+        let twice = clean(&once.clip, &capture.roles, &params).unwrap();
+        let worst = world_positions(&once.clip)
+            .iter()
+            .zip(world_positions(&twice.clip))
+            .map(|(a, b)| (*a - b).length())
+            .fold(0.0_f32, f32::max);
+        println!(
+            "{name}: settled in {} rounds, second cleanup moves joints up to {:.3} mm",
+            once.rounds,
+            worst * 1000.0
+        );
+        assert!(worst <= 1e-3, "{name}: {worst}");
+    }
+}
+
 /// Where the knee sits off the hip-ankle line (the direction the knee bends).
 fn knee_bend(positions: &[Vec3], n: usize, f: usize, [hip, knee, ankle]: [usize; 3]) -> Vec3 {
     let (h, k, a) = (
@@ -130,12 +161,13 @@ fn cmu_walk_cleanup_halves_skating_without_knee_flips() {
         result.before.sliding_m_s,
         result.after.sliding_m_s
     );
-    // Issue 4 asks for at most half; measured 0.490 (0.1914 -> 0.0938 cm). Most of what
+    // Issue 4 asks for at most half; measured 0.479 (0.1914 -> 0.0917 cm). Most of what
     // is left is toes moving low over the floor between contacts (toe-off, landing, turning
     // on the heel at the stop), which pinning planted feet must not freeze; the planted part
-    // goes: sliding drops by over four fifths (0.1124 -> 0.0210 m/s).
+    // goes: sliding drops by four fifths (0.1124 -> 0.0224 m/s; where a leg cannot reach
+    // its pin the foot stops short).
     assert!(result.after.fse_cm <= 0.5 * result.before.fse_cm);
-    assert!(result.after.sliding_m_s <= 0.2 * result.before.sliding_m_s);
+    assert!(result.after.sliding_m_s <= 0.25 * result.before.sliding_m_s);
 
     // Pinning only (no root correction): frames outside spans and blend zones are untouched.
     let params = CleanupParams {

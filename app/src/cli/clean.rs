@@ -62,6 +62,7 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
             "contacts": spans,
             "before": result.before,
             "after": result.after,
+            "rounds": result.rounds,
             "written": args.out.as_ref().map(|p| p.display().to_string()),
         });
         println!("{}", serde_json::to_string_pretty(&report)?);
