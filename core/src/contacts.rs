@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::clip::Clip;
 use crate::fk::world_positions;
+use crate::io::mvnx::XsensContacts;
 use crate::roles::{JointRole, RoleTable};
 
 /// The four foot effectors, in Xsens' `footContacts` order.
@@ -363,6 +364,27 @@ pub fn remove_short_runs(mut flags: Vec<bool>, min: usize) -> Vec<bool> {
         }
     }
     flags
+}
+
+/// Agreement of our contacts with a capture's own (MVNX `footContacts`), per effector that
+/// both name, in our order; frames past the shorter of the two are left out.
+#[must_use]
+pub fn agreement_with_xsens(
+    ours: &ContactTrack,
+    theirs: &XsensContacts,
+) -> Vec<(String, Agreement)> {
+    let width = theirs.labels.len();
+    ours.labels
+        .iter()
+        .zip(&ours.planted)
+        .filter_map(|(label, planted)| {
+            let column = theirs.labels.iter().position(|l| l == label)?;
+            let flags: Vec<bool> = (0..theirs.frame_count())
+                .map(|f| theirs.flags[f * width + column])
+                .collect();
+            Some((label.clone(), agreement(planted, &flags)))
+        })
+        .collect()
 }
 
 /// Per-frame agreement of two contact tracks of one effector.

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Args;
 use ringside_core::cleanup::{CleanupParams, clean};
+use ringside_core::contacts::{agreement_with_xsens, detect_contacts};
 use ringside_core::synth::xsens_bvh;
 use ringside_core::{LoadOptions, load_capture};
 use serde_json::json;
@@ -51,6 +52,15 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
         ringside_core::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
     }
+    // Xsens' own contacts (MVNX) against ours on the untouched capture, frame by frame.
+    let xsens_agreement = match &capture.xsens_contacts {
+        Some(theirs) => {
+            let ours = detect_contacts(&capture.clip, &capture.roles, &params.contacts)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+            agreement_with_xsens(&ours, theirs)
+        }
+        None => Vec::new(),
+    };
     let c = &result.contacts;
     if args.json {
         let spans: Vec<_> = (0..c.labels.len())
@@ -63,6 +73,10 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
             "before": result.before,
             "after": result.after,
             "rounds": result.rounds,
+            "xsens_agreement": xsens_agreement
+                .iter()
+                .map(|(effector, a)| json!({ "effector": effector, "accuracy": a.accuracy, "precision": a.precision, "recall": a.recall, "f1": a.f1 }))
+                .collect::<Vec<_>>(),
             "written": args.out.as_ref().map(|p| p.display().to_string()),
         });
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -98,6 +112,12 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
         "  sliding  {:.4} m/s -> {:.4} m/s (planted feet)",
         result.before.sliding_m_s, result.after.sliding_m_s
     );
+    for (effector, a) in &xsens_agreement {
+        println!(
+            "  vs Xsens {:<15} accuracy {:.3}, F1 {:.3} (ours on the untouched capture)",
+            effector, a.accuracy, a.f1
+        );
+    }
     if let Some(out) = &args.out {
         println!("wrote {}", out.display());
     }

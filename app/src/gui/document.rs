@@ -8,7 +8,9 @@ use std::time::SystemTime;
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
 use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
-use ringside_core::contacts::{ContactTrack, Span, detect_contacts, spans_of};
+use ringside_core::contacts::{
+    Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
+};
 use ringside_core::fk::world_positions;
 use ringside_core::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
 use ringside_core::{Capture, Clip, LoadOptions};
@@ -48,6 +50,8 @@ pub struct Document {
     pub source_contacts: ContactTrack,
     /// Timeline strips: contact spans of the shown clip per effector, then Xsens' own.
     pub contact_strips: Vec<(String, Vec<Span>)>,
+    /// Agreement of our contacts on the untouched source with Xsens' own (MVNX only).
+    pub xsens_agreement: Vec<(String, Agreement)>,
     /// Annotation signals of the current clip.
     pub input: AnnotationInput,
     /// World positions of the source, frame-major (drawing cache).
@@ -145,6 +149,7 @@ impl Document {
             cleaned,
             source_contacts,
             contact_strips: Vec::new(),
+            xsens_agreement: Vec::new(),
             input,
             source_positions,
             clean_positions,
@@ -166,6 +171,7 @@ impl Document {
             .map(|(l, p)| (l.clone(), spans_of(p)))
             .collect();
         if let Some(x) = &self.capture.xsens_contacts {
+            self.xsens_agreement = agreement_with_xsens(&self.source_contacts, x);
             let width = x.labels.len();
             for (e, l) in x.labels.iter().enumerate() {
                 let flags: Vec<bool> = (0..x.frame_count())

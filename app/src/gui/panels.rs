@@ -143,7 +143,24 @@ pub fn annotation_ui(ui: &mut Ui, doc: &Document) -> Vec<Command> {
     if c != before {
         out.push(Command::SetCleanup(c));
     }
+    xsens_agreement_ui(ui, doc);
     out
+}
+
+/// Per effector, how our contacts on the untouched capture agree with Xsens' own (MVNX).
+fn xsens_agreement_ui(ui: &mut Ui, doc: &Document) {
+    if doc.xsens_agreement.is_empty() {
+        return;
+    }
+    ui.label("Against Xsens' own contacts:");
+    egui::Grid::new("xsens_agreement").show(ui, |ui| {
+        for (effector, a) in &doc.xsens_agreement {
+            ui.label(effector.as_str());
+            ui.label(format!("accuracy {:.3}", a.accuracy));
+            ui.label(format!("F1 {:.3}", a.f1));
+            ui.end_row();
+        }
+    });
 }
 
 /// Cleanup parameters, trim from the playhead, and foot skating before/after.

@@ -1,0 +1,79 @@
+//! `ringside clean` end to end: the JSON report, Xsens' own contacts against ours, the
+//! written take, and the refusal to overwrite the source.
+
+use std::path::Path;
+use std::process::Command;
+
+fn ringside() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_ringside"))
+}
+
+#[test]
+fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
+    let mvnx =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap/xsens_upper_body_60hz.mvnx");
+    if !mvnx.exists() {
+        eprintln!("skipping: {} is missing", mvnx.display());
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("ringside-clean-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_path = dir.join("cleaned.bvh");
+    let out = ringside()
+        .args(["clean", "--json", "--out"])
+        .arg(&out_path)
+        .arg(&mvnx)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(json["frames"], 112);
+    let (before, after) = (&json["before"]["fse_cm"], &json["after"]["fse_cm"]);
+    assert!(after.as_f64().unwrap() < before.as_f64().unwrap(), "{json}");
+    assert!(json["rounds"].as_u64().unwrap() >= 1);
+    // The take's legs stand still; Xsens marks every frame planted, ours all but frames 0
+    // and 1 (the hips jump there): accuracy 110/112, F1 220/222.
+    let agreement = json["xsens_agreement"].as_array().unwrap();
+    assert_eq!(agreement.len(), 4, "{json}");
+    for a in agreement {
+        assert!(
+            (a["accuracy"].as_f64().unwrap() - 110.0 / 112.0).abs() < 1e-9,
+            "{a}"
+        );
+        assert!(
+            (a["f1"].as_f64().unwrap() - 220.0 / 222.0).abs() < 1e-9,
+            "{a}"
+        );
+    }
+    assert!(out_path.exists());
+    // The cleaned take loads back with the same frame count.
+    let inspect = ringside()
+        .args(["inspect", "--json"])
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
+    assert_eq!(report[0]["ok"], true, "{report}");
+
+    // Writing over the source is refused and leaves it untouched.
+    let before_bytes = std::fs::read(&mvnx).unwrap();
+    let refused = ringside()
+        .args(["clean", "--out"])
+        .arg(&mvnx)
+        .arg(&mvnx)
+        .output()
+        .unwrap();
+    assert_ne!(refused.status.code(), Some(0));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("would overwrite the source capture"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert_eq!(std::fs::read(&mvnx).unwrap(), before_bytes);
+    std::fs::remove_dir_all(&dir).ok();
+}
