@@ -27,13 +27,7 @@ fn main() {
     let labels = app.doc.as_ref().map_or(0, |d| d.labels.labels().len());
     let mut h = Harness::builder()
         .with_size([1600.0, 1000.0])
-        .build_ui_state(
-            |ui, app: &mut RingsideApp| {
-                app.logic(ui.ctx());
-                app.draw(ui);
-            },
-            app,
-        );
+        .build_ui_state(|ui, app: &mut RingsideApp| app.frame(ui), app);
     h.run_steps(5);
     let mut frames: Vec<f64> = (0..60)
         .map(|_| {

@@ -2,9 +2,10 @@
 //! GUI ([`gui`]). With no sub-command the binary opens the GUI on the last take, or on the
 //! shipped sample take.
 //!
-//! Data flow: both halves call `ringside_core` (import, cleanup, annotation) and, later,
-//! `ringside_trainer`; the GUI keeps one document per open take and edits it through
-//! commands.
+//! Data flow: both halves call `ringside_core` (import, cleanup, annotation, datasets) and
+//! `ringside_trainer` (training, model files); the GUI keeps one document per open take,
+//! edits it through commands, and trains on a background thread that reports back over a
+//! channel.
 
 pub mod cli;
 pub mod gui;

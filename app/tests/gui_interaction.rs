@@ -2,22 +2,13 @@
 //! threshold slider and see the punch count change, select and delete a label, undo
 //! restores it, save, reopen, and the edit is there.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{harness, sample_copy};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use ringside_app::gui::app::{Persisted, RingsideApp};
-
-/// A private copy of the sample take (each test its own folder: tests run in parallel).
-fn sample_copy(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ringside-gui-{test}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("take.bvh");
-    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
-    std::fs::copy(sample, &path).expect("copy sample");
-    path
-}
 
 fn punches(app: &RingsideApp) -> usize {
     app.doc.as_ref().map_or(0, |d| {
@@ -29,24 +20,12 @@ fn punches(app: &RingsideApp) -> usize {
     })
 }
 
-fn harness(app: RingsideApp) -> Harness<'static, RingsideApp> {
-    Harness::builder()
-        .with_size([1400.0, 900.0])
-        .build_ui_state(
-            |ui, app: &mut RingsideApp| {
-                app.logic(ui.ctx());
-                app.draw(ui);
-            },
-            app,
-        )
-}
-
 #[test]
 fn edit_undo_save_and_reopen() {
     let path = sample_copy("edit");
     let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
     assert!(app.doc.is_some(), "{:?}", app.messages);
-    let mut h = harness(app);
+    let mut h = harness(app, [1400.0, 900.0]);
     h.run_steps(3);
     let before = punches(h.state());
     assert!(before > 50, "{before} punches on the sample take");
@@ -138,7 +117,7 @@ fn a_bad_file_shows_its_error_and_the_app_keeps_working() {
         message.contains("broken.bvh: line 4: expected OFFSET with 3 numbers"),
         "{message}"
     );
-    let mut h = harness(app);
+    let mut h = harness(app, [1400.0, 900.0]);
     h.run_steps(2);
     assert!(
         h.query_by_label_contains("line 4").is_some(),

@@ -12,6 +12,7 @@ use super::document::{Command, Document};
 use super::jobs::LoadJob;
 use super::panels;
 use super::timeline::{TimelinePanel, new_label};
+use super::training::{TrainSettings, TrainingPanel, training_ui};
 use super::viewport::{ViewOptions, viewport_ui};
 
 /// Seconds between autosaves while there are unsaved changes.
@@ -33,6 +34,8 @@ pub struct Persisted {
     pub tab: Tab,
     /// A folder of captures listed in the side panel.
     pub folder: Option<PathBuf>,
+    /// The Train tab's settings.
+    pub train: TrainSettings,
 }
 
 /// Tabs of the side panel.
@@ -47,6 +50,8 @@ pub enum Tab {
     Stats,
     /// Takes of the folder.
     Takes,
+    /// Training a model.
+    Train,
 }
 
 /// Playback state.
@@ -71,6 +76,8 @@ pub struct RingsideApp {
     pub selected: Option<u64>,
     /// Errors and notices to show.
     pub messages: Vec<String>,
+    /// The Train tab: the run in progress and its curves.
+    pub training: TrainingPanel,
     timeline: TimelinePanel,
     playback: Playback,
     last_autosave: Instant,
@@ -93,6 +100,7 @@ impl RingsideApp {
             loading: None,
             selected: None,
             messages: Vec::new(),
+            training: TrainingPanel::default(),
             timeline: TimelinePanel::default(),
             playback: Playback {
                 frame: 0,
@@ -324,6 +332,18 @@ impl RingsideApp {
         if let Some(p) = dropped.into_iter().next() {
             self.open(p, Some(ctx));
         }
+        if self.training.poll() {
+            match &self.training.outcome {
+                Some(Ok(f)) => self.messages.push(format!(
+                    "training {}: {} ({} epochs)",
+                    if f.stopped { "stopped" } else { "done" },
+                    f.path.display(),
+                    f.epochs
+                )),
+                Some(Err(e)) => self.messages.push(format!("training failed: {e}")),
+                None => {}
+            }
+        }
         self.shortcuts(ctx);
         self.advance_playback(ctx);
         if ctx.input(|i| i.viewport().close_requested())
@@ -424,6 +444,7 @@ impl RingsideApp {
                 (Tab::Clean, "Clean"),
                 (Tab::Stats, "Stats"),
                 (Tab::Takes, "Takes"),
+                (Tab::Train, "Train"),
             ] {
                 ui.selectable_value(&mut self.persisted.tab, tab, name);
             }
@@ -438,11 +459,20 @@ impl RingsideApp {
                 }
                 (Tab::Stats, Some(doc)) => panels::stats_ui(ui, doc),
                 (Tab::Takes, _) => self.takes_ui(ui),
+                (Tab::Train, doc) => {
+                    if let Some(m) =
+                        training_ui(ui, &mut self.training, &mut self.persisted.train, doc)
+                    {
+                        self.messages.push(m);
+                    }
+                }
                 (_, None) => {
                     ui.label("No take open.");
                 }
             }
-            if let Some(doc) = self.doc.as_ref() {
+            if self.persisted.tab != Tab::Train
+                && let Some(doc) = self.doc.as_ref()
+            {
                 ui.separator();
                 ui.heading("Selected label");
                 commands.extend(panels::inspector_ui(ui, doc, self.selected));
@@ -530,7 +560,14 @@ impl RingsideApp {
         });
     }
 
-    /// Draws everything (the eframe `ui` hook, also driven by tests).
+    /// One whole frame, logic then drawing (what eframe's two hooks do together; tests and
+    /// benchmarks drive the app through this).
+    pub fn frame(&mut self, ui: &mut Ui) {
+        self.logic(ui.ctx());
+        self.draw(ui);
+    }
+
+    /// Draws everything (the eframe `ui` hook).
     pub fn draw(&mut self, ui: &mut Ui) {
         egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
         if let Some(doc) = self.doc.as_mut()

@@ -1,9 +1,10 @@
 //! The workstation GUI (eframe/egui): open takes, view them in 3D, play, clean, annotate
-//! and correct labels.
+//! and correct labels, and train a model on them.
 //!
 //! Data flow: [`document::Document`] holds one take and is changed only through
 //! [`document::Command`]s applied in one place; panels and the timeline return commands.
-//! Loading runs on a named thread ([`jobs::LoadJob`]).
+//! Loading runs on a named thread ([`jobs::LoadJob`]), training on another
+//! ([`training::TrainJob`]) that streams its progress back over a channel.
 
 pub mod app;
 pub mod camera;
@@ -13,6 +14,7 @@ pub mod panels;
 pub mod screenshot;
 pub mod timeline;
 pub mod timeline_mapping;
+pub mod training;
 pub mod viewport;
 
 use std::path::PathBuf;

@@ -1,0 +1,24 @@
+//! What the GUI tests share: a private copy of the sample take and a harness that runs the
+//! workstation's frames without a GPU.
+
+use std::path::PathBuf;
+
+use egui_kittest::Harness;
+use ringside_app::gui::app::RingsideApp;
+
+/// A private copy of the sample take (each test its own folder: tests run in parallel).
+pub fn sample_copy(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ringside-gui-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("take.bvh");
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    std::fs::copy(sample, &path).expect("copy sample");
+    path
+}
+
+/// The workstation in a window of `size` points.
+pub fn harness(app: RingsideApp, size: [f32; 2]) -> Harness<'static, RingsideApp> {
+    Harness::builder()
+        .with_size(size)
+        .build_ui_state(|ui, app: &mut RingsideApp| app.frame(ui), app)
+}

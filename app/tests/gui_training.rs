@@ -1,0 +1,135 @@
+//! Training from the workstation: the Train tab cuts rows from the open take, trains on a
+//! background thread while the UI keeps drawing, plots the curves, writes the model, and
+//! Stop keeps the model so far.
+
+mod common;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::{harness, sample_copy};
+use egui::accesskit::Role;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
+use ringside_app::gui::training::{TrainInput, TrainSettings, TrainingPanel};
+use ringside_trainer::model::Model;
+use ringside_trainer::train::TrainConfig;
+
+/// Polls until the run ends (at most five minutes).
+fn wait(panel: &mut TrainingPanel) {
+    let start = Instant::now();
+    while !panel.poll() {
+        assert!(
+            start.elapsed() < Duration::from_mins(5),
+            "training did not end"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn the_open_take_trains_into_a_model_with_its_curves() {
+    let path = sample_copy("api");
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let doc = app.doc.as_ref().expect("sample take");
+    let settings = TrainSettings::default();
+    let config = TrainConfig {
+        epochs: 2,
+        ..TrainConfig::quick()
+    };
+    let out = path.with_extension("model.safetensors");
+    let mut panel = TrainingPanel::default();
+    panel
+        .start(
+            TrainInput::from_document(doc, &settings),
+            config,
+            out.clone(),
+            || {},
+        )
+        .unwrap();
+    assert!(panel.running());
+    wait(&mut panel);
+    let finished = panel.outcome.clone().unwrap().expect("training succeeded");
+    assert_eq!(finished.path, out);
+    assert_eq!(finished.epochs, 2);
+    assert!(!finished.stopped);
+    let (train, validation) = panel.rows.expect("rows reported");
+    println!("{train} training rows, {validation} validation rows");
+    assert!(train > 1000 && validation > 100, "{train} {validation}");
+    assert_eq!(panel.epochs.len(), 2);
+    for e in &panel.epochs {
+        assert!(e.train.is_finite() && e.validation.is_some_and(f64::is_finite));
+        // Mean softmax activations of 4 experts: each in [0, 1], together 1.
+        assert_eq!(e.experts.len(), 4);
+        let sum: f64 = e.experts.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{:?}", e.experts);
+    }
+    // The second epoch learns something.
+    assert!(panel.epochs[1].train < panel.epochs[0].train);
+    let model = Model::load(&out).expect("the model file loads");
+    assert_eq!(model.header.epochs, 2);
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// Runs frames until training ends, as the window would while the user waits.
+fn run_until_done(h: &mut Harness<'_, RingsideApp>) {
+    let start = Instant::now();
+    while h.state().training.running() {
+        assert!(
+            start.elapsed() < Duration::from_mins(5),
+            "training did not end"
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(2);
+}
+
+fn model_epochs(path: &Path) -> usize {
+    Model::load(path).expect("model loads").header.epochs
+}
+
+#[test]
+fn the_train_tab_starts_shows_progress_and_stops() {
+    let path = sample_copy("tab");
+    let persisted = Persisted {
+        tab: Tab::Train,
+        ..Persisted::default()
+    };
+    let app = RingsideApp::new(persisted, Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 1000.0]);
+    h.run_steps(2);
+    h.get_by_role_and_label(Role::Slider, "epochs")
+        .set_value_accesskit(1.0);
+    h.run_steps(2);
+    assert_eq!(h.state().persisted.train.epochs, 1);
+    h.get_by_label("Start training").click();
+    h.run_steps(1);
+    assert!(h.state().training.running());
+    run_until_done(&mut h);
+    let out = path.with_extension("model.safetensors");
+    let outcome = h.state().training.outcome.clone().unwrap().unwrap();
+    assert_eq!(outcome.path, out);
+    assert_eq!(model_epochs(&out), 1);
+    assert!(
+        h.query_by_label_contains("Done: wrote").is_some(),
+        "the tab says where the model went"
+    );
+    assert!(h.query_by_label_contains("epoch 1: train").is_some());
+
+    // A long run stopped at once still leaves a usable model.
+    h.get_by_role_and_label(Role::Slider, "epochs")
+        .set_value_accesskit(200.0);
+    h.run_steps(2);
+    h.get_by_label("Start training").click();
+    h.run_steps(2);
+    assert!(h.state().training.running());
+    h.get_by_label("Stop (keeps the model so far)").click();
+    run_until_done(&mut h);
+    let outcome = h.state().training.outcome.clone().unwrap().unwrap();
+    assert!(outcome.stopped);
+    assert!(model_epochs(&out) < 200);
+    assert!(h.query_by_label_contains("the model so far").is_some());
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
