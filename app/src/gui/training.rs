@@ -379,6 +379,12 @@ impl TrainingPanel {
                 }),
                 Ok(Message::Event(Event::Checkpoint(_))) => {}
                 Ok(Message::Done(result)) => {
+                    // Batch messages are thinned out: a finished run shows its last batch.
+                    if let (Ok(f), Some((_, _, batches, loss))) = (&result, self.batch)
+                        && !f.stopped
+                    {
+                        self.batch = Some((f.epochs.saturating_sub(1), batches - 1, batches, loss));
+                    }
                     self.outcome = Some(result);
                     self.job = None;
                     return true;
@@ -658,7 +664,7 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
     if experts == 0 {
         return;
     }
-    ui.label("Expert activation on the probe rows (mean alpha)");
+    ui.label("Mean expert activation on the probe rows, latest epoch");
     let latest = panel
         .epochs
         .last()
@@ -675,6 +681,7 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
         .show(ui, |plot| {
             plot.bar_chart(BarChart::new("latest epoch", bars));
         });
+    ui.label("Mean activation per expert over epochs");
     Plot::new("expert_history")
         .height(120.0)
         .legend(Legend::default())
