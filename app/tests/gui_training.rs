@@ -54,7 +54,10 @@ fn the_open_take_trains_into_a_model_with_its_curves() {
     assert_eq!(finished.path, out);
     assert_eq!(finished.epochs, 2);
     assert!(!finished.stopped);
-    assert!((panel.progress().0 - 1.0).abs() < 1e-6, "a finished run shows 100 %");
+    assert!(
+        (panel.progress().0 - 1.0).abs() < 1e-6,
+        "a finished run shows 100 %"
+    );
     let (train, validation) = panel.rows.expect("rows reported");
     println!("{train} training rows, {validation} validation rows");
     assert!(train > 1000 && validation > 100, "{train} {validation}");

@@ -19,6 +19,18 @@ pub trait FrameSource {
     fn punch(&self, f: usize, hand: usize) -> (f32, Vec3);
     /// Contact of foot effector `e` (heel L, toe L, heel R, toe R) at `f`.
     fn contact(&self, f: usize, e: usize) -> bool;
+    /// World velocity of feature joint `j` at `f`: a central difference of positions, unless
+    /// the source knows it otherwise (the live controller keeps the network's own).
+    fn joint_velocity(&self, f: usize, j: usize) -> Vec3 {
+        let dt = self.frame_time_s() as f32;
+        (self.joint_position(f + 1, j) - self.joint_position(f - 1, j)) / (2.0 * dt)
+    }
+    /// World velocity of the local frame's origin at `f` (a central difference unless the
+    /// source knows it otherwise).
+    fn root_velocity(&self, f: usize) -> Vec3 {
+        let dt = self.frame_time_s() as f32;
+        (self.local(f + 1).origin - self.local(f - 1).origin) / (2.0 * dt)
+    }
 }
 
 /// Which joints of the feature joint set play the hand and foot roles.
@@ -273,16 +285,6 @@ impl FeatureLayout {
     }
 }
 
-fn velocity(src: &dyn FrameSource, f: usize, j: usize) -> Vec3 {
-    let dt = src.frame_time_s() as f32;
-    (src.joint_position(f + 1, j) - src.joint_position(f - 1, j)) / (2.0 * dt)
-}
-
-fn root_velocity(src: &dyn FrameSource, f: usize) -> Vec3 {
-    let dt = src.frame_time_s() as f32;
-    (src.local(f + 1).origin - src.local(f - 1).origin) / (2.0 * dt)
-}
-
 /// Trajectory values of frame `f` at `offsets`, in `f`'s local frame.
 fn trajectory(
     src: &dyn FrameSource,
@@ -298,7 +300,7 @@ fn trajectory(
         out.extend([p.x, p.z]);
     }
     for &o in offsets {
-        let v = lf.vector_to_local(root_velocity(src, at(o)));
+        let v = lf.vector_to_local(src.root_velocity(at(o)));
         out.extend([v.x, v.z]);
     }
     for &o in offsets {
@@ -315,7 +317,10 @@ fn trajectory(
     }
     for &hand in &layout.effectors.hands {
         for &o in offsets {
-            out.extend(lf.vector_to_local(velocity(src, at(o), hand)).to_array());
+            out.extend(
+                lf.vector_to_local(src.joint_velocity(at(o), hand))
+                    .to_array(),
+            );
         }
     }
 }
@@ -344,7 +349,7 @@ fn joints(
         out.extend(lf.point_to_local(src.joint_position(f, j)).to_array());
     }
     for j in 0..n {
-        out.extend(lf.vector_to_local(velocity(src, f, j)).to_array());
+        out.extend(lf.vector_to_local(src.joint_velocity(f, j)).to_array());
     }
 }
 
@@ -401,7 +406,8 @@ impl RowBuilder {
     }
 
     /// Writes the rows of frame `f` (which needs `layout.reach()` frames either side) into
-    /// `x`, `g` and `y` (each cleared first). The one builder for training and the controller.
+    /// `x`, `g` and `y` (each cleared first). Training uses this; its inputs come from
+    /// [`Self::build_input`], which the live controller calls.
     pub fn build(
         &self,
         src: &dyn FrameSource,
@@ -410,6 +416,27 @@ impl RowBuilder {
         g: &mut Vec<f32>,
         y: &mut Vec<f32>,
     ) {
+        self.build_input(src, f, x, g);
+        let layout = &self.layout;
+        let lf = src.local(f);
+        y.clear();
+        let next = src.local(f + 1);
+        trajectory(src, layout, f + 1, &self.future, y);
+        actions(src, &lf, f, y);
+        let step = lf.point_to_local(next.origin);
+        let dyaw = (next.yaw - lf.yaw + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU)
+            - std::f32::consts::PI;
+        y.extend([step.x, step.z, dyaw]);
+        for e in 0..4 {
+            y.push(if src.contact(f, e) { 1.0 } else { 0.0 });
+        }
+        joints(src, layout, &lf, f, y);
+    }
+
+    /// Writes the inputs `x` and `g` of frame `f` (each cleared first): the trajectory
+    /// window around `f` (past samples and the present and future ones), and the actions,
+    /// joints and effectors of `f - 1`. The one input builder of training and the controller.
+    pub fn build_input(&self, src: &dyn FrameSource, f: usize, x: &mut Vec<f32>, g: &mut Vec<f32>) {
         let layout = &self.layout;
         let lf = src.local(f);
         x.clear();
@@ -420,12 +447,12 @@ impl RowBuilder {
         let mut k = 0;
         for &h in &layout.effectors.hands {
             effectors[k..k + 3]
-                .copy_from_slice(&lf.vector_to_local(velocity(src, f - 1, h)).to_array());
+                .copy_from_slice(&lf.vector_to_local(src.joint_velocity(f - 1, h)).to_array());
             k += 3;
         }
         for &e in &layout.effectors.feet {
             effectors[k..k + 3]
-                .copy_from_slice(&lf.vector_to_local(velocity(src, f - 1, e)).to_array());
+                .copy_from_slice(&lf.vector_to_local(src.joint_velocity(f - 1, e)).to_array());
             k += 3;
         }
         for &e in &layout.effectors.feet {
@@ -439,17 +466,5 @@ impl RowBuilder {
                 .iter()
                 .map(|&(input, i)| if input { x[i] } else { effectors[i] }),
         );
-        y.clear();
-        let next = src.local(f + 1);
-        trajectory(src, layout, f + 1, &self.future, y);
-        actions(src, &lf, f, y);
-        let step = lf.point_to_local(next.origin);
-        let dyaw = (next.yaw - lf.yaw + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU)
-            - std::f32::consts::PI;
-        y.extend([step.x, step.z, dyaw]);
-        for e in 0..4 {
-            y.push(if src.contact(f, e) { 1.0 } else { 0.0 });
-        }
-        joints(src, layout, &lf, f, y);
     }
 }

@@ -8,9 +8,12 @@
 //! are consumed as they are made and the updated weights left packed for the next forward);
 //! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
 //! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
-//! one frame without allocating, on one core or several). The large training products run
-//! on [`gemm`]'s kernels. This crate never depends on egui.
+//! one frame without allocating, on one core or several); [`controller::Controller`] wraps
+//! it into the live boxing controller (inputs from the same row builder as training, the
+//! user's stepping and punch requests blended in, the prediction fed back). The large
+//! training products run on [`gemm`]'s kernels. This crate never depends on egui.
 
+pub mod controller;
 pub mod gemm;
 pub mod model;
 pub mod network;

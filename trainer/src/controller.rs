@@ -1,0 +1,467 @@
+//! The live boxing controller (DESIGN.md section 5): each frame it builds the network's
+//! inputs from its own recent history and predicted future (with the user's stepping and
+//! punch requests blended in), runs the trained model, applies the predicted root update
+//! and feeds the predicted pose back.
+//!
+//! Inputs come from [`RowBuilder::build_input`], the builder the training rows came from;
+//! [`ControllerState`] is the [`FrameSource`] it reads. A controller starts from a frame of
+//! a recorded take ([`ControllerState::from_recording`]).
+
+use std::collections::VecDeque;
+
+use glam::Vec3;
+use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
+use ringside_core::local_frame::{LocalFrame, yaw_of};
+
+use crate::model::Model;
+use crate::predictor::Predictor;
+
+/// One past frame as the controller remembers it (world space).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PastFrame {
+    /// Character-local frame.
+    pub local: LocalFrame,
+    /// Velocity of the local frame's origin.
+    pub root_velocity: Vec3,
+    /// Feature joint positions.
+    pub positions: Vec<Vec3>,
+    /// Feature joint velocities.
+    pub velocities: Vec<Vec3>,
+    /// Punch label and world target per hand.
+    pub punch: [(f32, Vec3); 2],
+    /// Foot contacts (heel L, toe L, heel R, toe R).
+    pub contacts: [bool; 4],
+}
+
+/// One trajectory sample at or after the current frame (world space).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FutureSample {
+    /// Root position on the floor.
+    pub root: Vec3,
+    /// Root velocity.
+    pub root_velocity: Vec3,
+    /// Facing direction (horizontal, unit).
+    pub facing: Vec3,
+    /// Wrist positions (left, right).
+    pub wrists: [Vec3; 2],
+    /// Wrist velocities.
+    pub wrist_velocities: [Vec3; 2],
+}
+
+/// The controller's memory at frame `frame` (the one about to be predicted): the past
+/// frames up to `frame - 1`, the local frame of `frame`, and the trajectory samples at
+/// offsets `0, fs, 2 fs, ...` from it. As a [`FrameSource`] it answers exactly what the
+/// input builder reads.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerState {
+    /// The frame about to be predicted.
+    pub frame: usize,
+    /// Seconds per frame.
+    pub frame_time_s: f64,
+    /// Sample step `fs`.
+    pub step_frames: usize,
+    /// Past frames, oldest first; the last is `frame - 1`.
+    pub past: VecDeque<PastFrame>,
+    /// Local frame of `frame`.
+    pub current: LocalFrame,
+    /// Trajectory samples at offsets `0, fs, 2 fs, ...` from `frame`.
+    pub future: Vec<FutureSample>,
+}
+
+impl ControllerState {
+    /// How many past frames the inputs read (`frame - 1` back to the oldest past sample).
+    #[must_use]
+    pub fn history_len(layout: &FeatureLayout) -> usize {
+        let k = layout.window_frames / layout.step_frames * layout.step_frames;
+        k.max(1)
+    }
+
+    /// The state at frame `f` of a recorded source (which needs `layout.reach()` frames
+    /// either side of `f`): what a controller starting there remembers and expects.
+    #[must_use]
+    pub fn from_recording(src: &dyn FrameSource, layout: &FeatureLayout, f: usize) -> Self {
+        let joints = layout.joint_names.len();
+        let past = (f - Self::history_len(layout)..f)
+            .map(|i| PastFrame {
+                local: src.local(i),
+                root_velocity: src.root_velocity(i),
+                positions: (0..joints).map(|j| src.joint_position(i, j)).collect(),
+                velocities: (0..joints).map(|j| src.joint_velocity(i, j)).collect(),
+                punch: [src.punch(i, 0), src.punch(i, 1)],
+                contacts: [0, 1, 2, 3].map(|e| src.contact(i, e)),
+            })
+            .collect();
+        let hands = layout.effectors.hands;
+        let future = layout
+            .future_offsets()
+            .iter()
+            .map(|&o| {
+                let i = f + o.unsigned_abs();
+                FutureSample {
+                    root: src.local(i).origin,
+                    root_velocity: src.root_velocity(i),
+                    facing: src.local(i).facing(),
+                    wrists: hands.map(|h| src.joint_position(i, h)),
+                    wrist_velocities: hands.map(|h| src.joint_velocity(i, h)),
+                }
+            })
+            .collect();
+        Self {
+            frame: f,
+            frame_time_s: src.frame_time_s(),
+            step_frames: layout.step_frames,
+            past,
+            current: src.local(f),
+            future,
+        }
+    }
+
+    /// The network inputs `x` and `g` of the frame about to be predicted, as the controller
+    /// builds them (before normalization).
+    pub fn inputs(&self, builder: &RowBuilder, x: &mut Vec<f32>, g: &mut Vec<f32>) {
+        let source = StateSource {
+            state: self,
+            hands: builder.layout.effectors.hands,
+        };
+        builder.build_input(&source, self.frame, x, g);
+    }
+
+    fn past_frame(&self, f: usize) -> &PastFrame {
+        let back = self.frame - f;
+        assert!(
+            (1..=self.past.len()).contains(&back),
+            "frame {f} is not remembered at frame {}",
+            self.frame
+        );
+        &self.past[self.past.len() - back]
+    }
+
+    fn sample(&self, f: usize) -> &FutureSample {
+        let ahead = f - self.frame;
+        assert!(
+            ahead.is_multiple_of(self.step_frames) && ahead / self.step_frames < self.future.len(),
+            "frame {f} is not a trajectory sample at frame {}",
+            self.frame
+        );
+        &self.future[ahead / self.step_frames]
+    }
+}
+
+/// Which hand feature joint `j` is (only wrists have a future).
+fn hand_of(j: usize, hands: [usize; 2]) -> usize {
+    hands
+        .iter()
+        .position(|&h| h == j)
+        .unwrap_or_else(|| panic!("joint {j} is not a hand: only wrists have a future"))
+}
+
+/// A [`ControllerState`] read through the layout (which joints are the hands).
+struct StateSource<'a> {
+    state: &'a ControllerState,
+    hands: [usize; 2],
+}
+
+impl FrameSource for StateSource<'_> {
+    fn frame_time_s(&self) -> f64 {
+        self.state.frame_time_s
+    }
+    fn local(&self, f: usize) -> LocalFrame {
+        let s = self.state;
+        match f.cmp(&s.frame) {
+            std::cmp::Ordering::Less => s.past_frame(f).local,
+            std::cmp::Ordering::Equal => s.current,
+            std::cmp::Ordering::Greater => {
+                let sample = s.sample(f);
+                LocalFrame {
+                    origin: sample.root,
+                    yaw: yaw_of(sample.facing),
+                }
+            }
+        }
+    }
+    fn joint_position(&self, f: usize, j: usize) -> Vec3 {
+        let s = self.state;
+        if f < s.frame {
+            s.past_frame(f).positions[j]
+        } else {
+            s.sample(f).wrists[hand_of(j, self.hands)]
+        }
+    }
+    fn punch(&self, f: usize, hand: usize) -> (f32, Vec3) {
+        self.state.past_frame(f).punch[hand]
+    }
+    fn contact(&self, f: usize, e: usize) -> bool {
+        self.state.past_frame(f).contacts[e]
+    }
+    fn joint_velocity(&self, f: usize, j: usize) -> Vec3 {
+        let s = self.state;
+        if f < s.frame {
+            s.past_frame(f).velocities[j]
+        } else {
+            s.sample(f).wrist_velocities[hand_of(j, self.hands)]
+        }
+    }
+    fn root_velocity(&self, f: usize) -> Vec3 {
+        let s = self.state;
+        if f < s.frame {
+            s.past_frame(f).root_velocity
+        } else {
+            s.sample(f).root_velocity
+        }
+    }
+}
+
+/// How the user's requests are blended in (DESIGN.md section 5).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControlSettings {
+    /// Exponent of the stepping blend `s_i = (i / K)^tau` over the future samples (the far
+    /// future follows the request, the present the network) (0.5: the near future follows
+    /// too, which a lightly trained model needs to step at all).
+    pub tau: f32,
+    /// How strongly a punch pulls the future wrist samples towards its target (0.5).
+    pub punch_strength: f32,
+    /// Frames after which a punch ends even when the target was not reached (45).
+    pub punch_frames: usize,
+}
+
+impl Default for ControlSettings {
+    fn default() -> Self {
+        Self {
+            tau: 0.5,
+            punch_strength: 0.5,
+            punch_frames: 45,
+        }
+    }
+}
+
+/// What the user asks for this frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ControlInput {
+    /// Wanted root velocity, world, m/s (horizontal; zero stands still).
+    pub velocity: Vec3,
+    /// A new punch: hand (0 left, 1 right) and world target. Refused while that hand's
+    /// punch is still running.
+    pub punch: Option<(usize, Vec3)>,
+}
+
+/// A punch in progress.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ActivePunch {
+    target: Vec3,
+    frames: usize,
+    closest: f32,
+}
+
+/// The live controller.
+pub struct Controller<'m> {
+    model: &'m Model,
+    predictor: Predictor<'m>,
+    builder: RowBuilder,
+    /// The memory the next frame is built from.
+    pub state: ControllerState,
+    /// Blending settings.
+    pub settings: ControlSettings,
+    punches: [Option<ActivePunch>; 2],
+    x: Vec<f32>,
+    g: Vec<f32>,
+    y: Vec<f32>,
+    /// Gating activations of the last frame (one per expert).
+    pub alpha: Vec<f32>,
+}
+
+impl<'m> Controller<'m> {
+    /// A controller for `model` starting from `state` (see
+    /// [`ControllerState::from_recording`]); `threads` cores run the network.
+    pub fn new(model: &'m Model, state: ControllerState, threads: usize) -> Result<Self, String> {
+        let layout = model.header.dataset.layout.clone();
+        let builder = RowBuilder::new(layout);
+        let (dx, dg, dy) = builder.dims();
+        let dims = model.network.dims;
+        if (dx, dg, dy) != (dims.x, dims.g, dims.y) {
+            return Err(format!(
+                "the model's network ({} x, {} g, {} y) does not match its feature layout ({dx}, {dg}, {dy})",
+                dims.x, dims.g, dims.y
+            ));
+        }
+        let joints = builder.layout.joint_names.len();
+        if state.past.len() < ControllerState::history_len(&builder.layout)
+            || state.past.iter().any(|p| p.positions.len() != joints)
+            || state.future.len() != builder.layout.future_offsets().len()
+        {
+            return Err("the start state does not fit the model's feature layout".to_owned());
+        }
+        Ok(Self {
+            model,
+            predictor: model.predictor_on(threads),
+            builder,
+            state,
+            settings: ControlSettings::default(),
+            punches: [None, None],
+            x: Vec::with_capacity(dx),
+            g: Vec::with_capacity(dg),
+            y: vec![0.0; dy],
+            alpha: vec![0.0; dims.experts],
+        })
+    }
+
+    /// The feature layout the model reads.
+    #[must_use]
+    pub fn layout(&self) -> &FeatureLayout {
+        &self.builder.layout
+    }
+
+    /// True while `hand`'s punch runs.
+    #[must_use]
+    pub fn punching(&self, hand: usize) -> bool {
+        self.punches[hand].is_some()
+    }
+
+    /// The last predicted frame (world joint positions, contacts, punch labels).
+    #[must_use]
+    pub fn pose(&self) -> &PastFrame {
+        self.state
+            .past
+            .back()
+            .expect("the controller keeps its history")
+    }
+
+    /// Predicts the next frame.
+    pub fn step(&mut self, input: &ControlInput) {
+        self.apply_input(input);
+        self.state.inputs(&self.builder, &mut self.x, &mut self.g);
+        let h = &self.model.header.dataset;
+        normalize(&mut self.x, &h.x_norm.mean, &h.x_norm.std);
+        normalize(&mut self.g, &h.g_norm.mean, &h.g_norm.std);
+        self.predictor
+            .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
+        for ((v, m), s) in self.y.iter_mut().zip(&h.y_norm.mean).zip(&h.y_norm.std) {
+            *v = *v * s + m;
+        }
+        self.feed_back();
+        self.track_punches();
+    }
+
+    /// Blends the stepping request into the future root samples and starts, pulls and
+    /// labels punches.
+    fn apply_input(&mut self, input: &ControlInput) {
+        if let Some((hand, target)) = input.punch
+            && hand < 2
+            && self.punches[hand].is_none()
+        {
+            self.punches[hand] = Some(ActivePunch {
+                target,
+                frames: 0,
+                closest: f32::INFINITY,
+            });
+        }
+        let s = &mut self.state;
+        let samples = s.future.len();
+        let k = (samples - 1).max(1) as f32;
+        let sample_time = (s.step_frames as f64 * s.frame_time_s) as f32;
+        let wanted = Vec3::new(input.velocity.x, 0.0, input.velocity.z);
+        let mut previous_old = s.future[0].root;
+        for i in 1..samples {
+            let blend = (i as f32 / k).powf(self.settings.tau);
+            let old = s.future[i].root;
+            let step = (old - previous_old) * (1.0 - blend) + wanted * (sample_time * blend);
+            previous_old = old;
+            s.future[i].root = s.future[i - 1].root + step;
+            s.future[i].root_velocity = s.future[i].root_velocity * (1.0 - blend) + wanted * blend;
+        }
+        let last = s.past.len() - 1;
+        for (hand, punch) in self.punches.iter().enumerate() {
+            let Some(p) = punch else { continue };
+            for (i, sample) in s.future.iter_mut().enumerate().skip(1) {
+                let pull = (self.settings.punch_strength * i as f32 / k).min(1.0);
+                sample.wrists[hand] += (p.target - sample.wrists[hand]) * pull;
+            }
+            s.past[last].punch[hand] = (1.0, p.target);
+        }
+    }
+
+    /// Turns the prediction into the next frame of history and the next future.
+    fn feed_back(&mut self) {
+        let layout = &self.builder.layout;
+        let samples = layout.future_offsets().len();
+        let joints = layout.joint_names.len();
+        let lf = self.state.current;
+        let mut at = 0;
+        let mut take = |n: usize| {
+            let part = &self.y[at..at + n];
+            at += n;
+            part
+        };
+        let point = |p: &[f32]| lf.point_to_world(Vec3::new(p[0], p[1], p[2]));
+        let vector = |v: &[f32]| lf.rotation() * Vec3::new(v[0], v[1], v[2]);
+        let flat = |p: &[f32]| Vec3::new(p[0], 0.0, p[1]);
+        let roots = take(2 * samples).to_vec();
+        let root_velocities = take(2 * samples).to_vec();
+        let facings = take(2 * samples).to_vec();
+        let wrists = take(6 * samples).to_vec();
+        let wrist_velocities = take(6 * samples).to_vec();
+        let labels = take(2).to_vec();
+        let targets = take(6).to_vec();
+        let update = take(3).to_vec();
+        let contacts = take(4).to_vec();
+        let positions = take(3 * joints).to_vec();
+        let velocities = take(3 * joints).to_vec();
+        debug_assert_eq!(at, self.y.len());
+        let future = (0..samples)
+            .map(|i| {
+                let facing = vector(&[facings[2 * i], 0.0, facings[2 * i + 1]]);
+                FutureSample {
+                    root: lf.point_to_world(flat(&roots[2 * i..])),
+                    root_velocity: vector(&[
+                        root_velocities[2 * i],
+                        0.0,
+                        root_velocities[2 * i + 1],
+                    ]),
+                    facing: Vec3::new(facing.x, 0.0, facing.z).normalize_or(lf.facing()),
+                    wrists: [0, 1].map(|h| point(&wrists[3 * (h * samples + i)..])),
+                    wrist_velocities: [0, 1]
+                        .map(|h| vector(&wrist_velocities[3 * (h * samples + i)..])),
+                }
+            })
+            .collect();
+        let frame = PastFrame {
+            local: lf,
+            root_velocity: self.state.future[0].root_velocity,
+            positions: (0..joints).map(|j| point(&positions[3 * j..])).collect(),
+            velocities: (0..joints).map(|j| vector(&velocities[3 * j..])).collect(),
+            punch: [0, 1].map(|h| (labels[h].clamp(0.0, 1.0), point(&targets[3 * h..]))),
+            contacts: [0, 1, 2, 3].map(|e| contacts[e] > 0.5),
+        };
+        let next = LocalFrame {
+            origin: lf.point_to_world(Vec3::new(update[0], 0.0, update[1])),
+            yaw: lf.yaw + update[2],
+        };
+        let s = &mut self.state;
+        s.past.push_back(frame);
+        s.past.pop_front();
+        s.future = future;
+        s.current = next;
+        s.frame += 1;
+    }
+
+    /// Ends punches whose wrist has passed its closest approach or whose time is up.
+    fn track_punches(&mut self) {
+        let hands = self.builder.layout.effectors.hands;
+        let pose = self.state.past.back().expect("history");
+        for (hand, punch) in self.punches.iter_mut().enumerate() {
+            let Some(p) = punch else { continue };
+            let distance = (pose.positions[hands[hand]] - p.target).length();
+            p.frames += 1;
+            let passed = distance > p.closest + 0.02;
+            p.closest = p.closest.min(distance);
+            if passed || p.frames >= self.settings.punch_frames {
+                *punch = None;
+            }
+        }
+    }
+}
+
+fn normalize(v: &mut [f32], mean: &[f32], std: &[f32]) {
+    for ((v, m), s) in v.iter_mut().zip(mean).zip(std) {
+        *v = (*v - m) / s;
+    }
+}
