@@ -222,6 +222,9 @@ pub struct ControlSettings {
     pub punch_strength: f32,
     /// Frames after which a punch ends even when the target was not reached (45).
     pub punch_frames: usize,
+    /// Frames a punch runs at least before its wrist turning back ends it (10: a punch
+    /// takes about 27 frames in the thesis' data, its extension about half).
+    pub min_punch_frames: usize,
 }
 
 impl Default for ControlSettings {
@@ -230,6 +233,7 @@ impl Default for ControlSettings {
             tau: 0.5,
             punch_strength: 0.5,
             punch_frames: 45,
+            min_punch_frames: 10,
         }
     }
 }
@@ -255,6 +259,9 @@ struct ActivePunch {
 /// The live controller.
 pub struct Controller<'m> {
     model: &'m Model,
+    /// Parent and length of every bone (from the start pose): predicted poses are put back
+    /// on the skeleton, so errors cannot stretch it frame after frame.
+    bones: Vec<Option<(usize, f32)>>,
     predictor: Predictor<'m>,
     builder: RowBuilder,
     /// The memory the next frame is built from.
@@ -271,8 +278,14 @@ pub struct Controller<'m> {
 
 impl<'m> Controller<'m> {
     /// A controller for `model` starting from `state` (see
-    /// [`ControllerState::from_recording`]); `threads` cores run the network.
-    pub fn new(model: &'m Model, state: ControllerState, threads: usize) -> Result<Self, String> {
+    /// [`ControllerState::from_recording`]) on a skeleton whose joint `j` hangs from
+    /// `parents[j]` (parents before children); `threads` cores run the network.
+    pub fn new(
+        model: &'m Model,
+        state: ControllerState,
+        parents: &[Option<usize>],
+        threads: usize,
+    ) -> Result<Self, String> {
         let layout = model.header.dataset.layout.clone();
         let builder = RowBuilder::new(layout);
         let (dx, dg, dy) = builder.dims();
@@ -290,7 +303,25 @@ impl<'m> Controller<'m> {
         {
             return Err("the start state does not fit the model's feature layout".to_owned());
         }
+        if parents.len() != joints
+            || parents
+                .iter()
+                .enumerate()
+                .any(|(j, p)| p.is_some_and(|p| p >= j))
+        {
+            return Err(format!(
+                "the skeleton ({} joints, parents listed before children) does not fit the model's {joints} feature joints",
+                parents.len()
+            ));
+        }
+        let pose = &state.past[state.past.len() - 1].positions;
+        let bones = parents
+            .iter()
+            .enumerate()
+            .map(|(j, p)| p.map(|p| (p, (pose[j] - pose[p]).length())))
+            .collect();
         Ok(Self {
+            bones,
             model,
             predictor: model.predictor_on(threads),
             builder,
@@ -314,6 +345,12 @@ impl<'m> Controller<'m> {
     #[must_use]
     pub fn punching(&self, hand: usize) -> bool {
         self.punches[hand].is_some()
+    }
+
+    /// The world target of `hand`'s punch under way.
+    #[must_use]
+    pub fn punch_target(&self, hand: usize) -> Option<Vec3> {
+        self.punches[hand].map(|p| p.target)
     }
 
     /// The last predicted frame (world joint positions, contacts, punch labels).
@@ -355,26 +392,17 @@ impl<'m> Controller<'m> {
             });
         }
         let s = &mut self.state;
-        let samples = s.future.len();
-        let k = (samples - 1).max(1) as f32;
         let sample_time = (s.step_frames as f64 * s.frame_time_s) as f32;
-        let wanted = Vec3::new(input.velocity.x, 0.0, input.velocity.z);
-        let mut previous_old = s.future[0].root;
-        for i in 1..samples {
-            let blend = (i as f32 / k).powf(self.settings.tau);
-            let old = s.future[i].root;
-            let step = (old - previous_old) * (1.0 - blend) + wanted * (sample_time * blend);
-            previous_old = old;
-            s.future[i].root = s.future[i - 1].root + step;
-            s.future[i].root_velocity = s.future[i].root_velocity * (1.0 - blend) + wanted * blend;
-        }
+        blend_steps(
+            &mut s.future,
+            input.velocity,
+            sample_time,
+            self.settings.tau,
+        );
         let last = s.past.len() - 1;
         for (hand, punch) in self.punches.iter().enumerate() {
             let Some(p) = punch else { continue };
-            for (i, sample) in s.future.iter_mut().enumerate().skip(1) {
-                let pull = (self.settings.punch_strength * i as f32 / k).min(1.0);
-                sample.wrists[hand] += (p.target - sample.wrists[hand]) * pull;
-            }
+            pull_wrist(&mut s.future, hand, p.target, self.settings.punch_strength);
             s.past[last].punch[hand] = (1.0, p.target);
         }
     }
@@ -391,49 +419,60 @@ impl<'m> Controller<'m> {
             at += n;
             part
         };
-        let point = |p: &[f32]| lf.point_to_world(Vec3::new(p[0], p[1], p[2]));
-        let vector = |v: &[f32]| lf.rotation() * Vec3::new(v[0], v[1], v[2]);
-        let flat = |p: &[f32]| Vec3::new(p[0], 0.0, p[1]);
+        let point =
+            |frame: LocalFrame, p: &[f32]| frame.point_to_world(Vec3::new(p[0], p[1], p[2]));
+        let vector = |frame: LocalFrame, v: &[f32]| frame.rotation() * Vec3::new(v[0], v[1], v[2]);
+        let flat = |p: &[f32]| [p[0], 0.0, p[1]];
         let roots = take(2 * samples).to_vec();
         let root_velocities = take(2 * samples).to_vec();
         let facings = take(2 * samples).to_vec();
         let wrists = take(6 * samples).to_vec();
         let wrist_velocities = take(6 * samples).to_vec();
-        let labels = take(2).to_vec();
-        let targets = take(6).to_vec();
+        let _labels_and_targets = take(8);
         let update = take(3).to_vec();
         let contacts = take(4).to_vec();
         let positions = take(3 * joints).to_vec();
         let velocities = take(3 * joints).to_vec();
         debug_assert_eq!(at, self.y.len());
-        let future = (0..samples)
-            .map(|i| {
-                let facing = vector(&[facings[2 * i], 0.0, facings[2 * i + 1]]);
-                FutureSample {
-                    root: lf.point_to_world(flat(&roots[2 * i..])),
-                    root_velocity: vector(&[
-                        root_velocities[2 * i],
-                        0.0,
-                        root_velocities[2 * i + 1],
-                    ]),
-                    facing: Vec3::new(facing.x, 0.0, facing.z).normalize_or(lf.facing()),
-                    wrists: [0, 1].map(|h| point(&wrists[3 * (h * samples + i)..])),
-                    wrist_velocities: [0, 1]
-                        .map(|h| vector(&wrist_velocities[3 * (h * samples + i)..])),
-                }
-            })
-            .collect();
-        let frame = PastFrame {
-            local: lf,
-            root_velocity: self.state.future[0].root_velocity,
-            positions: (0..joints).map(|j| point(&positions[3 * j..])).collect(),
-            velocities: (0..joints).map(|j| vector(&velocities[3 * j..])).collect(),
-            punch: [0, 1].map(|h| (labels[h].clamp(0.0, 1.0), point(&targets[3 * h..]))),
-            contacts: [0, 1, 2, 3].map(|e| contacts[e] > 0.5),
-        };
+        // The root update and the pose are in this frame's local frame; the next frame's
+        // trajectory is in the next frame's (as the row builder wrote them).
         let next = LocalFrame {
             origin: lf.point_to_world(Vec3::new(update[0], 0.0, update[1])),
             yaw: lf.yaw + update[2],
+        };
+        let future = (0..samples)
+            .map(|i| {
+                let facing = vector(next, &flat(&facings[2 * i..]));
+                FutureSample {
+                    root: point(next, &flat(&roots[2 * i..])),
+                    root_velocity: vector(next, &flat(&root_velocities[2 * i..])),
+                    facing: Vec3::new(facing.x, 0.0, facing.z).normalize_or(next.facing()),
+                    wrists: [0, 1].map(|h| point(next, &wrists[3 * (h * samples + i)..])),
+                    wrist_velocities: [0, 1]
+                        .map(|h| vector(next, &wrist_velocities[3 * (h * samples + i)..])),
+                }
+            })
+            .collect();
+        let mut pose: Vec<Vec3> = (0..joints)
+            .map(|j| point(lf, &positions[3 * j..]))
+            .collect();
+        for (j, bone) in self.bones.iter().enumerate() {
+            if let Some((parent, length)) = *bone {
+                let dir = (pose[j] - pose[parent]).normalize_or(Vec3::Y);
+                pose[j] = pose[parent] + dir * length;
+            }
+        }
+        let frame = PastFrame {
+            local: lf,
+            root_velocity: self.state.future[0].root_velocity,
+            positions: pose,
+            velocities: (0..joints)
+                .map(|j| vector(lf, &velocities[3 * j..]))
+                .collect(),
+            // The user raises punch labels (see `apply_input`); the network's own guesses
+            // are not fed back, so it never starts a punch by itself.
+            punch: [(0.0, Vec3::ZERO); 2],
+            contacts: [0, 1, 2, 3].map(|e| contacts[e] > 0.5),
         };
         let s = &mut self.state;
         s.past.push_back(frame);
@@ -443,7 +482,8 @@ impl<'m> Controller<'m> {
         s.frame += 1;
     }
 
-    /// Ends punches whose wrist has passed its closest approach or whose time is up.
+    /// Ends punches whose wrist has passed its closest approach (by 2 cm, after the least
+    /// running time) or whose time is up.
     fn track_punches(&mut self) {
         let hands = self.builder.layout.effectors.hands;
         let pose = self.state.past.back().expect("history");
@@ -451,7 +491,7 @@ impl<'m> Controller<'m> {
             let Some(p) = punch else { continue };
             let distance = (pose.positions[hands[hand]] - p.target).length();
             p.frames += 1;
-            let passed = distance > p.closest + 0.02;
+            let passed = p.frames >= self.settings.min_punch_frames && distance > p.closest + 0.02;
             p.closest = p.closest.min(distance);
             if passed || p.frames >= self.settings.punch_frames {
                 *punch = None;
@@ -460,8 +500,93 @@ impl<'m> Controller<'m> {
     }
 }
 
+/// Blends a wanted root velocity (world, horizontal part used) into the future samples:
+/// sample `i` of `K` steps `(1 - s_i)` of the predicted way plus `s_i` of the wanted one
+/// (`s_i = (i / K)^tau`), and its velocity blends likewise. Sample 0 (now) is kept.
+pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32, tau: f32) {
+    let k = future.len().saturating_sub(1).max(1) as f32;
+    let wanted = Vec3::new(velocity.x, 0.0, velocity.z);
+    let mut previous_old = future.first().map_or(Vec3::ZERO, |s| s.root);
+    for i in 1..future.len() {
+        let blend = (i as f32 / k).powf(tau);
+        let old = future[i].root;
+        let step = (old - previous_old) * (1.0 - blend) + wanted * (sample_time * blend);
+        previous_old = old;
+        future[i].root = future[i - 1].root + step;
+        future[i].root_velocity = future[i].root_velocity * (1.0 - blend) + wanted * blend;
+    }
+}
+
+/// Pulls `hand`'s future wrist samples towards a punch target: sample `i` of `K` moves
+/// `min(1, strength i / K)` of the way.
+pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, strength: f32) {
+    let k = future.len().saturating_sub(1).max(1) as f32;
+    for (i, sample) in future.iter_mut().enumerate().skip(1) {
+        let pull = (strength * i as f32 / k).min(1.0);
+        sample.wrists[hand] += (target - sample.wrists[hand]) * pull;
+    }
+}
+
 fn normalize(v: &mut [f32], mean: &[f32], std: &[f32]) {
     for ((v, m), s) in v.iter_mut().zip(mean).zip(std) {
         *v = (*v - m) / s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::Vec3;
+
+    use super::{FutureSample, blend_steps, pull_wrist};
+
+    fn standing(samples: usize) -> Vec<FutureSample> {
+        vec![
+            FutureSample {
+                facing: Vec3::Z,
+                wrists: [Vec3::new(-0.2, 1.3, 0.2), Vec3::new(0.2, 1.3, 0.2)],
+                ..FutureSample::default()
+            };
+            samples
+        ]
+    }
+
+    /// A standing boxer asked for 1 m/s along +X: with tau 1 the samples step 0, 1/4, 2/4,
+    /// 3/4, 4/4 of 5 cm (0.05 s per sample), so the last is 12.5 cm ahead; now is kept.
+    #[test]
+    fn a_stepping_request_bends_the_future_towards_it() {
+        let mut future = standing(5);
+        blend_steps(&mut future, Vec3::new(1.0, 0.7, 0.0), 0.05, 1.0);
+        let expected = [0.0, 0.0125, 0.0375, 0.075, 0.125];
+        for (s, x) in future.iter().zip(expected) {
+            assert!(
+                (s.root - Vec3::new(x, 0.0, 0.0)).length() < 1e-6,
+                "{:?}",
+                s.root
+            );
+        }
+        assert!((future[4].root_velocity - Vec3::X).length() < 1e-6);
+        assert!((future[2].root_velocity - Vec3::X * 0.5).length() < 1e-6);
+        // Asking to stand damps a predicted path: sample 1 keeps 3/4 of its step.
+        let mut moving = future.clone();
+        blend_steps(&mut moving, Vec3::ZERO, 0.05, 1.0);
+        assert!((moving[1].root - future[1].root * 0.75).length() < 1e-6);
+    }
+
+    /// A punch pulls the far samples of its hand all the way (strength 1) and leaves the
+    /// other hand and now alone.
+    #[test]
+    fn a_punch_pulls_its_wrist_samples_to_the_target() {
+        let mut future = standing(5);
+        let target = Vec3::new(0.1, 1.5, 0.6);
+        pull_wrist(&mut future, 1, target, 1.0);
+        assert_eq!(future[0].wrists[1], Vec3::new(0.2, 1.3, 0.2));
+        assert!((future[4].wrists[1] - target).length() < 1e-6);
+        let half = Vec3::new(0.2, 1.3, 0.2).lerp(target, 0.5);
+        assert!((future[2].wrists[1] - half).length() < 1e-6);
+        assert!(
+            future
+                .iter()
+                .all(|s| s.wrists[0] == Vec3::new(-0.2, 1.3, 0.2))
+        );
     }
 }

@@ -9,11 +9,12 @@ use serde::{Deserialize, Serialize};
 
 use super::camera::OrbitCamera;
 use super::document::{Command, Document};
+use super::driving::{DriveJob, DriveSettings, drive_ui};
 use super::jobs::LoadJob;
 use super::panels;
 use super::timeline::{TimelinePanel, new_label};
 use super::training::{TrainSettings, TrainingPanel, training_ui};
-use super::viewport::{ViewOptions, viewport_ui};
+use super::viewport::{ViewOptions, drive_viewport_ui, viewport_ui};
 
 /// Seconds between autosaves while there are unsaved changes.
 const AUTOSAVE_EVERY: Duration = Duration::from_secs(5);
@@ -36,6 +37,8 @@ pub struct Persisted {
     pub folder: Option<PathBuf>,
     /// The Train tab's settings.
     pub train: TrainSettings,
+    /// The Drive tab's settings.
+    pub drive: DriveSettings,
 }
 
 /// Tabs of the side panel.
@@ -52,6 +55,8 @@ pub enum Tab {
     Takes,
     /// Training a model.
     Train,
+    /// Driving the trained boxer.
+    Drive,
 }
 
 /// Playback state.
@@ -78,6 +83,8 @@ pub struct RingsideApp {
     pub messages: Vec<String>,
     /// The Train tab: the run in progress and its curves.
     pub training: TrainingPanel,
+    /// The boxer being driven live.
+    pub driving: Option<DriveJob>,
     timeline: TimelinePanel,
     playback: Playback,
     last_autosave: Instant,
@@ -101,6 +108,7 @@ impl RingsideApp {
             selected: None,
             messages: Vec::new(),
             training: TrainingPanel::default(),
+            driving: None,
             timeline: TimelinePanel::default(),
             playback: Playback {
                 frame: 0,
@@ -161,6 +169,7 @@ impl RingsideApp {
                 self.playback.loop_range = None;
                 self.selected = None;
                 self.timeline.mapping = None;
+                self.driving = None;
                 self.doc = Some(doc);
             }
             Err(e) => self.messages.push(e),
@@ -205,7 +214,55 @@ impl RingsideApp {
         v
     }
 
+    /// W/A/S/D step the driven boxer (as seen from the camera), J and K punch straight ahead.
+    fn drive_keys(&mut self, ctx: &egui::Context) {
+        let Some(job) = self.driving.as_ref() else {
+            return;
+        };
+        let typing = ctx.egui_wants_keyboard_input();
+        let (w, a, s, d, j, k) = ctx.input(|i| {
+            (
+                i.key_down(Key::W),
+                i.key_down(Key::A),
+                i.key_down(Key::S),
+                i.key_down(Key::D),
+                i.key_pressed(Key::J),
+                i.key_pressed(Key::K),
+            )
+        });
+        let camera = &self.persisted.camera;
+        let eye = camera.eye();
+        let forward = glam::Vec3::new(camera.target[0] - eye.x, 0.0, camera.target[2] - eye.z)
+            .normalize_or(glam::Vec3::Z);
+        let right = forward.cross(glam::Vec3::Y);
+        let mut wish = glam::Vec3::ZERO;
+        if !typing {
+            for (down, dir) in [(w, forward), (s, -forward), (d, right), (a, -right)] {
+                if down {
+                    wish += dir;
+                }
+            }
+        }
+        job.set_velocity(wish.normalize_or_zero() * self.persisted.drive.speed_m_s);
+        if !typing {
+            let view = job.view();
+            let settings = &self.persisted.drive;
+            let ahead = view.local.point_to_world(glam::Vec3::new(
+                0.0,
+                settings.target_height_m,
+                settings.target_distance_m,
+            ));
+            for (pressed, hand) in [(j, 0), (k, 1)] {
+                if pressed {
+                    job.punch(hand, ahead);
+                }
+            }
+        }
+        ctx.request_repaint();
+    }
+
     fn shortcuts(&mut self, ctx: &egui::Context) {
+        self.drive_keys(ctx);
         if ctx.egui_wants_keyboard_input() {
             return;
         }
@@ -445,6 +502,7 @@ impl RingsideApp {
                 (Tab::Stats, "Stats"),
                 (Tab::Takes, "Takes"),
                 (Tab::Train, "Train"),
+                (Tab::Drive, "Drive"),
             ] {
                 ui.selectable_value(&mut self.persisted.tab, tab, name);
             }
@@ -466,11 +524,27 @@ impl RingsideApp {
                         self.messages.push(m);
                     }
                 }
+                (Tab::Drive, doc) => {
+                    let trained = match &self.training.outcome {
+                        Some(Ok(f)) => Some(&f.path),
+                        _ => None,
+                    };
+                    if let Some(m) = drive_ui(
+                        ui,
+                        &mut self.driving,
+                        &mut self.persisted.drive,
+                        doc,
+                        trained,
+                        self.playback.frame,
+                    ) {
+                        self.messages.push(m);
+                    }
+                }
                 (_, None) => {
                     ui.label("No take open.");
                 }
             }
-            if self.persisted.tab != Tab::Train
+            if !matches!(self.persisted.tab, Tab::Train | Tab::Drive)
                 && let Some(doc) = self.doc.as_ref()
             {
                 ui.separator();
@@ -630,7 +704,17 @@ impl RingsideApp {
                 });
         }
         egui::CentralPanel::default().show(ui, |ui| {
-            if let Some(doc) = self.doc.as_ref() {
+            if let Some(job) = self.driving.as_ref() {
+                if let Some((hand, target)) = drive_viewport_ui(
+                    ui,
+                    job,
+                    &mut self.persisted.camera,
+                    &self.persisted.view,
+                    self.persisted.drive.target_height_m,
+                ) {
+                    job.punch(hand, target);
+                }
+            } else if let Some(doc) = self.doc.as_ref() {
                 viewport_ui(
                     ui,
                     doc,

@@ -111,11 +111,46 @@ impl Projection {
     }
 }
 
+impl Projection {
+    /// Where the ray through screen point `p` (points) meets the horizontal plane at
+    /// `height`, or `None` when it runs parallel to it or meets it behind the camera.
+    #[must_use]
+    pub fn on_plane(&self, p: [f32; 2], height: f32) -> Option<Vec3> {
+        let ndc_x = (p[0] - self.left) / self.width.max(1e-3) * 2.0 - 1.0;
+        let ndc_y = 1.0 - (p[1] - self.top) / self.height.max(1e-3) * 2.0;
+        let world_from_clip = self.clip_from_world.inverse();
+        let unproject = |z: f32| {
+            let w = world_from_clip * Vec4::new(ndc_x, ndc_y, z, 1.0);
+            w.truncate() / w.w
+        };
+        let (near, far) = (unproject(-1.0), unproject(1.0));
+        let dir = far - near;
+        if dir.y.abs() < 1e-9 {
+            return None;
+        }
+        let t = (height - near.y) / dir.y;
+        (t >= 0.0).then(|| near + dir * t)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use glam::Vec3;
 
     use super::OrbitCamera;
+
+    #[test]
+    fn a_screen_point_goes_back_to_the_world_point_on_its_plane() {
+        let camera = OrbitCamera::default();
+        let proj = camera.projection(10.0, 20.0, 800.0, 600.0);
+        for p in [Vec3::new(0.3, 1.5, -0.2), Vec3::new(-1.0, 0.0, 2.0)] {
+            let screen = proj.project(p).expect("in front");
+            let back = proj.on_plane(screen, p.y).expect("meets the plane");
+            assert!((back - p).length() < 1e-3, "{p} -> {back}");
+        }
+        // Looking down, a point above the eye is never hit.
+        assert!(proj.on_plane([410.0, 320.0], 100.0).is_none());
+    }
 
     #[test]
     fn the_target_projects_to_the_centre_and_up_is_up() {

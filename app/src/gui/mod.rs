@@ -1,14 +1,16 @@
 //! The workstation GUI (eframe/egui): open takes, view them in 3D, play, clean, annotate
-//! and correct labels, and train a model on them.
+//! and correct labels, train a model on them, and drive the trained boxer live.
 //!
 //! Data flow: [`document::Document`] holds one take and is changed only through
 //! [`document::Command`]s applied in one place; panels and the timeline return commands.
 //! Loading runs on a named thread ([`jobs::LoadJob`]), training on another
-//! ([`training::TrainJob`]) that streams its progress back over a channel.
+//! ([`training::TrainJob`]) that streams its progress back over a channel, and the live
+//! controller on a third ([`driving::DriveJob`]) at 60 Hz.
 
 pub mod app;
 pub mod camera;
 pub mod document;
+pub mod driving;
 pub mod jobs;
 pub mod panels;
 pub mod screenshot;

@@ -117,24 +117,35 @@ pub enum TrainInput {
     Folder(PathBuf),
 }
 
-impl TrainInput {
-    /// The open take as it is now.
+impl TakeRows {
+    /// The open take as it is now (the clip shown, its contacts and labels).
     #[must_use]
-    pub fn from_document(doc: &Document, settings: &TrainSettings) -> Self {
-        Self::Take(Box::new(TakeRows {
+    pub fn of_document(doc: &Document, params: DatasetParams) -> Self {
+        Self {
             name: doc.path.display().to_string(),
             clip: doc.clip().clone(),
             roles: doc.capture.roles.clone(),
             contacts: doc.contacts().clone(),
             labels: doc.labels.labels().to_vec(),
             fingerprint: doc.fingerprint.clone(),
-            params: DatasetParams {
+            params,
+        }
+    }
+}
+
+impl TrainInput {
+    /// The open take as it is now.
+    #[must_use]
+    pub fn from_document(doc: &Document, settings: &TrainSettings) -> Self {
+        Self::Take(Box::new(TakeRows::of_document(
+            doc,
+            DatasetParams {
                 window_frames: settings.window_frames,
                 step_frames: settings.step_frames,
                 mirror: settings.mirror,
                 ..DatasetParams::default()
             },
-        }))
+        )))
     }
 
     fn dataset(self) -> Result<Dataset, String> {

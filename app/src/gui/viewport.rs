@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::camera::{OrbitCamera, Projection};
 use super::document::Document;
+use super::driving::DriveJob;
 
 /// What the viewport shows (saved between runs).
 // Independent on/off toggles of a view, not a state machine in disguise.
@@ -49,15 +50,14 @@ fn pos(p: [f32; 2]) -> Pos2 {
     Pos2::new(p[0], p[1])
 }
 
-/// Draws one frame and handles camera input. Returns true when the camera moved.
-pub fn viewport_ui(
-    ui: &mut Ui,
-    doc: &Document,
-    frame: usize,
+/// Orbit (primary drag), pan (secondary or middle drag) and zoom (wheel); true when the
+/// camera moved.
+fn camera_input(
+    ui: &Ui,
+    response: &egui::Response,
+    rect: egui::Rect,
     camera: &mut OrbitCamera,
-    view: &ViewOptions,
 ) -> bool {
-    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
     let mut moved = false;
     if response.dragged_by(egui::PointerButton::Primary) {
         let d = response.drag_delta();
@@ -78,6 +78,19 @@ pub fn viewport_ui(
             moved = true;
         }
     }
+    moved
+}
+
+/// Draws one frame and handles camera input. Returns true when the camera moved.
+pub fn viewport_ui(
+    ui: &mut Ui,
+    doc: &Document,
+    frame: usize,
+    camera: &mut OrbitCamera,
+    view: &ViewOptions,
+) -> bool {
+    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+    let moved = camera_input(ui, &response, rect, camera);
     let n = doc.clip().joint_count();
     let frame = frame.min(doc.frame_count().saturating_sub(1));
     let positions = &doc.positions()[frame * n..(frame + 1) * n];
@@ -122,22 +135,8 @@ pub fn viewport_ui(
         }
     }
     let local: Option<&LocalFrame> = doc.input.frames.get(frame);
-    if let (true, Some(lf)) = (view.show_local_frame, local)
-        && let (Some(a), Some(b)) = (
-            proj.project(lf.origin),
-            proj.project(lf.origin + lf.facing() * 0.5),
-        )
-    {
-        painter.circle_stroke(
-            pos(a),
-            4.0,
-            Stroke::new(2.0, Color32::from_rgb(255, 200, 60)),
-        );
-        painter.arrow(
-            pos(a),
-            pos(b) - pos(a),
-            Stroke::new(2.0, Color32::from_rgb(255, 200, 60)),
-        );
+    if let (true, Some(lf)) = (view.show_local_frame, local) {
+        draw_local_frame(&painter, &proj, lf);
     }
     if view.show_trajectory && view.step_frames > 0 {
         let k = (view.window_frames / view.step_frames) as isize;
@@ -172,23 +171,99 @@ pub fn viewport_ui(
         .filter(|l| l.track.is_punch() && l.contains(frame))
     {
         if let Some(p) = label.target_world.and_then(|t| proj.project(Vec3::from(t))) {
-            let c = if label.track == Track::LeftPunch {
-                Color32::from_rgb(90, 200, 255)
-            } else {
-                Color32::from_rgb(255, 90, 120)
-            };
-            let s = 7.0;
-            painter.line_segment(
-                [pos(p) - egui::vec2(s, s), pos(p) + egui::vec2(s, s)],
-                Stroke::new(2.0, c),
-            );
-            painter.line_segment(
-                [pos(p) - egui::vec2(s, -s), pos(p) + egui::vec2(s, -s)],
-                Stroke::new(2.0, c),
-            );
+            let hand = usize::from(label.track != Track::LeftPunch);
+            draw_cross(&painter, pos(p), PUNCH_COLORS[hand]);
         }
     }
     moved
+}
+
+/// Draws the driven boxer and handles camera input; a click on the viewport (not a drag)
+/// returns a punch request: hand (0 for the primary button, 1 for the secondary) and the
+/// clicked point on the plane at `target_height`.
+pub fn drive_viewport_ui(
+    ui: &mut Ui,
+    job: &DriveJob,
+    camera: &mut OrbitCamera,
+    view: &ViewOptions,
+    target_height: f32,
+) -> Option<(usize, Vec3)> {
+    let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
+    camera_input(ui, &response, rect, camera);
+    let state = job.view();
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+    if view.follow {
+        camera.target = [state.local.origin.x, 1.0, state.local.origin.z];
+    }
+    let proj = camera.projection(rect.left(), rect.top(), rect.width(), rect.height());
+    draw_grid(&painter, &proj, Vec3::from(camera.target));
+    if state.positions.len() == job.parents.len() {
+        draw_bones(
+            &painter,
+            &proj,
+            &job.parents,
+            &state.positions,
+            Color32::from_rgb(230, 230, 235),
+            2.5,
+        );
+        if view.show_contacts {
+            for (e, &joint) in job.foot_joints.iter().enumerate() {
+                if state.contacts[e]
+                    && let Some(p) = state.positions.get(joint).and_then(|p| proj.project(*p))
+                {
+                    painter.circle_filled(pos(p), 5.0, Color32::from_rgb(80, 220, 120));
+                }
+            }
+        }
+    }
+    if view.show_local_frame {
+        draw_local_frame(&painter, &proj, &state.local);
+    }
+    for (hand, target) in state.targets.iter().enumerate() {
+        if let Some(p) = target.and_then(|t| proj.project(t)) {
+            draw_cross(&painter, pos(p), PUNCH_COLORS[hand]);
+        }
+    }
+    let hand = if response.clicked() {
+        Some(0)
+    } else if response.secondary_clicked() {
+        Some(1)
+    } else {
+        None
+    }?;
+    let at = response.interact_pointer_pos()?;
+    proj.on_plane([at.x, at.y], target_height)
+        .map(|t| (hand, t))
+}
+
+/// Colours of left and right punch targets.
+const PUNCH_COLORS: [Color32; 2] = [
+    Color32::from_rgb(90, 200, 255),
+    Color32::from_rgb(255, 90, 120),
+];
+
+fn draw_cross(painter: &egui::Painter, at: Pos2, color: Color32) {
+    let s = 7.0;
+    painter.line_segment(
+        [at - egui::vec2(s, s), at + egui::vec2(s, s)],
+        Stroke::new(2.0, color),
+    );
+    painter.line_segment(
+        [at - egui::vec2(s, -s), at + egui::vec2(s, -s)],
+        Stroke::new(2.0, color),
+    );
+}
+
+fn draw_local_frame(painter: &egui::Painter, proj: &Projection, lf: &LocalFrame) {
+    if let (Some(a), Some(b)) = (
+        proj.project(lf.origin),
+        proj.project(lf.origin + lf.facing() * 0.5),
+    ) {
+        let stroke = Stroke::new(2.0, Color32::from_rgb(255, 200, 60));
+        painter.circle_stroke(pos(a), 4.0, stroke);
+        painter.arrow(pos(a), pos(b) - pos(a), stroke);
+    }
 }
 
 fn draw_grid(painter: &egui::Painter, proj: &Projection, centre: Vec3) {
@@ -225,9 +300,22 @@ fn draw_skeleton(
     color: Color32,
     width: f32,
 ) {
+    let parents: Vec<Option<usize>> = skeleton.joints.iter().map(|j| j.parent).collect();
+    draw_bones(painter, proj, &parents, positions, color, width);
+}
+
+/// Bones from each joint to its parent, and the joints as dots.
+fn draw_bones(
+    painter: &egui::Painter,
+    proj: &Projection,
+    parents: &[Option<usize>],
+    positions: &[Vec3],
+    color: Color32,
+    width: f32,
+) {
     let screen: Vec<Option<[f32; 2]>> = positions.iter().map(|p| proj.project(*p)).collect();
-    for (j, joint) in skeleton.joints.iter().enumerate() {
-        if let Some(p) = joint.parent
+    for (j, parent) in parents.iter().enumerate() {
+        if let Some(p) = *parent
             && let (Some(a), Some(b)) = (screen[p], screen[j])
         {
             painter.line_segment([pos(a), pos(b)], Stroke::new(width, color));

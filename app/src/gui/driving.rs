@@ -1,0 +1,359 @@
+//! The Drive tab: a trained model drives the boxer live from the playhead of the open take.
+//! The controller runs on its own named thread at 60 Hz (the window never waits on the
+//! network); the window sends the stepping velocity and punch requests and reads back the
+//! latest pose and the experts' activations.
+
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use egui::Ui;
+use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
+use glam::Vec3;
+use ringside_core::dataset::{EdgeMode, RecordedTake};
+use ringside_core::local_frame::LocalFrame;
+use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::model::Model;
+use serde::{Deserialize, Serialize};
+
+use super::document::Document;
+use super::training::TakeRows;
+
+/// Frames of expert activations kept for the plot (5 s).
+const ALPHA_HISTORY: usize = 300;
+
+/// Settings of the Drive tab (saved between runs).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DriveSettings {
+    /// The model file.
+    pub model: Option<PathBuf>,
+    /// Stepping speed, m/s.
+    pub speed_m_s: f32,
+    /// Height of punch targets, metres.
+    pub target_height_m: f32,
+    /// Distance of keyboard punch targets in front of the hips, metres.
+    pub target_distance_m: f32,
+}
+
+impl Default for DriveSettings {
+    fn default() -> Self {
+        Self {
+            model: None,
+            speed_m_s: 0.8,
+            target_height_m: 1.5,
+            target_distance_m: 0.55,
+        }
+    }
+}
+
+/// What the window shows of the driven boxer.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DriveView {
+    /// Frames driven so far.
+    pub frames: usize,
+    /// World positions of the skeleton's joints.
+    pub positions: Vec<Vec3>,
+    /// Its character-local frame.
+    pub local: LocalFrame,
+    /// Planted feet (heel L, toe L, heel R, toe R) and their joints.
+    pub contacts: [bool; 4],
+    /// Targets of the punches under way (left, right).
+    pub targets: [Option<Vec3>; 2],
+    /// Expert activations, oldest first.
+    pub alpha: VecDeque<Vec<f32>>,
+    /// Mean time of one controller step, microseconds.
+    pub step_us: f64,
+    /// Why driving stopped, if it failed.
+    pub error: Option<String>,
+}
+
+#[derive(Default)]
+struct Shared {
+    velocity: Vec3,
+    punch: Option<(usize, Vec3)>,
+    view: DriveView,
+}
+
+fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// A driving session on its own thread; dropping it stops and joins the thread.
+pub struct DriveJob {
+    shared: Arc<Mutex<Shared>>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+    /// Joint parents of the driven skeleton (for drawing).
+    pub parents: Vec<Option<usize>>,
+    /// Joints of the four foot effectors.
+    pub foot_joints: [usize; 4],
+}
+
+impl DriveJob {
+    /// Loads `model` and drives it from frame `start` of `take`; `wake` runs on the worker
+    /// after every frame.
+    pub fn start(
+        model: PathBuf,
+        take: TakeRows,
+        start: usize,
+        wake: impl Fn() + Send + 'static,
+    ) -> std::io::Result<Self> {
+        let shared = Arc::new(Mutex::new(Shared::default()));
+        let stop = Arc::new(AtomicBool::new(false));
+        let parents = take.clip.skeleton.joints.iter().map(|j| j.parent).collect();
+        let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
+        let (s, flag) = (shared.clone(), stop.clone());
+        let handle = std::thread::Builder::new()
+            .name("ringside-drive".to_owned())
+            .spawn(move || {
+                if let Err(e) = drive(&model, &take, start, &s, &flag, &wake) {
+                    lock(&s).view.error = Some(e);
+                }
+                wake();
+            })?;
+        Ok(Self {
+            shared,
+            stop,
+            handle: Some(handle),
+            parents,
+            foot_joints,
+        })
+    }
+
+    /// Sets the stepping velocity (world, m/s).
+    pub fn set_velocity(&self, v: Vec3) {
+        lock(&self.shared).velocity = v;
+    }
+
+    /// Asks for a punch by `hand` (0 left, 1 right) at a world target.
+    pub fn punch(&self, hand: usize, target: Vec3) {
+        lock(&self.shared).punch = Some((hand, target));
+    }
+
+    /// The latest view.
+    #[must_use]
+    pub fn view(&self) -> DriveView {
+        lock(&self.shared).view.clone()
+    }
+
+    /// True while the worker runs.
+    #[must_use]
+    pub fn running(&self) -> bool {
+        self.handle.as_ref().is_some_and(|h| !h.is_finished())
+    }
+}
+
+impl Drop for DriveJob {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+fn drive(
+    path: &Path,
+    take: &TakeRows,
+    start: usize,
+    shared: &Mutex<Shared>,
+    stop: &AtomicBool,
+    wake: &dyn Fn(),
+) -> Result<(), String> {
+    let model = Model::load(path).map_err(|e| e.to_string())?;
+    let layout = model.header.dataset.layout.clone();
+    let names: Vec<String> = take.clip.skeleton.names().map(str::to_owned).collect();
+    if names != layout.joint_names {
+        return Err(format!(
+            "{}: the model was trained on a skeleton of {} joints ({}...), this take has {} ({}...)",
+            path.display(),
+            layout.joint_names.len(),
+            layout.joint_names.first().cloned().unwrap_or_default(),
+            names.len(),
+            names.first().cloned().unwrap_or_default()
+        ));
+    }
+    let recorded = RecordedTake::new(
+        &take.name,
+        &take.clip,
+        &take.roles,
+        &take.contacts,
+        &take.labels,
+        EdgeMode::Skip,
+    )?;
+    let rows = recorded.row_frames(&layout);
+    if rows.is_empty() {
+        return Err(format!("{}: too short to start the controller", take.name));
+    }
+    let frame = start.clamp(rows.start, rows.end - 1);
+    let state = ControllerState::from_recording(&recorded, &layout, frame);
+    let parents: Vec<Option<usize>> = take.clip.skeleton.joints.iter().map(|j| j.parent).collect();
+    let mut controller = Controller::new(&model, state, &parents, 2)?;
+    let tick = Duration::from_secs_f64(take.clip.frame_time_s);
+    let mut next = Instant::now();
+    let mut total = Duration::ZERO;
+    let mut steps = 0u32;
+    while !stop.load(Ordering::SeqCst) {
+        let input = {
+            let mut s = lock(shared);
+            ControlInput {
+                velocity: s.velocity,
+                punch: s.punch.take(),
+            }
+        };
+        let t = Instant::now();
+        controller.step(&input);
+        total += t.elapsed();
+        steps += 1;
+        {
+            let pose = controller.pose();
+            let mut s = lock(shared);
+            let v = &mut s.view;
+            v.frames = steps as usize;
+            v.positions.clone_from(&pose.positions);
+            v.local = pose.local;
+            v.contacts = pose.contacts;
+            v.targets = [0, 1].map(|h| controller.punch_target(h));
+            v.alpha.push_back(controller.alpha.clone());
+            if v.alpha.len() > ALPHA_HISTORY {
+                v.alpha.pop_front();
+            }
+            v.step_us = total.as_secs_f64() * 1e6 / f64::from(steps);
+        }
+        wake();
+        next += tick;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+    Ok(())
+}
+
+/// The Drive tab. Returns a message for the status line, if any.
+pub fn drive_ui(
+    ui: &mut Ui,
+    job: &mut Option<DriveJob>,
+    settings: &mut DriveSettings,
+    doc: Option<&Document>,
+    trained: Option<&PathBuf>,
+    playhead: usize,
+) -> Option<String> {
+    let mut message = None;
+    ui.heading("Model");
+    ui.label(
+        settings
+            .model
+            .as_ref()
+            .map_or("(none chosen)".to_owned(), |p| p.display().to_string()),
+    );
+    ui.horizontal(|ui| {
+        if ui.button("Choose model...").clicked()
+            && let Some(p) = rfd::FileDialog::new()
+                .add_filter("model", &["safetensors"])
+                .pick_file()
+        {
+            settings.model = Some(p);
+        }
+        if let Some(t) = trained
+            && ui.button("Use the model just trained").clicked()
+        {
+            settings.model = Some(t.clone());
+        }
+    });
+    ui.heading("Drive");
+    ui.add(egui::Slider::new(&mut settings.speed_m_s, 0.1..=2.5).text("step speed (m/s)"));
+    ui.add(egui::Slider::new(&mut settings.target_height_m, 0.8..=2.0).text("target height (m)"));
+    ui.add(
+        egui::Slider::new(&mut settings.target_distance_m, 0.2..=1.0)
+            .text("key target distance (m)"),
+    );
+    let running = job.as_ref().is_some_and(DriveJob::running);
+    ui.horizontal(|ui| {
+        if running {
+            if ui.button("Stop driving").clicked() {
+                *job = None;
+            }
+        } else if ui.button("Drive from the playhead").clicked() {
+            message = start(ui.ctx(), job, settings, doc, playhead).err();
+        }
+    });
+    ui.label(
+        "W/A/S/D step (as seen from the camera); J and K punch left and right straight \
+         ahead; in the viewport, click to punch there (left button left hand, right button \
+         right hand).",
+    );
+    if let Some(j) = job.as_ref() {
+        let view = j.view();
+        if let Some(e) = &view.error {
+            ui.colored_label(ui.visuals().error_fg_color, e);
+        } else {
+            ui.label(format!(
+                "{} frames driven, {:.2} ms per frame",
+                view.frames,
+                view.step_us / 1000.0
+            ));
+        }
+        alpha_plots(ui, &view.alpha);
+    }
+    message
+}
+
+fn start(
+    ctx: &egui::Context,
+    job: &mut Option<DriveJob>,
+    settings: &DriveSettings,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Result<(), String> {
+    let doc = doc.ok_or("open a take to start from")?;
+    let model = settings
+        .model
+        .clone()
+        .ok_or("choose a model (or train one in the Train tab)")?;
+    let take = TakeRows::of_document(doc, ringside_core::dataset::DatasetParams::default());
+    let ctx = ctx.clone();
+    *job = None;
+    *job = Some(
+        DriveJob::start(model, take, playhead, move || ctx.request_repaint())
+            .map_err(|e| format!("cannot start driving: {e}"))?,
+    );
+    Ok(())
+}
+
+/// Expert activations over the last frames (a line per expert) and now (bars).
+fn alpha_plots(ui: &mut Ui, alpha: &VecDeque<Vec<f32>>) {
+    let Some(now) = alpha.back() else { return };
+    ui.label("Expert activations, last 5 s");
+    Plot::new("drive_alpha")
+        .height(140.0)
+        .include_y(0.0)
+        .include_y(1.0)
+        .legend(Legend::default())
+        .show(ui, |plot| {
+            for k in 0..now.len() {
+                let points: Vec<[f64; 2]> = alpha
+                    .iter()
+                    .enumerate()
+                    .map(|(i, a)| [i as f64 / 60.0, f64::from(a[k])])
+                    .collect();
+                plot.line(Line::new(format!("expert {k}"), PlotPoints::from(points)));
+            }
+        });
+    let bars: Vec<Bar> = now
+        .iter()
+        .enumerate()
+        .map(|(k, a)| Bar::new(k as f64, f64::from(*a)).width(0.8))
+        .collect();
+    Plot::new("drive_alpha_now")
+        .height(90.0)
+        .include_y(0.0)
+        .include_y(1.0)
+        .show(ui, |plot| plot.bar_chart(BarChart::new("now", bars)));
+}

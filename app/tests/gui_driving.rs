@@ -1,0 +1,118 @@
+//! Driving from the workstation: a model trained in the Train tab drives the boxer live
+//! from the playhead; W steps it, a click in the viewport sends a punch there, and the
+//! experts' activations are kept for the plot.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use common::{harness, sample_copy};
+use egui_kittest::kittest::Queryable;
+use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
+use ringside_app::gui::training::{TrainInput, TrainSettings, TrainingPanel};
+use ringside_trainer::train::TrainConfig;
+
+#[test]
+fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
+    let path = sample_copy("drive");
+    let model = path.with_extension("model.safetensors");
+    {
+        let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+        let mut panel = TrainingPanel::default();
+        let config = TrainConfig {
+            epochs: 3,
+            ..TrainConfig::quick()
+        };
+        let input = TrainInput::from_document(app.doc.as_ref().unwrap(), &TrainSettings::default());
+        panel.start(input, config, model.clone(), || {}).unwrap();
+        let start = Instant::now();
+        while !panel.poll() {
+            assert!(start.elapsed() < Duration::from_mins(5));
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        panel.outcome.unwrap().expect("trained");
+    }
+    let mut persisted = Persisted {
+        tab: Tab::Drive,
+        ..Persisted::default()
+    };
+    persisted.drive.model = Some(model);
+    let app = RingsideApp::new(persisted, Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 1000.0]);
+    h.run_steps(2);
+    h.get_by_label("Drive from the playhead").click();
+    h.run_steps(2);
+    assert!(h.state().driving.is_some());
+    let origin = |h: &egui_kittest::Harness<'_, RingsideApp>| {
+        h.state().driving.as_ref().unwrap().view().local.origin
+    };
+    // Let the controller start, then hold W for a second and a half.
+    let wait_frames = |h: &mut egui_kittest::Harness<'_, RingsideApp>, frames: usize| {
+        let start = Instant::now();
+        while h.state().driving.as_ref().unwrap().view().frames < frames {
+            assert!(
+                start.elapsed() < Duration::from_mins(1),
+                "the controller runs"
+            );
+            h.run_steps(1);
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    wait_frames(&mut h, 5);
+    let before = origin(&h);
+    h.key_down(egui::Key::W);
+    let frames_before = h.state().driving.as_ref().unwrap().view().frames;
+    wait_frames(&mut h, frames_before + 90);
+    h.key_up(egui::Key::W);
+    let view = h.state().driving.as_ref().unwrap().view();
+    assert!(view.error.is_none(), "{:?}", view.error);
+    assert!(view.positions.iter().all(|p| p.is_finite()));
+    let moved = view.local.origin - before;
+    println!(
+        "{} frames driven at {:.2} ms each; W for 90 frames moved the root {moved}",
+        view.frames,
+        view.step_us / 1000.0
+    );
+    // W steps away from the camera (a 3-epoch model: some centimetres, not 1.2 m).
+    let camera = h.state().persisted.camera;
+    let eye = camera.eye();
+    let forward = glam::Vec3::new(camera.target[0] - eye.x, 0.0, camera.target[2] - eye.z);
+    assert!(
+        moved.length() > 0.02 && moved.dot(forward.normalize()) > 0.7 * moved.length(),
+        "the boxer steps forward: {moved}, camera forward {forward}"
+    );
+    let k = view.alpha.back().map_or(0, Vec::len);
+    assert_eq!(k, 4);
+    assert!(view.alpha.len() >= 90);
+
+    // A click in the viewport asks for a left punch there.
+    let centre = egui::pos2(860.0, 380.0);
+    h.event(egui::Event::PointerMoved(centre));
+    h.event(egui::Event::PointerButton {
+        pos: centre,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.event(egui::Event::PointerButton {
+        pos: centre,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::NONE,
+    });
+    let start = Instant::now();
+    let mut seen = None;
+    while seen.is_none() && start.elapsed() < Duration::from_secs(20) {
+        h.run_steps(1);
+        seen = h.state().driving.as_ref().unwrap().view().targets[0];
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let target = seen.expect("the click started a left punch");
+    println!("punch target {target}");
+    assert!((target.y - h.state().persisted.drive.target_height_m).abs() < 1e-3);
+
+    h.get_by_label("Stop driving").click();
+    h.run_steps(2);
+    assert!(h.state().driving.is_none());
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
