@@ -5,19 +5,24 @@
 use std::sync::OnceLock;
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationParams, auto_annotate};
-use ringside_core::contacts::ContactParams;
+use ringside_core::annotate::{AnnotationParams, Track, auto_annotate};
+use ringside_core::contacts::{ContactParams, ContactTrack};
 use ringside_core::dataset::{
     Dataset, DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs,
 };
 use ringside_core::features::{FrameSource, RowBuilder};
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::evaluate::{EvalSettings, evaluate, punch_score};
 use ringside_trainer::model::Model;
 use ringside_trainer::train::{Flow, TrainConfig, TrainingData, train};
 
 struct Fixture {
     take: RecordedTake,
+    /// Its contacts (resting heights for the skating measure).
+    contacts: ContactTrack,
+    /// Its punch targets, character-local: (hand, target).
+    targets: Vec<(usize, Vec3)>,
     dataset: Dataset,
     model: Model,
     /// Parent of every joint.
@@ -61,8 +66,18 @@ fn fixture() -> &'static Fixture {
             ..TrainConfig::quick()
         };
         let model = train(&config, &dataset, &data, None, |_| Flow::Continue).expect("trained");
+        let targets = labels
+            .iter()
+            .filter(|l| l.track.is_punch())
+            .filter_map(|l| {
+                l.target_local
+                    .map(|t| (usize::from(l.track == Track::RightPunch), Vec3::from(t)))
+            })
+            .collect();
         Fixture {
             take,
+            contacts,
+            targets,
             dataset,
             model,
             parents: synth
@@ -219,4 +234,59 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     }
     println!("a punch at a target 8 m away ended after {frames} frames");
     assert!((c.settings.min_punch_frames..=c.settings.punch_frames).contains(&frames));
+}
+
+#[test]
+fn the_thesis_protocols_run_through_the_controller() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let start = f.take.row_frames(layout).start + 200;
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let settings = EvalSettings::default();
+    let e = evaluate(
+        &f.model,
+        &state,
+        &f.parents,
+        &f.targets,
+        &f.contacts,
+        &settings,
+    )
+    .expect("evaluation");
+    println!(
+        "{} dataset punches: PA {:.1} %, PE {:?} cm; grid: PA {:.1} %, PE {:?} cm",
+        e.dataset_punches.len(),
+        e.dataset_score.accuracy_percent,
+        e.dataset_score.error_cm,
+        e.grid_score.accuracy_percent,
+        e.grid_score.error_cm
+    );
+    for s in &e.steps {
+        println!(
+            "stepping {:+}: SPE {:.2} cm, FSE {:.3} cm, progress {:.3} m",
+            s.direction, s.spe_cm, s.fse_cm, s.progress_m
+        );
+    }
+    assert_eq!(e.dataset_punches.len(), f.targets.len());
+    assert!(f.targets.len() > 30);
+    assert_eq!(e.grid_punches.len(), 18);
+    // The scores are those of the trials' closest approaches.
+    let closest: Vec<f32> = e.grid_punches.iter().map(|t| t.closest_m).collect();
+    assert_eq!(e.grid_score, punch_score(&closest, settings.p_threshold_m));
+    assert!(
+        e.grid_punches
+            .iter()
+            .all(|t| t.frames <= settings.step_frames && t.closest_m.is_finite())
+    );
+    // Stepping: two trials; the goal runs 2.5 m at 0.5 m/s for 5 s, so a boxer standing
+    // still scores an SPE of 125 cm (the goal's mean distance). This quick model steps
+    // 0.10 m the asked way each time: SPE 120 cm.
+    assert_eq!(e.steps.len(), 2);
+    for s in &e.steps {
+        assert!(
+            s.spe_cm.is_finite() && s.spe_cm > 0.0 && s.spe_cm < 125.0,
+            "{s:?}"
+        );
+        assert!(s.fse_cm.is_finite() && s.fse_cm >= 0.0);
+        assert!(s.progress_m > 0.0, "{s:?}");
+    }
 }

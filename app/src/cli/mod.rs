@@ -3,6 +3,7 @@
 pub mod annotate;
 pub mod clean;
 pub mod dataset;
+pub mod evaluate;
 pub mod inspect;
 pub mod synth;
 pub mod train;
@@ -47,6 +48,8 @@ pub enum Command {
     Dataset(dataset::DatasetArgs),
     /// Train a Mode-Adaptive Neural Network on a dataset folder.
     Train(train::TrainArgs),
+    /// Run the thesis' punch and stepping protocols for a trained model (PA, PE, SPE, FSE).
+    Evaluate(evaluate::EvaluateArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -60,6 +63,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Annotate(args)) => annotate::run(&args),
         Some(Command::Dataset(args)) => dataset::run(&args),
         Some(Command::Train(args)) => train::run(&args),
+        Some(Command::Evaluate(args)) => evaluate::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot),
     }
 }

@@ -1,0 +1,88 @@
+//! `ringside annotate`, `dataset`, `train` and `evaluate` end to end on a copy of the sample
+//! take: the protocols' JSON report and the refusal of a take without labels.
+
+use std::path::Path;
+use std::process::Command;
+
+fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_ringside"));
+    cmd.args(args);
+    for p in paths {
+        cmd.arg(p);
+    }
+    let out = cmd.output().expect("runs");
+    assert!(
+        out.status.success(),
+        "ringside {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+#[test]
+fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
+    let dir = std::env::temp_dir().join(format!("ringside-evaluate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let take = dir.join("take.bvh");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
+        &take,
+    )
+    .unwrap();
+    let model = dir.join("model.safetensors");
+    let data = dir.join("ds");
+
+    // Without labels the take is refused with the way out.
+    let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .arg("evaluate")
+        .arg(&model)
+        .arg(&take)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+
+    ringside(&["annotate"], &[&take]);
+    ringside(&["dataset", "--out"], &[&data, &take]);
+    ringside(
+        &["train", "--preset", "quick", "--epochs", "1", "--out"],
+        &[&model, &data],
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .arg("evaluate")
+        .arg(dir.join("missing.safetensors"))
+        .arg(&take)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("missing.safetensors"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let out = ringside(&["evaluate", "--json"], &[&model, &take]);
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let grid = json["grid_punches"].as_array().unwrap();
+    assert_eq!(grid.len(), 18);
+    let dataset = json["dataset_punches"].as_array().unwrap();
+    assert!(
+        dataset.len() > 50,
+        "{} punch labels with targets",
+        dataset.len()
+    );
+    let pa = json["dataset_score"]["accuracy_percent"].as_f64().unwrap();
+    let hits = dataset
+        .iter()
+        .filter(|p| p["closest_m"].as_f64().unwrap() < 0.10)
+        .count();
+    assert!((pa - 100.0 * hits as f64 / dataset.len() as f64).abs() < 1e-9);
+    assert_eq!(json["steps"].as_array().unwrap().len(), 2);
+    let text = ringside(&["evaluate"], &[&model, &take]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    println!("{text}");
+    assert!(
+        text.contains("grid targets") && text.contains("SPE"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
