@@ -73,12 +73,12 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
         view.frames,
         view.step_us / 1000.0
     );
-    // W steps away from the camera (a 3-epoch model: some centimetres, not 1.2 m).
+    // W steps away from the camera: a 3-epoch model got 0.50 m of the 1.2 m asked.
     let camera = h.state().persisted.camera;
     let eye = camera.eye();
     let forward = glam::Vec3::new(camera.target[0] - eye.x, 0.0, camera.target[2] - eye.z);
     assert!(
-        moved.length() > 0.02 && moved.dot(forward.normalize()) > 0.7 * moved.length(),
+        moved.length() > 0.2 && moved.dot(forward.normalize()) > 0.7 * moved.length(),
         "the boxer steps forward: {moved}, camera forward {forward}"
     );
     let k = view.alpha.back().map_or(0, Vec::len);

@@ -166,9 +166,8 @@ fn drive(velocity: Vec3, frames: usize) -> (Vec<Vec3>, f32) {
 
 #[test]
 fn the_boxer_steps_the_asked_way_on_its_own_skeleton() {
-    // Asked 1 m/s for 5 s, a quick 10-epoch model on two minutes (one-step joint errors of
-    // several centimetres) steps the asked way, not the full 5 m: measured +0.39 m forward
-    // and -0.21 m backward. Its poses stay on the skeleton.
+    // Asked 1 m/s for 5 s, a quick 10-epoch model on two minutes steps the asked way:
+    // measured +4.37 m forward and -1.88 m backward (of 5 m). Its poses stay on the skeleton.
     let (forward, bones_forward) = drive(Vec3::Z, 300);
     let (backward, bones_backward) = drive(Vec3::NEG_Z, 300);
     let gone = |p: &[Vec3]| p[p.len() - 1] - p[0];
@@ -177,7 +176,7 @@ fn the_boxer_steps_the_asked_way_on_its_own_skeleton() {
         "asked +-1 m/s along Z for 5 s: moved {ahead} and {behind}; bones off by up to {:.2e} m",
         bones_forward.max(bones_backward)
     );
-    assert!(ahead.z > 0.1 && behind.z < -0.1, "{ahead} {behind}");
+    assert!(ahead.z > 2.0 && behind.z < -1.0, "{ahead} {behind}");
     assert!(bones_forward.max(bones_backward) < 1e-4);
 }
 
@@ -216,8 +215,9 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     println!(
         "right wrist {before:.3} m from the target, closest {closest:.3} m, the punch ended after {frames} frames"
     );
-    // Measured 0.111 m from 0.317 m, ending when the wrist turned back (19 frames).
-    assert!(closest < 0.6 * before, "{closest} {before}");
+    // A hit by the thesis' measure (within 0.10 m): measured 0.087 m from 0.317 m, ending
+    // when the wrist turned back (20 frames).
+    assert!(closest < 0.10, "{closest} {before}");
     assert!(!c.punching(1) && frames < c.settings.punch_frames);
 
     // A target out of reach ends the punch at the time limit.
@@ -278,8 +278,8 @@ fn the_thesis_protocols_run_through_the_controller() {
             .all(|t| t.frames <= settings.step_frames && t.closest_m.is_finite())
     );
     // Stepping: two trials; the goal runs 2.5 m at 0.5 m/s for 5 s, so a boxer standing
-    // still scores an SPE of 125 cm (the goal's mean distance). This quick model steps
-    // 0.10 m the asked way each time: SPE 120 cm.
+    // still scores an SPE of 125 cm (the goal's mean distance). This quick model gets 2.6 m
+    // forward and 1.3 m backward: SPE 77 and 62 cm.
     assert_eq!(e.steps.len(), 2);
     for s in &e.steps {
         assert!(
@@ -287,6 +287,6 @@ fn the_thesis_protocols_run_through_the_controller() {
             "{s:?}"
         );
         assert!(s.fse_cm.is_finite() && s.fse_cm >= 0.0);
-        assert!(s.progress_m > 0.0, "{s:?}");
+        assert!(s.progress_m > 0.5, "{s:?}");
     }
 }

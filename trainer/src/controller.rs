@@ -258,7 +258,6 @@ struct ActivePunch {
 
 /// The live controller.
 pub struct Controller<'m> {
-    model: &'m Model,
     /// Parent and length of every bone (from the start pose): predicted poses are put back
     /// on the skeleton, so errors cannot stretch it frame after frame.
     bones: Vec<Option<(usize, f32)>>,
@@ -322,7 +321,6 @@ impl<'m> Controller<'m> {
             .collect();
         Ok(Self {
             bones,
-            model,
             predictor: model.predictor_on(threads),
             builder,
             state,
@@ -366,14 +364,9 @@ impl<'m> Controller<'m> {
     pub fn step(&mut self, input: &ControlInput) {
         self.apply_input(input);
         self.state.inputs(&self.builder, &mut self.x, &mut self.g);
-        let h = &self.model.header.dataset;
-        normalize(&mut self.x, &h.x_norm.mean, &h.x_norm.std);
-        normalize(&mut self.g, &h.g_norm.mean, &h.g_norm.std);
+        // The predictor normalizes the raw inputs and returns the raw outputs.
         self.predictor
             .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
-        for ((v, m), s) in self.y.iter_mut().zip(&h.y_norm.mean).zip(&h.y_norm.std) {
-            *v = *v * s + m;
-        }
         self.feed_back();
         self.track_punches();
     }
@@ -524,12 +517,6 @@ pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, streng
     for (i, sample) in future.iter_mut().enumerate().skip(1) {
         let pull = (strength * i as f32 / k).min(1.0);
         sample.wrists[hand] += (target - sample.wrists[hand]) * pull;
-    }
-}
-
-fn normalize(v: &mut [f32], mean: &[f32], std: &[f32]) {
-    for ((v, m), s) in v.iter_mut().zip(mean).zip(std) {
-        *v = (*v - m) / s;
     }
 }
 
