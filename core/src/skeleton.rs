@@ -123,6 +123,12 @@ impl Skeleton {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// Parent of every joint (`None` for the root), in joint order.
+    #[must_use]
+    pub fn parents(&self) -> Vec<Option<usize>> {
+        self.joints.iter().map(|j| j.parent).collect()
+    }
+
     /// Names of all joints in order.
     pub fn names(&self) -> impl Iterator<Item = &str> {
         self.joints.iter().map(|j| j.name.as_str())

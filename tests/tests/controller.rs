@@ -80,13 +80,7 @@ fn fixture() -> &'static Fixture {
             targets,
             dataset,
             model,
-            parents: synth
-                .clean
-                .skeleton
-                .joints
-                .iter()
-                .map(|j| j.parent)
-                .collect(),
+            parents: synth.clean.skeleton.parents(),
         }
     })
 }

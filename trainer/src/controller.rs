@@ -10,6 +10,7 @@
 use std::collections::VecDeque;
 
 use glam::Vec3;
+use ringside_core::dataset::RecordedTake;
 use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
 use ringside_core::local_frame::{LocalFrame, yaw_of};
 
@@ -124,6 +125,21 @@ impl ControllerState {
             hands: builder.layout.effectors.hands,
         };
         builder.build_input(&source, self.frame, x, g);
+    }
+
+    /// The state at frame `f` of a recorded take, moved into the frames the features allow;
+    /// returns it with the frame used, or an error when the take is too short.
+    pub fn start_at(
+        take: &RecordedTake,
+        layout: &FeatureLayout,
+        f: usize,
+    ) -> Result<(Self, usize), String> {
+        let rows = take.row_frames(layout);
+        if rows.is_empty() {
+            return Err(format!("{}: too short for the model's features", take.name));
+        }
+        let f = f.clamp(rows.start, rows.end - 1);
+        Ok((Self::from_recording(take, layout, f), f))
     }
 
     fn past_frame(&self, f: usize) -> &PastFrame {

@@ -111,6 +111,22 @@ impl Model {
         safetensors::serialize(views, Some(meta)).map_err(|e| e.to_string())
     }
 
+    /// Checks that the model was trained on `skeleton`'s joints (names, in order); the
+    /// message says what each has.
+    pub fn fits_skeleton(&self, skeleton: &ringside_core::Skeleton) -> Result<(), String> {
+        let ours = &self.header.dataset.layout.joint_names;
+        if skeleton.names().eq(ours.iter().map(String::as_str)) {
+            return Ok(());
+        }
+        Err(format!(
+            "the model was trained on a skeleton of {} joints ({}...), this one has {} ({}...)",
+            ours.len(),
+            ours.first().cloned().unwrap_or_default(),
+            skeleton.len(),
+            skeleton.names().next().unwrap_or_default()
+        ))
+    }
+
     /// Writes the model atomically.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
         let bytes = self.to_bytes().map_err(|message| ModelError::Io {

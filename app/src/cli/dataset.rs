@@ -6,11 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
-use ringside_core::LoadOptions;
+
 use ringside_core::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs, save_dataset,
 };
-use ringside_core::take::{open_take, take_path, working_clip};
 
 /// Arguments of `ringside dataset`.
 #[derive(Debug, Args)]
@@ -57,15 +56,13 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     let mut pairs = None;
     let mut first_names: Option<Vec<String>> = None;
     for path in &args.takes {
-        let opened = open_take(path, &LoadOptions::default())?;
-        if !opened.existed {
-            anyhow::bail!(
-                "{}: no take file ({}); label the take first with `ringside annotate`",
-                path.display(),
-                take_path(path).display()
-            );
-        }
-        let (capture, take, fingerprint) = (opened.capture, opened.take, opened.fingerprint);
+        let super::LabelledTake {
+            capture,
+            fingerprint,
+            take,
+            clip,
+            contacts,
+        } = super::open_labelled(path)?;
         let names: Vec<String> = capture.clip.skeleton.names().map(str::to_owned).collect();
         match &first_names {
             None => first_names = Some(names),
@@ -77,8 +74,6 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
             ),
             Some(_) => {}
         }
-        let (clip, contacts) = working_clip(&capture, &take)
-            .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
         let name = path.display().to_string();
         let recorded = RecordedTake::new(
             &name,

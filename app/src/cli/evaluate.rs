@@ -9,9 +9,9 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Args;
 use glam::Vec3;
-use ringside_core::LoadOptions;
+
 use ringside_core::dataset::{EdgeMode, RecordedTake};
-use ringside_core::take::{open_take, take_path, working_clip};
+
 use ringside_trainer::controller::ControllerState;
 use ringside_trainer::evaluate::{EvalSettings, PunchScore, evaluate};
 use ringside_trainer::model::Model;
@@ -38,28 +38,17 @@ pub struct EvaluateArgs {
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     let model = Model::load(&args.model)?;
-    let opened = open_take(&args.take, &LoadOptions::default())?;
-    if !opened.existed {
-        anyhow::bail!(
-            "{}: no take file ({}); label the take first with `ringside annotate`",
-            args.take.display(),
-            take_path(&args.take).display()
-        );
-    }
-    let (capture, take) = (opened.capture, opened.take);
-    let (clip, contacts) = working_clip(&capture, &take)
-        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", args.take.display()))?;
+    let super::LabelledTake {
+        capture,
+        take,
+        clip,
+        contacts,
+        ..
+    } = super::open_labelled(&args.take)?;
+    model
+        .fits_skeleton(&clip.skeleton)
+        .map_err(|e| anyhow::anyhow!("{} on {}: {e}", args.model.display(), args.take.display()))?;
     let layout = &model.header.dataset.layout;
-    let names: Vec<String> = clip.skeleton.names().map(str::to_owned).collect();
-    if names != layout.joint_names {
-        anyhow::bail!(
-            "{}: its skeleton ({} joints) is not the one {} was trained on ({} joints)",
-            args.take.display(),
-            names.len(),
-            args.model.display(),
-            layout.joint_names.len()
-        );
-    }
     let name = args.take.display().to_string();
     let recorded = RecordedTake::new(
         &name,
@@ -70,16 +59,8 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         EdgeMode::Skip,
     )
     .map_err(|e| anyhow::anyhow!(e))?;
-    let rows = recorded.row_frames(layout);
-    anyhow::ensure!(
-        !rows.is_empty(),
-        "{name}: too short for the model's features"
-    );
-    let start = args
-        .start
-        .unwrap_or(rows.start)
-        .clamp(rows.start, rows.end - 1);
-    let state = ControllerState::from_recording(&recorded, layout, start);
+    let (state, start) = ControllerState::start_at(&recorded, layout, args.start.unwrap_or(0))
+        .map_err(|e| anyhow::anyhow!(e))?;
     let targets: Vec<(usize, Vec3)> = take
         .labels
         .iter()
@@ -89,7 +70,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             l.target_local.map(|t| (hand, Vec3::from(t)))
         })
         .collect();
-    let parents: Vec<Option<usize>> = clip.skeleton.joints.iter().map(|j| j.parent).collect();
+    let parents = clip.skeleton.parents();
     let settings = EvalSettings {
         step_speed_m_s: args.speed,
         ..EvalSettings::default()

@@ -68,6 +68,41 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// A capture opened with its take file, as the commands that need labels open it.
+pub struct LabelledTake {
+    /// The normalized capture.
+    pub capture: ringside_core::Capture,
+    /// Its fingerprint.
+    pub fingerprint: ringside_core::take::Fingerprint,
+    /// The take file (labels, cleanup).
+    pub take: ringside_core::take::TakeFile,
+    /// The clip the take file's cleanup makes of it (the capture's own with cleanup off).
+    pub clip: ringside_core::Clip,
+    /// That clip's foot contacts.
+    pub contacts: ringside_core::contacts::ContactTrack,
+}
+
+/// Opens `path` with its take file; a capture without one is refused with the way out.
+pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
+    let opened = ringside_core::take::open_take(path, &ringside_core::LoadOptions::default())?;
+    if !opened.existed {
+        anyhow::bail!(
+            "{}: no take file ({}); label the take first with `ringside annotate`",
+            path.display(),
+            ringside_core::take::take_path(path).display()
+        );
+    }
+    let (clip, contacts) = ringside_core::take::working_clip(&opened.capture, &opened.take)
+        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
+    Ok(LabelledTake {
+        capture: opened.capture,
+        fingerprint: opened.fingerprint,
+        take: opened.take,
+        clip,
+        contacts,
+    })
+}
+
 /// The shipped sample take: `sample_data/` of the working directory, else of the source tree
 /// this binary was built from.
 #[must_use]

@@ -244,7 +244,7 @@ impl RingsideApp {
             }
         }
         job.set_velocity(wish.normalize_or_zero() * self.persisted.drive.speed_m_s);
-        if !typing {
+        if !typing && (j || k) {
             let view = job.view();
             let settings = &self.persisted.drive;
             let ahead = view.local.point_to_world(glam::Vec3::new(

@@ -104,7 +104,7 @@ impl DriveJob {
     ) -> std::io::Result<Self> {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let stop = Arc::new(AtomicBool::new(false));
-        let parents = take.clip.skeleton.joints.iter().map(|j| j.parent).collect();
+        let parents = take.clip.skeleton.parents();
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
         let (s, flag) = (shared.clone(), stop.clone());
         let handle = std::thread::Builder::new()
@@ -165,18 +165,10 @@ fn drive(
     wake: &dyn Fn(),
 ) -> Result<(), String> {
     let model = Model::load(path).map_err(|e| e.to_string())?;
-    let layout = model.header.dataset.layout.clone();
-    let names: Vec<String> = take.clip.skeleton.names().map(str::to_owned).collect();
-    if names != layout.joint_names {
-        return Err(format!(
-            "{}: the model was trained on a skeleton of {} joints ({}...), this take has {} ({}...)",
-            path.display(),
-            layout.joint_names.len(),
-            layout.joint_names.first().cloned().unwrap_or_default(),
-            names.len(),
-            names.first().cloned().unwrap_or_default()
-        ));
-    }
+    model
+        .fits_skeleton(&take.clip.skeleton)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let layout = &model.header.dataset.layout;
     let recorded = RecordedTake::new(
         &take.name,
         &take.clip,
@@ -185,14 +177,8 @@ fn drive(
         &take.labels,
         EdgeMode::Skip,
     )?;
-    let rows = recorded.row_frames(&layout);
-    if rows.is_empty() {
-        return Err(format!("{}: too short to start the controller", take.name));
-    }
-    let frame = start.clamp(rows.start, rows.end - 1);
-    let state = ControllerState::from_recording(&recorded, &layout, frame);
-    let parents: Vec<Option<usize>> = take.clip.skeleton.joints.iter().map(|j| j.parent).collect();
-    let mut controller = Controller::new(&model, state, &parents, 2)?;
+    let (state, _) = ControllerState::start_at(&recorded, layout, start)?;
+    let mut controller = Controller::new(&model, state, &take.clip.skeleton.parents(), 2)?;
     let tick = Duration::from_secs_f64(take.clip.frame_time_s);
     let mut next = Instant::now();
     let mut total = Duration::ZERO;

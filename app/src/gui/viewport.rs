@@ -300,8 +300,7 @@ fn draw_skeleton(
     color: Color32,
     width: f32,
 ) {
-    let parents: Vec<Option<usize>> = skeleton.joints.iter().map(|j| j.parent).collect();
-    draw_bones(painter, proj, &parents, positions, color, width);
+    draw_bones(painter, proj, &skeleton.parents(), positions, color, width);
 }
 
 /// Bones from each joint to its parent, and the joints as dots.
