@@ -62,15 +62,18 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
 
     let out = ringside(&["evaluate", "--json"], &[&model, &take]);
     let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // 4 x 4 x 4 uniform targets per hand over the box of that hand's labelled targets.
     let grid = json["grid_punches"].as_array().unwrap();
-    assert_eq!(grid.len(), 18);
+    assert_eq!(grid.len(), 128);
     let dataset = json["dataset_punches"].as_array().unwrap();
     assert!(
         dataset.len() > 50,
         "{} punch labels with targets",
         dataset.len()
     );
-    let pa = json["dataset_score"]["accuracy_percent"].as_f64().unwrap();
+    let pa = json["dataset_score"]["all"]["accuracy_percent"]
+        .as_f64()
+        .unwrap();
     let hits = dataset
         .iter()
         .filter(|p| p["closest_m"].as_f64().unwrap() < 0.10)
@@ -81,8 +84,39 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let text = String::from_utf8_lossy(&text.stdout);
     println!("{text}");
     assert!(
-        text.contains("grid targets") && text.contains("SPE"),
+        text.contains("uniform targets")
+            && text.contains("SPE")
+            && text.contains("a take the model was trained on"),
         "{text}"
+    );
+
+    // A model whose weights make it diverge: every trial hits the guard, no figure is NaN,
+    // the exit code is 3 and the trials are named.
+    let mut wild = ringside_trainer::model::Model::load(&model).unwrap();
+    for p in &mut wild.network.params {
+        p.mapv_inplace(|w| w * 1e30);
+    }
+    let wild_path = dir.join("wild.safetensors");
+    wild.save(&wild_path).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["evaluate", "--json", "--grid", "1"])
+        .arg(&wild_path)
+        .arg(&take)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    assert!(
+        stderr.contains("stepping forward: the controller refused 300 diverged prediction(s)"),
+        "{stderr}"
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        json["steps"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|s| s["spe_cm"].as_f64().is_some_and(f64::is_finite) && s["guard_events"] == 300)
     );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -12,12 +12,146 @@ use crate::annotate::{Label, punch_signals};
 use crate::atomic::write_atomic;
 use crate::clip::Clip;
 use crate::contacts::{ContactTrack, EFFECTORS};
-use crate::features::{Column, EffectorJoints, FeatureLayout, FrameSource, RowBuilder};
+use crate::features::{
+    Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource, RowBuilder,
+};
 use crate::fk::world_positions;
 use crate::local_frame::{LocalFrame, local_frames};
 use crate::roles::{JointRole, RoleTable};
 use crate::side::Side;
 use crate::take::Fingerprint;
+
+/// Why rows, a dataset folder or a `.npy` file could not be made or read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DatasetError {
+    /// The take has no punch labels.
+    #[error("{take}: the take has no punch labels; annotate it first (`ringside annotate`)")]
+    NoPunchLabels {
+        /// Take name.
+        take: String,
+    },
+    /// The take is shorter than the rows reach.
+    #[error("{take}: too short for w={window_frames} (needs more than {needed} frames)")]
+    TooShort {
+        /// Take name.
+        take: String,
+        /// The window `w`.
+        window_frames: usize,
+        /// Frames the window needs.
+        needed: usize,
+    },
+    /// A setting is outside its range.
+    #[error("{field} must be in {allowed}, got {value}")]
+    Param {
+        /// Field name.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// The allowed range.
+        allowed: &'static str,
+    },
+    /// The feature layout is not valid.
+    #[error(transparent)]
+    Layout(#[from] FeatureError),
+    /// A gating group that no column has.
+    #[error("unknown gating group `{group}` (known: {known})")]
+    UnknownGatingGroup {
+        /// The group asked for.
+        group: String,
+        /// The groups there are, comma-separated.
+        known: String,
+    },
+    /// Mirroring was asked without mirror pairs.
+    #[error("mirroring needs the skeleton's mirror pairs")]
+    NoMirrorPairs,
+    /// A row has a NaN or infinite value.
+    #[error("{take}: frame {frame} gives a non-finite value (column {column})")]
+    NonFinite {
+        /// Take name.
+        take: String,
+        /// Frame.
+        frame: usize,
+        /// Column index.
+        column: usize,
+    },
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        #[source]
+        source: io::Error,
+    },
+    /// The header is not valid JSON of a dataset header.
+    #[error("{}: {source}", path.display())]
+    Header {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// The dataset is newer than this build reads.
+    #[error("{}: dataset version {found} is newer than this build reads ({DATASET_VERSION})", path.display())]
+    Version {
+        /// The folder.
+        path: PathBuf,
+        /// Its version.
+        found: u32,
+    },
+    /// A `.npy` file is not what the reader takes.
+    #[error("{}: {source}", path.display())]
+    Npy {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        #[source]
+        source: NpyError,
+    },
+    /// A matrix has another shape than the header says.
+    #[error("{}: shape ({}, {}) but the header says ({}, {})", path.display(), found.0, found.1, expected.0, expected.1)]
+    Shape {
+        /// The file.
+        path: PathBuf,
+        /// Rows and columns found.
+        found: (usize, usize),
+        /// Rows and columns the header gives.
+        expected: (usize, usize),
+    },
+}
+
+/// Why a `.npy` file could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum NpyError {
+    /// Reading failed or the file ended early.
+    #[error("{what}: {source}")]
+    Read {
+        /// What was being read.
+        what: &'static str,
+        /// What failed.
+        #[source]
+        source: io::Error,
+    },
+    /// Not a version 1 `.npy` file.
+    #[error("not a version 1 .npy file")]
+    NotNpy,
+    /// A header this reader does not take (`<f4`, C order, 2-D only).
+    #[error("unsupported .npy header {0}")]
+    Header(String),
+    /// The data is not as long as the shape needs.
+    #[error("shape ({rows}, {cols}) needs {} bytes of data, the file has {found}", rows * cols * 4)]
+    Truncated {
+        /// Rows.
+        rows: usize,
+        /// Columns.
+        cols: usize,
+        /// Bytes found.
+        found: usize,
+    },
+}
 
 /// What happens at a take's ends, where a window would leave the take.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -91,11 +225,11 @@ impl RecordedTake {
         contacts: &ContactTrack,
         labels: &[Label],
         edges: EdgeMode,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, DatasetError> {
         if !labels.iter().any(|l| l.track.is_punch()) {
-            return Err(format!(
-                "{name}: the take has no punch labels; annotate it first (`ringside annotate`)"
-            ));
+            return Err(DatasetError::NoPunchLabels {
+                take: name.to_owned(),
+            });
         }
         let n = clip.frame_count();
         let frames = local_frames(clip, roles, 0);
@@ -242,7 +376,7 @@ pub fn layout_for(
     clip: &Clip,
     roles: &RoleTable,
     params: &DatasetParams,
-) -> Result<FeatureLayout, String> {
+) -> Result<FeatureLayout, DatasetError> {
     let names: Vec<String> = clip.skeleton.names().map(str::to_owned).collect();
     let hands = [
         roles.joint(JointRole::LeftHand),
@@ -271,10 +405,10 @@ pub fn layout_for(
             .chain(["hand.vel", "foot.vel", "foot.pos"].map(str::to_owned))
             .collect();
         if let Some(bad) = g.iter().find(|x| !known.contains(*x)) {
-            return Err(format!(
-                "unknown gating group `{bad}` (known: {})",
-                known.into_iter().collect::<Vec<_>>().join(", ")
-            ));
+            return Err(DatasetError::UnknownGatingGroup {
+                group: bad.clone(),
+                known: known.into_iter().collect::<Vec<_>>().join(", "),
+            });
         }
         layout.gating_groups.clone_from(g);
     }
@@ -406,12 +540,13 @@ pub fn build_dataset(
     takes: &[(RecordedTake, Option<Fingerprint>)],
     mirror_pairs: Option<&[usize]>,
     params: &DatasetParams,
-) -> Result<Dataset, String> {
+) -> Result<Dataset, DatasetError> {
     if !(0.0..0.9).contains(&params.validation_fraction) {
-        return Err(format!(
-            "validation_fraction must be in [0, 0.9), got {}",
-            params.validation_fraction
-        ));
+        return Err(DatasetError::Param {
+            field: "validation_fraction",
+            value: params.validation_fraction.to_string(),
+            allowed: "[0, 0.9)",
+        });
     }
     let builder = RowBuilder::new(layout.clone());
     let (dx, dg, dy) = builder.dims();
@@ -424,12 +559,11 @@ pub fn build_dataset(
         let range = take.row_frames(layout);
         let len = range.len();
         if len == 0 {
-            return Err(format!(
-                "{}: too short for w={} (needs more than {} frames)",
-                take.name,
-                layout.window_frames,
-                layout.reach().0 + layout.reach().1
-            ));
+            return Err(DatasetError::TooShort {
+                take: take.name.clone(),
+                window_frames: layout.window_frames,
+                needed: layout.reach().0 + layout.reach().1,
+            });
         }
         let val = ((len as f64) * params.validation_fraction).round() as usize;
         let train_end = range.start + len - val;
@@ -457,7 +591,7 @@ pub fn build_dataset(
     for ((take, fingerprint), (train_frames, val_frames)) in takes.iter().zip(&plans) {
         let mirrored = match (params.mirror, mirror_pairs) {
             (true, Some(pairs)) => Some(take.mirrored(pairs)),
-            (true, None) => return Err("mirroring needs the skeleton's mirror pairs".to_owned()),
+            (true, None) => return Err(DatasetError::NoMirrorPairs),
             _ => None,
         };
         for src in std::iter::once(take).chain(mirrored.as_ref()) {
@@ -468,10 +602,11 @@ pub fn build_dataset(
                 for f in frames {
                     builder.build(src, f, &mut x, &mut g, &mut y);
                     if let Some(bad) = x.iter().chain(&g).chain(&y).position(|v| !v.is_finite()) {
-                        return Err(format!(
-                            "{}: frame {f} gives a non-finite value (column {bad})",
-                            src.name
-                        ));
+                        return Err(DatasetError::NonFinite {
+                            take: src.name.clone(),
+                            frame: f,
+                            column: bad,
+                        });
                     }
                     out.x.extend_from_slice(&x);
                     out.g.extend_from_slice(&g);
@@ -551,43 +686,43 @@ pub fn write_npy(w: &mut impl Write, data: &[f32], rows: usize, cols: usize) -> 
 }
 
 /// Reads a `.npy` written by [`write_npy`] (or numpy: `<f4`, C order, 2-D).
-pub fn read_npy(r: &mut impl Read) -> Result<(Vec<f32>, usize, usize), String> {
+pub fn read_npy(r: &mut impl Read) -> Result<(Vec<f32>, usize, usize), NpyError> {
+    let read = |what: &'static str| move |source| NpyError::Read { what, source };
     let mut magic = [0u8; 10];
-    r.read_exact(&mut magic)
-        .map_err(|e| format!("not a .npy file: {e}"))?;
+    r.read_exact(&mut magic).map_err(read("the .npy magic"))?;
     if &magic[..6] != b"\x93NUMPY" || magic[6] != 1 {
-        return Err("not a version 1 .npy file".to_owned());
+        return Err(NpyError::NotNpy);
     }
     let len = usize::from(u16::from_le_bytes([magic[8], magic[9]]));
     let mut header = vec![0u8; len];
-    r.read_exact(&mut header)
-        .map_err(|e| format!("truncated .npy header: {e}"))?;
-    let header = String::from_utf8_lossy(&header);
+    r.read_exact(&mut header).map_err(read("the .npy header"))?;
+    let header = String::from_utf8_lossy(&header).into_owned();
     if !header.contains("'descr': '<f4'") || !header.contains("'fortran_order': False") {
-        return Err(format!("unsupported .npy header {header}"));
+        return Err(NpyError::Header(header));
     }
-    let shape = header
+    let Some(shape) = header
         .split("'shape': (")
         .nth(1)
         .and_then(|s| s.split(')').next())
-        .ok_or("no shape in .npy header")?;
-    let dims: Vec<usize> = shape
+    else {
+        return Err(NpyError::Header(header));
+    };
+    let dims: Option<Vec<usize>> = shape
         .split(',')
         .filter(|s| !s.trim().is_empty())
-        .map(|s| s.trim().parse::<usize>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| format!("bad shape `{shape}`: {e}"))?;
-    let [rows, cols] = dims[..] else {
-        return Err(format!("expected a 2-D array, shape ({shape})"));
+        .map(|s| s.trim().parse::<usize>().ok())
+        .collect();
+    let Some([rows, cols]) = dims.as_deref().and_then(|d| <[usize; 2]>::try_from(d).ok()) else {
+        return Err(NpyError::Header(header));
     };
     let mut bytes = Vec::new();
-    r.read_to_end(&mut bytes).map_err(|e| e.to_string())?;
-    if bytes.len() != rows * cols * 4 {
-        return Err(format!(
-            "shape ({rows}, {cols}) needs {} bytes of data, the file has {}",
-            rows * cols * 4,
-            bytes.len()
-        ));
+    r.read_to_end(&mut bytes).map_err(read("the .npy data"))?;
+    if Some(bytes.len()) != rows.checked_mul(cols).and_then(|n| n.checked_mul(4)) {
+        return Err(NpyError::Truncated {
+            rows,
+            cols,
+            found: bytes.len(),
+        });
     }
     Ok((
         bytes
@@ -610,8 +745,9 @@ const FILES: [&str; 6] = [
 ];
 
 /// Writes a dataset folder (each file atomically).
-pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), DatasetError> {
+    let io_at = |path: PathBuf| move |source| DatasetError::Io { path, source };
+    std::fs::create_dir_all(dir).map_err(io_at(dir.to_owned()))?;
     let h = &d.header;
     let (dx, dg, dy) = (h.x_columns.len(), h.g_columns.len(), h.y_columns.len());
     let mats = [
@@ -624,27 +760,35 @@ pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), String> {
     ];
     for (name, (data, rows, cols)) in FILES.iter().zip(mats) {
         let mut buf = Vec::with_capacity(data.len() * 4 + 128);
-        write_npy(&mut buf, data, rows, cols).map_err(|e| e.to_string())?;
-        write_atomic(&dir.join(name), &buf)
-            .map_err(|e| format!("{}: {e}", dir.join(name).display()))?;
+        let path = dir.join(name);
+        write_npy(&mut buf, data, rows, cols).map_err(io_at(path.clone()))?;
+        write_atomic(&path, &buf).map_err(io_at(path.clone()))?;
     }
-    let json = serde_json::to_vec_pretty(h).map_err(|e| e.to_string())?;
-    write_atomic(&dir.join("header.json"), &json).map_err(|e| format!("{}: {e}", dir.display()))
+    let path = dir.join("header.json");
+    let json = serde_json::to_vec_pretty(h).map_err(|source| DatasetError::Header {
+        path: path.clone(),
+        source,
+    })?;
+    write_atomic(&path, &json).map_err(io_at(path.clone()))
 }
 
 /// Reads a dataset folder, checking every shape against the header.
-pub fn load_dataset(dir: &Path) -> Result<Dataset, String> {
+pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
     let path = |n: &str| -> PathBuf { dir.join(n) };
-    let text = std::fs::read_to_string(path("header.json"))
-        .map_err(|e| format!("{}: {e}", path("header.json").display()))?;
-    let header: DatasetHeader = serde_json::from_str(&text)
-        .map_err(|e| format!("{}: {e}", path("header.json").display()))?;
+    let text = std::fs::read_to_string(path("header.json")).map_err(|source| DatasetError::Io {
+        path: path("header.json"),
+        source,
+    })?;
+    let header: DatasetHeader =
+        serde_json::from_str(&text).map_err(|source| DatasetError::Header {
+            path: path("header.json"),
+            source,
+        })?;
     if header.version > DATASET_VERSION {
-        return Err(format!(
-            "{}: dataset version {} is newer than this build reads ({DATASET_VERSION})",
-            dir.display(),
-            header.version
-        ));
+        return Err(DatasetError::Version {
+            path: dir.to_owned(),
+            found: header.version,
+        });
     }
     let (dx, dg, dy) = (
         header.x_columns.len(),
@@ -661,15 +805,20 @@ pub fn load_dataset(dir: &Path) -> Result<Dataset, String> {
     ];
     let mut mats = Vec::new();
     for (name, (rows, cols)) in FILES.iter().zip(expect) {
-        let mut f = std::fs::File::open(path(name))
-            .map_err(|e| format!("{}: {e}", path(name).display()))?;
-        let (data, r, c) =
-            read_npy(&mut f).map_err(|e| format!("{}: {e}", path(name).display()))?;
+        let mut f = std::fs::File::open(path(name)).map_err(|source| DatasetError::Io {
+            path: path(name),
+            source,
+        })?;
+        let (data, r, c) = read_npy(&mut f).map_err(|source| DatasetError::Npy {
+            path: path(name),
+            source,
+        })?;
         if (r, c) != (rows, cols) {
-            return Err(format!(
-                "{}: shape ({r}, {c}) but the header says ({rows}, {cols})",
-                path(name).display()
-            ));
+            return Err(DatasetError::Shape {
+                path: path(name),
+                found: (r, c),
+                expected: (rows, cols),
+            });
         }
         mats.push(data);
     }

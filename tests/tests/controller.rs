@@ -12,12 +12,17 @@ use ringside_core::dataset::{
 };
 use ringside_core::features::{FrameSource, RowBuilder};
 use ringside_core::synth::{SynthParams, synthesize};
+use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
 use ringside_trainer::evaluate::{EvalSettings, evaluate, punch_score};
 use ringside_trainer::model::Model;
-use ringside_trainer::train::{Flow, TrainConfig, TrainingData, train};
+use ringside_trainer::model::RunRecord;
+use ringside_trainer::train::{Event, Flow, Keep, TrainConfig, TrainingData, train, train_with};
 
 struct Fixture {
+    /// The synthesized take itself (clip, roles) and its labels.
+    synth: ringside_core::synth::SynthTake,
+    labels: Vec<ringside_core::annotate::Label>,
     take: RecordedTake,
     /// Its contacts (resting heights for the skating measure).
     contacts: ContactTrack,
@@ -74,13 +79,16 @@ fn fixture() -> &'static Fixture {
                     .map(|t| (usize::from(l.track == Track::RightPunch), Vec3::from(t)))
             })
             .collect();
+        let parents = synth.clean.skeleton.parents();
         Fixture {
+            synth,
+            labels,
             take,
             contacts,
             targets,
             dataset,
             model,
-            parents: synth.clean.skeleton.parents(),
+            parents,
         }
     })
 }
@@ -155,6 +163,8 @@ fn drive(velocity: Vec3, frames: usize) -> (Vec<Vec3>, f32) {
             pose.local.origin
         })
         .collect();
+    // A working model never needs the divergence guard.
+    assert_eq!(c.guard_report.events, 0, "{:?}", c.guard_report);
     (path, worst)
 }
 
@@ -247,12 +257,15 @@ fn the_thesis_protocols_run_through_the_controller() {
     )
     .expect("evaluation");
     println!(
-        "{} dataset punches: PA {:.1} %, PE {:?} cm; grid: PA {:.1} %, PE {:?} cm",
+        "{} dataset punches: PA {:.1} %, PE {:?} cm (hits {:?}); uniform: PA {:.1} %, PE {:?} cm (hits {:?}); closed-loop score {:.1}",
         e.dataset_punches.len(),
-        e.dataset_score.accuracy_percent,
-        e.dataset_score.error_cm,
-        e.grid_score.accuracy_percent,
-        e.grid_score.error_cm
+        e.dataset_score.all.accuracy_percent,
+        e.dataset_score.all.error_cm,
+        e.dataset_score.all.hit_error_cm,
+        e.grid_score.all.accuracy_percent,
+        e.grid_score.all.error_cm,
+        e.grid_score.all.hit_error_cm,
+        e.closed_loop_score()
     );
     for s in &e.steps {
         println!(
@@ -262,10 +275,31 @@ fn the_thesis_protocols_run_through_the_controller() {
     }
     assert_eq!(e.dataset_punches.len(), f.targets.len());
     assert!(f.targets.len() > 30);
-    assert_eq!(e.grid_punches.len(), 18);
+    // 4 x 4 x 4 uniform targets per hand.
+    assert_eq!(e.grid_punches.len(), 128);
+    assert_eq!(
+        (e.grid_score.left.punches, e.grid_score.right.punches),
+        (64, 64)
+    );
     // The scores are those of the trials' closest approaches.
     let closest: Vec<f32> = e.grid_punches.iter().map(|t| t.closest_m).collect();
-    assert_eq!(e.grid_score, punch_score(&closest, settings.p_threshold_m));
+    assert_eq!(
+        e.grid_score.all,
+        punch_score(&closest, settings.p_threshold_m)
+    );
+    let left: Vec<f32> = e
+        .grid_punches
+        .iter()
+        .filter(|t| t.hand == 0)
+        .map(|t| t.closest_m)
+        .collect();
+    assert_eq!(
+        e.grid_score.left,
+        punch_score(&left, settings.p_threshold_m)
+    );
+    // This model never needs the divergence guard.
+    assert!(e.diverged_trials().is_empty(), "{:?}", e.diverged_trials());
+    assert!(e.non_finite_figures().is_empty());
     assert!(
         e.grid_punches
             .iter()
@@ -283,4 +317,192 @@ fn the_thesis_protocols_run_through_the_controller() {
         assert!(s.fse_cm.is_finite() && s.fse_cm >= 0.0);
         assert!(s.progress_m > 0.5, "{s:?}");
     }
+}
+
+/// The fixture's model with every weight scaled: its predictions leave the body behind
+/// (or overflow) from the first frame.
+fn diverging(scale: f32) -> Model {
+    let mut m = fixture().model.clone();
+    for p in &mut m.network.params {
+        p.mapv_inplace(|w| w * scale);
+    }
+    m
+}
+
+#[test]
+fn a_diverging_model_never_puts_nan_or_a_stretched_bone_into_the_pose() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let start = f.take.row_frames(layout).start + 200;
+    for scale in [30.0, 1e30] {
+        let model = diverging(scale);
+        let state = ControllerState::from_recording(&f.take, layout, start);
+        let rest = bones(&f.parents, &state.past[state.past.len() - 1].positions);
+        let origin = state.current.origin;
+        let mut c = Controller::new(&model, state, &f.parents, 1).expect("controller");
+        for frame in 0..120 {
+            c.step(&ControlInput {
+                velocity: Vec3::Z,
+                punch: (frame == 10).then(|| (1, origin + Vec3::new(0.0, 1.5, 0.5))),
+            });
+            let pose = c.pose();
+            assert!(
+                pose.positions.iter().all(|p| p.is_finite()) && pose.local.origin.is_finite(),
+                "scale {scale}, frame {frame}"
+            );
+            assert!(c.alpha.iter().all(|a| a.is_finite()));
+            for (a, b) in bones(&f.parents, &pose.positions).iter().zip(&rest) {
+                assert!((a - b).abs() < 1e-4, "scale {scale}: bone {a} vs {b}");
+            }
+        }
+        let report = c.guard_report;
+        println!(
+            "weights x{scale:e}: {} of 120 frames refused, first {:?}",
+            report.events, report.first
+        );
+        // Every frame of this model is refused (its first at the start frame), and the
+        // boxer coasts: at most the start's root speed times 2 s away.
+        assert_eq!(report.events, 120);
+        assert_eq!(report.first.map(|f| f.0), Some(start));
+        assert!((c.pose().local.origin - origin).length() < 2.0 * 3.0);
+    }
+    // The protocols say which trials hit the guard, and the closed-loop score ranks the
+    // model behind any that did not.
+    let model = diverging(30.0);
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let settings = EvalSettings {
+        grid: 1,
+        max_dataset_punches: Some(3),
+        step_frames: 30,
+        soak_frames: 200,
+        ..EvalSettings::default()
+    };
+    let e = evaluate(
+        &model,
+        &state,
+        &f.parents,
+        &f.targets,
+        &f.contacts,
+        &settings,
+    )
+    .expect("evaluation");
+    let names: Vec<String> = e.diverged_trials().into_iter().map(|t| t.0).collect();
+    println!("diverged trials: {names:?}");
+    // 3 dataset punches, 2 uniform (one per hand), 2 stepping trials, the soak.
+    assert_eq!(names.len(), 8, "{names:?}");
+    assert!(names.contains(&"stepping forward".to_owned()) && names.contains(&"soak".to_owned()));
+    assert!(e.non_finite_figures().is_empty());
+    assert!(e.closed_loop_score() >= 800.0, "{}", e.closed_loop_score());
+    let soak = e.soak.expect("soak");
+    assert_eq!(soak.guard.events, 200);
+    assert!(soak.worst_bone_error_m < 1e-4);
+}
+
+#[test]
+fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let start = f.take.row_frames(layout).start + 200;
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let frames = 1200;
+    let s = ringside_trainer::soak::soak(
+        &f.model,
+        &state,
+        &f.parents,
+        &f.targets,
+        &f.contacts,
+        frames,
+        7,
+    )
+    .expect("soak");
+    println!("{s:?}");
+    assert_eq!(s.frames, frames);
+    // 20 s less the 2 quiet seconds, in segments of 20-90 frames: 12 to 54 segments, most
+    // of them commands.
+    assert!((5..=54).contains(&s.commands), "{}", s.commands);
+    assert_eq!(s.guard.events, 0);
+    // Bones are put back on the skeleton every frame (float rounding only).
+    assert!(s.worst_bone_error_m < 1e-4, "{}", s.worst_bone_error_m);
+    assert!((0.0..=1.0).contains(&s.feet_on_floor_share));
+    assert!(s.pelvis_height_m[0] <= s.start_pelvis_height_m + 0.2);
+    assert!(s.pelvis_height_m[0] <= s.pelvis_height_m[1]);
+    // Seconds are frames / 60.
+    assert!(s.longest_pinned_expert_s <= frames as f32 / 60.0 + 1e-3);
+    if let Some(t) = s.settle_s {
+        assert!((0.0..=2.0).contains(&t), "{t}");
+    }
+}
+
+/// Training with a closed-loop check every epoch keeps the weights of the best check: the
+/// model equals a run stopped at that epoch, and its record names the epoch and the rule.
+#[test]
+fn keep_best_keeps_the_best_closed_loop_epoch() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let check = ClosedLoopCheck::from_take(
+        "synth",
+        &f.synth.clean,
+        &f.synth.roles,
+        &f.contacts,
+        &f.labels,
+        layout,
+        CheckPart::HeldOut { fraction: 0.1 },
+        between_epochs(),
+    )
+    .expect("check");
+    let data = TrainingData::from_dataset(&f.dataset).expect("normalized");
+    let config = TrainConfig {
+        epochs: 6,
+        closed_loop_every: 1,
+        keep: Keep::Best,
+        ..TrainConfig::quick()
+    };
+    let mut seen = Vec::new();
+    let best = train_with(&config, &f.dataset, &data, None, Some(&check), |e| {
+        if let Event::ClosedLoop(s) = e {
+            seen.push(*s);
+        }
+        Flow::Continue
+    })
+    .expect("trained");
+    let scores: Vec<(usize, f64)> = seen.iter().map(|s| (s.epoch, s.score)).collect();
+    println!("closed-loop scores by epoch: {scores:?}");
+    assert_eq!(
+        seen.len(),
+        6,
+        "one check per epoch (the last is not run twice)"
+    );
+    let (best_epoch, best_score) = scores
+        .iter()
+        .copied()
+        .fold((0, f64::INFINITY), |b, s| if s.1 < b.1 { s } else { b });
+    let kept = best.header.kept.clone().expect("kept");
+    assert_eq!(
+        (kept.epoch, kept.rule.as_str()),
+        (best_epoch, "best closed-loop score")
+    );
+    assert_eq!(kept.score, Some(best_score));
+    assert_eq!(best.header.epochs, 6);
+    assert_eq!(best.header.history.len(), 6);
+    assert!(best.header.history.iter().all(|r| r.closed_loop.is_some()));
+    // The run record says the same, through a file.
+    let dir = std::env::temp_dir().join(format!("ringside-keep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model_path = dir.join("m.safetensors");
+    best.save(&model_path).unwrap();
+    let record_path = RunRecord::of(&best.header)
+        .save_beside(&model_path)
+        .unwrap();
+    let record: RunRecord = serde_json::from_slice(&std::fs::read(&record_path).unwrap()).unwrap();
+    assert_eq!(record.kept.as_ref().map(|k| k.epoch), Some(best_epoch));
+    let loaded = ringside_trainer::model::Model::load(&model_path).unwrap();
+    // The same run stopped at the best epoch has the same weights.
+    let until_best = TrainConfig {
+        epochs: best_epoch,
+        keep: Keep::Last,
+        ..config
+    };
+    let reference = train(&until_best, &f.dataset, &data, None, |_| Flow::Continue).unwrap();
+    assert_eq!(loaded.network.params, reference.network.params);
+    std::fs::remove_dir_all(dir).ok();
 }

@@ -303,7 +303,7 @@ fn the_dataset_folder_round_trips_and_numpy_reads_it() {
     let y = dir.join("Y_train.npy");
     let bytes = std::fs::read(&y).unwrap();
     std::fs::write(&y, &bytes[..bytes.len() - 8]).unwrap();
-    let err = load_dataset(&dir).unwrap_err();
+    let err = load_dataset(&dir).unwrap_err().to_string();
     assert!(
         err.contains("Y_train.npy") && err.contains("bytes of data"),
         "{err}"
@@ -322,7 +322,8 @@ fn bad_input_is_refused_clearly() {
         &[],
         EdgeMode::Skip,
     )
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     assert!(no_labels.contains("no punch labels"), "{no_labels}");
     let bad = |w, fs| {
         layout_for(
@@ -335,9 +336,12 @@ fn bad_input_is_refused_clearly() {
             },
         )
         .unwrap_err()
+        .to_string()
     };
     assert!(bad(2, 3).contains("w (2) must be at least fs (3)"));
     assert!(bad(14, 0).contains("fs (frame step) must be at least 1"));
+    // A window longer than 10 s is refused before anything is allocated for it.
+    assert!(bad(usize::MAX, 3).contains("must be at most 600 frames"));
     let e = layout_for(
         &f.take.clean,
         &f.take.roles,
@@ -346,6 +350,7 @@ fn bad_input_is_refused_clearly() {
             ..DatasetParams::default()
         },
     )
-    .unwrap_err();
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("unknown gating group `tail`"), "{e}");
 }

@@ -190,5 +190,8 @@ fn fake_header(d: Dims) -> ringside_trainer::model::ModelHeader {
         final_train_loss: None,
         final_validation_loss: None,
         epochs: 0,
+        history: Vec::new(),
+        kept: None,
+        wall_time_s: None,
     }
 }

@@ -11,11 +11,62 @@ use std::collections::VecDeque;
 
 use glam::Vec3;
 use ringside_core::dataset::RecordedTake;
-use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
+use ringside_core::features::{FeatureLayout, FrameSource, OutputFrame, RowBuilder};
 use ringside_core::local_frame::{LocalFrame, yaw_of};
 
 use crate::model::Model;
 use crate::predictor::Predictor;
+
+/// Why a controller could not be started.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControllerError {
+    /// The network's widths disagree with the feature layout in the model's header.
+    #[error(
+        "the model's network (x {}, g {}, y {}) does not match its feature layout (x {}, g {}, y {})",
+        network[0], network[1], network[2], layout[0], layout[1], layout[2]
+    )]
+    Dims {
+        /// Network x, g, y widths.
+        network: [usize; 3],
+        /// Layout x, g, y widths.
+        layout: [usize; 3],
+    },
+    /// The start state has the wrong history or trajectory length.
+    #[error(
+        "the start state ({past} past frames, {future} trajectory samples) does not fit the model's features ({history} past frames, {samples} samples)"
+    )]
+    StartState {
+        /// Past frames given.
+        past: usize,
+        /// Past frames needed.
+        history: usize,
+        /// Trajectory samples given.
+        future: usize,
+        /// Trajectory samples needed.
+        samples: usize,
+    },
+    /// The skeleton does not fit the model's joints.
+    #[error(
+        "the skeleton ({joints} joints, parents listed before children) does not fit the model's {feature_joints} feature joints"
+    )]
+    Skeleton {
+        /// Joints of the skeleton.
+        joints: usize,
+        /// Joints of the model.
+        feature_joints: usize,
+    },
+    /// The take is shorter than the features reach.
+    #[error("{take}: {frames} frames are too short for the model's features (needs {needed})")]
+    TooShort {
+        /// Take name.
+        take: String,
+        /// Its frames.
+        frames: usize,
+        /// Frames needed.
+        needed: usize,
+    },
+}
 
 /// One past frame as the controller remembers it (world space).
 #[derive(Clone, Debug, PartialEq)]
@@ -133,10 +184,15 @@ impl ControllerState {
         take: &RecordedTake,
         layout: &FeatureLayout,
         f: usize,
-    ) -> Result<(Self, usize), String> {
+    ) -> Result<(Self, usize), ControllerError> {
         let rows = take.row_frames(layout);
         if rows.is_empty() {
-            return Err(format!("{}: too short for the model's features", take.name));
+            let (before, after) = layout.reach();
+            return Err(ControllerError::TooShort {
+                take: take.name.clone(),
+                frames: take.frame_count(),
+                needed: before + after + 1,
+            });
         }
         let f = f.clamp(rows.start, rows.end - 1);
         Ok((Self::from_recording(take, layout, f), f))
@@ -254,6 +310,106 @@ impl Default for ControlSettings {
     }
 }
 
+/// Limits past which a prediction counts as diverged: such a frame never reaches the pose
+/// (see [`Controller::step`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GuardSettings {
+    /// Largest root move in one frame, metres (0.15: 9 m/s at 60 Hz, about twice a boxer's
+    /// fastest lunge).
+    pub max_root_step_m: f32,
+    /// Largest turn in one frame, radians (0.5: about 1,700 degrees per second).
+    pub max_turn_rad: f32,
+    /// A predicted bone counts as stretched when its length is off the skeleton's by more
+    /// than this share of it plus 5 cm (2: three times as long). Smaller errors are the
+    /// network's ordinary imprecision, which putting the pose back on the skeleton's bone
+    /// lengths absorbs (a quick model's raw forearm comes out twice as long when it steps
+    /// backward).
+    pub max_bone_stretch: f32,
+    /// Largest distance of a joint from the root, metres (2.5).
+    pub max_reach_m: f32,
+}
+
+impl Default for GuardSettings {
+    fn default() -> Self {
+        Self {
+            max_root_step_m: 0.15,
+            max_turn_rad: 0.5,
+            max_bone_stretch: 2.0,
+            max_reach_m: 2.5,
+        }
+    }
+}
+
+/// Why a prediction was refused.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum Divergence {
+    /// A value was NaN or infinite.
+    NonFinite,
+    /// The root moved this far in one frame, metres.
+    RootJump {
+        /// Metres.
+        step_m: f32,
+    },
+    /// The root turned this far in one frame, radians.
+    Turn {
+        /// Radians.
+        turn_rad: f32,
+    },
+    /// Feature joint `joint`'s bone came out this long against the skeleton's length.
+    BoneStretch {
+        /// Joint index (the bone ends there).
+        joint: usize,
+        /// Predicted length, metres.
+        length_m: f32,
+        /// The skeleton's length, metres.
+        rest_m: f32,
+    },
+    /// Feature joint `joint` came out this far from the root.
+    Reach {
+        /// Joint index.
+        joint: usize,
+        /// Metres.
+        distance_m: f32,
+    },
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            Self::NonFinite => write!(f, "a non-finite prediction"),
+            Self::RootJump { step_m } => write!(f, "the root jumped {step_m:.2} m in one frame"),
+            Self::Turn { turn_rad } => write!(
+                f,
+                "the root turned {:.0} degrees in one frame",
+                turn_rad.to_degrees()
+            ),
+            Self::BoneStretch {
+                joint,
+                length_m,
+                rest_m,
+            } => write!(
+                f,
+                "the bone to joint {joint} came out {:.1} cm long (skeleton {:.1} cm)",
+                length_m * 100.0,
+                rest_m * 100.0
+            ),
+            Self::Reach { joint, distance_m } => {
+                write!(f, "joint {joint} came out {distance_m:.2} m from the root")
+            }
+        }
+    }
+}
+
+/// The frames a controller refused, since it started.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GuardReport {
+    /// Frames whose prediction was replaced by a safe frame.
+    pub events: usize,
+    /// The first one: controller frame and why.
+    pub first: Option<(usize, Divergence)>,
+}
+
 /// What the user asks for this frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ControlInput {
@@ -287,8 +443,14 @@ pub struct Controller<'m> {
     x: Vec<f32>,
     g: Vec<f32>,
     y: Vec<f32>,
+    /// The last prediction, decoded.
+    out: OutputFrame,
     /// Gating activations of the last frame (one per expert).
     pub alpha: Vec<f32>,
+    /// When a prediction counts as diverged.
+    pub guard: GuardSettings,
+    /// The frames refused so far.
+    pub guard_report: GuardReport,
 }
 
 impl<'m> Controller<'m> {
@@ -300,23 +462,30 @@ impl<'m> Controller<'m> {
         state: ControllerState,
         parents: &[Option<usize>],
         threads: usize,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ControllerError> {
         let layout = model.header.dataset.layout.clone();
         let builder = RowBuilder::new(layout);
         let (dx, dg, dy) = builder.dims();
         let dims = model.network.dims;
         if (dx, dg, dy) != (dims.x, dims.g, dims.y) {
-            return Err(format!(
-                "the model's network ({} x, {} g, {} y) does not match its feature layout ({dx}, {dg}, {dy})",
-                dims.x, dims.g, dims.y
-            ));
+            return Err(ControllerError::Dims {
+                network: [dims.x, dims.g, dims.y],
+                layout: [dx, dg, dy],
+            });
         }
         let joints = builder.layout.joint_names.len();
-        if state.past.len() < ControllerState::history_len(&builder.layout)
+        let history = ControllerState::history_len(&builder.layout);
+        let samples = builder.layout.future_offsets().len();
+        if state.past.len() < history
             || state.past.iter().any(|p| p.positions.len() != joints)
-            || state.future.len() != builder.layout.future_offsets().len()
+            || state.future.len() != samples
         {
-            return Err("the start state does not fit the model's feature layout".to_owned());
+            return Err(ControllerError::StartState {
+                past: state.past.len(),
+                history,
+                future: state.future.len(),
+                samples,
+            });
         }
         if parents.len() != joints
             || parents
@@ -324,10 +493,10 @@ impl<'m> Controller<'m> {
                 .enumerate()
                 .any(|(j, p)| p.is_some_and(|p| p >= j))
         {
-            return Err(format!(
-                "the skeleton ({} joints, parents listed before children) does not fit the model's {joints} feature joints",
-                parents.len()
-            ));
+            return Err(ControllerError::Skeleton {
+                joints: parents.len(),
+                feature_joints: joints,
+            });
         }
         let pose = &state.past[state.past.len() - 1].positions;
         let bones = parents
@@ -345,7 +514,10 @@ impl<'m> Controller<'m> {
             x: Vec::with_capacity(dx),
             g: Vec::with_capacity(dg),
             y: vec![0.0; dy],
+            out: OutputFrame::default(),
             alpha: vec![0.0; dims.experts],
+            guard: GuardSettings::default(),
+            guard_report: GuardReport::default(),
         })
     }
 
@@ -376,15 +548,96 @@ impl<'m> Controller<'m> {
             .expect("the controller keeps its history")
     }
 
-    /// Predicts the next frame.
+    /// Predicts the next frame. A prediction that is not finite or not plausible (see
+    /// [`GuardSettings`]) never reaches the pose: the frame becomes the last pose moved on by
+    /// its root velocity, and [`Self::guard_report`] counts it.
     pub fn step(&mut self, input: &ControlInput) {
         self.apply_input(input);
         self.state.inputs(&self.builder, &mut self.x, &mut self.g);
         // The predictor normalizes the raw inputs and returns the raw outputs.
         self.predictor
             .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
-        self.feed_back();
+        self.builder.output.decode(&self.y, &mut self.out);
+        match self.divergence() {
+            None => self.feed_back(),
+            Some(why) => {
+                let r = &mut self.guard_report;
+                r.events += 1;
+                r.first.get_or_insert((self.state.frame, why));
+                log::trace!("controller frame {}: {why}", self.state.frame);
+                if !self.alpha.iter().all(|a| a.is_finite()) {
+                    let even = 1.0 / self.alpha.len().max(1) as f32;
+                    self.alpha.fill(even);
+                }
+                self.coast();
+            }
+        }
         self.track_punches();
+    }
+
+    /// Why the decoded prediction cannot be used, if it cannot.
+    fn divergence(&self) -> Option<Divergence> {
+        let out = &self.out;
+        if !out.is_finite() {
+            return Some(Divergence::NonFinite);
+        }
+        let g = &self.guard;
+        let [dx, dz, dyaw] = out.root_update;
+        let step_m = dx.hypot(dz);
+        if step_m > g.max_root_step_m {
+            return Some(Divergence::RootJump { step_m });
+        }
+        if dyaw.abs() > g.max_turn_rad {
+            return Some(Divergence::Turn { turn_rad: dyaw });
+        }
+        let p = &out.positions;
+        for (joint, bone) in self.bones.iter().enumerate() {
+            let distance_m = Vec3::new(p[joint].x, 0.0, p[joint].z).length();
+            if distance_m > g.max_reach_m {
+                return Some(Divergence::Reach { joint, distance_m });
+            }
+            if let Some((parent, rest_m)) = *bone {
+                let length_m = (p[joint] - p[parent]).length();
+                if (length_m - rest_m).abs() > g.max_bone_stretch * rest_m + 0.05 {
+                    return Some(Divergence::BoneStretch {
+                        joint,
+                        length_m,
+                        rest_m,
+                    });
+                }
+            }
+        }
+        None
+    }
+
+    /// The safe frame that replaces a refused prediction: the last pose and trajectory moved
+    /// on by the root's horizontal velocity, everything else kept.
+    fn coast(&mut self) {
+        let s = &mut self.state;
+        let last = s
+            .past
+            .back()
+            .expect("the controller keeps its history")
+            .clone();
+        let v = last.root_velocity;
+        let shift = Vec3::new(v.x, 0.0, v.z) * s.frame_time_s as f32;
+        let frame = PastFrame {
+            local: s.current,
+            positions: last.positions.iter().map(|&p| p + shift).collect(),
+            punch: [(0.0, Vec3::ZERO); 2],
+            ..last
+        };
+        for sample in &mut s.future {
+            sample.root += shift;
+            sample.wrists = sample.wrists.map(|w| w + shift);
+        }
+        s.past.push_back(frame);
+        s.past.pop_front();
+        s.current = LocalFrame {
+            origin: s.current.origin + shift,
+            yaw: s.current.yaw,
+        };
+        s.frame += 1;
     }
 
     /// Blends the stepping request into the future root samples and starts, pulls and
@@ -418,52 +671,34 @@ impl<'m> Controller<'m> {
 
     /// Turns the prediction into the next frame of history and the next future.
     fn feed_back(&mut self) {
-        let layout = &self.builder.layout;
-        let samples = layout.future_offsets().len();
-        let joints = layout.joint_names.len();
+        let out = &self.out;
         let lf = self.state.current;
-        let mut at = 0;
-        let mut take = |n: usize| {
-            let part = &self.y[at..at + n];
-            at += n;
-            part
-        };
-        let point =
-            |frame: LocalFrame, p: &[f32]| frame.point_to_world(Vec3::new(p[0], p[1], p[2]));
-        let vector = |frame: LocalFrame, v: &[f32]| frame.rotation() * Vec3::new(v[0], v[1], v[2]);
-        let flat = |p: &[f32]| [p[0], 0.0, p[1]];
-        let roots = take(2 * samples).to_vec();
-        let root_velocities = take(2 * samples).to_vec();
-        let facings = take(2 * samples).to_vec();
-        let wrists = take(6 * samples).to_vec();
-        let wrist_velocities = take(6 * samples).to_vec();
-        let _labels_and_targets = take(8);
-        let update = take(3).to_vec();
-        let contacts = take(4).to_vec();
-        let positions = take(3 * joints).to_vec();
-        let velocities = take(3 * joints).to_vec();
-        debug_assert_eq!(at, self.y.len());
+        let flat = |p: [f32; 2]| Vec3::new(p[0], 0.0, p[1]);
         // The root update and the pose are in this frame's local frame; the next frame's
         // trajectory is in the next frame's (as the row builder wrote them).
+        let [dx, dz, dyaw] = out.root_update;
         let next = LocalFrame {
-            origin: lf.point_to_world(Vec3::new(update[0], 0.0, update[1])),
-            yaw: lf.yaw + update[2],
+            origin: lf.point_to_world(Vec3::new(dx, 0.0, dz)),
+            yaw: lf.yaw + dyaw,
         };
-        let future = (0..samples)
-            .map(|i| {
-                let facing = vector(next, &flat(&facings[2 * i..]));
+        let future = out
+            .future
+            .iter()
+            .map(|s| {
+                let facing = next.rotation() * flat(s.facing);
                 FutureSample {
-                    root: point(next, &flat(&roots[2 * i..])),
-                    root_velocity: vector(next, &flat(&root_velocities[2 * i..])),
+                    root: next.point_to_world(flat(s.root)),
+                    root_velocity: next.rotation() * flat(s.root_velocity),
                     facing: Vec3::new(facing.x, 0.0, facing.z).normalize_or(next.facing()),
-                    wrists: [0, 1].map(|h| point(next, &wrists[3 * (h * samples + i)..])),
-                    wrist_velocities: [0, 1]
-                        .map(|h| vector(next, &wrist_velocities[3 * (h * samples + i)..])),
+                    wrists: s.wrists.map(|w| next.point_to_world(w)),
+                    wrist_velocities: s.wrist_velocities.map(|v| next.rotation() * v),
                 }
             })
             .collect();
-        let mut pose: Vec<Vec3> = (0..joints)
-            .map(|j| point(lf, &positions[3 * j..]))
+        let mut pose: Vec<Vec3> = out
+            .positions
+            .iter()
+            .map(|&p| lf.point_to_world(p))
             .collect();
         for (j, bone) in self.bones.iter().enumerate() {
             if let Some((parent, length)) = *bone {
@@ -475,13 +710,11 @@ impl<'m> Controller<'m> {
             local: lf,
             root_velocity: self.state.future[0].root_velocity,
             positions: pose,
-            velocities: (0..joints)
-                .map(|j| vector(lf, &velocities[3 * j..]))
-                .collect(),
+            velocities: out.velocities.iter().map(|&v| lf.rotation() * v).collect(),
             // The user raises punch labels (see `apply_input`); the network's own guesses
             // are not fed back, so it never starts a punch by itself.
             punch: [(0.0, Vec3::ZERO); 2],
-            contacts: [0, 1, 2, 3].map(|e| contacts[e] > 0.5),
+            contacts: out.contacts.map(|c| c > 0.5),
         };
         let s = &mut self.state;
         s.past.push_back(frame);

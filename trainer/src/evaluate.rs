@@ -1,18 +1,21 @@
 //! The thesis' evaluation protocols (DESIGN.md section 6) run through the live controller:
-//! punches at the dataset's targets and at a uniform grid per hand (Punch Accuracy and
-//! Punch Error), and stepping forward and backward along the character's Z for 300 frames
-//! (Stepping Path Error and Foot Skating Error of the driven motion).
+//! punches at the dataset's targets and at a uniform grid per hand spanning that hand's
+//! targets (Punch Accuracy and Punch Error, over all punches and over the hits, per hand),
+//! stepping forward and backward along the character's Z (Stepping Path Error and Foot
+//! Skating Error of the driven motion), and an optional free-driving soak.
 //!
 //! Every trial starts afresh from the same recorded state, so trials do not disturb each
-//! other.
+//! other. A trial whose controller refused a diverged prediction says so
+//! ([`Evaluation::diverged_trials`]); its figures describe the guarded motion.
 
 use glam::Vec3;
 use ringside_core::contacts::ContactTrack;
 use ringside_core::metrics::foot_skating_on_tracks;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, Controller, ControllerState};
+use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};
 use crate::model::Model;
+use crate::soak::{SoakReport, soak};
 
 /// Protocol settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -20,34 +23,32 @@ use crate::model::Model;
 pub struct EvalSettings {
     /// A punch counts when its wrist comes this close to the target, metres (0.10).
     pub p_threshold_m: f32,
-    /// Grid targets per axis and hand (3: 9 targets per hand).
+    /// Uniform targets per axis and hand over the box of that hand's dataset targets (4:
+    /// 64 per hand, as the thesis' PA values in 1/128 steps show).
     pub grid: usize,
-    /// Grid extent, character-local metres: sideways half-width, lowest and highest height,
-    /// distance ahead.
-    pub grid_half_width_m: f32,
-    /// Lowest grid height, metres.
-    pub grid_low_m: f32,
-    /// Highest grid height, metres.
-    pub grid_high_m: f32,
-    /// Grid distance in front of the hips, metres.
-    pub grid_ahead_m: f32,
+    /// At most this many dataset targets are punched, evenly spaced through the list
+    /// (`None`: all).
+    pub max_dataset_punches: Option<usize>,
     /// Stepping speed, m/s.
     pub step_speed_m_s: f32,
     /// Frames of each stepping trial (300, 5 s).
     pub step_frames: usize,
+    /// Frames of free driving (0: no soak).
+    pub soak_frames: usize,
+    /// Seed of the soak's commands.
+    pub soak_seed: u64,
 }
 
 impl Default for EvalSettings {
     fn default() -> Self {
         Self {
             p_threshold_m: 0.10,
-            grid: 3,
-            grid_half_width_m: 0.25,
-            grid_low_m: 1.3,
-            grid_high_m: 1.7,
-            grid_ahead_m: 0.55,
+            grid: 4,
+            max_dataset_punches: None,
             step_speed_m_s: 0.5,
             step_frames: 300,
+            soak_frames: 0,
+            soak_seed: 1,
         }
     }
 }
@@ -63,6 +64,9 @@ pub struct PunchTrial {
     pub closest_m: f32,
     /// Frames the punch ran.
     pub frames: usize,
+    /// Frames whose prediction the controller refused as diverged.
+    #[serde(default)]
+    pub guard_events: usize,
 }
 
 /// Punch Accuracy and Punch Error of a set of trials.
@@ -70,16 +74,22 @@ pub struct PunchTrial {
 pub struct PunchScore {
     /// Trials.
     pub punches: usize,
-    /// `PA = B / Z * 100`: the share of punches whose closest approach is within the
-    /// threshold, percent.
+    /// Trials whose closest approach is within the threshold.
+    pub hits: usize,
+    /// `PA = B / Z * 100`: the share of hits, percent.
     pub accuracy_percent: f64,
-    /// `PE = 1/B sum l2(w_n, p_n)` over those punches, cm (`None` when none counts).
+    /// `PE`: the mean closest distance over all punches, cm (the thesis' PE, which lies above
+    /// its threshold); `None` without punches.
     pub error_cm: Option<f64>,
+    /// The mean closest distance over the hits, cm (`None` without hits).
+    pub hit_error_cm: Option<f64>,
 }
 
 /// PA and PE of closest approaches (metres) with threshold `threshold_m`.
 #[must_use]
 pub fn punch_score(closest_m: &[f32], threshold_m: f32) -> PunchScore {
+    let mean_cm = |d: &[f64]| (!d.is_empty()).then(|| d.iter().sum::<f64>() / d.len() as f64);
+    let all: Vec<f64> = closest_m.iter().map(|d| f64::from(*d) * 100.0).collect();
     let hits: Vec<f64> = closest_m
         .iter()
         .filter(|d| **d < threshold_m)
@@ -87,13 +97,87 @@ pub fn punch_score(closest_m: &[f32], threshold_m: f32) -> PunchScore {
         .collect();
     PunchScore {
         punches: closest_m.len(),
+        hits: hits.len(),
         accuracy_percent: if closest_m.is_empty() {
             0.0
         } else {
             hits.len() as f64 / closest_m.len() as f64 * 100.0
         },
-        error_cm: (!hits.is_empty()).then(|| hits.iter().sum::<f64>() / hits.len() as f64),
+        error_cm: mean_cm(&all),
+        hit_error_cm: mean_cm(&hits),
     }
+}
+
+/// Scores of a set of trials: both hands, then left and right.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HandScores {
+    /// Both hands.
+    pub all: PunchScore,
+    /// Left hand only.
+    pub left: PunchScore,
+    /// Right hand only.
+    pub right: PunchScore,
+}
+
+impl HandScores {
+    /// The scores of `trials` with threshold `threshold_m`.
+    #[must_use]
+    pub fn of(trials: &[PunchTrial], threshold_m: f32) -> Self {
+        let closest = |hand: Option<usize>| -> Vec<f32> {
+            trials
+                .iter()
+                .filter(|t| hand.is_none_or(|h| t.hand == h))
+                .map(|t| t.closest_m)
+                .collect()
+        };
+        Self {
+            all: punch_score(&closest(None), threshold_m),
+            left: punch_score(&closest(Some(0)), threshold_m),
+            right: punch_score(&closest(Some(1)), threshold_m),
+        }
+    }
+}
+
+/// `n x n x n` targets per hand spanning the box of that hand's `targets` (character-local;
+/// `n = 1` gives the box's centre). A hand without targets takes the other hand's box
+/// mirrored in x; without any target there is no grid.
+#[must_use]
+pub fn uniform_targets(targets: &[(usize, Vec3)], n: usize) -> Vec<(usize, Vec3)> {
+    let bounds = |hand: usize| {
+        targets
+            .iter()
+            .filter(|t| t.0 == hand)
+            .fold(None, |b: Option<(Vec3, Vec3)>, &(_, p)| {
+                Some(b.map_or((p, p), |(lo, hi)| (lo.min(p), hi.max(p))))
+            })
+    };
+    let mirror =
+        |(lo, hi): (Vec3, Vec3)| (Vec3::new(-hi.x, lo.y, lo.z), Vec3::new(-lo.x, hi.y, hi.z));
+    let (left, right) = (bounds(0), bounds(1));
+    let boxes = [left.or(right.map(mirror)), right.or(left.map(mirror))];
+    let n = n.max(1);
+    let at = |i: usize, lo: f32, hi: f32| {
+        if n == 1 {
+            0.5 * (lo + hi)
+        } else {
+            lo + (hi - lo) * i as f32 / (n - 1) as f32
+        }
+    };
+    let mut out = Vec::with_capacity(2 * n * n * n);
+    for (hand, b) in boxes.iter().enumerate() {
+        let Some((lo, hi)) = *b else { continue };
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    out.push((
+                        hand,
+                        Vec3::new(at(i, lo.x, hi.x), at(j, lo.y, hi.y), at(k, lo.z, hi.z)),
+                    ));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// `SPE = 1/N sum_f l2(g_f, e_f)`: mean horizontal distance between the goal path and the
@@ -121,8 +205,14 @@ pub struct StepTrial {
     pub spe_cm: f64,
     /// Foot Skating Error of the driven motion, cm.
     pub fse_cm: f64,
-    /// How far the root got along the asked direction, metres (the goal is speed x time).
+    /// How far the root got along the asked direction, metres.
     pub progress_m: f32,
+    /// How far it was asked to go (speed x time), metres.
+    #[serde(default)]
+    pub asked_m: f32,
+    /// Frames whose prediction the controller refused as diverged.
+    #[serde(default)]
+    pub guard_events: usize,
 }
 
 /// Everything the protocols measured.
@@ -130,14 +220,109 @@ pub struct StepTrial {
 pub struct Evaluation {
     /// Punches at the dataset's targets.
     pub dataset_punches: Vec<PunchTrial>,
-    /// Their score.
-    pub dataset_score: PunchScore,
-    /// Punches at the grid, both hands.
+    /// Their scores.
+    pub dataset_score: HandScores,
+    /// Punches at the uniform targets, both hands.
     pub grid_punches: Vec<PunchTrial>,
-    /// Their score.
-    pub grid_score: PunchScore,
+    /// Their scores.
+    pub grid_score: HandScores,
     /// Forward and backward stepping.
     pub steps: Vec<StepTrial>,
+    /// Free driving, when asked for.
+    pub soak: Option<SoakReport>,
+    /// The hit threshold the scores use, metres.
+    pub threshold_m: f32,
+}
+
+impl Evaluation {
+    /// The trials whose controller refused diverged predictions, by name, with the count.
+    #[must_use]
+    pub fn diverged_trials(&self) -> Vec<(String, usize)> {
+        let hand = |h: usize| if h == 0 { "left" } else { "right" };
+        let punches = |what: &str, trials: &[PunchTrial]| -> Vec<(String, usize)> {
+            trials
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.guard_events > 0)
+                .map(|(i, t)| {
+                    (
+                        format!("{what} punch {i} ({})", hand(t.hand)),
+                        t.guard_events,
+                    )
+                })
+                .collect()
+        };
+        let mut out = punches("dataset", &self.dataset_punches);
+        out.extend(punches("uniform", &self.grid_punches));
+        out.extend(self.steps.iter().filter(|s| s.guard_events > 0).map(|s| {
+            let way = if s.direction > 0.0 {
+                "forward"
+            } else {
+                "backward"
+            };
+            (format!("stepping {way}"), s.guard_events)
+        }));
+        if let Some(s) = &self.soak
+            && s.guard.events > 0
+        {
+            out.push(("soak".to_owned(), s.guard.events));
+        }
+        out
+    }
+
+    /// The names of figures that are not finite (none, unless the guard failed).
+    #[must_use]
+    pub fn non_finite_figures(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for (what, trials) in [
+            ("dataset", &self.dataset_punches),
+            ("uniform", &self.grid_punches),
+        ] {
+            if let Some(i) = trials.iter().position(|t| !t.closest_m.is_finite()) {
+                out.push(format!("{what} punch {i}: closest distance"));
+            }
+        }
+        for s in &self.steps {
+            if !(s.spe_cm.is_finite() && s.fse_cm.is_finite() && s.progress_m.is_finite()) {
+                out.push(format!("stepping {:+}", s.direction));
+            }
+        }
+        out
+    }
+
+    /// The closed-loop score, lower is better:
+    /// `(100 - PA) + SPE + 10 FSE + 100 D`, with PA the Punch Accuracy over every punch
+    /// (dataset and uniform targets), percent; SPE and FSE the means over the stepping
+    /// trials, cm; D the number of trials that hit the divergence guard. A perfect
+    /// controller scores 0; one that stands still misses every punch and scores about
+    /// 100 + 125 (the SPE of 2.5 m of goal path left behind).
+    #[must_use]
+    pub fn closed_loop_score(&self) -> f64 {
+        let all: Vec<f32> = self
+            .dataset_punches
+            .iter()
+            .chain(&self.grid_punches)
+            .map(|t| t.closest_m)
+            .collect();
+        let threshold = self.threshold_m;
+        let pa = punch_score(&all, threshold).accuracy_percent;
+        let mean = |f: &dyn Fn(&StepTrial) -> f64| {
+            if self.steps.is_empty() {
+                0.0
+            } else {
+                self.steps.iter().map(f).sum::<f64>() / self.steps.len() as f64
+            }
+        };
+        let score = (100.0 - pa)
+            + mean(&|s| s.spe_cm)
+            + 10.0 * mean(&|s| s.fse_cm)
+            + 100.0 * self.diverged_trials().len() as f64;
+        if score.is_finite() {
+            score
+        } else {
+            f64::INFINITY
+        }
+    }
 }
 
 /// Runs the protocols from `start`. `dataset_targets` are punch targets in character-local
@@ -150,11 +335,11 @@ pub fn evaluate(
     dataset_targets: &[(usize, Vec3)],
     contacts: &ContactTrack,
     settings: &EvalSettings,
-) -> Result<Evaluation, String> {
+) -> Result<Evaluation, ControllerError> {
     let layout = &model.header.dataset.layout;
     let hands = layout.effectors.hands;
     let lf = start.current;
-    let punch = |hand: usize, local: Vec3| -> Result<PunchTrial, String> {
+    let punch = |&(hand, local): &(usize, Vec3)| -> Result<PunchTrial, ControllerError> {
         let mut c = Controller::new(model, start.clone(), parents, 1)?;
         let target = lf.point_to_world(local);
         c.step(&ControlInput {
@@ -173,37 +358,20 @@ pub fn evaluate(
             target_local: local.to_array(),
             closest_m: closest,
             frames,
+            guard_events: c.guard_report.events,
         })
     };
-    let dataset_punches = dataset_targets
+    let chosen: Vec<(usize, Vec3)> = match settings.max_dataset_punches {
+        Some(m) if m < dataset_targets.len() => (0..m)
+            .map(|i| dataset_targets[i * dataset_targets.len() / m])
+            .collect(),
+        _ => dataset_targets.to_vec(),
+    };
+    let dataset_punches = chosen.iter().map(punch).collect::<Result<Vec<_>, _>>()?;
+    let grid_punches = uniform_targets(dataset_targets, settings.grid)
         .iter()
-        .map(|&(hand, local)| punch(hand, local))
+        .map(punch)
         .collect::<Result<Vec<_>, _>>()?;
-    let n = settings.grid.max(1);
-    let at = |i: usize, lo: f32, hi: f32| {
-        if n == 1 {
-            0.5 * (lo + hi)
-        } else {
-            lo + (hi - lo) * i as f32 / (n - 1) as f32
-        }
-    };
-    let mut grid_punches = Vec::new();
-    for hand in 0..2 {
-        for i in 0..n {
-            for k in 0..n {
-                let local = Vec3::new(
-                    at(i, -settings.grid_half_width_m, settings.grid_half_width_m),
-                    at(k, settings.grid_low_m, settings.grid_high_m),
-                    settings.grid_ahead_m,
-                );
-                grid_punches.push(punch(hand, local)?);
-            }
-        }
-    }
-    let score = |trials: &[PunchTrial]| {
-        let closest: Vec<f32> = trials.iter().map(|t| t.closest_m).collect();
-        punch_score(&closest, settings.p_threshold_m)
-    };
     let mut steps = Vec::new();
     for direction in [1.0_f32, -1.0] {
         let mut c = Controller::new(model, start.clone(), parents, 1)?;
@@ -237,33 +405,102 @@ pub fn evaluate(
             spe_cm: stepping_path_error(&goal, &actual),
             fse_cm: skating.fse_cm,
             progress_m: (end - lf.origin).dot(lf.facing() * direction),
+            asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
+            guard_events: c.guard_report.events,
         });
     }
+    let soak = (settings.soak_frames > 0)
+        .then(|| {
+            soak(
+                model,
+                start,
+                parents,
+                dataset_targets,
+                contacts,
+                settings.soak_frames,
+                settings.soak_seed,
+            )
+        })
+        .transpose()?;
+    let threshold = settings.p_threshold_m;
     Ok(Evaluation {
-        dataset_score: score(&dataset_punches),
+        dataset_score: HandScores::of(&dataset_punches, threshold),
         dataset_punches,
-        grid_score: score(&grid_punches),
+        grid_score: HandScores::of(&grid_punches, threshold),
         grid_punches,
         steps,
+        soak,
+        threshold_m: threshold,
     })
+}
+
+/// The guard counts of a controller, for reports.
+#[must_use]
+pub fn guard_summary(report: &GuardReport) -> String {
+    match report.first {
+        None => "no diverged frame".to_owned(),
+        Some((frame, why)) => format!(
+            "{} diverged frame(s) replaced, the first at controller frame {frame}: {why}",
+            report.events
+        ),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use glam::Vec3;
 
-    use super::{punch_score, stepping_path_error};
+    use super::{punch_score, stepping_path_error, uniform_targets};
 
     #[test]
     fn punch_accuracy_and_error_follow_the_thesis() {
-        // Four punches, two within 10 cm (4 and 8 cm): PA 50 %, PE 6 cm.
+        // Four punches, two within 10 cm (4 and 8 cm): PA 50 %; PE over all punches
+        // (4 + 25 + 8 + 10) / 4 = 11.75 cm, over the hits 6 cm.
         let s = punch_score(&[0.04, 0.25, 0.08, 0.10], 0.10);
-        assert_eq!(s.punches, 4);
+        assert_eq!((s.punches, s.hits), (4, 2));
         assert!((s.accuracy_percent - 50.0).abs() < 1e-9);
-        assert!((s.error_cm.unwrap() - 6.0).abs() < 1e-5);
+        assert!((s.error_cm.unwrap() - 11.75).abs() < 1e-5);
+        assert!((s.hit_error_cm.unwrap() - 6.0).abs() < 1e-5);
         let none = punch_score(&[0.3], 0.10);
         assert_eq!(none.accuracy_percent, 0.0);
-        assert!(none.error_cm.is_none());
+        assert!((none.error_cm.unwrap() - 30.0).abs() < 1e-5);
+        assert!(none.hit_error_cm.is_none());
+        assert!(punch_score(&[], 0.10).error_cm.is_none());
+    }
+
+    #[test]
+    fn the_uniform_grid_spans_each_hands_targets() {
+        // Left targets span x -0.3..-0.1, y 1.2..1.6, z 0.4..0.7; right has one target.
+        let targets = [
+            (0, Vec3::new(-0.3, 1.6, 0.4)),
+            (0, Vec3::new(-0.1, 1.2, 0.7)),
+            (0, Vec3::new(-0.2, 1.4, 0.5)),
+            (1, Vec3::new(0.2, 1.5, 0.6)),
+        ];
+        let grid = uniform_targets(&targets, 4);
+        assert_eq!(grid.len(), 128);
+        let left: Vec<Vec3> = grid.iter().filter(|t| t.0 == 0).map(|t| t.1).collect();
+        assert_eq!(left.len(), 64);
+        // The corners are the box's; the steps are a third of each side.
+        assert!((left[0] - Vec3::new(-0.3, 1.2, 0.4)).length() < 1e-6);
+        assert!((left[63] - Vec3::new(-0.1, 1.6, 0.7)).length() < 1e-6);
+        assert!((left[1] - Vec3::new(-0.3, 1.2, 0.5)).length() < 1e-6);
+        assert!((left[4] - Vec3::new(-0.3, 1.2 + 0.4 / 3.0, 0.4)).length() < 1e-6);
+        // One right target: a degenerate box, every grid point on it.
+        assert!(
+            grid.iter()
+                .filter(|t| t.0 == 1)
+                .all(|t| (t.1 - Vec3::new(0.2, 1.5, 0.6)).length() < 1e-6)
+        );
+        // Without right targets the right hand takes the left box mirrored.
+        let mirrored = uniform_targets(&targets[..3], 2);
+        assert_eq!(mirrored.len(), 16);
+        assert!((mirrored[8].1 - Vec3::new(0.1, 1.2, 0.4)).length() < 1e-6);
+        assert!((mirrored[15].1 - Vec3::new(0.3, 1.6, 0.7)).length() < 1e-6);
+        assert!(uniform_targets(&[], 4).is_empty());
+        // n = 1: the centre.
+        let centre = uniform_targets(&targets[..2], 1);
+        assert!((centre[0].1 - Vec3::new(-0.2, 1.4, 0.55)).length() < 1e-6);
     }
 
     #[test]

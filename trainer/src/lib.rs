@@ -14,6 +14,7 @@
 //! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
 //! training products run on [`gemm`]'s kernels. This crate never depends on egui.
 
+pub mod closed_loop;
 pub mod controller;
 pub mod evaluate;
 pub mod gemm;
@@ -21,6 +22,7 @@ pub mod model;
 pub mod network;
 pub mod optimizer;
 pub mod predictor;
+pub mod soak;
 pub mod train;
 
 // Link the BLAS implementation when the `openblas` feature is on.

@@ -3,13 +3,14 @@
 //! final losses) in its metadata. Loading validates every shape against the header.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
 use ringside_core::dataset::{DatasetHeader, Normalization};
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
+use crate::closed_loop::ClosedLoopScores;
 use crate::network::{Dims, Mann, param, shapes};
 
 /// Version of the model file format.
@@ -32,6 +33,98 @@ pub struct ModelHeader {
     pub final_validation_loss: Option<f64>,
     /// Epochs trained.
     pub epochs: usize,
+    /// Every epoch of the run that made it: losses, learning rate, closed-loop scores.
+    #[serde(default)]
+    pub history: Vec<EpochRecord>,
+    /// Which epoch's weights the file holds, and why.
+    #[serde(default)]
+    pub kept: Option<KeptModel>,
+    /// Wall time of the run, seconds.
+    #[serde(default)]
+    pub wall_time_s: Option<f64>,
+}
+
+/// One epoch of a training run.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    /// Epochs done (1-based).
+    pub epoch: usize,
+    /// Mean training loss.
+    pub train_loss: f64,
+    /// Validation loss.
+    pub validation_loss: Option<f64>,
+    /// Learning rate at its end.
+    pub learning_rate: f64,
+    /// The closed-loop check after it, when one ran.
+    pub closed_loop: Option<ClosedLoopScores>,
+}
+
+/// The weights a model file holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KeptModel {
+    /// After this many epochs.
+    pub epoch: usize,
+    /// Why these: `best closed-loop score` or `last epoch (...)`.
+    pub rule: String,
+    /// Their closed-loop score, when checked.
+    pub score: Option<f64>,
+    /// Their training and validation loss.
+    pub losses: (Option<f64>, Option<f64>),
+}
+
+/// The run record written beside a model (`MODEL.run.json`): what a user compares runs by.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// Training settings.
+    pub training: serde_json::Value,
+    /// The dataset's source takes with their fingerprints.
+    pub sources: Vec<ringside_core::dataset::SourceTake>,
+    /// Dataset rows (train, validation).
+    pub rows: (usize, usize),
+    /// Epochs trained.
+    pub epochs: usize,
+    /// Every epoch.
+    pub history: Vec<EpochRecord>,
+    /// The weights kept.
+    pub kept: Option<KeptModel>,
+    /// Wall time, seconds.
+    pub wall_time_s: Option<f64>,
+}
+
+impl RunRecord {
+    /// The record of a model's run.
+    #[must_use]
+    pub fn of(h: &ModelHeader) -> Self {
+        Self {
+            training: h.training.clone(),
+            sources: h.dataset.sources.clone(),
+            rows: (h.dataset.train_rows, h.dataset.validation_rows),
+            epochs: h.epochs,
+            history: h.history.clone(),
+            kept: h.kept.clone(),
+            wall_time_s: h.wall_time_s,
+        }
+    }
+
+    /// Where the record of the model at `model_path` goes.
+    #[must_use]
+    pub fn path_for(model_path: &Path) -> PathBuf {
+        model_path.with_extension("run.json")
+    }
+
+    /// Writes the record beside `model_path`, atomically.
+    pub fn save_beside(&self, model_path: &Path) -> Result<PathBuf, ModelError> {
+        let path = Self::path_for(model_path);
+        let json = serde_json::to_vec_pretty(self).map_err(|e| ModelError::Header {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        ringside_core::atomic::write_atomic(&path, &json).map_err(|source| ModelError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        Ok(path)
+    }
 }
 
 /// A trained network with everything needed to use it.
@@ -43,25 +136,69 @@ pub struct Model {
     pub network: Mann<f32>,
 }
 
-/// Why a model file was refused.
+/// Why a model file was refused, or a model does not fit a take.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ModelError {
-    /// Reading or writing failed.
-    #[error("{path}: {message}")]
+    /// Reading or writing the file failed.
+    #[error("{}: {source}", path.display())]
     Io {
         /// File.
-        path: String,
+        path: PathBuf,
         /// What failed.
-        message: String,
+        #[source]
+        source: std::io::Error,
     },
-    /// The file is not a valid model.
-    #[error("{path}: {message}")]
-    Invalid {
+    /// The bytes are not a safetensors file (or could not be made one).
+    #[error("{}: not a safetensors file: {source}", path.display())]
+    Safetensors {
         /// File.
-        path: String,
+        path: PathBuf,
+        /// What failed.
+        #[source]
+        source: safetensors::SafeTensorError,
+    },
+    /// The header is missing or not valid JSON of a model header.
+    #[error("{}: model header: {message}", path.display())]
+    Header {
+        /// File.
+        path: PathBuf,
         /// What is wrong.
         message: String,
+    },
+    /// The header names a field whose value cannot be right.
+    #[error("{}: header field `{field}`: {message}", path.display())]
+    Field {
+        /// File.
+        path: PathBuf,
+        /// The field, e.g. `dataset.layout.step_frames`.
+        field: &'static str,
+        /// What is wrong with its value.
+        message: String,
+    },
+    /// A tensor is missing or has the wrong shape.
+    #[error("{}: tensor `{name}` {problem}", path.display())]
+    Tensor {
+        /// File.
+        path: PathBuf,
+        /// Tensor name.
+        name: String,
+        /// What is wrong (missing, or its shape against the header's).
+        problem: String,
+    },
+    /// The model was trained on another skeleton.
+    #[error(
+        "the model was trained on a skeleton of {model_joints} joints ({model_first}...), this one has {take_joints} ({take_first}...)"
+    )]
+    Skeleton {
+        /// Joints of the model.
+        model_joints: usize,
+        /// Its first joint's name.
+        model_first: String,
+        /// Joints of the take.
+        take_joints: usize,
+        /// Its first joint's name.
+        take_first: String,
     },
 }
 
@@ -78,7 +215,11 @@ fn norm_tensors(prefix: &str, n: &Normalization) -> [(String, Vec<f32>); 2] {
 
 impl Model {
     /// Serializes to safetensors bytes.
-    pub fn to_bytes(&self) -> Result<Vec<u8>, String> {
+    pub fn to_bytes(&self) -> Result<Vec<u8>, ModelError> {
+        let err = |source| ModelError::Safetensors {
+            path: PathBuf::from("<model>"),
+            source,
+        };
         let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
         for (name, p) in param::NAMES.iter().zip(&self.network.params) {
             owned.push(((*name).to_owned(), vec![p.nrows(), p.ncols()], bytes_of(p)));
@@ -100,100 +241,107 @@ impl Model {
             .map(|(n, shape, data)| {
                 TensorView::new(Dtype::F32, shape.clone(), data)
                     .map(|v| (n.clone(), v))
-                    .map_err(|e| e.to_string())
+                    .map_err(err)
             })
             .collect::<Result<_, _>>()?;
         let mut meta = HashMap::new();
-        meta.insert(
-            "ringside".to_owned(),
-            serde_json::to_string(&self.header).map_err(|e| e.to_string())?,
-        );
-        safetensors::serialize(views, Some(meta)).map_err(|e| e.to_string())
+        let header = serde_json::to_string(&self.header).map_err(|e| ModelError::Header {
+            path: PathBuf::from("<model>"),
+            message: e.to_string(),
+        })?;
+        meta.insert("ringside".to_owned(), header);
+        safetensors::serialize(views, Some(meta)).map_err(err)
     }
 
     /// Checks that the model was trained on `skeleton`'s joints (names, in order); the
     /// message says what each has.
-    pub fn fits_skeleton(&self, skeleton: &ringside_core::Skeleton) -> Result<(), String> {
+    pub fn fits_skeleton(&self, skeleton: &ringside_core::Skeleton) -> Result<(), ModelError> {
         let ours = &self.header.dataset.layout.joint_names;
         if skeleton.names().eq(ours.iter().map(String::as_str)) {
             return Ok(());
         }
-        Err(format!(
-            "the model was trained on a skeleton of {} joints ({}...), this one has {} ({}...)",
-            ours.len(),
-            ours.first().cloned().unwrap_or_default(),
-            skeleton.len(),
-            skeleton.names().next().unwrap_or_default()
-        ))
+        Err(ModelError::Skeleton {
+            model_joints: ours.len(),
+            model_first: ours.first().cloned().unwrap_or_default(),
+            take_joints: skeleton.len(),
+            take_first: skeleton.names().next().unwrap_or_default().to_owned(),
+        })
     }
 
     /// Writes the model atomically.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
-        let bytes = self.to_bytes().map_err(|message| ModelError::Io {
-            path: path.display().to_string(),
-            message,
-        })?;
-        ringside_core::atomic::write_atomic(path, &bytes).map_err(|e| ModelError::Io {
-            path: path.display().to_string(),
-            message: e.to_string(),
+        let bytes = self.to_bytes().map_err(|e| e.at(path))?;
+        ringside_core::atomic::write_atomic(path, &bytes).map_err(|source| ModelError::Io {
+            path: path.to_owned(),
+            source,
         })
     }
 
     /// Reads and validates a model.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|e| ModelError::Io {
-            path: name.clone(),
-            message: e.to_string(),
+        let bytes = std::fs::read(path).map_err(|source| ModelError::Io {
+            path: path.to_owned(),
+            source,
         })?;
-        Self::from_bytes(&bytes).map_err(|message| ModelError::Invalid {
-            path: name,
-            message,
-        })
+        Self::from_bytes(&bytes).map_err(|e| e.at(path))
     }
 
-    /// Parses and validates safetensors bytes.
-    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
-        let (_, metadata) = safetensors::SafeTensors::read_metadata(bytes)
-            .map_err(|e| format!("not a safetensors file: {e}"))?;
-        let tensors = safetensors::SafeTensors::deserialize(bytes)
-            .map_err(|e| format!("not a safetensors file: {e}"))?;
+    /// Parses and validates safetensors bytes: every tensor's shape against the header, and
+    /// the header's layout and normalization against its dims, so nothing downstream can
+    /// index out of range.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
+        let path = PathBuf::from("<model>");
+        let st = |source| ModelError::Safetensors {
+            path: path.clone(),
+            source,
+        };
+        let (_, metadata) = safetensors::SafeTensors::read_metadata(bytes).map_err(st)?;
+        let tensors = safetensors::SafeTensors::deserialize(bytes).map_err(st)?;
+        let header_err = |message: String| ModelError::Header {
+            path: path.clone(),
+            message,
+        };
         let json = metadata
             .metadata()
             .as_ref()
             .and_then(|m| m.get("ringside"))
-            .ok_or("no `ringside` header in the file's metadata (not a Ringside model)")?;
+            .ok_or_else(|| {
+                header_err(
+                    "no `ringside` header in the file's metadata (not a Ringside model)".to_owned(),
+                )
+            })?;
         let header: ModelHeader =
-            serde_json::from_str(json).map_err(|e| format!("model header: {e}"))?;
+            serde_json::from_str(json).map_err(|e| header_err(e.to_string()))?;
         if header.format_version > MODEL_FORMAT_VERSION {
-            return Err(format!(
+            return Err(header_err(format!(
                 "model format {} is newer than this build reads ({MODEL_FORMAT_VERSION})",
                 header.format_version
-            ));
+            )));
         }
+        check_header(&header).map_err(|(field, message)| ModelError::Field {
+            path: path.clone(),
+            field,
+            message,
+        })?;
         let d = &header.dims;
-        let ds = &header.dataset;
-        if (ds.x_columns.len(), ds.g_columns.len(), ds.y_columns.len()) != (d.x, d.g, d.y) {
-            return Err(format!(
-                "header dims x {}, g {}, y {} disagree with its columns ({}, {}, {})",
-                d.x,
-                d.g,
-                d.y,
-                ds.x_columns.len(),
-                ds.g_columns.len(),
-                ds.y_columns.len()
-            ));
-        }
+        let tensor_err = |name: &str, problem: String| ModelError::Tensor {
+            path: path.clone(),
+            name: name.to_owned(),
+            problem,
+        };
         let mut params = Vec::new();
         for (name, &(r, c)) in param::NAMES.iter().zip(shapes(d).iter()) {
             let t = tensors
                 .tensor(name)
-                .map_err(|_| format!("tensor `{name}` is missing"))?;
+                .map_err(|_| tensor_err(name, "is missing".to_owned()))?;
             if t.dtype() != Dtype::F32 || t.shape() != [r, c] {
-                return Err(format!(
-                    "tensor `{name}` has shape {:?} ({:?}), the header needs [{r}, {c}] (F32)",
-                    t.shape(),
-                    t.dtype()
+                return Err(tensor_err(
+                    name,
+                    format!(
+                        "has shape {:?} ({:?}), the header needs [{r}, {c}] (F32)",
+                        t.shape(),
+                        t.dtype()
+                    ),
                 ));
             }
             let values: Vec<f32> = t
@@ -201,18 +349,21 @@ impl Model {
                 .chunks_exact(4)
                 .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
                 .collect();
-            params.push(Array2::from_shape_vec((r, c), values).map_err(|e| e.to_string())?);
+            params.push(
+                Array2::from_shape_vec((r, c), values)
+                    .map_err(|e| tensor_err(name, e.to_string()))?,
+            );
         }
         for (prefix, n) in [("x", d.x), ("g", d.g), ("y", d.y)] {
             for kind in ["mean", "std"] {
                 let name = format!("norm.{prefix}.{kind}");
                 let t = tensors
                     .tensor(&name)
-                    .map_err(|_| format!("tensor `{name}` is missing"))?;
+                    .map_err(|_| tensor_err(&name, "is missing".to_owned()))?;
                 if t.shape() != [n] {
-                    return Err(format!(
-                        "tensor `{name}` has shape {:?}, the header needs [{n}]",
-                        t.shape()
+                    return Err(tensor_err(
+                        &name,
+                        format!("has shape {:?}, the header needs [{n}]", t.shape()),
                     ));
                 }
             }
@@ -222,4 +373,101 @@ impl Model {
             header,
         })
     }
+}
+
+impl ModelError {
+    /// The same error naming `path` as its file.
+    fn at(self, file: &Path) -> Self {
+        let file = file.to_owned();
+        match self {
+            Self::Io { source, .. } => Self::Io { path: file, source },
+            Self::Safetensors { source, .. } => Self::Safetensors { path: file, source },
+            Self::Header { message, .. } => Self::Header {
+                path: file,
+                message,
+            },
+            Self::Field { field, message, .. } => Self::Field {
+                path: file,
+                field,
+                message,
+            },
+            Self::Tensor { name, problem, .. } => Self::Tensor {
+                path: file,
+                name,
+                problem,
+            },
+            other @ Self::Skeleton { .. } => other,
+        }
+    }
+}
+
+/// Checks the header's own fields against each other: the layout is valid and gives the
+/// dims' widths, the normalization vectors are as long as the columns and their spreads
+/// positive, the dims are not zero. Returns the field and what is wrong.
+fn check_header(h: &ModelHeader) -> Result<(), (&'static str, String)> {
+    let d = &h.dims;
+    let ds = &h.dataset;
+    if d.hidden == 0 || d.gating_hidden == 0 || d.experts == 0 {
+        return Err((
+            "dims",
+            format!(
+                "hidden {}, gating_hidden {} and experts {} must be at least 1",
+                d.hidden, d.gating_hidden, d.experts
+            ),
+        ));
+    }
+    ds.layout
+        .validate()
+        .map_err(|e| ("dataset.layout", e.to_string()))?;
+    let widths = [ds.x_columns.len(), ds.g_columns.len(), ds.y_columns.len()];
+    if widths != [d.x, d.g, d.y] {
+        return Err((
+            "dims",
+            format!(
+                "x {}, g {}, y {} disagree with its columns ({}, {}, {})",
+                d.x, d.g, d.y, widths[0], widths[1], widths[2]
+            ),
+        ));
+    }
+    let (bx, bg, by) = ringside_core::features::RowBuilder::new(ds.layout.clone()).dims();
+    if [bx, bg, by] != widths {
+        return Err((
+            "dataset.layout",
+            format!(
+                "gives rows of x {bx}, g {bg}, y {by}, the columns are ({}, {}, {})",
+                widths[0], widths[1], widths[2]
+            ),
+        ));
+    }
+    for (field, n, width) in [
+        ("dataset.x_norm", &ds.x_norm, d.x),
+        ("dataset.g_norm", &ds.g_norm, d.g),
+        ("dataset.y_norm", &ds.y_norm, d.y),
+    ] {
+        if n.mean.len() != width || n.std.len() != width {
+            return Err((
+                field,
+                format!(
+                    "mean has {} and std {} values, the columns are {width}",
+                    n.mean.len(),
+                    n.std.len()
+                ),
+            ));
+        }
+        if let Some(i) = n
+            .mean
+            .iter()
+            .zip(&n.std)
+            .position(|(m, s)| !(m.is_finite() && s.is_finite() && *s > 0.0))
+        {
+            return Err((
+                field,
+                format!(
+                    "column {i} has mean {} and std {}: the std must be positive and both finite",
+                    n.mean[i], n.std[i]
+                ),
+            ));
+        }
+    }
+    Ok(())
 }

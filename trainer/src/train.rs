@@ -9,7 +9,9 @@ use ringside_core::dataset::{Dataset, Normalization};
 use ringside_core::synth::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::model::{MODEL_FORMAT_VERSION, Model, ModelHeader};
+use crate::closed_loop::{ClosedLoopCheck, ClosedLoopScores};
+use crate::controller::ControllerError;
+use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
 
@@ -38,6 +40,43 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     /// Where checkpoints go.
     pub checkpoint_path: Option<PathBuf>,
+    /// Run the closed-loop check (when one is given) every this many epochs, and after the
+    /// last (0 = only after the last).
+    #[serde(default = "default_closed_loop_every")]
+    pub closed_loop_every: usize,
+    /// Which weights the model keeps.
+    #[serde(default)]
+    pub keep: Keep,
+    /// Stop when this many closed-loop checks in a row did not improve on the best score
+    /// (`None`: run every epoch).
+    #[serde(default)]
+    pub early_stop_checks: Option<usize>,
+}
+
+fn default_closed_loop_every() -> usize {
+    5
+}
+
+/// Which weights a run keeps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Keep {
+    /// The epoch with the best (lowest) closed-loop score; the last epoch when no check ran.
+    #[default]
+    Best,
+    /// The last epoch.
+    Last,
+}
+
+impl std::str::FromStr for Keep {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "best" => Ok(Self::Best),
+            "last" => Ok(Self::Last),
+            _ => Err(format!("`{s}`: expected best or last")),
+        }
+    }
 }
 
 impl TrainConfig {
@@ -59,6 +98,9 @@ impl TrainConfig {
             probe_rows: 64,
             checkpoint_every: 10,
             checkpoint_path: None,
+            closed_loop_every: default_closed_loop_every(),
+            keep: Keep::Best,
+            early_stop_checks: None,
         }
     }
 
@@ -102,24 +144,36 @@ impl TrainConfig {
     }
 
     /// Checks every field.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.experts == 0 || self.hidden == 0 || self.gating_hidden == 0 || self.batch_size == 0
-        {
-            return Err(
-                "experts, hidden, gating_hidden and batch_size must be at least 1".to_owned(),
-            );
-        }
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let at_least_one = |field: &'static str, value: usize| {
+            if value == 0 {
+                Err(TrainError::Config {
+                    field,
+                    value: value.to_string(),
+                    allowed: "at least 1",
+                })
+            } else {
+                Ok(())
+            }
+        };
+        at_least_one("experts", self.experts)?;
+        at_least_one("hidden", self.hidden)?;
+        at_least_one("gating_hidden", self.gating_hidden)?;
+        at_least_one("batch_size", self.batch_size)?;
         if !(self.keep_probability > 0.0 && self.keep_probability <= 1.0) {
-            return Err(format!(
-                "keep_probability must be in (0, 1], got {}",
-                self.keep_probability
-            ));
+            return Err(TrainError::Config {
+                field: "keep_probability",
+                value: self.keep_probability.to_string(),
+                allowed: "(0, 1]",
+            });
         }
-        if !(self.optimizer.learning_rate.is_finite() && self.optimizer.learning_rate > 0.0) {
-            return Err(format!(
-                "learning rate must be positive, got {}",
-                self.optimizer.learning_rate
-            ));
+        let lr = self.optimizer.learning_rate;
+        if !(lr.is_finite() && lr > 0.0) {
+            return Err(TrainError::Config {
+                field: "optimizer.learning_rate",
+                value: lr.to_string(),
+                allowed: "a positive number",
+            });
         }
         Ok(())
     }
@@ -154,6 +208,8 @@ pub enum Event {
     },
     /// A checkpoint was written.
     Checkpoint(PathBuf),
+    /// The closed-loop check ran on the model as it stood after an epoch.
+    ClosedLoop(ClosedLoopScores),
 }
 
 /// The callback's answer.
@@ -169,9 +225,39 @@ pub enum Flow {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum TrainError {
-    /// Bad settings or data.
-    #[error("{0}")]
-    Invalid(String),
+    /// A setting outside its range.
+    #[error("training setting {field} must be {allowed}, got {value}")]
+    Config {
+        /// Field name.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// What it may be.
+        allowed: &'static str,
+    },
+    /// The dataset has no training rows.
+    #[error("the dataset has no training rows")]
+    NoRows,
+    /// A matrix's length is not a whole number of rows.
+    #[error("the {matrix} matrix has {len} values, not a whole number of rows of {columns}")]
+    Shape {
+        /// Which matrix (`train.x`, ...).
+        matrix: &'static str,
+        /// Its values.
+        len: usize,
+        /// Columns per row.
+        columns: usize,
+    },
+    /// The checkpoint's network has other sizes than this dataset and config.
+    #[error(
+        "the checkpoint's network {checkpoint:?} does not fit this dataset and config {wanted:?}"
+    )]
+    Resume {
+        /// The checkpoint's.
+        checkpoint: Dims,
+        /// This run's.
+        wanted: Dims,
+    },
     /// The loss became NaN or infinite.
     #[error(
         "the loss became {loss} at epoch {epoch}, batch {batch}; training stopped (the last checkpoint, if any, is intact)"
@@ -185,13 +271,16 @@ pub enum TrainError {
         loss: f64,
     },
     /// A checkpoint could not be read or written.
-    #[error("checkpoint {path}: {message}")]
+    #[error("checkpoint {}: {message}", path.display())]
     Checkpoint {
         /// File.
-        path: String,
+        path: PathBuf,
         /// What failed.
         message: String,
     },
+    /// The closed-loop check could not run.
+    #[error("closed-loop check: {0}")]
+    ClosedLoop(#[from] ControllerError),
 }
 
 /// Normalized training matrices.
@@ -202,9 +291,19 @@ pub struct TrainingData {
     pub validation: [Array2<f32>; 3],
 }
 
-fn normalize(data: &[f32], cols: usize, n: &Normalization) -> Result<Array2<f32>, String> {
+fn normalize(
+    matrix: &'static str,
+    data: &[f32],
+    cols: usize,
+    n: &Normalization,
+) -> Result<Array2<f32>, TrainError> {
     let rows = data.len() / cols.max(1);
-    let mut a = Array2::from_shape_vec((rows, cols), data.to_vec()).map_err(|e| e.to_string())?;
+    let mut a =
+        Array2::from_shape_vec((rows, cols), data.to_vec()).map_err(|_| TrainError::Shape {
+            matrix,
+            len: data.len(),
+            columns: cols,
+        })?;
     for mut row in a.rows_mut() {
         for ((v, m), s) in row.iter_mut().zip(&n.mean).zip(&n.std) {
             *v = (*v - m) / s;
@@ -215,19 +314,19 @@ fn normalize(data: &[f32], cols: usize, n: &Normalization) -> Result<Array2<f32>
 
 impl TrainingData {
     /// Normalizes a dataset with its own statistics.
-    pub fn from_dataset(d: &Dataset) -> Result<Self, String> {
+    pub fn from_dataset(d: &Dataset) -> Result<Self, TrainError> {
         let h = &d.header;
         let (dx, dg, dy) = (h.x_columns.len(), h.g_columns.len(), h.y_columns.len());
         Ok(Self {
             train: [
-                normalize(&d.train.x, dx, &h.x_norm)?,
-                normalize(&d.train.g, dg, &h.g_norm)?,
-                normalize(&d.train.y, dy, &h.y_norm)?,
+                normalize("train.x", &d.train.x, dx, &h.x_norm)?,
+                normalize("train.g", &d.train.g, dg, &h.g_norm)?,
+                normalize("train.y", &d.train.y, dy, &h.y_norm)?,
             ],
             validation: [
-                normalize(&d.validation.x, dx, &h.x_norm)?,
-                normalize(&d.validation.g, dg, &h.g_norm)?,
-                normalize(&d.validation.y, dy, &h.y_norm)?,
+                normalize("validation.x", &d.validation.x, dx, &h.x_norm)?,
+                normalize("validation.g", &d.validation.g, dg, &h.g_norm)?,
+                normalize("validation.y", &d.validation.y, dy, &h.y_norm)?,
             ],
         })
     }
@@ -258,7 +357,7 @@ impl Checkpoint {
     /// Writes the checkpoint (safetensors: weights and moments, JSON metadata) atomically.
     pub fn save(&self, path: &Path) -> Result<(), TrainError> {
         let err = |message: String| TrainError::Checkpoint {
-            path: path.display().to_string(),
+            path: path.to_owned(),
             message,
         };
         let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
@@ -299,7 +398,7 @@ impl Checkpoint {
     /// Reads a checkpoint.
     pub fn load(path: &Path) -> Result<Self, TrainError> {
         let err = |message: String| TrainError::Checkpoint {
-            path: path.display().to_string(),
+            path: path.to_owned(),
             message,
         };
         let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
@@ -386,20 +485,71 @@ fn evaluate(net: &Mann<f32>, data: &[Array2<f32>; 3], batch: usize) -> Option<f6
     Some(total / n as f64)
 }
 
-/// Trains a network (from scratch, or continuing `resume`).
+/// Trains a network (from scratch, or continuing `resume`) without closed-loop checks: the
+/// last epoch's weights are kept.
 pub fn train(
     config: &TrainConfig,
     dataset: &Dataset,
     data: &TrainingData,
     resume: Option<Checkpoint>,
+    on_event: impl FnMut(&Event) -> Flow,
+) -> Result<Model, TrainError> {
+    train_with(config, dataset, data, resume, None, on_event)
+}
+
+/// The model of `net` after `epochs` epochs (its header from the dataset and config).
+fn model_of(
+    net: &Mann<f32>,
+    config: &TrainConfig,
+    dataset: &Dataset,
+    epochs: usize,
+    losses: (Option<f64>, Option<f64>),
+) -> Model {
+    Model {
+        header: ModelHeader {
+            format_version: MODEL_FORMAT_VERSION,
+            dims: net.dims,
+            dataset: dataset.header.clone(),
+            training: serde_json::to_value(config).unwrap_or_default(),
+            final_train_loss: losses.0,
+            final_validation_loss: losses.1,
+            epochs,
+            history: Vec::new(),
+            kept: None,
+            wall_time_s: None,
+        },
+        network: net.clone(),
+    }
+}
+
+/// The best closed-loop result so far: its weights, epoch and losses.
+struct Best {
+    net: Mann<f32>,
+    scores: ClosedLoopScores,
+    losses: (Option<f64>, Option<f64>),
+    /// Checks since it was found.
+    stale: usize,
+}
+
+/// Trains a network (from scratch, or continuing `resume`). With a closed-loop `check`,
+/// the protocols run every `config.closed_loop_every` epochs and after the last; with
+/// `config.keep == Keep::Best` the model keeps the weights of the best check, and
+/// `config.early_stop_checks` ends the run when the score stops improving. The model's
+/// header records every epoch and which was kept.
+#[allow(clippy::too_many_lines)]
+pub fn train_with(
+    config: &TrainConfig,
+    dataset: &Dataset,
+    data: &TrainingData,
+    resume: Option<Checkpoint>,
+    check: Option<&ClosedLoopCheck>,
     mut on_event: impl FnMut(&Event) -> Flow,
 ) -> Result<Model, TrainError> {
-    config.validate().map_err(TrainError::Invalid)?;
+    let started = std::time::Instant::now();
+    config.validate()?;
     let n = data.train[0].nrows();
     if n == 0 {
-        return Err(TrainError::Invalid(
-            "the dataset has no training rows".to_owned(),
-        ));
+        return Err(TrainError::NoRows);
     }
     let dims = Dims {
         x: data.train[0].ncols(),
@@ -411,10 +561,10 @@ pub fn train(
     };
     let (mut net, mut opt, start_epoch, mut rng) = if let Some(c) = resume {
         if c.network.dims != dims {
-            return Err(TrainError::Invalid(format!(
-                "the checkpoint's network {:?} does not fit this dataset and config {dims:?}",
-                c.network.dims
-            )));
+            return Err(TrainError::Resume {
+                checkpoint: c.network.dims,
+                wanted: dims,
+            });
         }
         (
             c.network,
@@ -435,6 +585,40 @@ pub fn train(
     let mut order: Vec<usize> = (0..n).collect();
     let mut last = (None, None);
     let mut epochs = start_epoch;
+    let mut history: Vec<EpochRecord> = Vec::new();
+    let mut best: Option<Best> = None;
+    // Runs the check on the weights after `epochs` epochs; true when the run should stop
+    // early.
+    let mut closed_loop = |net: &Mann<f32>,
+                           epochs: usize,
+                           losses: (Option<f64>, Option<f64>),
+                           history: &mut Vec<EpochRecord>,
+                           on_event: &mut dyn FnMut(&Event) -> Flow|
+     -> Result<bool, TrainError> {
+        let Some(check) = check else {
+            return Ok(false);
+        };
+        let scores = check.scores(&model_of(net, config, dataset, epochs, losses), epochs)?;
+        if let Some(record) = history.last_mut().filter(|r| r.epoch == epochs) {
+            record.closed_loop = Some(scores);
+        }
+        on_event(&Event::ClosedLoop(scores));
+        match &mut best {
+            Some(b) if scores.score >= b.scores.score => b.stale += 1,
+            _ => {
+                best = Some(Best {
+                    net: net.clone(),
+                    scores,
+                    losses,
+                    stale: 0,
+                });
+            }
+        }
+        Ok(config
+            .early_stop_checks
+            .is_some_and(|patience| best.as_ref().is_some_and(|b| b.stale >= patience)))
+    };
+    let mut checked_at = None;
     'epochs: for epoch in start_epoch..config.epochs {
         // Fisher-Yates shuffle of the identity from the run's stream (so a resumed run, which
         // restores only the stream, shuffles alike).
@@ -510,6 +694,18 @@ pub fn train(
             learning_rate,
             gating,
         });
+        history.push(EpochRecord {
+            epoch: epoch + 1,
+            train_loss,
+            validation_loss,
+            learning_rate,
+            closed_loop: None,
+        });
+        let mut converged = false;
+        if !stop && config.closed_loop_every > 0 && (epoch + 1) % config.closed_loop_every == 0 {
+            converged = closed_loop(&net, epoch + 1, last, &mut history, &mut on_event)?;
+            checked_at = Some(epoch + 1);
+        }
         if let (Some(path), true) = (
             &config.checkpoint_path,
             config.checkpoint_every > 0 && (epoch + 1) % config.checkpoint_every == 0,
@@ -523,7 +719,7 @@ pub fn train(
             .save(path)?;
             on_event(&Event::Checkpoint(path.clone()));
         }
-        if stop || flow == Flow::Stop {
+        if stop || flow == Flow::Stop || converged {
             // Keep where the run stood: a stop inside an epoch resumes at that epoch's start
             // with the weights reached so far.
             if let Some(path) = &config.checkpoint_path {
@@ -540,17 +736,39 @@ pub fn train(
             break 'epochs;
         }
     }
-    let header = ModelHeader {
-        format_version: MODEL_FORMAT_VERSION,
-        dims,
-        dataset: dataset.header.clone(),
-        training: serde_json::to_value(config).unwrap_or_default(),
-        final_train_loss: last.0,
-        final_validation_loss: last.1,
-        epochs,
+    if checked_at != Some(epochs) && epochs > start_epoch {
+        closed_loop(&net, epochs, last, &mut history, &mut on_event)?;
+    }
+    let (kept_net, kept) = match (config.keep, best) {
+        (Keep::Best, Some(b)) => (
+            b.net,
+            KeptModel {
+                epoch: b.scores.epoch,
+                rule: "best closed-loop score".to_owned(),
+                score: Some(b.scores.score),
+                losses: b.losses,
+            },
+        ),
+        (keep, best) => (
+            net,
+            KeptModel {
+                epoch: epochs,
+                rule: if keep == Keep::Last {
+                    "last epoch (--keep last)".to_owned()
+                } else {
+                    "last epoch (no closed-loop check ran)".to_owned()
+                },
+                score: best
+                    .filter(|b| b.scores.epoch == epochs)
+                    .map(|b| b.scores.score)
+                    .or_else(|| history.last().and_then(|r| r.closed_loop.map(|c| c.score))),
+                losses: last,
+            },
+        ),
     };
-    Ok(Model {
-        header,
-        network: net,
-    })
+    let mut model = model_of(&kept_net, config, dataset, epochs, kept.losses);
+    model.header.history = history;
+    model.header.kept = Some(kept);
+    model.header.wall_time_s = Some(started.elapsed().as_secs_f64());
+    Ok(model)
 }

@@ -211,10 +211,14 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
         }
     }
     // Truncated and mismatched files are refused with a reason.
-    let e = Model::from_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    let e = Model::from_bytes(&bytes[..bytes.len() / 2])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("not a safetensors file"), "{e}");
     let mut wrong = model.clone();
     wrong.header.dims.hidden += 1;
-    let e = Model::from_bytes(&wrong.to_bytes().unwrap()).unwrap_err();
+    let e = Model::from_bytes(&wrong.to_bytes().unwrap())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("tensor `experts.0.weight` has shape"), "{e}");
 }

@@ -1,19 +1,17 @@
 //! `ringside evaluate`: the thesis' protocols for a trained model, driven through the live
 //! controller from a frame of a labelled take: Punch Accuracy and Punch Error at the take's
-//! punch targets and at a grid per hand, and the Stepping Path Error and Foot Skating Error
-//! of stepping forward and backward.
+//! punch targets and at a uniform 4 x 4 x 4 grid per hand, the Stepping Path Error and Foot
+//! Skating Error of stepping forward and backward, and optionally a free-driving soak.
+//! Exits non-zero when a trial's controller had to refuse a diverged prediction.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
-use glam::Vec3;
 
-use ringside_core::dataset::{EdgeMode, RecordedTake};
-
-use ringside_trainer::controller::ControllerState;
-use ringside_trainer::evaluate::{EvalSettings, PunchScore, evaluate};
+use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck};
+use ringside_trainer::evaluate::{EvalSettings, HandScores, PunchScore};
 use ringside_trainer::model::Model;
 
 /// Arguments of `ringside evaluate`.
@@ -22,7 +20,7 @@ pub struct EvaluateArgs {
     /// The model file (`ringside train` writes it).
     pub model: PathBuf,
     /// A labelled take on the model's skeleton: the controller starts from it, and its punch
-    /// labels give the dataset targets.
+    /// labels give the dataset targets and the uniform grid's box.
     pub take: PathBuf,
     /// Frame to start every trial from (default: the first the features allow).
     #[arg(long)]
@@ -30,88 +28,149 @@ pub struct EvaluateArgs {
     /// Stepping speed, m/s.
     #[arg(long, default_value_t = 0.5)]
     pub speed: f32,
+    /// Uniform targets per axis and hand (4: 64 per hand).
+    #[arg(long, default_value_t = 4)]
+    pub grid: usize,
+    /// Minutes of free driving with scripted random commands (0: none).
+    #[arg(long, default_value_t = 0.0)]
+    pub soak: f64,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
+fn score_text(s: &PunchScore) -> String {
+    format!(
+        "PA {:>5.1} %  PE {} (hits {})",
+        s.accuracy_percent,
+        s.error_cm.map_or("-".to_owned(), |e| format!("{e:5.2} cm")),
+        s.hit_error_cm
+            .map_or("-".to_owned(), |e| format!("{e:.2} cm"))
+    )
+}
+
+fn scores_line(what: &str, s: &HandScores) {
+    println!(
+        "  {what:<16} {:>4} punches  {}   left {}   right {}",
+        s.all.punches,
+        score_text(&s.all),
+        score_text(&s.left),
+        score_text(&s.right)
+    );
+}
+
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
+    if !(args.speed.is_finite() && (0.0..=10.0).contains(&args.speed)) {
+        anyhow::bail!("--speed {}: expected 0 to 10 m/s", args.speed);
+    }
+    if !(1..=10).contains(&args.grid) {
+        anyhow::bail!("--grid {}: expected 1 to 10 targets per axis", args.grid);
+    }
+    if !(args.soak.is_finite() && (0.0..=600.0).contains(&args.soak)) {
+        anyhow::bail!("--soak {}: expected 0 to 600 minutes", args.soak);
+    }
     let model = Model::load(&args.model)?;
-    let super::LabelledTake {
-        capture,
-        take,
-        clip,
-        contacts,
-        ..
-    } = super::open_labelled(&args.take)?;
+    let labelled = super::open_labelled(&args.take)?;
     model
-        .fits_skeleton(&clip.skeleton)
-        .map_err(|e| anyhow::anyhow!("{} on {}: {e}", args.model.display(), args.take.display()))?;
+        .fits_skeleton(&labelled.clip.skeleton)
+        .with_context(|| format!("{} on {}", args.model.display(), args.take.display()))?;
     let layout = &model.header.dataset.layout;
     let name = args.take.display().to_string();
-    let recorded = RecordedTake::new(
-        &name,
-        &clip,
-        &capture.roles,
-        &contacts,
-        &take.labels,
-        EdgeMode::Skip,
-    )
-    .map_err(|e| anyhow::anyhow!(e))?;
-    let (state, start) = ControllerState::start_at(&recorded, layout, args.start.unwrap_or(0))
-        .map_err(|e| anyhow::anyhow!(e))?;
-    let targets: Vec<(usize, Vec3)> = take
-        .labels
-        .iter()
-        .filter(|l| l.track.is_punch())
-        .filter_map(|l| {
-            let hand = usize::from(l.track == ringside_core::annotate::Track::RightPunch);
-            l.target_local.map(|t| (hand, Vec3::from(t)))
-        })
-        .collect();
-    let parents = clip.skeleton.parents();
     let settings = EvalSettings {
         step_speed_m_s: args.speed,
+        grid: args.grid,
+        soak_frames: (args.soak * 60.0 * 60.0).round() as usize,
         ..EvalSettings::default()
     };
-    let result = evaluate(&model, &state, &parents, &targets, &contacts, &settings)
-        .map_err(|e| anyhow::anyhow!(e))
-        .context("evaluation")?;
+    let check = ClosedLoopCheck::from_take(
+        &name,
+        &labelled.clip,
+        &labelled.capture.roles,
+        &labelled.contacts,
+        &labelled.take.labels,
+        layout,
+        CheckPart::Whole {
+            start: args.start.unwrap_or(0),
+        },
+        settings.clone(),
+    )?;
+    let seen = model
+        .header
+        .dataset
+        .sources
+        .iter()
+        .any(|s| s.fingerprint.as_ref() == Some(&labelled.fingerprint));
+    let result = check.run(&model).context("evaluation")?;
+    let diverged = result.diverged_trials();
+    let non_finite = result.non_finite_figures();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        println!(
+            "{} from frame {} of {name} ({}; threshold {:.0} cm)",
+            args.model.display(),
+            check.start_frame,
+            if seen {
+                "a take the model was trained on"
+            } else {
+                "a take the model never saw"
+            },
+            settings.p_threshold_m * 100.0
+        );
+        scores_line("dataset targets", &result.dataset_score);
+        scores_line("uniform targets", &result.grid_score);
+        for s in &result.steps {
+            println!(
+                "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm, got {:.2} m of {:.2} m ({:.0} %)",
+                if s.direction > 0.0 {
+                    "forward"
+                } else {
+                    "backward"
+                },
+                settings.step_speed_m_s,
+                settings.step_frames,
+                s.spe_cm,
+                s.fse_cm,
+                s.progress_m,
+                s.asked_m,
+                100.0 * s.progress_m / s.asked_m.max(1e-6)
+            );
+        }
+        if let Some(s) = &result.soak {
+            println!(
+                "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, pelvis {:.2}-{:.2} m (start {:.2} m), one expert above 0.99 for at most {:.1} s{}, {}",
+                s.frames as f64 / 3600.0,
+                s.commands,
+                s.worst_bone_error_m * 1000.0,
+                s.feet_on_floor_share * 100.0,
+                s.pelvis_height_m[0],
+                s.pelvis_height_m[1],
+                s.start_pelvis_height_m,
+                s.longest_pinned_expert_s,
+                s.pinned_expert
+                    .map_or(String::new(), |k| format!(" (expert {k})")),
+                s.settle_s.map_or(
+                    "did not settle into guard before the end".to_owned(),
+                    |t| format!("back in guard {t:.2} s after the last command")
+                )
+            );
+        }
+        println!(
+            "  closed-loop score {:.1} (lower is better)",
+            result.closed_loop_score()
+        );
+    }
+    if diverged.is_empty() && non_finite.is_empty() {
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
-        "{} from frame {start} of {name} (threshold {:.0} cm)",
-        args.model.display(),
-        settings.p_threshold_m * 100.0
-    );
-    let line = |what: &str, s: &PunchScore| {
-        println!(
-            "  {what:<16} {:>4} punches  PA {:>5.1} %  PE {}",
-            s.punches,
-            s.accuracy_percent,
-            s.error_cm.map_or("-".to_owned(), |e| format!("{e:.2} cm"))
-        );
-    };
-    line("dataset targets", &result.dataset_score);
-    line("grid targets", &result.grid_score);
-    for s in &result.steps {
-        println!(
-            "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm, got {:.2} m of {:.2} m",
-            if s.direction > 0.0 {
-                "forward"
-            } else {
-                "backward"
-            },
-            settings.step_speed_m_s,
-            settings.step_frames,
-            s.spe_cm,
-            s.fse_cm,
-            s.progress_m,
-            settings.step_speed_m_s * settings.step_frames as f32 / 60.0
+    for (trial, events) in &diverged {
+        eprintln!(
+            "ringside evaluate: {trial}: the controller refused {events} diverged prediction(s); its figures describe the guarded motion"
         );
     }
-    Ok(ExitCode::SUCCESS)
+    for figure in &non_finite {
+        eprintln!("ringside evaluate: {figure} is not finite");
+    }
+    Ok(ExitCode::from(3))
 }

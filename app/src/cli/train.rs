@@ -1,5 +1,6 @@
 //! `ringside train`: train a MANN on a dataset folder with a progress line, ETA and
-//! per-epoch losses; Ctrl-C saves a checkpoint and the model so far.
+//! per-epoch losses; closed-loop checks on a labelled take every few epochs pick the weights
+//! kept; Ctrl-C saves a checkpoint and the model so far. A run record goes beside the model.
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -11,7 +12,11 @@ use std::time::Instant;
 use anyhow::Context as _;
 use clap::Args;
 use ringside_core::dataset::load_dataset;
-use ringside_trainer::train::{Checkpoint, Event, Flow, TrainConfig, TrainingData, train};
+use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
+use ringside_trainer::model::RunRecord;
+use ringside_trainer::train::{
+    Checkpoint, Event, Flow, Keep, TrainConfig, TrainingData, train_with,
+};
 
 /// Arguments of `ringside train`.
 #[derive(Debug, Args)]
@@ -30,6 +35,83 @@ pub struct TrainArgs {
     /// Continue from a checkpoint.
     #[arg(long)]
     pub resume: Option<PathBuf>,
+    /// A labelled take for the closed-loop checks (default: the dataset's first source take,
+    /// where that file is found; its held-out end when it was a source).
+    #[arg(long)]
+    pub check: Option<PathBuf>,
+    /// Run no closed-loop check (the last epoch is kept).
+    #[arg(long, conflicts_with = "check")]
+    pub no_check: bool,
+    /// Closed-loop check every N epochs (and after the last).
+    #[arg(long, default_value_t = 5)]
+    pub check_every: usize,
+    /// Which weights to keep: best (by the closed-loop score) or last.
+    #[arg(long, default_value = "best")]
+    pub keep: Keep,
+    /// Stop when N checks in a row did not improve the best closed-loop score.
+    #[arg(long)]
+    pub early_stop: Option<usize>,
+}
+
+/// The closed-loop check of a run: `--check`, else the dataset's first source when found.
+fn closed_loop_check(
+    args: &TrainArgs,
+    dataset: &ringside_core::dataset::Dataset,
+) -> anyhow::Result<Option<ClosedLoopCheck>> {
+    if args.no_check {
+        return Ok(None);
+    }
+    let found = args.check.clone().or_else(|| {
+        dataset
+            .header
+            .sources
+            .first()
+            .map(|s| PathBuf::from(&s.name))
+            .filter(|p| p.is_file())
+    });
+    let Some(path) = found else {
+        println!(
+            "no closed-loop check: the dataset's source take is not found here (give one with --check TAKE); the last epoch is kept"
+        );
+        return Ok(None);
+    };
+    let labelled = super::open_labelled(&path)?;
+    let h = &dataset.header;
+    let source = h
+        .sources
+        .iter()
+        .any(|s| s.fingerprint.as_ref() == Some(&labelled.fingerprint));
+    let part = if source {
+        CheckPart::HeldOut {
+            fraction: h.params.validation_fraction,
+        }
+    } else {
+        CheckPart::Whole { start: 0 }
+    };
+    let check = ClosedLoopCheck::from_take(
+        &path.display().to_string(),
+        &labelled.clip,
+        &labelled.capture.roles,
+        &labelled.contacts,
+        &labelled.take.labels,
+        &h.layout,
+        part,
+        between_epochs(),
+    )
+    .with_context(|| format!("closed-loop check on {}", path.display()))?;
+    println!(
+        "closed-loop check every {} epochs on {} from frame {} ({}, {} punch targets)",
+        args.check_every,
+        path.display(),
+        check.start_frame,
+        if source {
+            "its held-out end"
+        } else {
+            "a take outside the dataset"
+        },
+        check.targets.len()
+    );
+    Ok(Some(check))
 }
 
 /// Runs `ringside train`.
@@ -39,10 +121,14 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     if let Some(e) = args.epochs {
         config.epochs = e;
     }
+    config.closed_loop_every = args.check_every;
+    config.keep = args.keep;
+    config.early_stop_checks = args.early_stop;
     let checkpoint = args.out.with_extension("ckpt");
     config.checkpoint_path = Some(checkpoint.clone());
-    let dataset = load_dataset(&args.dataset).map_err(|e| anyhow::anyhow!(e))?;
-    let data = TrainingData::from_dataset(&dataset).map_err(|e| anyhow::anyhow!(e))?;
+    let dataset = load_dataset(&args.dataset)?;
+    let data = TrainingData::from_dataset(&dataset)?;
+    let check = closed_loop_check(args, &dataset)?;
     let resume = args
         .resume
         .as_ref()
@@ -66,7 +152,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     let total_epochs = config.epochs;
     let mut done_batches = 0usize;
-    let model = train(&config, &dataset, &data, resume, |event| {
+    let model = train_with(&config, &dataset, &data, resume, check.as_ref(), |event| {
         match event {
             Event::Batch {
                 epoch,
@@ -100,6 +186,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 );
             }
             Event::Checkpoint(p) => log::debug!("checkpoint {}", p.display()),
+            Event::ClosedLoop(scores) => {
+                println!("  after epoch {:>3}: {}", scores.epoch, scores.line());
+            }
         }
         if interrupted.load(Ordering::SeqCst) {
             Flow::Stop
@@ -108,6 +197,17 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         }
     })?;
     model.save(&args.out)?;
+    let record = RunRecord::of(&model.header).save_beside(&args.out)?;
+    if let Some(kept) = &model.header.kept {
+        println!(
+            "kept the weights after epoch {} ({}{}); run record {}",
+            kept.epoch,
+            kept.rule,
+            kept.score
+                .map_or(String::new(), |s| format!(", closed-loop score {s:.1}")),
+            record.display()
+        );
+    }
     if interrupted.load(Ordering::SeqCst) {
         println!(
             "\ninterrupted: model so far written to {} (checkpoints go to {})",

@@ -15,7 +15,8 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use glam::Vec3;
 use ringside_core::dataset::{EdgeMode, RecordedTake};
 use ringside_core::local_frame::LocalFrame;
-use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::controller::{ControlInput, Controller, ControllerState, GuardReport};
+use ringside_trainer::evaluate::guard_summary;
 use ringside_trainer::model::Model;
 use serde::{Deserialize, Serialize};
 
@@ -67,6 +68,8 @@ pub struct DriveView {
     pub alpha: VecDeque<Vec<f32>>,
     /// Mean time of one controller step, microseconds.
     pub step_us: f64,
+    /// Diverged predictions the controller refused so far.
+    pub guard: GuardReport,
     /// Why driving stopped, if it failed.
     pub error: Option<String>,
 }
@@ -176,9 +179,12 @@ fn drive(
         &take.contacts,
         &take.labels,
         EdgeMode::Skip,
-    )?;
-    let (state, _) = ControllerState::start_at(&recorded, layout, start)?;
-    let mut controller = Controller::new(&model, state, &take.clip.skeleton.parents(), 2)?;
+    )
+    .map_err(|e| e.to_string())?;
+    let (state, _) =
+        ControllerState::start_at(&recorded, layout, start).map_err(|e| e.to_string())?;
+    let mut controller = Controller::new(&model, state, &take.clip.skeleton.parents(), 2)
+        .map_err(|e| e.to_string())?;
     let tick = Duration::from_secs_f64(take.clip.frame_time_s);
     let mut next = Instant::now();
     let mut total = Duration::ZERO;
@@ -209,6 +215,7 @@ fn drive(
                 v.alpha.pop_front();
             }
             v.step_us = total.as_secs_f64() * 1e6 / f64::from(steps);
+            v.guard = controller.guard_report;
         }
         wake();
         next += tick;
@@ -285,6 +292,15 @@ pub fn drive_ui(
                 view.frames,
                 view.step_us / 1000.0
             ));
+            if view.guard.events > 0 {
+                ui.colored_label(
+                    ui.visuals().warn_fg_color,
+                    format!(
+                        "The model diverged: {}. Those frames were replaced by the last pose moved on by its root velocity.",
+                        guard_summary(&view.guard)
+                    ),
+                );
+            }
         }
         alpha_plots(ui, &view.alpha);
     }

@@ -22,8 +22,9 @@ use ringside_core::dataset::{
 };
 use ringside_core::take::Fingerprint;
 use ringside_core::{Clip, RoleTable};
-use ringside_trainer::model::Model;
-use ringside_trainer::train::{Event, Flow, TrainConfig, TrainingData, train};
+use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, ClosedLoopScores, between_epochs};
+use ringside_trainer::model::{Model, RunRecord};
+use ringside_trainer::train::{Event, Flow, TrainConfig, TrainingData, train_with};
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
@@ -148,9 +149,11 @@ impl TrainInput {
         )))
     }
 
-    fn dataset(self) -> Result<Dataset, String> {
+    /// The training set, and the closed-loop check on the take's held-out end (none for a
+    /// dataset folder, whose takes are not at hand).
+    fn dataset(self) -> Result<(Dataset, Option<ClosedLoopCheck>), String> {
         match self {
-            Self::Folder(dir) => load_dataset(&dir),
+            Self::Folder(dir) => Ok((load_dataset(&dir).map_err(|e| e.to_string())?, None)),
             Self::Take(t) => {
                 let TakeRows {
                     name,
@@ -161,11 +164,29 @@ impl TrainInput {
                     fingerprint,
                     params,
                 } = *t;
+                let text = |e: ringside_core::dataset::DatasetError| e.to_string();
                 let take =
-                    RecordedTake::new(&name, &clip, &roles, &contacts, &labels, params.edges)?;
-                let layout = layout_for(&clip, &roles, &params)?;
+                    RecordedTake::new(&name, &clip, &roles, &contacts, &labels, params.edges)
+                        .map_err(text)?;
+                let layout = layout_for(&clip, &roles, &params).map_err(text)?;
                 let pairs = mirror_pairs(&clip, &roles);
-                build_dataset(&layout, &[(take, Some(fingerprint))], Some(&pairs), &params)
+                let check = ClosedLoopCheck::from_take(
+                    &name,
+                    &clip,
+                    &roles,
+                    &contacts,
+                    &labels,
+                    &layout,
+                    CheckPart::HeldOut {
+                        fraction: params.validation_fraction,
+                    },
+                    between_epochs(),
+                )
+                .map_err(|e| format!("closed-loop check: {e}"))?;
+                let dataset =
+                    build_dataset(&layout, &[(take, Some(fingerprint))], Some(&pairs), &params)
+                        .map_err(text)?;
+                Ok((dataset, Some(check)))
             }
         }
     }
@@ -180,6 +201,8 @@ pub struct Finished {
     pub epochs: usize,
     /// True when Stop ended it early.
     pub stopped: bool,
+    /// Which epoch's weights the file holds, and why.
+    pub kept: Option<ringside_trainer::model::KeptModel>,
 }
 
 /// What the worker sends.
@@ -257,17 +280,17 @@ fn run(
     stop: &AtomicBool,
     wake: &dyn Fn(),
 ) -> Result<Finished, String> {
-    let dataset = input.dataset()?;
+    let (dataset, check) = input.dataset()?;
     let _ = tx.send(Message::Rows(
         dataset.header.train_rows,
         dataset.header.validation_rows,
     ));
     wake();
-    let data = TrainingData::from_dataset(&dataset)?;
+    let data = TrainingData::from_dataset(&dataset).map_err(|e| e.to_string())?;
     let mut config = config.clone();
     config.checkpoint_path = Some(out.with_extension("ckpt"));
     let mut last_batch: Option<Instant> = None;
-    let model: Model = train(&config, &dataset, &data, None, |event| {
+    let model: Model = train_with(&config, &dataset, &data, None, check.as_ref(), |event| {
         let send = match event {
             Event::Batch { .. } => {
                 let due = last_batch.is_none_or(|t| t.elapsed() >= BATCH_MESSAGE_EVERY);
@@ -276,7 +299,7 @@ fn run(
                 }
                 due
             }
-            Event::Epoch { .. } | Event::Checkpoint(_) => true,
+            Event::Epoch { .. } | Event::Checkpoint(_) | Event::ClosedLoop(_) => true,
         };
         if send {
             let _ = tx.send(Message::Event(event.clone()));
@@ -292,10 +315,14 @@ fn run(
     model
         .save(out)
         .map_err(|e| format!("the model could not be written: {e}"))?;
+    RunRecord::of(&model.header)
+        .save_beside(out)
+        .map_err(|e| format!("the run record could not be written: {e}"))?;
     Ok(Finished {
         path: out.to_path_buf(),
         epochs: model.header.epochs,
         stopped: stop.load(Ordering::SeqCst),
+        kept: model.header.kept.clone(),
     })
 }
 
@@ -319,6 +346,8 @@ pub struct TrainingPanel {
     pub job: Option<TrainJob>,
     /// Epochs finished in the current (or last) run.
     pub epochs: Vec<EpochRow>,
+    /// Closed-loop checks of the current (or last) run.
+    pub closed_loop: Vec<ClosedLoopScores>,
     /// Latest batch: epoch, batch, batches, loss.
     pub batch: Option<(usize, usize, usize, f64)>,
     /// Rows of the training set (train, validation).
@@ -349,7 +378,7 @@ impl TrainingPanel {
         if self.running() {
             return Ok(());
         }
-        config.validate()?;
+        config.validate().map_err(|e| e.to_string())?;
         let epochs = config.epochs;
         let job = TrainJob::start(input, config, out, wake)
             .map_err(|e| format!("cannot start training: {e}"))?;
@@ -389,6 +418,7 @@ impl TrainingPanel {
                     experts: mean_activation(&gating),
                 }),
                 Ok(Message::Event(Event::Checkpoint(_))) => {}
+                Ok(Message::Event(Event::ClosedLoop(scores))) => self.closed_loop.push(scores),
                 Ok(Message::Done(result)) => {
                     // Batch messages are thinned out: a finished run shows its last batch.
                     if let (Ok(f), Some((_, _, batches, loss))) = (&result, self.batch)
@@ -641,6 +671,15 @@ fn progress_ui(ui: &mut Ui, panel: &TrainingPanel) {
                 f.path.display(),
                 f.epochs
             ));
+            if let Some(k) = &f.kept {
+                ui.label(format!(
+                    "It holds the weights after epoch {} ({}{}).",
+                    k.epoch,
+                    k.rule,
+                    k.score
+                        .map_or(String::new(), |s| format!(", closed-loop score {s:.1}"))
+                ));
+            }
         }
         Some(Err(e)) => {
             ui.colored_label(ui.visuals().error_fg_color, e);
@@ -671,6 +710,34 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
             plot.line(Line::new("train", PlotPoints::from(train)));
             plot.line(Line::new("validation", PlotPoints::from(validation)));
         });
+    if !panel.closed_loop.is_empty() {
+        ui.label("Closed-loop checks: score (lower is better), PA %, SPE cm")
+            .on_hover_text(
+                "score = (100 - PA) + SPE + 10 FSE + 100 x trials that diverged; punches at the take's held-out targets and a 2 x 2 x 2 grid per hand, 150 frames of stepping each way, a 300-frame soak",
+            );
+        let points = |f: &dyn Fn(&ClosedLoopScores) -> f64| -> Vec<[f64; 2]> {
+            panel
+                .closed_loop
+                .iter()
+                .map(|c| [c.epoch as f64, f(c)])
+                .collect()
+        };
+        Plot::new("closed_loop")
+            .height(150.0)
+            .legend(Legend::default())
+            .include_y(0.0)
+            .show(ui, |plot| {
+                plot.line(Line::new("score", PlotPoints::from(points(&|c| c.score))));
+                plot.line(Line::new(
+                    "PA (all punches)",
+                    PlotPoints::from(points(&|c| 0.5 * (c.dataset_pa + c.uniform_pa))),
+                ));
+                plot.line(Line::new("SPE", PlotPoints::from(points(&|c| c.spe_cm))));
+            });
+        if let Some(last) = panel.closed_loop.last() {
+            ui.label(last.line());
+        }
+    }
     let experts = panel.epochs.last().map_or(0, |e| e.experts.len());
     if experts == 0 {
         return;

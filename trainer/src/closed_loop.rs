@@ -1,0 +1,229 @@
+//! Closed-loop checks: the evaluation protocols run from a labelled take, in full
+//! (`ringside evaluate`) or in a short fixed form between training epochs, where they pick
+//! the model to keep. The validation loss is one step ahead from recorded inputs; the
+//! controller feeds itself its own predictions for hundreds of frames, and only a check like
+//! this sees how that goes.
+
+use glam::Vec3;
+use ringside_core::Clip;
+use ringside_core::annotate::{Label, Track};
+use ringside_core::contacts::ContactTrack;
+use ringside_core::dataset::{DatasetError, EdgeMode, RecordedTake};
+use ringside_core::features::FeatureLayout;
+use ringside_core::roles::RoleTable;
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{ControllerError, ControllerState};
+use crate::evaluate::{EvalSettings, Evaluation, evaluate};
+use crate::model::Model;
+
+/// Why a closed-loop check could not be set up.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CheckError {
+    /// The take could not give rows.
+    #[error(transparent)]
+    Take(#[from] DatasetError),
+    /// The controller could not start on it.
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
+}
+
+/// Which part of a take a check reads.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CheckPart {
+    /// The whole take (a take the model never saw): start at the given frame (clamped to
+    /// what the features allow), every punch target.
+    Whole {
+        /// Start frame.
+        start: usize,
+    },
+    /// The take's last `fraction`, which a dataset of it held out for validation: start
+    /// there, punch targets of the labels there.
+    HeldOut {
+        /// The dataset's validation fraction.
+        fraction: f64,
+    },
+}
+
+/// A closed-loop check ready to run on any model of its feature layout.
+#[derive(Clone, Debug)]
+pub struct ClosedLoopCheck {
+    /// The take's name.
+    pub name: String,
+    /// Where every trial starts.
+    pub start: ControllerState,
+    /// The frame of the take it starts at.
+    pub start_frame: usize,
+    /// Parent of every joint of the take's skeleton.
+    pub parents: Vec<Option<usize>>,
+    /// Punch targets (hand, character-local).
+    pub targets: Vec<(usize, Vec3)>,
+    /// The take's contacts (the feet's resting heights).
+    pub contacts: ContactTrack,
+    /// Protocol settings.
+    pub settings: EvalSettings,
+}
+
+/// The short fixed protocol run between epochs: up to 16 dataset punches, a 2 x 2 x 2
+/// uniform grid per hand, 150 frames of stepping each way and a 300-frame soak (about
+/// 1,300 controller frames).
+#[must_use]
+pub fn between_epochs() -> EvalSettings {
+    EvalSettings {
+        grid: 2,
+        max_dataset_punches: Some(16),
+        step_frames: 150,
+        soak_frames: 300,
+        ..EvalSettings::default()
+    }
+}
+
+/// Punch targets of `labels` (hand, character-local) whose label starts at or after `from`.
+#[must_use]
+pub fn punch_targets(labels: &[Label], from: usize) -> Vec<(usize, Vec3)> {
+    labels
+        .iter()
+        .filter(|l| l.track.is_punch() && l.start >= from)
+        .filter_map(|l| {
+            let hand = usize::from(l.track == Track::RightPunch);
+            l.target_local.map(|t| (hand, Vec3::from(t)))
+        })
+        .collect()
+}
+
+impl ClosedLoopCheck {
+    /// A check on a labelled take (its clip, roles, contacts and labels) for models of
+    /// `layout`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_take(
+        name: &str,
+        clip: &Clip,
+        roles: &RoleTable,
+        contacts: &ContactTrack,
+        labels: &[Label],
+        layout: &FeatureLayout,
+        part: CheckPart,
+        settings: EvalSettings,
+    ) -> Result<Self, CheckError> {
+        let recorded = RecordedTake::new(name, clip, roles, contacts, labels, EdgeMode::Skip)?;
+        let rows = recorded.row_frames(layout);
+        let (want, from) = match part {
+            CheckPart::Whole { start } => (start, 0),
+            CheckPart::HeldOut { fraction } => {
+                let held = (rows.len() as f64 * fraction.clamp(0.0, 1.0)).round() as usize;
+                let from = rows.end.saturating_sub(held.max(1));
+                (from, from)
+            }
+        };
+        let (start, start_frame) = ControllerState::start_at(&recorded, layout, want)?;
+        let mut targets = punch_targets(labels, from);
+        if targets.is_empty() {
+            // A held-out block without punches: the take's targets are the best there is.
+            targets = punch_targets(labels, 0);
+        }
+        Ok(Self {
+            name: name.to_owned(),
+            start,
+            start_frame,
+            parents: clip.skeleton.parents(),
+            targets,
+            contacts: contacts.clone(),
+            settings,
+        })
+    }
+
+    /// Runs the protocols on `model`.
+    pub fn run(&self, model: &Model) -> Result<Evaluation, ControllerError> {
+        evaluate(
+            model,
+            &self.start,
+            &self.parents,
+            &self.targets,
+            &self.contacts,
+            &self.settings,
+        )
+    }
+
+    /// Runs the protocols and sums them up for a training record.
+    pub fn scores(&self, model: &Model, epoch: usize) -> Result<ClosedLoopScores, ControllerError> {
+        Ok(ClosedLoopScores::of(&self.run(model)?, epoch))
+    }
+}
+
+/// The headline figures of one closed-loop check.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopScores {
+    /// Epochs trained when it ran.
+    pub epoch: usize,
+    /// [`Evaluation::closed_loop_score`]: lower is better.
+    pub score: f64,
+    /// PA at the take's targets, percent.
+    pub dataset_pa: f64,
+    /// PA at the uniform targets, percent.
+    pub uniform_pa: f64,
+    /// PE over every punch (both kinds), cm.
+    pub pe_cm: f64,
+    /// Mean SPE of the stepping trials, cm.
+    pub spe_cm: f64,
+    /// Mean FSE of the stepping trials, cm.
+    pub fse_cm: f64,
+    /// Mean share of the asked distance the stepping trials covered.
+    pub step_progress: f64,
+    /// Trials that hit the divergence guard.
+    pub diverged_trials: usize,
+    /// The soak's share of frames with a foot on the floor (1 without a soak).
+    pub feet_on_floor: f64,
+}
+
+impl ClosedLoopScores {
+    /// The figures of an evaluation after `epoch` epochs.
+    #[must_use]
+    pub fn of(e: &Evaluation, epoch: usize) -> Self {
+        let n = e.steps.len().max(1) as f64;
+        let mean =
+            |f: &dyn Fn(&crate::evaluate::StepTrial) -> f64| e.steps.iter().map(f).sum::<f64>() / n;
+        let all: Vec<f32> = e
+            .dataset_punches
+            .iter()
+            .chain(&e.grid_punches)
+            .map(|t| t.closest_m)
+            .collect();
+        Self {
+            epoch,
+            score: e.closed_loop_score(),
+            dataset_pa: e.dataset_score.all.accuracy_percent,
+            uniform_pa: e.grid_score.all.accuracy_percent,
+            pe_cm: crate::evaluate::punch_score(&all, e.threshold_m)
+                .error_cm
+                .unwrap_or(0.0),
+            spe_cm: mean(&|s| s.spe_cm),
+            fse_cm: mean(&|s| s.fse_cm),
+            step_progress: mean(&|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
+            diverged_trials: e.diverged_trials().len(),
+            feet_on_floor: e.soak.map_or(1.0, |s| s.feet_on_floor_share),
+        }
+    }
+
+    /// One line for a terminal.
+    #[must_use]
+    pub fn line(&self) -> String {
+        format!(
+            "closed loop: score {:.1} (PA {:.0} % dataset, {:.0} % uniform, PE {:.1} cm; SPE {:.1} cm, {:.0} % of the way, FSE {:.2} cm; feet down {:.0} %{})",
+            self.score,
+            self.dataset_pa,
+            self.uniform_pa,
+            self.pe_cm,
+            self.spe_cm,
+            self.step_progress * 100.0,
+            self.fse_cm,
+            self.feet_on_floor * 100.0,
+            if self.diverged_trials > 0 {
+                format!("; {} trials diverged", self.diverged_trials)
+            } else {
+                String::new()
+            }
+        )
+    }
+}

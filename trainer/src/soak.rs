@@ -1,0 +1,176 @@
+//! Free driving (issue 15's soak): scripted random commands, steps in every direction at
+//! 0.3-1.0 m/s, punches at the take's targets, idle gaps, then two quiet seconds; and what a
+//! user would see go wrong: diverged frames, stretched bones, feet off the floor, the pelvis
+//! leaving its range, one expert taking over, and how long the boxer needs to settle.
+
+use glam::Vec3;
+use ringside_core::contacts::ContactTrack;
+use ringside_core::synth::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};
+use crate::model::Model;
+
+/// Frames at the end of a soak in which nothing is asked (2 s at 60 Hz).
+pub const QUIET_FRAMES: usize = 120;
+
+/// What a soak measured.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SoakReport {
+    /// Frames driven.
+    pub frames: usize,
+    /// Commands given (step segments and punches).
+    pub commands: usize,
+    /// Diverged predictions the controller refused.
+    pub guard: GuardReport,
+    /// Largest bone-length error of any frame against the start pose, metres.
+    pub worst_bone_error_m: f32,
+    /// Share of frames whose lowest foot effector is within 3 cm of its resting height.
+    pub feet_on_floor_share: f64,
+    /// Lowest and highest height of the skeleton's root joint (the pelvis), metres.
+    pub pelvis_height_m: [f32; 2],
+    /// The pelvis height of the start pose, metres.
+    pub start_pelvis_height_m: f32,
+    /// Longest run of frames in which one expert's activation stayed above 0.99, seconds,
+    /// and that expert.
+    pub longest_pinned_expert_s: f32,
+    /// The expert of that run.
+    pub pinned_expert: Option<usize>,
+    /// Seconds after the last command until the pose stays within 8 cm (mean over joints,
+    /// character-local) of the start pose; `None` when it does not settle before the end.
+    pub settle_s: Option<f32>,
+}
+
+/// Mean distance between two poses in their own local frames, metres.
+fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| (*p - *q).length())
+        .sum::<f32>()
+        / a.len().max(1) as f32
+}
+
+/// Drives `frames` frames of scripted random commands from `start` (the last
+/// [`QUIET_FRAMES`] ask nothing). `targets` are the take's punch targets (hand,
+/// character-local); `contacts` gives the feet's resting heights.
+pub fn soak(
+    model: &Model,
+    start: &ControllerState,
+    parents: &[Option<usize>],
+    targets: &[(usize, Vec3)],
+    contacts: &ContactTrack,
+    frames: usize,
+    seed: u64,
+) -> Result<SoakReport, ControllerError> {
+    let layout = &model.header.dataset.layout;
+    let feet = layout.effectors.feet;
+    let mut c = Controller::new(model, start.clone(), parents, 1)?;
+    let mut rng = Rng::new(seed);
+    let dt = start.frame_time_s as f32;
+    let first = c.pose().clone();
+    let local = |pose: &crate::controller::PastFrame| -> Vec<Vec3> {
+        pose.positions
+            .iter()
+            .map(|&p| pose.local.point_to_local(p))
+            .collect()
+    };
+    let guard_pose = local(&first);
+    let rest: Vec<Option<f32>> = parents
+        .iter()
+        .enumerate()
+        .map(|(j, p)| p.map(|p| (first.positions[j] - first.positions[p]).length()))
+        .collect();
+    let active = frames.saturating_sub(QUIET_FRAMES);
+    let mut report = SoakReport {
+        frames,
+        commands: 0,
+        guard: GuardReport::default(),
+        worst_bone_error_m: 0.0,
+        feet_on_floor_share: 0.0,
+        pelvis_height_m: [f32::INFINITY, f32::NEG_INFINITY],
+        start_pelvis_height_m: first.positions[0].y,
+        longest_pinned_expert_s: 0.0,
+        pinned_expert: None,
+        settle_s: None,
+    };
+    let mut on_floor = 0usize;
+    let mut pinned: Option<(usize, usize)> = None;
+    let mut longest = 0usize;
+    let mut last_command = 0usize;
+    let mut unsettled_since_command = 0usize;
+    let mut segment_left = 0usize;
+    let mut velocity = Vec3::ZERO;
+    for f in 0..frames {
+        let mut input = ControlInput::default();
+        if f < active {
+            if segment_left == 0 {
+                segment_left = rng.int(20, 90);
+                let roll = rng.unit();
+                velocity = Vec3::ZERO;
+                if roll < 0.45 {
+                    let angle = rng.range(0.0, std::f32::consts::TAU);
+                    velocity = Vec3::new(angle.cos(), 0.0, angle.sin()) * rng.range(0.3, 1.0);
+                    report.commands += 1;
+                    last_command = f;
+                } else if roll < 0.8 && !targets.is_empty() {
+                    let (hand, target) = targets[rng.int(0, targets.len() - 1)];
+                    let jitter = Vec3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), 0.0);
+                    input.punch = Some((hand, c.state.current.point_to_world(target + jitter)));
+                    report.commands += 1;
+                    last_command = f;
+                }
+            }
+            segment_left -= 1;
+            if velocity != Vec3::ZERO {
+                last_command = f;
+            }
+            input.velocity = velocity;
+        }
+        c.step(&input);
+        let pose = c.pose();
+        for (j, r) in rest.iter().enumerate() {
+            if let (Some(r), Some(p)) = (r, parents[j]) {
+                let error = ((pose.positions[j] - pose.positions[p]).length() - r).abs();
+                report.worst_bone_error_m = report.worst_bone_error_m.max(error);
+            }
+        }
+        let lowest = (0..4)
+            .map(|e| pose.positions[feet[e]].y - contacts.rest_height_m[e])
+            .fold(f32::INFINITY, f32::min);
+        on_floor += usize::from(lowest.abs() <= 0.03);
+        let pelvis = pose.positions[0].y;
+        report.pelvis_height_m = [
+            report.pelvis_height_m[0].min(pelvis),
+            report.pelvis_height_m[1].max(pelvis),
+        ];
+        let top = c
+            .alpha
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .filter(|(_, a)| **a > 0.99)
+            .map(|(k, _)| k);
+        pinned = match (pinned, top) {
+            (Some((k, run)), Some(t)) if k == t => Some((k, run + 1)),
+            (_, Some(t)) => Some((t, 1)),
+            (_, None) => None,
+        };
+        if let Some((k, run)) = pinned
+            && run > longest
+        {
+            longest = run;
+            report.pinned_expert = Some(k);
+        }
+        if f == last_command || pose_distance(&local(pose), &guard_pose) > 0.08 {
+            unsettled_since_command = f + 1;
+        }
+    }
+    report.guard = c.guard_report;
+    report.feet_on_floor_share = on_floor as f64 / frames.max(1) as f64;
+    report.longest_pinned_expert_s = longest as f32 * dt;
+    if frames > 0 && unsettled_since_command < frames {
+        report.settle_s =
+            Some(unsettled_since_command.saturating_sub(last_command + 1) as f32 * dt);
+    }
+    Ok(report)
+}
