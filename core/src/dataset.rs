@@ -62,6 +62,27 @@ pub enum DatasetError {
         /// The groups there are, comma-separated.
         known: String,
     },
+    /// No take was given.
+    #[error("a dataset needs at least one take")]
+    NoTakes,
+    /// A take's skeleton differs from the first take's.
+    #[error(
+        "{take}: its skeleton ({joints} joints) differs from the first take's ({first_joints} joints) at joint {joint} (`{name}` against `{first_name}`); one dataset needs one skeleton"
+    )]
+    SkeletonMismatch {
+        /// Take name.
+        take: String,
+        /// Its joints.
+        joints: usize,
+        /// The first take's joints.
+        first_joints: usize,
+        /// The first joint that differs.
+        joint: usize,
+        /// Its name in this take (empty past its end).
+        name: String,
+        /// Its name in the first take (empty past its end).
+        first_name: String,
+    },
     /// Mirroring was asked without mirror pairs.
     #[error("mirroring needs the skeleton's mirror pairs")]
     NoMirrorPairs,
@@ -198,6 +219,71 @@ impl Default for DatasetParams {
             gating_groups: None,
         }
     }
+}
+
+/// A labelled take as the pipeline hands it on: the clip as cleaned, its roles, contacts and
+/// labels, borrowed.
+#[derive(Clone, Copy, Debug)]
+pub struct LabelledClip<'a> {
+    /// Name for messages and the header (the capture's path).
+    pub name: &'a str,
+    /// The clip (cleaned when cleanup is on).
+    pub clip: &'a Clip,
+    /// Its roles.
+    pub roles: &'a RoleTable,
+    /// Its foot contacts.
+    pub contacts: &'a ContactTrack,
+    /// Its labels.
+    pub labels: &'a [Label],
+    /// The capture's fingerprint, recorded in the header.
+    pub fingerprint: Option<&'a Fingerprint>,
+}
+
+impl LabelledClip<'_> {
+    /// Its recorded tracks for rows.
+    pub fn recorded(&self, edges: EdgeMode) -> Result<RecordedTake, DatasetError> {
+        RecordedTake::new(
+            self.name,
+            self.clip,
+            self.roles,
+            self.contacts,
+            self.labels,
+            edges,
+        )
+    }
+}
+
+/// The one way from labelled takes to a dataset (the command line and the workstation both
+/// come here): every take on the first take's skeleton, the layout and mirror pairs of that
+/// skeleton, rows as [`build_dataset`] cuts them.
+pub fn dataset_from_takes(
+    takes: &[LabelledClip<'_>],
+    params: &DatasetParams,
+) -> Result<Dataset, DatasetError> {
+    let first = takes.first().ok_or(DatasetError::NoTakes)?;
+    let first_names: Vec<&str> = first.clip.skeleton.names().collect();
+    let mut recorded = Vec::with_capacity(takes.len());
+    for t in takes {
+        let names: Vec<&str> = t.clip.skeleton.names().collect();
+        if names != first_names {
+            let joint = (0..=names.len().max(first_names.len()))
+                .find(|&j| names.get(j) != first_names.get(j))
+                .unwrap_or(0);
+            let at = |v: &[&str]| v.get(joint).copied().unwrap_or_default().to_owned();
+            return Err(DatasetError::SkeletonMismatch {
+                take: t.name.to_owned(),
+                joints: names.len(),
+                first_joints: first_names.len(),
+                joint,
+                name: at(&names),
+                first_name: at(&first_names),
+            });
+        }
+        recorded.push((t.recorded(params.edges)?, t.fingerprint.cloned()));
+    }
+    let layout = layout_for(first.clip, first.roles, params)?;
+    let pairs = mirror_pairs(first.clip, first.roles);
+    build_dataset(&layout, &recorded, Some(&pairs), params)
 }
 
 /// A labelled take ready for rows: world tracks per frame, mirrored or not.

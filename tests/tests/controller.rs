@@ -439,12 +439,16 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
 fn keep_best_keeps_the_best_closed_loop_epoch() {
     let f = fixture();
     let layout = &f.dataset.header.layout;
+    let take = ringside_core::dataset::LabelledClip {
+        name: "synth",
+        clip: &f.synth.clean,
+        roles: &f.synth.roles,
+        contacts: &f.contacts,
+        labels: &f.labels,
+        fingerprint: None,
+    };
     let check = ClosedLoopCheck::from_take(
-        "synth",
-        &f.synth.clean,
-        &f.synth.roles,
-        &f.contacts,
-        &f.labels,
+        &take,
         layout,
         CheckPart::HeldOut { fraction: 0.1 },
         between_epochs(),

@@ -354,3 +354,52 @@ fn bad_input_is_refused_clearly() {
     .to_string();
     assert!(e.contains("unknown gating group `tail`"), "{e}");
 }
+
+/// The one path from takes to a dataset: the same rows as building by hand, and takes on
+/// another skeleton (or none at all) refused by name.
+#[test]
+fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
+    let f = fixture();
+    let take = ringside_core::dataset::LabelledClip {
+        name: "synth",
+        clip: &f.take.clean,
+        roles: &f.take.roles,
+        contacts: &f.contacts,
+        labels: &f.labels,
+        fingerprint: None,
+    };
+    let params = DatasetParams {
+        mirror: true,
+        ..DatasetParams::default()
+    };
+    let d = ringside_core::dataset::dataset_from_takes(&[take], &params).expect("dataset");
+    let pairs = mirror_pairs(&f.take.clean, &f.take.roles);
+    let by_hand = build_dataset(
+        &layout(14, 3),
+        &[(recorded(EdgeMode::Skip), None)],
+        Some(&pairs),
+        &params,
+    )
+    .expect("dataset");
+    assert_eq!(d, by_hand);
+    let mut other = f.take.clean.clone();
+    other.skeleton.joints[3].name = "Renamed".to_owned();
+    let second = ringside_core::dataset::LabelledClip {
+        name: "other.bvh",
+        clip: &other,
+        ..take
+    };
+    let e = ringside_core::dataset::dataset_from_takes(&[take, second], &params)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("other.bvh: its skeleton (23 joints) differs")
+            && e.contains("at joint 3 (`Renamed` against"),
+        "{e}"
+    );
+    let none = ringside_core::dataset::dataset_from_takes(&[], &params).unwrap_err();
+    assert!(matches!(
+        none,
+        ringside_core::dataset::DatasetError::NoTakes
+    ));
+}

@@ -5,12 +5,10 @@
 //! this sees how that goes.
 
 use glam::Vec3;
-use ringside_core::Clip;
 use ringside_core::annotate::{Label, Track};
 use ringside_core::contacts::ContactTrack;
-use ringside_core::dataset::{DatasetError, EdgeMode, RecordedTake};
+use ringside_core::dataset::{DatasetError, EdgeMode, LabelledClip};
 use ringside_core::features::FeatureLayout;
-use ringside_core::roles::RoleTable;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControllerError, ControllerState};
@@ -94,20 +92,14 @@ pub fn punch_targets(labels: &[Label], from: usize) -> Vec<(usize, Vec3)> {
 }
 
 impl ClosedLoopCheck {
-    /// A check on a labelled take (its clip, roles, contacts and labels) for models of
-    /// `layout`.
-    #[allow(clippy::too_many_arguments)]
+    /// A check on a labelled take for models of `layout`.
     pub fn from_take(
-        name: &str,
-        clip: &Clip,
-        roles: &RoleTable,
-        contacts: &ContactTrack,
-        labels: &[Label],
+        take: &LabelledClip<'_>,
         layout: &FeatureLayout,
         part: CheckPart,
         settings: EvalSettings,
     ) -> Result<Self, CheckError> {
-        let recorded = RecordedTake::new(name, clip, roles, contacts, labels, EdgeMode::Skip)?;
+        let recorded = take.recorded(EdgeMode::Skip)?;
         let rows = recorded.row_frames(layout);
         let (want, from) = match part {
             CheckPart::Whole { start } => (start, 0),
@@ -118,18 +110,18 @@ impl ClosedLoopCheck {
             }
         };
         let (start, start_frame) = ControllerState::start_at(&recorded, layout, want)?;
-        let mut targets = punch_targets(labels, from);
+        let mut targets = punch_targets(take.labels, from);
         if targets.is_empty() {
             // A held-out block without punches: the take's targets are the best there is.
-            targets = punch_targets(labels, 0);
+            targets = punch_targets(take.labels, 0);
         }
         Ok(Self {
-            name: name.to_owned(),
+            name: take.name.to_owned(),
             start,
             start_frame,
-            parents: clip.skeleton.parents(),
+            parents: take.clip.skeleton.parents(),
             targets,
-            contacts: contacts.clone(),
+            contacts: take.contacts.clone(),
             settings,
         })
     }

@@ -4,11 +4,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context as _;
 use clap::Args;
 
 use ringside_core::dataset::{
-    DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs, save_dataset,
+    DatasetParams, EdgeMode, LabelledClip, dataset_from_takes, save_dataset,
 };
 
 /// Arguments of `ringside dataset`.
@@ -51,50 +50,14 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         validation_fraction: args.validation,
         ..DatasetParams::default()
     };
-    let mut takes = Vec::new();
-    let mut layout = None;
-    let mut pairs = None;
-    let mut first_names: Option<Vec<String>> = None;
-    for path in &args.takes {
-        let super::LabelledTake {
-            capture,
-            fingerprint,
-            take,
-            clip,
-            contacts,
-        } = super::open_labelled(path)?;
-        let names: Vec<String> = capture.clip.skeleton.names().map(str::to_owned).collect();
-        match &first_names {
-            None => first_names = Some(names),
-            Some(first) if *first != names => anyhow::bail!(
-                "{}: its skeleton ({} joints) differs from the first take's ({} joints); one dataset needs one skeleton",
-                path.display(),
-                names.len(),
-                first.len()
-            ),
-            Some(_) => {}
-        }
-        let name = path.display().to_string();
-        let recorded = RecordedTake::new(
-            &name,
-            &clip,
-            &capture.roles,
-            &contacts,
-            &take.labels,
-            params.edges,
-        )
-        .map_err(|e| anyhow::anyhow!(e))?;
-        if layout.is_none() {
-            layout =
-                Some(layout_for(&clip, &capture.roles, &params).map_err(|e| anyhow::anyhow!(e))?);
-            pairs = Some(mirror_pairs(&clip, &capture.roles));
-        }
-        takes.push((recorded, Some(fingerprint)));
-    }
-    let layout = layout.context("no takes")?;
-    let d = build_dataset(&layout, &takes, pairs.as_deref(), &params)
-        .map_err(|e| anyhow::anyhow!(e))?;
-    save_dataset(&args.out, &d).map_err(|e| anyhow::anyhow!(e))?;
+    let opened = args
+        .takes
+        .iter()
+        .map(|path| super::open_labelled(path).map(|t| (path.display().to_string(), t)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let takes: Vec<LabelledClip<'_>> = opened.iter().map(|(name, t)| t.as_labelled(name)).collect();
+    let d = dataset_from_takes(&takes, &params)?;
+    save_dataset(&args.out, &d)?;
     let h = &d.header;
     println!(
         "{} takes{}: {} rows ({} train, {} validation); X {} columns, G {}, Y {}",

@@ -84,11 +84,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
-        &name,
-        &labelled.clip,
-        &labelled.capture.roles,
-        &labelled.contacts,
-        &labelled.take.labels,
+        &labelled.as_labelled(&name),
         layout,
         CheckPart::Whole {
             start: args.start.unwrap_or(0),

@@ -82,6 +82,21 @@ pub struct LabelledTake {
     pub contacts: ringside_core::contacts::ContactTrack,
 }
 
+impl LabelledTake {
+    /// The take as the pipeline takes it, named `name`.
+    #[must_use]
+    pub fn as_labelled<'a>(&'a self, name: &'a str) -> ringside_core::dataset::LabelledClip<'a> {
+        ringside_core::dataset::LabelledClip {
+            name,
+            clip: &self.clip,
+            roles: &self.capture.roles,
+            contacts: &self.contacts,
+            labels: &self.take.labels,
+            fingerprint: Some(&self.fingerprint),
+        }
+    }
+}
+
 /// Opens `path` with its take file; a capture without one is refused with the way out.
 pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
     let opened = ringside_core::take::open_take(path, &ringside_core::LoadOptions::default())?;

@@ -88,12 +88,9 @@ fn closed_loop_check(
     } else {
         CheckPart::Whole { start: 0 }
     };
+    let name = path.display().to_string();
     let check = ClosedLoopCheck::from_take(
-        &path.display().to_string(),
-        &labelled.clip,
-        &labelled.capture.roles,
-        &labelled.contacts,
-        &labelled.take.labels,
+        &labelled.as_labelled(&name),
         &h.layout,
         part,
         between_epochs(),

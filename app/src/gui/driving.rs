@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use glam::Vec3;
-use ringside_core::dataset::{EdgeMode, RecordedTake};
+use ringside_core::dataset::EdgeMode;
 use ringside_core::local_frame::LocalFrame;
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState, GuardReport};
 use ringside_trainer::evaluate::guard_summary;
@@ -172,15 +172,10 @@ fn drive(
         .fits_skeleton(&take.clip.skeleton)
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let layout = &model.header.dataset.layout;
-    let recorded = RecordedTake::new(
-        &take.name,
-        &take.clip,
-        &take.roles,
-        &take.contacts,
-        &take.labels,
-        EdgeMode::Skip,
-    )
-    .map_err(|e| e.to_string())?;
+    let recorded = take
+        .as_labelled()
+        .recorded(EdgeMode::Skip)
+        .map_err(|e| e.to_string())?;
     let (state, _) =
         ControllerState::start_at(&recorded, layout, start).map_err(|e| e.to_string())?;
     let mut controller = Controller::new(&model, state, &take.clip.skeleton.parents(), 2)

@@ -18,7 +18,7 @@ use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use ringside_core::annotate::Label;
 use ringside_core::contacts::ContactTrack;
 use ringside_core::dataset::{
-    Dataset, DatasetParams, RecordedTake, build_dataset, layout_for, load_dataset, mirror_pairs,
+    Dataset, DatasetParams, LabelledClip, dataset_from_takes, load_dataset,
 };
 use ringside_core::take::Fingerprint;
 use ringside_core::{Clip, RoleTable};
@@ -119,6 +119,19 @@ pub enum TrainInput {
 }
 
 impl TakeRows {
+    /// The take as the pipeline takes it.
+    #[must_use]
+    pub fn as_labelled(&self) -> LabelledClip<'_> {
+        LabelledClip {
+            name: &self.name,
+            clip: &self.clip,
+            roles: &self.roles,
+            contacts: &self.contacts,
+            labels: &self.labels,
+            fingerprint: Some(&self.fingerprint),
+        }
+    }
+
     /// The open take as it is now (the clip shown, its contacts and labels).
     #[must_use]
     pub fn of_document(doc: &Document, params: DatasetParams) -> Self {
@@ -155,37 +168,17 @@ impl TrainInput {
         match self {
             Self::Folder(dir) => Ok((load_dataset(&dir).map_err(|e| e.to_string())?, None)),
             Self::Take(t) => {
-                let TakeRows {
-                    name,
-                    clip,
-                    roles,
-                    contacts,
-                    labels,
-                    fingerprint,
-                    params,
-                } = *t;
-                let text = |e: ringside_core::dataset::DatasetError| e.to_string();
-                let take =
-                    RecordedTake::new(&name, &clip, &roles, &contacts, &labels, params.edges)
-                        .map_err(text)?;
-                let layout = layout_for(&clip, &roles, &params).map_err(text)?;
-                let pairs = mirror_pairs(&clip, &roles);
+                let take = t.as_labelled();
+                let dataset = dataset_from_takes(&[take], &t.params).map_err(|e| e.to_string())?;
                 let check = ClosedLoopCheck::from_take(
-                    &name,
-                    &clip,
-                    &roles,
-                    &contacts,
-                    &labels,
-                    &layout,
+                    &take,
+                    &dataset.header.layout,
                     CheckPart::HeldOut {
-                        fraction: params.validation_fraction,
+                        fraction: t.params.validation_fraction,
                     },
                     between_epochs(),
                 )
                 .map_err(|e| format!("closed-loop check: {e}"))?;
-                let dataset =
-                    build_dataset(&layout, &[(take, Some(fingerprint))], Some(&pairs), &params)
-                        .map_err(text)?;
                 Ok((dataset, Some(check)))
             }
         }
