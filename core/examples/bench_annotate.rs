@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, detect_all};
-use ringside_core::contacts::{ContactParams, detect_contacts};
+use ringside_core::cleanup::contacts::{ContactParams, detect_contacts};
 use ringside_core::synth::{SynthParams, synthesize};
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -4,8 +4,8 @@
 
 use std::time::Instant;
 
+use ringside_core::cleanup::contacts::{ContactParams, detect_contacts};
 use ringside_core::cleanup::{CleanupParams, clean};
-use ringside_core::contacts::{ContactParams, detect_contacts};
 use ringside_core::synth::{SynthParams, synthesize};
 
 fn main() {

@@ -6,8 +6,8 @@
 use std::time::Instant;
 
 use ringside_core::annotate::{AnnotationParams, auto_annotate};
-use ringside_core::contacts::ContactParams;
-use ringside_core::dataset::{
+use ringside_core::cleanup::contacts::ContactParams;
+use ringside_core::features::dataset::{
     DatasetParams, RecordedTake, build_dataset, layout_for, mirror_pairs,
 };
 use ringside_core::synth::{SynthParams, synthesize};

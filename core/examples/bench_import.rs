@@ -7,10 +7,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::{EulerRot, Quat, Vec3};
-use ringside_core::capture::load_bvh_bytes;
 use ringside_core::io::bvh_read::parse_bvh;
 use ringside_core::io::bvh_write::bvh_string;
-use ringside_core::{Clip, LoadOptions, fk};
+use ringside_core::io::capture::load_bvh_bytes;
+use ringside_core::kinematics::fk;
+use ringside_core::{Clip, LoadOptions};
 
 /// Median seconds of `runs` calls of `f`.
 fn median_s(runs: usize, mut f: impl FnMut()) -> f64 {

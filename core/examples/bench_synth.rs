@@ -4,7 +4,8 @@
 
 use std::time::Instant;
 
-use ringside_core::synth::{SynthParams, synthesize, xsens_bvh};
+use ringside_core::io::bvh_write::xsens_bvh;
+use ringside_core::synth::{SynthParams, synthesize};
 
 fn main() {
     let params = SynthParams {

@@ -1,40 +1,34 @@
 //! Ringside core: the capture data model and every algorithm that needs no GUI or thread.
 //!
-//! Data flow: a file is read by [`io`] (BVH or MVNX) into a [`Clip`] in file units, joint
-//! roles are found by [`roles`], and [`capture::load_capture`] normalizes it
-//! ([`normalize`]: metres, Y up, 60 Hz) into a [`Capture`]. [`fk`] turns local rotations into
-//! world positions for every later step; [`local_frame`] gives the character-local frame all
-//! features live in, and [`ik`] the two-bone solver. [`synth`] makes procedural sparring takes
-//! with ground truth (the shipped sample data), written atomically ([`atomic`]).
-//! [`contacts`] finds planted feet, [`cleanup`] pins them (IK) and fixes root drift, and
-//! [`metrics`] measures foot skating before and after. [`annotate`] labels punches and steps
-//! (auto and manual, undoable), and [`take`] keeps everything done to a capture beside it.
+//! Folders follow the data flow:
+//!
+//! ```text
+//! rig ──> io ──> kinematics ──> cleanup ──> annotate ──> features
+//! ```
+//!
+//! [`rig`] is the data model (skeleton, joint roles, sides, clips). [`io`] reads BVH or MVNX
+//! into a clip in file units, finds roles and normalizes it ([`io::capture::load_capture`]:
+//! metres, Y up, 60 Hz) into a [`Capture`], keeps everything done to a capture in the take
+//! file beside it, and writes atomically. [`kinematics`] turns local rotations into world
+//! positions (FK), solves two-bone IK and gives the character-local frame features live in.
+//! [`cleanup`] finds planted feet (contacts), pins them and fixes root drift, and measures
+//! foot skating. [`annotate`] labels punches and steps (auto and manual, undoable).
 //! [`features`] builds the thesis' X/G/Y rows (one builder for training and the live
-//! controller) and [`dataset`] cuts, splits, normalizes and stores them as `.npy`.
+//! controller) and [`features::dataset`] cuts, splits, normalizes and stores them as `.npy`.
+//! Beside the flow: [`synth`] makes procedural sparring takes with ground truth (the shipped
+//! sample data), and [`rng`] is the deterministic random source it and the trainer share.
 
 pub mod annotate;
-pub mod atomic;
-pub mod capture;
 pub mod cleanup;
-pub mod clip;
-pub mod contacts;
-pub mod dataset;
-pub mod error;
 pub mod features;
-pub mod fk;
-pub mod ik;
 pub mod io;
-pub mod local_frame;
-pub mod metrics;
-pub mod normalize;
-pub mod roles;
-pub mod side;
-pub mod skeleton;
+pub mod kinematics;
+pub mod rig;
+pub mod rng;
 pub mod synth;
-pub mod take;
 
-pub use capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
-pub use clip::Clip;
-pub use error::{BvhError, LoadError, MvnxError};
-pub use roles::{JointRole, RoleMap, RoleTable};
-pub use skeleton::{Channel, Joint, Skeleton};
+pub use io::capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
+pub use io::error::{BvhError, LoadError, MvnxError};
+pub use rig::clip::Clip;
+pub use rig::roles::{JointRole, RoleMap, RoleTable};
+pub use rig::skeleton::{Channel, Joint, Skeleton};

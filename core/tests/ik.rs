@@ -1,7 +1,7 @@
 //! Two-bone IK: reach, straight legs when out of reach, the pole side, no NaN.
 
 use glam::Vec3;
-use ringside_core::ik::{aim, two_bone_ik};
+use ringside_core::kinematics::ik::{aim, two_bone_ik};
 
 #[test]
 fn reachable_targets_are_met_with_bone_lengths_kept() {

@@ -3,9 +3,9 @@
 
 use glam::{EulerRot, Quat, Vec3};
 use ringside_core::io::bvh_read::parse_number;
-use ringside_core::normalize::{LengthUnit, decide_unit, resample};
-use ringside_core::roles::{JointRole, RoleMap, builtin_maps, detect_roles};
-use ringside_core::skeleton::compose_rotation;
+use ringside_core::io::normalize::{LengthUnit, decide_unit, resample};
+use ringside_core::rig::roles::{JointRole, RoleMap, builtin_maps, detect_roles};
+use ringside_core::rig::skeleton::compose_rotation;
 use ringside_core::{Channel, Clip, Joint, Skeleton};
 
 #[test]

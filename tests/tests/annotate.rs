@@ -8,8 +8,8 @@ use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, Edit, Label, LabelSet, Origin, Track, detect_all,
     interval_iou,
 };
-use ringside_core::contacts::{ContactParams, ContactTrack, detect_contacts};
-use ringside_core::side::Side;
+use ringside_core::cleanup::contacts::{ContactParams, ContactTrack, detect_contacts};
+use ringside_core::rig::side::Side;
 use ringside_core::synth::{SynthParams, SynthTake, TruthPunch, synthesize};
 
 struct Fixture {

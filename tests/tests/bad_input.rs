@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use std::io::Cursor;
 use std::path::Path;
 
-use ringside_core::capture::{load_bvh_bytes, load_mvnx_reader};
 use ringside_core::io::bvh_read::parse_bvh;
+use ringside_core::io::capture::{load_bvh_bytes, load_mvnx_reader};
 use ringside_core::{BvhError, LoadError, LoadOptions};
 
 /// Counts live heap bytes per thread and remembers the peak, so each test measures only

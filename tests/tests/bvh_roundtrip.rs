@@ -1,9 +1,10 @@
 //! read -> write -> read gives the same clip: every real BVH and a generated one.
 
 use glam::{Quat, Vec3};
+use ringside_core::Clip;
 use ringside_core::io::bvh_read::parse_bvh;
 use ringside_core::io::bvh_write::bvh_string;
-use ringside_core::{Clip, fk};
+use ringside_core::kinematics::fk;
 use ringside_tests::mocap_dir;
 
 fn round_trip(clip: &Clip) -> Clip {
@@ -60,7 +61,7 @@ fn every_real_bvh_survives_a_round_trip() {
         let (clip, _) = parse_bvh(&std::fs::read(path).unwrap()).unwrap().to_clip();
         let back = round_trip(&clip);
         let (angle, pos) = difference(&clip, &back);
-        let height = ringside_core::normalize::rest_height(&clip) as f32;
+        let height = ringside_core::io::normalize::rest_height(&clip) as f32;
         println!(
             "{}: rotation {angle:e} rad, position {pos:e} units",
             path.display()

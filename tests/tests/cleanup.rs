@@ -4,11 +4,11 @@
 use std::sync::OnceLock;
 
 use glam::Vec3;
+use ringside_core::cleanup::contacts::{ContactParams, agreement, detect_contacts};
+use ringside_core::cleanup::metrics::foot_skating;
 use ringside_core::cleanup::{CleanupParams, FrameRange, clean};
-use ringside_core::contacts::{ContactParams, agreement, detect_contacts};
-use ringside_core::fk::world_positions;
-use ringside_core::metrics::foot_skating;
-use ringside_core::side::Side;
+use ringside_core::kinematics::fk::world_positions;
+use ringside_core::rig::side::Side;
 use ringside_core::synth::{SynthParams, SynthTake, synthesize};
 use ringside_core::{Clip, LoadOptions, RoleTable, load_capture};
 use ringside_tests::mocap_file;

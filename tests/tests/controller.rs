@@ -6,8 +6,8 @@ use std::sync::OnceLock;
 
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationParams, Track, auto_annotate};
-use ringside_core::contacts::{ContactParams, ContactTrack};
-use ringside_core::dataset::{
+use ringside_core::cleanup::contacts::{ContactParams, ContactTrack};
+use ringside_core::features::dataset::{
     Dataset, DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs,
 };
 use ringside_core::features::{FrameSource, RowBuilder};
@@ -439,7 +439,7 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
 fn keep_best_keeps_the_best_closed_loop_epoch() {
     let f = fixture();
     let layout = &f.dataset.header.layout;
-    let take = ringside_core::dataset::LabelledClip {
+    let take = ringside_core::features::dataset::LabelledClip {
         name: "synth",
         clip: &f.synth.clean,
         roles: &f.synth.roles,

@@ -5,13 +5,13 @@ use std::sync::OnceLock;
 
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationParams, Label, auto_annotate};
-use ringside_core::contacts::{ContactParams, ContactTrack};
-use ringside_core::dataset::{
+use ringside_core::cleanup::contacts::{ContactParams, ContactTrack};
+use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, load_dataset, mirror_pairs,
     save_dataset,
 };
 use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
-use ringside_core::local_frame::LocalFrame;
+use ringside_core::kinematics::local_frame::LocalFrame;
 use ringside_core::synth::{SynthParams, SynthTake, synthesize};
 
 struct Fixture {
@@ -360,7 +360,7 @@ fn bad_input_is_refused_clearly() {
 #[test]
 fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
     let f = fixture();
-    let take = ringside_core::dataset::LabelledClip {
+    let take = ringside_core::features::dataset::LabelledClip {
         name: "synth",
         clip: &f.take.clean,
         roles: &f.take.roles,
@@ -372,7 +372,8 @@ fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
         mirror: true,
         ..DatasetParams::default()
     };
-    let d = ringside_core::dataset::dataset_from_takes(&[take], &params).expect("dataset");
+    let d =
+        ringside_core::features::dataset::dataset_from_takes(&[take], &params).expect("dataset");
     let pairs = mirror_pairs(&f.take.clean, &f.take.roles);
     let by_hand = build_dataset(
         &layout(14, 3),
@@ -384,12 +385,12 @@ fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
     assert_eq!(d, by_hand);
     let mut other = f.take.clean.clone();
     other.skeleton.joints[3].name = "Renamed".to_owned();
-    let second = ringside_core::dataset::LabelledClip {
+    let second = ringside_core::features::dataset::LabelledClip {
         name: "other.bvh",
         clip: &other,
         ..take
     };
-    let e = ringside_core::dataset::dataset_from_takes(&[take, second], &params)
+    let e = ringside_core::features::dataset::dataset_from_takes(&[take, second], &params)
         .unwrap_err()
         .to_string();
     assert!(
@@ -397,9 +398,9 @@ fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
             && e.contains("at joint 3 (`Renamed` against"),
         "{e}"
     );
-    let none = ringside_core::dataset::dataset_from_takes(&[], &params).unwrap_err();
+    let none = ringside_core::features::dataset::dataset_from_takes(&[], &params).unwrap_err();
     assert!(matches!(
         none,
-        ringside_core::dataset::DatasetError::NoTakes
+        ringside_core::features::dataset::DatasetError::NoTakes
     ));
 }

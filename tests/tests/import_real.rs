@@ -4,7 +4,8 @@
 use std::path::Path;
 
 use ringside_core::io::bvh_read::parse_bvh;
-use ringside_core::{CaptureFormat, JointRole, LoadOptions, fk, load_capture};
+use ringside_core::kinematics::fk;
+use ringside_core::{CaptureFormat, JointRole, LoadOptions, load_capture};
 use ringside_tests::{mocap_dir, mocap_file};
 
 /// (file, source fps, joints, unit symbol, height range in m, toes present)
@@ -250,7 +251,7 @@ fn unit_override_is_applied_and_reported() {
         return;
     };
     let mut options = LoadOptions::default();
-    options.normalize.unit = Some(ringside_core::normalize::LengthUnit::Millimetre);
+    options.normalize.unit = Some(ringside_core::io::normalize::LengthUnit::Millimetre);
     let c = load_capture(Path::new(&path), &options).unwrap();
     assert_eq!(c.report.unit.metres_per_unit, 0.001);
     assert!(c.report.unit.reason.contains("set by the user"));

@@ -4,10 +4,11 @@
 use std::sync::OnceLock;
 
 use glam::Vec3;
-use ringside_core::fk::{Pose, pose_at};
 use ringside_core::io::bvh_read::parse_bvh;
-use ringside_core::side::Side;
-use ringside_core::synth::{ArtifactParams, SynthParams, SynthTake, synthesize, xsens_bvh};
+use ringside_core::io::bvh_write::xsens_bvh;
+use ringside_core::kinematics::fk::{Pose, pose_at};
+use ringside_core::rig::side::Side;
+use ringside_core::synth::{ArtifactParams, SynthParams, SynthTake, synthesize};
 
 /// One 10-minute default take shared by the tests (seed 7).
 fn ten_minutes() -> &'static SynthTake {

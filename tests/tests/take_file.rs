@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use ringside_core::annotate::{
     AnnotationParams, Edit, LabelSet, Track, auto_annotate, label_stats,
 };
-use ringside_core::atomic::write_atomic_with;
-use ringside_core::contacts::ContactParams;
-use ringside_core::take::{Fingerprint, TakeError, TakeFile, load_take, save_take, take_path};
+use ringside_core::cleanup::contacts::ContactParams;
+use ringside_core::io::atomic::write_atomic_with;
+use ringside_core::io::take::{Fingerprint, TakeError, TakeFile, load_take, save_take, take_path};
 use ringside_core::{LoadOptions, load_capture};
 use ringside_tests::mocap_file;
 
@@ -30,7 +30,7 @@ fn sample_take() -> TakeFile {
         apex: 18,
         target_local: Some([0.1, 1.5, 0.6]),
         target_world: Some([0.2, 1.5, 0.7]),
-        punch_kind: Some(ringside_core::synth::PunchKind::Jab),
+        punch_kind: Some(ringside_core::annotate::PunchKind::Jab),
         step_direction: None,
         displacement_m: None,
         peak_speed_m_s: 3.0,
@@ -171,8 +171,8 @@ fn the_working_clip_and_its_contacts_always_have_the_same_frames() {
         ..ringside_core::synth::SynthParams::default()
     })
     .unwrap();
-    let text = ringside_core::synth::xsens_bvh(&take.clip);
-    let capture = ringside_core::capture::load_bvh_bytes(
+    let text = ringside_core::io::bvh_write::xsens_bvh(&take.clip);
+    let capture = ringside_core::io::capture::load_bvh_bytes(
         std::path::Path::new("synth.bvh"),
         text.as_bytes(),
         &LoadOptions::default(),
@@ -189,7 +189,7 @@ fn the_working_clip_and_its_contacts_always_have_the_same_frames() {
     });
     for enabled in [true, false] {
         file.cleanup_enabled = enabled;
-        let (clip, contacts) = ringside_core::take::working_clip(&capture, &file).unwrap();
+        let (clip, contacts) = ringside_core::io::take::working_clip(&capture, &file).unwrap();
         let expected = if enabled {
             400
         } else {

@@ -9,7 +9,7 @@
 use std::time::Instant;
 
 use ndarray::Array2;
-use ringside_core::synth::rng::Rng;
+use ringside_core::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
 use ringside_trainer::optimizer::{AdamW, AdamWConfig};
 
@@ -145,7 +145,7 @@ fn main() {
 }
 
 fn fake_header(d: Dims) -> ringside_trainer::model::ModelHeader {
-    use ringside_core::dataset::{DatasetHeader, DatasetParams, Normalization};
+    use ringside_core::features::dataset::{DatasetHeader, DatasetParams, Normalization};
     use ringside_core::features::{Column, EffectorJoints, FeatureLayout};
     let cols = |n: usize, p: &str| {
         (0..n)

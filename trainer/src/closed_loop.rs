@@ -6,9 +6,9 @@
 
 use glam::Vec3;
 use ringside_core::annotate::{Label, Track};
-use ringside_core::contacts::ContactTrack;
-use ringside_core::dataset::{DatasetError, EdgeMode, LabelledClip};
+use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::features::FeatureLayout;
+use ringside_core::features::dataset::{DatasetError, EdgeMode, LabelledClip};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControllerError, ControllerState};

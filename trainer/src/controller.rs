@@ -10,9 +10,9 @@
 use std::collections::VecDeque;
 
 use glam::Vec3;
-use ringside_core::dataset::RecordedTake;
+use ringside_core::features::dataset::RecordedTake;
 use ringside_core::features::{FeatureLayout, FrameSource, OutputFrame, RowBuilder};
-use ringside_core::local_frame::{LocalFrame, yaw_of};
+use ringside_core::kinematics::local_frame::{LocalFrame, yaw_of};
 
 use crate::model::Model;
 use crate::predictor::Predictor;

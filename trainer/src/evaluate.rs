@@ -9,8 +9,8 @@
 //! ([`Evaluation::diverged_trials`]); its figures describe the guarded motion.
 
 use glam::Vec3;
-use ringside_core::contacts::ContactTrack;
-use ringside_core::metrics::foot_skating_on_tracks;
+use ringside_core::cleanup::contacts::ContactTrack;
+use ringside_core::cleanup::metrics::foot_skating_on_tracks;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};

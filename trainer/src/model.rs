@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
-use ringside_core::dataset::{DatasetHeader, Normalization};
+use ringside_core::features::dataset::{DatasetHeader, Normalization};
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
@@ -78,7 +78,7 @@ pub struct RunRecord {
     /// Training settings.
     pub training: serde_json::Value,
     /// The dataset's source takes with their fingerprints.
-    pub sources: Vec<ringside_core::dataset::SourceTake>,
+    pub sources: Vec<ringside_core::features::dataset::SourceTake>,
     /// Dataset rows (train, validation).
     pub rows: (usize, usize),
     /// Epochs trained.
@@ -119,7 +119,7 @@ impl RunRecord {
             path: path.clone(),
             message: e.to_string(),
         })?;
-        ringside_core::atomic::write_atomic(&path, &json).map_err(|source| ModelError::Io {
+        ringside_core::io::atomic::write_atomic(&path, &json).map_err(|source| ModelError::Io {
             path: path.clone(),
             source,
         })?;
@@ -271,7 +271,7 @@ impl Model {
     /// Writes the model atomically.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
         let bytes = self.to_bytes().map_err(|e| e.at(path))?;
-        ringside_core::atomic::write_atomic(path, &bytes).map_err(|source| ModelError::Io {
+        ringside_core::io::atomic::write_atomic(path, &bytes).map_err(|source| ModelError::Io {
             path: path.to_owned(),
             source,
         })

@@ -4,8 +4,8 @@
 //! leaving its range, one expert taking over, and how long the boxer needs to settle.
 
 use glam::Vec3;
-use ringside_core::contacts::ContactTrack;
-use ringside_core::synth::rng::Rng;
+use ringside_core::cleanup::contacts::ContactTrack;
+use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};

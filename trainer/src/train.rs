@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use ndarray::{Array2, Axis};
-use ringside_core::dataset::{Dataset, Normalization};
-use ringside_core::synth::rng::Rng;
+use ringside_core::features::dataset::{Dataset, Normalization};
+use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::closed_loop::{ClosedLoopCheck, ClosedLoopScores};
@@ -392,7 +392,7 @@ impl Checkpoint {
         let mut m = std::collections::HashMap::new();
         m.insert("ringside_checkpoint".to_owned(), meta.to_string());
         let bytes = safetensors::serialize(views, Some(m)).map_err(|e| err(e.to_string()))?;
-        ringside_core::atomic::write_atomic(path, &bytes).map_err(|e| err(e.to_string()))
+        ringside_core::io::atomic::write_atomic(path, &bytes).map_err(|e| err(e.to_string()))
     }
 
     /// Reads a checkpoint.

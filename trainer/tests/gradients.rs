@@ -2,7 +2,7 @@
 //! against hand-written values, and learning a known smooth function.
 
 use ndarray::Array2;
-use ringside_core::synth::rng::Rng;
+use ringside_core::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
 use ringside_trainer::optimizer::schedule;
 

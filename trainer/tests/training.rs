@@ -5,8 +5,10 @@
 use std::sync::OnceLock;
 
 use ringside_core::annotate::{AnnotationParams, auto_annotate};
-use ringside_core::contacts::ContactParams;
-use ringside_core::dataset::{Dataset, DatasetParams, RecordedTake, build_dataset, layout_for};
+use ringside_core::cleanup::contacts::ContactParams;
+use ringside_core::features::dataset::{
+    Dataset, DatasetParams, RecordedTake, build_dataset, layout_for,
+};
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::model::Model;
 use ringside_trainer::train::{Checkpoint, Event, Flow, TrainConfig, TrainingData, train};

@@ -10,7 +10,7 @@ use ringside_core::LoadOptions;
 use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all, label_stats,
 };
-use ringside_core::take::{load_take, open_take, save_take, take_path, working_clip};
+use ringside_core::io::take::{load_take, open_take, save_take, take_path, working_clip};
 use serde_json::json;
 
 /// Arguments of `ringside annotate`.

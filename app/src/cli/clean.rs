@@ -6,9 +6,9 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
+use ringside_core::cleanup::contacts::{agreement_with_xsens, detect_contacts};
 use ringside_core::cleanup::{CleanupParams, clean};
-use ringside_core::contacts::{agreement_with_xsens, detect_contacts};
-use ringside_core::synth::xsens_bvh;
+use ringside_core::io::bvh_write::xsens_bvh;
 use ringside_core::{LoadOptions, load_capture};
 use serde_json::json;
 
@@ -49,7 +49,7 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
                 out.display()
             );
         }
-        ringside_core::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
+        ringside_core::io::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
     }
     // Xsens' own contacts (MVNX) against ours on the untouched capture, frame by frame.

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use ringside_core::dataset::{
+use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, LabelledClip, dataset_from_takes, save_dataset,
 };
 

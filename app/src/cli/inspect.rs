@@ -5,8 +5,8 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
-use ringside_core::normalize::LengthUnit;
-use ringside_core::roles::JointRole;
+use ringside_core::io::normalize::LengthUnit;
+use ringside_core::rig::roles::JointRole;
 use ringside_core::{Capture, LoadOptions, RoleMap, load_capture};
 use serde::Serialize;
 

@@ -73,20 +73,23 @@ pub struct LabelledTake {
     /// The normalized capture.
     pub capture: ringside_core::Capture,
     /// Its fingerprint.
-    pub fingerprint: ringside_core::take::Fingerprint,
+    pub fingerprint: ringside_core::io::take::Fingerprint,
     /// The take file (labels, cleanup).
-    pub take: ringside_core::take::TakeFile,
+    pub take: ringside_core::io::take::TakeFile,
     /// The clip the take file's cleanup makes of it (the capture's own with cleanup off).
     pub clip: ringside_core::Clip,
     /// That clip's foot contacts.
-    pub contacts: ringside_core::contacts::ContactTrack,
+    pub contacts: ringside_core::cleanup::contacts::ContactTrack,
 }
 
 impl LabelledTake {
     /// The take as the pipeline takes it, named `name`.
     #[must_use]
-    pub fn as_labelled<'a>(&'a self, name: &'a str) -> ringside_core::dataset::LabelledClip<'a> {
-        ringside_core::dataset::LabelledClip {
+    pub fn as_labelled<'a>(
+        &'a self,
+        name: &'a str,
+    ) -> ringside_core::features::dataset::LabelledClip<'a> {
+        ringside_core::features::dataset::LabelledClip {
             name,
             clip: &self.clip,
             roles: &self.capture.roles,
@@ -99,15 +102,15 @@ impl LabelledTake {
 
 /// Opens `path` with its take file; a capture without one is refused with the way out.
 pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
-    let opened = ringside_core::take::open_take(path, &ringside_core::LoadOptions::default())?;
+    let opened = ringside_core::io::take::open_take(path, &ringside_core::LoadOptions::default())?;
     if !opened.existed {
         anyhow::bail!(
             "{}: no take file ({}); label the take first with `ringside annotate`",
             path.display(),
-            ringside_core::take::take_path(path).display()
+            ringside_core::io::take::take_path(path).display()
         );
     }
-    let (clip, contacts) = ringside_core::take::working_clip(&opened.capture, &opened.take)
+    let (clip, contacts) = ringside_core::io::take::working_clip(&opened.capture, &opened.take)
         .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
     Ok(LabelledTake {
         capture: opened.capture,

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::Args;
-use ringside_core::dataset::load_dataset;
+use ringside_core::features::dataset::load_dataset;
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::model::RunRecord;
 use ringside_trainer::train::{
@@ -56,7 +56,7 @@ pub struct TrainArgs {
 /// The closed-loop check of a run: `--check`, else the dataset's first source when found.
 fn closed_loop_check(
     args: &TrainArgs,
-    dataset: &ringside_core::dataset::Dataset,
+    dataset: &ringside_core::features::dataset::Dataset,
 ) -> anyhow::Result<Option<ClosedLoopCheck>> {
     if args.no_check {
         return Ok(None);

@@ -574,7 +574,7 @@ impl RingsideApp {
         files.sort();
         for f in files {
             let open = self.doc.as_ref().is_some_and(|d| d.path == f);
-            let labelled = ringside_core::take::take_path(&f).exists();
+            let labelled = ringside_core::io::take::take_path(&f).exists();
             let name = format!(
                 "{}{}",
                 f.file_name()

@@ -7,12 +7,12 @@ use std::time::SystemTime;
 
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
-use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
-use ringside_core::contacts::{
+use ringside_core::cleanup::contacts::{
     Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
 };
-use ringside_core::fk::world_positions;
-use ringside_core::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
+use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
+use ringside_core::io::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
+use ringside_core::kinematics::fk::world_positions;
 use ringside_core::{Capture, Clip, LoadOptions};
 
 /// What the UI asks the document to do.

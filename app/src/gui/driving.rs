@@ -13,8 +13,8 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use glam::Vec3;
-use ringside_core::dataset::EdgeMode;
-use ringside_core::local_frame::LocalFrame;
+use ringside_core::features::dataset::EdgeMode;
+use ringside_core::kinematics::local_frame::LocalFrame;
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState, GuardReport};
 use ringside_trainer::evaluate::guard_summary;
 use ringside_trainer::model::Model;
@@ -314,7 +314,10 @@ fn start(
         .model
         .clone()
         .ok_or("choose a model (or train one in the Train tab)")?;
-    let take = TakeRows::of_document(doc, ringside_core::dataset::DatasetParams::default());
+    let take = TakeRows::of_document(
+        doc,
+        ringside_core::features::dataset::DatasetParams::default(),
+    );
     let ctx = ctx.clone();
     *job = None;
     *job = Some(

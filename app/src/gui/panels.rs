@@ -3,9 +3,9 @@
 
 use egui::{Slider, Ui};
 use egui_plot::{Bar, BarChart, Legend, Plot, Points};
+use ringside_core::annotate::PunchKind;
 use ringside_core::annotate::{AnnotationParams, Edit, Track, label_stats};
 use ringside_core::cleanup::{Anchor, CleanupParams, FrameRange};
-use ringside_core::synth::PunchKind;
 
 use super::document::{Command, Document};
 

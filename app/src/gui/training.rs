@@ -16,11 +16,11 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use ringside_core::annotate::Label;
-use ringside_core::contacts::ContactTrack;
-use ringside_core::dataset::{
+use ringside_core::cleanup::contacts::ContactTrack;
+use ringside_core::features::dataset::{
     Dataset, DatasetParams, LabelledClip, dataset_from_takes, load_dataset,
 };
-use ringside_core::take::Fingerprint;
+use ringside_core::io::take::Fingerprint;
 use ringside_core::{Clip, RoleTable};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, ClosedLoopScores, between_epochs};
 use ringside_trainer::model::{Model, RunRecord};

@@ -4,7 +4,7 @@
 use egui::{Color32, Pos2, Sense, Stroke, Ui};
 use glam::Vec3;
 use ringside_core::annotate::Track;
-use ringside_core::local_frame::LocalFrame;
+use ringside_core::kinematics::local_frame::LocalFrame;
 use serde::{Deserialize, Serialize};
 
 use super::camera::{OrbitCamera, Projection};

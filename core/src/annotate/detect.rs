@@ -5,13 +5,13 @@ use glam::Vec3;
 
 use super::label::{Label, Origin, Track};
 use super::params::{AnnotationParams, PunchParams, StepParams};
-use crate::clip::Clip;
-use crate::contacts::ContactTrack;
-use crate::fk::world_positions;
-use crate::local_frame::{LocalFrame, local_frames};
-use crate::roles::RoleTable;
-use crate::side::Side;
-use crate::synth::StepDirection;
+use crate::annotate::vocabulary::StepDirection;
+use crate::cleanup::contacts::ContactTrack;
+use crate::kinematics::fk::world_positions;
+use crate::kinematics::local_frame::{LocalFrame, local_frames};
+use crate::rig::clip::Clip;
+use crate::rig::roles::RoleTable;
+use crate::rig::side::Side;
 
 /// Per-hand signals the punch detector works on (also drawn by the GUI).
 #[derive(Clone, Debug, Default)]

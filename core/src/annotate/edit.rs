@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::label::{Label, Origin, Track};
-use crate::synth::PunchKind;
+use crate::annotate::vocabulary::PunchKind;
 
 /// An edit a user (or re-annotation) makes.
 #[derive(Clone, Debug, PartialEq)]

@@ -2,8 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::side::Side;
-use crate::synth::{PunchKind, StepDirection};
+use crate::annotate::vocabulary::{PunchKind, StepDirection};
+use crate::rig::side::Side;
 
 /// The four label tracks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]

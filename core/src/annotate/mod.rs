@@ -10,22 +10,24 @@ pub mod edit;
 pub mod label;
 pub mod params;
 pub mod signals;
+pub mod vocabulary;
 
 pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
 pub use edit::{Edit, LabelSet, Patch};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
 pub use signals::{LabelStats, PunchSignal, label_stats, punch_signals};
+pub use vocabulary::{PunchKind, StepDirection};
 
 /// Contacts and auto labels of a clip in one call (detect contacts, derive the signals,
 /// apply the thresholds): what a fresh take gets before anyone edits it.
 pub fn auto_annotate(
     clip: &crate::Clip,
     roles: &crate::RoleTable,
-    contacts: &crate::contacts::ContactParams,
+    contacts: &crate::cleanup::contacts::ContactParams,
     params: &AnnotationParams,
-) -> Result<(crate::contacts::ContactTrack, Vec<Label>), String> {
-    let track = crate::contacts::detect_contacts(clip, roles, contacts)?;
+) -> Result<(crate::cleanup::contacts::ContactTrack, Vec<Label>), String> {
+    let track = crate::cleanup::contacts::detect_contacts(clip, roles, contacts)?;
     let input = AnnotationInput::new(clip, roles, params);
     let labels = detect_all(&input, &track, params)?;
     Ok((track, labels))

@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::label::{Label, Track};
-use crate::side::Side;
+use crate::rig::side::Side;
 
 /// Per-frame punch signals of one hand.
 #[derive(Clone, Debug, Default, PartialEq)]

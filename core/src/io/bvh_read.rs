@@ -7,9 +7,9 @@
 
 use glam::Vec3;
 
-use crate::clip::Clip;
-use crate::error::BvhError;
-use crate::skeleton::{Channel, Joint, Skeleton, compose_rotation};
+use crate::io::error::BvhError;
+use crate::rig::clip::Clip;
+use crate::rig::skeleton::{Channel, Joint, Skeleton, compose_rotation};
 
 /// A BVH file as written: skeleton in file units and raw channel values (degrees for
 /// rotations), before any conversion.

@@ -4,8 +4,8 @@ use std::fmt::Write as _;
 
 use glam::{DQuat, EulerRot, Quat};
 
-use crate::clip::Clip;
-use crate::skeleton::{Channel, euler_order};
+use crate::rig::clip::Clip;
+use crate::rig::skeleton::{Channel, euler_order};
 
 /// Rotation channels a joint without a full X/Y/Z permutation is written with.
 const DEFAULT_ROTATION: [Channel; 3] = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
@@ -138,4 +138,12 @@ fn push_fixed6(out: &mut String, v: f64) {
     let rounded = (v * 1e6).round() / 1e6;
     let rounded = if rounded == 0.0 { 0.0 } else { rounded };
     let _ = write!(out, "{rounded:.6}");
+}
+
+/// The BVH text of a clip (metres) in centimetres, as Xsens exports it.
+#[must_use]
+pub fn xsens_bvh(clip: &crate::Clip) -> String {
+    let mut cm = clip.clone();
+    crate::io::normalize::scale_clip(&mut cm, 100.0);
+    bvh_string(&cm)
 }

@@ -1,5 +1,12 @@
-//! File formats: BVH (read and write) and Xsens MVNX (read).
+//! Files in and out: BVH (read and write) and Xsens MVNX (read), loading a capture and
+//! normalizing it (metres, Y up, 60 Hz), the take file kept beside every capture, and atomic
+//! writes.
 
+pub mod atomic;
 pub mod bvh_read;
 pub mod bvh_write;
+pub mod capture;
+pub mod error;
 pub mod mvnx;
+pub mod normalize;
+pub mod take;

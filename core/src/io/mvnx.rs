@@ -14,10 +14,10 @@ use glam::{Mat3, Quat, Vec3};
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
 
-use crate::clip::Clip;
-use crate::error::MvnxError;
 use crate::io::bvh_read::parse_number;
-use crate::skeleton::{Channel, Joint, Skeleton};
+use crate::io::error::MvnxError;
+use crate::rig::clip::Clip;
+use crate::rig::skeleton::{Channel, Joint, Skeleton};
 
 /// Deepest element nesting accepted (real MVNX files nest about 6 levels).
 const MAX_DEPTH: usize = 64;

@@ -4,8 +4,8 @@
 
 use glam::Vec3;
 
-use crate::roles::{JointRole, RoleTable};
-use crate::skeleton::{Channel, Joint, Skeleton};
+use crate::rig::roles::{JointRole, RoleTable};
+use crate::rig::skeleton::{Channel, Joint, Skeleton};
 
 /// Standing height of the reference skeleton below, metres.
 const REFERENCE_HEIGHT_M: f32 = 1.633_8;

@@ -4,12 +4,11 @@
 //! Flow: [`script::plan`] decides every step and punch from the seed; a first pass poses
 //! the torso (weight shifts, breathing, twist coupled to punches) so each punch target can be
 //! placed within reach of its shoulder; a second pass solves arms and legs by two-bone IK
-//! ([`crate::ik`]) onto the wrist paths (minimum-jerk out and back) and the foot plants. The
+//! ([`crate::kinematics::ik`]) onto the wrist paths (minimum-jerk out and back) and the foot plants. The
 //! artifact take re-runs the same script with sliding feet, jitter and root drift.
 
 pub mod body;
 pub mod params;
-pub mod rng;
 pub mod script;
 pub mod truth;
 
@@ -19,18 +18,19 @@ use std::path::{Path, PathBuf};
 
 use glam::{Quat, Vec2, Vec3};
 
-use crate::clip::Clip;
-use crate::fk::{Pose, pose_at};
-use crate::ik::{aim, two_bone_ik};
-use crate::io::bvh_write::bvh_string;
-use crate::local_frame::local_frame_of;
-use crate::roles::{JointRole, RoleTable};
-use crate::side::Side;
-use crate::skeleton::Skeleton;
+use crate::annotate::vocabulary::PunchKind;
+use crate::io::bvh_write::xsens_bvh;
+use crate::kinematics::fk::{Pose, pose_at};
+use crate::kinematics::ik::{aim, two_bone_ik};
+use crate::kinematics::local_frame::local_frame_of;
+use crate::rig::clip::Clip;
+use crate::rig::roles::{JointRole, RoleTable};
+use crate::rig::side::Side;
+use crate::rig::skeleton::Skeleton;
+use crate::rng::Rng;
 pub use params::{ArtifactParams, SynthParams};
-use rng::Rng;
 use script::{PunchPlan, Script, heading_to_world};
-pub use truth::{PunchKind, StepDirection, Truth, TruthContacts, TruthPunch, TruthStep};
+pub use truth::{Truth, TruthContacts, TruthPunch, TruthStep};
 
 /// Forward lean of the hips in guard, radians.
 const HIPS_LEAN: f32 = 0.08;
@@ -628,14 +628,6 @@ fn make_truth(
     }
 }
 
-/// The BVH text of a clip in centimetres, as Xsens exports it.
-#[must_use]
-pub fn xsens_bvh(clip: &Clip) -> String {
-    let mut cm = clip.clone();
-    crate::normalize::scale_clip(&mut cm, 100.0);
-    bvh_string(&cm)
-}
-
 /// Path of the truth file beside a take: `take.bvh` -> `take.truth.json`.
 #[must_use]
 pub fn truth_path(take: &Path) -> PathBuf {
@@ -646,15 +638,15 @@ pub fn truth_path(take: &Path) -> PathBuf {
 /// `NAME.clean.bvh`. Returns the paths written.
 pub fn write_take(take: &SynthTake, path: &Path, clean: bool) -> io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    crate::atomic::write_atomic(path, xsens_bvh(&take.clip).as_bytes())?;
+    crate::io::atomic::write_atomic(path, xsens_bvh(&take.clip).as_bytes())?;
     written.push(path.to_owned());
     let truth = serde_json::to_vec_pretty(&take.truth).map_err(io::Error::other)?;
     let tp = truth_path(path);
-    crate::atomic::write_atomic(&tp, &truth)?;
+    crate::io::atomic::write_atomic(&tp, &truth)?;
     written.push(tp);
     if clean {
         let cp = path.with_extension("clean.bvh");
-        crate::atomic::write_atomic(&cp, xsens_bvh(&take.clean).as_bytes())?;
+        crate::io::atomic::write_atomic(&cp, xsens_bvh(&take.clean).as_bytes())?;
         written.push(cp);
     }
     Ok(written)

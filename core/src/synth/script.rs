@@ -3,9 +3,9 @@
 
 use glam::{Vec2, Vec3};
 
-use super::rng::Rng;
-use super::truth::{PunchKind, StepDirection};
-use crate::side::Side;
+use crate::annotate::vocabulary::{PunchKind, StepDirection};
+use crate::rig::side::Side;
+use crate::rng::Rng;
 
 /// Guard stance in the heading frame (x = left, z = forward), metres, per foot.
 pub const STANCE: [Vec2; 2] = [Vec2::new(0.13, 0.21), Vec2::new(-0.13, -0.21)];

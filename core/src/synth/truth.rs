@@ -3,37 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::params::ArtifactParams;
-use crate::side::Side;
-
-/// The four punch kinds the synthesizer throws.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PunchKind {
-    /// Straight lead-hand punch.
-    Jab,
-    /// Straight rear-hand punch.
-    Cross,
-    /// Horizontal arc, elbow up.
-    Hook,
-    /// Rising punch from below.
-    Uppercut,
-}
-
-/// Direction class of a step in character-local space.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum StepDirection {
-    /// Towards +Z.
-    Forward,
-    /// Towards -Z.
-    Back,
-    /// Towards +X.
-    Left,
-    /// Towards -X.
-    Right,
-    /// A turn about the other foot.
-    Pivot,
-}
+use crate::annotate::vocabulary::{PunchKind, StepDirection};
+use crate::rig::side::Side;
 
 /// One punch as scripted.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

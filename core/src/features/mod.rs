@@ -2,12 +2,15 @@
 //! the live controller. A [`FrameSource`] provides the motion state around a frame (a
 //! recorded take, or the controller's history); [`FeatureLayout`] names every column, and
 //! [`OutputLayout`] is the one description of the output row that the builder encodes
-//! ([`OutputFrame`] in, `y` out) and the controller decodes.
+//! ([`OutputFrame`] in, `y` out) and the controller decodes. [`dataset`] cuts, splits,
+//! normalizes and stores the rows of labelled takes.
+
+pub mod dataset;
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::local_frame::LocalFrame;
+use crate::kinematics::local_frame::LocalFrame;
 
 /// Motion state the features read: world-space quantities per frame index.
 pub trait FrameSource {

@@ -1,11 +1,11 @@
 //! Turns any capture into Ringside's canonical clip: metres, Y up, 60 Hz, continuous
-//! quaternions, with the decisions taken recorded in an [`ImportReport`](crate::capture::ImportReport).
+//! quaternions, with the decisions taken recorded in an [`ImportReport`](crate::io::capture::ImportReport).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::fk::rest_pose;
+use crate::kinematics::fk::rest_pose;
+use crate::rig::clip::Clip;
 
 /// The canonical frame rate of every normalized clip.
 pub const CANONICAL_FPS: f64 = 60.0;

@@ -9,10 +9,10 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::fk::world_positions;
 use crate::io::mvnx::XsensContacts;
-use crate::roles::{JointRole, RoleTable};
+use crate::kinematics::fk::world_positions;
+use crate::rig::clip::Clip;
+use crate::rig::roles::{JointRole, RoleTable};
 
 /// The four foot effectors, in Xsens' `footContacts` order.
 pub const EFFECTORS: [(JointRole, &str); 4] = [

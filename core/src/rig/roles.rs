@@ -9,7 +9,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
-use crate::skeleton::Skeleton;
+use crate::rig::skeleton::Skeleton;
 
 /// What a joint is for, independent of how a file names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]

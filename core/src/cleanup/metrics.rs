@@ -3,9 +3,9 @@
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::contacts::{ContactTrack, effector_tracks};
-use crate::roles::RoleTable;
+use crate::cleanup::contacts::{ContactTrack, effector_tracks};
+use crate::rig::clip::Clip;
+use crate::rig::roles::RoleTable;
 
 /// Height above which a foot no longer counts as skating, centimetres (`H` of the FSE).
 pub const FSE_HEIGHT_CM: f32 = 2.5;

@@ -3,18 +3,23 @@
 //! new clip made from the source plus [`CleanupParams`] (saved and re-applied by the take file).
 //!
 //! Bone lengths never change: only rotations and the root translation are edited.
+//! [`contacts`] finds the planted feet it pins, and [`metrics`] measures foot skating before
+//! and after.
+
+pub mod contacts;
+pub mod metrics;
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::contacts::{
+use crate::cleanup::contacts::{
     ContactParams, ContactTrack, Span, detect_contacts_on_tracks, effector_tracks_of, percentile,
 };
-use crate::ik::{aim, two_bone_ik};
-use crate::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
-use crate::roles::RoleTable;
-use crate::side::Side;
+use crate::cleanup::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
+use crate::kinematics::ik::{aim, two_bone_ik};
+use crate::rig::clip::Clip;
+use crate::rig::roles::RoleTable;
+use crate::rig::side::Side;
 
 /// Most rounds of pinning, root fit and re-detection before cleanup stops (it settles in
 /// 6 to 12 on the test takes; the root's last tenths of a millimetre take the longest).
@@ -162,7 +167,7 @@ pub fn clean(
     let n = clip.joint_count();
     // World transforms of the unpinned clip (one FK serves detection, pinning and the
     // skating measured before); root corrections below only shift them up or down.
-    let (source_rotations, mut source_positions) = crate::fk::world_transforms(&clip);
+    let (source_rotations, mut source_positions) = crate::kinematics::fk::world_transforms(&clip);
     let (joints, source_tracks) = effector_tracks_of(&source_positions, n, roles);
     let contacts =
         detect_contacts_on_tracks(joints, &source_tracks, clip.frame_time_s, &params.contacts)?;

@@ -9,17 +9,17 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::annotate::{Label, punch_signals};
-use crate::atomic::write_atomic;
-use crate::clip::Clip;
-use crate::contacts::{ContactTrack, EFFECTORS};
+use crate::cleanup::contacts::{ContactTrack, EFFECTORS};
 use crate::features::{
     Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource, RowBuilder,
 };
-use crate::fk::world_positions;
-use crate::local_frame::{LocalFrame, local_frames};
-use crate::roles::{JointRole, RoleTable};
-use crate::side::Side;
-use crate::take::Fingerprint;
+use crate::io::atomic::write_atomic;
+use crate::io::take::Fingerprint;
+use crate::kinematics::fk::world_positions;
+use crate::kinematics::local_frame::{LocalFrame, local_frames};
+use crate::rig::clip::Clip;
+use crate::rig::roles::{JointRole, RoleTable};
+use crate::rig::side::Side;
 
 /// Why rows, a dataset folder or a `.npy` file could not be made or read.
 #[derive(Debug, thiserror::Error)]

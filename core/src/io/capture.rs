@@ -7,15 +7,15 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::error::LoadError;
 use crate::io::bvh_read::parse_bvh;
+use crate::io::error::LoadError;
 use crate::io::mvnx::{XsensContacts, read_mvnx};
-use crate::normalize::{
+use crate::io::normalize::{
     LengthUnit, NormalizeOptions, UnitDecision, decide_unit, nearest_source_frame, resample,
     rest_height, scale_clip,
 };
-use crate::roles::{RoleMap, RoleTable, detect_roles};
+use crate::rig::clip::Clip;
+use crate::rig::roles::{RoleMap, RoleTable, detect_roles};
 
 /// File formats Ringside reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

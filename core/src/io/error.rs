@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use crate::roles::JointRole;
+use crate::rig::roles::JointRole;
 
 /// A problem in a BVH file; every variant carries the 1-based line number.
 #[derive(Debug, thiserror::Error)]

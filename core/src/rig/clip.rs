@@ -2,7 +2,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::skeleton::Skeleton;
+use crate::rig::skeleton::Skeleton;
 
 /// Motion on a skeleton at a fixed frame rate.
 ///

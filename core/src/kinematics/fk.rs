@@ -2,7 +2,7 @@
 
 use glam::{Quat, Vec3};
 
-use crate::clip::Clip;
+use crate::rig::clip::Clip;
 
 /// World-space transforms of every joint in one frame.
 #[derive(Clone, Debug, Default, PartialEq)]

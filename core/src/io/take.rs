@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::annotate::{AnnotationParams, Label};
-use crate::atomic::write_atomic;
 use crate::cleanup::CleanupParams;
+use crate::io::atomic::write_atomic;
 
 /// Schema version this build writes and reads.
 pub const TAKE_SCHEMA_VERSION: u32 = 1;
@@ -242,7 +242,7 @@ pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake
         path: path.to_owned(),
         source,
     })?;
-    let capture = crate::capture::load_bvh_or_mvnx(path, &bytes, options)?;
+    let capture = crate::io::capture::load_bvh_or_mvnx(path, &bytes, options)?;
     let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
     let mut notices = capture.report.warnings.clone();
     let file = take_path(path);
@@ -270,12 +270,12 @@ pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake
 pub fn working_clip(
     capture: &crate::Capture,
     take: &TakeFile,
-) -> Result<(crate::Clip, crate::contacts::ContactTrack), String> {
+) -> Result<(crate::Clip, crate::cleanup::contacts::ContactTrack), String> {
     if take.cleanup_enabled {
         let r = crate::cleanup::clean(&capture.clip, &capture.roles, &take.cleanup)?;
         Ok((r.clip, r.contacts))
     } else {
-        let contacts = crate::contacts::detect_contacts(
+        let contacts = crate::cleanup::contacts::detect_contacts(
             &capture.clip,
             &capture.roles,
             &take.cleanup.contacts,

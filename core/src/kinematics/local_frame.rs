@@ -8,9 +8,9 @@
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
-use crate::clip::Clip;
-use crate::fk::{Pose, pose_at};
-use crate::roles::{JointRole, RoleTable};
+use crate::kinematics::fk::{Pose, pose_at};
+use crate::rig::clip::Clip;
+use crate::rig::roles::{JointRole, RoleTable};
 
 /// One frame's character-local frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
