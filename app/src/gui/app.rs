@@ -4,14 +4,16 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use egui::{Key, Modifiers, Ui};
+use egui::{Key, Ui};
 use serde::{Deserialize, Serialize};
 
 use super::camera::OrbitCamera;
+use super::commands::UiCommand;
 use super::document::{Command, Document};
 use super::driving::{DriveJob, DriveSettings, drive_ui};
 use super::jobs::LoadJob;
 use super::panels;
+use super::playback::{Playback, SPEEDS};
 use super::timeline::{TimelinePanel, new_label};
 use super::training::{TrainSettings, TrainingPanel, training_ui};
 use super::viewport::{ViewOptions, drive_viewport_ui, viewport_ui};
@@ -59,16 +61,6 @@ pub enum Tab {
     Drive,
 }
 
-/// Playback state.
-#[derive(Debug)]
-struct Playback {
-    frame: usize,
-    playing: bool,
-    speed: f32,
-    accumulated_s: f64,
-    loop_range: Option<(usize, usize)>,
-}
-
 /// The app.
 pub struct RingsideApp {
     /// Saved state.
@@ -110,13 +102,7 @@ impl RingsideApp {
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
-            playback: Playback {
-                frame: 0,
-                playing: false,
-                speed: 1.0,
-                accumulated_s: 0.0,
-                loop_range: None,
-            },
+            playback: Playback::default(),
             last_autosave: Instant::now(),
             confirm_close: false,
             screenshot: None,
@@ -165,8 +151,7 @@ impl RingsideApp {
                 self.persisted.recent.insert(0, path.clone());
                 self.persisted.recent.truncate(12);
                 self.persisted.last_take = Some(path);
-                self.playback.frame = 0;
-                self.playback.loop_range = None;
+                self.playback.rewind();
                 self.selected = None;
                 self.timeline.mapping = None;
                 self.driving = None;
@@ -190,7 +175,7 @@ impl RingsideApp {
             self.selected = None;
         }
         let frames = doc.frame_count();
-        self.playback.frame = self.playback.frame.min(frames.saturating_sub(1));
+        self.playback.seek(self.playback.frame, frames);
     }
 
     /// Saves the take file.
@@ -266,98 +251,77 @@ impl RingsideApp {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
+        while let Some(command) = UiCommand::pressed(ctx) {
+            self.run(command, ctx);
+        }
+    }
+
+    /// Carries out a command of the table (from a menu or its shortcut).
+    pub fn run(&mut self, command: UiCommand, ctx: &egui::Context) {
         let frames = self.doc.as_ref().map_or(0, Document::frame_count);
-        // Shifted and Ctrl+Shift combinations first: a plain binding also matches them.
-        let (redo, undo, save, space, sleft, sright, left, right, home, end, delete, add) = ctx
-            .input_mut(|i| {
-                (
-                    i.consume_key(Modifiers::COMMAND | Modifiers::SHIFT, Key::Z)
-                        || i.consume_key(Modifiers::COMMAND, Key::Y),
-                    i.consume_key(Modifiers::COMMAND, Key::Z),
-                    i.consume_key(Modifiers::COMMAND, Key::S),
-                    i.consume_key(Modifiers::NONE, Key::Space),
-                    i.consume_key(Modifiers::SHIFT, Key::ArrowLeft),
-                    i.consume_key(Modifiers::SHIFT, Key::ArrowRight),
-                    i.consume_key(Modifiers::NONE, Key::ArrowLeft),
-                    i.consume_key(Modifiers::NONE, Key::ArrowRight),
-                    i.consume_key(Modifiers::NONE, Key::Home),
-                    i.consume_key(Modifiers::NONE, Key::End),
-                    i.consume_key(Modifiers::NONE, Key::Delete),
-                    i.consume_key(Modifiers::NONE, Key::N),
-                )
-            });
-        if redo {
-            self.command(Command::Redo);
-        } else if undo {
-            self.command(Command::Undo);
-        }
-        if save {
-            self.save();
-        }
-        let f = &mut self.playback.frame;
-        if space {
-            self.playback.playing = !self.playback.playing;
-        }
-        if left {
-            *f = f.saturating_sub(1);
-        }
-        if right {
-            *f = (*f + 1).min(frames.saturating_sub(1));
-        }
-        if home {
-            *f = 0;
-        }
-        if end {
-            *f = frames.saturating_sub(1);
-        }
-        if sleft || sright {
-            // Jump to the previous/next label start and select that label.
-            let starts = self.label_starts();
-            let f = self.playback.frame;
-            let target = if sleft {
-                starts.iter().rev().find(|s| s.0 < f).copied()
-            } else {
-                starts.iter().find(|s| s.0 > f).copied()
-            };
-            if let Some((t, id)) = target {
-                self.playback.frame = t;
-                self.selected = Some(id);
+        match command {
+            UiCommand::Open => {
+                if let Some(path) = rfd::FileDialog::new()
+                    .add_filter("captures", &["bvh", "mvnx", "BVH", "MVNX"])
+                    .pick_file()
+                {
+                    self.open(path, Some(ctx));
+                }
             }
-        }
-        if delete && let Some(id) = self.selected {
-            self.command(Command::Edit(ringside_core::annotate::Edit::Delete(id)));
-        }
-        if add {
-            // N adds a label on the selected label's track (left punch otherwise) at the playhead.
-            let track = self
-                .selected
-                .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| l.track))
-                .unwrap_or(ringside_core::annotate::Track::LeftPunch);
-            let label = new_label(track, self.playback.frame, frames);
-            self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+            UiCommand::OpenFolder => {
+                if let Some(path) = rfd::FileDialog::new().pick_folder() {
+                    self.persisted.folder = Some(path);
+                    self.persisted.tab = Tab::Takes;
+                }
+            }
+            UiCommand::Save => self.save(),
+            UiCommand::Undo => self.command(Command::Undo),
+            UiCommand::Redo => self.command(Command::Redo),
+            UiCommand::PlayPause => self.playback.toggle(),
+            UiCommand::PreviousFrame => self.playback.step(-1, frames),
+            UiCommand::NextFrame => self.playback.step(1, frames),
+            UiCommand::FirstFrame => self.playback.seek(0, frames),
+            UiCommand::LastFrame => self.playback.seek(frames, frames),
+            UiCommand::PreviousLabel | UiCommand::NextLabel => {
+                // Jump to the previous/next label start and select that label.
+                let starts = self.label_starts();
+                let f = self.playback.frame;
+                let target = if command == UiCommand::PreviousLabel {
+                    starts.iter().rev().find(|s| s.0 < f).copied()
+                } else {
+                    starts.iter().find(|s| s.0 > f).copied()
+                };
+                if let Some((t, id)) = target {
+                    self.playback.seek(t, frames);
+                    self.selected = Some(id);
+                }
+            }
+            UiCommand::DeleteLabel => {
+                if let Some(id) = self.selected {
+                    self.command(Command::Edit(ringside_core::annotate::Edit::Delete(id)));
+                }
+            }
+            UiCommand::AddLabel => {
+                let track = self
+                    .selected
+                    .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| l.track))
+                    .unwrap_or(ringside_core::annotate::Track::LeftPunch);
+                let label = new_label(track, self.playback.frame, frames);
+                self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+            }
+            UiCommand::ResetCamera => self.persisted.camera = OrbitCamera::default(),
         }
     }
 
     fn advance_playback(&mut self, ctx: &egui::Context) {
         let Some(doc) = self.doc.as_ref() else { return };
-        if !self.playback.playing {
-            return;
-        }
         let dt = f64::from(ctx.input(|i| i.stable_dt)).min(0.1);
-        self.playback.accumulated_s += dt * f64::from(self.playback.speed);
-        let frame_time = doc.clip().frame_time_s;
-        let (lo, hi) = self
+        if self
             .playback
-            .loop_range
-            .unwrap_or((0, doc.frame_count().saturating_sub(1)));
-        while self.playback.accumulated_s >= frame_time {
-            self.playback.accumulated_s -= frame_time;
-            self.playback.frame += 1;
-            if self.playback.frame > hi {
-                self.playback.frame = lo;
-            }
+            .advance(dt, doc.clip().frame_time_s, doc.frame_count())
+        {
+            ctx.request_repaint();
         }
-        ctx.request_repaint();
     }
 
     /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
@@ -415,21 +379,11 @@ impl RingsideApp {
     fn menu(&mut self, ui: &mut Ui) {
         egui::MenuBar::new().ui(ui, |ui| {
             ui.menu_button("File", |ui| {
-                if ui.button("Open...").clicked() {
-                    if let Some(p) = rfd::FileDialog::new()
-                        .add_filter("captures", &["bvh", "mvnx", "BVH", "MVNX"])
-                        .pick_file()
-                    {
-                        self.open(p, Some(ui.ctx()));
+                for command in [UiCommand::Open, UiCommand::OpenFolder] {
+                    if command.menu_button(ui, true) {
+                        ui.close();
+                        self.run(command, ui.ctx());
                     }
-                    ui.close();
-                }
-                if ui.button("Open folder...").clicked() {
-                    if let Some(p) = rfd::FileDialog::new().pick_folder() {
-                        self.persisted.folder = Some(p);
-                        self.persisted.tab = Tab::Takes;
-                    }
-                    ui.close();
                 }
                 ui.menu_button("Recent", |ui| {
                     for p in self.persisted.recent.clone() {
@@ -439,14 +393,8 @@ impl RingsideApp {
                         }
                     }
                 });
-                if ui
-                    .add_enabled(
-                        self.doc.is_some(),
-                        egui::Button::new("Save take file (Ctrl+S)"),
-                    )
-                    .clicked()
-                {
-                    self.save();
+                if UiCommand::Save.menu_button(ui, self.doc.is_some()) {
+                    self.run(UiCommand::Save, ui.ctx());
                     ui.close();
                 }
             });
@@ -454,17 +402,36 @@ impl RingsideApp {
                 let (can_undo, can_redo) = self.doc.as_ref().map_or((false, false), |d| {
                     (d.labels.can_undo(), d.labels.can_redo())
                 });
-                if ui
-                    .add_enabled(can_undo, egui::Button::new("Undo (Ctrl+Z)"))
-                    .clicked()
+                for (command, enabled) in [(UiCommand::Undo, can_undo), (UiCommand::Redo, can_redo)]
                 {
-                    self.command(Command::Undo);
+                    if command.menu_button(ui, enabled) {
+                        self.run(command, ui.ctx());
+                    }
                 }
-                if ui
-                    .add_enabled(can_redo, egui::Button::new("Redo (Ctrl+Shift+Z)"))
-                    .clicked()
-                {
-                    self.command(Command::Redo);
+                let has_label = self.selected.is_some();
+                for (command, enabled) in [
+                    (UiCommand::AddLabel, self.doc.is_some()),
+                    (UiCommand::DeleteLabel, has_label),
+                ] {
+                    if command.menu_button(ui, enabled) {
+                        self.run(command, ui.ctx());
+                    }
+                }
+            });
+            ui.menu_button("Play", |ui| {
+                let open = self.doc.is_some();
+                for command in [
+                    UiCommand::PlayPause,
+                    UiCommand::PreviousFrame,
+                    UiCommand::NextFrame,
+                    UiCommand::PreviousLabel,
+                    UiCommand::NextLabel,
+                    UiCommand::FirstFrame,
+                    UiCommand::LastFrame,
+                ] {
+                    if command.menu_button(ui, open) {
+                        self.run(command, ui.ctx());
+                    }
                 }
             });
             ui.menu_button("View", |ui| {
@@ -476,8 +443,8 @@ impl RingsideApp {
                 ui.checkbox(&mut v.show_trajectory, "Trajectory window");
                 ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
                 ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
-                if ui.button("Reset camera").clicked() {
-                    self.persisted.camera = OrbitCamera::default();
+                if UiCommand::ResetCamera.menu_button(ui, true) {
+                    self.run(UiCommand::ResetCamera, ui.ctx());
                 }
             });
             if let Some(job) = &self.loading {
@@ -591,26 +558,38 @@ impl RingsideApp {
     fn playback_bar(&mut self, ui: &mut Ui) {
         let frames = self.doc.as_ref().map_or(0, Document::frame_count);
         ui.horizontal(|ui| {
+            let play = if self.playback.playing {
+                "Pause"
+            } else {
+                "Play"
+            };
+            let ctx = ui.ctx().clone();
+            let tip = |c: UiCommand| c.hover_text(&ctx);
             if ui
-                .button(if self.playback.playing {
-                    "Pause"
-                } else {
-                    "Play"
-                })
+                .button(play)
+                .on_hover_text(tip(UiCommand::PlayPause))
                 .clicked()
             {
-                self.playback.playing = !self.playback.playing;
+                self.playback.toggle();
             }
-            if ui.button("<").clicked() {
-                self.playback.frame = self.playback.frame.saturating_sub(1);
+            if ui
+                .button("<")
+                .on_hover_text(tip(UiCommand::PreviousFrame))
+                .clicked()
+            {
+                self.playback.step(-1, frames);
             }
-            if ui.button(">").clicked() {
-                self.playback.frame = (self.playback.frame + 1).min(frames.saturating_sub(1));
+            if ui
+                .button(">")
+                .on_hover_text(tip(UiCommand::NextFrame))
+                .clicked()
+            {
+                self.playback.step(1, frames);
             }
             egui::ComboBox::from_label("Speed")
                 .selected_text(format!("{}x", self.playback.speed))
                 .show_ui(ui, |ui| {
-                    for s in [0.1, 0.25, 0.5, 1.0, 2.0] {
+                    for s in SPEEDS {
                         ui.selectable_value(&mut self.playback.speed, s, format!("{s}x"));
                     }
                 });
@@ -620,7 +599,7 @@ impl RingsideApp {
                     .range(0..=frames.saturating_sub(1))
                     .prefix("frame "),
             );
-            self.playback.frame = f;
+            self.playback.seek(f, frames);
             ui.label(format!("/ {frames}  ({:.2} s)", f as f64 / 60.0));
             let looping = self.playback.loop_range.is_some();
             if ui.selectable_label(looping, "Loop selection").clicked() {
@@ -693,7 +672,7 @@ impl RingsideApp {
                         .timeline
                         .ui(ui, doc, self.playback.frame, self.selected);
                     if let Some(f) = out.playhead {
-                        self.playback.frame = f;
+                        self.playback.seek(f, doc.frame_count());
                     }
                     if let Some(sel) = out.select {
                         self.selected = sel;

@@ -5,14 +5,18 @@
 //! [`document::Command`]s applied in one place; panels and the timeline return commands.
 //! Loading runs on a named thread ([`jobs::LoadJob`]), training on another
 //! ([`training::TrainJob`]) that streams its progress back over a channel, and the live
-//! controller on a third ([`driving::DriveJob`]) at 60 Hz.
+//! controller on a third ([`driving::DriveJob`]) at 60 Hz. Menus and keys read one command
+//! table ([`commands::UiCommand`]); the playhead is a small pure type
+//! ([`playback::Playback`]).
 
 pub mod app;
 pub mod camera;
+pub mod commands;
 pub mod document;
 pub mod driving;
 pub mod jobs;
 pub mod panels;
+pub mod playback;
 pub mod screenshot;
 pub mod timeline;
 pub mod timeline_mapping;
