@@ -60,20 +60,54 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
     let report: serde_json::Value = serde_json::from_slice(&inspect.stdout).unwrap();
     assert_eq!(report[0]["ok"], true, "{report}");
 
-    // Writing over the source is refused and leaves it untouched.
+    // Writing over the source is refused and leaves it untouched, however the path is
+    // spelled: as given, through `sub/..`, through a symlink; and so is writing over the
+    // params file.
+    // (On a copy: a failing check must not touch the shared capture.)
+    let mvnx = {
+        let copy = dir.join("take.mvnx");
+        std::fs::copy(&mvnx, &copy).unwrap();
+        copy
+    };
     let before_bytes = std::fs::read(&mvnx).unwrap();
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let mut spellings = vec![
+        mvnx.clone(),
+        dir.join("sub").join("..").join(mvnx.file_name().unwrap()),
+    ];
+    #[cfg(unix)]
+    {
+        let link = dir.join("link.mvnx");
+        std::os::unix::fs::symlink(&mvnx, &link).unwrap();
+        spellings.push(link);
+    }
+    for out in &spellings {
+        let refused = ringside()
+            .args(["clean", "--out"])
+            .arg(out)
+            .arg(&mvnx)
+            .output()
+            .unwrap();
+        assert_ne!(refused.status.code(), Some(0));
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert!(stderr.contains("is the source capture"), "{stderr}");
+        assert_eq!(std::fs::read(&mvnx).unwrap(), before_bytes);
+    }
+    let params = dir.join("params.json");
+    std::fs::write(&params, br#"{"blend_frames": 6}"#).unwrap();
     let refused = ringside()
-        .args(["clean", "--out"])
-        .arg(&mvnx)
+        .args(["clean", "--params"])
+        .arg(&params)
+        .arg("--out")
+        .arg(&params)
         .arg(&mvnx)
         .output()
         .unwrap();
-    assert_ne!(refused.status.code(), Some(0));
     assert!(
-        String::from_utf8_lossy(&refused.stderr).contains("would overwrite the source capture"),
+        String::from_utf8_lossy(&refused.stderr).contains("is the --params file"),
         "{}",
         String::from_utf8_lossy(&refused.stderr)
     );
-    assert_eq!(std::fs::read(&mvnx).unwrap(), before_bytes);
+    assert_eq!(std::fs::read(&params).unwrap(), br#"{"blend_frames": 6}"#);
     std::fs::remove_dir_all(&dir).ok();
 }

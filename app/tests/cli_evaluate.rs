@@ -43,6 +43,22 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
 
     ringside(&["annotate"], &[&take]);
     ringside(&["dataset", "--out"], &[&data, &take]);
+    // A model written over the dataset it reads is refused before any training.
+    let header = std::fs::read(data.join("header.json")).unwrap();
+    for out in [data.join("header.json"), data.join("X_train.npy")] {
+        let refused = Command::new(env!("CARGO_BIN_EXE_ringside"))
+            .args(["train", "--preset", "quick", "--epochs", "1", "--out"])
+            .arg(&out)
+            .arg(&data)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&refused.stderr);
+        assert!(
+            !refused.status.success() && stderr.contains("is a file of the dataset"),
+            "{stderr}"
+        );
+    }
+    assert_eq!(std::fs::read(data.join("header.json")).unwrap(), header);
     ringside(
         &["train", "--preset", "quick", "--epochs", "1", "--out"],
         &[&model, &data],

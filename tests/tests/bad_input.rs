@@ -409,3 +409,41 @@ fn mvnx_load_errors_name_the_file() {
     .unwrap_err();
     assert!(err.to_string().starts_with("take.mvnx: "), "{err}");
 }
+
+/// Frame times no capture system records are refused before resampling allocates for them
+/// (a 10,000 s frame time made 24 GB of frames; 1e-9 s a billion-hertz clip).
+#[test]
+fn absurd_frame_rates_are_refused_before_resampling() {
+    let sample = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
+    )
+    .unwrap();
+    let line = sample
+        .lines()
+        .find(|l| l.starts_with("Frame Time:"))
+        .unwrap()
+        .to_owned();
+    for (frame_time, needle) in [
+        ("10000", "(0.0001 frames per second)"),
+        ("100", "(0.0100"),
+        ("0.000000001", "1000000000"),
+    ] {
+        let text = sample.replacen(&line, &format!("Frame Time: {frame_time}"), 1);
+        let (result, peak) = peak_during(|| {
+            load_bvh_bytes(
+                Path::new("slow.bvh"),
+                text.as_bytes(),
+                &LoadOptions::default(),
+            )
+        });
+        let message = result.unwrap_err().to_string();
+        assert!(
+            message.starts_with("slow.bvh: a frame time of")
+                && message.contains("is outside 1-2000 Hz")
+                && message.contains(needle),
+            "{message}"
+        );
+        // No more than a few copies of the file's own size.
+        assert_bounded("slow.bvh", text.len(), peak);
+    }
+}

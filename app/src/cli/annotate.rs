@@ -38,6 +38,11 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
     }
     let (capture, fingerprint, mut take) = (opened.capture, opened.fingerprint, opened.take);
     let take_file = args.out.clone().unwrap_or_else(|| take_path(&args.input));
+    let mut inputs = vec![("the source capture", args.input.clone())];
+    if let Some(p) = &args.params {
+        inputs.push(("the --params file", p.clone()));
+    }
+    super::outputs::refuse_overwrite(&take_file, "the take file", &inputs)?;
     if args.out.is_some() && take_file.exists() {
         take = load_take(&take_file)?;
     }

@@ -43,12 +43,17 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
     let result = clean(&capture.clip, &capture.roles, &params)
         .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
     if let Some(out) = &args.out {
-        if out == &args.input {
-            anyhow::bail!(
-                "--out {} would overwrite the source capture; choose another file",
-                out.display()
-            );
+        let mut inputs = vec![
+            ("the source capture", args.input.clone()),
+            (
+                "the capture's take file",
+                ringside_core::io::take::take_path(&args.input),
+            ),
+        ];
+        if let Some(p) = &args.params {
+            inputs.push(("the --params file", p.clone()));
         }
+        super::outputs::refuse_overwrite(out, "--out", &inputs)?;
         ringside_core::io::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
     }

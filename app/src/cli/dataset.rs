@@ -50,6 +50,23 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         validation_fraction: args.validation,
         ..DatasetParams::default()
     };
+    let inputs: Vec<(&str, PathBuf)> = args
+        .takes
+        .iter()
+        .flat_map(|t| {
+            [
+                ("a source capture", t.clone()),
+                ("a source take file", ringside_core::io::take::take_path(t)),
+            ]
+        })
+        .collect();
+    for name in ringside_core::features::dataset::FILES
+        .iter()
+        .chain(&["header.json"])
+    {
+        super::outputs::refuse_overwrite(&args.out.join(name), "--out", &inputs)?;
+    }
+    super::outputs::check_writable(&args.out.join("header.json"))?;
     let opened = args
         .takes
         .iter()

@@ -31,6 +31,9 @@ pub struct EvaluateArgs {
     /// Uniform targets per axis and hand (4: 64 per hand).
     #[arg(long, default_value_t = 4)]
     pub grid: usize,
+    /// At most this many punches at the take's targets, evenly spaced through its labels.
+    #[arg(long, default_value_t = 500)]
+    pub max_punches: usize,
     /// Minutes of free driving with scripted random commands (0: none).
     #[arg(long, default_value_t = 0.0)]
     pub soak: f64,
@@ -81,6 +84,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         step_speed_m_s: args.speed,
         grid: args.grid,
         soak_frames: (args.soak * 60.0 * 60.0).round() as usize,
+        max_dataset_punches: Some(args.max_punches),
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
@@ -91,6 +95,21 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         },
         settings.clone(),
     )?;
+    if let Some(asked) = args.start
+        && asked != check.start_frame
+    {
+        eprintln!(
+            "ringside evaluate: --start {asked} is outside the frames the model's features allow on {name}; starting at frame {}",
+            check.start_frame
+        );
+    }
+    if check.targets.len() > args.max_punches {
+        eprintln!(
+            "ringside evaluate: {name} has {} punch targets; punching {} of them, evenly spaced (--max-punches)",
+            check.targets.len(),
+            args.max_punches
+        );
+    }
     let seen = model
         .header
         .dataset

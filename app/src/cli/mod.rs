@@ -5,6 +5,7 @@ pub mod clean;
 pub mod dataset;
 pub mod evaluate;
 pub mod inspect;
+pub mod outputs;
 pub mod synth;
 pub mod train;
 

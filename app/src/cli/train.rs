@@ -123,6 +123,21 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     config.early_stop_checks = args.early_stop;
     let checkpoint = args.out.with_extension("ckpt");
     config.checkpoint_path = Some(checkpoint.clone());
+    // Nothing the run writes may replace the dataset it reads.
+    let inputs: Vec<(&str, PathBuf)> = ringside_core::features::dataset::FILES
+        .iter()
+        .chain(&["header.json"])
+        .map(|f| ("a file of the dataset", args.dataset.join(f)))
+        .chain(args.check.iter().map(|c| ("the --check take", c.clone())))
+        .collect();
+    for (what, path) in [
+        ("--out", args.out.clone()),
+        ("the checkpoint", checkpoint.clone()),
+        ("the run record", RunRecord::path_for(&args.out)),
+    ] {
+        super::outputs::refuse_overwrite(&path, what, &inputs)?;
+    }
+    super::outputs::check_writable(&args.out)?;
     let dataset = load_dataset(&args.dataset)?;
     let data = TrainingData::from_dataset(&dataset)?;
     let check = closed_loop_check(args, &dataset)?;
@@ -211,13 +226,14 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
             args.out.display(),
             checkpoint.display()
         );
-    } else {
-        println!(
-            "wrote {} ({} epochs, {:.1} s)",
-            args.out.display(),
-            model.header.epochs,
-            start.elapsed().as_secs_f64()
-        );
+        // The convention for a run ended by SIGINT.
+        return Ok(ExitCode::from(130));
     }
+    println!(
+        "wrote {} ({} epochs, {:.1} s)",
+        args.out.display(),
+        model.header.epochs,
+        start.elapsed().as_secs_f64()
+    );
     Ok(ExitCode::SUCCESS)
 }

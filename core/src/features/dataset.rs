@@ -820,8 +820,8 @@ pub fn read_npy(r: &mut impl Read) -> Result<(Vec<f32>, usize, usize), NpyError>
     ))
 }
 
-/// The files of a dataset folder.
-const FILES: [&str; 6] = [
+/// The matrix files of a dataset folder (beside `header.json`).
+pub const FILES: [&str; 6] = [
     "X_train.npy",
     "G_train.npy",
     "Y_train.npy",

@@ -17,6 +17,13 @@ use crate::io::normalize::{
 use crate::rig::clip::Clip;
 use crate::rig::roles::{RoleMap, RoleTable, detect_roles};
 
+/// The lowest source frame rate a capture may have, Hz (below it, resampling to 60 Hz would
+/// invent more than 60 frames from every recorded one).
+pub const MIN_SOURCE_FPS: f64 = 1.0;
+/// The highest source frame rate a capture may have, Hz (optical systems record up to about
+/// 1,000 Hz; an IMU suit like Xsens at 60-240).
+pub const MAX_SOURCE_FPS: f64 = 2000.0;
+
 /// File formats Ringside reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum CaptureFormat {
@@ -207,6 +214,14 @@ fn finish(
         });
     }
     let source_fps = clip.fps();
+    if !(MIN_SOURCE_FPS..=MAX_SOURCE_FPS).contains(&source_fps) {
+        return Err(LoadError::FrameRate {
+            path: path.to_owned(),
+            frame_time_s: clip.frame_time_s,
+            min_fps: MIN_SOURCE_FPS,
+            max_fps: MAX_SOURCE_FPS,
+        });
+    }
     let source_frames = clip.frame_count();
     let source_duration_s = clip.duration_s();
     let unit = decide_unit(rest_height(&clip), options.normalize.unit, known_unit);

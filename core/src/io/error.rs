@@ -241,6 +241,23 @@ pub enum LoadError {
         /// What is wrong.
         message: String,
     },
+    /// The frame rate is outside what any capture system records, so resampling it would
+    /// make absurdly few or many frames.
+    #[error(
+        "{}: a frame time of {frame_time_s} s ({:.4} frames per second) is outside {min_fps}-{max_fps} Hz; check the file's frame time",
+        path.display(),
+        1.0 / frame_time_s
+    )]
+    FrameRate {
+        /// The file.
+        path: PathBuf,
+        /// The frame time read, seconds.
+        frame_time_s: f64,
+        /// The lowest rate taken, Hz.
+        min_fps: f64,
+        /// The highest rate taken, Hz.
+        max_fps: f64,
+    },
     /// Options that make no sense (a unit scale of zero, a negative target rate).
     #[error("{0}")]
     BadOptions(String),
