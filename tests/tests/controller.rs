@@ -405,14 +405,18 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
     let start = f.take.row_frames(layout).start + 200;
     let state = ControllerState::from_recording(&f.take, layout, start);
     let frames = 1200;
+    let settings = EvalSettings {
+        soak_frames: frames,
+        soak_seed: 7,
+        ..EvalSettings::default()
+    };
     let s = ringside_trainer::soak::soak(
         &f.model,
         &state,
         &f.parents,
         &f.targets,
         &f.contacts,
-        frames,
-        7,
+        &settings,
     )
     .expect("soak");
     println!("{s:?}");

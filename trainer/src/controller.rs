@@ -297,6 +297,9 @@ pub struct ControlSettings {
     /// Frames a punch runs at least before its wrist turning back ends it (10: a punch
     /// takes about 27 frames in the thesis' data, its extension about half).
     pub min_punch_frames: usize,
+    /// Clamp the network's normalized inputs to this many training standard deviations
+    /// (`None`: no clamp).
+    pub input_clamp_std: Option<f32>,
 }
 
 impl Default for ControlSettings {
@@ -306,6 +309,7 @@ impl Default for ControlSettings {
             punch_strength: 0.5,
             punch_frames: 45,
             min_punch_frames: 10,
+            input_clamp_std: None,
         }
     }
 }
@@ -555,6 +559,7 @@ impl<'m> Controller<'m> {
         self.apply_input(input);
         self.state.inputs(&self.builder, &mut self.x, &mut self.g);
         // The predictor normalizes the raw inputs and returns the raw outputs.
+        self.predictor.input_clamp = self.settings.input_clamp_std;
         self.predictor
             .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
         self.builder.output.decode(&self.y, &mut self.out);

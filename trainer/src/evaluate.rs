@@ -37,6 +37,9 @@ pub struct EvalSettings {
     pub soak_frames: usize,
     /// Seed of the soak's commands.
     pub soak_seed: u64,
+    /// The controller clamps the network's normalized inputs to this many training
+    /// standard deviations (`None`: no clamp).
+    pub input_clamp_std: Option<f32>,
 }
 
 impl Default for EvalSettings {
@@ -49,6 +52,7 @@ impl Default for EvalSettings {
             step_frames: 300,
             soak_frames: 0,
             soak_seed: 1,
+            input_clamp_std: None,
         }
     }
 }
@@ -325,6 +329,18 @@ impl Evaluation {
     }
 }
 
+/// A controller for one trial: from `start`, on one core, with the settings' input clamp.
+pub fn controller<'m>(
+    model: &'m Model,
+    start: &ControllerState,
+    parents: &[Option<usize>],
+    settings: &EvalSettings,
+) -> Result<Controller<'m>, ControllerError> {
+    let mut c = Controller::new(model, start.clone(), parents, 1)?;
+    c.settings.input_clamp_std = settings.input_clamp_std;
+    Ok(c)
+}
+
 /// Runs the protocols from `start`. `dataset_targets` are punch targets in character-local
 /// space (hand, target), as the take's labels give them; `contacts` gives the resting
 /// heights of the foot effectors for the skating measure.
@@ -340,7 +356,7 @@ pub fn evaluate(
     let hands = layout.effectors.hands;
     let lf = start.current;
     let punch = |&(hand, local): &(usize, Vec3)| -> Result<PunchTrial, ControllerError> {
-        let mut c = Controller::new(model, start.clone(), parents, 1)?;
+        let mut c = controller(model, start, parents, settings)?;
         let target = lf.point_to_world(local);
         c.step(&ControlInput {
             velocity: Vec3::ZERO,
@@ -374,7 +390,7 @@ pub fn evaluate(
         .collect::<Result<Vec<_>, _>>()?;
     let mut steps = Vec::new();
     for direction in [1.0_f32, -1.0] {
-        let mut c = Controller::new(model, start.clone(), parents, 1)?;
+        let mut c = controller(model, start, parents, settings)?;
         let velocity = lf.facing() * (settings.step_speed_m_s * direction);
         let dt = start.frame_time_s as f32;
         let mut goal = Vec::with_capacity(settings.step_frames);
@@ -410,17 +426,7 @@ pub fn evaluate(
         });
     }
     let soak = (settings.soak_frames > 0)
-        .then(|| {
-            soak(
-                model,
-                start,
-                parents,
-                dataset_targets,
-                contacts,
-                settings.soak_frames,
-                settings.soak_seed,
-            )
-        })
+        .then(|| soak(model, start, parents, dataset_targets, contacts, settings))
         .transpose()?;
     let threshold = settings.p_threshold_m;
     Ok(Evaluation {

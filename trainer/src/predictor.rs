@@ -71,12 +71,17 @@ impl Model {
             h: [vec![0.0; d.hidden], vec![0.0; d.hidden]],
             own_rows,
             helpers,
+            input_clamp: None,
         }
     }
 }
 
 /// One-frame inference without allocation (for the live controller).
 pub struct Predictor<'a> {
+    /// Normalized inputs are clamped to this many training standard deviations either side
+    /// of the mean (`None`: not clamped), so a controller fed its own drifting predictions
+    /// never shows the network values far outside what it was trained on.
+    pub input_clamp: Option<f32>,
     model: &'a Model,
     xn: Vec<f32>,
     gn: Vec<f32>,
@@ -369,15 +374,16 @@ impl Predictor<'_> {
         let d = m.network.dims;
         let p = &m.network.params;
         let ds = &m.header.dataset;
+        let clamp = self.input_clamp.unwrap_or(f32::INFINITY);
         for (i, v) in self.xn.iter_mut().enumerate() {
-            *v = (x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i];
+            *v = ((x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i]).clamp(-clamp, clamp);
         }
         // The workers start on the first expert layer while this thread runs the gating.
         for h in &mut self.helpers {
             h.post(0, &self.xn);
         }
         for (i, v) in self.gn.iter_mut().enumerate() {
-            *v = (g[i] - ds.g_norm.mean[i]) / ds.g_norm.std[i];
+            *v = ((g[i] - ds.g_norm.mean[i]) / ds.g_norm.std[i]).clamp(-clamp, clamp);
         }
         let (a, b) = self.gh.split_at_mut(1);
         vec_mat(&self.gn, p[param::V0].as_slice().unwrap_or(&[]), &mut a[0]);

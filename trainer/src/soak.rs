@@ -8,7 +8,8 @@ use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};
+use crate::controller::{ControlInput, ControllerError, ControllerState, GuardReport};
+use crate::evaluate::{EvalSettings, controller};
 use crate::model::Model;
 
 /// Frames at the end of a soak in which nothing is asked (2 s at 60 Hz).
@@ -50,22 +51,23 @@ fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
         / a.len().max(1) as f32
 }
 
-/// Drives `frames` frames of scripted random commands from `start` (the last
-/// [`QUIET_FRAMES`] ask nothing). `targets` are the take's punch targets (hand,
-/// character-local); `contacts` gives the feet's resting heights.
+/// Drives `settings.soak_frames` frames of scripted random commands (seeded by
+/// `settings.soak_seed`) from `start` (the last [`QUIET_FRAMES`] ask nothing). `targets` are
+/// the take's punch targets (hand, character-local); `contacts` gives the feet's resting
+/// heights.
 pub fn soak(
     model: &Model,
     start: &ControllerState,
     parents: &[Option<usize>],
     targets: &[(usize, Vec3)],
     contacts: &ContactTrack,
-    frames: usize,
-    seed: u64,
+    settings: &EvalSettings,
 ) -> Result<SoakReport, ControllerError> {
     let layout = &model.header.dataset.layout;
     let feet = layout.effectors.feet;
-    let mut c = Controller::new(model, start.clone(), parents, 1)?;
-    let mut rng = Rng::new(seed);
+    let frames = settings.soak_frames;
+    let mut c = controller(model, start, parents, settings)?;
+    let mut rng = Rng::new(settings.soak_seed);
     let dt = start.frame_time_s as f32;
     let first = c.pose().clone();
     let local = |pose: &crate::controller::PastFrame| -> Vec<Vec3> {

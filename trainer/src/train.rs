@@ -51,6 +51,10 @@ pub struct TrainConfig {
     /// (`None`: run every epoch).
     #[serde(default)]
     pub early_stop_checks: Option<usize>,
+    /// Standard deviation of Gaussian noise added to the normalized inputs of every
+    /// training batch (0: none).
+    #[serde(default)]
+    pub input_noise_std: f32,
 }
 
 fn default_closed_loop_every() -> usize {
@@ -101,6 +105,7 @@ impl TrainConfig {
             closed_loop_every: default_closed_loop_every(),
             keep: Keep::Best,
             early_stop_checks: None,
+            input_noise_std: 0.0,
         }
     }
 
@@ -165,6 +170,13 @@ impl TrainConfig {
                 field: "keep_probability",
                 value: self.keep_probability.to_string(),
                 allowed: "(0, 1]",
+            });
+        }
+        if !(self.input_noise_std.is_finite() && (0.0..=10.0).contains(&self.input_noise_std)) {
+            return Err(TrainError::Config {
+                field: "input_noise_std",
+                value: self.input_noise_std.to_string(),
+                allowed: "between 0 and 10",
             });
         }
         let lr = self.optimizer.learning_rate;
@@ -633,11 +645,17 @@ pub fn train_with(
         let mut stop = false;
         for b in 0..batches {
             let idx = &order[b * config.batch_size..((b + 1) * config.batch_size).min(n)];
-            let (x, g, y) = (
+            let (mut x, mut g, y) = (
                 rows(&data.train[0], idx),
                 rows(&data.train[1], idx),
                 rows(&data.train[2], idx),
             );
+            if config.input_noise_std > 0.0 {
+                // Noisy inputs teach the network to forgive its own fed-back errors.
+                let s = config.input_noise_std;
+                x.mapv_inplace(|v| v + s * rng.normal());
+                g.mapv_inplace(|v| v + s * rng.normal());
+            }
             let mut drop = RngDrop(&mut rng);
             let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
                 Some(&mut drop)

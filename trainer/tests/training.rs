@@ -224,3 +224,43 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
         .to_string();
     assert!(e.contains("tensor `experts.0.weight` has shape"), "{e}");
 }
+
+/// Input noise is part of the seeded stream: the same config trains the same weights twice,
+/// noise changes them, and a bad noise level is refused by field name.
+#[test]
+fn input_noise_is_seeded_and_checked() {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let noisy = TrainConfig {
+        epochs: 1,
+        input_noise_std: 0.1,
+        ..small()
+    };
+    let a = train(&noisy, d, &data, None, |_| Flow::Continue).unwrap();
+    let b = train(&noisy, d, &data, None, |_| Flow::Continue).unwrap();
+    assert_eq!(a.network.params, b.network.params);
+    let quiet = TrainConfig {
+        input_noise_std: 0.0,
+        ..noisy.clone()
+    };
+    let c = train(&quiet, d, &data, None, |_| Flow::Continue).unwrap();
+    assert_ne!(a.network.params, c.network.params);
+    for bad in [f32::NAN, -0.1, 11.0] {
+        let e = train(
+            &TrainConfig {
+                input_noise_std: bad,
+                ..noisy.clone()
+            },
+            d,
+            &data,
+            None,
+            |_| Flow::Continue,
+        )
+        .expect_err("refused")
+        .to_string();
+        assert!(
+            e.contains("input_noise_std must be between 0 and 10"),
+            "{e}"
+        );
+    }
+}

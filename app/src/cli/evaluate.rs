@@ -37,6 +37,9 @@ pub struct EvaluateArgs {
     /// Minutes of free driving with scripted random commands (0: none).
     #[arg(long, default_value_t = 0.0)]
     pub soak: f64,
+    /// Clamp the network's normalized inputs to K training standard deviations.
+    #[arg(long, value_name = "K")]
+    pub clamp: Option<f32>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -70,6 +73,11 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     if !(1..=10).contains(&args.grid) {
         anyhow::bail!("--grid {}: expected 1 to 10 targets per axis", args.grid);
     }
+    if let Some(k) = args.clamp
+        && !(k.is_finite() && k > 0.0)
+    {
+        anyhow::bail!("--clamp {k}: expected a positive number of standard deviations");
+    }
     if !(args.soak.is_finite() && (0.0..=600.0).contains(&args.soak)) {
         anyhow::bail!("--soak {}: expected 0 to 600 minutes", args.soak);
     }
@@ -85,6 +93,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         grid: args.grid,
         soak_frames: (args.soak * 60.0 * 60.0).round() as usize,
         max_dataset_punches: Some(args.max_punches),
+        input_clamp_std: args.clamp,
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(

@@ -48,6 +48,9 @@ pub struct TrainArgs {
     /// Which weights to keep: best (by the closed-loop score) or last.
     #[arg(long, default_value = "best")]
     pub keep: Keep,
+    /// Gaussian noise added to the normalized inputs of every batch (standard deviation).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f32,
     /// Stop when N checks in a row did not improve the best closed-loop score.
     #[arg(long)]
     pub early_stop: Option<usize>,
@@ -121,6 +124,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     config.closed_loop_every = args.check_every;
     config.keep = args.keep;
     config.early_stop_checks = args.early_stop;
+    config.input_noise_std = args.noise;
     let checkpoint = args.out.with_extension("ckpt");
     config.checkpoint_path = Some(checkpoint.clone());
     // Nothing the run writes may replace the dataset it reads.
