@@ -5,9 +5,7 @@
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use egui::Ui;
@@ -21,6 +19,7 @@ use ringside_trainer::model::Model;
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
+use super::jobs::{BackgroundJob, Outbox};
 use super::training::TakeRows;
 
 /// Frames of expert activations kept for the plot (5 s).
@@ -88,8 +87,7 @@ fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
 /// A driving session on its own thread; dropping it stops and joins the thread.
 pub struct DriveJob {
     shared: Arc<Mutex<Shared>>,
-    stop: Arc<AtomicBool>,
-    handle: Option<JoinHandle<()>>,
+    job: BackgroundJob<()>,
     /// Joint parents of the driven skeleton (for drawing).
     pub parents: Vec<Option<usize>>,
     /// Joints of the four foot effectors.
@@ -106,22 +104,17 @@ impl DriveJob {
         wake: impl Fn() + Send + 'static,
     ) -> std::io::Result<Self> {
         let shared = Arc::new(Mutex::new(Shared::default()));
-        let stop = Arc::new(AtomicBool::new(false));
         let parents = take.clip.skeleton.parents();
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
-        let (s, flag) = (shared.clone(), stop.clone());
-        let handle = std::thread::Builder::new()
-            .name("ringside-drive".to_owned())
-            .spawn(move || {
-                if let Err(e) = drive(&model, &take, start, &s, &flag, &wake) {
-                    lock(&s).view.error = Some(e);
-                }
-                wake();
-            })?;
+        let s = shared.clone();
+        let job = BackgroundJob::spawn("ringside-drive", wake, move |outbox| {
+            if let Err(e) = drive(&model, &take, start, &s, outbox) {
+                lock(&s).view.error = Some(e);
+            }
+        })?;
         Ok(Self {
             shared,
-            stop,
-            handle: Some(handle),
+            job,
             parents,
             foot_joints,
         })
@@ -146,16 +139,7 @@ impl DriveJob {
     /// True while the worker runs.
     #[must_use]
     pub fn running(&self) -> bool {
-        self.handle.as_ref().is_some_and(|h| !h.is_finished())
-    }
-}
-
-impl Drop for DriveJob {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::SeqCst);
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
-        }
+        self.job.running()
     }
 }
 
@@ -164,8 +148,7 @@ fn drive(
     take: &TakeRows,
     start: usize,
     shared: &Mutex<Shared>,
-    stop: &AtomicBool,
-    wake: &dyn Fn(),
+    outbox: &Outbox<()>,
 ) -> Result<(), String> {
     let model = Model::load(path).map_err(|e| e.to_string())?;
     model
@@ -184,7 +167,7 @@ fn drive(
     let mut next = Instant::now();
     let mut total = Duration::ZERO;
     let mut steps = 0u32;
-    while !stop.load(Ordering::SeqCst) {
+    while !outbox.stop_requested() {
         let input = {
             let mut s = lock(shared);
             ControlInput {
@@ -212,7 +195,7 @@ fn drive(
             v.step_us = total.as_secs_f64() * 1e6 / f64::from(steps);
             v.guard = controller.guard_report;
         }
-        wake();
+        outbox.wake();
         next += tick;
         let now = Instant::now();
         if next > now {

@@ -1,46 +1,151 @@
-//! Background loading: a one-shot job on a named thread that hands back a [`Document`].
-//! Dropping the job joins its thread (a load cannot be cut short mid-parse, so the join
-//! waits for it; the result is discarded).
+//! Background work: [`BackgroundJob`], the one job type for every thread the workstation
+//! starts (loading a take, training, driving): spawned by name, it sends messages the UI
+//! drains each frame, wakes the UI when it has news, can be asked to stop, and is stopped
+//! and joined when dropped. [`LoadJob`] loads a take on one.
 
 use std::path::PathBuf;
-use std::sync::mpsc::{Receiver, TryRecvError, channel};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
 use std::thread::JoinHandle;
 
 use super::document::Document;
 
-/// A take being loaded.
+/// What a job's worker sends through: each message wakes the UI.
+pub struct Outbox<M> {
+    tx: Sender<M>,
+    wake: Box<dyn Fn() + Send>,
+    stop: Arc<AtomicBool>,
+}
+
+impl<M> Outbox<M> {
+    /// Sends a message and wakes the UI (a UI that has gone away is ignored).
+    pub fn send(&self, message: M) {
+        let _ = self.tx.send(message);
+        (self.wake)();
+    }
+
+    /// Wakes the UI without a message (shared state changed).
+    pub fn wake(&self) {
+        (self.wake)();
+    }
+
+    /// True once the UI asked the job to stop.
+    #[must_use]
+    pub fn stop_requested(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+}
+
+/// What polling a job gives.
+#[derive(Debug, PartialEq)]
+pub enum Polled<M> {
+    /// A message.
+    Message(M),
+    /// Nothing new.
+    Empty,
+    /// The worker has ended and every message was taken.
+    Finished,
+}
+
+/// A job on a named thread.
+pub struct BackgroundJob<M> {
+    rx: Receiver<M>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl<M: Send + 'static> BackgroundJob<M> {
+    /// Runs `work` on a thread named `name`; it sends through the [`Outbox`], and `wake`
+    /// runs on the worker whenever it sends (and once when it ends).
+    pub fn spawn(
+        name: &str,
+        wake: impl Fn() + Send + 'static,
+        work: impl FnOnce(&Outbox<M>) + Send + 'static,
+    ) -> std::io::Result<Self> {
+        let (tx, rx) = channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let outbox = Outbox {
+            tx,
+            wake: Box::new(wake),
+            stop: stop.clone(),
+        };
+        let handle = std::thread::Builder::new()
+            .name(name.to_owned())
+            .spawn(move || {
+                work(&outbox);
+                outbox.wake();
+            })?;
+        Ok(Self {
+            rx,
+            stop,
+            handle: Some(handle),
+        })
+    }
+}
+
+impl<M> BackgroundJob<M> {
+    /// The next message, if any.
+    #[must_use]
+    pub fn poll(&self) -> Polled<M> {
+        match self.rx.try_recv() {
+            Ok(m) => Polled::Message(m),
+            Err(TryRecvError::Empty) => Polled::Empty,
+            Err(TryRecvError::Disconnected) => Polled::Finished,
+        }
+    }
+
+    /// Asks the worker to stop (it looks at [`Outbox::stop_requested`]).
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+    }
+
+    /// True once a stop was asked.
+    #[must_use]
+    pub fn stopping(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+
+    /// True while the worker runs.
+    #[must_use]
+    pub fn running(&self) -> bool {
+        self.handle.as_ref().is_some_and(|h| !h.is_finished())
+    }
+}
+
+impl<M> Drop for BackgroundJob<M> {
+    fn drop(&mut self) {
+        self.stop();
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// A take being loaded (a load cannot be cut short mid-parse: dropping the job waits for
+/// it and discards the result).
 pub struct LoadJob {
     /// The file.
     pub path: PathBuf,
-    rx: Receiver<Result<Document, String>>,
-    handle: Option<JoinHandle<()>>,
+    job: BackgroundJob<Result<Document, String>>,
 }
 
 impl LoadJob {
     /// Starts loading `path`; `on_done` runs on the worker when it finishes (to wake the UI).
-    pub fn start(path: PathBuf, on_done: impl FnOnce() + Send + 'static) -> std::io::Result<Self> {
-        let (tx, rx) = channel();
+    pub fn start(path: PathBuf, on_done: impl Fn() + Send + 'static) -> std::io::Result<Self> {
         let p = path.clone();
-        let handle = std::thread::Builder::new()
-            .name("ringside-load".to_owned())
-            .spawn(move || {
-                let result = Document::load(&p).map_err(|e| format!("{e:#}"));
-                let _ = tx.send(result);
-                on_done();
-            })?;
-        Ok(Self {
-            path,
-            rx,
-            handle: Some(handle),
-        })
+        let job = BackgroundJob::spawn("ringside-load", on_done, move |out| {
+            out.send(Document::load(&p).map_err(|e| format!("{e:#}")));
+        })?;
+        Ok(Self { path, job })
     }
 
     /// The result once ready.
     pub fn poll(&mut self) -> Option<Result<Document, String>> {
-        match self.rx.try_recv() {
-            Ok(r) => Some(r),
-            Err(TryRecvError::Empty) => None,
-            Err(TryRecvError::Disconnected) => Some(Err(format!(
+        match self.job.poll() {
+            Polled::Message(r) => Some(r),
+            Polled::Empty => None,
+            Polled::Finished => Some(Err(format!(
                 "{}: the loader stopped unexpectedly",
                 self.path.display()
             ))),
@@ -48,10 +153,52 @@ impl LoadJob {
     }
 }
 
-impl Drop for LoadJob {
-    fn drop(&mut self) {
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    use super::{BackgroundJob, Polled};
+
+    /// Messages arrive in order and wake the UI each; a stop is seen by the worker; the end
+    /// is reported once every message was taken.
+    #[test]
+    fn a_job_sends_wakes_stops_and_finishes() {
+        let wakes = Arc::new(AtomicUsize::new(0));
+        let w = wakes.clone();
+        let job = BackgroundJob::spawn(
+            "ringside-test-job",
+            move || {
+                w.fetch_add(1, Ordering::SeqCst);
+            },
+            |out| {
+                out.send(1);
+                out.send(2);
+                while !out.stop_requested() {
+                    std::thread::yield_now();
+                }
+                out.send(3);
+            },
+        )
+        .unwrap();
+        let mut got = Vec::new();
+        while got.len() < 2 {
+            if let Polled::Message(m) = job.poll() {
+                got.push(m);
+            }
         }
+        assert!(job.running());
+        job.stop();
+        assert!(job.stopping());
+        loop {
+            match job.poll() {
+                Polled::Message(m) => got.push(m),
+                Polled::Empty => std::thread::yield_now(),
+                Polled::Finished => break,
+            }
+        }
+        assert_eq!(got, [1, 2, 3]);
+        // Three sends and the end.
+        assert_eq!(wakes.load(Ordering::SeqCst), 4);
     }
 }

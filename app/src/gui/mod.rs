@@ -3,9 +3,9 @@
 //!
 //! Data flow: [`document::Document`] holds one take and is changed only through
 //! [`document::Command`]s applied in one place; panels and the timeline return commands.
-//! Loading runs on a named thread ([`jobs::LoadJob`]), training on another
-//! ([`training::TrainJob`]) that streams its progress back over a channel, and the live
-//! controller on a third ([`driving::DriveJob`]) at 60 Hz. Menus and keys read one command
+//! Every thread is a [`jobs::BackgroundJob`]: loading ([`jobs::LoadJob`]), training
+//! ([`training::TrainJob`], which streams its progress back) and the live controller
+//! ([`driving::DriveJob`], at 60 Hz). Menus and keys read one command
 //! table ([`commands::UiCommand`]); the playhead is a small pure type
 //! ([`playback::Playback`]).
 

@@ -7,10 +7,6 @@
 //! its events into messages and answers Stop when asked.
 
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use egui::Ui;
@@ -28,6 +24,7 @@ use ringside_trainer::train::{Event, Flow, TrainConfig, TrainingData, train_with
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
+use super::jobs::{BackgroundJob, Outbox, Polled};
 
 /// Where the training rows come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -211,9 +208,7 @@ enum Message {
 /// A training run on its own thread. Dropping it asks it to stop and waits for the model
 /// so far to be written.
 pub struct TrainJob {
-    rx: Receiver<Message>,
-    stop: Arc<AtomicBool>,
-    handle: Option<JoinHandle<()>>,
+    job: BackgroundJob<Message>,
 }
 
 impl TrainJob {
@@ -224,41 +219,22 @@ impl TrainJob {
         out: PathBuf,
         wake: impl Fn() + Send + 'static,
     ) -> std::io::Result<Self> {
-        let (tx, rx) = channel();
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let handle = std::thread::Builder::new()
-            .name("ringside-train".to_owned())
-            .spawn(move || {
-                let result = run(input, &config, &out, &tx, &flag, &wake);
-                let _ = tx.send(Message::Done(result));
-                wake();
-            })?;
-        Ok(Self {
-            rx,
-            stop,
-            handle: Some(handle),
-        })
+        let job = BackgroundJob::spawn("ringside-train", wake, move |outbox| {
+            let result = run(input, &config, &out, outbox);
+            outbox.send(Message::Done(result));
+        })?;
+        Ok(Self { job })
     }
 
     /// Asks the run to stop after the batch in progress (the model so far is written).
     pub fn stop(&self) {
-        self.stop.store(true, Ordering::SeqCst);
+        self.job.stop();
     }
 
     /// True once Stop was asked.
     #[must_use]
     pub fn stopping(&self) -> bool {
-        self.stop.load(Ordering::SeqCst)
-    }
-}
-
-impl Drop for TrainJob {
-    fn drop(&mut self) {
-        self.stop();
-        if let Some(h) = self.handle.take() {
-            let _ = h.join();
-        }
+        self.job.stopping()
     }
 }
 
@@ -269,16 +245,13 @@ fn run(
     input: TrainInput,
     config: &TrainConfig,
     out: &Path,
-    tx: &Sender<Message>,
-    stop: &AtomicBool,
-    wake: &dyn Fn(),
+    outbox: &Outbox<Message>,
 ) -> Result<Finished, String> {
     let (dataset, check) = input.dataset()?;
-    let _ = tx.send(Message::Rows(
+    outbox.send(Message::Rows(
         dataset.header.train_rows,
         dataset.header.validation_rows,
     ));
-    wake();
     let data = TrainingData::from_dataset(&dataset).map_err(|e| e.to_string())?;
     let mut config = config.clone();
     config.checkpoint_path = Some(out.with_extension("ckpt"));
@@ -295,10 +268,9 @@ fn run(
             Event::Epoch { .. } | Event::Checkpoint(_) | Event::ClosedLoop(_) => true,
         };
         if send {
-            let _ = tx.send(Message::Event(event.clone()));
-            wake();
+            outbox.send(Message::Event(event.clone()));
         }
-        if stop.load(Ordering::SeqCst) {
+        if outbox.stop_requested() {
             Flow::Stop
         } else {
             Flow::Continue
@@ -314,7 +286,7 @@ fn run(
     Ok(Finished {
         path: out.to_path_buf(),
         epochs: model.header.epochs,
-        stopped: stop.load(Ordering::SeqCst),
+        stopped: outbox.stop_requested(),
         kept: model.header.kept.clone(),
     })
 }
@@ -390,15 +362,17 @@ impl TrainingPanel {
             return false;
         };
         loop {
-            match job.rx.try_recv() {
-                Ok(Message::Rows(train, validation)) => self.rows = Some((train, validation)),
-                Ok(Message::Event(Event::Batch {
+            match job.job.poll() {
+                Polled::Message(Message::Rows(train, validation)) => {
+                    self.rows = Some((train, validation));
+                }
+                Polled::Message(Message::Event(Event::Batch {
                     epoch,
                     batch,
                     batches,
                     loss,
                 })) => self.batch = Some((epoch, batch, batches, loss)),
-                Ok(Message::Event(Event::Epoch {
+                Polled::Message(Message::Event(Event::Epoch {
                     train_loss,
                     validation_loss,
                     learning_rate,
@@ -410,9 +384,11 @@ impl TrainingPanel {
                     learning_rate,
                     experts: mean_activation(&gating),
                 }),
-                Ok(Message::Event(Event::Checkpoint(_))) => {}
-                Ok(Message::Event(Event::ClosedLoop(scores))) => self.closed_loop.push(scores),
-                Ok(Message::Done(result)) => {
+                Polled::Message(Message::Event(Event::Checkpoint(_))) => {}
+                Polled::Message(Message::Event(Event::ClosedLoop(scores))) => {
+                    self.closed_loop.push(scores);
+                }
+                Polled::Message(Message::Done(result)) => {
                     // Batch messages are thinned out: a finished run shows its last batch.
                     if let (Ok(f), Some((_, _, batches, loss))) = (&result, self.batch)
                         && !f.stopped
@@ -423,8 +399,8 @@ impl TrainingPanel {
                     self.job = None;
                     return true;
                 }
-                Err(TryRecvError::Empty) => return false,
-                Err(TryRecvError::Disconnected) => {
+                Polled::Empty => return false,
+                Polled::Finished => {
                     self.outcome = Some(Err("the training thread stopped unexpectedly".to_owned()));
                     self.job = None;
                     return true;
