@@ -9,7 +9,6 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use egui::Ui;
-use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
 use glam::Vec3;
 use ringside_core::features::dataset::EdgeMode;
 use ringside_core::kinematics::local_frame::LocalFrame;
@@ -20,7 +19,8 @@ use serde::{Deserialize, Serialize};
 
 use super::document::Document;
 use super::jobs::{BackgroundJob, Outbox};
-use super::training::TakeRows;
+use super::plots;
+use super::take_rows::TakeRows;
 
 /// Frames of expert activations kept for the plot (5 s).
 const ALPHA_HISTORY: usize = 300;
@@ -314,29 +314,13 @@ fn start(
 fn alpha_plots(ui: &mut Ui, alpha: &VecDeque<Vec<f32>>) {
     let Some(now) = alpha.back() else { return };
     ui.label("Expert activations, last 5 s");
-    Plot::new("drive_alpha")
-        .height(140.0)
-        .include_y(0.0)
-        .include_y(1.0)
-        .legend(Legend::default())
-        .show(ui, |plot| {
-            for k in 0..now.len() {
-                let points: Vec<[f64; 2]> = alpha
-                    .iter()
-                    .enumerate()
-                    .map(|(i, a)| [i as f64 / 60.0, f64::from(a[k])])
-                    .collect();
-                plot.line(Line::new(format!("expert {k}"), PlotPoints::from(points)));
-            }
-        });
-    let bars: Vec<Bar> = now
-        .iter()
-        .enumerate()
-        .map(|(k, a)| Bar::new(k as f64, f64::from(*a)).width(0.8))
-        .collect();
-    Plot::new("drive_alpha_now")
-        .height(90.0)
-        .include_y(0.0)
-        .include_y(1.0)
-        .show(ui, |plot| plot.bar_chart(BarChart::new("now", bars)));
+    plots::expert_lines(ui, "drive_alpha", 140.0, now.len(), |k| {
+        alpha
+            .iter()
+            .enumerate()
+            .map(|(i, a)| [i as f64 / 60.0, f64::from(a[k])])
+            .collect()
+    });
+    let now: Vec<f64> = now.iter().map(|a| f64::from(*a)).collect();
+    plots::expert_bars(ui, "drive_alpha_now", 90.0, "now", &now);
 }

@@ -10,14 +10,8 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use egui::Ui;
-use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
-use ringside_core::annotate::Label;
-use ringside_core::cleanup::contacts::ContactTrack;
-use ringside_core::features::dataset::{
-    Dataset, DatasetParams, LabelledClip, dataset_from_takes, load_dataset,
-};
-use ringside_core::io::take::Fingerprint;
-use ringside_core::{Clip, RoleTable};
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+use ringside_core::features::dataset::{Dataset, DatasetParams, dataset_from_takes, load_dataset};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, ClosedLoopScores, between_epochs};
 use ringside_trainer::model::{Model, RunRecord};
 use ringside_trainer::train::{Event, Flow, TrainConfig, TrainingData, train_with};
@@ -25,6 +19,8 @@ use serde::{Deserialize, Serialize};
 
 use super::document::Document;
 use super::jobs::{BackgroundJob, Outbox, Polled};
+use super::plots;
+use super::take_rows::TakeRows;
 
 /// Where the training rows come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,59 +85,12 @@ const PRESETS: [(&str, &str); 3] = [
     ),
 ];
 
-/// Rows to cut from one take: copies of what the worker needs.
-pub struct TakeRows {
-    /// Name for messages.
-    pub name: String,
-    /// The clip as shown (cleaned when cleanup is on).
-    pub clip: Clip,
-    /// Its roles.
-    pub roles: RoleTable,
-    /// Its contacts.
-    pub contacts: ContactTrack,
-    /// Its labels.
-    pub labels: Vec<Label>,
-    /// The capture's fingerprint (recorded in the dataset header).
-    pub fingerprint: Fingerprint,
-    /// How rows are cut.
-    pub params: DatasetParams,
-}
-
 /// What the worker trains on.
 pub enum TrainInput {
     /// Rows cut from one take.
     Take(Box<TakeRows>),
     /// A dataset folder.
     Folder(PathBuf),
-}
-
-impl TakeRows {
-    /// The take as the pipeline takes it.
-    #[must_use]
-    pub fn as_labelled(&self) -> LabelledClip<'_> {
-        LabelledClip {
-            name: &self.name,
-            clip: &self.clip,
-            roles: &self.roles,
-            contacts: &self.contacts,
-            labels: &self.labels,
-            fingerprint: Some(&self.fingerprint),
-        }
-    }
-
-    /// The open take as it is now (the clip shown, its contacts and labels).
-    #[must_use]
-    pub fn of_document(doc: &Document, params: DatasetParams) -> Self {
-        Self {
-            name: doc.path.display().to_string(),
-            clip: doc.clip().clone(),
-            roles: doc.capture.roles.clone(),
-            contacts: doc.contacts().clone(),
-            labels: doc.labels.labels().to_vec(),
-            fingerprint: doc.fingerprint.clone(),
-            params,
-        }
-    }
 }
 
 impl TrainInput {
@@ -717,26 +666,9 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
         .last()
         .map(|e| e.experts.clone())
         .unwrap_or_default();
-    let bars: Vec<Bar> = latest
-        .iter()
-        .enumerate()
-        .map(|(k, a)| Bar::new(k as f64, *a).width(0.8))
-        .collect();
-    Plot::new("expert_activation")
-        .height(120.0)
-        .include_y(0.0)
-        .show(ui, |plot| {
-            plot.bar_chart(BarChart::new("latest epoch", bars));
-        });
+    plots::expert_bars(ui, "expert_activation", 120.0, "latest epoch", &latest);
     ui.label("Mean activation per expert over epochs");
-    Plot::new("expert_history")
-        .height(120.0)
-        .legend(Legend::default())
-        .include_y(0.0)
-        .show(ui, |plot| {
-            for k in 0..experts {
-                let points = series(&|e| e.experts.get(k).copied());
-                plot.line(Line::new(format!("expert {k}"), PlotPoints::from(points)));
-            }
-        });
+    plots::expert_lines(ui, "expert_history", 120.0, experts, |k| {
+        series(&|e| e.experts.get(k).copied())
+    });
 }
