@@ -398,3 +398,57 @@ fn label_signals_rise_to_one_at_the_apex() {
     assert_eq!(right.target[35], None);
     let _ = Side::Left;
 }
+
+/// Punch kinds from the wrist path against the synthesizer's truth kinds, on takes of seeds
+/// no other test uses (with suit artifacts): the class (straight, hook, uppercut) and, for
+/// straight punches, jab or cross by the lead foot.
+#[test]
+fn punch_kinds_match_the_truth_on_unseen_takes() {
+    use ringside_core::annotate::PunchKind;
+    let class = |k: PunchKind| match k {
+        PunchKind::Jab | PunchKind::Cross => 0,
+        PunchKind::Hook => 1,
+        PunchKind::Uppercut => 2,
+    };
+    for seed in [3141, 2718] {
+        let take = synthesize(&SynthParams {
+            minutes: 3.0,
+            seed,
+            ..SynthParams::default()
+        })
+        .expect("synth");
+        let params = AnnotationParams::default();
+        let contacts =
+            detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
+        let input = AnnotationInput::new(&take.clip, &take.roles, &params);
+        let labels = detect_all(&input, &contacts, &params).expect("labels");
+        let pairs = match_punches(&labels, &take.truth.punches);
+        let mut confusion = [[0usize; 4]; 4];
+        let index = |k: PunchKind| k as usize;
+        for (l, t) in &pairs {
+            confusion[index(t.kind)][index(l.punch_kind.expect("auto labels have a kind"))] += 1;
+        }
+        let (mut same_class, mut same_kind) = (0, 0);
+        for (l, t) in &pairs {
+            let ours = l.punch_kind.expect("kind");
+            same_class += usize::from(class(ours) == class(t.kind));
+            same_kind += usize::from(ours == t.kind);
+        }
+        let n = pairs.len() as f64;
+        println!(
+            "seed {seed}: {} matched punches; class agrees {:.3}, kind {:.3}; confusion (truth rows jab, cross, hook, uppercut) {confusion:?}",
+            pairs.len(),
+            same_class as f64 / n,
+            same_kind as f64 / n
+        );
+        assert!(pairs.len() > 60);
+        // The punch-type table counts every auto punch once, under its hand and kind.
+        let stats = ringside_core::annotate::label_stats(&labels);
+        for hand in 0..2 {
+            let counted: usize = stats.by_kind[hand].iter().map(|c| c.count).sum();
+            assert_eq!(counted, stats.punches[hand]);
+        }
+        assert!(same_class as f64 / n >= 0.95, "seed {seed}: {confusion:?}");
+        assert!(same_kind as f64 / n >= 0.9, "seed {seed}: {confusion:?}");
+    }
+}

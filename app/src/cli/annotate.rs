@@ -112,6 +112,16 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
         println!(
             "(reference, real boxing: 451 punches in 10 min, mean 27 frames; steps mean 20 frames)"
         );
+        println!("punch kinds (count, mean frames):   left          right");
+        for kind in ringside_core::annotate::PunchKind::ALL {
+            let [l, r] = [0, 1].map(|h| stats.by_kind[h][kind.index()]);
+            println!(
+                "  {:<10} {:>20} {:>14}",
+                kind.name(),
+                format!("{} ({:.1})", l.count, l.mean_frames),
+                format!("{} ({:.1})", r.count, r.mean_frames)
+            );
+        }
     }
     match saved {
         Ok(()) => {

@@ -250,6 +250,20 @@ pub fn stats_ui(ui: &mut Ui, doc: &Document) {
         s.steps[1],
         s.mean_step_frames
     ));
+    egui::Grid::new("punch_kinds").striped(true).show(ui, |ui| {
+        ui.label("kind");
+        ui.label("left (mean frames)");
+        ui.label("right (mean frames)");
+        ui.end_row();
+        for kind in ringside_core::annotate::PunchKind::ALL {
+            ui.label(kind.name());
+            for hand in 0..2 {
+                let c = s.by_kind[hand][kind.index()];
+                ui.label(format!("{} ({:.1})", c.count, c.mean_frames));
+            }
+            ui.end_row();
+        }
+    });
     let scatter = |ui: &mut Ui, id: &str, axes: (usize, usize)| {
         Plot::new(id)
             .height(170.0)

@@ -5,6 +5,7 @@ use glam::Vec3;
 
 use super::label::{Label, Origin, Track};
 use super::params::{AnnotationParams, PunchParams, StepParams};
+use super::punch_kind::classify_punch;
 use crate::annotate::vocabulary::StepDirection;
 use crate::cleanup::contacts::ContactTrack;
 use crate::kinematics::fk::world_positions;
@@ -210,7 +211,7 @@ pub fn detect_punches(input: &AnnotationInput, hand: Side, params: &PunchParams)
                 apex,
                 target_local: Some(frame.point_to_local(target).to_array()),
                 target_world: Some(target.to_array()),
-                punch_kind: None,
+                punch_kind: Some(classify_punch(input, hand, s, apex)),
                 step_direction: None,
                 displacement_m: None,
                 peak_speed_m_s: peak_out,

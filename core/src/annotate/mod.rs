@@ -9,6 +9,7 @@ pub mod detect;
 pub mod edit;
 pub mod label;
 pub mod params;
+pub mod punch_kind;
 pub mod signals;
 pub mod vocabulary;
 
@@ -16,7 +17,8 @@ pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
 pub use edit::{Edit, LabelSet, Patch};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
-pub use signals::{LabelStats, PunchSignal, label_stats, punch_signals};
+pub use punch_kind::classify_punch;
+pub use signals::{KindCount, LabelStats, PunchSignal, label_stats, punch_signals};
 pub use vocabulary::{PunchKind, StepDirection};
 
 /// Contacts and auto labels of a clip in one call (detect contacts, derive the signals,

@@ -60,6 +60,18 @@ pub struct LabelStats {
     pub punch_durations: Vec<usize>,
     /// Step durations, frames.
     pub step_durations: Vec<usize>,
+    /// Punches per hand and kind (the thesis' punch-type table), in [`PunchKind::ALL`](crate::annotate::PunchKind::ALL)
+    /// order; punches without a kind are in neither.
+    pub by_kind: [[KindCount; 4]; 2],
+}
+
+/// How many punches of one kind and hand, and how long they take.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KindCount {
+    /// Punches.
+    pub count: usize,
+    /// Mean duration, frames (0 without punches).
+    pub mean_frames: f64,
 }
 
 /// Statistics of a label set.
@@ -77,6 +89,11 @@ pub fn label_stats(labels: &[Label]) -> LabelStats {
             if let Some(t) = l.target_local {
                 s.targets_local[i].push(t);
             }
+            if let Some(k) = l.punch_kind {
+                let c = &mut s.by_kind[i][k.index()];
+                c.count += 1;
+                c.mean_frames += l.duration_frames() as f64;
+            }
         } else {
             s.steps[i] += 1;
             step_sum += l.duration_frames();
@@ -89,6 +106,11 @@ pub fn label_stats(labels: &[Label]) -> LabelStats {
         } else {
             0.0
         };
+    }
+    for c in s.by_kind.iter_mut().flatten() {
+        if c.count > 0 {
+            c.mean_frames /= c.count as f64;
+        }
     }
     let steps = s.steps[0] + s.steps[1];
     s.mean_step_frames = if steps > 0 {

@@ -32,3 +32,30 @@ pub enum StepDirection {
     /// A turn about the other foot.
     Pivot,
 }
+
+impl PunchKind {
+    /// Every kind, in table order.
+    pub const ALL: [Self; 4] = [Self::Jab, Self::Cross, Self::Hook, Self::Uppercut];
+
+    /// Position in [`Self::ALL`].
+    #[must_use]
+    pub fn index(self) -> usize {
+        match self {
+            Self::Jab => 0,
+            Self::Cross => 1,
+            Self::Hook => 2,
+            Self::Uppercut => 3,
+        }
+    }
+
+    /// Lower-case name, as in files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Jab => "jab",
+            Self::Cross => "cross",
+            Self::Hook => "hook",
+            Self::Uppercut => "uppercut",
+        }
+    }
+}
