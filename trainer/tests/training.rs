@@ -264,3 +264,49 @@ fn input_noise_is_seeded_and_checked() {
         );
     }
 }
+
+/// A model file whose header cannot be right is refused at load, naming the field, instead
+/// of panicking later (issue 21's cases: step 0, a hand index out of range, normalization
+/// vectors of the wrong length, a zero spread).
+#[test]
+fn a_model_header_that_cannot_be_right_is_refused_by_field() {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let model = train(
+        &TrainConfig {
+            epochs: 1,
+            ..small()
+        },
+        d,
+        &data,
+        None,
+        |_| Flow::Continue,
+    )
+    .unwrap();
+    let refused = |edit: &dyn Fn(&mut Model)| {
+        let mut m = model.clone();
+        edit(&mut m);
+        Model::from_bytes(&m.to_bytes().unwrap())
+            .expect_err("refused")
+            .to_string()
+    };
+    let e = refused(&|m| m.header.dataset.layout.step_frames = 0);
+    assert!(
+        e.contains("header field `dataset.layout`: fs (frame step) must be at least 1"),
+        "{e}"
+    );
+    let e = refused(&|m| m.header.dataset.layout.effectors.hands = [999, 10]);
+    assert!(e.contains("effector joint 999 is outside the"), "{e}");
+    let e = refused(&|m| m.header.dataset.x_norm.mean.truncate(3));
+    assert!(
+        e.contains("header field `dataset.x_norm`: mean has 3 and std"),
+        "{e}"
+    );
+    let e = refused(&|m| m.header.dataset.y_norm.std[5] = 0.0);
+    assert!(
+        e.contains("`dataset.y_norm`: column 5 has mean") && e.contains("std 0"),
+        "{e}"
+    );
+    let e = refused(&|m| m.header.dataset.layout.window_frames += 3);
+    assert!(e.contains("`dataset.layout`: gives rows of x"), "{e}");
+}
