@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::annotate::{Label, punch_signals};
 use crate::cleanup::contacts::{ContactTrack, EFFECTORS};
 use crate::features::{
-    Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource, RowBuilder,
+    Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource, RowBuilder, RowScratch,
 };
 use crate::io::atomic::write_atomic;
 use crate::io::take::Fingerprint;
@@ -673,6 +673,7 @@ pub fn build_dataset(
         Vec::with_capacity(dg),
         Vec::with_capacity(dy),
     );
+    let mut scratch = RowScratch::default();
     let mut sources = Vec::new();
     for ((take, fingerprint), (train_frames, val_frames)) in takes.iter().zip(&plans) {
         let mirrored = match (params.mirror, mirror_pairs) {
@@ -686,7 +687,7 @@ pub fn build_dataset(
                 (val_frames.clone(), &mut validation),
             ] {
                 for f in frames {
-                    builder.build(src, f, &mut x, &mut g, &mut y);
+                    builder.build_with(src, f, &mut x, &mut g, &mut y, &mut scratch);
                     if let Some(bad) = x.iter().chain(&g).chain(&y).position(|v| !v.is_finite()) {
                         return Err(DatasetError::NonFinite {
                             take: src.name.clone(),

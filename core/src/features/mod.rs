@@ -630,6 +630,13 @@ fn write_joints(
     }
 }
 
+/// Buffers [`RowBuilder::build_with`] reuses from row to row.
+#[derive(Clone, Debug, Default)]
+pub struct RowScratch {
+    frame: OutputFrame,
+    samples: Vec<TrajectorySample>,
+}
+
 /// Builds rows for one layout; the gating selection is worked out once.
 #[derive(Clone, Debug)]
 pub struct RowBuilder {
@@ -696,10 +703,23 @@ impl RowBuilder {
         g: &mut Vec<f32>,
         y: &mut Vec<f32>,
     ) {
-        self.build_input(src, f, x, g);
+        self.build_with(src, f, x, g, y, &mut RowScratch::default());
+    }
+
+    /// [`Self::build`] reusing `scratch`'s buffers (what a loop over many rows calls).
+    pub fn build_with(
+        &self,
+        src: &dyn FrameSource,
+        f: usize,
+        x: &mut Vec<f32>,
+        g: &mut Vec<f32>,
+        y: &mut Vec<f32>,
+        scratch: &mut RowScratch,
+    ) {
+        self.build_input_with(src, f, x, g, &mut scratch.samples);
         let lf = src.local(f);
         let next = src.local(f + 1);
-        let mut frame = OutputFrame::default();
+        let frame = &mut scratch.frame;
         trajectory(src, &self.layout, f + 1, &self.future, &mut frame.future);
         (frame.punch_labels, frame.punch_targets) = actions(src, &lf, f);
         let step = lf.point_to_local(next.origin);
@@ -715,19 +735,30 @@ impl RowBuilder {
             &mut frame.positions,
             &mut frame.velocities,
         );
-        self.output.encode(&frame, y);
+        self.output.encode(frame, y);
     }
 
     /// Writes the inputs `x` and `g` of frame `f` (each cleared first): the trajectory
     /// window around `f` (past samples and the present and future ones), and the actions,
     /// joints and effectors of `f - 1`. The one input builder of training and the controller.
     pub fn build_input(&self, src: &dyn FrameSource, f: usize, x: &mut Vec<f32>, g: &mut Vec<f32>) {
+        self.build_input_with(src, f, x, g, &mut Vec::new());
+    }
+
+    /// [`Self::build_input`] reusing `samples` for the trajectory window.
+    pub fn build_input_with(
+        &self,
+        src: &dyn FrameSource,
+        f: usize,
+        x: &mut Vec<f32>,
+        g: &mut Vec<f32>,
+        samples: &mut Vec<TrajectorySample>,
+    ) {
         let layout = &self.layout;
         let lf = src.local(f);
         x.clear();
-        let mut samples = Vec::with_capacity(self.offsets.len());
-        trajectory(src, layout, f, &self.offsets, &mut samples);
-        write_trajectory(&samples, x);
+        trajectory(src, layout, f, &self.offsets, samples);
+        write_trajectory(samples, x);
         write_actions(src, &lf, f - 1, x);
         write_joints(src, layout, &lf, f - 1, x);
         let mut effectors = [0.0_f32; 30];
