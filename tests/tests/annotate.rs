@@ -452,3 +452,55 @@ fn punch_kinds_match_the_truth_on_unseen_takes() {
         assert!(same_kind as f64 / n >= 0.9, "seed {seed}: {confusion:?}");
     }
 }
+
+/// Pivots on the lead foot, which turn the foot with its ankle nearly in place, are labelled
+/// (a take of a seed no other test uses, with suit artifacts): pivot recall and step
+/// precision against the truth.
+#[test]
+fn pivots_in_place_are_labelled() {
+    use ringside_core::annotate::StepDirection;
+    let take = synthesize(&SynthParams {
+        minutes: 3.0,
+        seed: 4242,
+        ..SynthParams::default()
+    })
+    .expect("synth");
+    let params = AnnotationParams::default();
+    let contacts =
+        detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
+    let input = AnnotationInput::new(&take.clip, &take.roles, &params);
+    let labels = detect_all(&input, &contacts, &params).expect("labels");
+    let steps: Vec<&Label> = labels.iter().filter(|l| !l.track.is_punch()).collect();
+    let truth = &take.truth.steps;
+    let mut used = vec![false; truth.len()];
+    let mut hits = 0usize;
+    for s in &steps {
+        if let Some(i) = (0..truth.len()).find(|&i| {
+            !used[i]
+                && Track::step(truth[i].foot) == s.track
+                && interval_iou((s.start, s.end), (truth[i].lift, truth[i].land)) >= 0.5
+        }) {
+            used[i] = true;
+            hits += 1;
+        }
+    }
+    let pivots: Vec<usize> = (0..truth.len())
+        .filter(|&i| truth[i].direction == StepDirection::Pivot)
+        .collect();
+    let found = pivots.iter().filter(|&&i| used[i]).count();
+    let precision = hits as f64 / steps.len() as f64;
+    let recall = hits as f64 / truth.len() as f64;
+    println!(
+        "steps: {} found, {} true, precision {precision:.3}, recall {recall:.3}; pivots {found} of {}",
+        steps.len(),
+        truth.len(),
+        pivots.len()
+    );
+    assert!(pivots.len() >= 10);
+    assert!(
+        found as f64 >= 0.9 * pivots.len() as f64,
+        "{found} of {}",
+        pivots.len()
+    );
+    assert!(precision >= 0.95 && recall >= 0.95);
+}

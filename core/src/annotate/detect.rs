@@ -35,6 +35,8 @@ pub struct AnnotationInput {
     pub arms: [ArmSignals; 2],
     /// Heel (ankle) position per foot per frame, world.
     pub heels: [Vec<Vec3>; 2],
+    /// Toe position per foot per frame, world (empty where the rig has no toe joint).
+    pub toes: [Vec<Vec3>; 2],
     /// Seconds per frame.
     pub frame_time_s: f64,
 }
@@ -84,10 +86,16 @@ impl AnnotationInput {
             let ankle = roles.joint(side.leg()[2]);
             (0..count).map(|f| positions[f * n + ankle]).collect()
         });
+        let toes = Side::BOTH.map(|side| {
+            roles.get(side.leg()[3]).map_or_else(Vec::new, |toe| {
+                (0..count).map(|f| positions[f * n + toe]).collect()
+            })
+        });
         Self {
             frames,
             arms,
             heels,
+            toes,
             frame_time_s: clip.frame_time_s,
         }
     }
@@ -247,14 +255,18 @@ pub fn detect_steps(
         }
         let d = track[land] - track[lift];
         let horizontal = Vec3::new(d.x, 0.0, d.z);
-        if horizontal.length() < params.min_displacement_m {
+        let pivot = params.pivot_angle_deg.to_radians();
+        // A foot that turns in place (a pivot on the lead foot) barely moves its ankle.
+        let foot_turn = foot_yaw_change(input, foot, lift, land);
+        let turned_in_place = foot_turn.is_some_and(|t| t.abs() > pivot);
+        if horizontal.length() < params.min_displacement_m && !turned_in_place {
             continue;
         }
         let turn = (input.frames[land].yaw - input.frames[lift].yaw + std::f32::consts::PI)
             .rem_euclid(std::f32::consts::TAU)
             - std::f32::consts::PI;
         let local = input.frames[lift].vector_to_local(horizontal);
-        let direction = if turn.abs() > params.pivot_angle_deg.to_radians() {
+        let direction = if turn.abs() > pivot || horizontal.length() < params.min_displacement_m {
             StepDirection::Pivot
         } else if local.z.abs() >= local.x.abs() {
             if local.z > 0.0 {
@@ -284,6 +296,18 @@ pub fn detect_steps(
         });
     }
     out
+}
+
+/// How far `foot` turned about the vertical from `lift` to `land` (heel-to-toe direction),
+/// radians; `None` without a toe joint.
+fn foot_yaw_change(input: &AnnotationInput, foot: Side, lift: usize, land: usize) -> Option<f32> {
+    let (heels, toes) = (&input.heels[foot.index()], &input.toes[foot.index()]);
+    let yaw = |f: usize| {
+        let d = *toes.get(f)? - heels[f];
+        (d.x.abs() + d.z.abs() > 1e-4).then(|| d.x.atan2(d.z))
+    };
+    let change = yaw(land)? - yaw(lift)?;
+    Some((change + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI)
 }
 
 /// All auto labels of a clip (ids 0; the label set numbers them).
