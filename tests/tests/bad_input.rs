@@ -447,3 +447,29 @@ fn absurd_frame_rates_are_refused_before_resampling() {
         assert_bounded("slow.bvh", text.len(), peak);
     }
 }
+
+/// A typo in a params file is refused naming the key, instead of silently keeping the
+/// defaults (`speed_on` for `speed_on_m_s`), at every level of nesting.
+#[test]
+fn params_with_unknown_keys_are_refused_by_name() {
+    use ringside_core::annotate::AnnotationParams;
+    use ringside_core::cleanup::CleanupParams;
+    use ringside_core::features::dataset::DatasetParams;
+    let e = serde_json::from_str::<CleanupParams>(r#"{"contacts": {"speed_on": 0.1}}"#)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field `speed_on`"), "{e}");
+    let e = serde_json::from_str::<AnnotationParams>(r#"{"punch": {"speed": 2.0}}"#)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field `speed`"), "{e}");
+    let e = serde_json::from_str::<DatasetParams>(r#"{"window": 10}"#)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown field `window`"), "{e}");
+    // Known keys and partial files still read, the rest defaulted.
+    let ok: CleanupParams =
+        serde_json::from_str(r#"{"blend_frames": 6, "contacts": {"speed_on_m_s": 0.25}}"#).unwrap();
+    assert_eq!(ok.blend_frames, 6);
+    assert_eq!(ok.contacts.speed_on_m_s, 0.25);
+}

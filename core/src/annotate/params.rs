@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 /// Punch detection thresholds (per hand, wrist relative to the shoulder, character-local).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct PunchParams {
     /// Peak wrist speed relative to the shoulder on the way out, m/s (1.6).
     pub speed_threshold_m_s: f32,
@@ -102,7 +102,7 @@ impl PunchParams {
 
 /// Step detection thresholds (from the heel contact track of each foot).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StepParams {
     /// Smallest horizontal displacement of the ankle, metres (0.03).
     pub min_displacement_m: f32,
@@ -152,7 +152,7 @@ impl StepParams {
 
 /// All annotation settings.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct AnnotationParams {
     /// Punch thresholds.
     pub punch: PunchParams,

@@ -24,7 +24,7 @@ pub const EFFECTORS: [(JointRole, &str); 4] = [
 
 /// Thresholds of contact detection.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ContactParams {
     /// Enter contact below this height above the effector's resting height, metres (0.035).
     pub height_on_m: f32,

@@ -72,7 +72,7 @@ pub struct FrameRange {
 
 /// Everything cleanup does, with documented defaults.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CleanupParams {
     /// Contact detection thresholds.
     pub contacts: ContactParams,

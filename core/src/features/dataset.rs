@@ -186,7 +186,7 @@ pub enum EdgeMode {
 
 /// Dataset settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct DatasetParams {
     /// Trajectory half-width `w`, frames (14).
     pub window_frames: usize,
