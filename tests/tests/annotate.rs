@@ -61,6 +61,43 @@ fn match_punches<'a>(
     out
 }
 
+/// Greedy one-to-one matching of step labels to truth steps (same foot, `IoU` >= 0.5
+/// between lift and land); returns (label, truth index) pairs.
+fn match_steps<'a>(
+    labels: &'a [Label],
+    truth: &[ringside_core::synth::TruthStep],
+) -> Vec<(&'a Label, usize)> {
+    let mut used = vec![false; truth.len()];
+    let mut out = Vec::new();
+    for s in labels.iter().filter(|l| !l.track.is_punch()) {
+        if let Some(i) = (0..truth.len()).find(|&i| {
+            !used[i]
+                && Track::step(truth[i].foot) == s.track
+                && interval_iou((s.start, s.end), (truth[i].lift, truth[i].land)) >= 0.5
+        }) {
+            used[i] = true;
+            out.push((s, i));
+        }
+    }
+    out
+}
+
+/// A fresh synthesized take (with suit artifacts) and its auto labels at default settings.
+fn annotated(seed: u64, minutes: f64) -> (SynthTake, Vec<Label>) {
+    let take = synthesize(&SynthParams {
+        minutes,
+        seed,
+        ..SynthParams::default()
+    })
+    .expect("synth");
+    let params = AnnotationParams::default();
+    let contacts =
+        detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
+    let input = AnnotationInput::new(&take.clip, &take.roles, &params);
+    let labels = detect_all(&input, &contacts, &params).expect("labels");
+    (take, labels)
+}
+
 #[test]
 fn punches_and_steps_match_the_truth() {
     let f = fixture();
@@ -108,20 +145,12 @@ fn punches_and_steps_match_the_truth() {
     // Steps: same foot, IoU >= 0.5 between [lift, land].
     let steps: Vec<&Label> = labels.iter().filter(|l| !l.track.is_punch()).collect();
     let truth_steps = &f.take.truth.steps;
-    let mut used = vec![false; truth_steps.len()];
-    let mut hits = 0;
-    let mut same_direction = 0;
-    for s in &steps {
-        if let Some(i) = (0..truth_steps.len()).find(|&i| {
-            !used[i]
-                && Track::step(truth_steps[i].foot) == s.track
-                && interval_iou((s.start, s.end), (truth_steps[i].lift, truth_steps[i].land)) >= 0.5
-        }) {
-            used[i] = true;
-            hits += 1;
-            same_direction += usize::from(s.step_direction == Some(truth_steps[i].direction));
-        }
-    }
+    let matched = match_steps(&labels, truth_steps);
+    let hits = matched.len() as u32;
+    let same_direction = matched
+        .iter()
+        .filter(|(s, i)| s.step_direction == Some(truth_steps[*i].direction))
+        .count();
     let (sp, sr) = (
         f64::from(hits) / steps.len() as f64,
         f64::from(hits) / truth_steps.len() as f64,
@@ -411,17 +440,7 @@ fn punch_kinds_match_the_truth_on_unseen_takes() {
         PunchKind::Uppercut => 2,
     };
     for seed in [3141, 2718] {
-        let take = synthesize(&SynthParams {
-            minutes: 3.0,
-            seed,
-            ..SynthParams::default()
-        })
-        .expect("synth");
-        let params = AnnotationParams::default();
-        let contacts =
-            detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
-        let input = AnnotationInput::new(&take.clip, &take.roles, &params);
-        let labels = detect_all(&input, &contacts, &params).expect("labels");
+        let (take, labels) = annotated(seed, 3.0);
         let pairs = match_punches(&labels, &take.truth.punches);
         let mut confusion = [[0usize; 4]; 4];
         let index = |k: PunchKind| k as usize;
@@ -459,35 +478,18 @@ fn punch_kinds_match_the_truth_on_unseen_takes() {
 #[test]
 fn pivots_in_place_are_labelled() {
     use ringside_core::annotate::StepDirection;
-    let take = synthesize(&SynthParams {
-        minutes: 3.0,
-        seed: 4242,
-        ..SynthParams::default()
-    })
-    .expect("synth");
-    let params = AnnotationParams::default();
-    let contacts =
-        detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
-    let input = AnnotationInput::new(&take.clip, &take.roles, &params);
-    let labels = detect_all(&input, &contacts, &params).expect("labels");
+    let (take, labels) = annotated(4242, 3.0);
     let steps: Vec<&Label> = labels.iter().filter(|l| !l.track.is_punch()).collect();
     let truth = &take.truth.steps;
-    let mut used = vec![false; truth.len()];
-    let mut hits = 0usize;
-    for s in &steps {
-        if let Some(i) = (0..truth.len()).find(|&i| {
-            !used[i]
-                && Track::step(truth[i].foot) == s.track
-                && interval_iou((s.start, s.end), (truth[i].lift, truth[i].land)) >= 0.5
-        }) {
-            used[i] = true;
-            hits += 1;
-        }
-    }
+    let matched = match_steps(&labels, truth);
+    let hits = matched.len();
     let pivots: Vec<usize> = (0..truth.len())
         .filter(|&i| truth[i].direction == StepDirection::Pivot)
         .collect();
-    let found = pivots.iter().filter(|&&i| used[i]).count();
+    let found = pivots
+        .iter()
+        .filter(|&&i| matched.iter().any(|m| m.1 == i))
+        .count();
     let precision = hits as f64 / steps.len() as f64;
     let recall = hits as f64 / truth.len() as f64;
     println!(
