@@ -42,6 +42,42 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     assert!(!out.status.success());
 
     ringside(&["annotate"], &[&take]);
+    // A take file that cannot belong to this capture, or a label outside it, is refused by
+    // every command that reads labels, naming the take file.
+    let take_file = dir.join("take.bvh.ringside.json");
+    let good = std::fs::read(&take_file).unwrap();
+    let mut json: serde_json::Value = serde_json::from_slice(&good).unwrap();
+    json["capture"]["frames"] = serde_json::json!(112);
+    std::fs::write(&take_file, serde_json::to_vec(&json).unwrap()).unwrap();
+    let refused = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["dataset", "--out"])
+        .arg(dir.join("never"))
+        .arg(&take)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && stderr.contains("made for a capture of 112 frames"),
+        "{stderr}"
+    );
+    let mut json: serde_json::Value = serde_json::from_slice(&good).unwrap();
+    json["labels"][0]["end"] = serde_json::json!(3_500_000);
+    std::fs::write(&take_file, serde_json::to_vec(&json).unwrap()).unwrap();
+    let refused = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["dataset", "--out"])
+        .arg(dir.join("never"))
+        .arg(&take)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success()
+            && stderr.contains("take.bvh.ringside.json: label")
+            && stderr.contains("outside the take's 7200 frames"),
+        "{stderr}"
+    );
+    assert!(!dir.join("never").exists());
+    std::fs::write(&take_file, &good).unwrap();
     ringside(&["dataset", "--out"], &[&data, &take]);
     // A model written over the dataset it reads is refused before any training.
     let header = std::fs::read(data.join("header.json")).unwrap();

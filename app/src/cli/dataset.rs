@@ -66,12 +66,12 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     {
         super::outputs::refuse_overwrite(&args.out.join(name), "--out", &inputs)?;
     }
-    super::outputs::check_writable(&args.out.join("header.json"))?;
     let opened = args
         .takes
         .iter()
         .map(|path| super::open_labelled(path).map(|t| (path.display().to_string(), t)))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    super::outputs::check_writable(&args.out.join("header.json"))?;
     let takes: Vec<LabelledClip<'_>> = opened.iter().map(|(name, t)| t.as_labelled(name)).collect();
     let d = dataset_from_takes(&takes, &params)?;
     save_dataset(&args.out, &d)?;

@@ -111,8 +111,38 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
             ringside_core::io::take::take_path(path).display()
         );
     }
+    let take_file = ringside_core::io::take::take_path(path);
+    if opened.take.capture.frames != opened.fingerprint.frames {
+        anyhow::bail!(
+            "{}: made for a capture of {} frames, but {} has {}; its labels would point at other motion (re-run `ringside annotate`)",
+            take_file.display(),
+            opened.take.capture.frames,
+            path.display(),
+            opened.fingerprint.frames
+        );
+    }
+    for notice in &opened.notices {
+        eprintln!("warning: {}: {notice}", path.display());
+    }
     let (clip, contacts) = ringside_core::io::take::working_clip(&opened.capture, &opened.take)
-        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", path.display()))?;
+        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_file.display()))?;
+    let frames = clip.frame_count();
+    if let Some(l) = opened
+        .take
+        .labels
+        .iter()
+        .find(|l| l.start > l.end || l.end >= frames || !(l.start..=l.end).contains(&l.apex))
+    {
+        anyhow::bail!(
+            "{}: label {} ({:?}) runs {}..{} with its apex at {}, outside the take's {frames} frames or out of order",
+            take_file.display(),
+            l.id,
+            l.track,
+            l.start,
+            l.end,
+            l.apex
+        );
+    }
     Ok(LabelledTake {
         capture: opened.capture,
         fingerprint: opened.fingerprint,
