@@ -48,31 +48,27 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let good = std::fs::read(&take_file).unwrap();
     let mut json: serde_json::Value = serde_json::from_slice(&good).unwrap();
     json["capture"]["frames"] = serde_json::json!(112);
-    std::fs::write(&take_file, serde_json::to_vec(&json).unwrap()).unwrap();
-    let refused = Command::new(env!("CARGO_BIN_EXE_ringside"))
-        .args(["dataset", "--out"])
-        .arg(dir.join("never"))
-        .arg(&take)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&refused.stderr);
+    let dataset_refused = |json: &serde_json::Value| {
+        std::fs::write(&take_file, serde_json::to_vec(json).unwrap()).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+            .args(["dataset", "--out"])
+            .arg(dir.join("never"))
+            .arg(&take)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let stderr = dataset_refused(&json);
     assert!(
-        !refused.status.success() && stderr.contains("made for a capture of 112 frames"),
+        stderr.contains("made for a capture of 112 frames"),
         "{stderr}"
     );
     let mut json: serde_json::Value = serde_json::from_slice(&good).unwrap();
     json["labels"][0]["end"] = serde_json::json!(3_500_000);
-    std::fs::write(&take_file, serde_json::to_vec(&json).unwrap()).unwrap();
-    let refused = Command::new(env!("CARGO_BIN_EXE_ringside"))
-        .args(["dataset", "--out"])
-        .arg(dir.join("never"))
-        .arg(&take)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&refused.stderr);
+    let stderr = dataset_refused(&json);
     assert!(
-        !refused.status.success()
-            && stderr.contains("take.bvh.ringside.json: label")
+        stderr.contains("take.bvh.ringside.json: label")
             && stderr.contains("outside the take's 7200 frames"),
         "{stderr}"
     );

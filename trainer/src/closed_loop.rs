@@ -173,26 +173,15 @@ impl ClosedLoopScores {
     /// The figures of an evaluation after `epoch` epochs.
     #[must_use]
     pub fn of(e: &Evaluation, epoch: usize) -> Self {
-        let n = e.steps.len().max(1) as f64;
-        let mean =
-            |f: &dyn Fn(&crate::evaluate::StepTrial) -> f64| e.steps.iter().map(f).sum::<f64>() / n;
-        let all: Vec<f32> = e
-            .dataset_punches
-            .iter()
-            .chain(&e.grid_punches)
-            .map(|t| t.closest_m)
-            .collect();
         Self {
             epoch,
             score: e.closed_loop_score(),
             dataset_pa: e.dataset_score.all.accuracy_percent,
             uniform_pa: e.grid_score.all.accuracy_percent,
-            pe_cm: crate::evaluate::punch_score(&all, e.threshold_m)
-                .error_cm
-                .unwrap_or(0.0),
-            spe_cm: mean(&|s| s.spe_cm),
-            fse_cm: mean(&|s| s.fse_cm),
-            step_progress: mean(&|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
+            pe_cm: e.every_punch_score().error_cm.unwrap_or(0.0),
+            spe_cm: e.step_mean(|s| s.spe_cm),
+            fse_cm: e.step_mean(|s| s.fse_cm),
+            step_progress: e.step_mean(|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
             diverged_trials: e.diverged_trials().len(),
             feet_on_floor: e.soak.map_or(1.0, |s| s.feet_on_floor_share),
         }

@@ -414,6 +414,19 @@ pub struct GuardReport {
     pub first: Option<(usize, Divergence)>,
 }
 
+impl std::fmt::Display for GuardReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.first {
+            None => write!(f, "no diverged frame"),
+            Some((frame, why)) => write!(
+                f,
+                "{} diverged frame(s) replaced, the first at controller frame {frame}: {why}",
+                self.events
+            ),
+        }
+    }
+}
+
 /// What the user asks for this frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ControlInput {

@@ -13,7 +13,7 @@ use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::cleanup::metrics::foot_skating_on_tracks;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, Controller, ControllerError, ControllerState, GuardReport};
+use crate::controller::{ControlInput, Controller, ControllerError, ControllerState};
 use crate::model::Model;
 use crate::soak::{SoakReport, soak};
 
@@ -294,6 +294,28 @@ impl Evaluation {
         out
     }
 
+    /// PA and PE over every punch, at the dataset's and the uniform targets together.
+    #[must_use]
+    pub fn every_punch_score(&self) -> PunchScore {
+        let all: Vec<f32> = self
+            .dataset_punches
+            .iter()
+            .chain(&self.grid_punches)
+            .map(|t| t.closest_m)
+            .collect();
+        punch_score(&all, self.threshold_m)
+    }
+
+    /// The mean of `f` over the stepping trials (0 without any).
+    #[must_use]
+    pub fn step_mean(&self, f: impl Fn(&StepTrial) -> f64) -> f64 {
+        if self.steps.is_empty() {
+            0.0
+        } else {
+            self.steps.iter().map(f).sum::<f64>() / self.steps.len() as f64
+        }
+    }
+
     /// The closed-loop score, lower is better:
     /// `(100 - PA) + SPE + 10 FSE + 100 D`, with PA the Punch Accuracy over every punch
     /// (dataset and uniform targets), percent; SPE and FSE the means over the stepping
@@ -302,24 +324,10 @@ impl Evaluation {
     /// 100 + 125 (the SPE of 2.5 m of goal path left behind).
     #[must_use]
     pub fn closed_loop_score(&self) -> f64 {
-        let all: Vec<f32> = self
-            .dataset_punches
-            .iter()
-            .chain(&self.grid_punches)
-            .map(|t| t.closest_m)
-            .collect();
-        let threshold = self.threshold_m;
-        let pa = punch_score(&all, threshold).accuracy_percent;
-        let mean = |f: &dyn Fn(&StepTrial) -> f64| {
-            if self.steps.is_empty() {
-                0.0
-            } else {
-                self.steps.iter().map(f).sum::<f64>() / self.steps.len() as f64
-            }
-        };
+        let pa = self.every_punch_score().accuracy_percent;
         let score = (100.0 - pa)
-            + mean(&|s| s.spe_cm)
-            + 10.0 * mean(&|s| s.fse_cm)
+            + self.step_mean(|s| s.spe_cm)
+            + 10.0 * self.step_mean(|s| s.fse_cm)
             + 100.0 * self.diverged_trials().len() as f64;
         if score.is_finite() {
             score
@@ -438,18 +446,6 @@ pub fn evaluate(
         soak,
         threshold_m: threshold,
     })
-}
-
-/// The guard counts of a controller, for reports.
-#[must_use]
-pub fn guard_summary(report: &GuardReport) -> String {
-    match report.first {
-        None => "no diverged frame".to_owned(),
-        Some((frame, why)) => format!(
-            "{} diverged frame(s) replaced, the first at controller frame {frame}: {why}",
-            report.events
-        ),
-    }
 }
 
 #[cfg(test)]

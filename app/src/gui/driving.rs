@@ -13,7 +13,6 @@ use glam::Vec3;
 use ringside_core::features::dataset::EdgeMode;
 use ringside_core::kinematics::local_frame::LocalFrame;
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState, GuardReport};
-use ringside_trainer::evaluate::guard_summary;
 use ringside_trainer::model::Model;
 use serde::{Deserialize, Serialize};
 
@@ -275,7 +274,7 @@ pub fn drive_ui(
                     ui.visuals().warn_fg_color,
                     format!(
                         "The model diverged: {}. Those frames were replaced by the last pose moved on by its root velocity.",
-                        guard_summary(&view.guard)
+                        view.guard
                     ),
                 );
             }
