@@ -16,19 +16,22 @@
 //! [`features`] builds the thesis' X/G/Y rows (one builder for training and the live
 //! controller) and [`features::dataset`] cuts, splits, normalizes and stores them as `.npy`.
 //! Beside the flow: [`synth`] makes procedural sparring takes with ground truth (the shipped
-//! sample data), and [`rng`] is the deterministic random source it and the trainer share.
+//! sample data), [`rng`] is the deterministic random source it and the trainer share, and
+//! [`param_check`] is the one error every settings check returns.
 
 pub mod annotate;
 pub mod cleanup;
 pub mod features;
 pub mod io;
 pub mod kinematics;
+pub mod param_check;
 pub mod rig;
 pub mod rng;
 pub mod synth;
 
 pub use io::capture::{Capture, CaptureFormat, ImportReport, LoadOptions, load_capture};
 pub use io::error::{BvhError, LoadError, MvnxError};
+pub use param_check::ParamError;
 pub use rig::clip::Clip;
 pub use rig::roles::{JointRole, RoleMap, RoleTable};
 pub use rig::skeleton::{Channel, Joint, Skeleton};

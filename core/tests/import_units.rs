@@ -204,7 +204,9 @@ fn a_user_json_map_assigns_roles_and_rejects_unknown_ones() {
     let table = map.apply(&skeleton_of(&["Pelvis", "L_Hand"]));
     assert_eq!(table.get(JointRole::Hips), Some(0));
     assert_eq!(table.get(JointRole::LeftHand), Some(1));
-    let err = RoleMap::from_json(r#"{"pelvis": "Tail"}"#).unwrap_err();
+    let err = RoleMap::from_json(r#"{"pelvis": "Tail"}"#)
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("joint `pelvis` has unknown role `Tail`"),
         "{err}"

@@ -226,26 +226,24 @@ fn bad_parameters_are_refused_clearly() {
     let t = take();
     let mut p = CleanupParams::default();
     p.contacts.height_on_m = -0.01;
-    assert!(
-        clean(&t.clip, &t.roles, &p)
-            .unwrap_err()
-            .contains("contacts.height_on_m must be a positive number")
+    assert_eq!(
+        clean(&t.clip, &t.roles, &p).unwrap_err().to_string(),
+        "contacts.height_on_m must be a positive number, got -0.01"
     );
     let mut p = CleanupParams::default();
     p.contacts.filter_frames = 0;
-    assert!(
-        clean(&t.clip, &t.roles, &p)
-            .unwrap_err()
-            .contains("filter_frames")
+    let e = clean(&t.clip, &t.roles, &p).unwrap_err();
+    assert_eq!(
+        (e.field.as_str(), e.value.as_str()),
+        ("contacts.filter_frames", "0")
     );
     let p = CleanupParams {
         trim: Some(FrameRange { start: 50, end: 50 }),
         ..CleanupParams::default()
     };
-    assert!(
-        clean(&t.clip, &t.roles, &p)
-            .unwrap_err()
-            .contains("trim range 50..50 is empty")
+    assert_eq!(
+        clean(&t.clip, &t.roles, &p).unwrap_err().to_string(),
+        "trim must be a non-empty range, got 50..50"
     );
     let p = CleanupParams {
         trim: Some(FrameRange {
@@ -254,10 +252,11 @@ fn bad_parameters_are_refused_clearly() {
         }),
         ..CleanupParams::default()
     };
-    assert!(
-        clean(&t.clip, &t.roles, &p)
-            .unwrap_err()
-            .contains("ends after the last frame")
+    let e = clean(&t.clip, &t.roles, &p).unwrap_err();
+    assert_eq!(e.value, "0..10000000");
+    assert_eq!(
+        e.allowed,
+        format!("within the clip's {} frames", t.clip.frame_count())
     );
     let p = CleanupParams {
         trim: Some(FrameRange {

@@ -221,10 +221,17 @@ fn bad_parameters_are_refused_by_name() {
         ..SynthParams::default()
     })
     .unwrap_err();
-    assert!(e.contains("minutes"), "{e}");
+    assert_eq!(
+        (e.field.as_str(), e.value.as_str()),
+        ("minutes", "-1"),
+        "{e}"
+    );
+    assert_eq!(e.to_string(), "minutes must be in (0, 120], got -1");
     let mut p = SynthParams::default();
     p.artifacts.jitter_deg = f32::NAN;
-    assert!(synthesize(&p).unwrap_err().contains("artifacts.jitter_deg"));
+    let e = synthesize(&p).unwrap_err();
+    assert_eq!(e.field, "artifacts.jitter_deg", "{e}");
+    assert_eq!(e.allowed, "in [0, 10]");
 }
 
 #[test]

@@ -174,17 +174,26 @@ fn elu_grad<F: Real>(pre: F) -> F {
     if pre > F::zero() { F::one() } else { pre.exp() }
 }
 
+/// What one layer's forward pass keeps for its backward pass.
+#[derive(Clone, Debug, Default)]
+struct LayerCache<F: Real> {
+    /// The layer's input after dropout.
+    input: Array2<F>,
+    /// The dropout mask of that input (scaled: 0 or 1/keep); empty when dropout is off.
+    mask: Array2<F>,
+    /// The layer's output before its ELU (hidden layers; empty for the output layers).
+    pre: Array2<F>,
+}
+
 /// What forward keeps for backward (reused between batches of one size).
 #[derive(Clone, Debug, Default)]
 pub struct Cache<F: Real> {
-    /// Inputs of the six layers after dropout: g, gh0, gh1, x, h0, h1.
-    inputs: [Array2<F>; 6],
-    /// Pre-activations of the four hidden layers: gating 0, 1; experts 0, 1.
-    pre: [Array2<F>; 4],
+    /// The gating network's three layers (inputs g, gh0, gh1).
+    gating: [LayerCache<F>; 3],
+    /// The motion prediction network's three blended expert layers (inputs x, h0, h1).
+    experts: [LayerCache<F>; 3],
     /// Stacked expert outputs (before blending) of the three expert layers.
     stacked: [Array2<F>; 3],
-    /// Dropout masks (scaled: 0 or 1/keep) of the six layer inputs; empty when off.
-    masks: [Array2<F>; 6],
     /// Gating output.
     pub alpha: Array2<F>,
     /// Network output.
@@ -310,23 +319,23 @@ impl<F: Real> Mann<F> {
         }
     }
 
-    /// `stacked[l] = inputs[3 + l] . w`, from the optimizer's packed copy of `w` while it is
+    /// `stacked[l] = experts[l].input . w`, from the optimizer's packed copy of `w` while it is
     /// fresh.
     fn expert_product(c: &mut Cache<F>, l: usize, w: &Array2<F>) {
-        let shape = (c.inputs[3 + l].nrows(), w.ncols());
+        let shape = (c.experts[l].input.nrows(), w.ncols());
         if c.packed_fresh[l] && c.packed[l].dim() == w.dim() {
             if c.stacked[l].dim() != shape {
                 c.stacked[l] = Array2::zeros(shape);
             }
             if F::packed_matmul(
-                c.inputs[3 + l].view(),
+                c.experts[l].input.view(),
                 &c.packed[l],
                 c.stacked[l].view_mut(),
             ) {
                 return;
             }
         }
-        matmul(c.inputs[3 + l].view(), w.view(), &mut c.stacked[l]);
+        matmul(c.experts[l].input.view(), w.view(), &mut c.stacked[l]);
     }
 
     /// Forward pass of a batch; with `rng`, dropout keeps each input with probability `keep`.
@@ -341,21 +350,31 @@ impl<F: Real> Mann<F> {
         use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
         let p = &self.params;
         // Gating network.
-        Self::dropout(g, keep, &mut rng, &mut c.masks[0], &mut c.inputs[0]);
+        Self::dropout(
+            g,
+            keep,
+            &mut rng,
+            &mut c.gating[0].mask,
+            &mut c.gating[0].input,
+        );
         for (layer, (w, b)) in [(V0, C0), (V1, C1)].into_iter().enumerate() {
-            matmul(c.inputs[layer].view(), p[w].view(), &mut c.pre[layer]);
-            add_bias(&mut c.pre[layer], &p[b]);
-            let activated = c.pre[layer].mapv(elu);
+            matmul(
+                c.gating[layer].input.view(),
+                p[w].view(),
+                &mut c.gating[layer].pre,
+            );
+            add_bias(&mut c.gating[layer].pre, &p[b]);
+            let activated = c.gating[layer].pre.mapv(elu);
             Self::dropout(
                 activated.view(),
                 keep,
                 &mut rng,
-                &mut c.masks[layer + 1],
-                &mut c.inputs[layer + 1],
+                &mut c.gating[layer + 1].mask,
+                &mut c.gating[layer + 1].input,
             );
         }
         let mut logits = Array2::zeros((0, 0));
-        matmul(c.inputs[2].view(), p[V2].view(), &mut logits);
+        matmul(c.gating[2].input.view(), p[V2].view(), &mut logits);
         add_bias(&mut logits, &p[C2]);
         for mut row in logits.rows_mut() {
             let m = row.iter().copied().fold(F::neg_infinity(), F::max);
@@ -365,19 +384,25 @@ impl<F: Real> Mann<F> {
         }
         c.alpha = logits;
         // Motion prediction network.
-        Self::dropout(x, keep, &mut rng, &mut c.masks[3], &mut c.inputs[3]);
+        Self::dropout(
+            x,
+            keep,
+            &mut rng,
+            &mut c.experts[0].mask,
+            &mut c.experts[0].input,
+        );
         for (layer, (w, b)) in [(W0, B0), (W1, B1)].into_iter().enumerate() {
             Self::expert_product(c, layer, &p[w]);
-            let mut pre = std::mem::take(&mut c.pre[2 + layer]);
+            let mut pre = std::mem::take(&mut c.experts[layer].pre);
             blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
             let activated = pre.mapv(elu);
-            c.pre[2 + layer] = pre;
+            c.experts[layer].pre = pre;
             Self::dropout(
                 activated.view(),
                 keep,
                 &mut rng,
-                &mut c.masks[4 + layer],
-                &mut c.inputs[4 + layer],
+                &mut c.experts[layer + 1].mask,
+                &mut c.experts[layer + 1].input,
             );
         }
         Self::expert_product(c, 2, &p[W2]);
@@ -393,7 +418,7 @@ impl<F: Real> Mann<F> {
     }
 
     /// [`Self::backward`]; with `keep`, the gradients of the expert weights `W0..W2` are not
-    /// formed (left as they are in `grads`): each is `inputs[3 + l]^T . keep[l]`, the layer
+    /// formed (left as they are in `grads`): each is `experts[l].input^T . keep[l]`, the layer
     /// inputs in the cache and `keep[l]` the layer's stacked output gradient written here, so
     /// the optimizer can consume the products as they are made
     /// ([`crate::optimizer::AdamW::step_with_products`]).
@@ -442,11 +467,12 @@ impl<F: Real> Mann<F> {
             if l > 0 {
                 let mut d_in = Array2::zeros((0, 0));
                 matmul(d_stacked.view(), p[w].t(), &mut d_in);
-                delta = Self::through_dropout_and_elu(d_in, &c.masks[3 + l], &c.pre[2 + l - 1]);
+                delta =
+                    Self::through_dropout_and_elu(d_in, &c.experts[l].mask, &c.experts[l - 1].pre);
             }
             match keep.as_deref_mut() {
                 Some(kept) => kept[l] = d_stacked,
-                None => matmul(c.inputs[3 + l].t(), d_stacked.view(), &mut grads[w]),
+                None => matmul(c.experts[l].input.t(), d_stacked.view(), &mut grads[w]),
             }
         }
         // Softmax.
@@ -461,12 +487,13 @@ impl<F: Real> Mann<F> {
         let mut delta = d_logits;
         for (layer, (w, b)) in [(V2, C2), (V1, C1), (V0, C0)].into_iter().enumerate() {
             let l = 2 - layer;
-            matmul(c.inputs[l].t(), delta.view(), &mut grads[w]);
+            matmul(c.gating[l].input.t(), delta.view(), &mut grads[w]);
             grads[b] = delta.sum_axis(Axis(0)).insert_axis(Axis(0));
             if l > 0 {
                 let mut d_in = Array2::zeros((0, 0));
                 matmul(delta.view(), p[w].t(), &mut d_in);
-                delta = Self::through_dropout_and_elu(d_in, &c.masks[l], &c.pre[l - 1]);
+                delta =
+                    Self::through_dropout_and_elu(d_in, &c.gating[l].mask, &c.gating[l - 1].pre);
             }
         }
     }
@@ -505,7 +532,7 @@ impl Mann<f32> {
         let mut d_stacked = std::mem::take(&mut c.d_stacked);
         self.backward_keeping(c, d_output, &mut grads, Some(&mut d_stacked));
         let products = [(W0, 0), (W1, 1), (W2, 2)]
-            .map(|(w, l)| (w, c.inputs[3 + l].view(), d_stacked[l].view()));
+            .map(|(w, l)| (w, c.experts[l].input.view(), d_stacked[l].view()));
         let (lr, packed) = optimizer.step_with_products(
             &mut self.params,
             &mut grads,

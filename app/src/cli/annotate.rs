@@ -58,9 +58,7 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
     let auto = detect_all(&input, &contacts, &take.annotation)
         .map_err(|e| anyhow::anyhow!("annotation: {e}"))?;
     let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
-    labels
-        .apply(Edit::ReplaceAuto(auto))
-        .map_err(|e| anyhow::anyhow!(e))?;
+    labels.apply(Edit::ReplaceAuto(auto))?;
     take.labels = labels.labels().to_vec();
     take.capture = fingerprint;
     let stats = label_stats(&take.labels);

@@ -222,16 +222,11 @@ impl Document {
     /// Re-runs auto-annotation; `merge` folds it into a previous re-annotation's undo step
     /// (a slider being dragged makes one undo step, not hundreds).
     fn reannotate(&mut self, merge: bool) -> anyhow::Result<()> {
-        let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)
-            .map_err(|e| anyhow::anyhow!(e))?;
+        let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)?;
         if merge {
-            self.labels
-                .apply_merging_reannotation(auto)
-                .map_err(|e| anyhow::anyhow!(e))?;
+            self.labels.apply_merging_reannotation(auto)?;
         } else {
-            self.labels
-                .apply(Edit::ReplaceAuto(auto))
-                .map_err(|e| anyhow::anyhow!(e))?;
+            self.labels.apply(Edit::ReplaceAuto(auto))?;
         }
         Ok(())
     }
@@ -249,7 +244,7 @@ impl Document {
         let mut focus = None;
         match command {
             Command::Edit(edit) => {
-                focus = self.labels.apply(edit).map_err(|e| anyhow::anyhow!(e))?;
+                focus = self.labels.apply(edit)?;
             }
             Command::Undo => {
                 self.labels.undo();
@@ -258,7 +253,7 @@ impl Document {
                 self.labels.redo();
             }
             Command::SetAnnotation(params) => {
-                params.validate().map_err(|e| anyhow::anyhow!(e))?;
+                params.validate()?;
                 let smoothing_changed = params.facing_smoothing_frames
                     != self.take.annotation.facing_smoothing_frames
                     || params.punch.speed_window_frames
@@ -274,9 +269,7 @@ impl Document {
                 self.reannotate(true)?;
             }
             Command::SetCleanup(params) => {
-                params
-                    .validate(self.capture.clip.frame_count())
-                    .map_err(|e| anyhow::anyhow!(e))?;
+                params.validate(self.capture.clip.frame_count())?;
                 self.take.cleanup = params;
                 self.recompute_cleanup()?;
                 self.reannotate(true)?;

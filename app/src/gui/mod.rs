@@ -21,7 +21,6 @@ pub mod plots;
 pub mod screenshot;
 pub mod take_rows;
 pub mod timeline;
-pub mod timeline_mapping;
 pub mod training;
 pub mod viewport;
 

@@ -315,7 +315,7 @@ pub fn detect_all(
     input: &AnnotationInput,
     contacts: &ContactTrack,
     params: &AnnotationParams,
-) -> Result<Vec<Label>, String> {
+) -> Result<Vec<Label>, crate::ParamError> {
     params.validate()?;
     let mut labels = Vec::new();
     for side in Side::BOTH {

@@ -6,6 +6,48 @@ use serde::{Deserialize, Serialize};
 use super::label::{Label, Origin, Track};
 use crate::annotate::vocabulary::PunchKind;
 
+/// Why an edit was refused; the label set is unchanged.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EditError {
+    /// The edit names a label the set does not hold.
+    #[error("no label with id {0}")]
+    NoLabel(u64),
+    /// A range that ends before it starts, or an apex outside it.
+    #[error("{what} {value} must lie in {start}..={end}")]
+    OutOfRange {
+        /// Which frame (`end`, `apex`, `split frame`).
+        what: &'static str,
+        /// The frame given.
+        value: usize,
+        /// First allowed frame.
+        start: usize,
+        /// Last allowed frame.
+        end: usize,
+    },
+    /// A range whose start is after its end.
+    #[error("start {start} is after end {end}")]
+    Reversed {
+        /// First frame given.
+        start: usize,
+        /// Last frame given.
+        end: usize,
+    },
+    /// A punch target with a non-finite coordinate.
+    #[error("a punch target must be finite")]
+    NonFiniteTarget,
+    /// A punch label moved to a step track or the other way.
+    #[error("a {from:?} label cannot move to the {to:?} track")]
+    TrackKind {
+        /// The label's track.
+        from: Track,
+        /// The track asked for.
+        to: Track,
+    },
+    /// A merge of one label with itself or of labels of different tracks.
+    #[error("only two different labels of one track can merge")]
+    Merge,
+}
+
 /// An edit a user (or re-annotation) makes.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Edit {
@@ -165,13 +207,13 @@ impl LabelSet {
         id
     }
 
-    fn find(&self, id: u64) -> Result<&Label, String> {
-        self.get(id).ok_or_else(|| format!("no label with id {id}"))
+    fn find(&self, id: u64) -> Result<&Label, EditError> {
+        self.get(id).ok_or(EditError::NoLabel(id))
     }
 
     /// Applies an edit and records it for undo; returns the id of the label it created or
     /// changed (for selection), if one.
-    pub fn apply(&mut self, edit: Edit) -> Result<Option<u64>, String> {
+    pub fn apply(&mut self, edit: Edit) -> Result<Option<u64>, EditError> {
         let (patch, focus) = self.patch_for(edit)?;
         self.apply_patch(&patch);
         self.undo.push(patch);
@@ -182,7 +224,7 @@ impl LabelSet {
 
     /// Applies a re-annotation; when the previous undo step was also a re-annotation made
     /// this way, the two become one step (a slider dragged over many values undoes at once).
-    pub fn apply_merging_reannotation(&mut self, auto: Vec<Label>) -> Result<(), String> {
+    pub fn apply_merging_reannotation(&mut self, auto: Vec<Label>) -> Result<(), EditError> {
         if self.last_was_reannotation
             && self.undo.last().is_some()
             && let Some(previous) = self.undo.pop()
@@ -233,7 +275,7 @@ impl LabelSet {
         }
     }
 
-    fn patch_for(&mut self, edit: Edit) -> Result<(Patch, Option<u64>), String> {
+    fn patch_for(&mut self, edit: Edit) -> Result<(Patch, Option<u64>), EditError> {
         let one = |old: &Label, new: Label| Patch {
             removed: vec![old.clone()],
             inserted: vec![new],
@@ -292,7 +334,7 @@ impl LabelSet {
             Edit::SetTarget { id, local, world } => {
                 let old = self.find(id)?;
                 if !local.iter().chain(&world).all(|v| v.is_finite()) {
-                    return Err("a punch target must be finite".to_owned());
+                    return Err(EditError::NonFiniteTarget);
                 }
                 (
                     one(
@@ -322,10 +364,10 @@ impl LabelSet {
             Edit::SetTrack { id, track } => {
                 let old = self.find(id)?;
                 if old.track.is_punch() != track.is_punch() {
-                    return Err(format!(
-                        "a {:?} label cannot move to the {track:?} track",
-                        old.track
-                    ));
+                    return Err(EditError::TrackKind {
+                        from: old.track,
+                        to: track,
+                    });
                 }
                 (
                     one(
@@ -341,11 +383,12 @@ impl LabelSet {
             Edit::Split { id, at } => {
                 let old = self.find(id)?.clone();
                 if at <= old.start || at > old.end {
-                    return Err(format!(
-                        "split frame {at} must lie in {}..={}",
-                        old.start + 1,
-                        old.end
-                    ));
+                    return Err(EditError::OutOfRange {
+                        what: "split frame",
+                        value: at,
+                        start: old.start + 1,
+                        end: old.end,
+                    });
                 }
                 let first = Label {
                     end: at - 1,
@@ -371,7 +414,7 @@ impl LabelSet {
                 let a = self.find(first)?.clone();
                 let b = self.find(second)?.clone();
                 if a.track != b.track || first == second {
-                    return Err("only two different labels of one track can merge".to_owned());
+                    return Err(EditError::Merge);
                 }
                 let merged = Label {
                     start: a.start.min(b.start),
@@ -417,12 +460,17 @@ impl LabelSet {
     }
 }
 
-fn check_range(start: usize, end: usize, apex: usize) -> Result<(), String> {
+fn check_range(start: usize, end: usize, apex: usize) -> Result<(), EditError> {
     if start > end {
-        return Err(format!("start {start} is after end {end}"));
+        return Err(EditError::Reversed { start, end });
     }
     if apex < start || apex > end {
-        return Err(format!("apex {apex} must lie in {start}..={end}"));
+        return Err(EditError::OutOfRange {
+            what: "apex",
+            value: apex,
+            start,
+            end,
+        });
     }
     Ok(())
 }

@@ -14,7 +14,7 @@ pub mod signals;
 pub mod vocabulary;
 
 pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
-pub use edit::{Edit, LabelSet, Patch};
+pub use edit::{Edit, EditError, LabelSet, Patch};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
 pub use punch_kind::classify_punch;
@@ -28,7 +28,7 @@ pub fn auto_annotate(
     roles: &crate::RoleTable,
     contacts: &crate::cleanup::contacts::ContactParams,
     params: &AnnotationParams,
-) -> Result<(crate::cleanup::contacts::ContactTrack, Vec<Label>), String> {
+) -> Result<(crate::cleanup::contacts::ContactTrack, Vec<Label>), crate::ParamError> {
     let track = crate::cleanup::contacts::detect_contacts(clip, roles, contacts)?;
     let input = AnnotationInput::new(clip, roles, params);
     let labels = detect_all(&input, &track, params)?;

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::param_check::{ParamError, frame_range, positive, within};
+
 /// Punch detection thresholds (per hand, wrist relative to the shoulder, character-local).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -46,45 +48,44 @@ impl Default for PunchParams {
 }
 
 impl PunchParams {
-    /// Checks every field; the message names it.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks every field; the error names it, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ParamError> {
         for (name, v) in [
-            ("speed_threshold_m_s", self.speed_threshold_m_s),
-            ("slow_speed_threshold_m_s", self.slow_speed_threshold_m_s),
-            ("settle_speed_m_s", self.settle_speed_m_s),
+            ("punch.speed_threshold_m_s", self.speed_threshold_m_s),
+            (
+                "punch.slow_speed_threshold_m_s",
+                self.slow_speed_threshold_m_s,
+            ),
+            ("punch.settle_speed_m_s", self.settle_speed_m_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("punch.{name} must be a positive number, got {v}"));
-            }
+            positive(name, v)?;
         }
         if self.slow_speed_threshold_m_s > self.speed_threshold_m_s {
-            return Err(format!(
-                "punch.slow_speed_threshold_m_s ({}) must not exceed speed_threshold_m_s ({})",
-                self.slow_speed_threshold_m_s, self.speed_threshold_m_s
+            return Err(ParamError::new(
+                "punch.slow_speed_threshold_m_s",
+                self.slow_speed_threshold_m_s,
+                format!("at most speed_threshold_m_s ({})", self.speed_threshold_m_s),
             ));
         }
-        if !(self.extension_threshold.is_finite()
-            && (0.0..=1.5).contains(&self.extension_threshold))
-        {
-            return Err(format!(
-                "punch.extension_threshold must be in [0, 1.5], got {}",
-                self.extension_threshold
-            ));
-        }
-        if !(self.extension_gain.is_finite() && (0.0..=1.0).contains(&self.extension_gain)) {
-            return Err(format!(
-                "punch.extension_gain must be in [0, 1], got {}",
-                self.extension_gain
-            ));
-        }
-        if self.min_duration_frames == 0 || self.min_duration_frames > self.max_duration_frames {
-            return Err(format!(
-                "punch.min_duration_frames ({}) must be at least 1 and at most max_duration_frames ({})",
-                self.min_duration_frames, self.max_duration_frames
-            ));
-        }
+        within(
+            "punch.extension_threshold",
+            self.extension_threshold,
+            0.0,
+            1.5,
+        )?;
+        within("punch.extension_gain", self.extension_gain, 0.0, 1.0)?;
+        frame_range(
+            "punch.min_duration_frames",
+            self.min_duration_frames,
+            "max_duration_frames",
+            self.max_duration_frames,
+        )?;
         if self.speed_window_frames == 0 {
-            return Err("punch.speed_window_frames must be at least 1".to_owned());
+            return Err(ParamError::new(
+                "punch.speed_window_frames",
+                0,
+                "at least 1",
+            ));
         }
         Ok(())
     }
@@ -126,27 +127,22 @@ impl Default for StepParams {
 }
 
 impl StepParams {
-    /// Checks every field; the message names it.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks every field; the error names it, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ParamError> {
         if !(self.min_displacement_m.is_finite() && self.min_displacement_m >= 0.0) {
-            return Err(format!(
-                "step.min_displacement_m must be >= 0, got {}",
-                self.min_displacement_m
+            return Err(ParamError::new(
+                "step.min_displacement_m",
+                self.min_displacement_m,
+                "a number >= 0",
             ));
         }
-        if self.min_duration_frames == 0 || self.min_duration_frames > self.max_duration_frames {
-            return Err(format!(
-                "step.min_duration_frames ({}) must be at least 1 and at most max_duration_frames ({})",
-                self.min_duration_frames, self.max_duration_frames
-            ));
-        }
-        if !(self.pivot_angle_deg.is_finite() && self.pivot_angle_deg > 0.0) {
-            return Err(format!(
-                "step.pivot_angle_deg must be positive, got {}",
-                self.pivot_angle_deg
-            ));
-        }
-        Ok(())
+        frame_range(
+            "step.min_duration_frames",
+            self.min_duration_frames,
+            "max_duration_frames",
+            self.max_duration_frames,
+        )?;
+        positive("step.pivot_angle_deg", self.pivot_angle_deg)
     }
 }
 
@@ -164,7 +160,7 @@ pub struct AnnotationParams {
 
 impl AnnotationParams {
     /// Checks both parts.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         self.punch.validate()?;
         self.step.validate()
     }

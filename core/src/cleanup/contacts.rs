@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::mvnx::XsensContacts;
 use crate::kinematics::fk::world_positions;
+use crate::param_check::{ParamError, positive, within};
 use crate::rig::clip::Clip;
 use crate::rig::roles::{JointRole, RoleTable};
 
@@ -63,52 +64,49 @@ impl Default for ContactParams {
 }
 
 impl ContactParams {
-    /// Checks every field; the message names the field and its allowed range.
-    pub fn validate(&self) -> Result<(), String> {
-        let positive = [
-            ("height_on_m", self.height_on_m),
-            ("height_off_m", self.height_off_m),
-            ("speed_on_m_s", self.speed_on_m_s),
-            ("speed_off_m_s", self.speed_off_m_s),
-        ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "contacts.{name} must be a positive number, got {v}"
-                ));
-            }
+    /// Checks every field; the error names it, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        for (name, v) in [
+            ("contacts.height_on_m", self.height_on_m),
+            ("contacts.height_off_m", self.height_off_m),
+            ("contacts.speed_on_m_s", self.speed_on_m_s),
+            ("contacts.speed_off_m_s", self.speed_off_m_s),
+        ] {
+            positive(name, v)?;
         }
         if self.height_off_m < self.height_on_m {
-            return Err(format!(
-                "contacts.height_off_m ({}) must be at least height_on_m ({})",
-                self.height_off_m, self.height_on_m
+            return Err(ParamError::new(
+                "contacts.height_off_m",
+                self.height_off_m,
+                format!("at least height_on_m ({})", self.height_on_m),
             ));
         }
         if self.speed_off_m_s < self.speed_on_m_s {
-            return Err(format!(
-                "contacts.speed_off_m_s ({}) must be at least speed_on_m_s ({})",
-                self.speed_off_m_s, self.speed_on_m_s
+            return Err(ParamError::new(
+                "contacts.speed_off_m_s",
+                self.speed_off_m_s,
+                format!("at least speed_on_m_s ({})", self.speed_on_m_s),
             ));
         }
         if self.speed_window_frames == 0 {
-            return Err("contacts.speed_window_frames must be at least 1".to_owned());
+            return Err(ParamError::new(
+                "contacts.speed_window_frames",
+                0,
+                "at least 1",
+            ));
         }
         if self.filter_frames == 0 || self.filter_frames.is_multiple_of(2) {
-            return Err(format!(
-                "contacts.filter_frames must be odd and at least 1, got {}",
-                self.filter_frames
+            return Err(ParamError::new(
+                "contacts.filter_frames",
+                self.filter_frames,
+                "odd and at least 1",
             ));
         }
-        if !(0.0..=50.0).contains(&self.rest_percentile) {
-            return Err(format!(
-                "contacts.rest_percentile must be in [0, 50], got {}",
-                self.rest_percentile
-            ));
-        }
+        within("contacts.rest_percentile", self.rest_percentile, 0.0, 50.0)?;
         if let Some(f) = self.floor_m
             && !f.is_finite()
         {
-            return Err("contacts.floor_m must be finite".to_owned());
+            return Err(ParamError::new("contacts.floor_m", f, "finite"));
         }
         Ok(())
     }
@@ -257,7 +255,7 @@ pub fn detect_contacts(
     clip: &Clip,
     roles: &RoleTable,
     params: &ContactParams,
-) -> Result<ContactTrack, String> {
+) -> Result<ContactTrack, ParamError> {
     let (joints, tracks) = effector_tracks(clip, roles);
     detect_contacts_on_tracks(joints, &tracks, clip.frame_time_s, params)
 }
@@ -269,7 +267,7 @@ pub fn detect_contacts_on_tracks(
     tracks: &[Vec<Vec3>],
     frame_time_s: f64,
     params: &ContactParams,
-) -> Result<ContactTrack, String> {
+) -> Result<ContactTrack, ParamError> {
     params.validate()?;
     let mut planted = Vec::with_capacity(4);
     let mut rest_height_m = Vec::with_capacity(4);

@@ -17,6 +17,7 @@ use crate::cleanup::contacts::{
 };
 use crate::cleanup::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
 use crate::kinematics::ik::{aim, two_bone_ik};
+use crate::param_check::{ParamError, within};
 use crate::rig::clip::Clip;
 use crate::rig::roles::RoleTable;
 use crate::rig::side::Side;
@@ -111,22 +112,19 @@ impl Default for CleanupParams {
 
 impl CleanupParams {
     /// Checks every field against a clip of `frames` frames.
-    pub fn validate(&self, frames: usize) -> Result<(), String> {
+    pub fn validate(&self, frames: usize) -> Result<(), ParamError> {
         self.contacts.validate()?;
-        if !self.floor_offset_m.is_finite() || self.floor_offset_m.abs() > 1.0 {
-            return Err(format!(
-                "floor_offset_m must be within +-1 m, got {}",
-                self.floor_offset_m
-            ));
-        }
+        within("floor_offset_m", self.floor_offset_m, -1.0, 1.0)?;
         if let Some(t) = self.trim {
+            let range = format!("{}..{}", t.start, t.end);
             if t.start >= t.end {
-                return Err(format!("trim range {}..{} is empty", t.start, t.end));
+                return Err(ParamError::new("trim", range, "a non-empty range"));
             }
             if t.end > frames {
-                return Err(format!(
-                    "trim range {}..{} ends after the last frame ({frames})",
-                    t.start, t.end
+                return Err(ParamError::new(
+                    "trim",
+                    range,
+                    format!("within the clip's {frames} frames"),
                 ));
             }
         }
@@ -157,7 +155,7 @@ pub fn clean(
     source: &Clip,
     roles: &RoleTable,
     params: &CleanupParams,
-) -> Result<CleanupResult, String> {
+) -> Result<CleanupResult, ParamError> {
     params.validate(source.frame_count())?;
     let mut clip = source.clone();
     if let Some(t) = params.trim {

@@ -270,7 +270,7 @@ pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake
 pub fn working_clip(
     capture: &crate::Capture,
     take: &TakeFile,
-) -> Result<(crate::Clip, crate::cleanup::contacts::ContactTrack), String> {
+) -> Result<(crate::Clip, crate::cleanup::contacts::ContactTrack), crate::ParamError> {
     if take.cleanup_enabled {
         let r = crate::cleanup::clean(&capture.clip, &capture.roles, &take.cleanup)?;
         Ok((r.clip, r.contacts))

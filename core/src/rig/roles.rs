@@ -213,6 +213,22 @@ impl RoleTable {
     }
 }
 
+/// Why a role map file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum RoleMapError {
+    /// Not JSON of either accepted shape (with the line and column).
+    #[error("role map JSON: {0}")]
+    Json(#[source] serde_json::Error),
+    /// A role name that is not one of [`JointRole::ALL`].
+    #[error("role map JSON: joint `{joint}` has unknown role `{role}` (known: {known})", known = JointRole::ALL.map(|r| r.to_string()).join(", "))]
+    UnknownRole {
+        /// The joint name in the file.
+        joint: String,
+        /// The role name given.
+        role: String,
+    },
+}
+
 impl RoleMap {
     /// Builds a map from `(name, role)` pairs.
     #[must_use]
@@ -229,7 +245,7 @@ impl RoleMap {
 
     /// Reads a user map from JSON: either `{"name": .., "joints": {..}}` or a bare
     /// `{"JointName": "RoleName", ...}` object.
-    pub fn from_json(text: &str) -> Result<Self, String> {
+    pub fn from_json(text: &str) -> Result<Self, RoleMapError> {
         if let Ok(mut map) = serde_json::from_str::<RoleMap>(text) {
             map.joints = map
                 .joints
@@ -239,14 +255,12 @@ impl RoleMap {
             return Ok(map);
         }
         let raw: BTreeMap<String, String> =
-            serde_json::from_str(text).map_err(|e| format!("role map JSON: {e}"))?;
+            serde_json::from_str(text).map_err(RoleMapError::Json)?;
         let mut joints = BTreeMap::new();
         for (name, role) in raw {
-            let parsed = JointRole::parse(&role).ok_or_else(|| {
-                format!(
-                    "role map JSON: joint `{name}` has unknown role `{role}` (known: {})",
-                    JointRole::ALL.map(|r| r.to_string()).join(", ")
-                )
+            let parsed = JointRole::parse(&role).ok_or_else(|| RoleMapError::UnknownRole {
+                joint: name.clone(),
+                role: role.clone(),
             })?;
             joints.insert(name.to_ascii_lowercase(), parsed);
         }

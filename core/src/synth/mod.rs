@@ -23,6 +23,7 @@ use crate::io::bvh_write::xsens_bvh;
 use crate::kinematics::fk::{Pose, pose_at};
 use crate::kinematics::ik::{aim, two_bone_ik};
 use crate::kinematics::local_frame::local_frame_of;
+use crate::param_check::ParamError;
 use crate::rig::clip::Clip;
 use crate::rig::roles::{JointRole, RoleTable};
 use crate::rig::side::Side;
@@ -234,13 +235,14 @@ struct TorsoFrame {
 }
 
 /// Generates a take.
-pub fn synthesize(params: &SynthParams) -> Result<SynthTake, String> {
+pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
     params.validate()?;
     let frames = (params.minutes * 60.0 * FPS).round() as usize;
     if frames < 120 {
-        return Err(format!(
-            "a take needs at least 2 s, {} minutes is {frames} frames",
-            params.minutes
+        return Err(ParamError::new(
+            "minutes",
+            params.minutes,
+            format!("at least 2 s of take (gives {frames} frames)"),
         ));
     }
     let mut rng = Rng::new(params.seed);

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::param_check::{ParamError, within};
+
 /// Suit artifacts added on top of the clean motion; each is off at 0.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArtifactParams {
@@ -83,26 +85,19 @@ impl Default for SynthParams {
 
 impl SynthParams {
     /// Checks ranges; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ParamError> {
         if !(self.minutes.is_finite() && self.minutes > 0.0 && self.minutes <= 120.0) {
-            return Err(format!("minutes must be in (0, 120], got {}", self.minutes));
+            return Err(ParamError::new("minutes", self.minutes, "in (0, 120]"));
         }
-        if !(1.2..=2.3).contains(&self.height_m) {
-            return Err(format!(
-                "height_m must be in [1.2, 2.3], got {}",
-                self.height_m
-            ));
-        }
+        within("height_m", self.height_m, 1.2, 2.3)?;
         let a = &self.artifacts;
         for (name, v, max) in [
-            ("foot_slide_m", a.foot_slide_m, 0.5),
-            ("jitter_deg", a.jitter_deg, 10.0),
-            ("root_drift_m", a.root_drift_m, 0.5),
-            ("half_punch_fraction", a.half_punch_fraction, 1.0),
+            ("artifacts.foot_slide_m", a.foot_slide_m, 0.5),
+            ("artifacts.jitter_deg", a.jitter_deg, 10.0),
+            ("artifacts.root_drift_m", a.root_drift_m, 0.5),
+            ("artifacts.half_punch_fraction", a.half_punch_fraction, 1.0),
         ] {
-            if !(v.is_finite() && (0.0..=max).contains(&v)) {
-                return Err(format!("artifacts.{name} must be in [0, {max}], got {v}"));
-            }
+            within(name, v, 0.0, max)?;
         }
         Ok(())
     }

@@ -1,0 +1,148 @@
+//! What the user's keys and the command table do: menu and shortcut commands, the drive
+//! keys (W/A/S/D, J/K), and advancing playback.
+
+use egui::Key;
+
+use super::super::camera::OrbitCamera;
+use super::super::commands::UiCommand;
+use super::super::document::{Command, Document};
+use super::super::timeline::new_label;
+use super::{RingsideApp, Tab};
+
+impl RingsideApp {
+    /// (start, id) of every label, by start.
+    fn label_starts(&self) -> Vec<(usize, u64)> {
+        let mut v: Vec<(usize, u64)> = self
+            .doc
+            .as_ref()
+            .map(|d| d.labels.labels().iter().map(|l| (l.start, l.id)).collect())
+            .unwrap_or_default();
+        v.sort_unstable();
+        v
+    }
+
+    /// W/A/S/D step the driven boxer (as seen from the camera), J and K punch straight ahead.
+    fn drive_keys(&mut self, ctx: &egui::Context) {
+        let Some(job) = self.driving.as_ref() else {
+            return;
+        };
+        let typing = ctx.egui_wants_keyboard_input();
+        let (w, a, s, d, j, k) = ctx.input(|i| {
+            (
+                i.key_down(Key::W),
+                i.key_down(Key::A),
+                i.key_down(Key::S),
+                i.key_down(Key::D),
+                i.key_pressed(Key::J),
+                i.key_pressed(Key::K),
+            )
+        });
+        let camera = &self.persisted.camera;
+        let eye = camera.eye();
+        let forward = glam::Vec3::new(camera.target[0] - eye.x, 0.0, camera.target[2] - eye.z)
+            .normalize_or(glam::Vec3::Z);
+        let right = forward.cross(glam::Vec3::Y);
+        let mut wish = glam::Vec3::ZERO;
+        if !typing {
+            for (down, dir) in [(w, forward), (s, -forward), (d, right), (a, -right)] {
+                if down {
+                    wish += dir;
+                }
+            }
+        }
+        job.set_velocity(wish.normalize_or_zero() * self.persisted.drive.speed_m_s);
+        if !typing && (j || k) {
+            let view = job.view();
+            let settings = &self.persisted.drive;
+            let ahead = view.local.point_to_world(glam::Vec3::new(
+                0.0,
+                settings.target_height_m,
+                settings.target_distance_m,
+            ));
+            for (pressed, hand) in [(j, 0), (k, 1)] {
+                if pressed {
+                    job.punch(hand, ahead);
+                }
+            }
+        }
+        ctx.request_repaint();
+    }
+
+    pub(super) fn shortcuts(&mut self, ctx: &egui::Context) {
+        self.drive_keys(ctx);
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        while let Some(command) = UiCommand::pressed(ctx) {
+            self.run(command, ctx);
+        }
+    }
+
+    /// Carries out a command of the table (from a menu or its shortcut).
+    pub fn run(&mut self, command: UiCommand, ctx: &egui::Context) {
+        let frames = self.doc.as_ref().map_or(0, Document::frame_count);
+        match command {
+            UiCommand::Open => {
+                if let Some(path) = rfd::FileDialog::new()
+                    .add_filter("captures", &["bvh", "mvnx", "BVH", "MVNX"])
+                    .pick_file()
+                {
+                    self.open(path, Some(ctx));
+                }
+            }
+            UiCommand::OpenFolder => {
+                if let Some(path) = rfd::FileDialog::new().pick_folder() {
+                    self.persisted.folder = Some(path);
+                    self.persisted.tab = Tab::Takes;
+                }
+            }
+            UiCommand::Save => self.save(),
+            UiCommand::Undo => self.command(Command::Undo),
+            UiCommand::Redo => self.command(Command::Redo),
+            UiCommand::PlayPause => self.playback.toggle(),
+            UiCommand::PreviousFrame => self.playback.step(-1, frames),
+            UiCommand::NextFrame => self.playback.step(1, frames),
+            UiCommand::FirstFrame => self.playback.seek(0, frames),
+            UiCommand::LastFrame => self.playback.seek(frames, frames),
+            UiCommand::PreviousLabel | UiCommand::NextLabel => {
+                // Jump to the previous/next label start and select that label.
+                let starts = self.label_starts();
+                let f = self.playback.frame;
+                let target = if command == UiCommand::PreviousLabel {
+                    starts.iter().rev().find(|s| s.0 < f).copied()
+                } else {
+                    starts.iter().find(|s| s.0 > f).copied()
+                };
+                if let Some((t, id)) = target {
+                    self.playback.seek(t, frames);
+                    self.selected = Some(id);
+                }
+            }
+            UiCommand::DeleteLabel => {
+                if let Some(id) = self.selected {
+                    self.command(Command::Edit(ringside_core::annotate::Edit::Delete(id)));
+                }
+            }
+            UiCommand::AddLabel => {
+                let track = self
+                    .selected
+                    .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| l.track))
+                    .unwrap_or(ringside_core::annotate::Track::LeftPunch);
+                let label = new_label(track, self.playback.frame, frames);
+                self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+            }
+            UiCommand::ResetCamera => self.persisted.camera = OrbitCamera::default(),
+        }
+    }
+
+    pub(super) fn advance_playback(&mut self, ctx: &egui::Context) {
+        let Some(doc) = self.doc.as_ref() else { return };
+        let dt = f64::from(ctx.input(|i| i.stable_dt)).min(0.1);
+        if self
+            .playback
+            .advance(dt, doc.clip().frame_time_s, doc.frame_count())
+        {
+            ctx.request_repaint();
+        }
+    }
+}

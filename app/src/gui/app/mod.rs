@@ -1,0 +1,338 @@
+//! The workstation: menus, panels, viewport, timeline, playback, keyboard shortcuts, saving,
+//! autosave and recovery, and the window state that persists between runs.
+//!
+//! Split by concern: [`actions`] (commands, keys, playback), [`menu`], [`side_panel`],
+//! [`playback_bar`], [`status`] (banners and the close dialog) and [`screenshot_mode`];
+//! this file holds the state, loading, saving and the frame's layout.
+
+mod actions;
+mod menu;
+mod playback_bar;
+mod screenshot_mode;
+mod side_panel;
+mod status;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use egui::Ui;
+use serde::{Deserialize, Serialize};
+
+use super::camera::OrbitCamera;
+use super::document::{Command, Document};
+use super::driving::{DriveJob, DriveSettings};
+use super::jobs::LoadJob;
+use super::playback::Playback;
+use super::timeline::TimelinePanel;
+use super::training::{TrainSettings, TrainingPanel};
+use super::viewport::{ViewOptions, drive_viewport_ui, viewport_ui};
+
+/// Seconds between autosaves while there are unsaved changes.
+const AUTOSAVE_EVERY: Duration = Duration::from_secs(5);
+
+/// Window state saved between runs.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Persisted {
+    /// Recently opened takes, newest first.
+    pub recent: Vec<PathBuf>,
+    /// The take open at exit.
+    pub last_take: Option<PathBuf>,
+    /// Camera.
+    pub camera: OrbitCamera,
+    /// Viewport toggles.
+    pub view: ViewOptions,
+    /// The side panel's tab.
+    pub tab: Tab,
+    /// A folder of captures listed in the side panel.
+    pub folder: Option<PathBuf>,
+    /// The Train tab's settings.
+    pub train: TrainSettings,
+    /// The Drive tab's settings.
+    pub drive: DriveSettings,
+}
+
+/// Tabs of the side panel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Tab {
+    /// Annotation thresholds.
+    #[default]
+    Annotate,
+    /// Cleanup.
+    Clean,
+    /// Statistics plots.
+    Stats,
+    /// Takes of the folder.
+    Takes,
+    /// Training a model.
+    Train,
+    /// Driving the trained boxer.
+    Drive,
+}
+
+/// The app.
+pub struct RingsideApp {
+    /// Saved state.
+    pub persisted: Persisted,
+    /// The open take.
+    pub doc: Option<Document>,
+    /// A take being loaded.
+    pub loading: Option<LoadJob>,
+    /// The selected label.
+    pub selected: Option<u64>,
+    /// Errors and notices to show.
+    pub messages: Vec<String>,
+    /// The Train tab: the run in progress and its curves.
+    pub training: TrainingPanel,
+    /// The boxer being driven live.
+    pub driving: Option<DriveJob>,
+    timeline: TimelinePanel,
+    playback: Playback,
+    last_autosave: Instant,
+    confirm_close: bool,
+    /// Screenshot mode: where to write the PNG, and frames rendered so far.
+    screenshot: Option<(PathBuf, u32)>,
+    /// Set when the app should exit (screenshot done, close confirmed).
+    pub quit: bool,
+    /// Outcome of screenshot mode (true when the image had content).
+    pub screenshot_ok: std::sync::Arc<std::sync::atomic::AtomicU8>,
+}
+
+impl RingsideApp {
+    /// A new app; `open` is loaded in the background (else the last take, else the sample).
+    #[must_use]
+    pub fn new(persisted: Persisted, open: Option<PathBuf>, ctx: Option<&egui::Context>) -> Self {
+        let mut app = Self {
+            persisted,
+            doc: None,
+            loading: None,
+            selected: None,
+            messages: Vec::new(),
+            training: TrainingPanel::default(),
+            driving: None,
+            timeline: TimelinePanel::default(),
+            playback: Playback::default(),
+            last_autosave: Instant::now(),
+            confirm_close: false,
+            screenshot: None,
+            quit: false,
+            screenshot_ok: std::sync::Arc::default(),
+        };
+        let target = open
+            .or_else(|| app.persisted.last_take.clone().filter(|p| p.exists()))
+            .unwrap_or_else(crate::cli::default_take);
+        app.open(target, ctx);
+        app
+    }
+
+    /// Screenshot mode: render a few frames, write `path`, quit.
+    #[must_use]
+    pub fn with_screenshot(mut self, path: PathBuf) -> Self {
+        self.screenshot = Some((path, 0));
+        self
+    }
+
+    /// Starts loading a take (in the background when a context is given, else at once).
+    pub fn open(&mut self, path: PathBuf, ctx: Option<&egui::Context>) {
+        if let Some(ctx) = ctx {
+            let ctx = ctx.clone();
+            match LoadJob::start(path.clone(), move || ctx.request_repaint()) {
+                Ok(job) => self.loading = Some(job),
+                Err(e) => self
+                    .messages
+                    .push(format!("{}: cannot start loading: {e}", path.display())),
+            }
+        } else {
+            let result = Document::load(&path).map_err(|e| format!("{e:#}"));
+            self.finish_load(path, result);
+        }
+    }
+
+    fn finish_load(&mut self, path: PathBuf, result: Result<Document, String>) {
+        match result {
+            Ok(doc) => {
+                self.messages.extend(
+                    doc.notices
+                        .iter()
+                        .map(|n| format!("{}: {n}", path.display())),
+                );
+                self.persisted.recent.retain(|p| p != &path);
+                self.persisted.recent.insert(0, path.clone());
+                self.persisted.recent.truncate(12);
+                self.persisted.last_take = Some(path);
+                self.playback.rewind();
+                self.selected = None;
+                self.timeline.mapping = None;
+                self.driving = None;
+                self.doc = Some(doc);
+            }
+            Err(e) => self.messages.push(e),
+        }
+    }
+
+    /// Applies a command to the open take, reporting errors.
+    pub fn command(&mut self, command: Command) {
+        let Some(doc) = self.doc.as_mut() else { return };
+        match doc.apply(command) {
+            Ok(Some(id)) => self.selected = Some(id),
+            Ok(None) => {}
+            Err(e) => self.messages.push(format!("{e:#}")),
+        }
+        if let Some(id) = self.selected
+            && doc.labels.get(id).is_none()
+        {
+            self.selected = None;
+        }
+        let frames = doc.frame_count();
+        self.playback.seek(self.playback.frame, frames);
+    }
+
+    /// Saves the take file.
+    pub fn save(&mut self) {
+        if let Some(doc) = self.doc.as_mut() {
+            match doc.save() {
+                Ok(path) => self.messages.push(format!("saved {}", path.display())),
+                Err(e) => self.messages.push(format!("not saved: {e:#}")),
+            }
+        }
+    }
+
+    /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
+    pub fn logic(&mut self, ctx: &egui::Context) {
+        if let Some(job) = self.loading.as_mut()
+            && let Some(result) = job.poll()
+        {
+            let path = job.path.clone();
+            self.loading = None;
+            self.finish_load(path, result);
+        }
+        if let Some(doc) = self.doc.as_ref()
+            && doc.dirty
+            && self.last_autosave.elapsed() >= AUTOSAVE_EVERY
+        {
+            if let Err(e) = doc.autosave() {
+                self.messages.push(format!("autosave failed: {e:#}"));
+            }
+            self.last_autosave = Instant::now();
+        }
+        let dropped: Vec<PathBuf> = ctx.input(|i| {
+            i.raw
+                .dropped_files
+                .iter()
+                .map(|f| f.path().to_path_buf())
+                .filter(|p| !p.as_os_str().is_empty())
+                .collect()
+        });
+        if let Some(p) = dropped.into_iter().next() {
+            self.open(p, Some(ctx));
+        }
+        if self.training.poll() {
+            match &self.training.outcome {
+                Some(Ok(f)) => self.messages.push(format!(
+                    "training {}: {} ({} epochs)",
+                    if f.stopped { "stopped" } else { "done" },
+                    f.path.display(),
+                    f.epochs
+                )),
+                Some(Err(e)) => self.messages.push(format!("training failed: {e}")),
+                None => {}
+            }
+        }
+        self.shortcuts(ctx);
+        self.advance_playback(ctx);
+        if ctx.input(|i| i.viewport().close_requested())
+            && self.doc.as_ref().is_some_and(|d| d.dirty)
+            && !self.quit
+        {
+            ctx.send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.confirm_close = true;
+        }
+    }
+
+    /// One whole frame, logic then drawing (what eframe's two hooks do together; tests and
+    /// benchmarks drive the app through this).
+    pub fn frame(&mut self, ui: &mut Ui) {
+        self.logic(ui.ctx());
+        self.draw(ui);
+    }
+
+    /// Draws everything (the eframe `ui` hook).
+    pub fn draw(&mut self, ui: &mut Ui) {
+        egui::Panel::top("menu").show(ui, |ui| self.menu(ui));
+        self.recovery_bar(ui);
+        if !self.messages.is_empty() {
+            self.messages_bar(ui);
+        }
+        egui::Panel::left("side")
+            .default_size(330.0)
+            .resizable(true)
+            .show(ui, |ui| self.side_panel(ui));
+        if self.doc.is_some() {
+            egui::Panel::bottom("timeline")
+                .resizable(false)
+                .show(ui, |ui| {
+                    self.playback_bar(ui);
+                    let Some(doc) = self.doc.as_ref() else { return };
+                    let out = self
+                        .timeline
+                        .ui(ui, doc, self.playback.frame, self.selected);
+                    if let Some(f) = out.playhead {
+                        self.playback.seek(f, doc.frame_count());
+                    }
+                    if let Some(sel) = out.select {
+                        self.selected = sel;
+                    }
+                    for c in out.commands {
+                        self.command(c);
+                    }
+                });
+        }
+        egui::CentralPanel::default().show(ui, |ui| {
+            if let Some(job) = self.driving.as_ref() {
+                if let Some((hand, target)) = drive_viewport_ui(
+                    ui,
+                    job,
+                    &mut self.persisted.camera,
+                    &self.persisted.view,
+                    self.persisted.drive.target_height_m,
+                ) {
+                    job.punch(hand, target);
+                }
+            } else if let Some(doc) = self.doc.as_ref() {
+                viewport_ui(
+                    ui,
+                    doc,
+                    self.playback.frame,
+                    &mut self.persisted.camera,
+                    &self.persisted.view,
+                );
+            } else if self.loading.is_some() {
+                ui.centered_and_justified(egui::Ui::spinner);
+            } else {
+                ui.centered_and_justified(|ui| {
+                    ui.label("Drop a .bvh or .mvnx here, or File > Open.")
+                });
+            }
+        });
+        if self.confirm_close {
+            self.confirm_close_modal(ui);
+        }
+        self.screenshot_step(ui.ctx());
+    }
+}
+
+impl eframe::App for RingsideApp {
+    fn logic(&mut self, ctx: &egui::Context, _frame: &mut eframe::Frame) {
+        RingsideApp::logic(self, ctx);
+    }
+
+    fn ui(&mut self, ui: &mut Ui, _frame: &mut eframe::Frame) {
+        self.draw(ui);
+    }
+
+    fn save(&mut self, storage: &mut dyn eframe::Storage) {
+        if self.screenshot.is_none() {
+            eframe::set_value(storage, eframe::APP_KEY, &self.persisted);
+        }
+    }
+}

@@ -1,0 +1,255 @@
+//! The timeline's pointer input: wheel zoom and pan, what a press grabs (a label's start,
+//! end or apex, the scrubber, else the background), moving the grabbed edge, the edit a
+//! finished drag makes, clicks that select or seek, and double-clicks that add a label.
+//! The grab and the edge moves are pure functions, tested apart from egui.
+
+use egui::{Pos2, Response, Ui};
+use ringside_core::annotate::{Edit, Label, Track};
+
+use super::mapping::TimelineMapping;
+use super::{Geometry, TimelineOutput, TimelinePanel, new_label};
+use crate::gui::document::{Command, Document};
+
+/// How close to an edge or apex, in points, a press grabs it.
+pub const GRAB_PX: f32 = 5.0;
+
+/// What a drag is moving.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DragTarget {
+    /// A label's first frame.
+    Start(u64),
+    /// A label's last frame.
+    End(u64),
+    /// A punch label's apex.
+    Apex(u64),
+    /// The view.
+    Pan,
+    /// The playhead (a press on the scrubber row).
+    Scrub,
+}
+
+/// A label's range while it is dragged: (id, start, end, apex).
+pub type Preview = (u64, usize, usize, usize);
+
+/// What pressing at `x` on label `l` grabs: its start or end edge, a punch's apex, else
+/// nothing (the background pans).
+#[must_use]
+pub fn grab(l: &Label, x: f32, mapping: &TimelineMapping) -> Option<DragTarget> {
+    let xs = mapping.frame_to_x(l.start as f64);
+    let xe = mapping.frame_to_x(l.end as f64 + 1.0);
+    let xa = mapping.frame_to_x(l.apex as f64 + 0.5);
+    if (x - xs).abs() <= GRAB_PX {
+        Some(DragTarget::Start(l.id))
+    } else if (x - xe).abs() <= GRAB_PX {
+        Some(DragTarget::End(l.id))
+    } else if l.track.is_punch() && (x - xa).abs() <= GRAB_PX {
+        Some(DragTarget::Apex(l.id))
+    } else {
+        None
+    }
+}
+
+/// Moves the grabbed part of a previewed label to frame `f`, keeping start <= apex <= end.
+pub fn drag_to(target: DragTarget, preview: &mut Preview, f: usize) {
+    match target {
+        DragTarget::Start(_) => {
+            preview.1 = f.min(preview.2);
+            preview.3 = preview.3.max(preview.1);
+        }
+        DragTarget::End(_) => {
+            preview.2 = f.saturating_sub(1).max(preview.1);
+            preview.3 = preview.3.min(preview.2);
+        }
+        DragTarget::Apex(_) => preview.3 = f.clamp(preview.1, preview.2),
+        DragTarget::Pan | DragTarget::Scrub => {}
+    }
+}
+
+/// The edit a finished drag makes, if it changed the label.
+#[must_use]
+pub fn finished_edit(target: DragTarget, preview: Preview, original: &Label) -> Option<Edit> {
+    let (id, start, end, apex) = preview;
+    match target {
+        DragTarget::Apex(_) if apex != original.apex => Some(Edit::SetApex { id, apex }),
+        DragTarget::Start(_) | DragTarget::End(_)
+            if (start, end) != (original.start, original.end) =>
+        {
+            Some(Edit::SetRange { id, start, end })
+        }
+        _ => None,
+    }
+}
+
+impl TimelinePanel {
+    /// Handles this frame's pointer input on the timeline.
+    pub(super) fn input(
+        &mut self,
+        ui: &Ui,
+        response: &Response,
+        geometry: &Geometry,
+        doc: &Document,
+        labels: &[Label],
+        out: &mut TimelineOutput,
+    ) {
+        let frames = doc.frame_count();
+        let Some(mapping) = self.mapping.as_mut() else {
+            return;
+        };
+        let pointer = response.interact_pointer_pos().or(response.hover_pos());
+        if response.hovered() {
+            let (scroll, zoom) = ui.input(|i| (i.smooth_scroll_delta, i.zoom_delta()));
+            if let Some(p) = pointer {
+                if scroll.y != 0.0 || zoom != 1.0 {
+                    let factor = if zoom == 1.0 {
+                        f64::from((scroll.y * 0.003).exp())
+                    } else {
+                        f64::from(zoom)
+                    };
+                    mapping.zoom_about(p.x, factor, frames);
+                }
+                if scroll.x != 0.0 {
+                    mapping.pan_px(scroll.x, frames);
+                }
+            }
+        }
+        let view = *mapping;
+        let hit = |p: Pos2| -> Option<(Track, Option<&Label>)> {
+            let track = Track::ALL[geometry.track_row(p.y)?];
+            let frame = view.x_to_frame(p.x);
+            let l = labels.iter().find(|l| {
+                l.track == track && frame >= l.start as f64 - 0.5 && frame <= l.end as f64 + 1.5
+            });
+            Some((track, l))
+        };
+        if response.drag_started()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            self.drag = Some(match hit(p) {
+                Some((_, Some(l))) => {
+                    out.select = Some(Some(l.id));
+                    let target = grab(l, p.x, &view);
+                    self.preview = target.map(|_| (l.id, l.start, l.end, l.apex));
+                    target.unwrap_or(DragTarget::Pan)
+                }
+                _ if geometry.is_scrubber(p.y) => DragTarget::Scrub,
+                _ => DragTarget::Pan,
+            });
+        }
+        if response.dragged()
+            && let (Some(drag), Some(p)) = (self.drag, response.interact_pointer_pos())
+        {
+            let f = mapping.x_to_frame_index(p.x, frames);
+            match drag {
+                DragTarget::Pan => mapping.pan_px(response.drag_delta().x, frames),
+                DragTarget::Scrub => out.playhead = Some(f),
+                _ => {
+                    if let Some(pv) = self.preview.as_mut() {
+                        drag_to(drag, pv, f);
+                    }
+                }
+            }
+        }
+        if response.drag_stopped() {
+            if let (Some(drag), Some(pv)) = (self.drag, self.preview.take())
+                && let Some(orig) = doc.labels.get(pv.0)
+                && let Some(edit) = finished_edit(drag, pv, orig)
+            {
+                out.commands.push(Command::Edit(edit));
+            }
+            self.drag = None;
+        }
+        if response.clicked()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            match hit(p) {
+                Some((_, Some(l))) => out.select = Some(Some(l.id)),
+                Some((_, None)) => out.select = Some(None),
+                None => out.playhead = Some(mapping.x_to_frame_index(p.x, frames)),
+            }
+        }
+        if response.double_clicked()
+            && let Some(p) = response.interact_pointer_pos()
+            && let Some((track, None)) = hit(p)
+        {
+            let f = mapping.x_to_frame_index(p.x, frames);
+            out.commands
+                .push(Command::Edit(Edit::Add(new_label(track, f, frames))));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mapping() -> TimelineMapping {
+        // 2 points per frame, frame 0 at x = 100.
+        TimelineMapping {
+            left_px: 100.0,
+            width_px: 400.0,
+            first_frame: 0.0,
+            visible_frames: 200.0,
+        }
+    }
+
+    fn punch() -> Label {
+        let mut l = new_label(Track::LeftPunch, 50, 1000);
+        l.id = 7;
+        l
+    }
+
+    #[test]
+    fn a_press_grabs_the_edge_or_apex_within_five_points() {
+        let m = mapping();
+        let l = punch(); // frames 50..=76, apex 60
+        // Start edge at x = 100 + 2 * 50 = 200; end edge at 100 + 2 * 77 = 254; apex at 221.
+        assert_eq!(grab(&l, 204.0, &m), Some(DragTarget::Start(7)));
+        assert_eq!(grab(&l, 250.0, &m), Some(DragTarget::End(7)));
+        assert_eq!(grab(&l, 222.0, &m), Some(DragTarget::Apex(7)));
+        assert_eq!(grab(&l, 210.0, &m), None);
+        let mut step = l.clone();
+        step.track = Track::LeftStep;
+        assert_eq!(grab(&step, 222.0, &m), None, "steps have no apex to grab");
+    }
+
+    #[test]
+    fn dragged_edges_keep_start_apex_end_in_order() {
+        let mut pv: Preview = (7, 50, 76, 60);
+        drag_to(DragTarget::Start(7), &mut pv, 65);
+        assert_eq!(
+            pv,
+            (7, 65, 76, 65),
+            "the apex follows a start moved past it"
+        );
+        drag_to(DragTarget::Start(7), &mut pv, 90);
+        assert_eq!(pv, (7, 76, 76, 76), "the start stops at the end");
+        let mut pv: Preview = (7, 50, 76, 60);
+        drag_to(DragTarget::End(7), &mut pv, 56);
+        assert_eq!(
+            pv,
+            (7, 50, 55, 55),
+            "the end is the frame before the pointer"
+        );
+        drag_to(DragTarget::Apex(7), &mut pv, 10);
+        assert_eq!(pv.3, 50, "the apex stays inside the label");
+    }
+
+    #[test]
+    fn a_drag_edits_only_what_it_changed() {
+        let l = punch();
+        let same = (7, l.start, l.end, l.apex);
+        assert_eq!(finished_edit(DragTarget::End(7), same, &l), None);
+        assert_eq!(
+            finished_edit(DragTarget::End(7), (7, l.start, 80, l.apex), &l),
+            Some(Edit::SetRange {
+                id: 7,
+                start: l.start,
+                end: 80
+            })
+        );
+        assert_eq!(
+            finished_edit(DragTarget::Apex(7), (7, l.start, l.end, 62), &l),
+            Some(Edit::SetApex { id: 7, apex: 62 })
+        );
+    }
+}

@@ -1,0 +1,162 @@
+//! The timeline: a scrubber, one track per label kind, and contact strips per foot effector
+//! (ours, and Xsens' for MVNX). Wheel zooms, dragging the background pans, clicking selects,
+//! dragging a label's edges or apex moves them, double-click adds a label.
+//!
+//! Split by concern: [`mapping`] (frame <-> pixel, zoom, pan), [`ticks`] (the scrubber's
+//! numbers), [`tracks`] (painting labels and contacts) and [`dragging`] (pointer input);
+//! this file lays out the rows and holds the state kept between frames.
+
+pub mod dragging;
+pub mod mapping;
+pub mod ticks;
+pub mod tracks;
+
+use egui::{Align2, Color32, FontId, Painter, Pos2, Rect, Sense, Stroke, Ui, vec2};
+use ringside_core::annotate::{Label, Origin, Track};
+
+use self::dragging::{DragTarget, Preview};
+use self::mapping::TimelineMapping;
+use super::document::{Command, Document};
+
+/// Height of one row, points.
+const ROW: f32 = 18.0;
+/// Width of the row names on the left, points.
+const NAME_W: f32 = 110.0;
+/// Space above the first row, points.
+const TOP_PAD: f32 = 3.0;
+
+/// Timeline state kept between frames.
+#[derive(Debug, Default)]
+pub struct TimelinePanel {
+    /// The current view.
+    pub mapping: Option<TimelineMapping>,
+    drag: Option<DragTarget>,
+    /// Preview of a label being dragged.
+    preview: Option<Preview>,
+}
+
+/// Output of one frame of the timeline.
+#[derive(Default)]
+pub struct TimelineOutput {
+    /// New playhead frame.
+    pub playhead: Option<usize>,
+    /// New selection (`Some(None)` clears it).
+    pub select: Option<Option<u64>>,
+    /// Commands to apply.
+    pub commands: Vec<Command>,
+}
+
+/// Where the rows lie: row 0 is the scrubber, rows 1..=4 the label tracks, then one contact
+/// strip per effector.
+pub struct Geometry {
+    /// The whole timeline.
+    pub rect: Rect,
+    /// The part right of the row names, where frames are drawn.
+    pub strip: Rect,
+}
+
+impl Geometry {
+    /// The strip's rectangle of row `i`.
+    #[must_use]
+    pub fn row_rect(&self, i: usize) -> Rect {
+        Rect::from_min_size(
+            Pos2::new(
+                self.strip.left(),
+                self.rect.top() + TOP_PAD + ROW * i as f32,
+            ),
+            vec2(self.strip.width(), ROW - 2.0),
+        )
+    }
+
+    /// The label track (index into [`Track::ALL`]) at height `y`, if any.
+    #[must_use]
+    pub fn track_row(&self, y: f32) -> Option<usize> {
+        let row = ((y - self.rect.top() - TOP_PAD) / ROW).floor();
+        (row >= 1.0 && row as usize <= Track::ALL.len()).then(|| row as usize - 1)
+    }
+
+    /// Whether height `y` is on the scrubber row.
+    #[must_use]
+    pub fn is_scrubber(&self, y: f32) -> bool {
+        y < self.rect.top() + TOP_PAD + ROW
+    }
+
+    /// Writes a row's name left of the strip.
+    pub fn name(&self, painter: &Painter, i: usize, text: &str) {
+        painter.text(
+            Pos2::new(self.rect.left() + 4.0, self.row_rect(i).center().y),
+            Align2::LEFT_CENTER,
+            text,
+            FontId::proportional(11.0),
+            Color32::from_gray(190),
+        );
+    }
+}
+
+impl TimelinePanel {
+    /// Draws the timeline; the caller applies the output.
+    pub fn ui(
+        &mut self,
+        ui: &mut Ui,
+        doc: &Document,
+        playhead: usize,
+        selected: Option<u64>,
+    ) -> TimelineOutput {
+        let mut out = TimelineOutput::default();
+        let frames = doc.frame_count();
+        let rows = 1 + Track::ALL.len() + doc.contact_strips.len();
+        let (rect, response) = ui.allocate_exact_size(
+            vec2(ui.available_width(), ROW * rows as f32 + 2.0 * TOP_PAD),
+            Sense::click_and_drag(),
+        );
+        let geometry = Geometry {
+            rect,
+            strip: Rect::from_min_max(Pos2::new(rect.left() + NAME_W, rect.top()), rect.max),
+        };
+        let strip = geometry.strip;
+        let mapping = self
+            .mapping
+            .get_or_insert_with(|| TimelineMapping::whole(strip.left(), strip.width(), frames));
+        mapping.left_px = strip.left();
+        mapping.width_px = strip.width().max(1.0);
+        let view = *mapping;
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, Color32::from_gray(30));
+
+        geometry.name(&painter, 0, "frame");
+        ticks::paint(&painter, &geometry, &view, frames);
+        let labels = tracks::displayed_labels(doc.labels.labels(), self.preview);
+        tracks::paint_labels(&painter, &geometry, &view, &labels, selected);
+        tracks::paint_contacts(&painter, &geometry, &view, &doc.contact_strips);
+        let px = view.frame_to_x(playhead as f64 + 0.5);
+        painter.line_segment(
+            [Pos2::new(px, rect.top()), Pos2::new(px, rect.bottom())],
+            Stroke::new(1.5, Color32::from_rgb(255, 220, 80)),
+        );
+
+        self.input(ui, &response, &geometry, doc, &labels, &mut out);
+        out
+    }
+}
+
+/// A manual label of a typical length starting at `frame`.
+#[must_use]
+pub fn new_label(track: Track, frame: usize, frames: usize) -> Label {
+    let len = if track.is_punch() { 26 } else { 20 };
+    let start = frame.min(frames.saturating_sub(len + 1));
+    Label {
+        id: 0,
+        track,
+        start,
+        end: start + len,
+        apex: start + len * 2 / 5,
+        target_local: None,
+        target_world: None,
+        punch_kind: None,
+        step_direction: None,
+        displacement_m: None,
+        peak_speed_m_s: 0.0,
+        confidence: 1.0,
+        origin: Origin::Manual,
+    }
+}
