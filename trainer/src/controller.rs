@@ -14,6 +14,7 @@ use ringside_core::features::dataset::RecordedTake;
 use ringside_core::features::{FeatureLayout, FrameSource, OutputFrame, RowBuilder};
 use ringside_core::kinematics::local_frame::{LocalFrame, yaw_of};
 
+use crate::foot_lock::{FootLock, FootLockSettings, Leg};
 use crate::model::Model;
 use crate::predictor::Predictor;
 
@@ -300,6 +301,8 @@ pub struct ControlSettings {
     /// Clamp the network's normalized inputs to this many training standard deviations
     /// (`None`: no clamp).
     pub input_clamp_std: Option<f32>,
+    /// Holding planted feet in place (see [`crate::foot_lock`]).
+    pub foot_lock: FootLockSettings,
 }
 
 impl Default for ControlSettings {
@@ -310,6 +313,7 @@ impl Default for ControlSettings {
             punch_frames: 45,
             min_punch_frames: 10,
             input_clamp_std: None,
+            foot_lock: FootLockSettings::default(),
         }
     }
 }
@@ -450,6 +454,11 @@ pub struct Controller<'m> {
     /// Parent and length of every bone (from the start pose): predicted poses are put back
     /// on the skeleton, so errors cannot stretch it frame after frame.
     bones: Vec<Option<(usize, f32)>>,
+    /// The legs whose planted feet are held (none when the skeleton has no hip-knee-ankle).
+    legs: Option<[Leg; 2]>,
+    foot_lock: FootLock,
+    /// The pose shown and measured: the newest frame of history with its feet held.
+    shown: PastFrame,
     predictor: Predictor<'m>,
     builder: RowBuilder,
     /// The memory the next frame is built from.
@@ -521,8 +530,15 @@ impl<'m> Controller<'m> {
             .enumerate()
             .map(|(j, p)| p.map(|p| (p, (pose[j] - pose[p]).length())))
             .collect();
+        let feet = builder.layout.effectors.feet;
+        let legs = Leg::from_parents(feet[0], feet[1], parents)
+            .zip(Leg::from_parents(feet[2], feet[3], parents))
+            .map(|(l, r)| [l, r]);
         Ok(Self {
             bones,
+            legs,
+            foot_lock: FootLock::default(),
+            shown: state.past[state.past.len() - 1].clone(),
             predictor: model.predictor_on(threads),
             builder,
             state,
@@ -557,12 +573,31 @@ impl<'m> Controller<'m> {
     }
 
     /// The last predicted frame (world joint positions, contacts, punch labels).
+    /// With the foot lock on, its feet are the held ones; the network is fed back its own
+    /// pose (see [`Self::show`]).
     #[must_use]
     pub fn pose(&self) -> &PastFrame {
-        self.state
+        &self.shown
+    }
+
+    /// Makes the newest frame of history the pose shown, its planted feet held in place.
+    /// The lock is not fed back to the network: tried, it cut a quick model's forward
+    /// stepping from 4.37 m to 1.75 m in 5 s (the network reads a held foot as not moving).
+    fn show(&mut self) {
+        let newest = self
+            .state
             .past
             .back()
-            .expect("the controller keeps its history")
+            .expect("the controller keeps its history");
+        self.shown.clone_from(newest);
+        let lock = &self.settings.foot_lock;
+        if lock.enabled
+            && let Some(legs) = &self.legs
+        {
+            let planted = self.shown.contacts;
+            self.foot_lock
+                .apply(&mut self.shown.positions, planted, legs, lock);
+        }
     }
 
     /// Predicts the next frame. A prediction that is not finite or not plausible (see
@@ -590,6 +625,7 @@ impl<'m> Controller<'m> {
                 self.coast();
             }
         }
+        self.show();
         self.track_punches();
     }
 
@@ -724,6 +760,7 @@ impl<'m> Controller<'m> {
                 pose[j] = pose[parent] + dir * length;
             }
         }
+        let planted = out.contacts.map(|c| c > 0.5);
         let frame = PastFrame {
             local: lf,
             root_velocity: self.state.future[0].root_velocity,
@@ -732,7 +769,7 @@ impl<'m> Controller<'m> {
             // The user raises punch labels (see `apply_input`); the network's own guesses
             // are not fed back, so it never starts a punch by itself.
             punch: [(0.0, Vec3::ZERO); 2],
-            contacts: out.contacts.map(|c| c > 0.5),
+            contacts: planted,
         };
         let s = &mut self.state;
         s.past.push_back(frame);

@@ -40,6 +40,8 @@ pub struct EvalSettings {
     /// The controller clamps the network's normalized inputs to this many training
     /// standard deviations (`None`: no clamp).
     pub input_clamp_std: Option<f32>,
+    /// The controller holds planted feet in place (true; see [`crate::foot_lock`]).
+    pub foot_lock: bool,
 }
 
 impl Default for EvalSettings {
@@ -53,6 +55,7 @@ impl Default for EvalSettings {
             soak_frames: 0,
             soak_seed: 1,
             input_clamp_std: None,
+            foot_lock: true,
         }
     }
 }
@@ -337,7 +340,8 @@ impl Evaluation {
     }
 }
 
-/// A controller for one trial: from `start`, on one core, with the settings' input clamp.
+/// A controller for one trial: from `start`, on one core, with the settings' input clamp
+/// and foot lock.
 pub fn controller<'m>(
     model: &'m Model,
     start: &ControllerState,
@@ -346,6 +350,7 @@ pub fn controller<'m>(
 ) -> Result<Controller<'m>, ControllerError> {
     let mut c = Controller::new(model, start.clone(), parents, 1)?;
     c.settings.input_clamp_std = settings.input_clamp_std;
+    c.settings.foot_lock.enabled = settings.foot_lock;
     Ok(c)
 }
 

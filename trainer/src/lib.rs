@@ -10,13 +10,15 @@
 //! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
 //! one frame without allocating, on one core or several); [`controller::Controller`] wraps
 //! it into the live boxing controller (inputs from the same row builder as training, the
-//! user's stepping and punch requests blended in, the prediction fed back), which
+//! user's stepping and punch requests blended in, planted feet held by [`foot_lock`], the
+//! prediction fed back), which
 //! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
 //! training products run on [`gemm`]'s kernels. This crate never depends on egui.
 
 pub mod closed_loop;
 pub mod controller;
 pub mod evaluate;
+pub mod foot_lock;
 pub mod gemm;
 pub mod model;
 pub mod network;

@@ -40,6 +40,9 @@ pub struct EvaluateArgs {
     /// Clamp the network's normalized inputs to K training standard deviations.
     #[arg(long, value_name = "K")]
     pub clamp: Option<f32>,
+    /// Let planted feet follow the network (the controller holds them in place by default).
+    #[arg(long)]
+    pub no_foot_lock: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -94,6 +97,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         soak_frames: (args.soak * 60.0 * 60.0).round() as usize,
         max_dataset_punches: Some(args.max_punches),
         input_clamp_std: args.clamp,
+        foot_lock: !args.no_foot_lock,
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
