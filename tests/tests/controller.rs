@@ -171,7 +171,8 @@ fn drive(velocity: Vec3, frames: usize) -> (Vec<Vec3>, f32) {
 #[test]
 fn the_boxer_steps_the_asked_way_on_its_own_skeleton() {
     // Asked 1 m/s for 5 s, a quick 10-epoch model on two minutes steps the asked way:
-    // measured +4.37 m forward and -1.88 m backward (of 5 m). Its poses stay on the skeleton.
+    // measured +4.52 m forward and -2.72 m backward (of 5 m; +4.37 and -1.88 with the
+    // stepping blend's earlier tau of 0.5). Its poses stay on the skeleton.
     let (forward, bones_forward) = drive(Vec3::Z, 300);
     let (backward, bones_backward) = drive(Vec3::NEG_Z, 300);
     let gone = |p: &[Vec3]| p[p.len() - 1] - p[0];
@@ -219,7 +220,7 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     println!(
         "right wrist {before:.3} m from the target, closest {closest:.3} m, the punch ended after {frames} frames"
     );
-    // A hit by the thesis' measure (within 0.10 m): measured 0.087 m from 0.317 m, ending
+    // A hit by the thesis' measure (within 0.10 m): measured 0.089 m from 0.317 m, ending
     // when the wrist turned back (20 frames).
     assert!(closest < 0.10, "{closest} {before}");
     assert!(!c.punching(1) && frames < c.settings.punch_frames);

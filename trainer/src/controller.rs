@@ -288,8 +288,10 @@ impl FrameSource for StateSource<'_> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControlSettings {
     /// Exponent of the stepping blend `s_i = (i / K)^tau` over the future samples (the far
-    /// future follows the request, the present the network) (0.5: the near future follows
-    /// too, which a lightly trained model needs to step at all).
+    /// future follows the request, the present the network) (0.25: the near future follows
+    /// the request early; against 0.5, a 10-epoch thesis model on two unseen takes stepped
+    /// 83-90 % of the asked distance instead of 74-88 %, SPE 13-23 cm instead of 16-34 cm,
+    /// README "Stepping blend").
     pub tau: f32,
     /// How strongly a punch pulls the future wrist samples towards its target (0.5).
     pub punch_strength: f32,
@@ -308,7 +310,7 @@ pub struct ControlSettings {
 impl Default for ControlSettings {
     fn default() -> Self {
         Self {
-            tau: 0.5,
+            tau: 0.25,
             punch_strength: 0.5,
             punch_frames: 45,
             min_punch_frames: 10,

@@ -13,7 +13,9 @@ use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::cleanup::metrics::foot_skating_on_tracks;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, Controller, ControllerError, ControllerState};
+use crate::controller::{
+    ControlInput, ControlSettings, Controller, ControllerError, ControllerState,
+};
 use crate::model::Model;
 use crate::soak::{SoakReport, soak};
 
@@ -42,6 +44,8 @@ pub struct EvalSettings {
     pub input_clamp_std: Option<f32>,
     /// The controller holds planted feet in place (true; see [`crate::foot_lock`]).
     pub foot_lock: bool,
+    /// The stepping blend's exponent (see [`crate::controller::ControlSettings::tau`]).
+    pub tau: f32,
 }
 
 impl Default for EvalSettings {
@@ -56,6 +60,7 @@ impl Default for EvalSettings {
             soak_seed: 1,
             input_clamp_std: None,
             foot_lock: true,
+            tau: ControlSettings::default().tau,
         }
     }
 }
@@ -340,8 +345,8 @@ impl Evaluation {
     }
 }
 
-/// A controller for one trial: from `start`, on one core, with the settings' input clamp
-/// and foot lock.
+/// A controller for one trial: from `start`, on one core, with the settings' input clamp,
+/// foot lock and stepping blend.
 pub fn controller<'m>(
     model: &'m Model,
     start: &ControllerState,
@@ -351,6 +356,7 @@ pub fn controller<'m>(
     let mut c = Controller::new(model, start.clone(), parents, 1)?;
     c.settings.input_clamp_std = settings.input_clamp_std;
     c.settings.foot_lock.enabled = settings.foot_lock;
+    c.settings.tau = settings.tau;
     Ok(c)
 }
 

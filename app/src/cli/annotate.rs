@@ -8,7 +8,7 @@ use anyhow::Context as _;
 use clap::Args;
 use ringside_core::LoadOptions;
 use ringside_core::annotate::{
-    AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all, label_stats,
+    AnnotationInput, AnnotationParams, LabelSet, label_stats, reannotate,
 };
 use ringside_core::io::take::{load_take, open_take, save_take, take_path, working_clip};
 use serde_json::json;
@@ -55,10 +55,8 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
     let (clip, contacts) =
         working_clip(&capture, &take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
     let input = AnnotationInput::new(&clip, &capture.roles, &take.annotation);
-    let auto = detect_all(&input, &contacts, &take.annotation)
-        .map_err(|e| anyhow::anyhow!("annotation: {e}"))?;
     let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
-    labels.apply(Edit::ReplaceAuto(auto))?;
+    reannotate(&mut labels, &input, &contacts, &take.annotation, false).context("annotation")?;
     take.labels = labels.labels().to_vec();
     take.capture = fingerprint;
     let stats = label_stats(&take.labels);

@@ -40,6 +40,10 @@ pub struct EvaluateArgs {
     /// Clamp the network's normalized inputs to K training standard deviations.
     #[arg(long, value_name = "K")]
     pub clamp: Option<f32>,
+    /// Exponent of the stepping blend over the future samples (0.25; smaller follows the
+    /// request sooner).
+    #[arg(long, default_value_t = 0.25)]
+    pub tau: f32,
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
@@ -70,6 +74,9 @@ fn scores_line(what: &str, s: &HandScores) {
 
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
+    if !(args.tau.is_finite() && args.tau > 0.0 && args.tau <= 10.0) {
+        anyhow::bail!("--tau {}: expected a number in (0, 10]", args.tau);
+    }
     if !(args.speed.is_finite() && (0.0..=10.0).contains(&args.speed)) {
         anyhow::bail!("--speed {}: expected 0 to 10 m/s", args.speed);
     }
@@ -98,6 +105,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         max_dataset_punches: Some(args.max_punches),
         input_clamp_std: args.clamp,
         foot_lock: !args.no_foot_lock,
+        tau: args.tau,
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, detect_all};
+use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, reannotate};
 use ringside_core::cleanup::contacts::{
     Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
 };
@@ -222,12 +222,19 @@ impl Document {
     /// Re-runs auto-annotation; `merge` folds it into a previous re-annotation's undo step
     /// (a slider being dragged makes one undo step, not hundreds).
     fn reannotate(&mut self, merge: bool) -> anyhow::Result<()> {
-        let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)?;
-        if merge {
-            self.labels.apply_merging_reannotation(auto)?;
+        // The fields apart, so the labels can change while the contacts are read.
+        let contacts = if self.take.cleanup_enabled {
+            &self.cleaned.contacts
         } else {
-            self.labels.apply(Edit::ReplaceAuto(auto))?;
-        }
+            &self.source_contacts
+        };
+        reannotate(
+            &mut self.labels,
+            &self.input,
+            contacts,
+            &self.take.annotation,
+            merge,
+        )?;
         Ok(())
     }
 

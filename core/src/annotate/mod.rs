@@ -21,6 +21,37 @@ pub use punch_kind::classify_punch;
 pub use signals::{KindCount, LabelStats, PunchSignal, label_stats, punch_signals};
 pub use vocabulary::{PunchKind, StepDirection};
 
+/// Why re-annotation failed; the label set is unchanged.
+#[derive(Debug, thiserror::Error)]
+pub enum ReannotateError {
+    /// A threshold outside its range.
+    #[error(transparent)]
+    Params(#[from] crate::ParamError),
+    /// The new labels could not be applied.
+    #[error(transparent)]
+    Edit(#[from] EditError),
+}
+
+/// Re-runs detection with `params` and replaces the set's auto labels (manual ones stay),
+/// as one undoable edit; with `merge`, it folds into the previous re-annotation's undo step
+/// (a slider dragged over many values undoes at once). The one re-annotation path of the
+/// command line and the workstation.
+pub fn reannotate(
+    labels: &mut LabelSet,
+    input: &AnnotationInput,
+    contacts: &crate::cleanup::contacts::ContactTrack,
+    params: &AnnotationParams,
+    merge: bool,
+) -> Result<(), ReannotateError> {
+    let auto = detect_all(input, contacts, params)?;
+    if merge {
+        labels.apply_merging_reannotation(auto)?;
+    } else {
+        labels.apply(Edit::ReplaceAuto(auto))?;
+    }
+    Ok(())
+}
+
 /// Contacts and auto labels of a clip in one call (detect contacts, derive the signals,
 /// apply the thresholds): what a fresh take gets before anyone edits it.
 pub fn auto_annotate(
