@@ -346,6 +346,46 @@ fn any_sequence_of_edits_undoes_and_redoes_exactly() {
 }
 
 #[test]
+fn undoing_a_re_annotation_never_loses_the_hand_edit_before_it() {
+    // Issue 20's sequence: a manual label at 200-230 (edit A), a slider move (re-annotation
+    // R), Ctrl+Z (R undone, A on top), the slider again. The second re-annotation used to
+    // fold into A, undo it and drop it: the manual label was gone and not redoable.
+    let f = fixture();
+    let mut set = LabelSet::default();
+    let params = |speed: f32| {
+        let mut p = AnnotationParams::default();
+        p.punch.speed_threshold_m_s = speed;
+        p.punch.slow_speed_threshold_m_s = 0.5;
+        p
+    };
+    let manual = set
+        .apply(Edit::Add(Label {
+            origin: Origin::Manual,
+            ..label(Track::LeftPunch, 200, 230)
+        }))
+        .unwrap()
+        .unwrap();
+    let auto = |speed| detect_all(&f.input, &f.contacts, &params(speed)).unwrap();
+    set.apply_merging_reannotation(auto(1.6)).unwrap();
+    assert!(set.undo());
+    assert!(set.get(manual).is_some(), "undoing R keeps A");
+    set.apply_merging_reannotation(auto(2.0)).unwrap();
+    let kept = set
+        .get(manual)
+        .expect("the manual label survives the second slider move");
+    assert_eq!(
+        (kept.start, kept.end, kept.origin),
+        (200, 230, Origin::Manual)
+    );
+    // One undo takes back the second re-annotation only; a second takes back A.
+    assert!(set.undo());
+    assert!(set.get(manual).is_some());
+    assert!(set.undo());
+    assert!(set.get(manual).is_none());
+    assert!(!set.can_undo());
+}
+
+#[test]
 fn re_annotation_keeps_every_manual_label_and_correction() {
     let f = fixture();
     let auto = detect_all(&f.input, &f.contacts, &AnnotationParams::default()).unwrap();

@@ -243,6 +243,9 @@ impl LabelSet {
         };
         self.apply_patch(&patch.inverse());
         self.redo.push(patch);
+        // The step now on top is not the re-annotation just undone: the next one must not
+        // fold into it (it would undo a hand correction and drop it).
+        self.last_was_reannotation = false;
         true
     }
 
@@ -253,6 +256,7 @@ impl LabelSet {
         };
         self.apply_patch(&patch);
         self.undo.push(patch);
+        self.last_was_reannotation = false;
         true
     }
 
