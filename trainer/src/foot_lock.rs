@@ -66,6 +66,11 @@ struct Hold {
     anchor: Option<(usize, Vec3)>,
     /// Offset applied to the foot last frame.
     correction: Vec3,
+    /// Where the toe is held while heel and toe are both down (the foot does not turn on
+    /// the floor).
+    toe: Option<Vec3>,
+    /// The toe's offset from where the foot's move put it, last frame (fades after release).
+    toe_offset: Vec3,
 }
 
 /// The lock state of both feet between frames.
@@ -76,8 +81,7 @@ pub struct FootLock {
 
 impl FootLock {
     /// Moves the feet of `pose` (world positions, on the skeleton's bone lengths) to where
-    /// they are held: `planted` is (heel L, toe L, heel R, toe R); `descendants[s]` lists the
-    /// joints below side `s`'s ankle other than its toe (moved with the foot).
+    /// they are held: `planted` is (heel L, toe L, heel R, toe R).
     pub fn apply(
         &mut self,
         pose: &mut [Vec3],
@@ -102,10 +106,12 @@ impl FootLock {
             };
             if let Some(k) = down {
                 let predicted = pose[point(k)];
-                let anchor = match hold.anchor {
-                    Some((held, at)) if held == k => at,
-                    // A new lock (or heel to toe): hold the point where the foot is shown
-                    // now, so nothing jumps.
+                let anchor = match (hold.anchor, hold.toe) {
+                    (Some((held, at)), _) if held == k => at,
+                    // Heel lifts, toe stays: keep the toe where it was held.
+                    (_, Some(toe)) if k == 1 => toe,
+                    // A new lock: hold the point where the foot is shown now, so nothing
+                    // jumps.
                     _ => predicted + hold.correction,
                 };
                 let c = anchor - predicted;
@@ -122,9 +128,35 @@ impl FootLock {
             }
             if hold.correction.length_squared() < 1e-10 {
                 hold.correction = Vec3::ZERO;
+            } else {
+                reach(pose, leg, hold.correction);
+            }
+            let heel_and_toe = matches!(hold.anchor, Some((0, _))) && planted[2 * side + 1];
+            let toe_now = pose[leg.toe];
+            let wanted = if heel_and_toe {
+                let at = hold.toe.unwrap_or(toe_now + hold.toe_offset);
+                hold.toe = Some(at);
+                at
+            } else {
+                hold.toe = None;
+                hold.toe_offset = if down == Some(1) {
+                    // The toe is the lock point: the foot's move already holds it.
+                    Vec3::ZERO
+                } else {
+                    hold.toe_offset * fade
+                };
+                toe_now + hold.toe_offset
+            };
+            if (wanted - toe_now).length_squared() < 1e-10 {
+                hold.toe_offset = Vec3::ZERO;
                 continue;
             }
-            reach(pose, leg, hold.correction);
+            // Turn the foot about the ankle towards the held toe, keeping its length.
+            let ankle = pose[leg.ankle];
+            let foot = toe_now - ankle;
+            let turned = ankle + (wanted - ankle).normalize_or(foot) * foot.length();
+            hold.toe_offset = turned - toe_now;
+            pose[leg.toe] = turned;
         }
     }
 }
@@ -224,6 +256,42 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_foot_flat_on_the_floor_does_not_turn() {
+        let settings = FootLockSettings::default();
+        let mut lock = FootLock::default();
+        let first = leg_pose();
+        let mut pose = first.clone();
+        lock.apply(&mut pose, [true; 4], &LEGS, &settings);
+        // The network turns the left foot about its ankle, 0.1 rad a frame.
+        for f in 1..=4 {
+            let turn = glam::Quat::from_rotation_y(0.1 * f as f32);
+            let mut pose = first.clone();
+            pose[3] = pose[2] + turn * (first[3] - first[2]);
+            lock.apply(&mut pose, [true; 4], &LEGS, &settings);
+            assert!(
+                (pose[3] - first[3]).length() < 1e-5,
+                "frame {f}: the toe stays, moved {:?}",
+                pose[3] - first[3]
+            );
+            assert!(((pose[3] - pose[2]).length() - (first[3] - first[2]).length()).abs() < 1e-5);
+        }
+        // Toe up (heel still down): the toe turns back towards the prediction over frames.
+        let turn = glam::Quat::from_rotation_y(0.4);
+        let mut turned = first.clone();
+        turned[3] = turned[2] + turn * (first[3] - first[2]);
+        let mut pose = turned.clone();
+        lock.apply(&mut pose, [true, false, true, true], &LEGS, &settings);
+        let gap = (pose[3] - turned[3]).length();
+        let held = (first[3] - turned[3]).length();
+        assert!(gap > 0.5 * held && gap < held, "fading: {gap} of {held}");
+        for _ in 0..60 {
+            pose = turned.clone();
+            lock.apply(&mut pose, [true, false, true, true], &LEGS, &settings);
+        }
+        assert!((pose[3] - turned[3]).length() < 1e-4);
     }
 
     #[test]
