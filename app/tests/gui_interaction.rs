@@ -131,3 +131,79 @@ fn a_bad_file_shows_its_error_and_the_app_keeps_working() {
     std::fs::remove_dir_all(dir).ok();
     std::fs::remove_dir_all(good.parent().unwrap()).ok();
 }
+
+#[test]
+fn a_label_edge_is_grabbed_where_the_button_went_down() {
+    // Press 3 points inside a punch label's start edge (the grab zone is 5 points) and drag
+    // 20 points right. egui reports the drag only after 6 points, when the pointer is
+    // already off the zone: the edge must still move, not the view.
+    let path = sample_copy("grab");
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 900.0]);
+    h.run_steps(3);
+    let (mapping, rect) = {
+        let t = &h.state().timeline;
+        (
+            t.mapping.expect("timeline drawn"),
+            t.rect.expect("timeline drawn"),
+        )
+    };
+    let doc = h.state().doc.as_ref().unwrap();
+    // A left punch well inside the view, with room on either side.
+    let label = doc
+        .labels
+        .labels()
+        .iter()
+        .find(|l| {
+            l.track == ringside_core::annotate::Track::LeftPunch
+                && l.start as f64 > mapping.first_frame + 50.0
+        })
+        .cloned()
+        .expect("a left punch");
+    let first_before = mapping.first_frame;
+    let row_y =
+        rect.top() + ringside_app::gui::timeline::TOP_PAD + ringside_app::gui::timeline::ROW * 1.5;
+    let x0 = mapping.frame_to_x(label.start as f64) + 3.0;
+    let at = |x: f32| egui::pos2(x, row_y);
+    h.event(egui::Event::PointerMoved(at(x0)));
+    h.run_steps(1);
+    h.event(egui::Event::PointerButton {
+        pos: at(x0),
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.run_steps(1);
+    for dx in [4.0, 8.0, 12.0, 16.0, 20.0] {
+        h.event(egui::Event::PointerMoved(at(x0 + dx)));
+        h.run_steps(1);
+    }
+    h.event(egui::Event::PointerButton {
+        pos: at(x0 + 20.0),
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::NONE,
+    });
+    h.run_steps(2);
+    let state = h.state();
+    let moved = state.doc.as_ref().unwrap().labels.get(label.id).cloned();
+    let view_after = state.timeline.mapping.unwrap().first_frame;
+    println!(
+        "start {} -> {:?}; view from frame {first_before} to {view_after}",
+        label.start,
+        moved.as_ref().map(|l| l.start)
+    );
+    let moved = moved.expect("the label is still there");
+    let expected = mapping.x_to_frame_index(x0 + 20.0, state.doc.as_ref().unwrap().frame_count());
+    assert_eq!(
+        moved.start,
+        expected.min(moved.end),
+        "the start edge followed the pointer"
+    );
+    assert_eq!(moved.origin, ringside_core::annotate::Origin::Manual);
+    assert!(
+        (view_after - first_before).abs() < 1e-9,
+        "the view did not pan"
+    );
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}

@@ -15,6 +15,7 @@ use super::driving::DriveJob;
 // Independent on/off toggles of a view, not a state machine in disguise.
 #[allow(clippy::struct_excessive_bools)]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct ViewOptions {
     /// Keep the camera on the character.
     pub follow: bool,
@@ -26,6 +27,8 @@ pub struct ViewOptions {
     pub show_local_frame: bool,
     /// Draw trajectory samples.
     pub show_trajectory: bool,
+    /// The timeline scrolls to keep a moving playhead on screen.
+    pub timeline_follows: bool,
     /// Trajectory half-width, frames.
     pub window_frames: usize,
     /// Trajectory sample step, frames.
@@ -40,6 +43,7 @@ impl Default for ViewOptions {
             show_contacts: true,
             show_local_frame: true,
             show_trajectory: true,
+            timeline_follows: true,
             window_frames: 14,
             step_frames: 3,
         }

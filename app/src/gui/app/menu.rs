@@ -73,6 +73,7 @@ impl RingsideApp {
                 ui.checkbox(&mut v.show_contacts, "Foot contacts");
                 ui.checkbox(&mut v.show_local_frame, "Character frame");
                 ui.checkbox(&mut v.show_trajectory, "Trajectory window");
+                ui.checkbox(&mut v.timeline_follows, "Timeline follows playhead");
                 ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
                 ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
                 if UiCommand::ResetCamera.menu_button(ui, true) {

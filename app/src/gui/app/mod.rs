@@ -86,7 +86,8 @@ pub struct RingsideApp {
     pub training: TrainingPanel,
     /// The boxer being driven live.
     pub driving: Option<DriveJob>,
-    timeline: TimelinePanel,
+    /// The timeline's view and drag state.
+    pub timeline: TimelinePanel,
     playback: Playback,
     last_autosave: Instant,
     confirm_close: bool,
@@ -215,6 +216,11 @@ impl RingsideApp {
             }
             self.last_autosave = Instant::now();
         }
+        if self.doc.as_ref().is_some_and(|d| d.dirty) {
+            // Wake up for the next autosave even when no input arrives, so the recovery
+            // file is never more than a few seconds behind.
+            ctx.request_repaint_after(AUTOSAVE_EVERY.saturating_sub(self.last_autosave.elapsed()));
+        }
         let dropped: Vec<PathBuf> = ctx.input(|i| {
             i.raw
                 .dropped_files
@@ -273,9 +279,13 @@ impl RingsideApp {
                 .show(ui, |ui| {
                     self.playback_bar(ui);
                     let Some(doc) = self.doc.as_ref() else { return };
-                    let out = self
-                        .timeline
-                        .ui(ui, doc, self.playback.frame, self.selected);
+                    let out = self.timeline.ui(
+                        ui,
+                        doc,
+                        self.playback.frame,
+                        self.selected,
+                        self.persisted.view.timeline_follows,
+                    );
                     if let Some(f) = out.playhead {
                         self.playback.seek(f, doc.frame_count());
                     }

@@ -121,8 +121,13 @@ impl TimelinePanel {
             });
             Some((track, l))
         };
+        // What a drag moves is decided where the button went down: egui reports the drag
+        // only after the pointer has moved its threshold (6 points), by when the pointer may
+        // be off a 5-point grab zone or over the neighbouring label.
         if response.drag_started()
-            && let Some(p) = response.interact_pointer_pos()
+            && let Some(p) = ui
+                .input(|i| i.pointer.press_origin())
+                .or(response.interact_pointer_pos())
         {
             self.drag = Some(match hit(p) {
                 Some((_, Some(l))) => {

@@ -19,11 +19,11 @@ use self::mapping::TimelineMapping;
 use super::document::{Command, Document};
 
 /// Height of one row, points.
-const ROW: f32 = 18.0;
+pub const ROW: f32 = 18.0;
 /// Width of the row names on the left, points.
 const NAME_W: f32 = 110.0;
 /// Space above the first row, points.
-const TOP_PAD: f32 = 3.0;
+pub const TOP_PAD: f32 = 3.0;
 
 /// Timeline state kept between frames.
 #[derive(Debug, Default)]
@@ -33,6 +33,10 @@ pub struct TimelinePanel {
     drag: Option<DragTarget>,
     /// Preview of a label being dragged.
     preview: Option<Preview>,
+    /// The playhead last frame (the view follows it only when it moves).
+    last_playhead: Option<usize>,
+    /// Where the timeline was drawn last frame (whole area, rows start 3 points down).
+    pub rect: Option<Rect>,
 }
 
 /// Output of one frame of the timeline.
@@ -94,13 +98,27 @@ impl Geometry {
 }
 
 impl TimelinePanel {
-    /// Draws the timeline; the caller applies the output.
+    /// Scrolls the view to a playhead that moved off screen (playback, jumps, a typed
+    /// frame), when `follow` is on; a view the user panned away from a still playhead stays.
+    pub fn keep_playhead_in_view(&mut self, playhead: usize, frames: usize, follow: bool) {
+        if follow
+            && self.last_playhead != Some(playhead)
+            && let Some(mapping) = self.mapping.as_mut()
+        {
+            mapping.follow(playhead, frames);
+        }
+        self.last_playhead = Some(playhead);
+    }
+
+    /// Draws the timeline; the caller applies the output. With `follow`, the view keeps a
+    /// moving playhead on screen.
     pub fn ui(
         &mut self,
         ui: &mut Ui,
         doc: &Document,
         playhead: usize,
         selected: Option<u64>,
+        follow: bool,
     ) -> TimelineOutput {
         let mut out = TimelineOutput::default();
         let frames = doc.frame_count();
@@ -109,6 +127,7 @@ impl TimelinePanel {
             vec2(ui.available_width(), ROW * rows as f32 + 2.0 * TOP_PAD),
             Sense::click_and_drag(),
         );
+        self.rect = Some(rect);
         let geometry = Geometry {
             rect,
             strip: Rect::from_min_max(Pos2::new(rect.left() + NAME_W, rect.top()), rect.max),
@@ -119,7 +138,10 @@ impl TimelinePanel {
             .get_or_insert_with(|| TimelineMapping::whole(strip.left(), strip.width(), frames));
         mapping.left_px = strip.left();
         mapping.width_px = strip.width().max(1.0);
-        let view = *mapping;
+        self.keep_playhead_in_view(playhead, frames, follow);
+        let Some(view) = self.mapping else {
+            return out;
+        };
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 0.0, Color32::from_gray(30));
 
@@ -158,5 +180,31 @@ pub fn new_label(track: Track, frame: usize, frames: usize) -> Label {
         peak_speed_m_s: 0.0,
         confidence: 1.0,
         origin: Origin::Manual,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_view_follows_a_moving_playhead_but_not_a_pan() {
+        let mut panel = TimelinePanel {
+            mapping: Some(TimelineMapping::whole(0.0, 500.0, 100)),
+            ..TimelinePanel::default()
+        };
+        // A 1000-frame take seen 100 frames at a time; the playhead jumps to frame 500.
+        panel.mapping.as_mut().unwrap().visible_frames = 100.0;
+        panel.keep_playhead_in_view(0, 1000, true);
+        panel.keep_playhead_in_view(500, 1000, true);
+        let m = panel.mapping.unwrap();
+        assert!((m.first_frame - 400.0).abs() < 1e-9, "{m:?}");
+        // The user pans back to the start; the playhead stays at 500: the view stays.
+        panel.mapping.as_mut().unwrap().first_frame = 0.0;
+        panel.keep_playhead_in_view(500, 1000, true);
+        assert_eq!(panel.mapping.unwrap().first_frame, 0.0);
+        // Following off: a jump leaves the view where it is.
+        panel.keep_playhead_in_view(900, 1000, false);
+        assert_eq!(panel.mapping.unwrap().first_frame, 0.0);
     }
 }
