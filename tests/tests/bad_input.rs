@@ -204,6 +204,20 @@ fn each_broken_header_names_its_line_and_problem() {
         "`Chest` has no OFFSET",
     );
     expect_err(
+        "offset beyond f32",
+        GOOD.replace("OFFSET 0 10 0", "OFFSET 0 1e39 0").as_bytes(),
+        "line 8: `1e39` is not a valid OFFSET value (beyond 3.4e38)",
+    );
+    expect_err(
+        "duplicated channel",
+        GOOD.replace(
+            "CHANNELS 3 Zrotation Xrotation Yrotation",
+            "CHANNELS 3 Zrotation Zrotation Yrotation",
+        )
+        .as_bytes(),
+        "line 9: joint `Chest` lists channel Zrotation twice",
+    );
+    expect_err(
         "offset with 2 numbers",
         GOOD.replace("OFFSET 0 10 0", "OFFSET 0 10").as_bytes(),
         "OFFSET with 3 numbers",
@@ -378,6 +392,11 @@ fn broken_mvnx_files_are_refused_with_the_reason() {
         "frame 2: `<position>` has a value that is not a finite number",
     );
     mvnx_err(
+        "contact flags other than 0 and 1",
+        &mvnx(&GOOD_FRAME.replace("<footContacts>1 0 0 1", "<footContacts>2 1 -1 7")),
+        "`<footContacts>` has 2, expected 0 or 1 for each contact",
+    );
+    mvnx_err(
         "no frame rate",
         &mvnx(GOOD_FRAME).replace("frameRate=\"60\"", ""),
         "frameRate",
@@ -472,4 +491,49 @@ fn params_with_unknown_keys_are_refused_by_name() {
         serde_json::from_str(r#"{"blend_frames": 6, "contacts": {"speed_on_m_s": 0.25}}"#).unwrap();
     assert_eq!(ok.blend_frames, 6);
     assert_eq!(ok.contacts.speed_on_m_s, 0.25);
+}
+
+#[test]
+fn the_writer_refuses_what_the_reader_would_refuse() {
+    use ringside_core::io::bvh_write::{WriteError, check_writable};
+    let clip = ringside_core::synth::synthesize(&ringside_core::synth::SynthParams {
+        minutes: 0.05,
+        ..ringside_core::synth::SynthParams::default()
+    })
+    .expect("a 3-second take")
+    .clip;
+    assert_eq!(check_writable(&clip), Ok(()));
+    let mut zero = clip.clone();
+    zero.rotations[4] = glam::Quat::from_xyzw(0.0, 0.0, 0.0, 0.0);
+    let joints = clip.joint_count();
+    assert_eq!(
+        check_writable(&zero),
+        Err(WriteError::Rotation {
+            frame: 4 / joints,
+            joint: clip.skeleton.joints[4 % joints].name.clone(),
+        }),
+        "a zero quaternion would write NaN angles"
+    );
+    let mut far = clip.clone();
+    far.skeleton.joints[1].offset.y = f32::INFINITY;
+    assert!(matches!(
+        check_writable(&far),
+        Err(WriteError::Offset { .. })
+    ));
+    let mut drift = clip.clone();
+    drift.root_positions[1].x = f32::NAN;
+    assert_eq!(
+        check_writable(&drift),
+        Err(WriteError::RootPosition { frame: 1 })
+    );
+    let mut empty = clip.clone();
+    empty.rotations.clear();
+    empty.root_positions.clear();
+    assert_eq!(check_writable(&empty), Err(WriteError::NoFrames));
+    let mut slow = clip;
+    slow.frame_time_s = f64::INFINITY;
+    assert!(matches!(
+        check_writable(&slow),
+        Err(WriteError::FrameTime(_))
+    ));
 }

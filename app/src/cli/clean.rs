@@ -54,6 +54,13 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
             inputs.push(("the --params file", p.clone()));
         }
         super::outputs::refuse_overwrite(out, "--out", &inputs)?;
+        ringside_core::io::bvh_write::check_writable(&result.clip).with_context(|| {
+            format!(
+                "{}: the cleaned clip cannot be written to {}",
+                args.input.display(),
+                out.display()
+            )
+        })?;
         ringside_core::io::atomic::write_atomic(out, xsens_bvh(&result.clip).as_bytes())
             .with_context(|| format!("writing {}", out.display()))?;
     }

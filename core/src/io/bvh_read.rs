@@ -366,7 +366,16 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
                 }
                 let mut v = Vec3::ZERO;
                 for (k, tok) in values.iter().enumerate() {
-                    v[k] = parse_header_number(line, tok, "OFFSET value")? as f32;
+                    let x = parse_header_number(line, tok, "OFFSET value")? as f32;
+                    // Finite as f64 but beyond f32 (1e39) would become infinite.
+                    if !x.is_finite() {
+                        return Err(BvhError::BadNumber {
+                            line,
+                            what: "OFFSET value (beyond 3.4e38)",
+                            token: short(tok),
+                        });
+                    }
+                    v[k] = x;
                 }
                 match stack.last() {
                     Some(Node::Joint(j)) => {
@@ -407,6 +416,13 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
                         joint: joints[j].name.clone(),
                         channel: short(name),
                     })?;
+                    if channels.contains(&c) {
+                        return Err(BvhError::DuplicateChannel {
+                            line,
+                            joint: joints[j].name.clone(),
+                            channel: c.name(),
+                        });
+                    }
                     channels.push(c);
                 }
                 if channels.len() != declared {

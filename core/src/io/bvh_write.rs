@@ -10,6 +10,71 @@ use crate::rig::skeleton::{Channel, euler_order};
 /// Rotation channels a joint without a full X/Y/Z permutation is written with.
 const DEFAULT_ROTATION: [Channel; 3] = [Channel::Zrotation, Channel::Xrotation, Channel::Yrotation];
 
+/// Why a clip cannot be written: what its reader would refuse.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum WriteError {
+    /// No frames (the reader refuses `Frames: 0`).
+    #[error("the clip has no frames")]
+    NoFrames,
+    /// A frame time that is not a positive finite number.
+    #[error("the frame time {0} s is not a positive finite number")]
+    FrameTime(f64),
+    /// A joint offset or end site with a non-finite coordinate.
+    #[error("joint `{joint}` has a non-finite offset")]
+    Offset {
+        /// Joint name.
+        joint: String,
+    },
+    /// A rotation that is not finite or has no length (it would write NaN angles).
+    #[error(
+        "frame {frame}: joint `{joint}` has a rotation that is not a finite non-zero quaternion"
+    )]
+    Rotation {
+        /// Frame.
+        frame: usize,
+        /// Joint name.
+        joint: String,
+    },
+    /// A root position with a non-finite coordinate.
+    #[error("frame {frame}: the root position is not finite")]
+    RootPosition {
+        /// Frame.
+        frame: usize,
+    },
+}
+
+/// Checks that the clip can be written as BVH that the reader accepts.
+pub fn check_writable(clip: &Clip) -> Result<(), WriteError> {
+    if clip.frame_count() == 0 {
+        return Err(WriteError::NoFrames);
+    }
+    if !(clip.frame_time_s.is_finite() && clip.frame_time_s > 0.0) {
+        return Err(WriteError::FrameTime(clip.frame_time_s));
+    }
+    for joint in &clip.skeleton.joints {
+        if !joint.offset.is_finite() || joint.end_site.is_some_and(|e| !e.is_finite()) {
+            return Err(WriteError::Offset {
+                joint: joint.name.clone(),
+            });
+        }
+    }
+    let n = clip.joint_count().max(1);
+    if let Some(i) = clip
+        .rotations
+        .iter()
+        .position(|q| !q.is_finite() || q.length_squared() < 1e-12)
+    {
+        return Err(WriteError::Rotation {
+            frame: i / n,
+            joint: clip.skeleton.joints[i % n].name.clone(),
+        });
+    }
+    if let Some(frame) = clip.root_positions.iter().position(|p| !p.is_finite()) {
+        return Err(WriteError::RootPosition { frame });
+    }
+    Ok(())
+}
+
 /// Renders the clip as BVH text. Joints keep their channel layout; a joint whose rotation
 /// channels are not a permutation of X, Y, Z is written with `Zrotation Xrotation Yrotation`
 /// (plus its position channels), so any rotation survives the round trip.

@@ -70,6 +70,16 @@ pub enum BvhError {
         /// The unknown name.
         channel: String,
     },
+    /// A channel listed twice for one joint (its motion values would be ambiguous).
+    #[error("line {line}: joint `{joint}` lists channel {channel} twice")]
+    DuplicateChannel {
+        /// Line of `CHANNELS`.
+        line: usize,
+        /// Joint name.
+        joint: String,
+        /// The repeated channel.
+        channel: &'static str,
+    },
     /// A joint or End Site closed without an OFFSET.
     #[error("line {line}: `{joint}` has no OFFSET")]
     MissingOffset {

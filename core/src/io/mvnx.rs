@@ -263,6 +263,13 @@ pub fn read_mvnx<R: BufRead>(source: R) -> Result<MvnxFile, MvnxError> {
                             element: "footContacts",
                             message,
                         })?;
+                        if let Some(v) = scratch.iter().find(|v| **v != 0.0 && **v != 1.0) {
+                            return Err(MvnxError::BadFrame {
+                                frame: frame_index,
+                                element: "footContacts",
+                                message: format!("has {v}, expected 0 or 1 for each contact"),
+                            });
+                        }
                         p.contacts.extend(scratch.iter().map(|v| *v > 0.5));
                         frame_has[2] = true;
                     }
