@@ -5,7 +5,8 @@
 //! Data flow: both halves call `ringside_core` (import, cleanup, annotation, datasets) and
 //! `ringside_trainer` (training, model files); the GUI keeps one document per open take,
 //! edits it through commands, and trains on a background thread that reports back over a
-//! channel.
+//! channel. Errors reach the user as one line through [`error_text::error_text`].
 
 pub mod cli;
+pub mod error_text;
 pub mod gui;

@@ -10,7 +10,7 @@ fn main() -> ExitCode {
     match cli::run(args) {
         Ok(code) => code,
         Err(error) => {
-            eprintln!("ringside: {error:#}");
+            eprintln!("ringside: {}", ringside_app::error_text::error_text(&error));
             ExitCode::FAILURE
         }
     }

@@ -111,3 +111,44 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
     assert_eq!(std::fs::read(&params).unwrap(), br#"{"blend_frames": 6}"#);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn errors_name_the_file_at_fault_once() {
+    let dir = std::env::temp_dir().join(format!("ringside-cli-errors-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let empty = dir.join("empty.bvh");
+    std::fs::write(&empty, "").unwrap();
+    let out = ringside()
+        .args(["clean", empty.to_str().unwrap(), "--out"])
+        .arg(dir.join("out.bvh"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert_eq!(
+        err.matches("the file ends here").count(),
+        1,
+        "the reason once: {err}"
+    );
+    assert!(
+        err.contains("empty.bvh: line 0: the file ends here, expected HIERARCHY"),
+        "{err}"
+    );
+
+    // A value out of range in --params names the params file, not the capture.
+    let params = dir.join("p.json");
+    std::fs::write(&params, r#"{"contacts": {"height_on_m": -1}}"#).unwrap();
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let out = ringside()
+        .args(["clean", sample.to_str().unwrap(), "--params"])
+        .arg(&params)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("p.json: not valid cleanup parameters: contacts.height_on_m must be a positive number, got -1"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -51,6 +51,10 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
         take.annotation = serde_json::from_str::<AnnotationParams>(&text)
             .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
+        // A value out of range is the params file's fault: name it, not the capture.
+        take.annotation
+            .validate()
+            .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
     }
     let (clip, contacts) =
         working_clip(&capture, &take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;

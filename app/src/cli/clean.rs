@@ -39,9 +39,19 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
         }
         None => CleanupParams::default(),
     };
+    if let Some(path) = &args.params {
+        // Trim bounds need the capture; every other field is the params file's to answer for.
+        params
+            .validate(usize::MAX)
+            .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?;
+    }
     let capture = load_capture(&args.input, &LoadOptions::default())?;
-    let result = clean(&capture.clip, &capture.roles, &params)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", args.input.display()))?;
+    let result = clean(&capture.clip, &capture.roles, &params).with_context(|| {
+        format!(
+            "{}: the cleanup parameters do not fit this capture",
+            args.input.display()
+        )
+    })?;
     if let Some(out) = &args.out {
         let mut inputs = vec![
             ("the source capture", args.input.clone()),

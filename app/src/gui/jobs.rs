@@ -135,7 +135,7 @@ impl LoadJob {
     pub fn start(path: PathBuf, on_done: impl Fn() + Send + 'static) -> std::io::Result<Self> {
         let p = path.clone();
         let job = BackgroundJob::spawn("ringside-load", on_done, move |out| {
-            out.send(Document::load(&p).map_err(|e| format!("{e:#}")));
+            out.send(Document::load(&p).map_err(|e| crate::error_text::error_text(&e)));
         })?;
         Ok(Self { path, job })
     }

@@ -144,7 +144,7 @@ impl RingsideApp {
                     .push(format!("{}: cannot start loading: {e}", path.display())),
             }
         } else {
-            let result = Document::load(&path).map_err(|e| format!("{e:#}"));
+            let result = Document::load(&path).map_err(|e| crate::error_text::error_text(&e));
             self.finish_load(path, result);
         }
     }
@@ -177,7 +177,7 @@ impl RingsideApp {
         match doc.apply(command) {
             Ok(Some(id)) => self.selected = Some(id),
             Ok(None) => {}
-            Err(e) => self.messages.push(format!("{e:#}")),
+            Err(e) => self.messages.push(crate::error_text::error_text(&e)),
         }
         if let Some(id) = self.selected
             && doc.labels.get(id).is_none()
@@ -193,7 +193,9 @@ impl RingsideApp {
         if let Some(doc) = self.doc.as_mut() {
             match doc.save() {
                 Ok(path) => self.messages.push(format!("saved {}", path.display())),
-                Err(e) => self.messages.push(format!("not saved: {e:#}")),
+                Err(e) => self
+                    .messages
+                    .push(format!("not saved: {}", crate::error_text::error_text(&e))),
             }
         }
     }
@@ -212,7 +214,10 @@ impl RingsideApp {
             && self.last_autosave.elapsed() >= AUTOSAVE_EVERY
         {
             if let Err(e) = doc.autosave() {
-                self.messages.push(format!("autosave failed: {e:#}"));
+                self.messages.push(format!(
+                    "autosave failed: {}",
+                    crate::error_text::error_text(&e)
+                ));
             }
             self.last_autosave = Instant::now();
         }

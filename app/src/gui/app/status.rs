@@ -25,7 +25,7 @@ impl RingsideApp {
             });
             if restore {
                 if let Err(e) = doc.restore_recovery() {
-                    self.messages.push(format!("{e:#}"));
+                    self.messages.push(crate::error_text::error_text(&e));
                 }
             } else if discard {
                 doc.discard_recovery();
