@@ -213,3 +213,143 @@ fn a_user_json_map_assigns_roles_and_rejects_unknown_ones() {
     );
     assert!(builtin_maps().len() >= 6);
 }
+
+/// A skeleton from (name, parent name) pairs, parents first.
+fn hierarchy(joints: &[(&str, Option<&str>)]) -> Skeleton {
+    let index = |n: &str| {
+        joints
+            .iter()
+            .position(|(m, _)| *m == n)
+            .expect("parents are listed first")
+    };
+    Skeleton {
+        joints: joints
+            .iter()
+            .map(|(n, p)| Joint {
+                name: (*n).into(),
+                parent: p.map(index),
+                offset: Vec3::ZERO,
+                channels: vec![],
+                end_site: None,
+            })
+            .collect(),
+    }
+}
+
+/// A full body in one naming style: `side(part, left)` names a sided joint.
+fn body(
+    root: Option<&str>,
+    centre: [&str; 5],
+    side: impl Fn(&str, bool) -> String,
+    arm: [&str; 4],
+    leg: [&str; 4],
+) -> (Skeleton, Vec<String>) {
+    let [hips, spine, chest, neck, head] = centre;
+    let mut names: Vec<(String, Option<String>)> = Vec::new();
+    if let Some(r) = root {
+        names.push((r.into(), None));
+    }
+    names.push((hips.into(), root.map(Into::into)));
+    names.push((spine.into(), Some(hips.into())));
+    names.push((chest.into(), Some(spine.into())));
+    names.push((neck.into(), Some(chest.into())));
+    names.push((head.into(), Some(neck.into())));
+    for left in [true, false] {
+        let mut up = chest.to_owned();
+        for part in arm {
+            let n = side(part, left);
+            names.push((n.clone(), Some(up)));
+            up = n;
+        }
+        let mut up = hips.to_owned();
+        for part in leg {
+            let n = side(part, left);
+            names.push((n.clone(), Some(up)));
+            up = n;
+        }
+    }
+    let refs: Vec<(&str, Option<&str>)> = names
+        .iter()
+        .map(|(n, p)| (n.as_str(), p.as_deref()))
+        .collect();
+    (
+        hierarchy(&refs),
+        names.into_iter().map(|(n, _)| n).collect(),
+    )
+}
+
+#[test]
+fn rigs_no_table_names_get_their_roles_from_normalized_names() {
+    type Side = fn(&str, bool) -> String;
+    type Style = (
+        &'static str,
+        Option<&'static str>,
+        [&'static str; 5],
+        Side,
+        [&'static str; 4],
+        [&'static str; 4],
+    );
+    let styles: [Style; 3] = [
+        (
+            "suffix _L/_R under an extra root",
+            Some("joint_Root"),
+            ["Hips", "Spine", "Chest", "Neck", "Head"],
+            |p, l| format!("{p}_{}", if l { "L" } else { "R" }),
+            ["Shoulder", "UpperArm", "LowerArm", "Hand"],
+            ["UpperLeg", "LowerLeg", "Foot", "Toes"],
+        ),
+        (
+            "Blender .L/.R",
+            None,
+            ["pelvis", "spine", "spine.001", "neck", "head"],
+            |p, l| format!("{p}.{}", if l { "L" } else { "R" }),
+            ["shoulder", "upper_arm", "forearm", "hand"],
+            ["thigh", "shin", "foot", "toe"],
+        ),
+        (
+            "3ds Max Biped",
+            None,
+            [
+                "Bip01 Pelvis",
+                "Bip01 Spine",
+                "Bip01 Spine1",
+                "Bip01 Neck",
+                "Bip01 Head",
+            ],
+            |p, l| format!("Bip01 {} {p}", if l { "L" } else { "R" }),
+            ["Clavicle", "UpperArm", "Forearm", "Hand"],
+            ["Thigh", "Calf", "Foot", "Toe0"],
+        ),
+    ];
+    for (style, root, centre, side, arm, leg) in styles {
+        let (skeleton, _) = body(root, centre, side, arm, leg);
+        let table = detect_roles(&skeleton, None);
+        assert!(
+            table.missing_required().is_empty(),
+            "{style}: missing {:?} (map {})",
+            table.missing_required(),
+            table.map_name
+        );
+        let name = |r: JointRole| skeleton.joints[table.joint(r)].name.clone();
+        assert_eq!(name(JointRole::Hips), centre[0], "{style}");
+        assert_eq!(name(JointRole::Head), centre[4], "{style}");
+        for (left, sided) in [
+            (true, JointRole::LeftUpperArm),
+            (false, JointRole::RightUpperArm),
+        ] {
+            assert_eq!(name(sided), side(arm[1], left), "{style}: upper arm");
+        }
+        assert_eq!(name(JointRole::LeftShoulder), side(arm[0], true), "{style}");
+        assert_eq!(name(JointRole::LeftForeArm), side(arm[2], true), "{style}");
+        assert_eq!(name(JointRole::RightHand), side(arm[3], false), "{style}");
+        assert_eq!(name(JointRole::LeftUpperLeg), side(leg[0], true), "{style}");
+        assert_eq!(
+            name(JointRole::RightLowerLeg),
+            side(leg[1], false),
+            "{style}"
+        );
+        assert_eq!(name(JointRole::LeftFoot), side(leg[2], true), "{style}");
+        assert_eq!(name(JointRole::RightToe), side(leg[3], false), "{style}");
+        println!("{style}: every role by {}", table.map_name);
+    }
+}

@@ -435,15 +435,23 @@ pub fn builtin_maps() -> Vec<RoleMap> {
 }
 
 /// Picks the built-in (or user) map that gives a skeleton the most roles, preferring maps
-/// that find every required role. Returns the table and the missing required roles.
+/// that find every required role; names no table knows are read by
+/// [`super::name_roles::roles_from_names`]. Returns the table and the missing required roles.
 #[must_use]
 pub fn detect_roles(skeleton: &Skeleton, user_map: Option<&RoleMap>) -> RoleTable {
     if let Some(map) = user_map {
         return map.apply(skeleton);
     }
     let mut best: Option<(usize, usize, RoleTable)> = None;
-    for map in builtin_maps() {
-        let table = map.apply(skeleton);
+    // The built-in tables first: on a tie they win, so captures they read keep their map.
+    let maps = builtin_maps();
+    let tables = maps
+        .iter()
+        .map(|map| map.apply(skeleton))
+        .chain(std::iter::once(super::name_roles::roles_from_names(
+            skeleton,
+        )));
+    for table in tables {
         let complete = JointRole::REQUIRED.len() - table.missing_required().len();
         let total = table.indices.len();
         let better = match &best {
