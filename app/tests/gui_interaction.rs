@@ -1,6 +1,7 @@
 //! The workstation driven by `egui_kittest` without a GPU: open the sample take, move a
 //! threshold slider and see the punch count change, select and delete a label, undo
-//! restores it, save, reopen, and the edit is there.
+//! restores it, save, reopen, and the edit is there; the document's one history (undo and
+//! redo restore the thresholds with the labels, hand edits survive slider moves and undos).
 
 mod common;
 
@@ -9,6 +10,8 @@ use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
 use ringside_app::gui::app::{Persisted, RingsideApp};
+use ringside_app::gui::document::{Command, Document};
+use ringside_core::annotate::{AnnotationParams, Edit, Origin, Track};
 
 fn punches(app: &RingsideApp) -> usize {
     app.doc.as_ref().map_or(0, |d| {
@@ -154,10 +157,7 @@ fn a_label_edge_is_grabbed_where_the_button_went_down() {
         .labels
         .labels()
         .iter()
-        .find(|l| {
-            l.track == ringside_core::annotate::Track::LeftPunch
-                && l.start as f64 > mapping.first_frame + 50.0
-        })
+        .find(|l| l.track == Track::LeftPunch && l.start as f64 > mapping.first_frame + 50.0)
         .cloned()
         .expect("a left punch");
     let first_before = mapping.first_frame;
@@ -200,10 +200,82 @@ fn a_label_edge_is_grabbed_where_the_button_went_down() {
         expected.min(moved.end),
         "the start edge followed the pointer"
     );
-    assert_eq!(moved.origin, ringside_core::annotate::Origin::Manual);
+    assert_eq!(moved.origin, Origin::Manual);
     assert!(
         (view_after - first_before).abs() < 1e-9,
         "the view did not pan"
     );
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+fn speed(doc: &Document) -> f32 {
+    doc.take.annotation.punch.speed_threshold_m_s
+}
+
+fn with_speed(doc: &Document, v: f32) -> Command {
+    let mut p: AnnotationParams = doc.take.annotation;
+    p.punch.speed_threshold_m_s = v;
+    Command::SetAnnotation(p)
+}
+
+#[test]
+fn undo_restores_the_thresholds_with_the_labels_and_keeps_hand_edits() {
+    let path = sample_copy("history");
+    let mut doc = Document::load(&path).expect("the sample loads");
+    let default_speed = speed(&doc);
+    // Drag a punch's end two frames later: it turns manual.
+    let punch = doc
+        .labels
+        .labels()
+        .iter()
+        .find(|l| l.track == Track::LeftPunch)
+        .cloned()
+        .expect("a left punch");
+    doc.apply(Command::Edit(Edit::SetRange {
+        id: punch.id,
+        start: punch.start,
+        end: punch.end + 2,
+    }))
+    .unwrap();
+    let edited = doc.labels.get(punch.id).cloned().unwrap();
+    assert_eq!(edited.origin, Origin::Manual);
+    let labels_after_edit = doc.labels.labels().to_vec();
+
+    // A slider drag (three values) is one step; undo brings back threshold and labels.
+    for v in [2.0, 2.2, 2.4] {
+        doc.apply(with_speed(&doc, v)).unwrap();
+    }
+    assert!((speed(&doc) - 2.4).abs() < 1e-6);
+    doc.apply(Command::Undo).unwrap();
+    assert!(
+        (speed(&doc) - default_speed).abs() < 1e-6,
+        "the threshold went back with the labels: {} (default {default_speed})",
+        speed(&doc)
+    );
+    assert_eq!(doc.labels.labels(), labels_after_edit.as_slice());
+
+    // The slider again: the hand edit stays, and two undos take back the slider, then it.
+    doc.apply(with_speed(&doc, 2.0)).unwrap();
+    assert_eq!(
+        doc.labels.get(punch.id),
+        Some(&edited),
+        "the manual edit survives"
+    );
+    doc.apply(Command::Undo).unwrap();
+    assert!((speed(&doc) - default_speed).abs() < 1e-6);
+    assert_eq!(doc.labels.get(punch.id), Some(&edited));
+    doc.apply(Command::Undo).unwrap();
+    let undone = doc.labels.get(punch.id).cloned().unwrap();
+    assert_eq!((undone.end, undone.origin), (punch.end, Origin::Auto));
+
+    // Redo replays both, thresholds included.
+    doc.apply(Command::Redo).unwrap();
+    assert_eq!(doc.labels.get(punch.id), Some(&edited));
+    doc.apply(Command::Redo).unwrap();
+    assert!(
+        (speed(&doc) - 2.0).abs() < 1e-6,
+        "redo restores the threshold too"
+    );
+    assert_eq!(doc.labels.get(punch.id), Some(&edited));
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

@@ -64,6 +64,28 @@ pub struct Document {
     pub notices: Vec<String>,
     /// A recovery file newer than the take file, offered back to the user.
     pub recovery: Option<PathBuf>,
+    /// Settings changes on the label set's undo stack: undo and redo restore the settings
+    /// with the labels, so the panel and the labels never disagree.
+    settings_undo: Vec<SettingsStep>,
+    /// Settings changes undone, for redo.
+    settings_redo: Vec<SettingsStep>,
+}
+
+/// The take's settings an edit can change (thresholds, cleanup, cleanup on or off).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Settings {
+    annotation: AnnotationParams,
+    cleanup: CleanupParams,
+    cleanup_enabled: bool,
+}
+
+/// One undo step that changed the settings: the label set's undo depth just after it, and
+/// the settings before and after.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct SettingsStep {
+    depth: usize,
+    before: Settings,
+    after: Settings,
 }
 
 /// The recovery file written while there are unsaved changes.
@@ -156,6 +178,8 @@ impl Document {
             dirty: false,
             notices,
             recovery,
+            settings_undo: Vec::new(),
+            settings_redo: Vec::new(),
         };
         doc.refresh_strips();
         Ok(doc)
@@ -249,15 +273,31 @@ impl Document {
     /// Applies a command; returns the label id to select, if any.
     pub fn apply(&mut self, command: Command) -> anyhow::Result<Option<u64>> {
         let mut focus = None;
+        let before = self.settings();
+        let depth = self.labels.undo_depth();
         match command {
             Command::Edit(edit) => {
                 focus = self.labels.apply(edit)?;
             }
             Command::Undo => {
-                self.labels.undo();
+                if self.labels.undo()
+                    && let Some(step) = self.settings_undo.pop_if(|s| s.depth == depth)
+                {
+                    self.restore_settings(step.before)?;
+                    self.settings_redo.push(step);
+                }
+                self.dirty = true;
+                return Ok(None);
             }
             Command::Redo => {
-                self.labels.redo();
+                let redone = self.labels.redo();
+                let depth = self.labels.undo_depth();
+                if redone && let Some(step) = self.settings_redo.pop_if(|s| s.depth == depth) {
+                    self.restore_settings(step.after)?;
+                    self.settings_undo.push(step);
+                }
+                self.dirty = true;
+                return Ok(None);
             }
             Command::SetAnnotation(params) => {
                 params.validate()?;
@@ -289,8 +329,67 @@ impl Document {
                 self.reannotate(false)?;
             }
         }
+        self.record_settings(depth, before);
         self.dirty = true;
         Ok(focus)
+    }
+
+    /// The settings edits change.
+    fn settings(&self) -> Settings {
+        Settings {
+            annotation: self.take.annotation,
+            cleanup: self.take.cleanup,
+            cleanup_enabled: self.take.cleanup_enabled,
+        }
+    }
+
+    /// Files the settings change of the edit just made (label undo depth `depth` before it)
+    /// beside its label step: a new step, or, when the label set merged a re-annotation into
+    /// the one before, that step's new end.
+    fn record_settings(&mut self, depth: usize, before: Settings) {
+        let after = self.settings();
+        let now = self.labels.undo_depth();
+        if now > depth {
+            self.settings_redo.clear();
+            if after != before {
+                self.settings_undo.push(SettingsStep {
+                    depth: now,
+                    before,
+                    after,
+                });
+            }
+        } else if let Some(last) = self.settings_undo.last_mut()
+            && last.depth == now
+        {
+            last.after = after;
+        } else if after != before {
+            // A merge into a step that changed no settings (cannot happen: merges follow
+            // settings changes); keep the change undoable on its own rather than lose it.
+            self.settings_undo.push(SettingsStep {
+                depth: now,
+                before,
+                after,
+            });
+        }
+    }
+
+    /// Puts settings back (undo, redo) and recomputes what depends on them; the labels come
+    /// from the label set's own history, so nothing is re-annotated.
+    fn restore_settings(&mut self, s: Settings) -> anyhow::Result<()> {
+        let old = self.settings();
+        self.take.annotation = s.annotation;
+        self.take.cleanup = s.cleanup;
+        self.take.cleanup_enabled = s.cleanup_enabled;
+        if old.cleanup == s.cleanup {
+            if old.cleanup_enabled != s.cleanup_enabled {
+                self.refresh_strips();
+            }
+            self.input =
+                AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
+        } else {
+            self.recompute_cleanup()?;
+        }
+        Ok(())
     }
 
     /// The take file as it would be saved now.
@@ -325,6 +424,8 @@ impl Document {
         };
         let take = load_take(&path)?;
         self.labels = LabelSet::from_labels(take.labels.clone());
+        self.settings_undo.clear();
+        self.settings_redo.clear();
         self.take = take;
         self.recompute_cleanup()?;
         self.dirty = true;

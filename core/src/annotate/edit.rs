@@ -201,6 +201,12 @@ impl LabelSet {
         !self.redo.is_empty()
     }
 
+    /// Steps on the undo stack (a re-annotation merged into the one before adds none).
+    #[must_use]
+    pub fn undo_depth(&self) -> usize {
+        self.undo.len()
+    }
+
     fn fresh_id(&mut self) -> u64 {
         let id = self.next_id.max(1);
         self.next_id = id + 1;
