@@ -140,6 +140,12 @@ impl DriveJob {
     pub fn running(&self) -> bool {
         self.job.running()
     }
+
+    /// Why the worker ended, when it panicked.
+    #[must_use]
+    pub fn failure(&self) -> Option<String> {
+        self.job.failure().map(|_| self.job.ended_text("driving"))
+    }
 }
 
 fn drive(
@@ -261,6 +267,9 @@ pub fn drive_ui(
     );
     if let Some(j) = job.as_ref() {
         let view = j.view();
+        if let Some(failure) = j.failure() {
+            ui.colored_label(ui.visuals().error_fg_color, failure);
+        }
         if let Some(e) = &view.error {
             ui.colored_label(ui.visuals().error_fg_color, e);
         } else {

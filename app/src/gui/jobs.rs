@@ -4,9 +4,9 @@
 //! and joined when dropped. [`LoadJob`] loads a take on one.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
 use super::document::Document;
@@ -53,6 +53,8 @@ pub struct BackgroundJob<M> {
     rx: Receiver<M>,
     stop: Arc<AtomicBool>,
     handle: Option<JoinHandle<()>>,
+    /// The worker's panic message, if it panicked (also logged).
+    failure: Arc<Mutex<Option<String>>>,
 }
 
 impl<M: Send + 'static> BackgroundJob<M> {
@@ -70,16 +72,32 @@ impl<M: Send + 'static> BackgroundJob<M> {
             wake: Box::new(wake),
             stop: stop.clone(),
         };
+        let failure = Arc::new(Mutex::new(None));
+        let failed = failure.clone();
+        let thread = name.to_owned();
         let handle = std::thread::Builder::new()
             .name(name.to_owned())
             .spawn(move || {
-                work(&outbox);
+                // A panic is kept and shown, never swallowed by the join.
+                let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&outbox)));
+                if let Err(payload) = run {
+                    let text = payload
+                        .downcast_ref::<&str>()
+                        .map(|s| (*s).to_owned())
+                        .or_else(|| payload.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "a panic without a message".to_owned());
+                    log::error!("{thread}: {text}");
+                    *failed
+                        .lock()
+                        .unwrap_or_else(std::sync::PoisonError::into_inner) = Some(text);
+                }
                 outbox.wake();
             })?;
         Ok(Self {
             rx,
             stop,
             handle: Some(handle),
+            failure,
         })
     }
 }
@@ -110,6 +128,24 @@ impl<M> BackgroundJob<M> {
     #[must_use]
     pub fn running(&self) -> bool {
         self.handle.as_ref().is_some_and(|h| !h.is_finished())
+    }
+
+    /// What the worker panicked with, once it has.
+    #[must_use]
+    pub fn failure(&self) -> Option<String> {
+        self.failure
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
+    }
+
+    /// Why a worker ended without its last message: its panic, or `what` stopped.
+    #[must_use]
+    pub fn ended_text(&self, what: &str) -> String {
+        match self.failure() {
+            Some(panic) => format!("{what} failed: {panic}"),
+            None => format!("{what} stopped unexpectedly"),
+        }
     }
 }
 
@@ -146,8 +182,9 @@ impl LoadJob {
             Polled::Message(r) => Some(r),
             Polled::Empty => None,
             Polled::Finished => Some(Err(format!(
-                "{}: the loader stopped unexpectedly",
-                self.path.display()
+                "{}: {}",
+                self.path.display(),
+                self.job.ended_text("the loader")
             ))),
         }
     }
@@ -200,5 +237,27 @@ mod tests {
         assert_eq!(got, [1, 2, 3]);
         // Three sends and the end.
         assert_eq!(wakes.load(Ordering::SeqCst), 4);
+    }
+
+    /// A worker that panics says so: the message is kept for the UI.
+    #[test]
+    fn a_panic_in_the_worker_is_reported() {
+        let job = BackgroundJob::<()>::spawn(
+            "ringside-test-panic",
+            || {},
+            |_| {
+                panic!("the model file vanished");
+            },
+        )
+        .expect("thread");
+        while job.running() {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        assert_eq!(job.poll(), Polled::Finished);
+        assert_eq!(job.failure().as_deref(), Some("the model file vanished"));
+        assert_eq!(
+            job.ended_text("driving"),
+            "driving failed: the model file vanished"
+        );
     }
 }

@@ -195,7 +195,7 @@ impl TrainingPanel {
                 }
                 Polled::Empty => return false,
                 Polled::Finished => {
-                    self.outcome = Some(Err("the training thread stopped unexpectedly".to_owned()));
+                    self.outcome = Some(Err(job.job.ended_text("the training thread")));
                     self.job = None;
                     return true;
                 }
