@@ -150,5 +150,17 @@ fn errors_name_the_file_at_fault_once() {
         err.contains("p.json: not valid cleanup parameters: contacts.height_on_m must be a positive number, got -1"),
         "{err}"
     );
+    // A model that is not there is refused before any window opens.
+    let out = ringside()
+        .arg(&sample)
+        .args(["--model", "/nonexistent/boxer.safetensors"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("--model /nonexistent/boxer.safetensors: no such file"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

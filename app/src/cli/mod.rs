@@ -34,6 +34,9 @@ pub struct Cli {
     /// Render the default take, save a PNG of the window here, and exit (1 = not blank).
     #[arg(long)]
     pub screenshot: Option<PathBuf>,
+    /// A model to drive in the Drive tab (instead of choosing it in a file dialog).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
 }
 
 /// Sub-commands.
@@ -65,7 +68,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Dataset(args)) => dataset::run(&args),
         Some(Command::Train(args)) => train::run(&args),
         Some(Command::Evaluate(args)) => evaluate::run(&args),
-        None => crate::gui::run(cli.file, cli.screenshot),
+        None => crate::gui::run(cli.file, cli.screenshot, cli.model),
     }
 }
 

@@ -26,11 +26,18 @@ pub mod viewport;
 
 use std::path::PathBuf;
 
-/// Opens the workstation window; `screenshot` renders a few frames, writes a PNG and exits.
+/// Opens the workstation window; `screenshot` renders a few frames, writes a PNG and exits;
+/// `model` is chosen for the Drive tab, which opens.
 pub fn run(
     open: Option<PathBuf>,
     screenshot: Option<PathBuf>,
+    model: Option<PathBuf>,
 ) -> anyhow::Result<std::process::ExitCode> {
+    if let Some(m) = &model
+        && !m.is_file()
+    {
+        anyhow::bail!("--model {}: no such file", m.display());
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_inner_size([1400.0, 860.0])
@@ -53,6 +60,11 @@ pub fn run(
                     .and_then(|s| eframe::get_value(s, eframe::APP_KEY))
                     .unwrap_or_default()
             };
+            let mut persisted = persisted;
+            if let Some(m) = model {
+                persisted.drive.model = Some(m);
+                persisted.tab = app::Tab::Drive;
+            }
             let mut app = app::RingsideApp::new(persisted, open, Some(&cc.egui_ctx));
             app.screenshot_ok = status_in;
             if let Some(path) = shot {

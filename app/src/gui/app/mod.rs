@@ -88,6 +88,8 @@ pub struct RingsideApp {
     pub driving: Option<DriveJob>,
     /// The timeline's view and drag state.
     pub timeline: TimelinePanel,
+    /// The Takes tab's folder listing.
+    takes_listing: Option<side_panel::TakesListing>,
     playback: Playback,
     last_autosave: Instant,
     confirm_close: bool,
@@ -112,6 +114,7 @@ impl RingsideApp {
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
+            takes_listing: None,
             playback: Playback::default(),
             last_autosave: Instant::now(),
             confirm_close: false,

@@ -2,6 +2,7 @@
 //! browser and the selected label's inspector.
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use egui::Ui;
 
@@ -9,6 +10,13 @@ use super::super::driving::drive_ui;
 use super::super::panels;
 use super::super::training::training_ui;
 use super::{RingsideApp, Tab};
+
+/// The Takes tab's folder, when it was read, and its captures (with whether each has a
+/// take file).
+pub(super) type TakesListing = (PathBuf, Instant, Vec<(PathBuf, bool)>);
+
+/// How often the Takes tab reads its folder again.
+const TAKES_REFRESH_EVERY: Duration = Duration::from_secs(2);
 
 impl RingsideApp {
     /// Draws the side panel of the chosen tab.
@@ -82,18 +90,34 @@ impl RingsideApp {
             return;
         };
         ui.label(folder.display().to_string());
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&folder)
-            .map(|d| {
-                d.flatten()
-                    .map(|e| e.path())
-                    .filter(|p| ringside_core::CaptureFormat::from_path(p).is_some())
-                    .collect()
-            })
+        // The folder is read again every few seconds, not on every frame.
+        let stale = self
+            .takes_listing
+            .as_ref()
+            .is_none_or(|(dir, at, _)| *dir != folder || at.elapsed() >= TAKES_REFRESH_EVERY);
+        if stale {
+            let mut files: Vec<(PathBuf, bool)> = std::fs::read_dir(&folder)
+                .map(|d| {
+                    d.flatten()
+                        .map(|e| e.path())
+                        .filter(|p| ringside_core::CaptureFormat::from_path(p).is_some())
+                        .map(|p| {
+                            let labelled = ringside_core::io::take::take_path(&p).exists();
+                            (p, labelled)
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            files.sort();
+            self.takes_listing = Some((folder.clone(), Instant::now(), files));
+        }
+        let files = self
+            .takes_listing
+            .as_ref()
+            .map(|(_, _, f)| f.clone())
             .unwrap_or_default();
-        files.sort();
-        for f in files {
+        for (f, labelled) in files {
             let open = self.doc.as_ref().is_some_and(|d| d.path == f);
-            let labelled = ringside_core::io::take::take_path(&f).exists();
             let name = format!(
                 "{}{}",
                 f.file_name()
