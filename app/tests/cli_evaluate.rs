@@ -166,5 +166,27 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
             .iter()
             .all(|s| s["spe_cm"].as_f64().is_some_and(f64::is_finite) && s["guard_events"] == 300)
     );
+    // Gating over the take: one CSV row per frame with a row, every row summing to 1, and
+    // a table line per expert.
+    let csv = dir.join("gating.csv");
+    let out = ringside(&["gating", "--csv"], &[&csv, &model, &take]);
+    let table = String::from_utf8_lossy(&out.stdout);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let experts = header.split(',').count() - 1;
+    assert!(experts >= 2, "{header}");
+    // A title, the header, a line per expert, and the file written.
+    assert_eq!(table.lines().count(), 3 + experts, "{table}");
+    let rows: Vec<&str> = lines.collect();
+    assert!(rows.len() > 5000, "{} rows on a 2-minute take", rows.len());
+    for row in &rows {
+        let sum: f64 = row
+            .split(',')
+            .skip(1)
+            .map(|v| v.parse::<f64>().unwrap())
+            .sum();
+        assert!((sum - 1.0).abs() < 1e-4, "{row}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -13,12 +13,14 @@
 //! user's stepping and punch requests blended in, planted feet held by [`foot_lock`], the
 //! prediction fed back), which
 //! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
-//! training products run on [`gemm`]'s kernels. This crate never depends on egui.
+//! training products run on [`gemm`]'s kernels. [`gating`] runs a model over a recorded take
+//! to show what each expert is active for. This crate never depends on egui.
 
 pub mod closed_loop;
 pub mod controller;
 pub mod evaluate;
 pub mod foot_lock;
+pub mod gating;
 pub mod gemm;
 pub mod model;
 pub mod network;

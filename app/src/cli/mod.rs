@@ -4,6 +4,7 @@ pub mod annotate;
 pub mod clean;
 pub mod dataset;
 pub mod evaluate;
+pub mod gating;
 pub mod inspect;
 pub mod outputs;
 pub mod synth;
@@ -54,6 +55,8 @@ pub enum Command {
     Train(train::TrainArgs),
     /// Run the thesis' punch and stepping protocols for a trained model (PA, PE, SPE, FSE).
     Evaluate(evaluate::EvaluateArgs),
+    /// Mean expert activation per label class over a recorded take, and per-frame CSV.
+    Gating(gating::GatingArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -68,6 +71,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Dataset(args)) => dataset::run(&args),
         Some(Command::Train(args)) => train::run(&args),
         Some(Command::Evaluate(args)) => evaluate::run(&args),
+        Some(Command::Gating(args)) => gating::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot, cli.model),
     }
 }
