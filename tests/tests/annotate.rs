@@ -226,21 +226,7 @@ fn the_slow_punch_switch_adds_exactly_the_half_punches() {
 }
 
 fn label(track: Track, start: usize, end: usize) -> Label {
-    Label {
-        id: 0,
-        track,
-        start,
-        end,
-        apex: usize::midpoint(start, end),
-        target_local: None,
-        target_world: None,
-        punch_kind: None,
-        step_direction: None,
-        displacement_m: None,
-        peak_speed_m_s: 0.0,
-        confidence: 1.0,
-        origin: Origin::Auto,
-    }
+    Label::span(track, start, end, Origin::Auto)
 }
 
 /// A tiny deterministic generator for the property test.

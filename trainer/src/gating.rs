@@ -154,21 +154,7 @@ mod tests {
     use ringside_core::annotate::Origin;
 
     fn label(track: Track, start: usize, end: usize) -> Label {
-        Label {
-            id: 0,
-            track,
-            start,
-            end,
-            apex: start,
-            target_local: None,
-            target_world: None,
-            punch_kind: None,
-            step_direction: None,
-            displacement_m: None,
-            peak_speed_m_s: 0.0,
-            confidence: 1.0,
-            origin: Origin::Auto,
-        }
+        Label::span(track, start, end, Origin::Auto)
     }
 
     #[test]

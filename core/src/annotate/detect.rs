@@ -280,19 +280,9 @@ pub fn detect_steps(
             StepDirection::Right
         };
         out.push(Label {
-            id: 0,
-            track: Track::step(foot),
-            start: lift,
-            end: land,
-            apex: usize::midpoint(lift, land),
-            target_local: None,
-            target_world: None,
-            punch_kind: None,
             step_direction: Some(direction),
             displacement_m: Some([horizontal.x, horizontal.z]),
-            peak_speed_m_s: 0.0,
-            confidence: 1.0,
-            origin: Origin::Auto,
+            ..Label::span(Track::step(foot), lift, land, Origin::Auto)
         });
     }
     out

@@ -121,6 +121,27 @@ pub struct Label {
 }
 
 impl Label {
+    /// A label of `track` over `start..=end` (apex at the middle) made by `origin`, with no
+    /// target, kind, direction or displacement yet (id 0: the label set gives ids).
+    #[must_use]
+    pub fn span(track: Track, start: usize, end: usize, origin: Origin) -> Self {
+        Self {
+            id: 0,
+            track,
+            start,
+            end,
+            apex: usize::midpoint(start, end),
+            target_local: None,
+            target_world: None,
+            punch_kind: None,
+            step_direction: None,
+            displacement_m: None,
+            peak_speed_m_s: 0.0,
+            confidence: 1.0,
+            origin,
+        }
+    }
+
     /// Number of frames covered (`end - start + 1`).
     #[must_use]
     pub fn duration_frames(&self) -> usize {

@@ -167,19 +167,8 @@ pub fn new_label(track: Track, frame: usize, frames: usize) -> Label {
     let len = if track.is_punch() { 26 } else { 20 };
     let start = frame.min(frames.saturating_sub(len + 1));
     Label {
-        id: 0,
-        track,
-        start,
-        end: start + len,
         apex: start + len * 2 / 5,
-        target_local: None,
-        target_world: None,
-        punch_kind: None,
-        step_direction: None,
-        displacement_m: None,
-        peak_speed_m_s: 0.0,
-        confidence: 1.0,
-        origin: Origin::Manual,
+        ..Label::span(track, start, start + len, Origin::Manual)
     }
 }
 
