@@ -537,3 +537,23 @@ fn the_writer_refuses_what_the_reader_would_refuse() {
         Err(WriteError::FrameTime(_))
     ));
 }
+
+#[test]
+fn an_mvnx_cut_inside_a_frame_keeps_the_whole_frames_with_a_warning() {
+    let whole = mvnx(&GOOD_FRAME.repeat(3));
+    let complete = ringside_core::io::mvnx::read_mvnx(Cursor::new(whole.as_bytes())).unwrap();
+    assert_eq!(complete.clip.frame_count(), 3);
+    assert!(complete.warnings.is_empty(), "{:?}", complete.warnings);
+    // Cut inside the third frame's orientation text, as a copy that stopped early would be.
+    let third = whole.match_indices("<orientation>").nth(2).unwrap().0;
+    let cut = &whole[..third + "<orientation>1 0 0".len()];
+    let read = ringside_core::io::mvnx::read_mvnx(Cursor::new(cut.as_bytes())).unwrap();
+    assert_eq!(read.clip.frame_count(), 2);
+    assert!(
+        read.warnings
+            .iter()
+            .any(|w| w.contains("cut short") && w.contains("the 2 complete frames")),
+        "{:?}",
+        read.warnings
+    );
+}

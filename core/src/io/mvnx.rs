@@ -74,6 +74,8 @@ struct Parsed {
     contacts: Vec<bool>,
     frames: usize,
     frames_without_contacts: usize,
+    /// The document ended with elements still open (the file was cut).
+    cut: bool,
 }
 
 /// Which text we are collecting.
@@ -295,7 +297,10 @@ pub fn read_mvnx<R: BufRead>(source: R) -> Result<MvnxFile, MvnxError> {
                     _ => {}
                 }
             }
-            Event::Eof => break,
+            Event::Eof => {
+                p.cut = depth > 0;
+                break;
+            }
             _ => {}
         }
         buf.clear();
@@ -468,6 +473,13 @@ fn build(p: Parsed) -> Result<MvnxFile, MvnxError> {
         root_positions.push(to_y_up(Vec3::new(pos[0], pos[1], pos[2])));
     }
     let mut warnings = Vec::new();
+    if p.cut {
+        // Elements still open at the end: the file was cut (a copy that stopped early).
+        warnings.push(format!(
+            "the file ends inside an open element (it looks cut short); the {} complete frames before the cut were kept",
+            p.frames
+        ));
+    }
     let contacts = if p.contacts.is_empty() {
         None
     } else {
