@@ -188,5 +188,22 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
             .sum();
         assert!((sum - 1.0).abs() < 1e-4, "{row}");
     }
+    // The stepping trials written out as BVH load back on the take's skeleton.
+    let rec = dir.join("rec");
+    ringside(&["evaluate", "--record"], &[&rec, &model, &take]);
+    let original = ringside_core::load_capture(&take, &ringside_core::LoadOptions::default())
+        .unwrap()
+        .clip;
+    for name in ["stepping_forward.bvh", "stepping_backward.bvh"] {
+        let back =
+            ringside_core::load_capture(&rec.join(name), &ringside_core::LoadOptions::default())
+                .unwrap_or_else(|e| panic!("{name}: {e}"))
+                .clip;
+        assert_eq!(back.frame_count(), 300, "{name}");
+        assert!(
+            back.skeleton.names().eq(original.skeleton.names()),
+            "{name}"
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -46,6 +46,8 @@ pub struct EvalSettings {
     pub foot_lock: bool,
     /// The stepping blend's exponent (see [`crate::controller::ControlSettings::tau`]).
     pub tau: f32,
+    /// Keep each stepping trial's driven poses (for writing them out).
+    pub keep_poses: bool,
 }
 
 impl Default for EvalSettings {
@@ -61,6 +63,7 @@ impl Default for EvalSettings {
             input_clamp_std: None,
             foot_lock: true,
             tau: ControlSettings::default().tau,
+            keep_poses: false,
         }
     }
 }
@@ -209,7 +212,7 @@ pub fn stepping_path_error(goal: &[Vec3], actual: &[Vec3]) -> f64 {
 }
 
 /// One stepping trial.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StepTrial {
     /// +1 forward, -1 backward (along the start frame's facing).
     pub direction: f32,
@@ -225,6 +228,10 @@ pub struct StepTrial {
     /// Frames whose prediction the controller refused as diverged.
     #[serde(default)]
     pub guard_events: usize,
+    /// The driven poses (world joint positions per frame), kept when
+    /// [`EvalSettings::keep_poses`] asks for them.
+    #[serde(skip)]
+    pub poses: Vec<Vec<Vec3>>,
 }
 
 /// Everything the protocols measured.
@@ -416,12 +423,16 @@ pub fn evaluate(
         let mut actual = Vec::with_capacity(settings.step_frames);
         let mut tracks: Vec<Vec<Vec3>> = vec![Vec::new(); 4];
         let mut planted = vec![Vec::new(); 4];
+        let mut poses = Vec::new();
         for f in 0..settings.step_frames {
             c.step(&ControlInput {
                 velocity,
                 punch: None,
             });
             let pose = c.pose();
+            if settings.keep_poses {
+                poses.push(pose.positions.clone());
+            }
             goal.push(lf.origin + velocity * (dt * (f + 1) as f32));
             actual.push(pose.local.origin);
             for (e, &j) in layout.effectors.feet.iter().enumerate() {
@@ -442,6 +453,7 @@ pub fn evaluate(
             progress_m: (end - lf.origin).dot(lf.facing() * direction),
             asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
             guard_events: c.guard_report.events,
+            poses,
         });
     }
     let soak = (settings.soak_frames > 0)

@@ -44,6 +44,10 @@ pub struct EvaluateArgs {
     /// request sooner).
     #[arg(long, default_value_t = 0.25)]
     pub tau: f32,
+    /// Write each stepping trial's driven motion here as BVH on the take's skeleton
+    /// (`stepping_forward.bvh`, `stepping_backward.bvh`; rotations solved from the poses).
+    #[arg(long, value_name = "DIR")]
+    pub record: Option<PathBuf>,
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
@@ -106,6 +110,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         input_clamp_std: args.clamp,
         foot_lock: !args.no_foot_lock,
         tau: args.tau,
+        keep_poses: args.record.is_some(),
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
@@ -137,7 +142,47 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         .sources
         .iter()
         .any(|s| s.fingerprint.as_ref() == Some(&labelled.fingerprint));
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
+        super::outputs::check_writable(&dir.join("stepping_forward.bvh"))?;
+    }
     let result = check.run(&model).context("evaluation")?;
+    if let Some(dir) = &args.record {
+        for s in &result.steps {
+            let file = dir.join(if s.direction > 0.0 {
+                "stepping_forward.bvh"
+            } else {
+                "stepping_backward.bvh"
+            });
+            super::outputs::refuse_overwrite(
+                &file,
+                "--record",
+                &[
+                    ("the take", args.take.clone()),
+                    ("the model", args.model.clone()),
+                ],
+            )?;
+            let (clip, worst_m) = ringside_core::kinematics::from_positions::clip_from_positions(
+                &labelled.clip.skeleton,
+                labelled.clip.frame_time_s,
+                &s.poses,
+            );
+            ringside_core::io::bvh_write::check_writable(&clip).with_context(|| {
+                format!("{}: the driven motion cannot be written", file.display())
+            })?;
+            ringside_core::io::atomic::write_atomic(
+                &file,
+                ringside_core::io::bvh_write::bvh_string(&clip).as_bytes(),
+            )
+            .with_context(|| format!("writing {}", file.display()))?;
+            eprintln!(
+                "ringside evaluate: wrote {} ({} frames; FK of its rotations is within {:.2} mm of the driven joints)",
+                file.display(),
+                clip.frame_count(),
+                worst_m * 1000.0
+            );
+        }
+    }
     let diverged = result.diverged_trials();
     let non_finite = result.non_finite_figures();
     if args.json {

@@ -7,7 +7,9 @@
 
 use glam::{Quat, Vec3};
 
+use super::fk::{Pose, pose_from_locals};
 use super::ik::aim;
+use crate::rig::clip::Clip;
 use crate::rig::skeleton::Skeleton;
 
 /// Bones shorter than this carry no direction, metres (file units).
@@ -74,4 +76,37 @@ pub fn locals_from_positions(
         out.push(local);
     }
     positions.first().copied().unwrap_or(Vec3::ZERO)
+}
+
+/// A clip on `skeleton` whose FK follows `frames` (world positions per frame, one per
+/// joint), and the largest distance, metres, between a joint of it and its given position
+/// (0 for positions FK made; predicted poses whose bones do not keep their rest angles at a
+/// joint with several children come out a little off there).
+#[must_use]
+pub fn clip_from_positions(
+    skeleton: &Skeleton,
+    frame_time_s: f64,
+    frames: &[Vec<Vec3>],
+) -> (Clip, f32) {
+    let mut clip = Clip {
+        skeleton: skeleton.clone(),
+        frame_time_s,
+        rotations: Vec::with_capacity(frames.len() * skeleton.len()),
+        root_positions: Vec::with_capacity(frames.len()),
+    };
+    let mut locals = Vec::new();
+    let mut previous: Option<Vec<Quat>> = None;
+    let mut pose = Pose::default();
+    let mut worst = 0.0_f32;
+    for positions in frames {
+        let root = locals_from_positions(skeleton, positions, previous.as_deref(), &mut locals);
+        pose_from_locals(&clip, &locals, root, &mut pose);
+        for (a, b) in pose.world_positions.iter().zip(positions) {
+            worst = worst.max((*a - *b).length());
+        }
+        clip.rotations.extend_from_slice(&locals);
+        clip.root_positions.push(root);
+        previous = Some(locals.clone());
+    }
+    (clip, worst)
 }
