@@ -142,18 +142,20 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         .sources
         .iter()
         .any(|s| s.fingerprint.as_ref() == Some(&labelled.fingerprint));
-    if let Some(dir) = &args.record {
-        std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
-        super::outputs::check_writable(&dir.join("stepping_forward.bvh"))?;
-    }
-    let result = check.run(&model).context("evaluation")?;
-    if let Some(dir) = &args.record {
-        for s in &result.steps {
-            let file = dir.join(if s.direction > 0.0 {
+    // The recorded files are checked before the evaluation runs, not after it.
+    let record_file = |forward: bool| {
+        args.record.as_ref().map(|dir| {
+            dir.join(if forward {
                 "stepping_forward.bvh"
             } else {
                 "stepping_backward.bvh"
-            });
+            })
+        })
+    };
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
+        for file in [true, false].into_iter().filter_map(record_file) {
+            super::outputs::check_writable(&file)?;
             super::outputs::refuse_overwrite(
                 &file,
                 "--record",
@@ -162,6 +164,14 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
                     ("the model", args.model.clone()),
                 ],
             )?;
+        }
+    }
+    let result = check.run(&model).context("evaluation")?;
+    if args.record.is_some() {
+        for s in &result.steps {
+            let Some(file) = record_file(s.direction > 0.0) else {
+                continue;
+            };
             let (clip, worst_m) = ringside_core::kinematics::from_positions::clip_from_positions(
                 &labelled.clip.skeleton,
                 labelled.clip.frame_time_s,

@@ -187,30 +187,37 @@ pub fn roles_from_names(skeleton: &Skeleton) -> RoleTable {
                 .then(|| limb_of(&parts[j].part))
                 .flatten()
         };
-        if let Some(hand) = of(Limb::Hand) {
-            give(sided(R::LeftHand), hand, &mut roles);
-            let fore = parent(hand).filter(|&p| limb_at(p).is_some());
-            let upper = fore.and_then(parent).filter(|&p| limb_at(p).is_some());
-            if let Some(f) = fore {
-                give(sided(R::LeftForeArm), f, &mut roles);
-            }
-            if let Some(u) = upper {
-                give(sided(R::LeftUpperArm), u, &mut roles);
-                if let Some(s) = parent(u).filter(|&p| limb_at(p) == Some(Limb::Shoulder)) {
-                    give(sided(R::LeftShoulder), s, &mut roles);
+        // Gives `chain[0]` to `end` and each next role to the joint above it while that is a
+        // limb joint of this side; returns the joint the last role of the chain went to.
+        let walk_up =
+            |end: usize, chain: [JointRole; 3], roles: &mut BTreeMap<JointRole, usize>| {
+                let mut at = Some(end);
+                for (k, role) in chain.into_iter().enumerate() {
+                    let j = at.filter(|&j| k == 0 || limb_at(j).is_some())?;
+                    give(sided(role), j, roles);
+                    if k == chain.len() - 1 {
+                        return Some(j);
+                    }
+                    at = parent(j);
                 }
-            }
+                None
+            };
+        if let Some(hand) = of(Limb::Hand)
+            && let Some(upper) = walk_up(
+                hand,
+                [R::LeftHand, R::LeftForeArm, R::LeftUpperArm],
+                &mut roles,
+            )
+            && let Some(s) = parent(upper).filter(|&p| limb_at(p) == Some(Limb::Shoulder))
+        {
+            give(sided(R::LeftShoulder), s, &mut roles);
         }
         if let Some(foot) = of(Limb::Foot) {
-            give(sided(R::LeftFoot), foot, &mut roles);
-            let lower = parent(foot).filter(|&p| limb_at(p).is_some());
-            let upper = lower.and_then(parent).filter(|&p| limb_at(p).is_some());
-            if let Some(l) = lower {
-                give(sided(R::LeftLowerLeg), l, &mut roles);
-            }
-            if let Some(u) = upper {
-                give(sided(R::LeftUpperLeg), u, &mut roles);
-            }
+            walk_up(
+                foot,
+                [R::LeftFoot, R::LeftLowerLeg, R::LeftUpperLeg],
+                &mut roles,
+            );
             if let Some(toe) =
                 (0..parts.len()).find(|&j| parent(j) == Some(foot) && limb_at(j) == Some(Limb::Toe))
             {
