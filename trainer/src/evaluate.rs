@@ -82,6 +82,42 @@ pub struct PunchTrial {
     /// Frames whose prediction the controller refused as diverged.
     #[serde(default)]
     pub guard_events: usize,
+    /// Foot Skating Error of the feet while the punch ran, cm (the thesis' punch table
+    /// reports it beside PA and PE).
+    #[serde(default)]
+    pub fse_cm: f64,
+}
+
+/// The feet of a driven trial, frame by frame, for its Foot Skating Error.
+struct FeetTrack {
+    tracks: Vec<Vec<Vec3>>,
+    planted: Vec<Vec<bool>>,
+}
+
+impl FeetTrack {
+    fn new() -> Self {
+        Self {
+            tracks: vec![Vec::new(); 4],
+            planted: vec![Vec::new(); 4],
+        }
+    }
+
+    fn push(&mut self, c: &Controller<'_>, feet: &[usize; 4]) {
+        let pose = c.pose();
+        for (e, &j) in feet.iter().enumerate() {
+            self.tracks[e].push(pose.positions[j]);
+            self.planted[e].push(pose.contacts[e]);
+        }
+    }
+
+    /// FSE in cm, with the recorded take's resting foot heights and the driven contacts.
+    fn fse_cm(self, contacts: &ContactTrack, frame_time_s: f64) -> f64 {
+        let driven = ContactTrack {
+            planted: self.planted,
+            ..contacts.clone()
+        };
+        foot_skating_on_tracks(&self.tracks, frame_time_s, &driven).fse_cm
+    }
 }
 
 /// Punch Accuracy and Punch Error of a set of trials.
@@ -321,6 +357,18 @@ impl Evaluation {
         punch_score(&all, self.threshold_m)
     }
 
+    /// The Foot Skating Error over every frame of every punch trial (dataset and uniform
+    /// targets), cm; 0 without punches.
+    #[must_use]
+    pub fn punch_fse_cm(&self) -> f64 {
+        let trials = || self.dataset_punches.iter().chain(&self.grid_punches);
+        let frames: usize = trials().map(|t| t.frames).sum();
+        if frames == 0 {
+            return 0.0;
+        }
+        trials().map(|t| t.fse_cm * t.frames as f64).sum::<f64>() / frames as f64
+    }
+
     /// The mean of `f` over the stepping trials (0 without any).
     #[must_use]
     pub fn step_mean(&self, f: impl Fn(&StepTrial) -> f64) -> f64 {
@@ -389,10 +437,13 @@ pub fn evaluate(
             punch: Some((hand, target)),
         });
         let mut closest = (c.pose().positions[hands[hand]] - target).length();
+        let mut feet = FeetTrack::new();
+        feet.push(&c, &layout.effectors.feet);
         let mut frames = 1;
         while c.punching(hand) {
             c.step(&ControlInput::default());
             closest = closest.min((c.pose().positions[hands[hand]] - target).length());
+            feet.push(&c, &layout.effectors.feet);
             frames += 1;
         }
         Ok(PunchTrial {
@@ -401,6 +452,7 @@ pub fn evaluate(
             closest_m: closest,
             frames,
             guard_events: c.guard_report.events,
+            fse_cm: feet.fse_cm(contacts, start.frame_time_s),
         })
     };
     let chosen: Vec<(usize, Vec3)> = match settings.max_dataset_punches {
@@ -421,8 +473,7 @@ pub fn evaluate(
         let dt = start.frame_time_s as f32;
         let mut goal = Vec::with_capacity(settings.step_frames);
         let mut actual = Vec::with_capacity(settings.step_frames);
-        let mut tracks: Vec<Vec<Vec3>> = vec![Vec::new(); 4];
-        let mut planted = vec![Vec::new(); 4];
+        let mut feet = FeetTrack::new();
         let mut poses = Vec::new();
         for f in 0..settings.step_frames {
             c.step(&ControlInput {
@@ -435,21 +486,13 @@ pub fn evaluate(
             }
             goal.push(lf.origin + velocity * (dt * (f + 1) as f32));
             actual.push(pose.local.origin);
-            for (e, &j) in layout.effectors.feet.iter().enumerate() {
-                tracks[e].push(pose.positions[j]);
-                planted[e].push(pose.contacts[e]);
-            }
+            feet.push(&c, &layout.effectors.feet);
         }
-        let driven = ContactTrack {
-            planted,
-            ..contacts.clone()
-        };
-        let skating = foot_skating_on_tracks(&tracks, start.frame_time_s, &driven);
         let end = actual.last().copied().unwrap_or(lf.origin);
         steps.push(StepTrial {
             direction,
             spe_cm: stepping_path_error(&goal, &actual),
-            fse_cm: skating.fse_cm,
+            fse_cm: feet.fse_cm(contacts, start.frame_time_s),
             progress_m: (end - lf.origin).dot(lf.facing() * direction),
             asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
             guard_events: c.guard_report.events,

@@ -27,6 +27,7 @@ pub mod network;
 pub mod optimizer;
 pub mod predictor;
 pub mod soak;
+pub mod sweep;
 pub mod train;
 
 // Link the BLAS implementation when the `openblas` feature is on.

@@ -10,7 +10,9 @@ use ringside_core::LoadOptions;
 use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, LabelSet, label_stats, reannotate,
 };
-use ringside_core::io::take::{load_take, open_take, save_take, take_path, working_clip};
+use ringside_core::io::take::{
+    Fingerprint, TakeFile, load_take, open_take, save_take, take_path, working_clip,
+};
 use serde_json::json;
 
 /// Arguments of `ringside annotate`.
@@ -28,6 +30,23 @@ pub struct AnnotateArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Labels `take` afresh with its own thresholds (keeping its manual labels) for `capture`,
+/// whose fingerprint it then carries.
+pub fn label_take(
+    capture: &ringside_core::Capture,
+    fingerprint: Fingerprint,
+    take: &mut TakeFile,
+) -> anyhow::Result<()> {
+    let (clip, contacts) =
+        working_clip(capture, take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+    let input = AnnotationInput::new(&clip, &capture.roles, &take.annotation);
+    let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
+    reannotate(&mut labels, &input, &contacts, &take.annotation, false).context("annotation")?;
+    take.labels = labels.labels().to_vec();
+    take.capture = fingerprint;
+    Ok(())
 }
 
 /// Runs `ringside annotate`.
@@ -56,13 +75,7 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
             .validate()
             .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
     }
-    let (clip, contacts) =
-        working_clip(&capture, &take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
-    let input = AnnotationInput::new(&clip, &capture.roles, &take.annotation);
-    let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
-    reannotate(&mut labels, &input, &contacts, &take.annotation, false).context("annotation")?;
-    take.labels = labels.labels().to_vec();
-    take.capture = fingerprint;
+    label_take(&capture, fingerprint, &mut take)?;
     let stats = label_stats(&take.labels);
     let saved = save_take(&take_file, &take);
 

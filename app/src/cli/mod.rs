@@ -7,6 +7,7 @@ pub mod evaluate;
 pub mod gating;
 pub mod inspect;
 pub mod outputs;
+pub mod sweep;
 pub mod synth;
 pub mod train;
 
@@ -57,6 +58,9 @@ pub enum Command {
     Evaluate(evaluate::EvaluateArgs),
     /// Mean expert activation per label class over a recorded take, and per-frame CSV.
     Gating(gating::GatingArgs),
+    /// Train and evaluate every (w, fs) window of the thesis' punch and stepping tables;
+    /// resumable.
+    Sweep(sweep::SweepArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -72,6 +76,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Train(args)) => train::run(&args),
         Some(Command::Evaluate(args)) => evaluate::run(&args),
         Some(Command::Gating(args)) => gating::run(&args),
+        Some(Command::Sweep(args)) => sweep::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot, cli.model),
     }
 }
