@@ -45,6 +45,19 @@ pub fn within(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), ParamError> {
     }
 }
 
+/// A count (frames, samples) within `lo..=hi`: windows of `usize::MAX` frames or 0-frame
+/// filters are refused before an algorithm allocates or divides by them.
+pub fn count_within(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ParamError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(ParamError::new(field, v, format!("in [{lo}, {hi}]")))
+    }
+}
+
+/// The longest window any frame-count setting may have: 10 minutes at 60 Hz.
+pub const MAX_WINDOW_FRAMES: usize = 36_000;
+
 /// A frame count `min` of at least 1 and at most its partner `max` (`max_name`).
 pub fn frame_range(field: &str, min: usize, max_name: &str, max: usize) -> Result<(), ParamError> {
     if min >= 1 && min <= max {

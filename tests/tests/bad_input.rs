@@ -1,8 +1,6 @@
 //! A generated corpus of broken captures: every case returns an error (or a warning plus a
 //! usable clip), none panics, and none allocates more than a small multiple of its size.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::fmt::Write as _;
 use std::io::Cursor;
 use std::path::Path;
@@ -11,44 +9,10 @@ use ringside_core::io::bvh_read::parse_bvh;
 use ringside_core::io::capture::{load_bvh_bytes, load_mvnx_reader};
 use ringside_core::{BvhError, LoadError, LoadOptions};
 
-/// Counts live heap bytes per thread and remembers the peak, so each test measures only
-/// its own allocations even when tests run in parallel.
-struct PeakCounter;
-
-thread_local! {
-    static LIVE: Cell<usize> = const { Cell::new(0) };
-    static PEAK: Cell<usize> = const { Cell::new(0) };
-}
-
-#[allow(unsafe_code)]
-// SAFETY: forwards to the system allocator unchanged; only counts sizes.
-unsafe impl GlobalAlloc for PeakCounter {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = LIVE.try_with(|l| {
-            let v = l.get() + layout.size();
-            l.set(v);
-            let _ = PEAK.try_with(|p| p.set(p.get().max(v)));
-        });
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        let _ = LIVE.try_with(|l| l.set(l.get().saturating_sub(layout.size())));
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static ALLOCATOR: PeakCounter = PeakCounter;
+static ALLOCATOR: ringside_tests::peak::PeakCounter = ringside_tests::peak::PeakCounter;
 
-/// Peak bytes allocated (above what was live before) while running `f`.
-fn peak_during<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    let base = LIVE.with(Cell::get);
-    PEAK.with(|p| p.set(base));
-    let out = f();
-    (out, PEAK.with(Cell::get) - base)
-}
+use ringside_tests::peak::peak_during;
 
 const GOOD: &str = "HIERARCHY
 ROOT Hips
@@ -444,8 +408,9 @@ fn absurd_frame_rates_are_refused_before_resampling() {
         .to_owned();
     for (frame_time, needle) in [
         ("10000", "(0.0001 frames per second)"),
-        ("100", "(0.0100"),
-        ("0.000000001", "1000000000"),
+        ("100", "(0.01 frames per second)"),
+        ("0.000000001", "1e9 frames per second"),
+        ("1e308", "a frame time of 1e308 s"),
     ] {
         let text = sample.replacen(&line, &format!("Frame Time: {frame_time}"), 1);
         let (result, peak) = peak_during(|| {
@@ -491,6 +456,66 @@ fn params_with_unknown_keys_are_refused_by_name() {
         serde_json::from_str(r#"{"blend_frames": 6, "contacts": {"speed_on_m_s": 0.25}}"#).unwrap();
     assert_eq!(ok.blend_frames, 6);
     assert_eq!(ok.contacts.speed_on_m_s, 0.25);
+}
+
+/// Values a params file may hold but no algorithm can use are refused naming the field:
+/// zero-length windows and filters, windows of `u64::MAX` frames, a floor 1e30 m away.
+#[test]
+fn params_out_of_range_are_refused_naming_the_field() {
+    use ringside_core::annotate::AnnotationParams;
+    use ringside_core::cleanup::CleanupParams;
+    let cleanup = |json: &str| {
+        serde_json::from_str::<CleanupParams>(json)
+            .unwrap()
+            .validate(1000)
+            .map_err(|e| e.to_string())
+    };
+    let annotation = |json: &str| {
+        serde_json::from_str::<AnnotationParams>(json)
+            .unwrap()
+            .validate()
+            .map_err(|e| e.to_string())
+    };
+    let max = u64::MAX;
+    for (result, field) in [
+        (cleanup(r#"{"root_smoothing_frames": 0}"#), "root_smoothing_frames"),
+        (
+            cleanup(&format!(r#"{{"blend_frames": {max}}}"#)),
+            "blend_frames",
+        ),
+        (
+            cleanup(r#"{"contacts": {"min_span_frames": 0}}"#),
+            "contacts.min_span_frames",
+        ),
+        (
+            cleanup(&format!(r#"{{"contacts": {{"speed_window_frames": {max}}}}}"#)),
+            "contacts.speed_window_frames",
+        ),
+        (
+            cleanup(r#"{"contacts": {"floor_m": 1e30}}"#),
+            "contacts.floor_m",
+        ),
+        (
+            annotation(&format!(r#"{{"punch": {{"speed_window_frames": {max}}}}}"#)),
+            "punch.speed_window_frames",
+        ),
+        (
+            annotation(&format!(
+                r#"{{"step": {{"min_duration_frames": 4, "max_duration_frames": {max}}}}}"#
+            )),
+            "step.max_duration_frames",
+        ),
+        (
+            annotation(&format!(r#"{{"facing_smoothing_frames": {max}}}"#)),
+            "facing_smoothing_frames",
+        ),
+    ] {
+        let message = result.expect_err(field);
+        assert!(message.starts_with(&format!("{field} must be in [")), "{message}");
+    }
+    // The defaults pass.
+    assert!(cleanup("{}").is_ok());
+    assert!(annotation("{}").is_ok());
 }
 
 #[test]

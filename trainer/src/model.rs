@@ -401,17 +401,27 @@ impl ModelError {
     }
 }
 
+/// The most experts a model file may declare.
+pub const MAX_EXPERTS: usize = 1024;
+/// The most hidden units a model file may declare per layer.
+pub const MAX_HIDDEN: usize = 1 << 16;
+
 /// Checks the header's own fields against each other: the layout is valid and gives the
 /// dims' widths, the normalization vectors are as long as the columns and their spreads
 /// positive, the dims are not zero. Returns the field and what is wrong.
 fn check_header(h: &ModelHeader) -> Result<(), (&'static str, String)> {
     let d = &h.dims;
     let ds = &h.dataset;
-    if d.hidden == 0 || d.gating_hidden == 0 || d.experts == 0 {
+    // Bounds far above any network Ringside trains, so that no shape product overflows
+    // before the tensors are compared with them.
+    if !(1..=MAX_EXPERTS).contains(&d.experts)
+        || !(1..=MAX_HIDDEN).contains(&d.hidden)
+        || !(1..=MAX_HIDDEN).contains(&d.gating_hidden)
+    {
         return Err((
             "dims",
             format!(
-                "hidden {}, gating_hidden {} and experts {} must be at least 1",
+                "hidden {}, gating_hidden {} and experts {} must be 1 to {MAX_HIDDEN} units and 1 to {MAX_EXPERTS} experts",
                 d.hidden, d.gating_hidden, d.experts
             ),
         ));

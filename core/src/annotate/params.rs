@@ -2,7 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::param_check::{ParamError, frame_range, positive, within};
+use crate::param_check::{
+    MAX_WINDOW_FRAMES, ParamError, count_within, frame_range, positive, within,
+};
 
 /// Punch detection thresholds (per hand, wrist relative to the shoulder, character-local).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -80,14 +82,24 @@ impl PunchParams {
             "max_duration_frames",
             self.max_duration_frames,
         )?;
-        if self.speed_window_frames == 0 {
-            return Err(ParamError::new(
-                "punch.speed_window_frames",
-                0,
-                "at least 1",
-            ));
-        }
-        Ok(())
+        count_within(
+            "punch.max_duration_frames",
+            self.max_duration_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )?;
+        count_within(
+            "punch.min_gap_frames",
+            self.min_gap_frames,
+            0,
+            MAX_WINDOW_FRAMES,
+        )?;
+        count_within(
+            "punch.speed_window_frames",
+            self.speed_window_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )
     }
 
     /// The lowest peak speed a kept punch may have.
@@ -142,7 +154,13 @@ impl StepParams {
             "max_duration_frames",
             self.max_duration_frames,
         )?;
-        positive("step.pivot_angle_deg", self.pivot_angle_deg)
+        count_within(
+            "step.max_duration_frames",
+            self.max_duration_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )?;
+        within("step.pivot_angle_deg", self.pivot_angle_deg, 0.1, 180.0)
     }
 }
 
@@ -162,6 +180,12 @@ impl AnnotationParams {
     /// Checks both parts.
     pub fn validate(&self) -> Result<(), ParamError> {
         self.punch.validate()?;
-        self.step.validate()
+        self.step.validate()?;
+        count_within(
+            "facing_smoothing_frames",
+            self.facing_smoothing_frames,
+            0,
+            MAX_WINDOW_FRAMES,
+        )
     }
 }

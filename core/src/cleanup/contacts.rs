@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::mvnx::XsensContacts;
 use crate::kinematics::fk::world_positions;
-use crate::param_check::{ParamError, positive, within};
+use crate::param_check::{MAX_WINDOW_FRAMES, ParamError, count_within, positive, within};
 use crate::rig::clip::Clip;
 use crate::rig::roles::{JointRole, RoleTable};
 
@@ -88,25 +88,34 @@ impl ContactParams {
                 format!("at least speed_on_m_s ({})", self.speed_on_m_s),
             ));
         }
-        if self.speed_window_frames == 0 {
-            return Err(ParamError::new(
-                "contacts.speed_window_frames",
-                0,
-                "at least 1",
-            ));
-        }
-        if self.filter_frames == 0 || self.filter_frames.is_multiple_of(2) {
+        count_within(
+            "contacts.speed_window_frames",
+            self.speed_window_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )?;
+        if self.filter_frames.is_multiple_of(2) {
             return Err(ParamError::new(
                 "contacts.filter_frames",
                 self.filter_frames,
                 "odd and at least 1",
             ));
         }
+        count_within(
+            "contacts.filter_frames",
+            self.filter_frames,
+            1,
+            MAX_WINDOW_FRAMES + 1,
+        )?;
+        count_within(
+            "contacts.min_span_frames",
+            self.min_span_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )?;
         within("contacts.rest_percentile", self.rest_percentile, 0.0, 50.0)?;
-        if let Some(f) = self.floor_m
-            && !f.is_finite()
-        {
-            return Err(ParamError::new("contacts.floor_m", f, "finite"));
+        if let Some(f) = self.floor_m {
+            within("contacts.floor_m", f, -10.0, 10.0)?;
         }
         Ok(())
     }

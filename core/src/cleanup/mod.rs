@@ -17,7 +17,7 @@ use crate::cleanup::contacts::{
 };
 use crate::cleanup::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
 use crate::kinematics::ik::{aim, two_bone_ik};
-use crate::param_check::{ParamError, within};
+use crate::param_check::{MAX_WINDOW_FRAMES, ParamError, count_within, within};
 use crate::rig::clip::Clip;
 use crate::rig::roles::RoleTable;
 use crate::rig::side::Side;
@@ -115,6 +115,13 @@ impl CleanupParams {
     pub fn validate(&self, frames: usize) -> Result<(), ParamError> {
         self.contacts.validate()?;
         within("floor_offset_m", self.floor_offset_m, -1.0, 1.0)?;
+        count_within("blend_frames", self.blend_frames, 0, MAX_WINDOW_FRAMES)?;
+        count_within(
+            "root_smoothing_frames",
+            self.root_smoothing_frames,
+            1,
+            MAX_WINDOW_FRAMES,
+        )?;
         if let Some(t) = self.trim {
             let range = format!("{}..{}", t.start, t.end);
             if t.start >= t.end {

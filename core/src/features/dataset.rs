@@ -497,6 +497,7 @@ pub fn layout_for(
             });
         }
         layout.gating_groups.clone_from(g);
+        layout.validate()?;
     }
     Ok(layout)
 }

@@ -48,6 +48,9 @@ pub enum FeatureError {
     /// `fs` is 0.
     #[error("fs (frame step) must be at least 1")]
     ZeroStep,
+    /// The gating network would see no input.
+    #[error("gating_groups is empty: the gating network needs at least one input group")]
+    NoGatingGroups,
     /// `w < fs`: the window has no samples besides the present.
     #[error("w ({window_frames}) must be at least fs ({step_frames}) so the window has samples")]
     WindowBelowStep {
@@ -160,6 +163,9 @@ impl FeatureLayout {
             .find(|&&j| j >= joints)
         {
             return Err(FeatureError::EffectorOutside { joint, joints });
+        }
+        if self.gating_groups.is_empty() {
+            return Err(FeatureError::NoGatingGroups);
         }
         Ok(())
     }

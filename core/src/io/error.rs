@@ -254,9 +254,10 @@ pub enum LoadError {
     /// The frame rate is outside what any capture system records, so resampling it would
     /// make absurdly few or many frames.
     #[error(
-        "{}: a frame time of {frame_time_s} s ({:.4} frames per second) is outside {min_fps}-{max_fps} Hz; check the file's frame time",
+        "{}: a frame time of {} s ({} frames per second) is outside {min_fps}-{max_fps} Hz; check the file's frame time",
         path.display(),
-        1.0 / frame_time_s
+        readable(*frame_time_s),
+        readable(1.0 / frame_time_s)
     )]
     FrameRate {
         /// The file.
@@ -271,4 +272,19 @@ pub enum LoadError {
     /// Options that make no sense (a unit scale of zero, a negative target rate).
     #[error("{0}")]
     BadOptions(String),
+}
+
+/// A number as a reader takes it in: plain where it is of everyday size, scientific where it
+/// is huge or tiny (`1e308`, not 309 digits).
+fn readable(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        let text = format!("{v:.4e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        format!(
+            "{}e{exponent}",
+            mantissa.trim_end_matches('0').trim_end_matches('.')
+        )
+    } else {
+        format!("{}", (v * 1e4).round() / 1e4)
+    }
 }

@@ -1,0 +1,436 @@
+//! Mutation tests over every file kind a later step relies on: model files, dataset folders
+//! (header and `.npy` matrices) and params files. Each good file is truncated at many
+//! offsets, has bytes flipped, and (for JSON) every kind of field replaced by huge,
+//! non-finite-in-f32, negative, zero and wrong-typed values or given an unknown key. Every
+//! mutant either loads and then works in the step that reads it (a model drives the
+//! controller, a dataset trains), or is refused with an error that names the file; none
+//! panics, and none allocates more than a bounded amount while loading.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use glam::Vec3;
+use ringside_core::annotate::{AnnotationParams, auto_annotate};
+use ringside_core::cleanup::CleanupParams;
+use ringside_core::cleanup::contacts::ContactParams;
+use ringside_core::features::dataset::{
+    DatasetParams, EdgeMode, LabelledClip, RecordedTake, dataset_from_takes, load_dataset,
+    save_dataset,
+};
+use ringside_core::synth::{SynthParams, synthesize};
+use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::model::Model;
+use ringside_trainer::train::{Flow, TrainConfig, TrainingData, train};
+use serde_json::Value;
+
+#[global_allocator]
+static ALLOCATOR: ringside_tests::peak::PeakCounter = ringside_tests::peak::PeakCounter;
+
+use ringside_tests::peak::peak_during;
+
+/// Loading any mutant may take this much heap at most (the good files are a few hundred
+/// kilobytes; a loader that trusts a count in the file would ask for gigabytes).
+const LOAD_PEAK_BOUND: usize = 64 << 20;
+
+struct Fixture {
+    dir: PathBuf,
+    synth: ringside_core::synth::SynthTake,
+    contacts: ringside_core::cleanup::contacts::ContactTrack,
+    labels: Vec<ringside_core::annotate::Label>,
+    take: RecordedTake,
+    parents: Vec<Option<usize>>,
+    model_bytes: Vec<u8>,
+}
+
+/// A short synthesized take, its dataset folder and a tiny model trained on it.
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("ringside-mutations-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let synth = synthesize(&SynthParams {
+            minutes: 0.3,
+            seed: 77,
+            ..SynthParams::default()
+        })
+        .unwrap();
+        let (contacts, labels) = auto_annotate(
+            &synth.clean,
+            &synth.roles,
+            &ContactParams::default(),
+            &AnnotationParams::default(),
+        )
+        .unwrap();
+        let labelled = LabelledClip {
+            name: "synth",
+            clip: &synth.clean,
+            roles: &synth.roles,
+            contacts: &contacts,
+            labels: &labels,
+            fingerprint: None,
+        };
+        let dataset = dataset_from_takes(&[labelled], &DatasetParams::default()).unwrap();
+        save_dataset(&dir.join("good_dataset"), &dataset).unwrap();
+        let data = TrainingData::from_dataset(&dataset).unwrap();
+        let model = train(&tiny_config(), &dataset, &data, None, |_| Flow::Continue).unwrap();
+        let model_path = dir.join("good.safetensors");
+        model.save(&model_path).unwrap();
+        Fixture {
+            take: labelled.recorded(EdgeMode::Skip).unwrap(),
+            parents: synth.clean.skeleton.parents(),
+            model_bytes: std::fs::read(&model_path).unwrap(),
+            dir,
+            contacts,
+            labels,
+            synth,
+        }
+    })
+}
+
+fn tiny_config() -> TrainConfig {
+    TrainConfig {
+        experts: 2,
+        hidden: 8,
+        gating_hidden: 4,
+        epochs: 1,
+        ..TrainConfig::quick()
+    }
+}
+
+/// Byte-level mutants of `good`: truncations at evenly spaced offsets and flipped bytes.
+fn byte_mutants(good: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let mut out = Vec::new();
+    let n = good.len();
+    for i in 0..=24 {
+        let at = i * n / 25;
+        out.push((format!("cut at byte {at}"), good[..at].to_vec()));
+    }
+    for i in 0..24 {
+        let at = (i * 7919 + 13) % n;
+        for b in [b'9', b'-', b'"', 0xFF] {
+            let mut m = good.to_vec();
+            m[at] = b;
+            out.push((format!("byte {at} set to {b:#x}"), m));
+        }
+    }
+    out
+}
+
+/// Paths to the leaves of a JSON value (arrays: first, middle and last element only).
+fn leaf_paths(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Object(map) => {
+            out.push(path.clone());
+            for (k, child) in map {
+                path.push(k.clone());
+                leaf_paths(child, path, out);
+                path.pop();
+            }
+        }
+        Value::Array(items) => {
+            out.push(path.clone());
+            let n = items.len();
+            let mut picked = vec![0, n / 2, n.saturating_sub(1)];
+            picked.dedup();
+            for i in picked.into_iter().filter(|&i| i < n) {
+                path.push(i.to_string());
+                leaf_paths(&items[i], path, out);
+                path.pop();
+            }
+        }
+        _ => out.push(path.clone()),
+    }
+}
+
+fn at_path<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
+    path.iter().fold(v, |v, key| match v {
+        Value::Array(items) => &mut items[key.parse::<usize>().unwrap()],
+        other => &mut other[key.as_str()],
+    })
+}
+
+/// Field-level mutants of a JSON document: every leaf (and container) replaced by each of
+/// huge, f32-overflowing, negative, zero, fractional and wrong-typed values; every object
+/// given an unknown key.
+fn json_mutants(good: &Value) -> Vec<(String, Value)> {
+    let mut paths = Vec::new();
+    leaf_paths(good, &mut Vec::new(), &mut paths);
+    let replacements = [
+        serde_json::json!(1e308),
+        serde_json::json!(1e39),
+        serde_json::json!(-1),
+        serde_json::json!(0),
+        serde_json::json!(0.5),
+        serde_json::json!(u64::MAX),
+        serde_json::json!("x"),
+        Value::Null,
+        serde_json::json!([]),
+    ];
+    let mut out = Vec::new();
+    for path in &paths {
+        let name = path.join(".");
+        for r in &replacements {
+            let mut m = good.clone();
+            *at_path(&mut m, path) = r.clone();
+            out.push((format!("`{name}` = {r}"), m));
+        }
+        let mut m = good.clone();
+        if let Value::Object(map) = at_path(&mut m, path) {
+            map.insert("typo_key".to_owned(), serde_json::json!(1));
+            out.push((format!("`{name}` with an unknown key"), m));
+        }
+    }
+    out
+}
+
+/// Runs every mutant through `check`, which returns `Err(message)` for a refusal and
+/// `Ok(())` for a mutant that loaded and worked; collects panics, refusals that do not
+/// name `file`, and loads above the memory bound.
+fn run_all(
+    kind: &str,
+    file: &str,
+    mutants: Vec<(String, Vec<u8>)>,
+    check: impl Fn(&[u8]) -> Result<(), String>,
+) {
+    let mut failures = Vec::new();
+    let (mut refused, mut loaded) = (0, 0);
+    for (what, bytes) in &mutants {
+        let (result, peak) = peak_during(|| catch_unwind(AssertUnwindSafe(|| check(bytes))));
+        match result {
+            Err(panic) => {
+                let message = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| (*s).to_owned()))
+                    .unwrap_or_default();
+                failures.push(format!("{what}: panicked: {message}"));
+            }
+            Ok(Err(message)) => {
+                refused += 1;
+                if !message.contains(file) {
+                    failures.push(format!("{what}: the refusal does not name {file}: {message}"));
+                }
+            }
+            Ok(Ok(())) => loaded += 1,
+        }
+        if peak > LOAD_PEAK_BOUND {
+            failures.push(format!("{what}: {peak} bytes at peak"));
+        }
+    }
+    println!(
+        "{kind}: {} mutants, {refused} refused naming {file}, {loaded} loaded and worked",
+        mutants.len()
+    );
+    assert!(
+        failures.is_empty(),
+        "{kind}: {} of {} mutants failed:\n{}",
+        failures.len(),
+        mutants.len(),
+        failures.join("\n")
+    );
+    assert!(refused > 0, "{kind}: no mutant was refused");
+}
+
+/// A model file's safetensors header (JSON) and the rest, and back.
+fn split_safetensors(bytes: &[u8]) -> (Value, &[u8]) {
+    let n = usize::try_from(u64::from_le_bytes(bytes[..8].try_into().unwrap())).unwrap();
+    (
+        serde_json::from_slice(&bytes[8..8 + n]).unwrap(),
+        &bytes[8 + n..],
+    )
+}
+
+fn join_safetensors(header: &Value, body: &[u8]) -> Vec<u8> {
+    let mut json = serde_json::to_vec(header).unwrap();
+    while json.len() % 8 != 0 {
+        json.push(b' ');
+    }
+    let mut out = (json.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&json);
+    out.extend_from_slice(body);
+    out
+}
+
+/// Loads a model file and, when it loads, drives the controller with it for a few frames of
+/// stepping and punching.
+fn drive(path: &Path) -> Result<(), String> {
+    let f = fixture();
+    let model = Model::load(path).map_err(|e| e.to_string())?;
+    let layout = &model.header.dataset.layout;
+    let (state, _) = ControllerState::start_at(&f.take, layout, 0)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut c = Controller::new(&model, state, &f.parents, 1)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    for i in 0..12 {
+        let pose = c.pose().clone();
+        let target = pose.positions[0] + Vec3::new(0.0, 0.5, 0.5);
+        c.step(&ControlInput {
+            velocity: Vec3::new(0.0, 0.0, 0.5),
+            punch: (i == 2).then_some((i % 2, target)),
+        });
+    }
+    Ok(())
+}
+
+#[test]
+fn mutated_model_files_load_and_drive_or_are_refused_by_name() {
+    let f = fixture();
+    let path = f.dir.join("mutant.safetensors");
+    let write_and_drive = |bytes: &[u8]| {
+        std::fs::write(&path, bytes).unwrap();
+        drive(&path)
+    };
+    // The good model drives.
+    write_and_drive(&f.model_bytes).expect("the good model drives");
+
+    let mut mutants = byte_mutants(&f.model_bytes);
+    // Every field of the model's own metadata, inside the safetensors header.
+    let (header, body) = split_safetensors(&f.model_bytes);
+    let metadata: Value =
+        serde_json::from_str(header["__metadata__"]["ringside"].as_str().unwrap()).unwrap();
+    for (what, m) in json_mutants(&metadata) {
+        let mut h = header.clone();
+        h["__metadata__"]["ringside"] = Value::String(m.to_string());
+        mutants.push((format!("metadata {what}"), join_safetensors(&h, body)));
+    }
+    // Tensor entries: shapes, offsets and dtypes.
+    let tensor = header
+        .as_object()
+        .unwrap()
+        .keys()
+        .find(|k| *k != "__metadata__")
+        .unwrap()
+        .clone();
+    for (field, value) in [
+        ("shape", serde_json::json!([u64::MAX, 2])),
+        ("shape", serde_json::json!([0])),
+        ("data_offsets", serde_json::json!([0, u64::MAX])),
+        ("data_offsets", serde_json::json!([8, 4])),
+        ("dtype", serde_json::json!("F64")),
+    ] {
+        let mut h = header.clone();
+        h[&tensor][field] = value.clone();
+        mutants.push((
+            format!("tensor {tensor} {field} = {value}"),
+            join_safetensors(&h, body),
+        ));
+    }
+    run_all("model file", "mutant.safetensors", mutants, write_and_drive);
+}
+
+#[test]
+fn mutated_dataset_folders_train_or_are_refused_by_name() {
+    let f = fixture();
+    let good = f.dir.join("good_dataset");
+    let mutant = f.dir.join("mutant_dataset");
+    let copy_good = || {
+        std::fs::create_dir_all(&mutant).unwrap();
+        for entry in std::fs::read_dir(&good).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), mutant.join(entry.file_name())).unwrap();
+        }
+    };
+    let train_on = |file: &str, bytes: &[u8]| -> Result<(), String> {
+        copy_good();
+        std::fs::write(mutant.join(file), bytes).unwrap();
+        let dataset = load_dataset(&mutant).map_err(|e| e.to_string())?;
+        let data = TrainingData::from_dataset(&dataset)
+            .map_err(|e| format!("{}: {e}", mutant.display()))?;
+        train(&tiny_config(), &dataset, &data, None, |_| Flow::Continue)
+            .map_err(|e| format!("{}: {e}", mutant.display()))?;
+        Ok(())
+    };
+    train_on("header.json", &std::fs::read(good.join("header.json")).unwrap())
+        .expect("the good dataset trains");
+
+    let header_bytes = std::fs::read(good.join("header.json")).unwrap();
+    let header: Value = serde_json::from_slice(&header_bytes).unwrap();
+    let mut mutants = byte_mutants(&header_bytes);
+    mutants.extend(
+        json_mutants(&header)
+            .into_iter()
+            .map(|(what, v)| (what, serde_json::to_vec(&v).unwrap())),
+    );
+    run_all("dataset header", "mutant_dataset", mutants, |b| {
+        train_on("header.json", b)
+    });
+
+    // The matrices: truncations, flipped bytes (NaN and huge values among them), and shape
+    // headers that claim more rows than the file holds.
+    let npy = std::fs::read(good.join("X_train.npy")).unwrap();
+    let mut mutants = byte_mutants(&npy);
+    let text = String::from_utf8_lossy(&npy[..128.min(npy.len())]).into_owned();
+    if let Some(start) = text.find("'shape': (") {
+        let end = start + text[start..].find(')').unwrap();
+        for shape in ["'shape': (4611686018427387904, 308", "'shape': (0, 0"] {
+            let mut m = npy.clone();
+            let replacement = format!("{shape:<width$}", width = end - start);
+            if replacement.len() == end - start {
+                m[start..end].copy_from_slice(replacement.as_bytes());
+                mutants.push((format!("X_train.npy {shape})"), m));
+            }
+        }
+    }
+    run_all("dataset matrix", "mutant_dataset", mutants, |b| {
+        train_on("X_train.npy", b)
+    });
+}
+
+#[test]
+fn mutated_params_files_are_checked_field_by_field() {
+    for (kind, good) in [
+        (
+            "cleanup params",
+            serde_json::to_value(CleanupParams::default()).unwrap(),
+        ),
+        (
+            "annotation params",
+            serde_json::to_value(AnnotationParams::default()).unwrap(),
+        ),
+        (
+            "dataset params",
+            serde_json::to_value(DatasetParams::default()).unwrap(),
+        ),
+    ] {
+        let mut mutants = byte_mutants(&serde_json::to_vec_pretty(&good).unwrap());
+        mutants.extend(
+            json_mutants(&good)
+                .into_iter()
+                .map(|(what, v)| (what, serde_json::to_vec(&v).unwrap())),
+        );
+        // As the commands read them, then run: cleanup cleans, annotation labels, dataset
+        // settings cut rows. A refusal carries the file name the command adds.
+        let f = fixture();
+        run_all(kind, "params.json", mutants, |bytes| {
+            let named = |e: &dyn std::fmt::Display| format!("params.json: {e}");
+            let (clip, roles) = (&f.synth.clip, &f.synth.roles);
+            match kind {
+                "cleanup params" => {
+                    let p: CleanupParams = serde_json::from_slice(bytes).map_err(|e| named(&e))?;
+                    ringside_core::cleanup::clean(clip, roles, &p).map_err(|e| named(&e))?;
+                }
+                "annotation params" => {
+                    let p: AnnotationParams =
+                        serde_json::from_slice(bytes).map_err(|e| named(&e))?;
+                    p.validate().map_err(|e| named(&e))?;
+                    auto_annotate(clip, roles, &ContactParams::default(), &p)
+                        .map_err(|e| named(&e))?;
+                }
+                _ => {
+                    let p: DatasetParams = serde_json::from_slice(bytes).map_err(|e| named(&e))?;
+                    let take = LabelledClip {
+                        name: "synth",
+                        clip: &f.synth.clean,
+                        roles,
+                        contacts: &f.contacts,
+                        labels: &f.labels,
+                        fingerprint: None,
+                    };
+                    dataset_from_takes(&[take], &p).map_err(|e| named(&e))?;
+                }
+            }
+            Ok(())
+        });
+    }
+}
