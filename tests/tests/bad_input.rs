@@ -478,7 +478,10 @@ fn params_out_of_range_are_refused_naming_the_field() {
     };
     let max = u64::MAX;
     for (result, field) in [
-        (cleanup(r#"{"root_smoothing_frames": 0}"#), "root_smoothing_frames"),
+        (
+            cleanup(r#"{"root_smoothing_frames": 0}"#),
+            "root_smoothing_frames",
+        ),
         (
             cleanup(&format!(r#"{{"blend_frames": {max}}}"#)),
             "blend_frames",
@@ -488,7 +491,9 @@ fn params_out_of_range_are_refused_naming_the_field() {
             "contacts.min_span_frames",
         ),
         (
-            cleanup(&format!(r#"{{"contacts": {{"speed_window_frames": {max}}}}}"#)),
+            cleanup(&format!(
+                r#"{{"contacts": {{"speed_window_frames": {max}}}}}"#
+            )),
             "contacts.speed_window_frames",
         ),
         (
@@ -511,7 +516,10 @@ fn params_out_of_range_are_refused_naming_the_field() {
         ),
     ] {
         let message = result.expect_err(field);
-        assert!(message.starts_with(&format!("{field} must be in [")), "{message}");
+        assert!(
+            message.starts_with(&format!("{field} must be in [")),
+            "{message}"
+        );
     }
     // The defaults pass.
     assert!(cleanup("{}").is_ok());

@@ -6,6 +6,9 @@
 //! controller, a dataset trains), or is refused with an error that names the file; none
 //! panics, and none allocates more than a bounded amount while loading.
 
+// Fixtures and mutators outside the #[test] functions: a failed unwrap is the test failing.
+#![allow(clippy::unwrap_used)]
+
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -16,7 +19,7 @@ use ringside_core::cleanup::CleanupParams;
 use ringside_core::cleanup::contacts::ContactParams;
 use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, LabelledClip, RecordedTake, dataset_from_takes, load_dataset,
-    save_dataset,
+    save_dataset, write_npy,
 };
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
@@ -190,12 +193,12 @@ fn json_mutants(good: &Value) -> Vec<(String, Value)> {
 fn run_all(
     kind: &str,
     file: &str,
-    mutants: Vec<(String, Vec<u8>)>,
+    mutants: &[(String, Vec<u8>)],
     check: impl Fn(&[u8]) -> Result<(), String>,
 ) {
     let mut failures = Vec::new();
     let (mut refused, mut loaded) = (0, 0);
-    for (what, bytes) in &mutants {
+    for (what, bytes) in mutants {
         let (result, peak) = peak_during(|| catch_unwind(AssertUnwindSafe(|| check(bytes))));
         match result {
             Err(panic) => {
@@ -209,7 +212,9 @@ fn run_all(
             Ok(Err(message)) => {
                 refused += 1;
                 if !message.contains(file) {
-                    failures.push(format!("{what}: the refusal does not name {file}: {message}"));
+                    failures.push(format!(
+                        "{what}: the refusal does not name {file}: {message}"
+                    ));
                 }
             }
             Ok(Ok(())) => loaded += 1,
@@ -243,7 +248,7 @@ fn split_safetensors(bytes: &[u8]) -> (Value, &[u8]) {
 
 fn join_safetensors(header: &Value, body: &[u8]) -> Vec<u8> {
     let mut json = serde_json::to_vec(header).unwrap();
-    while json.len() % 8 != 0 {
+    while !json.len().is_multiple_of(8) {
         json.push(b' ');
     }
     let mut out = (json.len() as u64).to_le_bytes().to_vec();
@@ -316,7 +321,12 @@ fn mutated_model_files_load_and_drive_or_are_refused_by_name() {
             join_safetensors(&h, body),
         ));
     }
-    run_all("model file", "mutant.safetensors", mutants, write_and_drive);
+    run_all(
+        "model file",
+        "mutant.safetensors",
+        &mutants,
+        write_and_drive,
+    );
 }
 
 #[test]
@@ -341,8 +351,11 @@ fn mutated_dataset_folders_train_or_are_refused_by_name() {
             .map_err(|e| format!("{}: {e}", mutant.display()))?;
         Ok(())
     };
-    train_on("header.json", &std::fs::read(good.join("header.json")).unwrap())
-        .expect("the good dataset trains");
+    train_on(
+        "header.json",
+        &std::fs::read(good.join("header.json")).unwrap(),
+    )
+    .expect("the good dataset trains");
 
     let header_bytes = std::fs::read(good.join("header.json")).unwrap();
     let header: Value = serde_json::from_slice(&header_bytes).unwrap();
@@ -352,7 +365,7 @@ fn mutated_dataset_folders_train_or_are_refused_by_name() {
             .into_iter()
             .map(|(what, v)| (what, serde_json::to_vec(&v).unwrap())),
     );
-    run_all("dataset header", "mutant_dataset", mutants, |b| {
+    run_all("dataset header", "mutant_dataset", &mutants, |b| {
         train_on("header.json", b)
     });
 
@@ -372,9 +385,37 @@ fn mutated_dataset_folders_train_or_are_refused_by_name() {
             }
         }
     }
-    run_all("dataset matrix", "mutant_dataset", mutants, |b| {
+    run_all("dataset matrix", "mutant_dataset", &mutants, |b| {
         train_on("X_train.npy", b)
     });
+}
+
+/// A NaN in a matrix is named where it is, not found epochs later as a NaN loss.
+#[test]
+fn a_nan_in_a_dataset_matrix_is_refused_at_its_row_and_column() {
+    let f = fixture();
+    let mut d = load_dataset(&f.dir.join("good_dataset")).unwrap();
+    let dx = d.header.x_columns.len();
+    d.train.x[5 * dx + 7] = f32::NAN;
+    let dir = f.dir.join("nan_dataset");
+    // The writer refuses it ...
+    let message = save_dataset(&dir, &d).unwrap_err().to_string();
+    assert!(
+        message.contains("X_train.npy: row 5, column 7 is NaN"),
+        "{message}"
+    );
+    // ... and the reader, when another program wrote it.
+    d.train.x[5 * dx + 7] = 0.0;
+    save_dataset(&dir, &d).unwrap();
+    d.train.x[5 * dx + 7] = f32::NAN;
+    let mut npy = Vec::new();
+    write_npy(&mut npy, &d.train.x, d.header.train_rows, dx).unwrap();
+    std::fs::write(dir.join("X_train.npy"), npy).unwrap();
+    let message = load_dataset(&dir).unwrap_err().to_string();
+    assert!(
+        message.contains("X_train.npy: row 5, column 7 is NaN"),
+        "{message}"
+    );
 }
 
 #[test]
@@ -402,7 +443,7 @@ fn mutated_params_files_are_checked_field_by_field() {
         // As the commands read them, then run: cleanup cleans, annotation labels, dataset
         // settings cut rows. A refusal carries the file name the command adds.
         let f = fixture();
-        run_all(kind, "params.json", mutants, |bytes| {
+        run_all(kind, "params.json", &mutants, |bytes| {
             let named = |e: &dyn std::fmt::Display| format!("params.json: {e}");
             let (clip, roles) = (&f.synth.clip, &f.synth.roles);
             match kind {

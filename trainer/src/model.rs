@@ -310,8 +310,8 @@ impl Model {
                     "no `ringside` header in the file's metadata (not a Ringside model)".to_owned(),
                 )
             })?;
-        let header: ModelHeader =
-            serde_json::from_str(json).map_err(|e| header_err(e.to_string()))?;
+        let header: ModelHeader = ringside_core::io::json::from_str(json)
+            .map_err(|e| header_err(format!("its metadata: {e}")))?;
         if header.format_version > MODEL_FORMAT_VERSION {
             return Err(header_err(format!(
                 "model format {} is newer than this build reads ({MODEL_FORMAT_VERSION})",

@@ -68,7 +68,7 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
     if let Some(path) = &args.params {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        take.annotation = serde_json::from_str::<AnnotationParams>(&text)
+        take.annotation = ringside_core::io::json::from_str::<AnnotationParams>(&text)
             .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
         // A value out of range is the params file's fault: name it, not the capture.
         take.annotation

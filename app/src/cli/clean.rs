@@ -34,7 +34,7 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            serde_json::from_str(&text)
+            ringside_core::io::json::from_str(&text)
                 .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?
         }
         None => CleanupParams::default(),

@@ -86,6 +86,18 @@ pub enum DatasetError {
     /// Mirroring was asked without mirror pairs.
     #[error("mirroring needs the skeleton's mirror pairs")]
     NoMirrorPairs,
+    /// A matrix file holds a NaN or infinite value.
+    #[error("{}: row {row}, column {column} is {value}; a dataset holds finite numbers only (rebuild it with `ringside dataset`)", path.display())]
+    NonFiniteCell {
+        /// The matrix file.
+        path: PathBuf,
+        /// Row of the first such value.
+        row: usize,
+        /// Its column.
+        column: usize,
+        /// The value.
+        value: f32,
+    },
     /// A row has a NaN or infinite value.
     #[error("{take}: frame {frame} gives a non-finite value (column {column})")]
     NonFinite {
@@ -110,9 +122,9 @@ pub enum DatasetError {
     Header {
         /// The file.
         path: PathBuf,
-        /// What failed.
+        /// The key, its line and column, and what is wrong.
         #[source]
-        source: serde_json::Error,
+        source: crate::io::json::JsonError,
     },
     /// The dataset is newer than this build reads.
     #[error("{}: dataset version {found} is newer than this build reads ({DATASET_VERSION})", path.display())]
@@ -846,6 +858,17 @@ pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), DatasetError> {
         (&d.validation.g, h.validation_rows, dg),
         (&d.validation.y, h.validation_rows, dy),
     ];
+    // Nothing the reader would refuse is written: every cell is checked before any file.
+    for (name, &(data, _, cols)) in FILES.iter().zip(&mats) {
+        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+            return Err(DatasetError::NonFiniteCell {
+                path: dir.join(name),
+                row: i / cols.max(1),
+                column: i % cols.max(1),
+                value: data[i],
+            });
+        }
+    }
     for (name, (data, rows, cols)) in FILES.iter().zip(mats) {
         let mut buf = Vec::with_capacity(data.len() * 4 + 128);
         let path = dir.join(name);
@@ -853,10 +876,9 @@ pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), DatasetError> {
         write_atomic(&path, &buf).map_err(io_at(path.clone()))?;
     }
     let path = dir.join("header.json");
-    let json = serde_json::to_vec_pretty(h).map_err(|source| DatasetError::Header {
-        path: path.clone(),
-        source,
-    })?;
+    let json = serde_json::to_vec_pretty(h)
+        .map_err(std::io::Error::other)
+        .map_err(io_at(path.clone()))?;
     write_atomic(&path, &json).map_err(io_at(path.clone()))
 }
 
@@ -868,7 +890,7 @@ pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
         source,
     })?;
     let header: DatasetHeader =
-        serde_json::from_str(&text).map_err(|source| DatasetError::Header {
+        crate::io::json::from_str(&text).map_err(|source| DatasetError::Header {
             path: path("header.json"),
             source,
         })?;
@@ -906,6 +928,15 @@ pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
                 path: path(name),
                 found: (r, c),
                 expected: (rows, cols),
+            });
+        }
+        // The cause, not the symptom: a NaN here would surface as a NaN loss epochs later.
+        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
+            return Err(DatasetError::NonFiniteCell {
+                path: path(name),
+                row: i / cols.max(1),
+                column: i % cols.max(1),
+                value: data[i],
             });
         }
         mats.push(data);

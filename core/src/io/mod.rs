@@ -7,6 +7,7 @@ pub mod bvh_read;
 pub mod bvh_write;
 pub mod capture;
 pub mod error;
+pub mod json;
 pub mod mvnx;
 pub mod normalize;
 pub mod take;

@@ -132,17 +132,13 @@ pub enum TakeError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// Not valid take-file JSON.
-    #[error("{}: line {line}, column {column}: {message}", path.display())]
+    /// Not valid take-file JSON, or a field of the wrong type or range.
+    #[error("{}: {source}", path.display())]
     Json {
         /// The take file.
         path: PathBuf,
-        /// Line of the error.
-        line: usize,
-        /// Column of the error.
-        column: usize,
-        /// serde's message.
-        message: String,
+        /// The key, its line and column, and what is wrong.
+        source: crate::io::json::JsonError,
     },
     /// Written by a newer Ringside.
     #[error("{}: written by a newer Ringside (schema version {found}, this build reads up to {supported}); it was not loaded and is left untouched", path.display())]
@@ -173,13 +169,11 @@ pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
         path: path.to_owned(),
         source,
     })?;
-    let json_err = |e: serde_json::Error| TakeError::Json {
+    let json_err = |source| TakeError::Json {
         path: path.to_owned(),
-        line: e.line(),
-        column: e.column(),
-        message: e.to_string(),
+        source,
     };
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(json_err)?;
+    let value: serde_json::Value = crate::io::json::from_str(&text).map_err(json_err)?;
     let version = value
         .get("schema_version")
         .and_then(serde_json::Value::as_u64)
@@ -191,16 +185,14 @@ pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
             supported: TAKE_SCHEMA_VERSION,
         });
     }
-    serde_json::from_value(value).map_err(json_err)
+    crate::io::json::from_str(&text).map_err(json_err)
 }
 
 /// Writes a take file atomically (temp file, fsync, rename).
 pub fn save_take(path: &Path, take: &TakeFile) -> Result<(), TakeError> {
-    let bytes = serde_json::to_vec_pretty(take).map_err(|e| TakeError::Json {
+    let bytes = serde_json::to_vec_pretty(take).map_err(|e| TakeError::Io {
         path: path.to_owned(),
-        line: 0,
-        column: 0,
-        message: e.to_string(),
+        source: std::io::Error::other(e),
     })?;
     write_atomic(path, &bytes).map_err(|source| TakeError::Io {
         path: path.to_owned(),
