@@ -49,7 +49,8 @@ fn a_sweep_fills_both_tables_and_resumes() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // 14:3 is a punch row only; 10:2 is in both tables.
+    // 14:3 is a punch row only, and samples what 12:3 does (one model, both rows); 10:2 is
+    // in both tables.
     let punch = rows(&dir.join("punch_table.csv"));
     let stepping = rows(&dir.join("stepping_table.csv"));
     assert_eq!(
@@ -57,7 +58,7 @@ fn a_sweep_fills_both_tables_and_resumes() {
             .iter()
             .map(|r| (r[0].as_str(), r[1].as_str()))
             .collect::<Vec<_>>(),
-        [("10", "2"), ("14", "3")]
+        [("10", "2"), ("12", "3"), ("14", "3")]
     );
     assert_eq!(stepping.len(), 1);
     assert_eq!(
@@ -67,7 +68,7 @@ fn a_sweep_fills_both_tables_and_resumes() {
     for r in &punch {
         // 64 uniform targets per hand: PA is a multiple of 100/128 %, and each hand's of
         // 100/64 %.
-        for (column, per) in [(3, 128.0), (6, 64.0), (7, 64.0)] {
+        for (column, per) in [(4, 128.0), (7, 64.0), (8, 64.0)] {
             let pa: f64 = r[column].parse().unwrap();
             let count = pa * per / 100.0;
             assert!(
@@ -75,19 +76,20 @@ fn a_sweep_fills_both_tables_and_resumes() {
                 "PA {pa} in column {column} is not a share of {per} punches"
             );
         }
-        let pe: f64 = r[2].parse().unwrap();
+        let pe: f64 = r[3].parse().unwrap();
         assert!(pe.is_finite() && pe > 0.0, "PE {pe}");
     }
-    let spe: f64 = stepping[0][2].parse().unwrap();
+    let spe: f64 = stepping[0][3].parse().unwrap();
     assert!(spe.is_finite() && spe >= 0.0);
-    assert!(dir.join("models/w14_fs3.safetensors").is_file());
+    assert_eq!(punch[1][3..], punch[2][3..], "12:3 and 14:3 are one cell");
+    assert!(dir.join("models/w12_fs3.safetensors").is_file());
     let results: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("sweep_results.json")).unwrap()).unwrap();
     assert_eq!(results["cells"].as_array().unwrap().len(), 2);
     assert_eq!(results["plan"]["training"]["epochs"], 1);
 
     // A rerun keeps both cells and trains nothing.
-    let cell = dir.join("cells/w14_fs3.json");
+    let cell = dir.join("cells/w12_fs3.json");
     let before = std::fs::read(&cell).unwrap();
     let again = sweep(&dir, &args);
     assert!(again.status.success());

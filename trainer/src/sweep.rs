@@ -31,6 +31,17 @@ pub struct Window {
 }
 
 impl Window {
+    /// The window with the same samples whose half-width is a whole number of steps:
+    /// samples sit at `k * fs` for `|k| <= floor(w / fs)`, so w=14 fs=3 samples exactly
+    /// what w=12 fs=3 does (0, ±3, ..., ±12), and trains the same model.
+    #[must_use]
+    pub fn effective(self) -> Self {
+        Self {
+            w: self.w / self.fs.max(1) * self.fs,
+            fs: self.fs,
+        }
+    }
+
     /// The file-name key of the cell, `w14_fs3`.
     #[must_use]
     pub fn key(self) -> String {
@@ -99,10 +110,14 @@ impl Table {
     }
 }
 
-/// Every window the tables need, each once, in order.
+/// Every distinct sampling the tables need ([`Window::effective`]), each once, in order.
 #[must_use]
 pub fn cells(tables: &[Table]) -> Vec<Window> {
-    let mut all: Vec<Window> = tables.iter().flat_map(|t| t.windows()).collect();
+    let mut all: Vec<Window> = tables
+        .iter()
+        .flat_map(|t| t.windows())
+        .map(Window::effective)
+        .collect();
     all.sort_unstable();
     all.dedup();
     all
@@ -494,6 +509,31 @@ pub fn run_cell(
     }))
 }
 
+/// The table's rows that have a finished cell: (the row's window, the cell of its
+/// sampling).
+fn table_rows(table: Table, cells: &[CellResult]) -> Vec<(Window, &CellResult)> {
+    table
+        .windows()
+        .into_iter()
+        .filter_map(|w| {
+            cells
+                .iter()
+                .find(|c| c.window == w.effective())
+                .map(|c| (w, c))
+        })
+        .collect()
+}
+
+/// A row's window, marked when it samples like a smaller one (`14*` for w=14 fs=3, which
+/// is w=12 fs=3's sampling).
+fn row_w(w: Window) -> String {
+    if w.effective() == w {
+        w.w.to_string()
+    } else {
+        format!("{}*", w.w)
+    }
+}
+
 fn cm(v: Option<f64>) -> String {
     v.map_or("-".to_owned(), |v| format!("{v:.2}"))
 }
@@ -502,22 +542,19 @@ fn cm(v: Option<f64>) -> String {
 #[must_use]
 pub fn table_text(table: Table, cells: &[CellResult]) -> String {
     let mut out = String::new();
-    let rows = table
-        .windows()
-        .into_iter()
-        .filter_map(|w| cells.iter().find(|c| c.window == w));
+    let rows = table_rows(table, cells);
     match table {
         Table::Punch => {
             out.push_str(
-                " w  fs   PE (cm)   PA (%)  FSE (cm)  | PE hits  PA left  PA right  PE left  PE right  dataset PA\n",
+                "  w  fs   PE (cm)   PA (%)  FSE (cm)  | PE hits  PA left  PA right  PE left  PE right  dataset PA\n",
             );
-            for c in rows {
+            for (w, c) in rows {
                 let u = &c.uniform;
                 let _ = writeln!(
                     out,
-                    "{:>2}  {:>2}  {:>8}  {:>7.2}  {:>8.3}  | {:>7}  {:>7.1}  {:>8.1}  {:>7}  {:>8}  {:>10.1}",
-                    c.window.w,
-                    c.window.fs,
+                    "{:>3}  {:>2}  {:>8}  {:>7.2}  {:>8.3}  | {:>7}  {:>7.1}  {:>8.1}  {:>7}  {:>8}  {:>10.1}",
+                    row_w(w),
+                    w.fs,
                     cm(u.all.error_cm),
                     u.all.accuracy_percent,
                     c.punch_fse_cm,
@@ -532,17 +569,17 @@ pub fn table_text(table: Table, cells: &[CellResult]) -> String {
         }
         Table::Stepping => {
             out.push_str(
-                " w  fs  SPE (cm)  FSE (cm)  | SPE fwd  SPE back  fwd (% of asked)  back (% of asked)\n",
+                "  w  fs  SPE (cm)  FSE (cm)  | SPE fwd  SPE back  fwd (% of asked)  back (% of asked)\n",
             );
-            for c in rows {
+            for (w, c) in rows {
                 let dir = |d: f32, f: fn(&StepFigures) -> f64| {
                     c.step(d).map_or("-".to_owned(), |s| format!("{:.1}", f(s)))
                 };
                 let _ = writeln!(
                     out,
-                    "{:>2}  {:>2}  {:>8.2}  {:>8.3}  | {:>7}  {:>8}  {:>16}  {:>17}",
-                    c.window.w,
-                    c.window.fs,
+                    "{:>3}  {:>2}  {:>8.2}  {:>8.3}  | {:>7}  {:>8}  {:>16}  {:>17}",
+                    row_w(w),
+                    w.fs,
                     c.step_mean(|s| s.spe_cm),
                     c.step_mean(|s| s.fse_cm),
                     dir(1.0, |s| s.spe_cm),
@@ -553,6 +590,9 @@ pub fn table_text(table: Table, cells: &[CellResult]) -> String {
             }
         }
     }
+    if table.windows().iter().any(|w| w.effective() != *w) {
+        out.push_str("  (* samples what w = floor(w / fs) * fs does, so it is that row's model)\n");
+    }
     out
 }
 
@@ -560,17 +600,14 @@ pub fn table_text(table: Table, cells: &[CellResult]) -> String {
 #[must_use]
 pub fn table_csv(table: Table, cells: &[CellResult]) -> String {
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
-    let rows = table
-        .windows()
-        .into_iter()
-        .filter_map(|w| cells.iter().find(|c| c.window == w));
+    let rows = table_rows(table, cells);
     let mut out = match table {
-        Table::Punch => "w,fs,pe_cm,pa_percent,fse_cm,pe_hits_cm,pa_left_percent,pa_right_percent,pe_left_cm,pe_right_cm,dataset_pa_percent,train_rows,epochs,train_s\n",
-        Table::Stepping => "w,fs,spe_cm,fse_cm,spe_forward_cm,spe_backward_cm,forward_percent_of_asked,backward_percent_of_asked,train_rows,epochs,train_s\n",
+        Table::Punch => "w,fs,sampled_w,pe_cm,pa_percent,fse_cm,pe_hits_cm,pa_left_percent,pa_right_percent,pe_left_cm,pe_right_cm,dataset_pa_percent,train_rows,epochs,train_s\n",
+        Table::Stepping => "w,fs,sampled_w,spe_cm,fse_cm,spe_forward_cm,spe_backward_cm,forward_percent_of_asked,backward_percent_of_asked,train_rows,epochs,train_s\n",
     }
     .to_owned();
-    for c in rows {
-        let head = format!("{},{}", c.window.w, c.window.fs);
+    for (w, c) in rows {
+        let head = format!("{},{},{}", w.w, w.fs, c.window.w);
         let tail = format!("{},{},{:.1}", c.train_rows, c.epochs, c.train_seconds);
         let line = match table {
             Table::Punch => {
@@ -617,8 +654,12 @@ mod tests {
         assert_eq!((punch.len(), stepping.len()), (18, 8));
         assert!(punch.contains(&Window { w: 14, fs: 3 }));
         assert!(stepping.contains(&Window { w: 10, fs: 2 }));
-        // Every stepping window is also a punch window: both tables train 18 cells.
-        assert_eq!(cells(&[Table::Punch, Table::Stepping]).len(), 18);
+        // w=8 fs=3 samples as w=6 fs=3 does (0, ±3, ±6), w=14 fs=3 as w=12 fs=3: the punch
+        // table has 16 distinct samplings, and every stepping window is one of them.
+        assert_eq!(Window { w: 14, fs: 3 }.effective(), Window { w: 12, fs: 3 });
+        assert_eq!(Window { w: 10, fs: 2 }.effective(), Window { w: 10, fs: 2 });
+        assert_eq!(cells(&[Table::Punch]).len(), 16);
+        assert_eq!(cells(&[Table::Punch, Table::Stepping]).len(), 16);
         assert_eq!(cells(&[Table::Stepping]).len(), 8);
         assert!(punch.iter().all(|w| w.fs <= w.w));
         assert_eq!(Window { w: 14, fs: 3 }.key(), "w14_fs3");

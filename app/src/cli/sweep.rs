@@ -68,29 +68,33 @@ impl SweepArgs {
         }
     }
 
-    /// The windows to run: the tables', narrowed to `--windows`.
+    /// The samplings to run: the tables', narrowed to `--windows` (each as its
+    /// [`Window::effective`] sampling, once).
     fn windows(&self, tables: &[Table]) -> anyhow::Result<Vec<Window>> {
-        let all = cells(tables);
         if self.windows.is_empty() {
-            return Ok(all);
+            return Ok(cells(tables));
         }
-        self.windows
-            .iter()
-            .map(|text| {
-                let parsed = text
-                    .split_once(':')
-                    .and_then(|(w, fs)| Some(Window { w: w.trim().parse().ok()?, fs: fs.trim().parse().ok()? }));
-                let window = parsed.with_context(|| {
-                    format!("--windows `{text}`: expected W:FS, e.g. 14:3")
-                })?;
-                if !all.contains(&window) {
-                    anyhow::bail!(
-                        "--windows {text}: not a row of the chosen tables (w 6 to 16 in steps of 2; fs 1 to 3 for punches, 1 or 2 for stepping)"
-                    );
-                }
-                Ok(window)
-            })
-            .collect()
+        let rows: Vec<Window> = tables.iter().flat_map(|t| t.windows()).collect();
+        let mut chosen = Vec::new();
+        for text in &self.windows {
+            let parsed = text.split_once(':').and_then(|(w, fs)| {
+                Some(Window {
+                    w: w.trim().parse().ok()?,
+                    fs: fs.trim().parse().ok()?,
+                })
+            });
+            let window =
+                parsed.with_context(|| format!("--windows `{text}`: expected W:FS, e.g. 14:3"))?;
+            if !rows.contains(&window) {
+                anyhow::bail!(
+                    "--windows {text}: not a row of the chosen tables (w 6 to 16 in steps of 2; fs 1 to 3 for punches, 1 or 2 for stepping)"
+                );
+            }
+            if !chosen.contains(&window.effective()) {
+                chosen.push(window.effective());
+            }
+        }
+        Ok(chosen)
     }
 }
 
