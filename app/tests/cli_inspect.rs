@@ -22,12 +22,15 @@ fn a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected() {
     }
     let out = cmd.output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stdout}");
-    let error_lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("error:")).collect();
-    assert_eq!(error_lines.len(), 1, "{stdout}");
+    // The refusal goes to stderr, once; the report stays on stdout.
+    let error_lines: Vec<&str> = stderr.lines().filter(|l| l.starts_with("error:")).collect();
+    assert_eq!(error_lines.len(), 1, "{stderr}");
+    assert!(!stdout.contains("error:"), "{stdout}");
     assert!(
         error_lines[0].contains("bad.bvh: line 4: expected OFFSET with 3 numbers"),
-        "{stdout}"
+        "{stderr}"
     );
     if have_real {
         assert!(

@@ -30,6 +30,7 @@ use serde_json::Value;
 #[global_allocator]
 static ALLOCATOR: ringside_tests::peak::PeakCounter = ringside_tests::peak::PeakCounter;
 
+use ringside_tests::mutate::{byte_mutants, json_mutants};
 use ringside_tests::peak::peak_during;
 
 /// Loading any mutant may take this much heap at most (the good files are a few hundred
@@ -99,92 +100,6 @@ fn tiny_config() -> TrainConfig {
         epochs: 1,
         ..TrainConfig::quick()
     }
-}
-
-/// Byte-level mutants of `good`: truncations at evenly spaced offsets and flipped bytes.
-fn byte_mutants(good: &[u8]) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    let n = good.len();
-    for i in 0..=24 {
-        let at = i * n / 25;
-        out.push((format!("cut at byte {at}"), good[..at].to_vec()));
-    }
-    for i in 0..24 {
-        let at = (i * 7919 + 13) % n;
-        for b in [b'9', b'-', b'"', 0xFF] {
-            let mut m = good.to_vec();
-            m[at] = b;
-            out.push((format!("byte {at} set to {b:#x}"), m));
-        }
-    }
-    out
-}
-
-/// Paths to the leaves of a JSON value (arrays: first, middle and last element only).
-fn leaf_paths(v: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
-    match v {
-        Value::Object(map) => {
-            out.push(path.clone());
-            for (k, child) in map {
-                path.push(k.clone());
-                leaf_paths(child, path, out);
-                path.pop();
-            }
-        }
-        Value::Array(items) => {
-            out.push(path.clone());
-            let n = items.len();
-            let mut picked = vec![0, n / 2, n.saturating_sub(1)];
-            picked.dedup();
-            for i in picked.into_iter().filter(|&i| i < n) {
-                path.push(i.to_string());
-                leaf_paths(&items[i], path, out);
-                path.pop();
-            }
-        }
-        _ => out.push(path.clone()),
-    }
-}
-
-fn at_path<'a>(v: &'a mut Value, path: &[String]) -> &'a mut Value {
-    path.iter().fold(v, |v, key| match v {
-        Value::Array(items) => &mut items[key.parse::<usize>().unwrap()],
-        other => &mut other[key.as_str()],
-    })
-}
-
-/// Field-level mutants of a JSON document: every leaf (and container) replaced by each of
-/// huge, f32-overflowing, negative, zero, fractional and wrong-typed values; every object
-/// given an unknown key.
-fn json_mutants(good: &Value) -> Vec<(String, Value)> {
-    let mut paths = Vec::new();
-    leaf_paths(good, &mut Vec::new(), &mut paths);
-    let replacements = [
-        serde_json::json!(1e308),
-        serde_json::json!(1e39),
-        serde_json::json!(-1),
-        serde_json::json!(0),
-        serde_json::json!(0.5),
-        serde_json::json!(u64::MAX),
-        serde_json::json!("x"),
-        Value::Null,
-        serde_json::json!([]),
-    ];
-    let mut out = Vec::new();
-    for path in &paths {
-        let name = path.join(".");
-        for r in &replacements {
-            let mut m = good.clone();
-            *at_path(&mut m, path) = r.clone();
-            out.push((format!("`{name}` = {r}"), m));
-        }
-        let mut m = good.clone();
-        if let Value::Object(map) = at_path(&mut m, path) {
-            map.insert("typo_key".to_owned(), serde_json::json!(1));
-            out.push((format!("`{name}` with an unknown key"), m));
-        }
-    }
-    out
 }
 
 /// Runs every mutant through `check`, which returns `Err(message)` for a refusal and

@@ -80,7 +80,9 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
         for (_, result) in &results {
             match result {
                 Ok(capture) => print_text(capture),
-                Err(message) => println!("error: {message}"),
+                // Refusals go to stderr like every command's; the report of the files that
+                // loaded stays on stdout.
+                Err(message) => eprintln!("error: {message}"),
             }
         }
     }

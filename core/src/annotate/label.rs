@@ -84,6 +84,7 @@ pub enum Origin {
 
 /// One punch or step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Label {
     /// Stable identity for edits and undo.
     pub id: u64,
@@ -121,6 +122,48 @@ pub struct Label {
 }
 
 impl Label {
+    /// Checks the label's own fields: frames in order (start <= apex <= end), every number
+    /// finite, targets and displacements within 100 m, speed not negative, confidence in
+    /// [0, 1]. Returns the field and what is wrong.
+    pub fn validate(&self) -> Result<(), crate::ParamError> {
+        use crate::ParamError;
+        if !(self.start <= self.apex && self.apex <= self.end) {
+            return Err(ParamError::new(
+                "start, apex, end",
+                format!("{}, {}, {}", self.start, self.apex, self.end),
+                "in order (start <= apex <= end)",
+            ));
+        }
+        let near = |field: &str, values: &[f32]| {
+            if values.iter().all(|v| v.is_finite() && v.abs() <= 100.0) {
+                Ok(())
+            } else {
+                Err(ParamError::new(
+                    field,
+                    format!("{values:?}"),
+                    "finite metres within 100 m",
+                ))
+            }
+        };
+        if let Some(t) = &self.target_local {
+            near("target_local", t)?;
+        }
+        if let Some(t) = &self.target_world {
+            near("target_world", t)?;
+        }
+        if let Some(d) = &self.displacement_m {
+            near("displacement_m", d)?;
+        }
+        if !(self.peak_speed_m_s.is_finite() && (0.0..=1000.0).contains(&self.peak_speed_m_s)) {
+            return Err(ParamError::new(
+                "peak_speed_m_s",
+                self.peak_speed_m_s,
+                "in [0, 1000] m/s",
+            ));
+        }
+        crate::param_check::within("confidence", self.confidence, 0.0, 1.0)
+    }
+
     /// A label of `track` over `start..=end` (apex at the middle) made by `origin`, with no
     /// target, kind, direction or displacement yet (id 0: the label set gives ids).
     #[must_use]

@@ -15,6 +15,7 @@ pub const TAKE_SCHEMA_VERSION: u32 = 1;
 
 /// What identifies a capture file.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Fingerprint {
     /// File name (no directory).
     pub file_name: String,
@@ -85,6 +86,7 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
 
 /// Everything done to a take.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TakeFile {
     /// Schema version ([`TAKE_SCHEMA_VERSION`]).
     pub schema_version: u32,
@@ -106,6 +108,22 @@ fn default_true() -> bool {
 }
 
 impl TakeFile {
+    /// Checks every field later steps rely on that the file alone can answer for: the
+    /// annotation thresholds, the cleanup settings (the trim's end is checked against the
+    /// capture when it is opened) and each label's own fields.
+    pub fn validate(&self) -> Result<(), (String, crate::ParamError)> {
+        self.annotation
+            .validate()
+            .map_err(|e| ("annotation".to_owned(), e))?;
+        self.cleanup
+            .validate(usize::MAX)
+            .map_err(|e| ("cleanup".to_owned(), e))?;
+        for (i, l) in self.labels.iter().enumerate() {
+            l.validate().map_err(|e| (format!("labels[{i}]"), e))?;
+        }
+        Ok(())
+    }
+
     /// A fresh take file for a capture.
     #[must_use]
     pub fn new(capture: Fingerprint) -> Self {
@@ -139,6 +157,16 @@ pub enum TakeError {
         path: PathBuf,
         /// The key, its line and column, and what is wrong.
         source: crate::io::json::JsonError,
+    },
+    /// A field outside what the steps that read it accept.
+    #[error("{}: `{field}`: {source}", path.display())]
+    Field {
+        /// The take file.
+        path: PathBuf,
+        /// The field (`labels[3]`, `annotation`, `cleanup`).
+        field: String,
+        /// What is wrong.
+        source: crate::ParamError,
     },
     /// Written by a newer Ringside.
     #[error("{}: written by a newer Ringside (schema version {found}, this build reads up to {supported}); it was not loaded and is left untouched", path.display())]
@@ -185,11 +213,25 @@ pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
             supported: TAKE_SCHEMA_VERSION,
         });
     }
-    crate::io::json::from_str(&text).map_err(json_err)
+    let take: TakeFile = crate::io::json::from_str(&text).map_err(json_err)?;
+    take.validate()
+        .map_err(|(field, source)| TakeError::Field {
+            path: path.to_owned(),
+            field,
+            source,
+        })?;
+    Ok(take)
 }
 
 /// Writes a take file atomically (temp file, fsync, rename).
 pub fn save_take(path: &Path, take: &TakeFile) -> Result<(), TakeError> {
+    // Nothing the reader would refuse is written.
+    take.validate()
+        .map_err(|(field, source)| TakeError::Field {
+            path: path.to_owned(),
+            field,
+            source,
+        })?;
     let bytes = serde_json::to_vec_pretty(take).map_err(|e| TakeError::Io {
         path: path.to_owned(),
         source: std::io::Error::other(e),
