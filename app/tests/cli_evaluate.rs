@@ -69,7 +69,7 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let stderr = dataset_refused(&json);
     assert!(
         stderr.contains("take.bvh.ringside.json: label")
-            && stderr.contains("outside the take's 7200 frames"),
+            && stderr.contains("past the capture's 7200 frames"),
         "{stderr}"
     );
     assert!(!dir.join("never").exists());

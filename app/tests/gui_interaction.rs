@@ -279,3 +279,114 @@ fn undo_restores_the_thresholds_with_the_labels_and_keeps_hand_edits() {
     assert_eq!(doc.labels.get(punch.id), Some(&edited));
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
+
+/// Labels are stored in source frames: a trim moves the shown window, never a label
+/// against the motion; a label the trim leaves out is kept (hidden, saved) and comes back
+/// when the trim takes it in again; undo and redo bring back trim and labels together.
+#[test]
+fn trims_keep_manual_labels_on_their_motion() {
+    let path = sample_copy("trim");
+    let mut doc = Document::load(&path).expect("the sample loads");
+    assert!(doc.take.cleanup_enabled);
+    let added = doc
+        .apply(Command::Edit(Edit::Add(
+            ringside_core::annotate::Label::span(Track::LeftPunch, 468, 506, Origin::Manual),
+        )))
+        .unwrap()
+        .expect("the new label's id");
+    let manual_at = |doc: &Document| -> Option<(usize, usize)> {
+        doc.labels
+            .labels()
+            .iter()
+            .find(|l| l.id == added)
+            .map(|l| (l.start, l.end))
+    };
+    let saved_at = |doc: &Document| -> Option<(usize, usize)> {
+        doc.take_file()
+            .labels
+            .iter()
+            .find(|l| l.origin == Origin::Manual && l.track == Track::LeftPunch)
+            .map(|l| (l.start, l.end))
+    };
+    let trim = |doc: &Document, start: usize| {
+        let mut c = doc.take.cleanup;
+        c.trim = Some(ringside_core::cleanup::FrameRange {
+            start,
+            end: doc.capture.clip.frame_count(),
+        });
+        Command::SetCleanup(c)
+    };
+    // Start at 300: the label is 300 frames earlier in the shown clip, the same motion.
+    doc.apply(trim(&doc, 300)).unwrap();
+    assert_eq!(manual_at(&doc), Some((168, 206)));
+    assert_eq!(saved_at(&doc), Some((468, 506)));
+    // Start at 500: it falls outside; it is hidden, not deleted, and saved where it was.
+    doc.apply(trim(&doc, 500)).unwrap();
+    assert_eq!(manual_at(&doc), None);
+    assert_eq!(doc.hidden.len(), 1);
+    assert_eq!(saved_at(&doc), Some((468, 506)));
+    // Cleanup off shows the source: the label is back at its own frames.
+    doc.apply(Command::SetCleanupEnabled(false)).unwrap();
+    assert_eq!(
+        doc.labels
+            .labels()
+            .iter()
+            .find(|l| l.origin == Origin::Manual)
+            .map(|l| (l.start, l.end)),
+        Some((468, 506))
+    );
+    assert!(doc.hidden.is_empty());
+    // Undo: hidden again under the 500 trim; undo: at 168 under the 300 trim.
+    doc.apply(Command::Undo).unwrap();
+    assert!(doc.take.cleanup_enabled);
+    assert_eq!((manual_at(&doc), doc.hidden.len()), (None, 1));
+    doc.apply(Command::Undo).unwrap();
+    assert_eq!(doc.take.cleanup.trim.map(|t| t.start), Some(300));
+    assert_eq!(manual_at(&doc), Some((168, 206)));
+    assert!(doc.hidden.is_empty());
+    doc.apply(Command::Redo).unwrap();
+    assert_eq!((manual_at(&doc), doc.hidden.len()), (None, 1));
+    // Saved with the 500 trim and reopened: the hidden label is still there.
+    doc.save().unwrap();
+    let mut reopened = Document::load(&path).unwrap();
+    assert_eq!(reopened.hidden.len(), 1);
+    assert_eq!(saved_at(&reopened), Some((468, 506)));
+    reopened.apply(trim(&reopened, 0)).unwrap();
+    assert_eq!(reopened.hidden.len(), 0);
+    assert_eq!(
+        reopened
+            .labels
+            .labels()
+            .iter()
+            .find(|l| l.origin == Origin::Manual)
+            .map(|l| (l.start, l.end)),
+        Some((468, 506))
+    );
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// A threshold change keeps the ids of the auto labels it finds again, so a selection
+/// survives a slider move.
+#[test]
+fn re_annotation_keeps_the_ids_of_labels_it_finds_again() {
+    let path = sample_copy("ids");
+    let mut doc = Document::load(&path).expect("the sample loads");
+    let before: Vec<_> = doc.labels.labels().to_vec();
+    let mut params = doc.take.annotation;
+    params.punch.speed_threshold_m_s *= 1.02;
+    doc.apply(Command::SetAnnotation(params)).unwrap();
+    let kept = doc
+        .labels
+        .labels()
+        .iter()
+        .filter(|l| {
+            before
+                .iter()
+                .any(|b| b.id == l.id && b.track == l.track && b.start.abs_diff(l.start) <= 5)
+        })
+        .count();
+    let total = doc.labels.labels().len();
+    println!("{kept} of {total} labels kept their ids after a 2 % threshold change");
+    assert!(kept * 10 >= total * 9, "{kept} of {total}");
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}

@@ -59,6 +59,38 @@ fn a_take_file_round_trips() {
     std::fs::remove_dir_all(dir).ok();
 }
 
+/// Version 1 counted label frames from the trimmed clip's first frame; version 2 counts
+/// source frames, so a version-1 file with a trim at 300 and cleanup on reads its labels 300
+/// frames later (the same motion), and one with cleanup off reads them unchanged.
+#[test]
+fn a_version_1_take_file_reads_its_labels_in_source_frames() {
+    let dir = temp_dir("schema1");
+    let path = dir.join("a.bvh.ringside.json");
+    let mut take = sample_take();
+    take.cleanup.trim = Some(ringside_core::cleanup::FrameRange {
+        start: 300,
+        end: 900,
+    });
+    let mut json = serde_json::to_value(&take).unwrap();
+    json["schema_version"] = serde_json::json!(1);
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    let read = load_take(&path).unwrap();
+    assert_eq!(read.schema_version, 2);
+    let frames: Vec<_> = read
+        .labels
+        .iter()
+        .map(|l| (l.start, l.apex, l.end))
+        .collect();
+    assert_eq!(frames, [(310, 318, 330), (310, 318, 330)]);
+    // The working clip (600 frames from 300) sees them where version 1 had them.
+    let working = read.working_labels(600);
+    assert_eq!((working.shown[0].start, working.hidden.len()), (10, 0));
+    json["cleanup_enabled"] = serde_json::json!(false);
+    std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+    assert_eq!(load_take(&path).unwrap().labels[0].start, 10);
+    std::fs::remove_dir_all(dir).ok();
+}
+
 #[test]
 fn a_save_interrupted_after_the_temp_write_leaves_the_old_file() {
     let dir = temp_dir("interrupted");

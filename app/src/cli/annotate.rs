@@ -42,9 +42,18 @@ pub fn label_take(
     let (clip, contacts) =
         working_clip(capture, take).map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
     let input = AnnotationInput::new(&clip, &capture.roles, &take.annotation);
-    let mut labels = LabelSet::from_labels(std::mem::take(&mut take.labels));
+    // Labels live in source frames; annotation sees the working clip's. Manual labels
+    // outside the trimmed clip are kept; auto ones there are dropped (annotation re-finds
+    // what the clip holds).
+    let working = take.working_labels(clip.frame_count());
+    let mut labels = LabelSet::from_labels(working.shown);
     reannotate(&mut labels, &input, &contacts, &take.annotation, false).context("annotation")?;
-    take.labels = labels.labels().to_vec();
+    let hidden: Vec<_> = working
+        .hidden
+        .into_iter()
+        .filter(|l| l.origin == ringside_core::annotate::Origin::Manual)
+        .collect();
+    take.set_working_labels(labels.labels(), &hidden);
     take.capture = fingerprint;
     Ok(())
 }

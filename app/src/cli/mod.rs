@@ -93,6 +93,8 @@ pub struct LabelledTake {
     pub clip: ringside_core::Clip,
     /// That clip's foot contacts.
     pub contacts: ringside_core::cleanup::contacts::ContactTrack,
+    /// The labels inside that clip, in its frames (the take file holds source frames).
+    pub labels: Vec<ringside_core::annotate::Label>,
 }
 
 impl LabelledTake {
@@ -107,7 +109,7 @@ impl LabelledTake {
             clip: &self.clip,
             roles: &self.capture.roles,
             contacts: &self.contacts,
-            labels: &self.take.labels,
+            labels: &self.labels,
             fingerprint: Some(&self.fingerprint),
         }
     }
@@ -139,20 +141,28 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
     let (clip, contacts) = ringside_core::io::take::working_clip(&opened.capture, &opened.take)
         .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_file.display()))?;
     let frames = clip.frame_count();
-    if let Some(l) = opened
-        .take
-        .labels
+    let working = opened.take.working_labels(frames);
+    if let Some(l) = working
+        .hidden
         .iter()
-        .find(|l| l.start > l.end || l.end >= frames || !(l.start..=l.end).contains(&l.apex))
+        .find(|l| l.end >= opened.fingerprint.frames)
     {
         anyhow::bail!(
-            "{}: label {} ({:?}) runs {}..{} with its apex at {}, outside the take's {frames} frames or out of order",
+            "{}: label {} ({:?}) runs {}..{} with its apex at {}, past the capture's {} frames",
             take_file.display(),
             l.id,
             l.track,
             l.start,
             l.end,
-            l.apex
+            l.apex,
+            opened.fingerprint.frames
+        );
+    }
+    if !working.hidden.is_empty() {
+        eprintln!(
+            "note: {}: {} labels lie outside the trimmed clip and are left out",
+            take_file.display(),
+            working.hidden.len()
         );
     }
     Ok(LabelledTake {
@@ -161,6 +171,7 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
         take: opened.take,
         clip,
         contacts,
+        labels: working.shown,
     })
 }
 

@@ -6,12 +6,16 @@ use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationInput, AnnotationParams, Edit, LabelSet, reannotate};
+use ringside_core::annotate::{
+    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, Origin, detect_all, reannotate,
+};
 use ringside_core::cleanup::contacts::{
     Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
 };
 use ringside_core::cleanup::{CleanupParams, CleanupResult, clean};
-use ringside_core::io::take::{Fingerprint, TakeFile, load_take, open_take, save_take, take_path};
+use ringside_core::io::take::{
+    Fingerprint, TakeFile, join_labels, load_take, open_take, save_take, split_labels, take_path,
+};
 use ringside_core::kinematics::fk::world_positions;
 use ringside_core::{Capture, Clip, LoadOptions};
 
@@ -42,8 +46,11 @@ pub struct Document {
     pub fingerprint: Fingerprint,
     /// Parameters as saved in the take file (labels live in `labels`).
     pub take: TakeFile,
-    /// Labels with undo history.
+    /// Labels inside the shown clip, in its frames, with undo history.
     pub labels: LabelSet,
+    /// Labels outside the shown clip (a trim leaves them out), in source-capture frames:
+    /// kept and saved, shown again when the trim takes them back in.
+    pub hidden: Vec<Label>,
     /// Cleanup of the source with `take.cleanup`.
     pub cleaned: CleanupResult,
     /// Contacts of the untouched source (shown and annotated when cleanup is off).
@@ -79,13 +86,16 @@ struct Settings {
     cleanup_enabled: bool,
 }
 
-/// One undo step that changed the settings: the label set's undo depth just after it, and
-/// the settings before and after.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// One undo step that changed the settings: the label set's undo depth just after it, the
+/// settings before and after, and the hidden labels before and after (a trim moves labels
+/// in and out of the shown clip).
+#[derive(Clone, Debug, PartialEq)]
 struct SettingsStep {
     depth: usize,
     before: Settings,
     after: Settings,
+    hidden_before: Vec<Label>,
+    hidden_after: Vec<Label>,
 }
 
 /// The recovery file written while there are unsaved changes.
@@ -127,14 +137,12 @@ impl Document {
         let recovery = recovery_path(path);
         let recovery =
             (recovery.exists() && modified(&recovery) > modified(&take_file)).then_some(recovery);
-        let labels = LabelSet::from_labels(take.labels.clone());
         let fresh = take.labels.is_empty();
         let mut doc = Self::assemble(
             path.to_owned(),
             capture,
             fingerprint,
             take,
-            labels,
             notices,
             recovery,
         )?;
@@ -149,7 +157,6 @@ impl Document {
         capture: Capture,
         fingerprint: Fingerprint,
         take: TakeFile,
-        labels: LabelSet,
         notices: Vec<String>,
         recovery: Option<PathBuf>,
     ) -> anyhow::Result<Self> {
@@ -160,6 +167,8 @@ impl Document {
             &capture.clip
         };
         let input = AnnotationInput::new(clip, &capture.roles, &take.annotation);
+        let working = take.working_labels(clip.frame_count());
+        let labels = LabelSet::from_labels(working.shown);
         let source_positions = world_positions(&capture.clip);
         let clean_positions = world_positions(&cleaned.clip);
         let mut doc = Self {
@@ -168,6 +177,7 @@ impl Document {
             fingerprint,
             take,
             labels,
+            hidden: working.hidden,
             cleaned,
             source_contacts,
             contact_strips: Vec::new(),
@@ -274,7 +284,11 @@ impl Document {
     pub fn apply(&mut self, command: Command) -> anyhow::Result<Option<u64>> {
         let mut focus = None;
         let before = self.settings();
+        let hidden_before = self.hidden.clone();
         let depth = self.labels.undo_depth();
+        // Labels in source frames as they stand, for a trim that moves the shown window.
+        let source_labels =
+            join_labels(self.labels.labels(), &self.hidden, self.take.label_offset());
         match command {
             Command::Edit(edit) => {
                 focus = self.labels.apply(edit)?;
@@ -284,6 +298,7 @@ impl Document {
                     && let Some(step) = self.settings_undo.pop_if(|s| s.depth == depth)
                 {
                     self.restore_settings(step.before)?;
+                    self.hidden.clone_from(&step.hidden_before);
                     self.settings_redo.push(step);
                 }
                 self.dirty = true;
@@ -294,6 +309,7 @@ impl Document {
                 let depth = self.labels.undo_depth();
                 if redone && let Some(step) = self.settings_redo.pop_if(|s| s.depth == depth) {
                     self.restore_settings(step.after)?;
+                    self.hidden.clone_from(&step.hidden_after);
                     self.settings_undo.push(step);
                 }
                 self.dirty = true;
@@ -317,21 +333,57 @@ impl Document {
             }
             Command::SetCleanup(params) => {
                 params.validate(self.capture.clip.frame_count())?;
+                let window = self.window();
                 self.take.cleanup = params;
                 self.recompute_cleanup()?;
-                self.reannotate(true)?;
+                if self.window() == window {
+                    self.reannotate(true)?;
+                } else {
+                    self.rebase(&source_labels)?;
+                }
             }
             Command::SetCleanupEnabled(on) => {
+                let window = self.window();
                 self.take.cleanup_enabled = on;
                 self.refresh_strips();
                 self.input =
                     AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
-                self.reannotate(false)?;
+                if self.window() == window {
+                    self.reannotate(false)?;
+                } else {
+                    self.rebase(&source_labels)?;
+                }
             }
         }
-        self.record_settings(depth, before);
+        self.record_settings(depth, before, hidden_before);
         self.dirty = true;
         Ok(focus)
+    }
+
+    /// The shown clip's window on the source: its first source frame and its length.
+    fn window(&self) -> (usize, usize) {
+        (self.take.label_offset(), self.frame_count())
+    }
+
+    /// After the shown window moved (a trim, cleanup on or off): every manual label goes to
+    /// its frames in the new window, or to the hidden ones when it falls outside; auto
+    /// labels are found afresh on the new clip. One undo step with the settings change.
+    fn rebase(&mut self, source_labels: &[Label]) -> anyhow::Result<()> {
+        let (offset, frames) = self.window();
+        let split = split_labels(source_labels, offset, frames);
+        let manual = |labels: Vec<Label>| -> Vec<Label> {
+            labels
+                .into_iter()
+                .filter(|l| l.origin == Origin::Manual)
+                .collect()
+        };
+        let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)?;
+        self.labels.apply(Edit::Rebase {
+            manual: manual(split.shown),
+            auto,
+        })?;
+        self.hidden = manual(split.hidden);
+        Ok(())
     }
 
     /// The settings edits change.
@@ -346,30 +398,30 @@ impl Document {
     /// Files the settings change of the edit just made (label undo depth `depth` before it)
     /// beside its label step: a new step, or, when the label set merged a re-annotation into
     /// the one before, that step's new end.
-    fn record_settings(&mut self, depth: usize, before: Settings) {
+    fn record_settings(&mut self, depth: usize, before: Settings, hidden_before: Vec<Label>) {
         let after = self.settings();
         let now = self.labels.undo_depth();
+        let step = SettingsStep {
+            depth: now,
+            before,
+            after,
+            hidden_before,
+            hidden_after: self.hidden.clone(),
+        };
         if now > depth {
             self.settings_redo.clear();
             if after != before {
-                self.settings_undo.push(SettingsStep {
-                    depth: now,
-                    before,
-                    after,
-                });
+                self.settings_undo.push(step);
             }
         } else if let Some(last) = self.settings_undo.last_mut()
             && last.depth == now
         {
             last.after = after;
+            last.hidden_after = step.hidden_after;
         } else if after != before {
             // A merge into a step that changed no settings (cannot happen: merges follow
             // settings changes); keep the change undoable on its own rather than lose it.
-            self.settings_undo.push(SettingsStep {
-                depth: now,
-                before,
-                after,
-            });
+            self.settings_undo.push(step);
         }
     }
 
@@ -396,7 +448,7 @@ impl Document {
     #[must_use]
     pub fn take_file(&self) -> TakeFile {
         TakeFile {
-            labels: self.labels.labels().to_vec(),
+            labels: join_labels(self.labels.labels(), &self.hidden, self.take.label_offset()),
             capture: self.fingerprint.clone(),
             ..self.take.clone()
         }
@@ -423,11 +475,13 @@ impl Document {
             return Ok(());
         };
         let take = load_take(&path)?;
-        self.labels = LabelSet::from_labels(take.labels.clone());
         self.settings_undo.clear();
         self.settings_redo.clear();
         self.take = take;
         self.recompute_cleanup()?;
+        let working = self.take.working_labels(self.frame_count());
+        self.labels = LabelSet::from_labels(working.shown);
+        self.hidden = working.hidden;
         self.dirty = true;
         Ok(())
     }

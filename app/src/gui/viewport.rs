@@ -108,8 +108,13 @@ pub fn viewport_ui(
     draw_grid(&painter, &proj, Vec3::from(camera.target));
 
     let skeleton = &doc.clip().skeleton;
-    if view.ghost && doc.take.cleanup_enabled {
-        let ghost = &doc.source_positions[frame * n..(frame + 1) * n];
+    // The source under the cleaned frame: the same moment, the trim's start frames later.
+    let source_frame = frame + doc.take.label_offset();
+    if view.ghost
+        && doc.take.cleanup_enabled
+        && (source_frame + 1) * n <= doc.source_positions.len()
+    {
+        let ghost = &doc.source_positions[source_frame * n..(source_frame + 1) * n];
         draw_skeleton(
             &painter,
             &proj,

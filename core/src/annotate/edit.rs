@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::label::{Label, Origin, Track};
+use super::label::{Label, Origin, Track, interval_iou};
 use crate::annotate::vocabulary::PunchKind;
 
 /// Why an edit was refused; the label set is unchanged.
@@ -109,8 +109,18 @@ pub enum Edit {
         second: u64,
     },
     /// Replace every auto label with these (re-annotation); manual labels stay, and new
-    /// auto labels that overlap a manual one on its track are dropped.
+    /// auto labels that overlap a manual one on its track are dropped. A new auto label
+    /// that covers an old one of its track (interval `IoU` at least 0.5) keeps its id, so a
+    /// selection survives a threshold change.
     ReplaceAuto(Vec<Label>),
+    /// Replace every label: `manual` as given (a trim moved them to new frame numbers),
+    /// then `auto` as [`Edit::ReplaceAuto`] would add them.
+    Rebase {
+        /// The manual labels, ids kept.
+        manual: Vec<Label>,
+        /// Fresh auto labels.
+        auto: Vec<Label>,
+    },
 }
 
 /// A change of the label set: labels removed (by id) and labels inserted.
@@ -446,27 +456,69 @@ impl LabelSet {
                     .filter(|l| l.origin == Origin::Auto)
                     .cloned()
                     .collect();
-                let manual: Vec<(Track, usize, usize)> = self
+                let manual: Vec<Label> = self
                     .labels
                     .iter()
                     .filter(|l| l.origin == Origin::Manual)
-                    .map(|l| (l.track, l.start, l.end))
+                    .cloned()
                     .collect();
-                let mut inserted = Vec::new();
-                for mut label in new {
-                    let overlaps_manual = manual.iter().any(|&(track, start, end)| {
-                        track == label.track && start <= label.end && label.start <= end
-                    });
-                    if overlaps_manual {
-                        continue;
+                let inserted = self.fresh_auto(new, &manual, &removed);
+                (Patch { removed, inserted }, None)
+            }
+            Edit::Rebase { manual, auto } => {
+                let removed = self.labels.clone();
+                let mut seen = std::collections::HashSet::new();
+                let mut kept = Vec::new();
+                for mut l in manual {
+                    check_range(l.start, l.end, l.apex)?;
+                    if l.id == 0 || !seen.insert(l.id) {
+                        l.id = self.fresh_id();
+                        seen.insert(l.id);
                     }
-                    label.origin = Origin::Auto;
-                    label.id = self.fresh_id();
-                    inserted.push(label);
+                    self.next_id = self.next_id.max(l.id + 1);
+                    kept.push(l);
                 }
+                let mut inserted = self.fresh_auto(auto, &kept, &[]);
+                inserted.extend(kept);
                 (Patch { removed, inserted }, None)
             }
         })
+    }
+
+    /// New auto labels beside `manual` (those overlapping a manual label on its track
+    /// dropped), each with the id of the `old` auto label it covers, else a fresh one.
+    fn fresh_auto(&mut self, new: Vec<Label>, manual: &[Label], old: &[Label]) -> Vec<Label> {
+        let mut reused = std::collections::HashSet::new();
+        let mut inserted = Vec::new();
+        for mut label in new {
+            let overlaps_manual = manual
+                .iter()
+                .any(|m| m.track == label.track && m.start <= label.end && label.start <= m.end);
+            if overlaps_manual {
+                continue;
+            }
+            label.origin = Origin::Auto;
+            let before = old
+                .iter()
+                .filter(|o| o.track == label.track && !reused.contains(&o.id))
+                .map(|o| {
+                    (
+                        o.id,
+                        interval_iou((o.start, o.end), (label.start, label.end)),
+                    )
+                })
+                .filter(|&(_, iou)| iou >= 0.5)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            label.id = match before {
+                Some((id, _)) => {
+                    reused.insert(id);
+                    id
+                }
+                None => self.fresh_id(),
+            };
+            inserted.push(label);
+        }
+        inserted
     }
 }
 

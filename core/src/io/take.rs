@@ -10,8 +10,10 @@ use crate::annotate::{AnnotationParams, Label};
 use crate::cleanup::CleanupParams;
 use crate::io::atomic::write_atomic;
 
-/// Schema version this build writes and reads.
-pub const TAKE_SCHEMA_VERSION: u32 = 1;
+/// Schema version this build writes and reads. Version 2 stores label frames as frames of
+/// the source capture; version 1 stored frames of the working clip (which starts at the
+/// trim's start when cleanup is on) and is read by shifting them by that start.
+pub const TAKE_SCHEMA_VERSION: u32 = 2;
 
 /// What identifies a capture file.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -107,7 +109,38 @@ fn default_true() -> bool {
     true
 }
 
+/// Labels split by the working clip's window: those inside it in the clip's frames, and
+/// those outside it (kept, in source frames, shown as hidden).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WorkingLabels {
+    /// Labels wholly inside the window, in working-clip frames.
+    pub shown: Vec<Label>,
+    /// Labels outside it (or across its edges), in source-capture frames.
+    pub hidden: Vec<Label>,
+}
+
 impl TakeFile {
+    /// The source frame of the working clip's frame 0: the trim's start when cleanup is on
+    /// and trims, else 0.
+    #[must_use]
+    pub fn label_offset(&self) -> usize {
+        match (self.cleanup_enabled, self.cleanup.trim) {
+            (true, Some(t)) => t.start,
+            _ => 0,
+        }
+    }
+
+    /// The labels (source frames) as the working clip of `frames` frames sees them.
+    #[must_use]
+    pub fn working_labels(&self, frames: usize) -> WorkingLabels {
+        split_labels(&self.labels, self.label_offset(), frames)
+    }
+
+    /// Stores labels given in working-clip frames, keeping `hidden` (source frames).
+    pub fn set_working_labels(&mut self, shown: &[Label], hidden: &[Label]) {
+        self.labels = join_labels(shown, hidden, self.label_offset());
+    }
+
     /// Checks every field later steps rely on that the file alone can answer for: the
     /// annotation thresholds, the cleanup settings (the trim's end is checked against the
     /// capture when it is opened) and each label's own fields.
@@ -180,6 +213,43 @@ pub enum TakeError {
     },
 }
 
+/// Splits labels in source frames by the window `offset..offset + frames`.
+#[must_use]
+pub fn split_labels(source: &[Label], offset: usize, frames: usize) -> WorkingLabels {
+    let mut out = WorkingLabels::default();
+    for l in source {
+        if l.start >= offset && l.end < offset.saturating_add(frames) {
+            out.shown.push(Label {
+                start: l.start - offset,
+                apex: l.apex - offset,
+                end: l.end - offset,
+                ..l.clone()
+            });
+        } else {
+            out.hidden.push(l.clone());
+        }
+    }
+    out
+}
+
+/// Labels in source frames from the shown ones (working frames, window starting at
+/// `offset`) and the hidden ones (source frames), ordered by start.
+#[must_use]
+pub fn join_labels(shown: &[Label], hidden: &[Label], offset: usize) -> Vec<Label> {
+    let mut all: Vec<Label> = shown
+        .iter()
+        .map(|l| Label {
+            start: l.start + offset,
+            apex: l.apex + offset,
+            end: l.end + offset,
+            ..l.clone()
+        })
+        .chain(hidden.iter().cloned())
+        .collect();
+    all.sort_by_key(|l| (l.start, l.id));
+    all
+}
+
 /// Where the take file of a capture lives: `take.bvh` -> `take.bvh.ringside.json`.
 #[must_use]
 pub fn take_path(capture: &Path) -> PathBuf {
@@ -213,7 +283,17 @@ pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
             supported: TAKE_SCHEMA_VERSION,
         });
     }
-    let take: TakeFile = crate::io::json::from_str(&text).map_err(json_err)?;
+    let mut take: TakeFile = crate::io::json::from_str(&text).map_err(json_err)?;
+    if take.schema_version < 2 {
+        // Version 1 counted label frames from the working clip's first frame.
+        let offset = take.label_offset();
+        for l in &mut take.labels {
+            l.start = l.start.saturating_add(offset);
+            l.apex = l.apex.saturating_add(offset);
+            l.end = l.end.saturating_add(offset);
+        }
+        take.schema_version = TAKE_SCHEMA_VERSION;
+    }
     take.validate()
         .map_err(|(field, source)| TakeError::Field {
             path: path.to_owned(),

@@ -177,6 +177,8 @@ impl RingsideApp {
     /// Applies a command to the open take, reporting errors.
     pub fn command(&mut self, command: Command) {
         let Some(doc) = self.doc.as_mut() else { return };
+        // The playhead stays on the same moment of the motion when a trim moves the window.
+        let source_frame = self.playback.frame + doc.take.label_offset();
         match doc.apply(command) {
             Ok(Some(id)) => self.selected = Some(id),
             Ok(None) => {}
@@ -188,7 +190,8 @@ impl RingsideApp {
             self.selected = None;
         }
         let frames = doc.frame_count();
-        self.playback.seek(self.playback.frame, frames);
+        let frame = source_frame.saturating_sub(doc.take.label_offset());
+        self.playback.seek(frame, frames);
     }
 
     /// Saves the take file.
