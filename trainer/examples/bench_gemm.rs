@@ -40,6 +40,7 @@ fn main() {
     let x = Array2::<f32>::from_shape_fn((m, k), |(i, j)| ((i * 7 + j) % 13) as f32 * 0.01);
     let w = Array2::<f32>::from_shape_fn((k, n), |(i, j)| ((i * 3 + j) % 17) as f32 * 0.01);
     let dy = Array2::<f32>::from_shape_fn((m, n), |(i, j)| ((i * 5 + j) % 19) as f32 * 0.01);
+    println!("{}", ringside_trainer::gemm::machine());
     println!("{m} x {k} x {n}, {threads} thread(s)");
     compare("x . w", x.view(), w.view(), true);
     // On one thread the kernels leave the stored x^T . dy to matrixmultiply.

@@ -84,6 +84,7 @@ fn main() {
         }
         loss
     };
+    println!("{}", ringside_trainer::gemm::machine());
     run(&mut net, 20, &mut [0.0; 2]);
     let t = Instant::now();
     let loss = run(&mut net, steps, &mut stages);

@@ -1,5 +1,6 @@
 //! The products of the MANN's expert layers at batch size (a few dozen rows against weight
-//! matrices of a few MB), with AVX2/FMA kernels chosen at run time by `pulp`, split over
+//! matrices of a few MB), with kernels chosen at run time by `pulp` (AVX-512, AVX2/FMA,
+//! NEON or scalar; [`machine`] says which), split over
 //! threads: forward `x . w` and input gradient `dy . w^T` by output columns (each thread
 //! streams its share of the weights), weight gradient `x^T . dy` by output rows.
 //!
@@ -38,17 +39,76 @@ pub fn threads() -> usize {
     })
 }
 
+/// The instruction set the kernels run on: the best this CPU has, or the one named by
+/// `RINGSIDE_SIMD` (`v4` AVX-512, `v3` AVX2/FMA, `scalar`; to compare levels on one
+/// machine) where the CPU has it.
+#[must_use]
+pub fn arch() -> Arch {
+    static ARCH: OnceLock<Arch> = OnceLock::new();
+    *ARCH.get_or_init(|| {
+        let wanted = std::env::var("RINGSIDE_SIMD").unwrap_or_default();
+        levels()
+            .into_iter()
+            .find(|(name, _)| *name == wanted)
+            .map_or_else(Arch::new, |(_, arch)| arch)
+    })
+}
+
+/// The instruction sets this CPU runs, best first, with their `RINGSIDE_SIMD` names.
+#[must_use]
+pub fn levels() -> Vec<(&'static str, Arch)> {
+    let mut levels = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        if let Some(simd) = pulp::x86::V4::try_new() {
+            levels.push(("v4", Arch::V4(simd)));
+        }
+        if let Some(simd) = pulp::x86::V3::try_new() {
+            levels.push(("v3", Arch::V3(simd)));
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    levels.push(("native", Arch::new()));
+    levels.push(("scalar", Arch::Scalar));
+    levels
+}
+
+/// The CPU (Linux: `/proc/cpuinfo`'s model name) and the instruction set the kernels
+/// dispatch to on it, for benchmark output: `Intel(R) Xeon(R) ..., kernels pulp::x86::v4::V4
+/// (16 f32 lanes)`.
+#[must_use]
+pub fn machine() -> String {
+    struct Level;
+    impl WithSimd for Level {
+        type Output = (&'static str, usize);
+        fn with_simd<S: Simd>(self, _simd: S) -> Self::Output {
+            (std::any::type_name::<S>(), S::F32_LANES)
+        }
+    }
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_owned())
+        })
+        .unwrap_or_else(|| format!("{} CPU", std::env::consts::ARCH));
+    let (level, lanes) = arch().dispatch(Level);
+    format!("{cpu}, kernels {level} ({lanes} f32 lanes)")
+}
+
 /// `out = a . b` for row-major `a`, and `b` either row-major with its columns a multiple of
 /// 16 or the transpose of a row-major matrix with its columns a multiple of 4, and enough
 /// work; otherwise `false`, `out` untouched, for the caller's fallback. `out` must already have shape `(a.rows, b.cols)`.
 #[must_use]
 pub fn matmul(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>, out: ArrayViewMut2<'_, f32>) -> bool {
-    matmul_on(threads(), a, b, out)
+    matmul_on((threads(), arch()), a, b, out)
 }
 
-/// [`matmul`] on `threads` threads.
+/// [`matmul`] on `threads` threads and instruction set `arch`.
 fn matmul_on(
-    threads: usize,
+    (threads, arch): (usize, Arch),
     a: ArrayView2<'_, f32>,
     b: ArrayView2<'_, f32>,
     out: ArrayViewMut2<'_, f32>,
@@ -65,7 +125,7 @@ fn matmul_on(
             return false;
         };
         split_columns(threads, out, n, 4, |col0, part| {
-            Arch::new().dispatch(RowsDotRows {
+            arch.dispatch(RowsDotRows {
                 a,
                 w,
                 k,
@@ -82,7 +142,7 @@ fn matmul_on(
             let panels = pack_rows(&a);
             split_columns(threads, out, n, NR, |col0, part| {
                 through_buffer(part, |width, buf| {
-                    Arch::new().dispatch(RowsTimesB {
+                    arch.dispatch(RowsTimesB {
                         panels: &panels,
                         rows: m,
                         b,
@@ -113,7 +173,7 @@ fn matmul_on(
             parallel(parts, |(row0, chunk)| {
                 let rows = chunk.len() / n;
                 let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + rows, ..]));
-                Arch::new().dispatch(RowsTimesB {
+                arch.dispatch(RowsTimesB {
                     panels: &panels,
                     rows,
                     b,
@@ -132,23 +192,35 @@ fn matmul_on(
     false
 }
 
-/// The weight gradient `x^T . dy` consumed as it is made: each finished 16-wide piece of a
-/// row goes straight to `update(w, g, m, v)` with the same piece of the weights and their
+/// The weight gradient `x^T . dy` consumed as it is made: each finished block of rows goes
+/// straight to `update(w, g, m, v)` with the same rows of the weights and their
 /// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`),
 /// so the gradient is never stored and the optimizer's pass over the weights runs while
-/// the products are computed. The updated weights are also written to `packed`, the layout
-/// [`matmul_packed`] reads, for the next forward pass. Split by rows over `threads` (1 or
-/// more; on one thread this is 3 % faster per training step than matrixmultiply's product
-/// and a separate update pass: 906 -> 936 samples/s in `bench_train`). `false` when
+/// the products are computed. (An earlier version also left the updated weights packed for
+/// the next forward product; writing that copy cost more than the forward's own packing of
+/// cached blocks: 2,145-2,184 against 2,642-2,650 samples/s on an AVX-512 Xeon.) Split by
+/// rows over `threads` (1 or more; on one thread this is 3 % faster per training step than
+/// matrixmultiply's product and a separate update pass: 906 -> 936 samples/s on Zen 1).
+/// `false` when
 /// `threads` is 0 or the shapes do not fit, with nothing changed.
 #[must_use]
 pub fn weight_gradient_update(
     threads: usize,
     x: ArrayView2<'_, f32>,
     dy: ArrayView2<'_, f32>,
+    moments: (&mut [f32], &mut [f32], &mut [f32]),
+    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+) -> bool {
+    weight_gradient_update_on((threads, arch()), x, dy, moments, update)
+}
+
+/// [`weight_gradient_update`] on instruction set `arch`.
+fn weight_gradient_update_on(
+    (threads, arch): (usize, Arch),
+    x: ArrayView2<'_, f32>,
+    dy: ArrayView2<'_, f32>,
     (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
     update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
-    packed: &mut PackedWeights,
 ) -> bool {
     let (batch, rows) = x.dim();
     let n = dy.ncols();
@@ -169,172 +241,40 @@ pub fn weight_gradient_update(
     let mut tiles = vec![0.0_f32; batch * n];
     pack_tiles(dy, (batch, n), (0, n), &mut tiles);
     let per = rows_per_part(rows, threads);
-    packed.reshape(rows, n, per);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
         .zip(m.chunks_mut(per * n))
         .zip(v.chunks_mut(per * n))
-        .zip(packed.parts.iter_mut())
-        .map(|(((w, m), v), (row0, p))| (*row0, w, m, v, p))
+        .enumerate()
+        .map(|(t, ((w, m), v))| (t * per, w, m, v))
         .collect();
-    parallel(parts, |(row0, w, m, v, p)| {
+    parallel(parts, |(row0, w, m, v)| {
         let count = w.len() / n;
         let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]));
-        Arch::new().dispatch(RowsTimesTiles {
+        arch.dispatch(RowsTimesTiles {
             panels: &panels,
             rows: count,
             tiles: &tiles,
             k: batch,
-            sink: |i: usize, at: usize, g: &[f32; NR]| {
-                let span = i * n + at..i * n + at + NR;
-                update(
-                    &mut w[span.clone()],
-                    g,
-                    &mut m[span.clone()],
-                    &mut v[span.clone()],
-                );
-                let to = (at / NR) * count * NR + i * NR;
-                p[to..to + NR].copy_from_slice(&w[span]);
+            sink: |first: usize, g: &[f32]| {
+                let span = first * n..first * n + g.len();
+                update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
             },
         });
     });
     true
 }
 
-/// Rows per thread when a product is split by rows: whole micro-tile blocks (the split
-/// [`PackedWeights`] records).
+/// Rows per thread when a product is split by rows: whole micro-tile blocks.
 fn rows_per_part(rows: usize, threads: usize) -> usize {
     rows.div_ceil(threads).next_multiple_of(MR)
 }
 
-/// A weight matrix (`rows x n`) laid out for [`matmul_packed`]: split by rows into the
-/// parts [`weight_gradient_update`] gives its threads, each part stored as 16-column tiles
-/// (`count x 16`, row-major), so the forward product reads every tile contiguously.
-#[derive(Clone, Debug, Default)]
-pub struct PackedWeights {
-    rows: usize,
-    n: usize,
-    /// First row of each part and its tiles.
-    parts: Vec<(usize, Vec<f32>)>,
-}
-
-impl PackedWeights {
-    /// Sizes the parts for a `rows x n` matrix split every `per` rows.
-    fn reshape(&mut self, rows: usize, n: usize, per: usize) {
-        let layout: Vec<(usize, usize)> = (0..rows)
-            .step_by(per.max(1))
-            .map(|r0| (r0, per.min(rows - r0)))
-            .collect();
-        let same = self.rows == rows
-            && self.n == n
-            && self.parts.len() == layout.len()
-            && self
-                .parts
-                .iter()
-                .zip(&layout)
-                .all(|((r0, p), (l0, c))| r0 == l0 && p.len() == c * n);
-        if !same {
-            self.rows = rows;
-            self.n = n;
-            self.parts = layout
-                .into_iter()
-                .map(|(r0, c)| (r0, vec![0.0; c * n]))
-                .collect();
-        }
-    }
-
-    /// Shape `(rows, n)` of the matrix held.
-    #[must_use]
-    pub fn dim(&self) -> (usize, usize) {
-        (self.rows, self.n)
-    }
-}
-
-/// `out = a . w` with `w` given packed (see [`PackedWeights`]), split by columns over
-/// [`threads`]; `false` when the shapes do not match.
-#[must_use]
-pub fn matmul_packed(
-    a: ArrayView2<'_, f32>,
-    w: &PackedWeights,
-    out: ArrayViewMut2<'_, f32>,
-) -> bool {
-    let (m, k) = a.dim();
-    let n = w.n;
-    if w.rows != k || out.dim() != (m, n) || !a.is_standard_layout() || w.parts.is_empty() || m == 0
-    {
-        return false;
-    }
-    let panels = pack_rows(&a);
-    split_columns(threads(), out, n, NR, |col0, part| {
-        through_buffer(part, |width, buf| {
-            Arch::new().dispatch(RowsTimesPacked {
-                panels: &panels,
-                rows: m,
-                k,
-                n,
-                parts: &w.parts,
-                col0,
-                width,
-                out: buf,
-            });
-        });
-    });
-    true
-}
-
-/// `out = a . w[:, col0..col0 + width]` from packed row panels of `a` and packed `w` (`n`
-/// columns in all).
-struct RowsTimesPacked<'a> {
-    panels: &'a [f32],
-    rows: usize,
-    k: usize,
-    n: usize,
-    parts: &'a [(usize, Vec<f32>)],
-    col0: usize,
-    width: usize,
-    out: &'a mut [f32],
-}
-
-impl WithSimd for RowsTimesPacked<'_> {
-    type Output = ();
-
-    // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
-    #[allow(clippy::inline_always)]
-    #[inline(always)]
-    fn with_simd<S: Simd>(self, _simd: S) {
-        let Self {
-            panels,
-            rows,
-            k,
-            n,
-            parts,
-            col0,
-            width,
-            out,
-        } = self;
-        for t in 0..width / NR {
-            let tile_index = col0 / NR + t;
-            for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
-                let mut acc = [[0.0_f32; NR]; MR];
-                for (row0, p) in parts {
-                    let count = p.len() / n;
-                    micro_tile_acc(
-                        &panel[row0 * MR..(row0 + count) * MR],
-                        &p[tile_index * count * NR..(tile_index + 1) * count * NR],
-                        &mut acc,
-                    );
-                }
-                for_rows(&acc, block, rows, |i, values| {
-                    out[i * width + t * NR..i * width + (t + 1) * NR].copy_from_slice(values);
-                });
-            }
-        }
-    }
-}
-
 /// `a . b` with `b` already packed as 16-column tiles, a block of 6 output rows at a time
-/// across all columns, each finished piece handed to `sink(row, column, values)`: the sink
-/// sees rows in order, so what it updates streams through memory.
+/// across all columns, each finished block handed to `sink(first row, rows)` (row-major,
+/// all columns): the sink sees rows in order, so what it updates streams through memory,
+/// and whole rows, so what it does with them is one call the sink can dispatch to vectors
+/// itself (the sink is a closure, which pulp's target features do not reach).
 struct RowsTimesTiles<'a, Sk> {
     panels: &'a [f32],
     rows: usize,
@@ -343,13 +283,14 @@ struct RowsTimesTiles<'a, Sk> {
     sink: Sk,
 }
 
-impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesTiles<'_, Sk> {
+impl<Sk: FnMut(usize, &[f32])> WithSimd for RowsTimesTiles<'_, Sk> {
     type Output = ();
 
-    // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
+    // pulp compiles this for the dispatched instruction set only if it (and the kernel) inline
+    // into its dispatch.
     #[allow(clippy::inline_always)]
     #[inline(always)]
-    fn with_simd<S: Simd>(self, _simd: S) {
+    fn with_simd<S: Simd>(self, simd: S) {
         let Self {
             panels,
             rows,
@@ -357,12 +298,27 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesTiles<'_, Sk> {
             k,
             mut sink,
         } = self;
-        let mut tile = [[0.0_f32; NR]; MR];
+        let count = tiles.len() / (k * NR);
+        let n = count * NR;
+        let mut block_rows = vec![0.0_f32; MR * n];
         for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
-            for (t, tile_b) in tiles.chunks_exact(k * NR).enumerate() {
-                micro_tile(panel, tile_b, &mut tile);
-                for_rows(&tile, block, rows, |i, values| sink(i, t * NR, values));
+            for group in tile_groups::<S>(count) {
+                tile_group(
+                    simd,
+                    group,
+                    1,
+                    |_, t| (panel, &tiles[t * k * NR..(t + 1) * k * NR]),
+                    |t, acc| {
+                        for (r, values) in acc.iter().enumerate() {
+                            block_rows[r * n + t * NR..r * n + (t + 1) * NR]
+                                .copy_from_slice(values);
+                        }
+                    },
+                );
             }
+            let first = block * MR;
+            let valid = MR.min(rows - first);
+            sink(first, &block_rows[..valid * n]);
         }
     }
 }
@@ -384,7 +340,8 @@ struct RowsDotRows<'a, 'o> {
 impl WithSimd for RowsDotRows<'_, '_> {
     type Output = ();
 
-    // pulp compiles this with AVX2/FMA only if it inlines into its dispatch.
+    // pulp compiles this for the dispatched instruction set only if it inlines into its
+    // dispatch.
     #[allow(clippy::inline_always)]
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) {
@@ -574,10 +531,11 @@ struct RowsTimesB<'a, Sk> {
 impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
     type Output = ();
 
-    // pulp compiles this with AVX2/FMA only if it (and the kernel) inline into its dispatch.
+    // pulp compiles this for the dispatched instruction set only if it (and the kernel) inline
+    // into its dispatch.
     #[allow(clippy::inline_always)]
     #[inline(always)]
-    fn with_simd<S: Simd>(self, _simd: S) {
+    fn with_simd<S: Simd>(self, simd: S) {
         let Self {
             panels,
             rows,
@@ -589,16 +547,23 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
             mut sink,
         } = self;
         let mut packed = vec![0.0_f32; k * NB];
-        let mut tile = [[0.0_f32; NR]; MR];
         let mut j0 = 0;
         while j0 < width {
             let nb = NB.min(width - j0);
             pack_tiles(b, (k, n), (col0 + j0, nb), &mut packed);
-            for t in 0..nb / NR {
-                let tile_b = &packed[t * k * NR..(t + 1) * k * NR];
+            for group in tile_groups::<S>(nb / NR) {
                 for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
-                    micro_tile(panel, tile_b, &mut tile);
-                    for_rows(&tile, block, rows, |i, values| sink(i, j0 + t * NR, values));
+                    tile_group(
+                        simd,
+                        group,
+                        1,
+                        |_, t| (panel, &packed[t * k * NR..(t + 1) * k * NR]),
+                        |t, acc| {
+                            for_rows(acc, block, rows, |i, values| {
+                                sink(i, j0 + t * NR, values);
+                            });
+                        },
+                    );
                 }
             }
             j0 += nb;
@@ -638,15 +603,99 @@ fn for_rows(
     }
 }
 
-/// `tile = panel^T . tile_b` over the whole reduction: `panel` is `k x MR`, `tile_b` `k x NR`.
+/// Tiles one kernel call computes together where a vector holds a whole tile row (16 lanes,
+/// AVX-512): 6 rows x 4 tiles are 24 accumulators of the 32 registers, with 4 loads and 6
+/// broadcasts per 24 multiply-adds. With 8-lane vectors (AVX2) a tile is already 6 x 2
+/// vectors, 12 of the 16 registers, and tiles go one at a time.
+const WIDE: usize = 4;
+
+/// The groups `(first tile, tiles)` that tiles `0..count` are computed in on `S`.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn micro_tile(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
-    *tile = [[0.0_f32; NR]; MR];
-    micro_tile_acc(panel, tile_b, tile);
+fn tile_groups<S: Simd>(count: usize) -> impl Iterator<Item = (usize, usize)> {
+    let wide = if S::F32_LANES == NR { WIDE } else { 1 };
+    let full = count / wide * wide;
+    (0..full)
+        .step_by(wide)
+        .map(move |t| (t, wide))
+        .chain((full..count).map(|t| (t, 1)))
 }
 
-/// `acc += panel^T . tile_b` (shapes as [`micro_tile`]).
+/// One group of tiles of a row block: for each tile `t` of the group, the sum over
+/// `segments` of `panel^T . tile` with `(panel, tile) = operands(segment, t)` (`panel` is
+/// `kk x MR`, `tile` `kk x NR`, the same `kk` for every tile of a segment), handed to
+/// `emit(t, result)`.
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn tile_group<'p, S: Simd>(
+    simd: S,
+    (first, tiles): (usize, usize),
+    segments: usize,
+    operands: impl Fn(usize, usize) -> (&'p [f32], &'p [f32]),
+    mut emit: impl FnMut(usize, &[[f32; NR]; MR]),
+) {
+    if tiles == WIDE {
+        let mut acc = [[[0.0_f32; NR]; MR]; WIDE];
+        for s in 0..segments {
+            let panel = operands(s, first).0;
+            let b = std::array::from_fn(|c| operands(s, first + c).1);
+            micro_tiles_acc::<S, WIDE>(simd, panel, b, &mut acc);
+        }
+        for (c, tile) in acc.iter().enumerate() {
+            emit(first + c, tile);
+        }
+    } else {
+        for t in first..first + tiles {
+            let mut acc = [[[0.0_f32; NR]; MR]; 1];
+            for s in 0..segments {
+                let (panel, b) = operands(s, t);
+                micro_tiles_acc::<S, 1>(simd, panel, [b], &mut acc);
+            }
+            emit(t, &acc[0]);
+        }
+    }
+}
+
+/// `acc[c] += panel^T . tiles[c]` for `C` tiles at once: `panel` is `k x MR`, each tile
+/// `k x NR`. In explicit vectors where one holds a tile row (AVX-512), else per tile in
+/// arrays the compiler vectorizes (tuned on AVX2: two 8-lane vectors per row).
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn micro_tiles_acc<S: Simd, const C: usize>(
+    simd: S,
+    panel: &[f32],
+    tiles: [&[f32]; C],
+    acc: &mut [[[f32; NR]; MR]; C],
+) {
+    if S::F32_LANES != NR {
+        for (tile_b, tile) in tiles.iter().zip(acc.iter_mut()) {
+            micro_tile_acc(panel, tile_b, tile);
+        }
+        return;
+    }
+    let k = panel.len() / MR;
+    let panel = &panel[..k * MR];
+    let b: [&[S::f32s]; C] = tiles.map(|t| &S::as_simd_f32s(t).0[..k]);
+    let mut v: [[S::f32s; C]; MR] =
+        std::array::from_fn(|r| std::array::from_fn(|c| S::as_simd_f32s(&acc[c][r]).0[0]));
+    for (kk, a) in panel.chunks_exact(MR).enumerate() {
+        let bv: [S::f32s; C] = std::array::from_fn(|c| b[c][kk]);
+        for (row, av) in v.iter_mut().zip(a) {
+            let av = simd.splat_f32s(*av);
+            for (sum, bv) in row.iter_mut().zip(&bv) {
+                *sum = simd.mul_add_f32s(av, *bv, *sum);
+            }
+        }
+    }
+    for (r, row) in v.iter().enumerate() {
+        for (c, sum) in row.iter().enumerate() {
+            S::as_mut_simd_f32s(&mut acc[c][r]).0[0] = *sum;
+        }
+    }
+}
+
+/// `acc += panel^T . tile_b` (`panel` `k x MR`, `tile_b` `k x NR`) in arrays the compiler
+/// vectorizes.
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn micro_tile_acc(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
@@ -663,7 +712,7 @@ fn micro_tile_acc(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
 
 #[cfg(test)]
 mod tests {
-    use super::{PackedWeights, matmul_on, matmul_packed, weight_gradient_update};
+    use super::{levels, matmul_on, weight_gradient_update_on};
     use ndarray::Array2;
     use ndarray::linalg::general_mat_mul;
 
@@ -674,12 +723,16 @@ mod tests {
         })
     }
 
-    /// The kernels agree with ndarray's product to float rounding in all three layouts,
-    /// including a row count that is not a multiple of the micro-tile and a column count that
-    /// is not a multiple of the packing block; shapes they do not take are refused.
+    /// The kernels agree with ndarray's product to float rounding in all three layouts, on
+    /// every instruction set this CPU runs, including a row count that is not a multiple of
+    /// the micro-tile and a column count that is not a multiple of the packing block or of
+    /// the tile group; shapes they do not take are refused.
     #[test]
     fn kernels_match_the_reference_product() {
-        for (m, k, n) in [(32, 400, 4096), (7, 96, 2800), (13, 512, 1024)] {
+        for ((m, k, n), (level, arch)) in [(32, 400, 4096), (7, 96, 2800), (13, 512, 1024)]
+            .into_iter()
+            .flat_map(|shape| levels().into_iter().map(move |l| (shape, l)))
+        {
             let a = filled(m, k, 1);
             let b = filled(k, n, 2);
             let mut want = Array2::zeros((m, n));
@@ -690,21 +743,29 @@ mod tests {
                     .zip(&want)
                     .map(|(g, w)| (g - w).abs())
                     .fold(0.0_f32, f32::max);
-                assert!(worst < 1e-4 * k as f32, "{what} {m}x{k}x{n}: {worst}");
+                assert!(
+                    worst < 1e-4 * k as f32,
+                    "{what} {m}x{k}x{n} on {level}: {worst}"
+                );
             };
             for threads in [1, 2] {
                 let mut got = Array2::zeros((m, n));
-                assert!(matmul_on(threads, a.view(), b.view(), got.view_mut()));
+                assert!(matmul_on(
+                    (threads, arch),
+                    a.view(),
+                    b.view(),
+                    got.view_mut()
+                ));
                 check(&got, "a.b");
                 let bt = b.t().as_standard_layout().into_owned();
                 let mut got = Array2::zeros((m, n));
-                assert!(matmul_on(threads, a.view(), bt.t(), got.view_mut()));
+                assert!(matmul_on((threads, arch), a.view(), bt.t(), got.view_mut()));
                 check(&got, "a.b^T");
                 // On one thread a^T.b is left to matrixmultiply.
                 let at = a.t().as_standard_layout().into_owned();
                 let mut got = Array2::zeros((m, n));
                 assert_eq!(
-                    matmul_on(threads, at.t(), b.view(), got.view_mut()),
+                    matmul_on((threads, arch), at.t(), b.view(), got.view_mut()),
                     threads > 1
                 );
                 if threads > 1 {
@@ -712,15 +773,20 @@ mod tests {
                 }
                 let cut = ndarray::s![.., ..n - 8];
                 let mut got = Array2::zeros((m, n - 8));
-                assert!(!matmul_on(threads, a.view(), b.slice(cut), got.view_mut()));
+                assert!(!matmul_on(
+                    (threads, arch),
+                    a.view(),
+                    b.slice(cut),
+                    got.view_mut()
+                ));
             }
         }
     }
 
     /// The fused weight-gradient update hands every element its own gradient exactly once:
-    /// the same result as forming `x^T . dy` and then updating, on 1, 2 and 3 threads and with
-    /// a row count that is not a multiple of the micro-tile; its packed copy of the updated
-    /// weights gives the same forward product as the weights themselves.
+    /// the same result as forming `x^T . dy` and then updating, on 1, 2 and 3 threads of
+    /// every instruction set and with a row count that is not a multiple of the micro-tile;
+    /// on one instruction set the result does not depend on the thread count, to the bit.
     #[test]
     fn fused_update_sees_each_gradient_once() {
         let (batch, rows, n) = (32, 70, 2048);
@@ -735,32 +801,26 @@ mod tests {
                 *v += 1.0;
             }
         };
-        for threads in [1, 2, 3] {
+        let mut on_one_thread = std::collections::HashMap::new();
+        for (threads, (level, arch)) in [1, 2, 3]
+            .into_iter()
+            .flat_map(|t| levels().into_iter().map(move |l| (t, l)))
+        {
             let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
             let start = w.clone();
             let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
-            let mut packed = PackedWeights::default();
-            assert!(weight_gradient_update(
-                threads,
+            assert!(weight_gradient_update_on(
+                (threads, arch),
                 x.view(),
                 dy.view(),
                 (&mut w, &mut m, &mut v),
                 &update,
-                &mut packed
             ));
-            // The packed copy is the updated weights: the forward product from it matches.
-            let inputs = filled(9, rows, 6);
-            let w_now = Array2::from_shape_vec((rows, n), w.clone()).unwrap();
-            let mut want = Array2::zeros((9, n));
-            general_mat_mul(1.0, &inputs, &w_now, 0.0, &mut want);
-            let mut got = Array2::zeros((9, n));
-            assert!(matmul_packed(inputs.view(), &packed, got.view_mut()));
-            let off = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0_f32, f32::max);
-            assert!(off < 1e-4 * rows as f32, "packed product off by {off}");
+            let first = on_one_thread.entry(level).or_insert_with(|| w.clone());
+            assert!(
+                *first == w,
+                "{level}: {threads} threads differ from one thread"
+            );
             let g = g.as_slice().unwrap();
             let worst = (0..rows * n)
                 .map(|i| {
@@ -769,7 +829,10 @@ mod tests {
                         .max((w[i] - (start[i] - 0.5 * g[i])).abs())
                 })
                 .fold(0.0_f32, f32::max);
-            assert!(worst < 1e-4 * batch as f32, "{threads} threads: {worst}");
+            assert!(
+                worst < 1e-4 * batch as f32,
+                "{threads} threads on {level}: {worst}"
+            );
             assert!(
                 v.iter().all(|c| *c == 1.0),
                 "an element updated other than once"
@@ -780,13 +843,12 @@ mod tests {
             vec![0.0; rows * n],
             vec![0.0; rows * n],
         );
-        assert!(!weight_gradient_update(
-            0,
+        assert!(!weight_gradient_update_on(
+            (0, super::arch()),
             x.view(),
             dy.view(),
             (&mut w, &mut m, &mut v),
             &update,
-            &mut PackedWeights::default()
         ));
     }
 }

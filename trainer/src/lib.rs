@@ -5,7 +5,7 @@
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
 //! [`train::train`], which runs [`network::Mann`] forward, then backward and one
 //! [`optimizer::AdamW`] step together (`Mann::backward_and_step`: the expert weight gradients
-//! are consumed as they are made and the updated weights left packed for the next forward);
+//! are consumed as they are made);
 //! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
 //! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
 //! one frame without allocating, on one core or several); [`controller::Controller`] wraps

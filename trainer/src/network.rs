@@ -36,17 +36,6 @@ pub trait Real:
     ) -> bool {
         false
     }
-
-    /// `out = a . w` from weights packed by the optimizer ([`crate::gemm::PackedWeights`]);
-    /// `false` when the caller should multiply by the weights themselves.
-    #[must_use]
-    fn packed_matmul(
-        _a: ArrayView2<'_, Self>,
-        _w: &crate::gemm::PackedWeights,
-        _out: ArrayViewMut2<'_, Self>,
-    ) -> bool {
-        false
-    }
 }
 
 impl Real for f32 {
@@ -60,14 +49,6 @@ impl Real for f32 {
         out: ArrayViewMut2<'_, f32>,
     ) -> bool {
         crate::gemm::matmul(a, b, out)
-    }
-
-    fn packed_matmul(
-        a: ArrayView2<'_, f32>,
-        w: &crate::gemm::PackedWeights,
-        out: ArrayViewMut2<'_, f32>,
-    ) -> bool {
-        crate::gemm::matmul_packed(a, w, out)
     }
 }
 
@@ -198,23 +179,10 @@ pub struct Cache<F: Real> {
     pub alpha: Array2<F>,
     /// Network output.
     pub output: Array2<F>,
-    /// The expert weights `W0..W2` as [`Mann::backward_and_step`] last left them, laid out
-    /// for the forward product; each used only while its `packed_fresh` is set (nothing else
-    /// changed the weights since).
-    packed: [crate::gemm::PackedWeights; 3],
-    packed_fresh: [bool; 3],
     /// Scratch of [`Mann::backward_and_step`]: the gradients of the tensors the optimizer
     /// does not take as products, and the expert layers' stacked output gradients.
     grads: Vec<Array2<F>>,
     d_stacked: [Array2<F>; 3],
-}
-
-impl<F: Real> Cache<F> {
-    /// Drops the packed weights [`Mann::backward_and_step`] left (after the weights were
-    /// changed some other way).
-    pub fn forget_packed(&mut self) {
-        self.packed_fresh = [false; 3];
-    }
 }
 
 /// Source of dropout randomness.
@@ -319,22 +287,8 @@ impl<F: Real> Mann<F> {
         }
     }
 
-    /// `stacked[l] = experts[l].input . w`, from the optimizer's packed copy of `w` while it is
-    /// fresh.
+    /// `stacked[l] = experts[l].input . w`.
     fn expert_product(c: &mut Cache<F>, l: usize, w: &Array2<F>) {
-        let shape = (c.experts[l].input.nrows(), w.ncols());
-        if c.packed_fresh[l] && c.packed[l].dim() == w.dim() {
-            if c.stacked[l].dim() != shape {
-                c.stacked[l] = Array2::zeros(shape);
-            }
-            if F::packed_matmul(
-                c.experts[l].input.view(),
-                &c.packed[l],
-                c.stacked[l].view_mut(),
-            ) {
-                return;
-            }
-        }
         matmul(c.experts[l].input.view(), w.view(), &mut c.stacked[l]);
     }
 
@@ -512,11 +466,8 @@ impl<F: Real> Mann<F> {
 impl Mann<f32> {
     /// Backward pass and one `AdamW` step after [`Self::forward`]: the expert weight
     /// gradients are consumed as they are made instead of being stored and read back
-    /// ([`crate::optimizer::AdamW::step_with_products`]), and the updated expert weights are
-    /// left in `c` packed for the next forward pass with this cache. Returns the learning
-    /// rate used. Same updates as `backward` then `AdamW::step`, to float rounding. Change
-    /// the weights by any other way and the next forward with this cache must not follow: use
-    /// a fresh cache (or call [`Cache::forget_packed`]).
+    /// ([`crate::optimizer::AdamW::step_with_products`]). Returns the learning rate used.
+    /// Same updates as `backward` then `AdamW::step`, to float rounding.
     pub fn backward_and_step(
         &mut self,
         c: &mut Cache<f32>,
@@ -533,16 +484,12 @@ impl Mann<f32> {
         self.backward_keeping(c, d_output, &mut grads, Some(&mut d_stacked));
         let products = [(W0, 0), (W1, 1), (W2, 2)]
             .map(|(w, l)| (w, c.experts[l].input.view(), d_stacked[l].view()));
-        let (lr, packed) = optimizer.step_with_products(
+        let lr = optimizer.step_with_products(
             &mut self.params,
             &mut grads,
             batches_per_epoch,
             &products,
-            &mut c.packed,
         );
-        for (fresh, p) in c.packed_fresh.iter_mut().zip(packed) {
-            *fresh = p;
-        }
         c.grads = grads;
         c.d_stacked = d_stacked;
         lr

@@ -136,24 +136,22 @@ impl AdamW {
     /// [`Self::step`] where the gradients of some parameters are given as products `x^T . dy`
     /// (`(parameter index, x, dy)`) instead of in `grads`: where the shapes fit the kernels each
     /// such gradient is consumed piece by piece as [`crate::gemm::weight_gradient_update`] makes
-    /// it (never stored, the optimizer's pass riding on the product, the updated weights
-    /// also written to the matching `packed`), otherwise it is formed first (in `grads`).
-    /// The update of every element is the same either way. Returns the learning rate and,
-    /// per product, whether it was consumed (so its `packed` is current).
+    /// it (never stored, the optimizer's pass riding on the product), otherwise it is formed
+    /// first (in `grads`). The update of every element is the same either way. Returns the
+    /// learning rate.
     pub fn step_with_products(
         &mut self,
         params: &mut [Array2<f32>],
         grads: &mut [Array2<f32>],
         batches_per_epoch: usize,
         products: &[(usize, ArrayView2<'_, f32>, ArrayView2<'_, f32>)],
-        packed: &mut [crate::gemm::PackedWeights],
-    ) -> (f64, Vec<bool>) {
+    ) -> f64 {
         let (lr, update) = self.begin_step(batches_per_epoch);
         let apply =
             |p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| update.apply(p, g, m, v);
         let threads = crate::gemm::threads();
         let mut consumed = Vec::with_capacity(products.len());
-        for (&(i, x, dy), packed) in products.iter().zip(packed.iter_mut()) {
+        for &(i, x, dy) in products {
             let (Some(p), Some(m), Some(v)) = (
                 params[i].as_slice_mut(),
                 self.m[i].as_slice_mut(),
@@ -161,7 +159,7 @@ impl AdamW {
             ) else {
                 unreachable!("parameters and moments are standard-layout arrays");
             };
-            if crate::gemm::weight_gradient_update(threads, x, dy, (p, m, v), &apply, packed) {
+            if crate::gemm::weight_gradient_update(threads, x, dy, (p, m, v), &apply) {
                 consumed.push(i);
             } else {
                 let g = &mut grads[i];
@@ -172,11 +170,7 @@ impl AdamW {
             }
         }
         self.apply_all(&update, params, grads, &consumed);
-        let packed = products
-            .iter()
-            .map(|(i, _, _)| consumed.contains(i))
-            .collect();
-        (lr, packed)
+        lr
     }
 
     /// Applies `update` to every parameter but those in `skip`, the large tensors split over
@@ -260,23 +254,48 @@ struct Update {
 }
 
 impl Update {
-    /// Updates parameters `p` and moments `m`, `v` from gradients `g` (all one length).
+    /// Updates parameters `p` and moments `m`, `v` from gradients `g` (all one length), in
+    /// the widest vectors the CPU has (the same arithmetic element by element, so the
+    /// result does not depend on the vector width: no fused multiply-adds).
     fn apply(&self, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
-        let Self {
-            b1,
-            b2,
-            step_size,
-            inv_bias2_sqrt,
-            eps,
-            decay,
-        } = *self;
-        let n = p.len();
-        let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
-        for i in 0..n {
-            m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-            v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-            let update = step_size * m[i] / (v[i].sqrt() * inv_bias2_sqrt + eps);
-            p[i] -= update + decay * p[i];
+        struct Apply<'a> {
+            update: Update,
+            p: &'a mut [f32],
+            g: &'a [f32],
+            m: &'a mut [f32],
+            v: &'a mut [f32],
         }
+        impl pulp::WithSimd for Apply<'_> {
+            type Output = ();
+            // Compiled for the dispatched instruction set only when inlined into the dispatch.
+            #[allow(clippy::inline_always)]
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _simd: S) {
+                let Apply { update, p, g, m, v } = self;
+                let Update {
+                    b1,
+                    b2,
+                    step_size,
+                    inv_bias2_sqrt,
+                    eps,
+                    decay,
+                } = update;
+                let n = p.len();
+                let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+                for i in 0..n {
+                    m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                    v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                    let update = step_size * m[i] / (v[i].sqrt() * inv_bias2_sqrt + eps);
+                    p[i] -= update + decay * p[i];
+                }
+            }
+        }
+        crate::gemm::arch().dispatch(Apply {
+            update: *self,
+            p,
+            g,
+            m,
+            v,
+        });
     }
 }

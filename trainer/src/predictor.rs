@@ -107,7 +107,8 @@ fn vec_mat(input: &[f32], w: &[f32], out: &mut [f32]) {
     }
     impl pulp::WithSimd for VecMat<'_> {
         type Output = ();
-        // pulp compiles this with AVX2/FMA only if it inlines into its dispatch.
+        // pulp compiles this for the dispatched instruction set only if it inlines into
+        // its dispatch.
         #[allow(clippy::inline_always)]
         #[inline(always)]
         fn with_simd<S: pulp::Simd>(self, _simd: S) {
@@ -136,7 +137,7 @@ fn vec_mat(input: &[f32], w: &[f32], out: &mut [f32]) {
         }
     }
     debug_assert_eq!(w.len(), input.len() * out.len());
-    pulp::Arch::new().dispatch(VecMat { input, w, out });
+    crate::gemm::arch().dispatch(VecMat { input, w, out });
 }
 
 fn elu(v: f32) -> f32 {
