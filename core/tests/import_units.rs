@@ -353,3 +353,97 @@ fn rigs_no_table_names_get_their_roles_from_normalized_names() {
         println!("{style}: every role by {}", table.map_name);
     }
 }
+
+/// A Mixamo-named body in centimetres with adult bone lengths, once in an upright T-pose
+/// and once with every bone along its parent's X axis (the `LaFAN1` rest pose), loaded from a
+/// written BVH: both are centimetres, 1.7-1.9 m tall by their bones, and only the second
+/// says its rest pose is not upright (by that pose it stands 6 units, metres before).
+#[test]
+fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
+    let (mut skeleton, names) = body(
+        None,
+        ["Hips", "Spine", "Spine1", "Neck", "Head"],
+        |p, l| format!("{}{p}", if l { "Left" } else { "Right" }),
+        ["Shoulder", "Arm", "ForeArm", "Hand"],
+        ["UpLeg", "Leg", "Foot", "ToeBase"],
+    );
+    // Upright T-pose offsets, cm (x towards the character's left).
+    let upright = |name: &str| -> Vec3 {
+        let s = if name.starts_with("Right") { -1.0 } else { 1.0 };
+        let part = name.trim_start_matches("Left").trim_start_matches("Right");
+        match part {
+            "Spine" | "Head" => Vec3::new(0.0, 10.0, 0.0),
+            "Spine1" => Vec3::new(0.0, 25.0, 0.0),
+            "Neck" => Vec3::new(0.0, 20.0, 0.0),
+            "Shoulder" => Vec3::new(s * 5.0, 15.0, 0.0),
+            "Arm" => Vec3::new(s * 14.0, 0.0, 0.0),
+            "ForeArm" => Vec3::new(s * 28.0, 0.0, 0.0),
+            "Hand" => Vec3::new(s * 26.0, 0.0, 0.0),
+            "UpLeg" => Vec3::new(s * 9.0, -5.0, 0.0),
+            "Leg" => Vec3::new(0.0, -44.0, 0.0),
+            "Foot" => Vec3::new(0.0, -42.0, 0.0),
+            "ToeBase" => Vec3::new(0.0, -7.0, 14.0),
+            _ => Vec3::ZERO,
+        }
+    };
+    let dir = std::env::temp_dir().join(format!("ringside-units-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    for along_x in [false, true] {
+        for (joint, name) in skeleton.joints.iter_mut().zip(&names) {
+            let o = upright(name);
+            joint.offset = if along_x && name != "Spine" {
+                Vec3::new(o.length(), 0.0, 0.0)
+            } else if along_x {
+                Vec3::new(0.0, 6.0, 0.0)
+            } else {
+                o
+            };
+            joint.channels = if joint.parent.is_none() {
+                vec![
+                    Channel::Xposition,
+                    Channel::Yposition,
+                    Channel::Zposition,
+                    Channel::Zrotation,
+                    Channel::Xrotation,
+                    Channel::Yrotation,
+                ]
+            } else {
+                vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
+            };
+            joint.end_site = match name.as_str() {
+                "Head" => Some(if along_x {
+                    Vec3::new(18.0, 0.0, 0.0)
+                } else {
+                    Vec3::new(0.0, 18.0, 0.0)
+                }),
+                _ => None,
+            };
+        }
+        let frames = 3;
+        let clip = Clip {
+            rotations: vec![Quat::IDENTITY; frames * skeleton.len()],
+            root_positions: vec![Vec3::new(0.0, 98.0, 0.0); frames],
+            frame_time_s: 1.0 / 60.0,
+            skeleton: skeleton.clone(),
+        };
+        let path = dir.join(format!("rig_along_x_{along_x}.bvh"));
+        std::fs::write(&path, ringside_core::io::bvh_write::bvh_string(&clip)).expect("write");
+        let c = ringside_core::load_capture(&path, &ringside_core::LoadOptions::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let u = &c.report.unit;
+        println!(
+            "along x {along_x}: {} {:.3} m: {}",
+            u.unit.symbol(),
+            u.standing_height_m,
+            u.reason
+        );
+        assert_eq!(u.unit, LengthUnit::Centimetre, "{}", u.reason);
+        assert!(
+            (1.7..=1.9).contains(&u.standing_height_m),
+            "{}",
+            u.standing_height_m
+        );
+        assert_eq!(u.reason.contains("not upright"), along_x, "{}", u.reason);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use ringside_core::io::bvh_read::parse_bvh;
+use ringside_core::io::normalize::{BONE_CHAIN_PER_HEIGHT, bone_height};
 use ringside_core::kinematics::fk;
 use ringside_core::{CaptureFormat, JointRole, LoadOptions, load_capture};
 use ringside_tests::{mocap_dir, mocap_file};
@@ -92,6 +93,39 @@ fn every_real_capture_loads_with_roles_units_and_60_hz() {
                 .all(|q| q.is_finite() && (q.length() - 1.0).abs() < 1e-3)
         );
     }
+}
+
+/// The height the bone lengths give (thigh, shin, spine to the top of the head; not the rest
+/// pose) agrees with the rest pose's on every real capture, whose rest poses are upright:
+/// within 6 %, so a rig whose rest pose is not upright gets its unit from its bones.
+#[test]
+fn bone_lengths_give_the_rest_pose_height_on_real_captures() {
+    let Some(dir) = mocap_dir("bone_lengths_give_the_height") else {
+        return;
+    };
+    let mut off = Vec::new();
+    for name in [
+        "boxing_warmup_100hz.bvh",
+        "cmu_131_01_walk_start_stop_120hz.bvh",
+        "mocapbank_30hz_crlf.bvh",
+        "xsens_upper_body_60hz.bvh",
+        "xsens_upper_body_60hz.mvnx",
+    ] {
+        let c = load_capture(&dir.join(name), &LoadOptions::default())
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let rest = c.report.unit.standing_height_m;
+        let bones = bone_height(&c.clip, &c.roles).expect("a foot-to-head chain");
+        println!(
+            "{name}: rest pose {rest:.3} m, bones {bones:.3} m (chain / rest height {:.3})",
+            bones * BONE_CHAIN_PER_HEIGHT / rest
+        );
+        if (bones / rest - 1.0).abs() >= 0.06 {
+            off.push(format!(
+                "{name}: bones {bones:.3} m against rest {rest:.3} m"
+            ));
+        }
+    }
+    assert!(off.is_empty(), "{off:#?}");
 }
 
 #[test]

@@ -11,8 +11,8 @@ use crate::io::bvh_read::parse_bvh;
 use crate::io::error::LoadError;
 use crate::io::mvnx::{XsensContacts, read_mvnx};
 use crate::io::normalize::{
-    LengthUnit, NormalizeOptions, UnitDecision, decide_unit, nearest_source_frame, resample,
-    rest_height, scale_clip,
+    LengthUnit, NormalizeOptions, UnitDecision, bone_height, decide_unit_checked,
+    nearest_source_frame, resample, rest_height, scale_clip,
 };
 use crate::rig::clip::Clip;
 use crate::rig::roles::{RoleMap, RoleTable, detect_roles};
@@ -224,7 +224,12 @@ fn finish(
     }
     let source_frames = clip.frame_count();
     let source_duration_s = clip.duration_s();
-    let unit = decide_unit(rest_height(&clip), options.normalize.unit, known_unit);
+    let unit = decide_unit_checked(
+        rest_height(&clip),
+        bone_height(&clip, &roles),
+        options.normalize.unit,
+        known_unit,
+    );
     if !(1.0..=2.5).contains(&unit.standing_height_m) {
         warnings.push(format!(
             "standing height {:.2} m is outside 1.0-2.5 m; check the unit ({})",

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::kinematics::fk::rest_pose;
 use crate::rig::clip::Clip;
+use crate::rig::roles::{JointRole, RoleTable};
 
 /// The canonical frame rate of every normalized clip.
 pub const CANONICAL_FPS: f64 = 60.0;
@@ -126,6 +127,75 @@ pub fn rest_height(clip: &Clip) -> f64 {
         }
     }
     if hi >= lo { f64::from(hi - lo) } else { 0.0 }
+}
+
+/// Bone lengths from ankle to the top of the head per unit of standing height: thigh and
+/// shin, then the spine chain from the hips to the head and the head's end site. Measured
+/// on the upright rest poses of the real captures beside the repository (Xsens BVH and
+/// MVNX, CMU, `MocapBank`, a 100 Hz boxing take): 0.949-0.964 of the rest pose's height (the
+/// ankle's height and the hip joint's drop below the pelvis are the rest; `cargo test -p
+/// ringside_tests --test import_real bone -- --nocapture`).
+pub const BONE_CHAIN_PER_HEIGHT: f64 = 0.955;
+
+/// Standing height in file units estimated from bone lengths alone (see
+/// [`BONE_CHAIN_PER_HEIGHT`]), which do not depend on the rest pose: a rig whose rest pose
+/// lays its bones along X measures a few units tall there but not here. `None` when the
+/// roles do not reach from a foot to the head through the hips.
+#[must_use]
+pub fn bone_height(clip: &Clip, roles: &RoleTable) -> Option<f64> {
+    let joints = &clip.skeleton.joints;
+    let length = |j: usize| f64::from(joints[j].offset.length());
+    let hips = roles.get(JointRole::Hips)?;
+    let legs = [
+        (JointRole::LeftLowerLeg, JointRole::LeftFoot),
+        (JointRole::RightLowerLeg, JointRole::RightFoot),
+    ];
+    let leg = legs
+        .iter()
+        .filter_map(|(knee, ankle)| Some(length(roles.get(*knee)?) + length(roles.get(*ankle)?)))
+        .reduce(f64::max)?;
+    // From the head up its parents to the hips.
+    let head = roles.get(JointRole::Head)?;
+    let mut trunk = joints[head].end_site.map_or(0.0, |e| f64::from(e.length()));
+    let mut j = head;
+    while j != hips {
+        trunk += length(j);
+        j = joints[j].parent?;
+    }
+    let chain = leg + trunk;
+    (chain.is_finite() && chain > 0.0).then_some(chain / BONE_CHAIN_PER_HEIGHT)
+}
+
+/// [`decide_unit`] on the rest pose's height, checked against the height the bone lengths
+/// give (`bone_height_units`): where the two pick different units the rest pose is not
+/// upright (bones along an axis, a lying or folded pose), and the bones decide, saying so.
+#[must_use]
+pub fn decide_unit_checked(
+    rest_height_units: f64,
+    bone_height_units: Option<f64>,
+    forced: Option<LengthUnit>,
+    known: Option<LengthUnit>,
+) -> UnitDecision {
+    let by_rest = decide_unit(rest_height_units, forced, known);
+    if forced.is_some() || known.is_some() {
+        return by_rest;
+    }
+    let Some(bones) = bone_height_units else {
+        return by_rest;
+    };
+    let by_bones = decide_unit(bones, None, None);
+    if by_bones.unit == by_rest.unit {
+        return by_rest;
+    }
+    UnitDecision {
+        reason: format!(
+            "the rest pose stands only {rest_height_units:.2} units tall, but the bones from ankle to head make a person of {bones:.2} units, so the rest pose is not upright and the bones decide: {}",
+            by_bones
+                .reason
+                .replace("the skeleton stands", "a skeleton of")
+        ),
+        ..by_bones
+    }
 }
 
 /// Chooses the unit whose scaled standing height is closest (in ratio) to an adult's.
