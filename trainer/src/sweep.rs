@@ -591,7 +591,9 @@ pub fn table_text(table: Table, cells: &[CellResult]) -> String {
         }
     }
     if table.windows().iter().any(|w| w.effective() != *w) {
-        out.push_str("  (* samples what w = floor(w / fs) * fs does, so it is that row's model)\n");
+        out.push_str(
+            "  (* samples only what w = floor(w / fs) * fs would, and shares the model of any row that samples so)\n",
+        );
     }
     out
 }

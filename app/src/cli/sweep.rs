@@ -342,7 +342,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             t.name(),
             t.windows()
                 .iter()
-                .filter(|w| finished.iter().any(|c| c.window == **w))
+                .filter(|w| finished.iter().any(|c| c.window == w.effective()))
                 .count(),
             t.windows().len()
         );
