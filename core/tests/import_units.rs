@@ -447,3 +447,65 @@ fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Body motion written on `Hips` under a static `joint_Root` (every joint with 6 channels)
+/// reaches the clip: Hips' world position in every frame is where the file puts it (the
+/// root's rotation applied), where the clip used to freeze it at its first frame.
+#[test]
+fn motion_on_the_roots_only_child_moves_the_clip() {
+    let text = "HIERARCHY
+ROOT joint_Root
+{
+OFFSET 0 0 0
+CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+JOINT Hips
+{
+OFFSET 0 90 0
+CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+JOINT Chest
+{
+OFFSET 0 30 0
+CHANNELS 3 Zrotation Xrotation Yrotation
+End Site
+{
+OFFSET 0 20 0
+}
+}
+}
+}
+MOTION
+Frames: 3
+Frame Time: 0.016667
+0 0 0 0 0 0 0 90 0 0 0 0 0 0 0
+0 0 0 0 0 0 26.26 90 0 0 0 0 0 0 0
+5 0 0 0 0 90 26.26 90 0 0 0 0 0 0 0
+";
+    let (clip, warnings) = ringside_core::io::bvh_read::parse_bvh(text.as_bytes())
+        .expect("parse")
+        .to_clip();
+    println!("{warnings:?}");
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("carries the body's motion")),
+        "{warnings:?}"
+    );
+    let world = ringside_core::kinematics::fk::world_positions(&clip);
+    let hips = |f: usize| world[f * clip.joint_count() + 1];
+    let chest = |f: usize| world[f * clip.joint_count() + 2];
+    // Frame 1: 26.26 along X; frame 2: the root 5 along X and turned 90 degrees about Y,
+    // so the child's 26.26 along the root's X points along world -Z.
+    let want = [
+        Vec3::new(0.0, 90.0, 0.0),
+        Vec3::new(26.26, 90.0, 0.0),
+        Vec3::new(5.0, 90.0, -26.26),
+    ];
+    for (f, w) in want.iter().enumerate() {
+        assert!(
+            (hips(f) - *w).length() < 1e-3,
+            "frame {f}: {} against {w}",
+            hips(f)
+        );
+        assert!((chest(f) - hips(f) - Vec3::new(0.0, 30.0, 0.0)).length() < 1e-3);
+    }
+}

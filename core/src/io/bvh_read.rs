@@ -40,8 +40,11 @@ impl BvhFile {
     /// The root's position channels are added to its offset. A non-root joint with
     /// position channels keeps a fixed bone: values that equal the offset (Xsens writes
     /// 6 channels on every joint this way) are taken as absolute, other values as added to
-    /// the offset, both from the first frame; a warning reports joints whose translation
-    /// varies over the take, because a clip keeps bone lengths fixed.
+    /// the offset, both from the first frame. Where such a joint's translation varies over
+    /// the take and it is the root's only child (the body's motion on `Hips` under a static
+    /// `Root`, as some exporters write it), its motion becomes the root's: every joint keeps
+    /// its world position on every frame, and a note says so. Any other joint whose
+    /// translation varies gets a warning, because a clip keeps bone lengths fixed.
     #[must_use]
     pub fn to_clip(&self) -> (Clip, Vec<String>) {
         let mut skeleton = self.skeleton.clone();
@@ -60,6 +63,13 @@ impl BvhFile {
             col += joint.channels.len();
         }
 
+        // The root's only child, whose moving translation can become the root's.
+        let root_children: Vec<usize> = (1..n)
+            .filter(|&j| skeleton.joints[j].parent == Some(0))
+            .collect();
+        let only_child = (root_children.len() == 1).then(|| root_children[0]);
+        // (joint, its first channel column, its fixed translation) when its motion is carried.
+        let mut carried: Option<(usize, Vec3, bool)> = None;
         // Fixed translations of non-root joints with position channels.
         for (j, joint) in skeleton.joints.iter_mut().enumerate().skip(1) {
             if !joint.channels.iter().any(|c| !c.is_rotation()) || frames == 0 {
@@ -81,11 +91,21 @@ impl BvhFile {
                 .map(|f| (translation_at(f) - t0).length())
                 .fold(0.0_f32, f32::max);
             if max_dev > 1e-3 * fixed.length().max(1.0) {
-                warnings.push(format!(
-                    "joint `{}` has position channels that move by up to {max_dev:.4} file units; \
-                     the clip keeps its first-frame bone length",
-                    joint.name
-                ));
+                if only_child == Some(j) {
+                    warnings.push(format!(
+                        "joint `{}` carries the body's motion (its position channels move by up \
+                         to {max_dev:.4} file units under the root `{}`); the clip moves the \
+                         root with it",
+                        joint.name, self.skeleton.joints[0].name
+                    ));
+                    carried = Some((j, fixed, absolute));
+                } else {
+                    warnings.push(format!(
+                        "joint `{}` has position channels that move by up to {max_dev:.4} file \
+                         units; the clip keeps its first-frame bone length",
+                        joint.name
+                    ));
+                }
             }
             joint.offset = fixed;
         }
@@ -109,6 +129,26 @@ impl BvhFile {
                         }
                     }
                     root_positions.push(p);
+                }
+            }
+            if let Some((c, fixed, absolute)) = carried {
+                // The child's translation this frame, less the fixed bone the clip keeps, in
+                // the root's frame: added to the root, it puts the child where the file does.
+                let joint = &skeleton.joints[c];
+                let mut t = if absolute {
+                    Vec3::ZERO
+                } else {
+                    self.skeleton.joints[c].offset
+                };
+                let values = &row[first_col[c]..first_col[c] + joint.channels.len()];
+                for (ch, v) in joint.channels.iter().zip(values) {
+                    if !ch.is_rotation() {
+                        t[ch.axis_index()] += *v;
+                    }
+                }
+                let root_rotation = rotations[f * n];
+                if let Some(p) = root_positions.last_mut() {
+                    *p += root_rotation * (t - fixed);
                 }
             }
         }
