@@ -354,12 +354,12 @@ fn rigs_no_table_names_get_their_roles_from_normalized_names() {
     }
 }
 
-/// A Mixamo-named body in centimetres with adult bone lengths, once in an upright T-pose
-/// and once with every bone along its parent's X axis (the `LaFAN1` rest pose), loaded from a
-/// written BVH: both are centimetres, 1.7-1.9 m tall by their bones, and only the second
-/// says its rest pose is not upright (by that pose it stands 6 units, metres before).
-#[test]
-fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
+/// A Mixamo-named body in centimetres with adult bone lengths, standing upright at the
+/// origin in every frame (3 frames, hips 98 cm up), with its rest pose an upright T-pose or
+/// (`along_x`) with every bone of a chain along its parent's X axis, as in `LaFAN1` (the
+/// bones that branch, spine, neck, hips and shoulders, keep their offsets; the frames turn the
+/// joints upright).
+fn adult_body(along_x: bool) -> Clip {
     let (mut skeleton, names) = body(
         None,
         ["Hips", "Spine", "Spine1", "Neck", "Head"],
@@ -386,50 +386,87 @@ fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
             _ => Vec3::ZERO,
         }
     };
-    let dir = std::env::temp_dir().join(format!("ringside-units-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    for along_x in [false, true] {
-        for (joint, name) in skeleton.joints.iter_mut().zip(&names) {
-            let o = upright(name);
-            joint.offset = if along_x && name != "Spine" {
-                Vec3::new(o.length(), 0.0, 0.0)
-            } else if along_x {
-                Vec3::new(0.0, 6.0, 0.0)
-            } else {
-                o
-            };
-            joint.channels = if joint.parent.is_none() {
-                vec![
-                    Channel::Xposition,
-                    Channel::Yposition,
-                    Channel::Zposition,
-                    Channel::Zrotation,
-                    Channel::Xrotation,
-                    Channel::Yrotation,
-                ]
-            } else {
-                vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
-            };
-            joint.end_site = match name.as_str() {
-                "Head" => Some(if along_x {
-                    Vec3::new(18.0, 0.0, 0.0)
-                } else {
-                    Vec3::new(0.0, 18.0, 0.0)
-                }),
-                _ => None,
-            };
-        }
-        let frames = 3;
-        let clip = Clip {
-            rotations: vec![Quat::IDENTITY; frames * skeleton.len()],
-            root_positions: vec![Vec3::new(0.0, 98.0, 0.0); frames],
-            frame_time_s: 1.0 / 60.0,
-            skeleton: skeleton.clone(),
+    for (joint, name) in skeleton.joints.iter_mut().zip(&names) {
+        let o = upright(name);
+        let branches = [
+            "Spine",
+            "Neck",
+            "LeftUpLeg",
+            "RightUpLeg",
+            "LeftShoulder",
+            "RightShoulder",
+        ];
+        joint.offset = if along_x && !branches.contains(&name.as_str()) {
+            Vec3::new(o.length(), 0.0, 0.0)
+        } else {
+            o
         };
-        let path = dir.join(format!("rig_along_x_{along_x}.bvh"));
-        std::fs::write(&path, ringside_core::io::bvh_write::bvh_string(&clip)).expect("write");
-        let c = ringside_core::load_capture(&path, &ringside_core::LoadOptions::default())
-            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        joint.channels = if joint.parent.is_none() {
+            vec![
+                Channel::Xposition,
+                Channel::Yposition,
+                Channel::Zposition,
+                Channel::Zrotation,
+                Channel::Xrotation,
+                Channel::Yrotation,
+            ]
+        } else {
+            vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
+        };
+        joint.end_site = (name == "Head").then(|| {
+            if along_x {
+                Vec3::new(18.0, 0.0, 0.0)
+            } else {
+                Vec3::new(0.0, 18.0, 0.0)
+            }
+        });
+    }
+    let frames = 3;
+    let upright_clip = |skeleton: Skeleton| Clip {
+        rotations: vec![Quat::IDENTITY; frames * skeleton.len()],
+        root_positions: vec![Vec3::new(0.0, 98.0, 0.0); frames],
+        frame_time_s: 1.0 / 60.0,
+        skeleton,
+    };
+    if !along_x {
+        return upright_clip(skeleton);
+    }
+    // The frames of the upright body, solved for the bones-along-X skeleton.
+    let mut standing = skeleton.clone();
+    for (joint, name) in standing.joints.iter_mut().zip(&names) {
+        joint.offset = upright(name);
+    }
+    let world = ringside_core::kinematics::fk::world_positions(&upright_clip(standing));
+    let n = skeleton.len();
+    let poses: Vec<Vec<Vec3>> = world.chunks(n).map(<[Vec3]>::to_vec).collect();
+    let (clip, worst) = ringside_core::kinematics::from_positions::clip_from_positions(
+        &skeleton,
+        1.0 / 60.0,
+        &poses,
+    );
+    assert!(worst < 1e-3, "the solved frames miss by {worst} cm");
+    clip
+}
+
+/// Writes `clip` as BVH into a fresh temporary folder and loads it back as a capture.
+fn written_and_loaded(clip: &Clip, name: &str) -> ringside_core::Capture {
+    let dir = std::env::temp_dir().join(format!("ringside-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join(format!("{name}.bvh"));
+    std::fs::write(&path, ringside_core::io::bvh_write::bvh_string(clip)).expect("write");
+    let loaded = ringside_core::load_capture(&path, &ringside_core::LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let _ = std::fs::remove_dir_all(&dir);
+    loaded
+}
+
+/// The adult body loaded from a written BVH, upright and with its bones along X: both are
+/// centimetres, 1.7-1.9 m tall, and only the second says its rest pose is not upright (by
+/// that pose it stands 6 units, metres before).
+#[test]
+fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
+    for along_x in [false, true] {
+        let c = written_and_loaded(&adult_body(along_x), &format!("along-x-{along_x}"));
         let u = &c.report.unit;
         println!(
             "along x {along_x}: {} {:.3} m: {}",
@@ -445,7 +482,40 @@ fn units_come_from_bone_lengths_when_the_rest_pose_lies_along_x() {
         );
         assert_eq!(u.reason.contains("not upright"), along_x, "{}", u.reason);
     }
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The upright body written Z-up (and, to check the general case, X-down) opens Y-up: the
+/// report names the file's up axis, the unit and height are the Y-up body's, and every
+/// joint lands within 0.01 mm of where the Y-up file puts it.
+#[test]
+fn z_up_captures_are_detected_from_the_motion_and_turned_y_up() {
+    let upright = adult_body(false);
+    let reference = written_and_loaded(&upright, "y-up");
+    assert!(reference.report.axes.contains("BVH convention"));
+    let want = ringside_core::kinematics::fk::world_positions(&reference.clip);
+    for (up, name) in [(Vec3::Z, "+Z"), (Vec3::NEG_X, "-X")] {
+        let mut turned = upright.clone();
+        ringside_core::io::normalize::rotate_clip(
+            &mut turned,
+            Quat::from_rotation_arc(Vec3::Y, up),
+        );
+        let c = written_and_loaded(&turned, &format!("up{name}"));
+        println!("{name}: {}", c.report.axes);
+        assert!(
+            c.report.axes.starts_with(&format!("{name} up")),
+            "{}",
+            c.report.axes
+        );
+        assert_eq!(c.report.unit.unit, LengthUnit::Centimetre);
+        assert!((c.report.unit.standing_height_m - 1.81).abs() < 1e-3);
+        let got = ringside_core::kinematics::fk::world_positions(&c.clip);
+        let worst = got
+            .iter()
+            .zip(&want)
+            .map(|(g, w)| (*g - *w).length())
+            .fold(0.0_f32, f32::max);
+        assert!(worst < 1e-5, "{name}: joints off by {worst} m");
+    }
 }
 
 /// Body motion written on `Hips` under a static `joint_Root` (every joint with 6 channels)

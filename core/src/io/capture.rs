@@ -11,8 +11,8 @@ use crate::io::bvh_read::parse_bvh;
 use crate::io::error::LoadError;
 use crate::io::mvnx::{XsensContacts, read_mvnx};
 use crate::io::normalize::{
-    LengthUnit, NormalizeOptions, UnitDecision, bone_height, decide_unit_checked,
-    nearest_source_frame, resample, rest_height, scale_clip,
+    LengthUnit, NormalizeOptions, UnitDecision, bone_height, decide_unit_checked, detect_up_axis,
+    nearest_source_frame, resample, rest_height, rotate_clip, scale_clip,
 };
 use crate::rig::clip::Clip;
 use crate::rig::roles::{RoleMap, RoleTable, detect_roles};
@@ -212,6 +212,23 @@ fn finish(
             map: roles.map_name.clone(),
             joints: names.join(", "),
         });
+    }
+    // BVH says Y is up, but Z-up exports exist: the motion says which way the head is.
+    let mut axes = axes;
+    if format == CaptureFormat::Bvh
+        && let Some(up) = detect_up_axis(&clip, &roles)
+        && up.up != glam::Vec3::Y
+    {
+        rotate_clip(
+            &mut clip,
+            glam::Quat::from_rotation_arc(up.up, glam::Vec3::Y),
+        );
+        axes = format!(
+            "{} up in the file (over the take the head is above the feet along {}, {:.0} % of the way); turned to Y up",
+            up.name,
+            up.name,
+            up.share * 100.0
+        );
     }
     let source_fps = clip.fps();
     if !(MIN_SOURCE_FPS..=MAX_SOURCE_FPS).contains(&source_fps) {

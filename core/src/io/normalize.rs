@@ -114,7 +114,8 @@ pub struct UnitDecision {
     pub reason: String,
 }
 
-/// Rest-pose height (top of the highest joint or end site minus the lowest), file units.
+/// Rest-pose height (top of the highest joint or end site minus the lowest, along Y),
+/// file units.
 #[must_use]
 pub fn rest_height(clip: &Clip) -> f64 {
     let pose = rest_pose(clip);
@@ -192,7 +193,8 @@ pub fn decide_unit_checked(
             "the rest pose stands only {rest_height_units:.2} units tall, but the bones from ankle to head make a person of {bones:.2} units, so the rest pose is not upright and the bones decide: {}",
             by_bones
                 .reason
-                .replace("the skeleton stands", "a skeleton of")
+                .split_once("; ")
+                .map_or(by_bones.reason.as_str(), |(_, why)| why)
         ),
         ..by_bones
     }
@@ -238,6 +240,81 @@ pub fn decide_unit(
             alternatives.join(", ")
         ),
     )
+}
+
+/// Turns a whole clip by `r` about the origin: every offset and end site, every local
+/// rotation (conjugated: `r q r^-1`) and the root path, so every joint's world position
+/// becomes `r` times what it was, on every frame and in the rest pose.
+pub fn rotate_clip(clip: &mut Clip, r: glam::Quat) {
+    let inverse = r.inverse();
+    for joint in &mut clip.skeleton.joints {
+        joint.offset = r * joint.offset;
+        if let Some(end) = &mut joint.end_site {
+            *end = r * *end;
+        }
+    }
+    for q in &mut clip.rotations {
+        *q = (r * *q * inverse).normalize();
+    }
+    for p in &mut clip.root_positions {
+        *p = r * *p;
+    }
+}
+
+/// How a capture stands: the axis (of the six) along which its head is above its feet
+/// over the take, from the motion rather than the file's convention.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UpAxis {
+    /// The up direction in file axes (a unit axis vector).
+    pub up: Vec3,
+    /// Name: `+Y`, `+Z`, `-X`, ...
+    pub name: &'static str,
+    /// Share of the head-over-feet vector along that axis (1: exactly along it).
+    pub share: f64,
+}
+
+/// The six axis directions an up axis may take, with their names.
+const AXES: [(Vec3, &str); 6] = [
+    (Vec3::Y, "+Y"),
+    (Vec3::Z, "+Z"),
+    (Vec3::X, "+X"),
+    (Vec3::NEG_Y, "-Y"),
+    (Vec3::NEG_Z, "-Z"),
+    (Vec3::NEG_X, "-X"),
+];
+
+/// The up axis from the head's mean position over the feet's on up to 200 frames spread
+/// over the take; `None` without head and feet roles or frames, or when no axis holds at
+/// least 0.7 of that vector (a capture lying down or tumbling).
+#[must_use]
+pub fn detect_up_axis(clip: &Clip, roles: &RoleTable) -> Option<UpAxis> {
+    let head = roles.get(JointRole::Head)?;
+    let feet = [
+        roles.get(JointRole::LeftFoot)?,
+        roles.get(JointRole::RightFoot)?,
+    ];
+    let frames = clip.frame_count();
+    if frames == 0 {
+        return None;
+    }
+    let step = frames.div_ceil(200).max(1);
+    let mut pose = crate::kinematics::fk::Pose::default();
+    let mut sum = Vec3::ZERO;
+    for f in (0..frames).step_by(step) {
+        crate::kinematics::fk::pose_at(clip, f, &mut pose);
+        let p = &pose.world_positions;
+        sum += p[head] - (p[feet[0]] + p[feet[1]]) * 0.5;
+    }
+    let length = sum.length();
+    if !(length.is_finite() && length > 0.0) {
+        return None;
+    }
+    let (up, name) = AXES
+        .iter()
+        .copied()
+        .max_by(|a, b| a.0.dot(sum).total_cmp(&b.0.dot(sum)))?;
+    let share = f64::from(up.dot(sum) / length);
+    (share >= 0.7).then_some(UpAxis { up, name, share })
 }
 
 /// Scales every length of a clip (offsets, end sites, root path).
