@@ -6,7 +6,6 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
-use ringside_core::LoadOptions;
 use ringside_core::annotate::{
     AnnotationInput, AnnotationParams, LabelSet, label_stats, reannotate,
 };
@@ -27,6 +26,10 @@ pub struct AnnotateArgs {
     /// Take file to read and write; default `INPUT.ringside.json` beside the capture.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Joint-role map (JSON) for a skeleton the built-in tables and names do not cover;
+    /// stored in the take file, so later commands on the take use it without the flag.
+    #[arg(long)]
+    pub roles: Option<PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -60,7 +63,7 @@ pub fn label_take(
 
 /// Runs `ringside annotate`.
 pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
-    let opened = open_take(&args.input, &LoadOptions::default())?;
+    let opened = open_take(&args.input, &super::load_options(args.roles.as_deref())?)?;
     for notice in &opened.notices {
         eprintln!("warning: {}: {notice}", args.input.display());
     }
@@ -70,9 +73,14 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
     if let Some(p) = &args.params {
         inputs.push(("the --params file", p.clone()));
     }
+    if let Some(p) = &args.roles {
+        inputs.push(("the --roles file", p.clone()));
+    }
     super::outputs::refuse_overwrite(&take_file, "the take file", &inputs)?;
     if args.out.is_some() && take_file.exists() {
+        let role_map = take.role_map.take();
         take = load_take(&take_file)?;
+        take.role_map = role_map;
     }
     if let Some(path) = &args.params {
         let text =

@@ -9,7 +9,7 @@ use clap::Args;
 use ringside_core::cleanup::contacts::{agreement_with_xsens, detect_contacts};
 use ringside_core::cleanup::{CleanupParams, clean};
 use ringside_core::io::bvh_write::xsens_bvh;
-use ringside_core::{LoadOptions, load_capture};
+use ringside_core::load_capture;
 use serde_json::json;
 
 /// Arguments of `ringside clean`.
@@ -23,6 +23,9 @@ pub struct CleanArgs {
     /// Cleanup parameters as JSON (any subset of the fields; the rest keep their defaults).
     #[arg(long)]
     pub params: Option<PathBuf>,
+    /// Joint-role map (JSON) for a skeleton the built-in tables and names do not cover.
+    #[arg(long)]
+    pub roles: Option<PathBuf>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -45,7 +48,7 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
             .validate(usize::MAX)
             .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?;
     }
-    let capture = load_capture(&args.input, &LoadOptions::default())?;
+    let capture = load_capture(&args.input, &super::load_options(args.roles.as_deref())?)?;
     let result = clean(&capture.clip, &capture.roles, &params).with_context(|| {
         format!(
             "{}: the cleanup parameters do not fit this capture",

@@ -3,11 +3,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Context as _;
 use clap::Args;
 use ringside_core::io::normalize::LengthUnit;
 use ringside_core::rig::roles::JointRole;
-use ringside_core::{Capture, LoadOptions, RoleMap, load_capture};
+use ringside_core::{Capture, load_capture};
 use serde::Serialize;
 
 /// Arguments of `ringside inspect`.
@@ -53,15 +52,8 @@ struct FileReport<'a> {
 
 /// Runs `ringside inspect`.
 pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
-    let mut options = LoadOptions::default();
+    let mut options = super::load_options(args.roles.as_deref())?;
     options.normalize.unit = args.unit;
-    if let Some(path) = &args.roles {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading role map {}", path.display()))?;
-        let map =
-            RoleMap::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        options.role_map = Some(map);
-    }
     let results: Vec<(PathBuf, Result<Capture, String>)> = args
         .files
         .iter()

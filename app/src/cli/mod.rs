@@ -115,6 +115,21 @@ impl LabelledTake {
     }
 }
 
+/// Load options with the role map of `--roles FILE`, if given (a JSON object of joint name
+/// to role, or a named map; see the README).
+pub fn load_options(roles: Option<&std::path::Path>) -> anyhow::Result<ringside_core::LoadOptions> {
+    use anyhow::Context as _;
+    let mut options = ringside_core::LoadOptions::default();
+    if let Some(path) = roles {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading role map {}", path.display()))?;
+        let map = ringside_core::RoleMap::from_json(&text)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        options.role_map = Some(map);
+    }
+    Ok(options)
+}
+
 /// Opens `path` with its take file; a capture without one is refused with the way out.
 pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
     let opened = ringside_core::io::take::open_take(path, &ringside_core::LoadOptions::default())?;

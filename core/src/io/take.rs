@@ -103,6 +103,10 @@ pub struct TakeFile {
     pub annotation: AnnotationParams,
     /// Labels, auto and manual.
     pub labels: Vec<Label>,
+    /// The joint-role map given for this capture once (`--roles`), used by every later
+    /// command on it; absent when the built-in tables or the joint names found the roles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub role_map: Option<crate::RoleMap>,
 }
 
 fn default_true() -> bool {
@@ -167,6 +171,7 @@ impl TakeFile {
             cleanup_enabled: true,
             annotation: AnnotationParams::default(),
             labels: Vec::new(),
+            role_map: None,
         }
     }
 }
@@ -350,19 +355,29 @@ pub enum OpenError {
 }
 
 /// Loads a capture and its take file (if any); a capture that changed since the take file
-/// was saved is reported in `notices`, and its labels are kept.
+/// was saved is reported in `notices`, and its labels are kept. The role map in `options`
+/// (a `--roles` given now) is used and stored in the take; without one, the take file's
+/// stored map is used.
 pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake, OpenError> {
     let bytes = std::fs::read(path).map_err(|source| crate::LoadError::Io {
         path: path.to_owned(),
         source,
     })?;
-    let capture = crate::io::capture::load_bvh_or_mvnx(path, &bytes, options)?;
-    let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
-    let mut notices = capture.report.warnings.clone();
     let file = take_path(path);
     let existed = file.exists();
-    let take = if existed {
-        let take = load_take(&file)?;
+    let stored = if existed {
+        Some(load_take(&file)?)
+    } else {
+        None
+    };
+    let mut options = options.clone();
+    if options.role_map.is_none() {
+        options.role_map = stored.as_ref().and_then(|t| t.role_map.clone());
+    }
+    let capture = crate::io::capture::load_bvh_or_mvnx(path, &bytes, &options)?;
+    let fingerprint = Fingerprint::of(path, &bytes, capture.clip.frame_count());
+    let mut notices = capture.report.warnings.clone();
+    let mut take = if let Some(take) = stored {
         if let Some(m) = take.capture.mismatch(&fingerprint) {
             notices.push(m);
         }
@@ -370,6 +385,7 @@ pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake
     } else {
         TakeFile::new(fingerprint.clone())
     };
+    take.role_map = options.role_map;
     Ok(OpenedTake {
         capture,
         fingerprint,
