@@ -579,3 +579,99 @@ Frame Time: 0.016667
         assert!((chest(f) - hips(f) - Vec3::new(0.0, 30.0, 0.0)).length() < 1e-3);
     }
 }
+
+/// A Blender-named rig that stops at the forearms (each ends in an End Site where the hand
+/// would be) opens without a map: each End Site becomes a wrist joint with the hand's role,
+/// at the world position the hand joint had in the same body with hands, on every frame.
+#[test]
+fn a_forearm_end_site_is_the_wrist_of_a_rig_without_hands() {
+    let with_hands = adult_body(false);
+    let blender = |name: &str| -> String {
+        let (side, part) = name
+            .strip_prefix("Left")
+            .map(|p| (".L", p))
+            .or_else(|| name.strip_prefix("Right").map(|p| (".R", p)))
+            .unwrap_or(("", name));
+        let part = match part {
+            "Hips" => "pelvis",
+            "Spine" => "spine",
+            "Spine1" => "spine.001",
+            "Neck" => "neck",
+            "Head" => "head",
+            "Shoulder" => "shoulder",
+            "Arm" => "upper_arm",
+            "ForeArm" => "forearm",
+            "Hand" => "hand",
+            "UpLeg" => "thigh",
+            "Leg" => "shin",
+            "Foot" => "foot",
+            "ToeBase" => "toe",
+            other => other,
+        };
+        format!("{part}{side}")
+    };
+    // Rename, then drop the hands: each hand's offset becomes its forearm's End Site.
+    let n = with_hands.joint_count();
+    let keep: Vec<usize> = (0..n)
+        .filter(|&j| !with_hands.skeleton.joints[j].name.ends_with("Hand"))
+        .collect();
+    let new_index = |j: usize| keep.iter().position(|&k| k == j);
+    let mut joints: Vec<Joint> = keep
+        .iter()
+        .map(|&j| {
+            let old = &with_hands.skeleton.joints[j];
+            Joint {
+                name: blender(&old.name),
+                parent: old.parent.and_then(new_index),
+                ..old.clone()
+            }
+        })
+        .collect();
+    for hand in (0..n).filter(|&j| with_hands.skeleton.joints[j].name.ends_with("Hand")) {
+        let h = &with_hands.skeleton.joints[hand];
+        let forearm = h.parent.and_then(new_index).expect("the hand's forearm");
+        joints[forearm].end_site = Some(h.offset);
+    }
+    let rotations = with_hands
+        .rotations
+        .chunks_exact(n)
+        .flat_map(|frame| keep.iter().map(|&j| frame[j]))
+        .collect();
+    let without = Clip {
+        skeleton: Skeleton { joints },
+        rotations,
+        ..with_hands.clone()
+    };
+    let c = written_and_loaded(&without, "no-hands");
+    println!("{:?}", c.report.warnings);
+    assert!(
+        c.roles.missing_required().is_empty(),
+        "{:?}",
+        c.roles.missing_required()
+    );
+    let reference = written_and_loaded(&with_hands, "with-hands");
+    let want = ringside_core::kinematics::fk::world_positions(&reference.clip);
+    let got = ringside_core::kinematics::fk::world_positions(&c.clip);
+    for (role, name) in [
+        (JointRole::LeftHand, "forearm.L_wrist"),
+        (JointRole::RightHand, "forearm.R_wrist"),
+    ] {
+        let wrist = c.roles.joint(role);
+        assert_eq!(c.clip.skeleton.joints[wrist].name, name);
+        let hand = reference.roles.joint(role);
+        for f in 0..c.clip.frame_count() {
+            let off = (got[f * c.clip.joint_count() + wrist]
+                - want[f * reference.clip.joint_count() + hand])
+                .length();
+            assert!(off < 1e-5, "{name}, frame {f}: {off} m from the hand");
+        }
+        assert!(
+            c.report
+                .warnings
+                .iter()
+                .any(|w| w.contains(name) && w.contains("End Site is taken as the wrist")),
+            "{:?}",
+            c.report.warnings
+        );
+    }
+}

@@ -15,7 +15,7 @@ use crate::io::normalize::{
     nearest_source_frame, resample, rest_height, rotate_clip, scale_clip,
 };
 use crate::rig::clip::Clip;
-use crate::rig::roles::{RoleMap, RoleTable, detect_roles};
+use crate::rig::roles::{RoleMap, RoleTable, detect_roles, wrists_from_end_sites};
 
 /// The lowest source frame rate a capture may have, Hz (below it, resampling to 60 Hz would
 /// invent more than 60 frames from every recorded one).
@@ -202,7 +202,8 @@ fn finish(
             "target frame rate must be positive, got {target_fps}"
         )));
     }
-    let roles = detect_roles(&clip.skeleton, options.role_map.as_ref());
+    let mut roles = detect_roles(&clip.skeleton, options.role_map.as_ref());
+    warnings.extend(wrists_from_end_sites(&mut clip, &mut roles));
     let missing = roles.missing_required();
     if !missing.is_empty() {
         let names: Vec<&str> = clip.skeleton.names().take(40).collect();

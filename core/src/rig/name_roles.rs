@@ -189,25 +189,30 @@ pub fn roles_from_names(skeleton: &Skeleton) -> RoleTable {
         };
         // Gives `chain[0]` to `end` and each next role to the joint above it while that is a
         // limb joint of this side; returns the joint the last role of the chain went to.
-        let walk_up =
-            |end: usize, chain: [JointRole; 3], roles: &mut BTreeMap<JointRole, usize>| {
-                let mut at = Some(end);
-                for (k, role) in chain.into_iter().enumerate() {
-                    let j = at.filter(|&j| k == 0 || limb_at(j).is_some())?;
-                    give(sided(role), j, roles);
-                    if k == chain.len() - 1 {
-                        return Some(j);
-                    }
-                    at = parent(j);
+        let walk_up = |end: usize, chain: &[JointRole], roles: &mut BTreeMap<JointRole, usize>| {
+            let mut at = Some(end);
+            for (k, &role) in chain.iter().enumerate() {
+                let j = at.filter(|&j| k == 0 || limb_at(j).is_some())?;
+                give(sided(role), j, roles);
+                if k == chain.len() - 1 {
+                    return Some(j);
                 }
-                None
-            };
-        if let Some(hand) = of(Limb::Hand)
-            && let Some(upper) = walk_up(
+                at = parent(j);
+            }
+            None
+        };
+        // A rig without hand joints stops at the forearm (its End Site becomes the wrist:
+        // `roles::wrists_from_end_sites`).
+        let upper = match of(Limb::Hand) {
+            Some(hand) => walk_up(
                 hand,
-                [R::LeftHand, R::LeftForeArm, R::LeftUpperArm],
+                &[R::LeftHand, R::LeftForeArm, R::LeftUpperArm],
                 &mut roles,
-            )
+            ),
+            None => of(Limb::ForeArm)
+                .and_then(|f| walk_up(f, &[R::LeftForeArm, R::LeftUpperArm], &mut roles)),
+        };
+        if let Some(upper) = upper
             && let Some(s) = parent(upper).filter(|&p| limb_at(p) == Some(Limb::Shoulder))
         {
             give(sided(R::LeftShoulder), s, &mut roles);
@@ -215,7 +220,7 @@ pub fn roles_from_names(skeleton: &Skeleton) -> RoleTable {
         if let Some(foot) = of(Limb::Foot) {
             walk_up(
                 foot,
-                [R::LeftFoot, R::LeftLowerLeg, R::LeftUpperLeg],
+                &[R::LeftFoot, R::LeftLowerLeg, R::LeftUpperLeg],
                 &mut roles,
             );
             if let Some(toe) =

@@ -193,6 +193,11 @@ impl RoleTable {
         self.indices.iter().map(|(r, i)| (*r, *i))
     }
 
+    /// Gives `role` to joint `joint` (for a joint added after detection).
+    pub fn set(&mut self, role: JointRole, joint: usize) {
+        self.indices.insert(role, joint);
+    }
+
     /// Required roles that are missing.
     #[must_use]
     pub fn missing_required(&self) -> Vec<JointRole> {
@@ -463,4 +468,48 @@ pub fn detect_roles(skeleton: &Skeleton, user_map: Option<&RoleMap>) -> RoleTabl
         }
     }
     best.map(|(_, _, t)| t).unwrap_or_default()
+}
+
+/// Where a side has a forearm but no hand joint and the forearm ends in an End Site (rigs
+/// that stop at the wrist, as some Blender exports do), a wrist joint is added at that End
+/// Site (a child of the forearm without channels, so it turns with it) and takes the hand's
+/// role. Returns one note per joint added.
+pub fn wrists_from_end_sites(clip: &mut crate::Clip, roles: &mut RoleTable) -> Vec<String> {
+    let mut notes = Vec::new();
+    for (forearm_role, hand_role, side) in [
+        (JointRole::LeftForeArm, JointRole::LeftHand, "left"),
+        (JointRole::RightForeArm, JointRole::RightHand, "right"),
+    ] {
+        let Some(forearm) = roles.get(forearm_role) else {
+            continue;
+        };
+        let joints = &clip.skeleton.joints;
+        let leaf = !joints.iter().any(|j| j.parent == Some(forearm));
+        let (None, true, Some(end)) = (roles.get(hand_role), leaf, joints[forearm].end_site) else {
+            continue;
+        };
+        let n = joints.len();
+        let name = format!("{}_wrist", joints[forearm].name);
+        clip.skeleton.joints[forearm].end_site = None;
+        clip.skeleton.joints.push(crate::Joint {
+            name: name.clone(),
+            parent: Some(forearm),
+            offset: end,
+            channels: Vec::new(),
+            end_site: None,
+        });
+        let frames = clip.frame_count();
+        let mut rotations = Vec::with_capacity(frames * (n + 1));
+        for frame in clip.rotations.chunks_exact(n) {
+            rotations.extend_from_slice(frame);
+            rotations.push(glam::Quat::IDENTITY);
+        }
+        clip.rotations = rotations;
+        roles.set(hand_role, n);
+        notes.push(format!(
+            "the {side} forearm `{}` has no hand joint; its End Site is taken as the wrist (joint `{name}` added)",
+            clip.skeleton.joints[forearm].name
+        ));
+    }
+    notes
 }
