@@ -5,8 +5,10 @@
 //! Data flow: both halves call `ringside_core` (import, cleanup, annotation, datasets) and
 //! `ringside_trainer` (training, model files); the GUI keeps one document per open take,
 //! edits it through commands, and trains on a background thread that reports back over a
-//! channel. Errors reach the user as one line through [`error_text::error_text`].
+//! channel. Errors reach the user as one line through [`error_text::error_text`]; driven
+//! motion leaves as BVH through [`motion_out`].
 
 pub mod cli;
 pub mod error_text;
 pub mod gui;
+pub mod motion_out;

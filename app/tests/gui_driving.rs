@@ -1,6 +1,7 @@
 //! Driving from the workstation: a model trained in the Train tab drives the boxer live
 //! from the playhead; W steps it, a click in the viewport sends a punch there, and the
-//! experts' activations are kept for the plot.
+//! experts' activations are kept for the plot; Record keeps the driven motion and writes it
+//! as BVH beside the take.
 
 mod common;
 
@@ -110,6 +111,34 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     let target = seen.expect("the click started a left punch");
     println!("punch target {target}");
     assert!((target.y - h.state().persisted.drive.target_height_m).abs() < 1e-3);
+
+    // Record a second of driving; Stop writes it beside the take as BVH on its skeleton.
+    h.get_by_label("Record").click();
+    h.run_steps(1);
+    let frames_before = h.state().driving.as_ref().unwrap().view().frames;
+    wait_frames(&mut h, frames_before + 60);
+    h.get_by_label_contains("Stop recording").click();
+    h.run_steps(2);
+    let recording = path.with_file_name("take.drive-001.bvh");
+    let (clip, _) = ringside_core::io::bvh_read::parse_bvh(
+        &std::fs::read(&recording).expect("the recording is written"),
+    )
+    .expect("the recording reads back")
+    .to_clip();
+    let doc_joints = h.state().doc.as_ref().unwrap().capture.clip.joint_count();
+    println!(
+        "recorded {} frames on {} joints",
+        clip.frame_count(),
+        clip.joint_count()
+    );
+    assert_eq!(clip.joint_count(), doc_joints);
+    assert!(clip.frame_count() >= 60, "{} frames", clip.frame_count());
+    assert!(
+        h.state()
+            .messages
+            .iter()
+            .any(|m| m.contains("take.drive-001.bvh"))
+    );
 
     h.get_by_label("Stop driving").click();
     h.run_steps(2);

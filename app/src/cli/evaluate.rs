@@ -172,23 +172,15 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             let Some(file) = record_file(s.direction > 0.0) else {
                 continue;
             };
-            let (clip, worst_m) = ringside_core::kinematics::from_positions::clip_from_positions(
+            let (frames, worst_m) = crate::motion_out::write_driven_bvh(
+                &file,
                 &labelled.clip.skeleton,
                 labelled.clip.frame_time_s,
                 &s.poses,
-            );
-            ringside_core::io::bvh_write::check_writable(&clip).with_context(|| {
-                format!("{}: the driven motion cannot be written", file.display())
-            })?;
-            ringside_core::io::atomic::write_atomic(
-                &file,
-                ringside_core::io::bvh_write::bvh_string(&clip).as_bytes(),
-            )
-            .with_context(|| format!("writing {}", file.display()))?;
+            )?;
             eprintln!(
-                "ringside evaluate: wrote {} ({} frames; FK of its rotations is within {:.2} mm of the driven joints)",
+                "ringside evaluate: wrote {} ({frames} frames; FK of its rotations is within {:.2} mm of the driven joints)",
                 file.display(),
-                clip.frame_count(),
                 worst_m * 1000.0
             );
         }

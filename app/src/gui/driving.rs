@@ -24,6 +24,10 @@ use super::take_rows::TakeRows;
 /// Frames of expert activations kept for the plot (5 s).
 const ALPHA_HISTORY: usize = 300;
 
+/// The longest recording, frames (30 minutes at 60 Hz, about 60 MB of poses for the Xsens
+/// skeleton); recording stops there and says so.
+const MAX_RECORDED_FRAMES: usize = 30 * 60 * 60;
+
 /// Settings of the Drive tab (saved between runs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -70,6 +74,8 @@ pub struct DriveView {
     pub guard: GuardReport,
     /// Why driving stopped, if it failed.
     pub error: Option<String>,
+    /// Frames recorded so far while recording.
+    pub recorded: Option<usize>,
 }
 
 #[derive(Default)]
@@ -77,6 +83,8 @@ struct Shared {
     velocity: Vec3,
     punch: Option<(usize, Vec3)>,
     view: DriveView,
+    /// The driven poses while recording.
+    recording: Option<Vec<Vec<Vec3>>>,
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -91,6 +99,9 @@ pub struct DriveJob {
     pub parents: Vec<Option<usize>>,
     /// Joints of the four foot effectors.
     pub foot_joints: [usize; 4],
+    /// The driven skeleton and its frame time (what a recording is written on).
+    skeleton: ringside_core::Skeleton,
+    frame_time_s: f64,
 }
 
 impl DriveJob {
@@ -104,6 +115,8 @@ impl DriveJob {
     ) -> std::io::Result<Self> {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let parents = take.clip.skeleton.parents();
+        let skeleton = take.clip.skeleton.clone();
+        let frame_time_s = take.clip.frame_time_s;
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
         let s = shared.clone();
         let job = BackgroundJob::spawn("ringside-drive", wake, move |outbox| {
@@ -116,7 +129,39 @@ impl DriveJob {
             job,
             parents,
             foot_joints,
+            skeleton,
+            frame_time_s,
         })
+    }
+
+    /// Starts keeping every driven pose (from the next frame).
+    pub fn start_recording(&self) {
+        let mut s = lock(&self.shared);
+        s.recording = Some(Vec::new());
+        s.view.recorded = Some(0);
+    }
+
+    /// Ends the recording and writes it as BVH on the take's skeleton to `path`; returns
+    /// a line for the status bar. Nothing is written when no frame was recorded.
+    #[must_use]
+    pub fn stop_recording(&self, path: &Path) -> String {
+        let poses = {
+            let mut s = lock(&self.shared);
+            s.view.recorded = None;
+            s.recording.take().unwrap_or_default()
+        };
+        if poses.is_empty() {
+            return "nothing recorded (no frame was driven while recording)".to_owned();
+        }
+        match crate::motion_out::write_driven_bvh(path, &self.skeleton, self.frame_time_s, &poses) {
+            Ok((frames, worst_m)) => format!(
+                "recorded {frames} frames ({:.1} s) to {} (FK within {:.2} mm of the driven joints)",
+                frames as f64 * self.frame_time_s,
+                path.display(),
+                worst_m * 1000.0
+            ),
+            Err(e) => crate::error_text::error_text(&e),
+        }
     }
 
     /// Sets the stepping velocity (world, m/s).
@@ -199,6 +244,15 @@ fn drive(
             }
             v.step_us = total.as_secs_f64() * 1e6 / f64::from(steps);
             v.guard = controller.guard_report;
+            let full = s
+                .recording
+                .as_ref()
+                .is_some_and(|r| r.len() >= MAX_RECORDED_FRAMES);
+            if let (Some(r), false) = (s.recording.as_mut(), full) {
+                r.push(pose.positions.clone());
+                let n = r.len();
+                s.view.recorded = Some(n);
+            }
         }
         outbox.wake();
         next += tick;
@@ -254,10 +308,45 @@ pub fn drive_ui(
     ui.horizontal(|ui| {
         if running {
             if ui.button("Stop driving").clicked() {
+                // A recording under way is written before the session ends.
+                if let (Some(j), Some(d)) = (job.as_ref(), doc)
+                    && j.view().recorded.is_some()
+                {
+                    message =
+                        Some(j.stop_recording(&crate::motion_out::next_recording_path(&d.path)));
+                }
                 *job = None;
             }
         } else if ui.button("Drive from the playhead").clicked() {
             message = start(ui.ctx(), job, settings, doc, playhead).err();
+        }
+        if let (Some(j), true) = (job.as_ref(), running) {
+            match (j.view().recorded, doc) {
+                (None, _) => {
+                    if ui
+                        .button("Record")
+                        .on_hover_text(
+                            "keep the driven motion; Stop writes it as BVH beside the take",
+                        )
+                        .clicked()
+                    {
+                        j.start_recording();
+                    }
+                }
+                (Some(frames), Some(d)) => {
+                    let label = if frames >= MAX_RECORDED_FRAMES {
+                        format!("Stop recording ({frames} frames, the most kept)")
+                    } else {
+                        format!("Stop recording ({frames} frames)")
+                    };
+                    if ui.button(label).clicked() {
+                        message = Some(
+                            j.stop_recording(&crate::motion_out::next_recording_path(&d.path)),
+                        );
+                    }
+                }
+                (Some(_), None) => {}
+            }
         }
     });
     ui.label(
