@@ -306,8 +306,8 @@ impl<Sk: FnMut(usize, &[f32])> WithSimd for RowsTimesTiles<'_, Sk> {
                 tile_group(
                     simd,
                     group,
-                    1,
-                    |_, t| (panel, &tiles[t * k * NR..(t + 1) * k * NR]),
+                    panel,
+                    |t| &tiles[t * k * NR..(t + 1) * k * NR],
                     |t, acc| {
                         for (r, values) in acc.iter().enumerate() {
                             block_rows[r * n + t * NR..r * n + (t + 1) * NR]
@@ -556,8 +556,8 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
                     tile_group(
                         simd,
                         group,
-                        1,
-                        |_, t| (panel, &packed[t * k * NR..(t + 1) * k * NR]),
+                        panel,
+                        |t| &packed[t * k * NR..(t + 1) * k * NR],
                         |t, acc| {
                             for_rows(acc, block, rows, |i, values| {
                                 sink(i, j0 + t * NR, values);
@@ -621,36 +621,28 @@ fn tile_groups<S: Simd>(count: usize) -> impl Iterator<Item = (usize, usize)> {
         .chain((full..count).map(|t| (t, 1)))
 }
 
-/// One group of tiles of a row block: for each tile `t` of the group, the sum over
-/// `segments` of `panel^T . tile` with `(panel, tile) = operands(segment, t)` (`panel` is
-/// `kk x MR`, `tile` `kk x NR`, the same `kk` for every tile of a segment), handed to
-/// `emit(t, result)`.
+/// One group of tiles of a row block: `panel^T . tile(t)` for each tile `t` of the group
+/// (`panel` is `k x MR`, each tile `k x NR`), handed to `emit(t, result)`.
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn tile_group<'p, S: Simd>(
     simd: S,
     (first, tiles): (usize, usize),
-    segments: usize,
-    operands: impl Fn(usize, usize) -> (&'p [f32], &'p [f32]),
+    panel: &[f32],
+    tile: impl Fn(usize) -> &'p [f32],
     mut emit: impl FnMut(usize, &[[f32; NR]; MR]),
 ) {
     if tiles == WIDE {
         let mut acc = [[[0.0_f32; NR]; MR]; WIDE];
-        for s in 0..segments {
-            let panel = operands(s, first).0;
-            let b = std::array::from_fn(|c| operands(s, first + c).1);
-            micro_tiles_acc::<S, WIDE>(simd, panel, b, &mut acc);
-        }
-        for (c, tile) in acc.iter().enumerate() {
-            emit(first + c, tile);
+        let b = std::array::from_fn(|c| tile(first + c));
+        micro_tiles_acc::<S, WIDE>(simd, panel, b, &mut acc);
+        for (c, result) in acc.iter().enumerate() {
+            emit(first + c, result);
         }
     } else {
         for t in first..first + tiles {
             let mut acc = [[[0.0_f32; NR]; MR]; 1];
-            for s in 0..segments {
-                let (panel, b) = operands(s, t);
-                micro_tiles_acc::<S, 1>(simd, panel, [b], &mut acc);
-            }
+            micro_tiles_acc::<S, 1>(simd, panel, [tile(t)], &mut acc);
             emit(t, &acc[0]);
         }
     }

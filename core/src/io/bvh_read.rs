@@ -68,7 +68,8 @@ impl BvhFile {
             .filter(|&j| skeleton.joints[j].parent == Some(0))
             .collect();
         let only_child = (root_children.len() == 1).then(|| root_children[0]);
-        // (joint, its first channel column, its fixed translation) when its motion is carried.
+        // (joint, its fixed translation, whether its channels are absolute) when the root
+        // carries its motion.
         let mut carried: Option<(usize, Vec3, bool)> = None;
         // Fixed translations of non-root joints with position channels.
         for (j, joint) in skeleton.joints.iter_mut().enumerate().skip(1) {

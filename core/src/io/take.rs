@@ -299,24 +299,23 @@ pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
         }
         take.schema_version = TAKE_SCHEMA_VERSION;
     }
-    take.validate()
-        .map_err(|(field, source)| TakeError::Field {
-            path: path.to_owned(),
-            field,
-            source,
-        })?;
+    checked(&take, path)?;
     Ok(take)
+}
+
+/// [`TakeFile::validate`] with the error naming the file at `path`.
+fn checked(take: &TakeFile, path: &Path) -> Result<(), TakeError> {
+    take.validate().map_err(|(field, source)| TakeError::Field {
+        path: path.to_owned(),
+        field,
+        source,
+    })
 }
 
 /// Writes a take file atomically (temp file, fsync, rename).
 pub fn save_take(path: &Path, take: &TakeFile) -> Result<(), TakeError> {
     // Nothing the reader would refuse is written.
-    take.validate()
-        .map_err(|(field, source)| TakeError::Field {
-            path: path.to_owned(),
-            field,
-            source,
-        })?;
+    checked(take, path)?;
     let bytes = serde_json::to_vec_pretty(take).map_err(|e| TakeError::Io {
         path: path.to_owned(),
         source: std::io::Error::other(e),
