@@ -534,61 +534,115 @@ fn row_w(w: Window) -> String {
     }
 }
 
-fn cm(v: Option<f64>) -> String {
-    v.map_or("-".to_owned(), |v| format!("{v:.2}"))
+/// One figure column of a sweep table, as printed and as written to CSV.
+struct Column {
+    /// Printed header, right-aligned to `width`.
+    head: &'static str,
+    width: usize,
+    /// Decimals printed (the CSV always has 4).
+    decimals: usize,
+    csv: &'static str,
+    /// `None` prints `-` and leaves the CSV cell empty.
+    value: fn(&CellResult) -> Option<f64>,
+}
+
+const fn column(
+    head: &'static str,
+    width: usize,
+    decimals: usize,
+    csv: &'static str,
+    value: fn(&CellResult) -> Option<f64>,
+) -> Column {
+    Column {
+        head,
+        width,
+        decimals,
+        csv,
+        value,
+    }
+}
+
+/// The punch table's columns: the thesis' own three, then ours.
+const PUNCH_COLUMNS: [Column; 9] = [
+    column("PE (cm)", 8, 2, "pe_cm", |c| c.uniform.all.error_cm),
+    column("PA (%)", 7, 2, "pa_percent", |c| {
+        Some(c.uniform.all.accuracy_percent)
+    }),
+    column("FSE (cm)", 8, 3, "fse_cm", |c| Some(c.punch_fse_cm)),
+    column("PE hits", 7, 2, "pe_hits_cm", |c| {
+        c.uniform.all.hit_error_cm
+    }),
+    column("PA left", 7, 1, "pa_left_percent", |c| {
+        Some(c.uniform.left.accuracy_percent)
+    }),
+    column("PA right", 8, 1, "pa_right_percent", |c| {
+        Some(c.uniform.right.accuracy_percent)
+    }),
+    column("PE left", 7, 2, "pe_left_cm", |c| c.uniform.left.error_cm),
+    column("PE right", 8, 2, "pe_right_cm", |c| {
+        c.uniform.right.error_cm
+    }),
+    column("dataset PA", 10, 1, "dataset_pa_percent", |c| {
+        Some(c.dataset.all.accuracy_percent)
+    }),
+];
+
+/// The stepping table's columns: the thesis' own two, then ours.
+const STEPPING_COLUMNS: [Column; 6] = [
+    column("SPE (cm)", 8, 2, "spe_cm", |c| {
+        Some(c.step_mean(|s| s.spe_cm))
+    }),
+    column("FSE (cm)", 8, 3, "fse_cm", |c| {
+        Some(c.step_mean(|s| s.fse_cm))
+    }),
+    column("SPE fwd", 7, 1, "spe_forward_cm", |c| {
+        c.step(1.0).map(|s| s.spe_cm)
+    }),
+    column("SPE back", 8, 1, "spe_backward_cm", |c| {
+        c.step(-1.0).map(|s| s.spe_cm)
+    }),
+    column("fwd (% of asked)", 16, 1, "forward_percent_of_asked", |c| {
+        c.step(1.0).map(|s| s.progress_percent)
+    }),
+    column(
+        "back (% of asked)",
+        17,
+        1,
+        "backward_percent_of_asked",
+        |c| c.step(-1.0).map(|s| s.progress_percent),
+    ),
+];
+
+/// A table's columns and how many of them the thesis prints (ours follow a `|`).
+fn columns(table: Table) -> (&'static [Column], usize) {
+    match table {
+        Table::Punch => (&PUNCH_COLUMNS, 3),
+        Table::Stepping => (&STEPPING_COLUMNS, 2),
+    }
 }
 
 /// The table as the thesis prints it (one row per window), our extra columns after its own.
 #[must_use]
 pub fn table_text(table: Table, cells: &[CellResult]) -> String {
-    let mut out = String::new();
-    let rows = table_rows(table, cells);
-    match table {
-        Table::Punch => {
-            out.push_str(
-                "  w  fs   PE (cm)   PA (%)  FSE (cm)  | PE hits  PA left  PA right  PE left  PE right  dataset PA\n",
-            );
-            for (w, c) in rows {
-                let u = &c.uniform;
-                let _ = writeln!(
-                    out,
-                    "{:>3}  {:>2}  {:>8}  {:>7.2}  {:>8.3}  | {:>7}  {:>7.1}  {:>8.1}  {:>7}  {:>8}  {:>10.1}",
-                    row_w(w),
-                    w.fs,
-                    cm(u.all.error_cm),
-                    u.all.accuracy_percent,
-                    c.punch_fse_cm,
-                    cm(u.all.hit_error_cm),
-                    u.left.accuracy_percent,
-                    u.right.accuracy_percent,
-                    cm(u.left.error_cm),
-                    cm(u.right.error_cm),
-                    c.dataset.all.accuracy_percent
-                );
-            }
+    let (columns, thesis) = columns(table);
+    let line = |w: &str, fs: &str, cells: &mut dyn Iterator<Item = String>| {
+        let mut line = format!("{w:>3}  {fs:>2}");
+        for ((i, col), text) in columns.iter().enumerate().zip(cells) {
+            line.push_str(if i == thesis { "  | " } else { "  " });
+            let _ = write!(line, "{text:>width$}", width = col.width);
         }
-        Table::Stepping => {
-            out.push_str(
-                "  w  fs  SPE (cm)  FSE (cm)  | SPE fwd  SPE back  fwd (% of asked)  back (% of asked)\n",
-            );
-            for (w, c) in rows {
-                let dir = |d: f32, f: fn(&StepFigures) -> f64| {
-                    c.step(d).map_or("-".to_owned(), |s| format!("{:.1}", f(s)))
-                };
-                let _ = writeln!(
-                    out,
-                    "{:>3}  {:>2}  {:>8.2}  {:>8.3}  | {:>7}  {:>8}  {:>16}  {:>17}",
-                    row_w(w),
-                    w.fs,
-                    c.step_mean(|s| s.spe_cm),
-                    c.step_mean(|s| s.fse_cm),
-                    dir(1.0, |s| s.spe_cm),
-                    dir(-1.0, |s| s.spe_cm),
-                    dir(1.0, |s| s.progress_percent),
-                    dir(-1.0, |s| s.progress_percent)
-                );
-            }
-        }
+        line.push('\n');
+        line
+    };
+    let mut out = line("w", "fs", &mut columns.iter().map(|c| c.head.to_owned()));
+    for (w, c) in table_rows(table, cells) {
+        out.push_str(&line(
+            &row_w(w),
+            &w.fs.to_string(),
+            &mut columns.iter().map(|col| {
+                (col.value)(c).map_or("-".to_owned(), |v| format!("{v:.*}", col.decimals))
+            }),
+        ));
     }
     if table.windows().iter().any(|w| w.effective() != *w) {
         out.push_str(
@@ -601,46 +655,28 @@ pub fn table_text(table: Table, cells: &[CellResult]) -> String {
 /// The table as CSV (header row, one row per finished window).
 #[must_use]
 pub fn table_csv(table: Table, cells: &[CellResult]) -> String {
-    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
-    let rows = table_rows(table, cells);
-    let mut out = match table {
-        Table::Punch => "w,fs,sampled_w,pe_cm,pa_percent,fse_cm,pe_hits_cm,pa_left_percent,pa_right_percent,pe_left_cm,pe_right_cm,dataset_pa_percent,train_rows,epochs,train_s\n",
-        Table::Stepping => "w,fs,sampled_w,spe_cm,fse_cm,spe_forward_cm,spe_backward_cm,forward_percent_of_asked,backward_percent_of_asked,train_rows,epochs,train_s\n",
-    }
-    .to_owned();
-    for (w, c) in rows {
-        let head = format!("{},{},{}", w.w, w.fs, c.window.w);
-        let tail = format!("{},{},{:.1}", c.train_rows, c.epochs, c.train_seconds);
-        let line = match table {
-            Table::Punch => {
-                let u = &c.uniform;
-                format!(
-                    "{head},{},{:.4},{:.4},{},{:.4},{:.4},{},{},{:.4},{tail}\n",
-                    opt(u.all.error_cm),
-                    u.all.accuracy_percent,
-                    c.punch_fse_cm,
-                    opt(u.all.hit_error_cm),
-                    u.left.accuracy_percent,
-                    u.right.accuracy_percent,
-                    opt(u.left.error_cm),
-                    opt(u.right.error_cm),
-                    c.dataset.all.accuracy_percent
-                )
-            }
-            Table::Stepping => {
-                let dir = |d: f32, f: fn(&StepFigures) -> f64| opt(c.step(d).map(f));
-                format!(
-                    "{head},{:.4},{:.4},{},{},{},{},{tail}\n",
-                    c.step_mean(|s| s.spe_cm),
-                    c.step_mean(|s| s.fse_cm),
-                    dir(1.0, |s| s.spe_cm),
-                    dir(-1.0, |s| s.spe_cm),
-                    dir(1.0, |s| s.progress_percent),
-                    dir(-1.0, |s| s.progress_percent)
-                )
-            }
-        };
-        out.push_str(&line);
+    let (columns, _) = columns(table);
+    let names: Vec<&str> = columns.iter().map(|c| c.csv).collect();
+    let mut out = format!(
+        "w,fs,sampled_w,{},train_rows,epochs,train_s\n",
+        names.join(",")
+    );
+    for (w, c) in table_rows(table, cells) {
+        let figures: Vec<String> = columns
+            .iter()
+            .map(|col| (col.value)(c).map_or(String::new(), |v| format!("{v:.4}")))
+            .collect();
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{:.1}",
+            w.w,
+            w.fs,
+            c.window.w,
+            figures.join(","),
+            c.train_rows,
+            c.epochs,
+            c.train_seconds
+        );
     }
     out
 }
