@@ -390,3 +390,54 @@ fn re_annotation_keeps_the_ids_of_labels_it_finds_again() {
     assert!(kept * 10 >= total * 9, "{kept} of {total}");
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
+
+/// Cleanup runs on a worker: a change of a cleanup setting returns at once with the old
+/// cleanup still shown and the new setting asked; a second change while the first computes
+/// replaces it; once the worker answers, the take holds the last setting, and undo and redo
+/// of it (cached) never wait for the worker.
+#[test]
+fn cleanup_changes_are_computed_off_the_ui_thread() {
+    let path = sample_copy("cleanup_worker");
+    let ctx = egui::Context::default();
+    let mut app = RingsideApp::new(Persisted::default(), Some(path.clone()), Some(&ctx));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while app.doc.is_none() {
+        assert!(std::time::Instant::now() < deadline, "{:?}", app.messages);
+        app.logic(&ctx);
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let doc = app.doc.as_ref().unwrap();
+    let hips = doc.capture.roles.joint(ringside_core::JointRole::Hips);
+    let hips_y = doc.cleaned.positions[hips].y;
+    let original = doc.take.cleanup;
+    let mut first = original;
+    first.floor_offset_m = 0.03;
+    let mut second = original;
+    second.floor_offset_m = 0.05;
+    app.command(Command::SetCleanup(first));
+    app.command(Command::SetCleanup(second));
+    // Nothing waited: the take still holds the old setting; the panel shows the new one.
+    assert_eq!(app.doc.as_ref().unwrap().take.cleanup, original);
+    assert_eq!(app.asked_cleanup(), Some(second));
+    assert!(app.cleaning());
+    while app.cleaning() {
+        assert!(std::time::Instant::now() < deadline, "{:?}", app.messages);
+        app.logic(&ctx);
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(app.messages.is_empty(), "{:?}", app.messages);
+    let doc = app.doc.as_ref().unwrap();
+    assert_eq!(doc.take.cleanup, second, "the latest request won");
+    // The first request never became an undo step: one undo goes back to the original.
+    app.command(Command::Undo);
+    assert!(!app.cleaning(), "the original cleanup is cached");
+    assert_eq!(app.doc.as_ref().unwrap().take.cleanup, original);
+    app.command(Command::Redo);
+    assert!(!app.cleaning(), "the redone cleanup is cached");
+    assert_eq!(app.doc.as_ref().unwrap().take.cleanup, second);
+    // The shown cleanup is the new one: a 5 cm floor offset lifts the first frame's hips
+    // by 5 cm (within 1 mm).
+    let dy = app.doc.as_ref().unwrap().cleaned.positions[hips].y - hips_y;
+    println!("hips moved {dy:.4} m with a 5 cm floor offset");
+    assert!((dy - 0.05).abs() < 1e-3, "hips moved {dy} m");
+}

@@ -1,8 +1,12 @@
 //! One open take: the source capture, its take file (cleanup and annotation parameters),
 //! the labels with undo, and caches for drawing. Every change goes through
 //! [`Document::apply`], the one place that edits the document and records history.
+//! Cleanup results are cached by their parameters; [`Document::cleanup_needed`] says which
+//! one a command would compute, so the workstation can compute it off the UI thread first
+//! and hand it in with [`Document::offer_cleanup`].
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::SystemTime;
 
 use glam::Vec3;
@@ -40,8 +44,8 @@ pub enum Command {
 pub struct Document {
     /// The capture file.
     pub path: PathBuf,
-    /// The source capture (never modified).
-    pub capture: Capture,
+    /// The source capture (never modified; shared with the cleanup worker).
+    pub capture: Arc<Capture>,
     /// The capture's fingerprint now.
     pub fingerprint: Fingerprint,
     /// Parameters as saved in the take file (labels live in `labels`).
@@ -51,10 +55,11 @@ pub struct Document {
     /// Labels outside the shown clip (a trim leaves them out), in source-capture frames:
     /// kept and saved, shown again when the trim takes them back in.
     pub hidden: Vec<Label>,
-    /// Cleanup of the source with `take.cleanup`.
-    pub cleaned: CleanupResult,
-    /// Contacts of the untouched source (shown and annotated when cleanup is off).
-    pub source_contacts: ContactTrack,
+    /// Cleanup of the source with `take.cleanup`, and the source's own contacts.
+    pub cleaned: Arc<Cleaned>,
+    /// Recently computed cleanups by their parameters, newest last (undo and redo of a
+    /// cleanup change find theirs here).
+    cleanups: Vec<(CleanupParams, Arc<Cleaned>)>,
     /// Timeline strips: contact spans of the shown clip per effector, then Xsens' own.
     pub contact_strips: Vec<(String, Vec<Span>)>,
     /// Agreement of our contacts on the untouched source with Xsens' own (MVNX only).
@@ -63,8 +68,6 @@ pub struct Document {
     pub input: AnnotationInput,
     /// World positions of the source, frame-major (drawing cache).
     pub source_positions: Vec<Vec3>,
-    /// World positions of the cleaned clip (drawing cache).
-    pub clean_positions: Vec<Vec3>,
     /// Unsaved changes.
     pub dirty: bool,
     /// Messages for the user (fingerprint mismatch, recovery).
@@ -110,17 +113,36 @@ fn modified(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
-/// The take's cleanup of the source and the contacts of the untouched source (both kept,
-/// so switching cleanup off and on recomputes nothing).
-fn cleanup_and_contacts(
-    capture: &Capture,
-    take: &TakeFile,
-) -> anyhow::Result<(CleanupResult, ContactTrack)> {
-    let cleaned = clean(&capture.clip, &capture.roles, &take.cleanup)
-        .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
-    let source = detect_contacts(&capture.clip, &capture.roles, &take.cleanup.contacts)
-        .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
-    Ok((cleaned, source))
+/// How many cleanups [`Document`] keeps (a 10-minute take's is about 25 MB).
+const CLEANUPS_KEPT: usize = 4;
+
+/// One cleanup of the source: the cleaned clip with its contacts and figures, the
+/// contacts of the untouched source (both kept, so switching cleanup off and on recomputes
+/// nothing), and the cleaned clip's world positions for drawing.
+pub struct Cleaned {
+    /// The cleanup's clip, contacts and before/after figures.
+    pub result: CleanupResult,
+    /// Contacts of the untouched source (shown and annotated when cleanup is off).
+    pub source_contacts: ContactTrack,
+    /// World positions of the cleaned clip, frame-major.
+    pub positions: Vec<Vec3>,
+}
+
+impl Cleaned {
+    /// Cleans `capture` with `params` (0.3 s on a 10-minute take: the workstation runs it
+    /// on a worker).
+    pub fn compute(capture: &Capture, params: &CleanupParams) -> anyhow::Result<Self> {
+        let result = clean(&capture.clip, &capture.roles, params)
+            .map_err(|e| anyhow::anyhow!("cleanup: {e}"))?;
+        let source_contacts = detect_contacts(&capture.clip, &capture.roles, &params.contacts)
+            .map_err(|e| anyhow::anyhow!("contacts: {e}"))?;
+        let positions = world_positions(&result.clip);
+        Ok(Self {
+            result,
+            source_contacts,
+            positions,
+        })
+    }
 }
 
 impl Document {
@@ -160,9 +182,9 @@ impl Document {
         notices: Vec<String>,
         recovery: Option<PathBuf>,
     ) -> anyhow::Result<Self> {
-        let (cleaned, source_contacts) = cleanup_and_contacts(&capture, &take)?;
+        let cleaned = Arc::new(Cleaned::compute(&capture, &take.cleanup)?);
         let clip = if take.cleanup_enabled {
-            &cleaned.clip
+            &cleaned.result.clip
         } else {
             &capture.clip
         };
@@ -170,21 +192,20 @@ impl Document {
         let working = take.working_labels(clip.frame_count());
         let labels = LabelSet::from_labels(working.shown);
         let source_positions = world_positions(&capture.clip);
-        let clean_positions = world_positions(&cleaned.clip);
+        let cleanups = vec![(take.cleanup, cleaned.clone())];
         let mut doc = Self {
             path,
-            capture,
+            capture: Arc::new(capture),
             fingerprint,
             take,
             labels,
             hidden: working.hidden,
             cleaned,
-            source_contacts,
+            cleanups,
             contact_strips: Vec::new(),
             xsens_agreement: Vec::new(),
             input,
             source_positions,
-            clean_positions,
             dirty: false,
             notices,
             recovery,
@@ -205,7 +226,7 @@ impl Document {
             .map(|(l, p)| (l.clone(), spans_of(p)))
             .collect();
         if let Some(x) = &self.capture.xsens_contacts {
-            self.xsens_agreement = agreement_with_xsens(&self.source_contacts, x);
+            self.xsens_agreement = agreement_with_xsens(&self.cleaned.source_contacts, x);
             let width = x.labels.len();
             for (e, l) in x.labels.iter().enumerate() {
                 let flags: Vec<bool> = (0..x.frame_count())
@@ -221,7 +242,7 @@ impl Document {
     #[must_use]
     pub fn clip(&self) -> &Clip {
         if self.take.cleanup_enabled {
-            &self.cleaned.clip
+            &self.cleaned.result.clip
         } else {
             &self.capture.clip
         }
@@ -231,9 +252,9 @@ impl Document {
     #[must_use]
     pub fn contacts(&self) -> &ContactTrack {
         if self.take.cleanup_enabled {
-            &self.cleaned.contacts
+            &self.cleaned.result.contacts
         } else {
-            &self.source_contacts
+            &self.cleaned.source_contacts
         }
     }
 
@@ -241,7 +262,7 @@ impl Document {
     #[must_use]
     pub fn positions(&self) -> &[Vec3] {
         if self.take.cleanup_enabled {
-            &self.clean_positions
+            &self.cleaned.positions
         } else {
             &self.source_positions
         }
@@ -258,9 +279,9 @@ impl Document {
     fn reannotate(&mut self, merge: bool) -> anyhow::Result<()> {
         // The fields apart, so the labels can change while the contacts are read.
         let contacts = if self.take.cleanup_enabled {
-            &self.cleaned.contacts
+            &self.cleaned.result.contacts
         } else {
-            &self.source_contacts
+            &self.cleaned.source_contacts
         };
         reannotate(
             &mut self.labels,
@@ -272,9 +293,63 @@ impl Document {
         Ok(())
     }
 
+    /// The cleanup `params` give: from the cache, else computed here (the workstation
+    /// computes it on a worker first; see [`Self::cleanup_needed`]).
+    fn cleanup_for(&mut self, params: &CleanupParams) -> anyhow::Result<Arc<Cleaned>> {
+        if let Some(c) = self.cached_cleanup(params) {
+            return Ok(c);
+        }
+        let c = Arc::new(Cleaned::compute(&self.capture, params)?);
+        self.offer_cleanup(*params, c.clone());
+        Ok(c)
+    }
+
+    fn cached_cleanup(&self, params: &CleanupParams) -> Option<Arc<Cleaned>> {
+        self.cleanups
+            .iter()
+            .find(|(p, _)| p == params)
+            .map(|(_, c)| c.clone())
+    }
+
+    /// Keeps a cleanup computed elsewhere for the command that needs it.
+    pub fn offer_cleanup(&mut self, params: CleanupParams, cleaned: Arc<Cleaned>) {
+        self.cleanups.retain(|(p, _)| *p != params);
+        self.cleanups.push((params, cleaned));
+        if self.cleanups.len() > CLEANUPS_KEPT {
+            self.cleanups.remove(0);
+        }
+    }
+
+    /// The cleanup parameters whose result `command` would have to compute, when it is
+    /// not at hand: a new cleanup setting, or the undo or redo of one.
+    #[must_use]
+    pub fn cleanup_needed(&self, command: &Command) -> Option<CleanupParams> {
+        let wanted = match command {
+            Command::SetCleanup(p) if p.validate(self.capture.clip.frame_count()).is_ok() => *p,
+            Command::Undo => {
+                let depth = self.labels.undo_depth();
+                self.settings_undo
+                    .last()
+                    .filter(|s| s.depth == depth && self.labels.can_undo())?
+                    .before
+                    .cleanup
+            }
+            Command::Redo => {
+                let depth = self.labels.undo_depth() + 1;
+                self.settings_redo
+                    .last()
+                    .filter(|s| s.depth == depth && self.labels.can_redo())?
+                    .after
+                    .cleanup
+            }
+            _ => return None,
+        };
+        (wanted != self.take.cleanup && self.cached_cleanup(&wanted).is_none()).then_some(wanted)
+    }
+
     fn recompute_cleanup(&mut self) -> anyhow::Result<()> {
-        (self.cleaned, self.source_contacts) = cleanup_and_contacts(&self.capture, &self.take)?;
-        self.clean_positions = world_positions(&self.cleaned.clip);
+        let params = self.take.cleanup;
+        self.cleaned = self.cleanup_for(&params)?;
         self.input = AnnotationInput::new(self.clip(), &self.capture.roles, &self.take.annotation);
         self.refresh_strips();
         Ok(())

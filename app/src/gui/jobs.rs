@@ -1,15 +1,20 @@
 //! Background work: [`BackgroundJob`], the one job type for every thread the workstation
 //! starts (loading a take, training, driving): spawned by name, it sends messages the UI
 //! drains each frame, wakes the UI when it has news, can be asked to stop, and is stopped
-//! and joined when dropped. [`LoadJob`] loads a take on one.
+//! and joined when dropped. [`LoadJob`] loads a take on one; [`CleanupJob`] cleans the open
+//! take with the latest parameters asked.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, Sender, TryRecvError, channel};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
-use super::document::Document;
+use ringside_core::Capture;
+use ringside_core::cleanup::CleanupParams;
+
+use super::document::{Cleaned, Document};
 
 /// What a job's worker sends through: each message wakes the UI.
 pub struct Outbox<M> {
@@ -139,6 +144,13 @@ impl<M> BackgroundJob<M> {
             .clone()
     }
 
+    /// Lets the worker finish on its own: it is asked to stop and not waited for (replacing
+    /// a load or a cleanup must not hold up the UI thread).
+    pub fn detach(mut self) {
+        self.stop();
+        self.handle.take();
+    }
+
     /// Why a worker ended without its last message: its panic, or `what` stopped.
     #[must_use]
     pub fn ended_text(&self, what: &str) -> String {
@@ -176,6 +188,11 @@ impl LoadJob {
         Ok(Self { path, job })
     }
 
+    /// Gives up on the load without waiting for it (a new one replaces it).
+    pub fn abandon(self) {
+        self.job.detach();
+    }
+
     /// The result once ready.
     pub fn poll(&mut self) -> Option<Result<Document, String>> {
         match self.job.poll() {
@@ -186,6 +203,114 @@ impl LoadJob {
                 self.path.display(),
                 self.job.ended_text("the loader")
             ))),
+        }
+    }
+}
+
+/// A cleanup answered: the parameters asked and the result (or what went wrong).
+pub type CleanupAnswer = (CleanupParams, Result<Arc<Cleaned>, String>);
+
+/// The latest cleanup request and a bell the worker waits on.
+type RequestSlot = Arc<(Mutex<Option<CleanupParams>>, Condvar)>;
+
+/// Cleans one capture on a worker, the latest request winning: requests made while it
+/// works replace one another, and only the last is computed next.
+pub struct CleanupJob {
+    slot: RequestSlot,
+    /// Asked and not yet answered.
+    asked: Option<CleanupParams>,
+    job: Option<BackgroundJob<CleanupAnswer>>,
+}
+
+impl CleanupJob {
+    /// A worker for `capture`; `wake` runs on it when an answer is ready.
+    pub fn start(capture: Arc<Capture>, wake: impl Fn() + Send + 'static) -> std::io::Result<Self> {
+        let slot: RequestSlot = Arc::default();
+        let requests = slot.clone();
+        let job = BackgroundJob::spawn("ringside-cleanup", wake, move |out| {
+            let (lock, bell) = &*requests;
+            while !out.stop_requested() {
+                let next = {
+                    let mut asked = lock.lock().unwrap_or_else(PoisonError::into_inner);
+                    if asked.is_none() {
+                        asked = bell
+                            .wait_timeout(asked, Duration::from_millis(200))
+                            .unwrap_or_else(PoisonError::into_inner)
+                            .0;
+                    }
+                    asked.take()
+                };
+                if let Some(params) = next {
+                    let result = Cleaned::compute(&capture, &params)
+                        .map(Arc::new)
+                        .map_err(|e| crate::error_text::error_text(&e));
+                    out.send((params, result));
+                }
+            }
+        })?;
+        Ok(Self {
+            slot,
+            asked: None,
+            job: Some(job),
+        })
+    }
+
+    /// Asks for `params` (nothing new when it is what was last asked).
+    pub fn ask(&mut self, params: CleanupParams) {
+        if self.asked == Some(params) {
+            return;
+        }
+        self.asked = Some(params);
+        let (lock, bell) = &*self.slot;
+        *lock.lock().unwrap_or_else(PoisonError::into_inner) = Some(params);
+        bell.notify_one();
+    }
+
+    /// The answers ready, oldest first; an `Err` whose parameters are the default when the
+    /// worker itself failed.
+    pub fn poll(&mut self) -> Vec<CleanupAnswer> {
+        let mut answers = Vec::new();
+        let Some(job) = self.job.as_ref() else {
+            return answers;
+        };
+        loop {
+            match job.poll() {
+                Polled::Message(answer) => {
+                    if self.asked == Some(answer.0) {
+                        self.asked = None;
+                    }
+                    answers.push(answer);
+                }
+                Polled::Empty => break,
+                Polled::Finished => {
+                    let params = self.asked.take().unwrap_or_default();
+                    answers.push((params, Err(job.ended_text("cleanup"))));
+                    self.job = None;
+                    break;
+                }
+            }
+        }
+        answers
+    }
+
+    /// True while a request is unanswered.
+    #[must_use]
+    pub fn busy(&self) -> bool {
+        self.asked.is_some()
+    }
+
+    /// False once the worker has ended (it failed; its last answer said why).
+    #[must_use]
+    pub fn alive(&self) -> bool {
+        self.job.is_some()
+    }
+}
+
+impl Drop for CleanupJob {
+    fn drop(&mut self) {
+        // A cleanup under way finishes on its own; the UI does not wait for it.
+        if let Some(job) = self.job.take() {
+            job.detach();
         }
     }
 }

@@ -10,7 +10,8 @@ use ringside_core::cleanup::{Anchor, CleanupParams, FrameRange};
 use super::document::{Command, Document};
 
 /// Sliders for every annotation and contact threshold; moving one re-runs annotation live.
-pub fn annotation_ui(ui: &mut Ui, doc: &Document) -> Vec<Command> {
+/// `asked_cleanup` holds the contact settings last asked for (they may still be computing).
+pub fn annotation_ui(ui: &mut Ui, doc: &Document, asked_cleanup: CleanupParams) -> Vec<Command> {
     let mut out = Vec::new();
     let mut p = doc.take.annotation;
     let before = p;
@@ -102,7 +103,7 @@ pub fn annotation_ui(ui: &mut Ui, doc: &Document) -> Vec<Command> {
     ));
 
     ui.heading("Contacts");
-    let mut c = doc.take.cleanup;
+    let mut c = asked_cleanup;
     let before = c;
     let k = &mut c.contacts;
     ui.add(
@@ -164,13 +165,20 @@ fn xsens_agreement_ui(ui: &mut Ui, doc: &Document) {
 }
 
 /// Cleanup parameters, trim from the playhead, and foot skating before/after.
-pub fn cleanup_ui(ui: &mut Ui, doc: &Document, playhead: usize) -> Vec<Command> {
+/// `asked` is the cleanup last asked for (it may still be computing: `cleaning`).
+pub fn cleanup_ui(
+    ui: &mut Ui,
+    doc: &Document,
+    playhead: usize,
+    asked: CleanupParams,
+    cleaning: bool,
+) -> Vec<Command> {
     let mut out = Vec::new();
     let mut enabled = doc.take.cleanup_enabled;
     if ui.checkbox(&mut enabled, "Apply cleanup").changed() {
         out.push(Command::SetCleanupEnabled(enabled));
     }
-    let mut c: CleanupParams = doc.take.cleanup;
+    let mut c: CleanupParams = asked;
     let before = c;
     ui.checkbox(&mut c.pin_feet, "Pin planted feet (IK)");
     egui::ComboBox::from_label("Anchor")
@@ -225,7 +233,13 @@ pub fn cleanup_ui(ui: &mut Ui, doc: &Document, playhead: usize) -> Vec<Command> 
         out.push(Command::SetCleanup(c));
     }
     ui.separator();
-    let r = &doc.cleaned;
+    if cleaning {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label("Cleaning... (the figures below are the last cleanup's)");
+        });
+    }
+    let r = &doc.cleaned.result;
     ui.label(format!(
         "FSE {:.4} cm -> {:.4} cm",
         r.before.fse_cm, r.after.fse_cm

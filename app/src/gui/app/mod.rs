@@ -12,6 +12,7 @@ mod screenshot_mode;
 mod side_panel;
 mod status;
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -21,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::OrbitCamera;
 use super::document::{Command, Document};
 use super::driving::{DriveJob, DriveSettings};
-use super::jobs::LoadJob;
+use super::jobs::{CleanupJob, LoadJob};
 use super::playback::Playback;
 use super::timeline::TimelinePanel;
 use super::training::{TrainSettings, TrainingPanel};
@@ -90,6 +91,15 @@ pub struct RingsideApp {
     pub timeline: TimelinePanel,
     /// The Takes tab's folder listing.
     takes_listing: Option<side_panel::TakesListing>,
+    /// The Takes tab's folder being read.
+    takes_scan: Option<super::jobs::BackgroundJob<side_panel::TakesListing>>,
+    /// Commands waiting, in order, for the cleanup the first one needs.
+    pending: VecDeque<Command>,
+    /// The open take's cleanup worker.
+    cleanup: Option<CleanupJob>,
+    /// The context to wake (none in tests that drive the app without a window: commands
+    /// then run at once).
+    ctx: Option<egui::Context>,
     playback: Playback,
     last_autosave: Instant,
     confirm_close: bool,
@@ -115,6 +125,10 @@ impl RingsideApp {
             driving: None,
             timeline: TimelinePanel::default(),
             takes_listing: None,
+            takes_scan: None,
+            pending: VecDeque::new(),
+            cleanup: None,
+            ctx: ctx.cloned(),
             playback: Playback::default(),
             last_autosave: Instant::now(),
             confirm_close: false,
@@ -141,7 +155,12 @@ impl RingsideApp {
         if let Some(ctx) = ctx {
             let ctx = ctx.clone();
             match LoadJob::start(path.clone(), move || ctx.request_repaint()) {
-                Ok(job) => self.loading = Some(job),
+                Ok(job) => {
+                    // The load it replaces finishes on its own, unwaited for.
+                    if let Some(old) = self.loading.replace(job) {
+                        old.abandon();
+                    }
+                }
                 Err(e) => self
                     .messages
                     .push(format!("{}: cannot start loading: {e}", path.display())),
@@ -168,14 +187,115 @@ impl RingsideApp {
                 self.selected = None;
                 self.timeline.mapping = None;
                 self.driving = None;
+                self.pending.clear();
+                self.cleanup = None;
                 self.doc = Some(doc);
             }
             Err(e) => self.messages.push(e),
         }
     }
 
-    /// Applies a command to the open take, reporting errors.
+    /// Queues a command for the open take and runs what can run: a command whose cleanup
+    /// is not at hand waits (with those after it) while a worker computes it, and a new
+    /// cleanup setting replaces one still waiting at the end of the queue (a slider drag
+    /// computes only its latest value).
     pub fn command(&mut self, command: Command) {
+        if self.doc.is_none() {
+            return;
+        }
+        if let (Some(Command::SetCleanup(_)), Command::SetCleanup(_)) =
+            (self.pending.back(), &command)
+        {
+            self.pending.pop_back();
+        }
+        self.pending.push_back(command);
+        self.run_pending();
+    }
+
+    /// Runs queued commands until one needs a cleanup being computed.
+    fn run_pending(&mut self) {
+        while let Some(front) = self.pending.front() {
+            let Some(doc) = self.doc.as_ref() else {
+                self.pending.clear();
+                return;
+            };
+            if let (Some(params), Some(ctx)) = (doc.cleanup_needed(front), self.ctx.as_ref()) {
+                if self.cleanup.as_ref().is_none_or(|j| !j.alive()) {
+                    let ctx = ctx.clone();
+                    match CleanupJob::start(doc.capture.clone(), move || ctx.request_repaint()) {
+                        Ok(job) => self.cleanup = Some(job),
+                        Err(e) => {
+                            // No worker: clean here rather than not at all.
+                            log::warn!("cannot start the cleanup worker: {e}");
+                        }
+                    }
+                }
+                if let Some(job) = self.cleanup.as_mut() {
+                    job.ask(params);
+                    return;
+                }
+            }
+            if let Some(c) = self.pending.pop_front() {
+                self.apply_now(c);
+            }
+        }
+    }
+
+    /// Takes the cleanup worker's answers and runs what was waiting for them.
+    fn poll_cleanup(&mut self) {
+        let Some(job) = self.cleanup.as_mut() else {
+            return;
+        };
+        let answers = job.poll();
+        let alive = job.alive();
+        if answers.is_empty() {
+            return;
+        }
+        for (params, result) in answers {
+            match result {
+                Ok(cleaned) => {
+                    if let Some(doc) = self.doc.as_mut() {
+                        doc.offer_cleanup(params, cleaned);
+                    }
+                }
+                Err(e) => {
+                    self.messages.push(e);
+                    // The command that needed it cannot run: drop it, keep the rest.
+                    let needed = self
+                        .doc
+                        .as_ref()
+                        .zip(self.pending.front())
+                        .and_then(|(d, c)| d.cleanup_needed(c));
+                    if !alive || needed == Some(params) {
+                        self.pending.pop_front();
+                    }
+                }
+            }
+        }
+        self.run_pending();
+    }
+
+    /// The cleanup settings as last asked: a change still being computed, else the take's.
+    #[must_use]
+    pub fn asked_cleanup(&self) -> Option<ringside_core::cleanup::CleanupParams> {
+        self.pending
+            .iter()
+            .rev()
+            .find_map(|c| match c {
+                Command::SetCleanup(p) => Some(*p),
+                _ => None,
+            })
+            .or_else(|| self.doc.as_ref().map(|d| d.take.cleanup))
+    }
+
+    /// True while a command waits for its cleanup.
+    #[must_use]
+    pub fn cleaning(&self) -> bool {
+        !self.pending.is_empty()
+    }
+
+    /// Applies a command to the open take now, reporting errors.
+    fn apply_now(&mut self, command: Command) {
         let Some(doc) = self.doc.as_mut() else { return };
         // The playhead stays on the same moment of the motion when a trim moves the window.
         let source_frame = self.playback.frame + doc.take.label_offset();
@@ -208,6 +328,7 @@ impl RingsideApp {
 
     /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
     pub fn logic(&mut self, ctx: &egui::Context) {
+        self.poll_cleanup();
         if let Some(job) = self.loading.as_mut()
             && let Some(result) = job.poll()
         {

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 
 use super::super::driving::drive_ui;
+use super::super::jobs::{BackgroundJob, Polled};
 use super::super::panels;
 use super::super::training::training_ui;
 use super::{RingsideApp, Tab};
@@ -35,11 +36,13 @@ impl RingsideApp {
         });
         ui.separator();
         let mut commands = Vec::new();
+        let asked = self.asked_cleanup().unwrap_or_default();
+        let cleaning = self.cleaning();
         egui::ScrollArea::vertical().show(ui, |ui| {
             match (self.persisted.tab, self.doc.as_ref()) {
-                (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc),
+                (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc, asked),
                 (Tab::Clean, Some(doc)) => {
-                    commands = panels::cleanup_ui(ui, doc, self.playback.frame);
+                    commands = panels::cleanup_ui(ui, doc, self.playback.frame, asked, cleaning);
                 }
                 (Tab::Stats, Some(doc)) => panels::stats_ui(ui, doc),
                 (Tab::Takes, _) => self.takes_ui(ui),
@@ -90,27 +93,42 @@ impl RingsideApp {
             return;
         };
         ui.label(folder.display().to_string());
-        // The folder is read again every few seconds, not on every frame.
+        // The folder is read again every few seconds, on a worker (a slow disk never holds
+        // up the window); the last listing shows meanwhile.
+        if let Some(scan) = self.takes_scan.as_ref() {
+            match scan.poll() {
+                Polled::Message(listing) => {
+                    self.takes_listing = Some(listing);
+                    self.takes_scan = None;
+                }
+                Polled::Finished => {
+                    self.messages.push(format!(
+                        "{}: {}",
+                        folder.display(),
+                        scan.ended_text("listing the folder")
+                    ));
+                    self.takes_scan = None;
+                }
+                Polled::Empty => {}
+            }
+        }
         let stale = self
             .takes_listing
             .as_ref()
             .is_none_or(|(dir, at, _)| *dir != folder || at.elapsed() >= TAKES_REFRESH_EVERY);
-        if stale {
-            let mut files: Vec<(PathBuf, bool)> = std::fs::read_dir(&folder)
-                .map(|d| {
-                    d.flatten()
-                        .map(|e| e.path())
-                        .filter(|p| ringside_core::CaptureFormat::from_path(p).is_some())
-                        .map(|p| {
-                            let labelled = ringside_core::io::take::take_path(&p).exists();
-                            (p, labelled)
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            files.sort();
-            self.takes_listing = Some((folder.clone(), Instant::now(), files));
+        if stale && self.takes_scan.is_none() {
+            let ctx = ui.ctx().clone();
+            let dir = folder.clone();
+            match BackgroundJob::spawn(
+                "ringside-folder",
+                move || ctx.request_repaint(),
+                move |out| out.send((dir.clone(), Instant::now(), list_captures(&dir))),
+            ) {
+                Ok(job) => self.takes_scan = Some(job),
+                Err(e) => self.messages.push(format!("cannot list {}: {e}", folder.display())),
+            }
         }
+        ui.ctx().request_repaint_after(TAKES_REFRESH_EVERY);
         let files = self
             .takes_listing
             .as_ref()
@@ -130,4 +148,23 @@ impl RingsideApp {
             }
         }
     }
+}
+
+/// The captures in `dir`, sorted, each with whether it has a take file (an unreadable
+/// folder lists nothing).
+fn list_captures(dir: &std::path::Path) -> Vec<(PathBuf, bool)> {
+    let mut files: Vec<(PathBuf, bool)> = std::fs::read_dir(dir)
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| ringside_core::CaptureFormat::from_path(p).is_some())
+                .map(|p| {
+                    let labelled = ringside_core::io::take::take_path(&p).exists();
+                    (p, labelled)
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
 }
