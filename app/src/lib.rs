@@ -11,4 +11,5 @@
 pub mod cli;
 pub mod error_text;
 pub mod gui;
+pub mod logging;
 pub mod motion_out;

@@ -7,8 +7,9 @@ use ringside_app::cli;
 
 fn main() -> ExitCode {
     // Warnings and errors from every crate (a stopped predictor worker, the GEMM pool's
-    // fallback, a worker's panic) reach stderr; RUST_LOG picks other levels.
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    // fallback, a worker's panic) reach stderr and the workstation's log window; RUST_LOG
+    // picks other levels.
+    ringside_app::logging::init();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => code,

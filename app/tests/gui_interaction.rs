@@ -441,3 +441,53 @@ fn cleanup_changes_are_computed_off_the_ui_thread() {
     println!("hips moved {dy:.4} m with a 5 cm floor offset");
     assert!((dy - 0.05).abs() < 1e-3, "hips moved {dy} m");
 }
+
+/// A click on a label track seeks there, as on the scrubber: on an empty stretch it also
+/// clears the selection, on a label it selects it.
+#[test]
+fn a_click_on_a_track_scrubs() {
+    let path = sample_copy("scrub");
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 900.0]);
+    h.run_steps(3);
+    let (mapping, rect) = {
+        let t = &h.state().timeline;
+        (t.mapping.expect("drawn"), t.rect.expect("drawn"))
+    };
+    let doc = h.state().doc.as_ref().unwrap();
+    let frames = doc.frame_count();
+    let lefts: Vec<_> = doc.labels.track(Track::LeftPunch).cloned().collect();
+    // A gap of at least 20 frames between two left punches, inside the view.
+    let (gap_frame, punch) = lefts
+        .windows(2)
+        .find(|w| {
+            w[1].start > w[0].end + 20 && (w[1].end as f64) < mapping.first_frame + mapping.visible_frames
+        })
+        .map(|w| ((w[0].end + w[1].start) / 2, w[1].clone()))
+        .expect("two left punches apart in view");
+    let row_y =
+        rect.top() + ringside_app::gui::timeline::TOP_PAD + ringside_app::gui::timeline::ROW * 1.5;
+    let click = |h: &mut Harness<'_, RingsideApp>, frame: usize| {
+        let p = egui::pos2(mapping.frame_to_x(frame as f64 + 0.5), row_y);
+        h.event(egui::Event::PointerMoved(p));
+        h.run_steps(1);
+        for pressed in [true, false] {
+            h.event(egui::Event::PointerButton {
+                pos: p,
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: egui::Modifiers::NONE,
+            });
+        }
+        h.run_steps(2);
+    };
+    click(&mut h, punch.apex);
+    assert_eq!(h.state().selected, Some(punch.id));
+    let at = h.state().playhead();
+    assert!(at.abs_diff(punch.apex) <= 1, "playhead {at}, clicked {}", punch.apex);
+    click(&mut h, gap_frame);
+    assert_eq!(h.state().selected, None);
+    let at = h.state().playhead();
+    assert!(at.abs_diff(gap_frame) <= 1, "playhead {at}, clicked {gap_frame} of {frames}");
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}

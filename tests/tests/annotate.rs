@@ -5,7 +5,7 @@ use std::sync::OnceLock;
 
 use glam::Vec3;
 use ringside_core::annotate::{
-    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, Origin, Track, detect_all,
+    AnnotationInput, AnnotationParams, Edit, EditError, Label, LabelSet, Origin, Track, detect_all,
     interval_iou,
 };
 use ringside_core::cleanup::contacts::{ContactParams, ContactTrack, detect_contacts};
@@ -531,4 +531,92 @@ fn pivots_in_place_are_labelled() {
         pivots.len()
     );
     assert!(precision >= 0.95 && recall >= 0.95);
+}
+
+/// Hand edits never make two labels of one track overlap: an edit onto a manual label is
+/// refused naming it, the set and its undo history stay as they were; other tracks do not
+/// count; auto labels under a hand edit go with it in one undo step.
+#[test]
+fn an_edit_that_would_overlap_a_neighbour_is_refused() {
+    let manual = |track, start, end| Label::span(track, start, end, Origin::Manual);
+    let mut set = LabelSet::from_labels(vec![
+        manual(Track::LeftPunch, 100, 130),
+        manual(Track::LeftPunch, 200, 230),
+        manual(Track::LeftPunch, 300, 330),
+        manual(Track::RightPunch, 150, 180),
+        label(Track::RightPunch, 400, 420),
+        label(Track::RightPunch, 430, 450),
+    ]);
+    let ids: Vec<u64> = set.track(Track::LeftPunch).map(|l| l.id).collect();
+    let before = set.clone();
+    let refused = set.apply(Edit::SetRange {
+        id: ids[0],
+        start: 100,
+        end: 205,
+    });
+    match refused {
+        Err(EditError::Overlap {
+            other,
+            other_start,
+            other_end,
+            ..
+        }) => assert_eq!((other, other_start, other_end), (ids[1], 200, 230)),
+        other => panic!("expected an overlap, got {other:?}"),
+    }
+    assert_eq!(set, before, "a refused edit changes nothing");
+    assert_eq!(set.undo_depth(), 0);
+    // Touching is not overlapping; the right hand's label at 150-180 does not count.
+    set.apply(Edit::SetRange {
+        id: ids[0],
+        start: 100,
+        end: 199,
+    })
+    .expect("up to the neighbour's first frame minus one");
+    assert!(matches!(
+        set.apply(Edit::Add(manual(Track::LeftPunch, 320, 340))),
+        Err(EditError::Overlap { .. })
+    ));
+    // Merging the first and third would swallow the second.
+    assert!(matches!(
+        set.apply(Edit::Merge {
+            first: ids[0],
+            second: ids[2]
+        }),
+        Err(EditError::Overlap { .. })
+    ));
+    // The second moves to the right hand's track (200-230 is free there); a new left label
+    // in its old place then cannot move there too.
+    set.apply(Edit::SetTrack {
+        id: ids[1],
+        track: Track::RightPunch,
+    })
+    .expect("200-230 is free on the right hand's track");
+    let added = set
+        .apply(Edit::Add(manual(Track::LeftPunch, 205, 215)))
+        .expect("205-215 is free on the left hand's track")
+        .expect("an id");
+    assert!(matches!(
+        set.apply(Edit::SetTrack {
+            id: added,
+            track: Track::RightPunch
+        }),
+        Err(EditError::Overlap { .. })
+    ));
+    assert_eq!(set.undo_depth(), 3);
+    assert_eq!(set.labels().len(), 7);
+    // A hand label over both auto labels at 400-420 and 430-450 replaces them; undo brings
+    // them back.
+    set.apply(Edit::Add(manual(Track::RightPunch, 410, 440)))
+        .expect("auto labels give way");
+    let right: Vec<(usize, usize)> = set
+        .track(Track::RightPunch)
+        .map(|l| (l.start, l.end))
+        .collect();
+    assert_eq!(right, [(150, 180), (200, 230), (410, 440)]);
+    assert!(set.undo());
+    let right: Vec<(usize, usize)> = set
+        .track(Track::RightPunch)
+        .map(|l| (l.start, l.end))
+        .collect();
+    assert_eq!(right, [(150, 180), (200, 230), (400, 420), (430, 450)]);
 }

@@ -46,6 +46,24 @@ pub enum EditError {
     /// A merge of one label with itself or of labels of different tracks.
     #[error("only two different labels of one track can merge")]
     Merge,
+    /// The edit would make a label overlap a manual one on its track.
+    #[error(
+        "frames {start}..={end} would overlap label {other} ({other_start}..={other_end}) on the {track:?} track"
+    )]
+    Overlap {
+        /// The track.
+        track: Track,
+        /// First frame of the edited label.
+        start: usize,
+        /// Last frame of the edited label.
+        end: usize,
+        /// The label it would overlap.
+        other: u64,
+        /// That label's first frame.
+        other_start: usize,
+        /// That label's last frame.
+        other_end: usize,
+    },
 }
 
 /// An edit a user (or re-annotation) makes.
@@ -228,9 +246,23 @@ impl LabelSet {
     }
 
     /// Applies an edit and records it for undo; returns the id of the label it created or
-    /// changed (for selection), if one.
+    /// changed (for selection), if one. A hand edit never makes two labels of a track
+    /// overlap: the auto labels it would overlap go in the same step (the hand wins, as in
+    /// re-annotation), and an edit that would overlap a manual label is refused
+    /// ([`EditError::Overlap`]).
     pub fn apply(&mut self, edit: Edit) -> Result<Option<u64>, EditError> {
-        let (patch, focus) = self.patch_for(edit)?;
+        let checked = !matches!(edit, Edit::ReplaceAuto(_) | Edit::Rebase { .. });
+        let next_id = self.next_id;
+        let (mut patch, focus) = self.patch_for(edit)?;
+        if checked {
+            match self.overlapped(&patch) {
+                Ok(autos) => patch.removed.extend(autos),
+                Err(e) => {
+                    self.next_id = next_id;
+                    return Err(e);
+                }
+            }
+        }
         self.apply_patch(&patch);
         self.undo.push(patch);
         self.redo.clear();
@@ -274,6 +306,58 @@ impl LabelSet {
         self.undo.push(patch);
         self.last_was_reannotation = false;
         true
+    }
+
+    /// The auto labels a patch's inserted labels would overlap on their tracks among those
+    /// it leaves in place, or the first manual label they would (overlaps already in the
+    /// set, say from an older take file, are not counted).
+    fn overlapped(&self, patch: &Patch) -> Result<Vec<Label>, EditError> {
+        let removed: std::collections::HashSet<u64> = patch.removed.iter().map(|l| l.id).collect();
+        let mut autos: Vec<Label> = Vec::new();
+        for new in &patch.inserted {
+            let others = self.labels.iter().filter(|o| !removed.contains(&o.id));
+            for o in others.chain(&patch.inserted) {
+                if o.id == new.id || o.track != new.track || o.start > new.end || new.start > o.end
+                {
+                    continue;
+                }
+                let kept = patch.inserted.iter().any(|i| i.id == o.id);
+                if o.origin == Origin::Manual || kept {
+                    return Err(EditError::Overlap {
+                        track: new.track,
+                        start: new.start,
+                        end: new.end,
+                        other: o.id,
+                        other_start: o.start,
+                        other_end: o.end,
+                    });
+                }
+                if !autos.iter().any(|a| a.id == o.id) {
+                    autos.push(o.clone());
+                }
+            }
+        }
+        Ok(autos)
+    }
+
+    /// The free frames on `track` around `frame` (which no label of the track covers):
+    /// from just after the label before to just before the label after, within
+    /// `0..frames`; `None` when a label covers `frame`.
+    #[must_use]
+    pub fn gap_at(&self, track: Track, frame: usize, frames: usize) -> Option<(usize, usize)> {
+        let mut first = 0;
+        let mut last = frames.saturating_sub(1);
+        for l in self.track(track) {
+            if l.start <= frame && frame <= l.end {
+                return None;
+            }
+            if l.end < frame {
+                first = first.max(l.end + 1);
+            } else if l.start > frame {
+                last = last.min(l.start - 1);
+            }
+        }
+        (first <= last).then_some((first, last))
     }
 
     fn apply_patch(&mut self, patch: &Patch) {

@@ -6,7 +6,7 @@ use egui::Key;
 use super::super::camera::OrbitCamera;
 use super::super::commands::UiCommand;
 use super::super::document::{Command, Document};
-use super::super::timeline::new_label;
+use super::super::timeline::label_to_add;
 use super::{RingsideApp, Tab};
 
 impl RingsideApp {
@@ -128,8 +128,13 @@ impl RingsideApp {
                     .selected
                     .and_then(|id| self.doc.as_ref()?.labels.get(id).map(|l| l.track))
                     .unwrap_or(ringside_core::annotate::Track::LeftPunch);
-                let label = new_label(track, self.playback.frame, frames);
-                self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+                let Some(doc) = self.doc.as_ref() else { return };
+                match label_to_add(doc, track, self.playback.frame) {
+                    Ok(label) => {
+                        self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
+                    }
+                    Err(e) => self.messages.push(e),
+                }
             }
             UiCommand::ResetCamera => self.persisted.camera = OrbitCamera::default(),
         }

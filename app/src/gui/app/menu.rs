@@ -76,6 +76,7 @@ impl RingsideApp {
                 ui.checkbox(&mut v.timeline_follows, "Timeline follows playhead");
                 ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
                 ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
+                ui.checkbox(&mut self.show_log, "Log window");
                 if UiCommand::ResetCamera.menu_button(ui, true) {
                     self.run(UiCommand::ResetCamera, ui.ctx());
                 }

@@ -83,6 +83,10 @@ pub struct RingsideApp {
     pub selected: Option<u64>,
     /// Errors and notices to show.
     pub messages: Vec<String>,
+    /// How many of `messages` went to the log.
+    messages_logged: usize,
+    /// The log window is open.
+    pub show_log: bool,
     /// The Train tab: the run in progress and its curves.
     pub training: TrainingPanel,
     /// The boxer being driven live.
@@ -121,6 +125,8 @@ impl RingsideApp {
             loading: None,
             selected: None,
             messages: Vec::new(),
+            messages_logged: 0,
+            show_log: false,
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
@@ -286,6 +292,12 @@ impl RingsideApp {
                 _ => None,
             })
             .or_else(|| self.doc.as_ref().map(|d| d.take.cleanup))
+    }
+
+    /// The playhead: a frame of the shown clip.
+    #[must_use]
+    pub fn playhead(&self) -> usize {
+        self.playback.frame
     }
 
     /// True while a command waits for its cleanup.
@@ -456,6 +468,10 @@ impl RingsideApp {
                 });
             }
         });
+        self.log_messages();
+        if self.show_log {
+            self.log_window(ui);
+        }
         if self.confirm_close {
             self.confirm_close_modal(ui);
         }

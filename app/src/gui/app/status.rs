@@ -1,5 +1,5 @@
-//! The window's status surfaces: the recovery banner, the message bar and the
-//! unsaved-changes dialog on close.
+//! The window's status surfaces: the recovery banner, the message bar, the log window and
+//! the unsaved-changes dialog on close.
 
 use egui::Ui;
 
@@ -41,12 +41,57 @@ impl RingsideApp {
                 ui.horizontal(|ui| {
                     ui.label(self.messages.last().cloned().unwrap_or_default());
                     clear = ui.small_button("dismiss").clicked();
+                    if ui.small_button("log").clicked() {
+                        self.show_log = true;
+                    }
                 });
             });
             if clear {
                 self.messages.clear();
+                self.messages_logged = 0;
             }
         }
+    }
+
+    /// Copies messages not yet in the log into it (the log window then holds both).
+    pub(super) fn log_messages(&mut self) {
+        for m in self.messages.iter().skip(self.messages_logged) {
+            crate::logging::keep(log::Level::Info, "ringside", m.clone());
+        }
+        self.messages_logged = self.messages.len();
+    }
+
+    /// The log window: the recent log records and messages, newest at the bottom.
+    pub(super) fn log_window(&mut self, ui: &mut Ui) {
+        let mut open = self.show_log;
+        egui::Window::new("Log")
+            .open(&mut open)
+            .default_size([640.0, 300.0])
+            .show(ui.ctx(), |ui| {
+                let lines = crate::logging::recent();
+                ui.horizontal(|ui| {
+                    ui.label(format!("{} records (RUST_LOG picks the levels)", lines.len()));
+                    if ui.button("Copy all").clicked() {
+                        let text: Vec<String> = lines.iter().map(line_text).collect();
+                        ui.ctx().copy_text(text.join("\n"));
+                    }
+                });
+                ui.separator();
+                egui::ScrollArea::vertical()
+                    .stick_to_bottom(true)
+                    .auto_shrink([false, false])
+                    .show(ui, |ui| {
+                        for line in &lines {
+                            let colour = match line.level {
+                                log::Level::Error => egui::Color32::from_rgb(235, 90, 90),
+                                log::Level::Warn => egui::Color32::from_rgb(230, 180, 60),
+                                _ => ui.visuals().text_color(),
+                            };
+                            ui.colored_label(colour, line_text(line));
+                        }
+                    });
+            });
+        self.show_log = open;
     }
 
     /// Asks what to do with unsaved changes when the window is being closed.
@@ -71,4 +116,17 @@ impl RingsideApp {
             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
         }
     }
+}
+
+/// One log line as text: UTC time of day, level, module, message.
+fn line_text(line: &crate::logging::LogLine) -> String {
+    let secs = line
+        .at
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (h, m, s) = ((secs / 3600) % 24, (secs / 60) % 60, secs % 60);
+    format!(
+        "{h:02}:{m:02}:{s:02} {:<5} {}: {}",
+        line.level, line.target, line.text
+    )
 }

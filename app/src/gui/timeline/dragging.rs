@@ -1,17 +1,22 @@
 //! The timeline's pointer input: wheel zoom and pan, what a press grabs (a label's start,
 //! end or apex, the scrubber, else the background), moving the grabbed edge, the edit a
-//! finished drag makes, clicks that select or seek, and double-clicks that add a label.
-//! The grab and the edge moves are pure functions, tested apart from egui.
+//! finished drag makes, clicks that select and seek, and double-clicks that add a label.
+//! A dragged edge stops at the neighbouring labels of its track (labels never overlap)
+//! and snaps to them and to the playhead (Alt held: no snapping). The grab, the edge
+//! moves and the snapping are pure functions, tested apart from egui.
 
 use egui::{Pos2, Response, Ui};
 use ringside_core::annotate::{Edit, Label, Track};
 
 use super::mapping::TimelineMapping;
-use super::{Geometry, TimelineOutput, TimelinePanel, new_label};
+use super::{Geometry, TimelineOutput, TimelinePanel, label_to_add};
 use crate::gui::document::{Command, Document};
 
 /// How close to an edge or apex, in points, a press grabs it.
 pub const GRAB_PX: f32 = 5.0;
+
+/// How close, in points, a dragged edge snaps to the playhead or a neighbour's edge.
+pub const SNAP_PX: f32 = 8.0;
 
 /// What a drag is moving.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,18 +54,51 @@ pub fn grab(l: &Label, x: f32, mapping: &TimelineMapping) -> Option<DragTarget> 
     }
 }
 
-/// Moves the grabbed part of a previewed label to frame `f`, keeping start <= apex <= end.
-pub fn drag_to(target: DragTarget, preview: &mut Preview, f: usize) {
+/// The frames a label may grow into on its track: from just after the label before it to
+/// just before the label after it (`0..frames` when it has no neighbours).
+#[must_use]
+pub fn room_around(labels: &[Label], label: &Label, frames: usize) -> (usize, usize) {
+    let mut first = 0;
+    let mut last = frames.saturating_sub(1).max(label.end);
+    for o in labels
+        .iter()
+        .filter(|o| o.track == label.track && o.id != label.id)
+    {
+        if o.end < label.start {
+            first = first.max(o.end + 1);
+        } else if o.start > label.end {
+            last = last.min(o.start - 1);
+        }
+    }
+    (first, last)
+}
+
+/// Frame boundary `b` (an edge sits between frames `b - 1` and `b`) moved to the nearest of
+/// `candidates` within [`SNAP_PX`], if any.
+#[must_use]
+pub fn snap(b: usize, candidates: &[usize], mapping: &TimelineMapping) -> usize {
+    let x = mapping.frame_to_x(b as f64);
+    candidates
+        .iter()
+        .map(|&c| (c, (mapping.frame_to_x(c as f64) - x).abs()))
+        .filter(|&(_, d)| d <= SNAP_PX)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(b, |(c, _)| c)
+}
+
+/// Moves the grabbed part of a previewed label to frame boundary `b`, keeping start <= apex
+/// <= end and the label inside `room` (see [`room_around`]).
+pub fn drag_to(target: DragTarget, preview: &mut Preview, b: usize, room: (usize, usize)) {
     match target {
         DragTarget::Start(_) => {
-            preview.1 = f.min(preview.2);
+            preview.1 = b.clamp(room.0, preview.2.max(room.0));
             preview.3 = preview.3.max(preview.1);
         }
         DragTarget::End(_) => {
-            preview.2 = f.saturating_sub(1).max(preview.1);
+            preview.2 = b.saturating_sub(1).clamp(preview.1, room.1.max(preview.1));
             preview.3 = preview.3.min(preview.2);
         }
-        DragTarget::Apex(_) => preview.3 = f.clamp(preview.1, preview.2),
+        DragTarget::Apex(_) => preview.3 = b.clamp(preview.1, preview.2),
         DragTarget::Pan | DragTarget::Scrub => {}
     }
 }
@@ -89,6 +127,7 @@ impl TimelinePanel {
         geometry: &Geometry,
         doc: &Document,
         labels: &[Label],
+        playhead: usize,
         out: &mut TimelineOutput,
     ) {
         let frames = doc.frame_count();
@@ -134,6 +173,10 @@ impl TimelinePanel {
                     out.select = Some(Some(l.id));
                     let target = grab(l, p.x, &view);
                     self.preview = target.map(|_| (l.id, l.start, l.end, l.apex));
+                    let room = room_around(labels, l, frames);
+                    self.room = room;
+                    // Snap to the playhead and to the neighbours' edges.
+                    self.snaps = vec![playhead, playhead + 1, room.0, room.1 + 1];
                     target.unwrap_or(DragTarget::Pan)
                 }
                 _ if geometry.is_scrubber(p.y) => DragTarget::Scrub,
@@ -148,8 +191,15 @@ impl TimelinePanel {
                 DragTarget::Pan => mapping.pan_px(response.drag_delta().x, frames),
                 DragTarget::Scrub => out.playhead = Some(f),
                 _ => {
+                    // An edge goes to a frame boundary, up to the end of the last frame.
+                    let b = mapping.x_to_frame(p.x).round().clamp(0.0, frames as f64) as usize;
+                    let b = if ui.input(|i| i.modifiers.alt) {
+                        b
+                    } else {
+                        snap(b, &self.snaps, mapping)
+                    };
                     if let Some(pv) = self.preview.as_mut() {
-                        drag_to(drag, pv, f);
+                        drag_to(drag, pv, b, self.room);
                     }
                 }
             }
@@ -163,22 +213,26 @@ impl TimelinePanel {
             }
             self.drag = None;
         }
+        // A click anywhere seeks (as on the scrubber); on a label it also selects it, on a
+        // track's empty stretch it clears the selection.
         if response.clicked()
             && let Some(p) = response.interact_pointer_pos()
         {
             match hit(p) {
                 Some((_, Some(l))) => out.select = Some(Some(l.id)),
                 Some((_, None)) => out.select = Some(None),
-                None => out.playhead = Some(mapping.x_to_frame_index(p.x, frames)),
+                None => {}
             }
+            out.playhead = Some(mapping.x_to_frame_index(p.x, frames));
         }
         if response.double_clicked()
             && let Some(p) = response.interact_pointer_pos()
             && let Some((track, None)) = hit(p)
         {
             let f = mapping.x_to_frame_index(p.x, frames);
-            out.commands
-                .push(Command::Edit(Edit::Add(new_label(track, f, frames))));
+            if let Ok(label) = label_to_add(doc, track, f) {
+                out.commands.push(Command::Edit(Edit::Add(label)));
+            }
         }
     }
 }
@@ -198,7 +252,7 @@ mod tests {
     }
 
     fn punch() -> Label {
-        let mut l = new_label(Track::LeftPunch, 50, 1000);
+        let mut l = super::super::new_label(Track::LeftPunch, 50, (0, 999));
         l.id = 7;
         l
     }
@@ -218,24 +272,53 @@ mod tests {
     }
 
     #[test]
-    fn dragged_edges_keep_start_apex_end_in_order() {
+    fn dragged_edges_stop_at_the_neighbours_and_snap() {
+        let m = mapping(); // 2 points per frame
+        let l = punch(); // 50..=76
+        let mut before = super::super::new_label(Track::LeftPunch, 10, (0, 999));
+        before.id = 3; // 10..=36
+        let mut after = super::super::new_label(Track::LeftPunch, 90, (0, 999));
+        after.id = 4; // 90..=116
+        let mut other_track = after.clone();
+        other_track.id = 5;
+        other_track.track = Track::RightPunch;
+        other_track.start = 77;
+        let labels = [before, l.clone(), after, other_track];
+        let room = room_around(&labels, &l, 1000);
+        assert_eq!(room, (37, 89), "the other track's label does not count");
         let mut pv: Preview = (7, 50, 76, 60);
-        drag_to(DragTarget::Start(7), &mut pv, 65);
+        drag_to(DragTarget::Start(7), &mut pv, 20, room);
+        assert_eq!(pv.1, 37, "the start stops just after the label before");
+        let mut pv: Preview = (7, 50, 76, 60);
+        drag_to(DragTarget::End(7), &mut pv, 200, room);
+        assert_eq!(pv.2, 89, "the end stops just before the label after");
+        // Boundary 94 is 8 points from the playhead's 90 and snaps there; 95 (10 points)
+        // does not; the nearer of two candidates wins.
+        assert_eq!(snap(94, &[90], &m), 90);
+        assert_eq!(snap(95, &[90], &m), 95);
+        assert_eq!(snap(93, &[90, 94], &m), 94);
+    }
+
+    #[test]
+    fn dragged_edges_keep_start_apex_end_in_order() {
+        let free = (0, 999);
+        let mut pv: Preview = (7, 50, 76, 60);
+        drag_to(DragTarget::Start(7), &mut pv, 65, free);
         assert_eq!(
             pv,
             (7, 65, 76, 65),
             "the apex follows a start moved past it"
         );
-        drag_to(DragTarget::Start(7), &mut pv, 90);
+        drag_to(DragTarget::Start(7), &mut pv, 90, free);
         assert_eq!(pv, (7, 76, 76, 76), "the start stops at the end");
         let mut pv: Preview = (7, 50, 76, 60);
-        drag_to(DragTarget::End(7), &mut pv, 56);
+        drag_to(DragTarget::End(7), &mut pv, 56, free);
         assert_eq!(
             pv,
             (7, 50, 55, 55),
             "the end is the frame before the pointer"
         );
-        drag_to(DragTarget::Apex(7), &mut pv, 10);
+        drag_to(DragTarget::Apex(7), &mut pv, 10, free);
         assert_eq!(pv.3, 50, "the apex stays inside the label");
     }
 

@@ -1,6 +1,7 @@
 //! The timeline: a scrubber, one track per label kind, and contact strips per foot effector
-//! (ours, and Xsens' for MVNX). Wheel zooms, dragging the background pans, clicking selects,
-//! dragging a label's edges or apex moves them, double-click adds a label.
+//! (ours, and Xsens' for MVNX). Wheel zooms, dragging the background pans, clicking seeks
+//! and selects, dragging a label's edges or apex moves them (snapping, never over a
+//! neighbour), double-click adds a label in the free frames.
 //!
 //! Split by concern: [`mapping`] (frame <-> pixel, zoom, pan), [`ticks`] (the scrubber's
 //! numbers), [`tracks`] (painting labels and contacts) and [`dragging`] (pointer input);
@@ -33,6 +34,10 @@ pub struct TimelinePanel {
     drag: Option<DragTarget>,
     /// Preview of a label being dragged.
     preview: Option<Preview>,
+    /// The frames the dragged label may take (see [`dragging::room_around`]).
+    room: (usize, usize),
+    /// Frame boundaries a dragged edge snaps to.
+    snaps: Vec<usize>,
     /// The playhead last frame (the view follows it only when it moves).
     last_playhead: Option<usize>,
     /// Where the timeline was drawn last frame (whole area, rows start 3 points down).
@@ -156,25 +161,51 @@ impl TimelinePanel {
             Stroke::new(1.5, Color32::from_rgb(255, 220, 80)),
         );
 
-        self.input(ui, &response, &geometry, doc, &labels, &mut out);
+        self.input(ui, &response, &geometry, doc, &labels, playhead, &mut out);
         out
     }
 }
 
-/// A manual label of a typical length starting at `frame`.
+/// A manual label of a typical length (27 frames for a punch, 21 for a step) starting at
+/// `frame`, fitted into the free frames `gap` around it (moved back, or shortened when the
+/// gap is shorter, so it never overlaps a neighbour).
 #[must_use]
-pub fn new_label(track: Track, frame: usize, frames: usize) -> Label {
+pub fn new_label(track: Track, frame: usize, gap: (usize, usize)) -> Label {
     let len = if track.is_punch() { 26 } else { 20 };
-    let start = frame.min(frames.saturating_sub(len + 1));
+    let (first, last) = gap;
+    let len = len.min(last.saturating_sub(first));
+    let start = frame.clamp(first, last.saturating_sub(len).max(first));
     Label {
         apex: start + len * 2 / 5,
         ..Label::span(track, start, start + len, Origin::Manual)
     }
 }
 
+/// The manual label a click at `frame` on `track` adds, or why none fits.
+pub fn label_to_add(doc: &Document, track: Track, frame: usize) -> Result<Label, String> {
+    doc.labels
+        .gap_at(track, frame, doc.frame_count())
+        .map(|gap| new_label(track, frame, gap))
+        .ok_or_else(|| format!("a {track:?} label already covers frame {frame}"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_new_label_fits_the_gap_it_is_added_in() {
+        // Room enough: 27 punch frames from the click.
+        let l = new_label(Track::LeftPunch, 100, (0, 999));
+        assert_eq!((l.start, l.end, l.apex), (100, 126, 110));
+        // The next label starts at 115: the new one moves back to end at 114.
+        let l = new_label(Track::LeftPunch, 100, (50, 114));
+        assert_eq!((l.start, l.end), (88, 114));
+        // A 10-frame gap holds a 10-frame label.
+        let l = new_label(Track::RightStep, 103, (100, 109));
+        assert_eq!((l.start, l.end), (100, 109));
+        assert!(l.start <= l.apex && l.apex <= l.end);
+    }
 
     #[test]
     fn the_view_follows_a_moving_playhead_but_not_a_pan() {
