@@ -461,7 +461,8 @@ fn a_click_on_a_track_scrubs() {
     let (gap_frame, punch) = lefts
         .windows(2)
         .find(|w| {
-            w[1].start > w[0].end + 20 && (w[1].end as f64) < mapping.first_frame + mapping.visible_frames
+            w[1].start > w[0].end + 20
+                && (w[1].end as f64) < mapping.first_frame + mapping.visible_frames
         })
         .map(|w| ((w[0].end + w[1].start) / 2, w[1].clone()))
         .expect("two left punches apart in view");
@@ -484,10 +485,60 @@ fn a_click_on_a_track_scrubs() {
     click(&mut h, punch.apex);
     assert_eq!(h.state().selected, Some(punch.id));
     let at = h.state().playhead();
-    assert!(at.abs_diff(punch.apex) <= 1, "playhead {at}, clicked {}", punch.apex);
+    assert!(
+        at.abs_diff(punch.apex) <= 1,
+        "playhead {at}, clicked {}",
+        punch.apex
+    );
     click(&mut h, gap_frame);
     assert_eq!(h.state().selected, None);
     let at = h.state().playhead();
-    assert!(at.abs_diff(gap_frame) <= 1, "playhead {at}, clicked {gap_frame} of {frames}");
+    assert!(
+        at.abs_diff(gap_frame) <= 1,
+        "playhead {at}, clicked {gap_frame} of {frames}"
+    );
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// File > Open draws its dialog in the window (no system portal needed): it lists the
+/// folder's captures, a click selects one and Open loads it.
+#[test]
+fn the_in_window_file_dialog_opens_a_take() {
+    let path = sample_copy("browse");
+    let dir = path.parent().unwrap().join("more");
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let other = dir.join("other.bvh");
+    std::fs::copy(&path, &other).unwrap();
+    std::fs::write(dir.join("readme.txt"), b"not a capture").unwrap();
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 900.0]);
+    h.run_steps(2);
+    h.state_mut()
+        .run(ringside_app::gui::commands::UiCommand::Open);
+    h.state_mut()
+        .browser
+        .as_mut()
+        .expect("a dialog")
+        .enter(dir.clone());
+    h.run_steps(2);
+    assert!(
+        h.query_by_label("readme.txt").is_none(),
+        "only captures are listed"
+    );
+    h.get_by_label("sub/");
+    h.get_by_label("other.bvh").click();
+    h.run_steps(2);
+    h.get_by_label("Open").click();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while h.state().doc.as_ref().map(|d| d.path.clone()) != Some(other.clone()) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{:?}",
+            h.state().messages
+        );
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(h.state().browser.is_none(), "the dialog closed");
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

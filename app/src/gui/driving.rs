@@ -3,6 +3,7 @@
 //! network); the window sends the stepping velocity and punch requests and reads back the
 //! latest pose and the experts' activations.
 
+use crate::gui::file_browser::Browse;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -274,6 +275,7 @@ pub fn drive_ui(
     doc: Option<&Document>,
     trained: Option<&PathBuf>,
     playhead: usize,
+    browse: &mut Option<Browse>,
 ) -> Option<String> {
     let mut message = None;
     ui.heading("Model");
@@ -284,12 +286,8 @@ pub fn drive_ui(
             .map_or("(none chosen)".to_owned(), |p| p.display().to_string()),
     );
     ui.horizontal(|ui| {
-        if ui.button("Choose model...").clicked()
-            && let Some(p) = rfd::FileDialog::new()
-                .add_filter("model", &["safetensors"])
-                .pick_file()
-        {
-            settings.model = Some(p);
+        if ui.button("Choose model...").clicked() {
+            *browse = Some(Browse::DriveModel);
         }
         if let Some(t) = trained
             && ui.button("Use the model just trained").clicked()

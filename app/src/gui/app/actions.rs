@@ -1,13 +1,14 @@
 //! What the user's keys and the command table do: menu and shortcut commands, the drive
 //! keys (W/A/S/D, J/K), and advancing playback.
 
+use super::super::file_browser::Browse;
 use egui::Key;
 
 use super::super::camera::OrbitCamera;
 use super::super::commands::UiCommand;
 use super::super::document::{Command, Document};
 use super::super::timeline::label_to_add;
-use super::{RingsideApp, Tab};
+use super::RingsideApp;
 
 impl RingsideApp {
     /// (start, id) of every label, by start.
@@ -74,28 +75,16 @@ impl RingsideApp {
             return;
         }
         while let Some(command) = UiCommand::pressed(ctx) {
-            self.run(command, ctx);
+            self.run(command);
         }
     }
 
     /// Carries out a command of the table (from a menu or its shortcut).
-    pub fn run(&mut self, command: UiCommand, ctx: &egui::Context) {
+    pub fn run(&mut self, command: UiCommand) {
         let frames = self.doc.as_ref().map_or(0, Document::frame_count);
         match command {
-            UiCommand::Open => {
-                if let Some(path) = rfd::FileDialog::new()
-                    .add_filter("captures", &["bvh", "mvnx", "BVH", "MVNX"])
-                    .pick_file()
-                {
-                    self.open(path, Some(ctx));
-                }
-            }
-            UiCommand::OpenFolder => {
-                if let Some(path) = rfd::FileDialog::new().pick_folder() {
-                    self.persisted.folder = Some(path);
-                    self.persisted.tab = Tab::Takes;
-                }
-            }
+            UiCommand::Open => self.browse(Browse::OpenTake),
+            UiCommand::OpenFolder => self.browse(Browse::OpenFolder),
             UiCommand::Save => self.save(),
             UiCommand::Undo => self.command(Command::Undo),
             UiCommand::Redo => self.command(Command::Redo),

@@ -14,7 +14,7 @@ impl RingsideApp {
                 for command in [UiCommand::Open, UiCommand::OpenFolder] {
                     if command.menu_button(ui, true) {
                         ui.close();
-                        self.run(command, ui.ctx());
+                        self.run(command);
                     }
                 }
                 ui.menu_button("Recent", |ui| {
@@ -26,7 +26,7 @@ impl RingsideApp {
                     }
                 });
                 if UiCommand::Save.menu_button(ui, self.doc.is_some()) {
-                    self.run(UiCommand::Save, ui.ctx());
+                    self.run(UiCommand::Save);
                     ui.close();
                 }
             });
@@ -37,7 +37,7 @@ impl RingsideApp {
                 for (command, enabled) in [(UiCommand::Undo, can_undo), (UiCommand::Redo, can_redo)]
                 {
                     if command.menu_button(ui, enabled) {
-                        self.run(command, ui.ctx());
+                        self.run(command);
                     }
                 }
                 let has_label = self.selected.is_some();
@@ -46,7 +46,7 @@ impl RingsideApp {
                     (UiCommand::DeleteLabel, has_label),
                 ] {
                     if command.menu_button(ui, enabled) {
-                        self.run(command, ui.ctx());
+                        self.run(command);
                     }
                 }
             });
@@ -62,7 +62,7 @@ impl RingsideApp {
                     UiCommand::LastFrame,
                 ] {
                     if command.menu_button(ui, open) {
-                        self.run(command, ui.ctx());
+                        self.run(command);
                     }
                 }
             });
@@ -78,7 +78,7 @@ impl RingsideApp {
                 ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
                 ui.checkbox(&mut self.show_log, "Log window");
                 if UiCommand::ResetCamera.menu_button(ui, true) {
-                    self.run(UiCommand::ResetCamera, ui.ctx());
+                    self.run(UiCommand::ResetCamera);
                 }
             });
             if let Some(job) = &self.loading {

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::OrbitCamera;
 use super::document::{Command, Document};
 use super::driving::{DriveJob, DriveSettings};
+use super::file_browser::{Browse, FileBrowser, Outcome};
 use super::jobs::{CleanupJob, LoadJob};
 use super::playback::Playback;
 use super::timeline::TimelinePanel;
@@ -87,6 +88,8 @@ pub struct RingsideApp {
     messages_logged: usize,
     /// The log window is open.
     pub show_log: bool,
+    /// The file dialog, while one is open.
+    pub browser: Option<FileBrowser>,
     /// The Train tab: the run in progress and its curves.
     pub training: TrainingPanel,
     /// The boxer being driven live.
@@ -127,6 +130,7 @@ impl RingsideApp {
             messages: Vec::new(),
             messages_logged: 0,
             show_log: false,
+            browser: None,
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
@@ -292,6 +296,37 @@ impl RingsideApp {
                 _ => None,
             })
             .or_else(|| self.doc.as_ref().map(|d| d.take.cleanup))
+    }
+
+    /// Opens the file dialog for `purpose`, starting where its current choice is.
+    pub fn browse(&mut self, purpose: Browse) {
+        let start = match purpose {
+            Browse::OpenTake => self.doc.as_ref().map(|d| d.path.clone()),
+            Browse::OpenFolder => self.persisted.folder.clone(),
+            Browse::TrainFolder => self.persisted.train.folder.clone(),
+            Browse::SaveModel => self.persisted.train.out.clone().or_else(|| {
+                self.doc
+                    .as_ref()
+                    .map(|d| d.path.with_extension("safetensors"))
+            }),
+            Browse::DriveModel => self.persisted.drive.model.clone(),
+        }
+        .or_else(|| self.doc.as_ref().map(|d| d.path.clone()));
+        self.browser = Some(FileBrowser::new(purpose, start.as_deref()));
+    }
+
+    /// Acts on a path chosen in the file dialog.
+    fn chosen(&mut self, purpose: Browse, path: PathBuf, ctx: &egui::Context) {
+        match purpose {
+            Browse::OpenTake => self.open(path, Some(ctx)),
+            Browse::OpenFolder => {
+                self.persisted.folder = Some(path);
+                self.persisted.tab = Tab::Takes;
+            }
+            Browse::TrainFolder => self.persisted.train.folder = Some(path),
+            Browse::SaveModel => self.persisted.train.out = Some(path),
+            Browse::DriveModel => self.persisted.drive.model = Some(path),
+        }
     }
 
     /// The playhead: a frame of the shown clip.
@@ -468,6 +503,17 @@ impl RingsideApp {
                 });
             }
         });
+        if let Some(b) = self.browser.as_mut() {
+            match b.show(ui.ctx()) {
+                Outcome::Open => {}
+                Outcome::Cancelled => self.browser = None,
+                Outcome::Chosen(path) => {
+                    let purpose = b.purpose;
+                    self.browser = None;
+                    self.chosen(purpose, path, ui.ctx());
+                }
+            }
+        }
         self.log_messages();
         if self.show_log {
             self.log_window(ui);

@@ -36,6 +36,7 @@ impl RingsideApp {
         });
         ui.separator();
         let mut commands = Vec::new();
+        let mut browse = None;
         let asked = self.asked_cleanup().unwrap_or_default();
         let cleaning = self.cleaning();
         egui::ScrollArea::vertical().show(ui, |ui| {
@@ -47,9 +48,13 @@ impl RingsideApp {
                 (Tab::Stats, Some(doc)) => panels::stats_ui(ui, doc),
                 (Tab::Takes, _) => self.takes_ui(ui),
                 (Tab::Train, doc) => {
-                    if let Some(m) =
-                        training_ui(ui, &mut self.training, &mut self.persisted.train, doc)
-                    {
+                    if let Some(m) = training_ui(
+                        ui,
+                        &mut self.training,
+                        &mut self.persisted.train,
+                        doc,
+                        &mut browse,
+                    ) {
                         self.messages.push(m);
                     }
                 }
@@ -65,6 +70,7 @@ impl RingsideApp {
                         doc,
                         trained,
                         self.playback.frame,
+                        &mut browse,
                     ) {
                         self.messages.push(m);
                     }
@@ -83,6 +89,9 @@ impl RingsideApp {
         });
         for c in commands {
             self.command(c);
+        }
+        if let Some(purpose) = browse {
+            self.browse(purpose);
         }
     }
 
@@ -125,7 +134,9 @@ impl RingsideApp {
                 move |out| out.send((dir.clone(), Instant::now(), list_captures(&dir))),
             ) {
                 Ok(job) => self.takes_scan = Some(job),
-                Err(e) => self.messages.push(format!("cannot list {}: {e}", folder.display())),
+                Err(e) => self
+                    .messages
+                    .push(format!("cannot list {}: {e}", folder.display())),
             }
         }
         ui.ctx().request_repaint_after(TAKES_REFRESH_EVERY);

@@ -70,7 +70,10 @@ impl RingsideApp {
             .show(ui.ctx(), |ui| {
                 let lines = crate::logging::recent();
                 ui.horizontal(|ui| {
-                    ui.label(format!("{} records (RUST_LOG picks the levels)", lines.len()));
+                    ui.label(format!(
+                        "{} records (RUST_LOG picks the levels)",
+                        lines.len()
+                    ));
                     if ui.button("Copy all").clicked() {
                         let text: Vec<String> = lines.iter().map(line_text).collect();
                         ui.ctx().copy_text(text.join("\n"));

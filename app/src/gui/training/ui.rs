@@ -1,6 +1,7 @@
 //! The Train tab's widgets: source and settings, start and stop, progress with ETA, and the
 //! loss, learning-rate, expert and closed-loop plots.
 
+use crate::gui::file_browser::Browse;
 use std::path::PathBuf;
 
 use egui::Ui;
@@ -21,10 +22,11 @@ pub fn training_ui(
     panel: &mut TrainingPanel,
     settings: &mut TrainSettings,
     doc: Option<&Document>,
+    browse: &mut Option<Browse>,
 ) -> Option<String> {
     let mut message = None;
     let running = panel.running();
-    ui.add_enabled_ui(!running, |ui| settings_ui(ui, settings, doc));
+    ui.add_enabled_ui(!running, |ui| settings_ui(ui, settings, doc, browse));
     let out = settings
         .out
         .clone()
@@ -37,13 +39,8 @@ pub fn training_ui(
         );
     });
     ui.add_enabled_ui(!running, |ui| {
-        if ui.button("Save model as...").clicked()
-            && let Some(p) = rfd::FileDialog::new()
-                .add_filter("model", &["safetensors"])
-                .set_file_name("model.safetensors")
-                .save_file()
-        {
-            settings.out = Some(p);
+        if ui.button("Save model as...").clicked() {
+            *browse = Some(Browse::SaveModel);
         }
     });
     ui.horizontal(|ui| {
@@ -92,7 +89,12 @@ fn start(
     panel.start(input, config, out, move || ctx.request_repaint())
 }
 
-fn settings_ui(ui: &mut Ui, settings: &mut TrainSettings, doc: Option<&Document>) {
+fn settings_ui(
+    ui: &mut Ui,
+    settings: &mut TrainSettings,
+    doc: Option<&Document>,
+    browse: &mut Option<Browse>,
+) {
     ui.heading("Training set");
     ui.radio_value(
         &mut settings.source,
@@ -134,10 +136,8 @@ fn settings_ui(ui: &mut Ui, settings: &mut TrainSettings, doc: Option<&Document>
                     .as_ref()
                     .map_or("(none chosen)".to_owned(), |p| p.display().to_string()),
             );
-            if ui.button("Choose folder...").clicked()
-                && let Some(p) = rfd::FileDialog::new().pick_folder()
-            {
-                settings.folder = Some(p);
+            if ui.button("Choose folder...").clicked() {
+                *browse = Some(Browse::TrainFolder);
             }
         });
     }
