@@ -169,7 +169,10 @@ impl Document {
             recovery,
         )?;
         if fresh {
+            // The first annotation is where the take's history starts: Ctrl+Z right after
+            // opening must not empty the tracks.
             doc.reannotate(false)?;
+            doc.labels.forget_history();
         }
         Ok(doc)
     }

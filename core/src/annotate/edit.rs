@@ -229,6 +229,14 @@ impl LabelSet {
         !self.redo.is_empty()
     }
 
+    /// Drops the undo and redo history (the labels stay): a take's first annotation is
+    /// where its history starts, not a step to undo.
+    pub fn forget_history(&mut self) {
+        self.undo.clear();
+        self.redo.clear();
+        self.last_was_reannotation = false;
+    }
+
     /// Steps on the undo stack (a re-annotation merged into the one before adds none).
     #[must_use]
     pub fn undo_depth(&self) -> usize {
