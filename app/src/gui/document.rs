@@ -79,6 +79,8 @@ pub struct Document {
     settings_undo: Vec<SettingsStep>,
     /// Settings changes undone, for redo.
     settings_redo: Vec<SettingsStep>,
+    /// Edits made so far (saved as the take file's `revision`; see [`recovery_offer`]).
+    pub revision: u64,
 }
 
 /// The take's settings an edit can change (thresholds, cleanup, cleanup on or off).
@@ -111,6 +113,27 @@ pub fn recovery_path(capture: &Path) -> PathBuf {
 
 fn modified(path: &Path) -> Option<SystemTime> {
     std::fs::metadata(path).and_then(|m| m.modified()).ok()
+}
+
+/// The recovery file to offer for `capture` whose take file holds `take`: one holding a
+/// later revision (or, for files without revisions, a later modification time). A
+/// recovery file that cannot be read is not offered; a notice says why.
+fn recovery_offer(capture: &Path, take: &TakeFile, notices: &mut Vec<String>) -> Option<PathBuf> {
+    let recovery = recovery_path(capture);
+    if !recovery.exists() {
+        return None;
+    }
+    match load_take(&recovery) {
+        Ok(r) if r.revision > take.revision => Some(recovery),
+        Ok(r) if r.revision == 0 && take.revision == 0 => {
+            (modified(&recovery) > modified(&take_path(capture))).then_some(recovery)
+        }
+        Ok(_) => None,
+        Err(e) => {
+            notices.push(format!("the recovery file is not offered: {e}"));
+            None
+        }
+    }
 }
 
 /// How many cleanups [`Document`] keeps (a 10-minute take's is about 25 MB).
@@ -155,10 +178,8 @@ impl Document {
             opened.take,
             opened.notices,
         );
-        let take_file = take_path(path);
-        let recovery = recovery_path(path);
-        let recovery =
-            (recovery.exists() && modified(&recovery) > modified(&take_file)).then_some(recovery);
+        let mut notices = notices;
+        let recovery = recovery_offer(path, &take, &mut notices);
         let fresh = take.labels.is_empty();
         let mut doc = Self::assemble(
             path.to_owned(),
@@ -214,7 +235,9 @@ impl Document {
             recovery,
             settings_undo: Vec::new(),
             settings_redo: Vec::new(),
+            revision: 0,
         };
+        doc.revision = doc.take.revision;
         doc.refresh_strips();
         Ok(doc)
     }
@@ -379,7 +402,7 @@ impl Document {
                     self.hidden.clone_from(&step.hidden_before);
                     self.settings_redo.push(step);
                 }
-                self.dirty = true;
+                self.touched();
                 return Ok(None);
             }
             Command::Redo => {
@@ -390,7 +413,7 @@ impl Document {
                     self.hidden.clone_from(&step.hidden_after);
                     self.settings_undo.push(step);
                 }
-                self.dirty = true;
+                self.touched();
                 return Ok(None);
             }
             Command::SetAnnotation(params) => {
@@ -434,8 +457,14 @@ impl Document {
             }
         }
         self.record_settings(depth, before, hidden_before);
-        self.dirty = true;
+        self.touched();
         Ok(focus)
+    }
+
+    /// Marks an edit: unsaved, one revision on.
+    fn touched(&mut self) {
+        self.dirty = true;
+        self.revision += 1;
     }
 
     /// The shown clip's window on the source: its first source frame and its length.
@@ -528,6 +557,7 @@ impl Document {
         TakeFile {
             labels: join_labels(self.labels.labels(), &self.hidden, self.take.label_offset()),
             capture: self.fingerprint.clone(),
+            revision: self.revision,
             ..self.take.clone()
         }
     }
@@ -555,6 +585,7 @@ impl Document {
         let take = load_take(&path)?;
         self.settings_undo.clear();
         self.settings_redo.clear();
+        self.revision = take.revision;
         self.take = take;
         self.recompute_cleanup()?;
         let working = self.take.working_labels(self.frame_count());

@@ -107,6 +107,15 @@ pub struct TakeFile {
     /// command on it; absent when the built-in tables or the joint names found the roles.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub role_map: Option<crate::RoleMap>,
+    /// How many edits the workstation has made to the take: a recovery file is offered back
+    /// only when it holds a later revision than the take file (file times cannot tell: two
+    /// writes within the clock's tick, a few milliseconds, get the same time).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub revision: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 fn default_true() -> bool {
@@ -172,6 +181,7 @@ impl TakeFile {
             annotation: AnnotationParams::default(),
             labels: Vec::new(),
             role_map: None,
+            revision: 0,
         }
     }
 }
