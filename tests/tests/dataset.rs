@@ -404,3 +404,19 @@ fn datasets_from_takes_check_the_skeleton_and_match_the_builder() {
         ringside_core::features::dataset::DatasetError::NoTakes
     ));
 }
+
+/// A `.npy` header whose shape is too big to count in memory (rows x cols x 4 overflows a
+/// usize) is refused with the shape named, not a panic while the message is written.
+#[test]
+fn a_npy_shape_past_usize_is_refused_and_named() {
+    // The writer puts down whatever shape it is told: 8 bytes of data under a huge one.
+    let huge = usize::MAX / 2;
+    let mut data = Vec::new();
+    ringside_core::features::dataset::write_npy(&mut data, &[1.0, 2.0], huge, 3).unwrap();
+    let err = ringside_core::features::dataset::read_npy(&mut data.as_slice())
+        .expect_err("a shape past memory");
+    let message = err.to_string();
+    println!("{message}");
+    assert!(message.contains(&huge.to_string()), "{message}");
+    assert!(message.contains("the file has 8"), "{message}");
+}

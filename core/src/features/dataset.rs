@@ -175,7 +175,10 @@ pub enum NpyError {
     #[error("unsupported .npy header {0}")]
     Header(String),
     /// The data is not as long as the shape needs.
-    #[error("shape ({rows}, {cols}) needs {} bytes of data, the file has {found}", rows * cols * 4)]
+    #[error(
+        "shape ({rows}, {cols}) needs {} bytes of data, the file has {found}",
+        *rows as u128 * *cols as u128 * 4
+    )]
     Truncated {
         /// Rows.
         rows: usize,
