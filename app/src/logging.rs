@@ -1,4 +1,4 @@
-//! The program's logger: env_logger's filter and format on stderr (`RUST_LOG` respected,
+//! The program's logger: `env_logger`'s filter and format on stderr (`RUST_LOG` respected,
 //! warnings and errors by default), and the most recent records kept in memory for the
 //! workstation's log window ([`recent`]).
 
@@ -52,7 +52,7 @@ pub fn recent() -> Vec<LogLine> {
         .collect()
 }
 
-/// env_logger's logger, every record it passes also kept for the window.
+/// `env_logger`'s logger, every record it passes also kept for the window.
 struct Tee(env_logger::Logger);
 
 impl log::Log for Tee {

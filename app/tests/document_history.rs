@@ -67,15 +67,15 @@ fn manual_spans(s: &State) -> Vec<(Track, usize, usize)> {
 }
 
 fn take(dir: &Path) -> PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
+    std::fs::create_dir_all(dir).expect("temp dir");
     let synth = synthesize(&SynthParams {
         minutes: 0.25,
         seed: 4242,
         ..SynthParams::default()
     })
-    .unwrap();
+    .expect("synthesizes");
     let path = dir.join("take.bvh");
-    write_take(&synth, &path, false).unwrap();
+    write_take(&synth, &path, false).expect("writes the take");
     path
 }
 
@@ -149,7 +149,7 @@ fn random_command(rng: &mut Lcg, doc: &Document) -> Command {
         _ => pick(rng).map_or(Command::Undo, |l| {
             Command::Edit(Edit::SetApex {
                 id: l.id,
-                apex: (l.start + l.end) / 2,
+                apex: usize::midpoint(l.start, l.end),
             })
         }),
     }
@@ -161,7 +161,7 @@ fn round_trip(doc: &mut Document, start: &State, seed: u64, step: usize) {
     let now = state(doc);
     let mut undone = 0;
     while doc.labels.can_undo() {
-        doc.apply(Command::Undo).unwrap();
+        doc.apply(Command::Undo).expect("undo");
         undone += 1;
     }
     assert_eq!(
@@ -170,7 +170,7 @@ fn round_trip(doc: &mut Document, start: &State, seed: u64, step: usize) {
         "seed {seed} step {step}: undoing {undone} steps did not return to the start"
     );
     for _ in 0..undone {
-        doc.apply(Command::Redo).unwrap();
+        doc.apply(Command::Redo).expect("redo");
     }
     assert_eq!(
         state(doc),

@@ -400,7 +400,7 @@ fn cleanup_changes_are_computed_off_the_ui_thread() {
     let path = sample_copy("cleanup_worker");
     let ctx = egui::Context::default();
     let mut app = RingsideApp::new(Persisted::default(), Some(path.clone()), Some(&ctx));
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_mins(2);
     while app.doc.is_none() {
         assert!(std::time::Instant::now() < deadline, "{:?}", app.messages);
         app.logic(&ctx);
@@ -464,7 +464,7 @@ fn a_click_on_a_track_scrubs() {
             w[1].start > w[0].end + 20
                 && (w[1].end as f64) < mapping.first_frame + mapping.visible_frames
         })
-        .map(|w| ((w[0].end + w[1].start) / 2, w[1].clone()))
+        .map(|w| (usize::midpoint(w[0].end, w[1].start), w[1].clone()))
         .expect("two left punches apart in view");
     let row_y =
         rect.top() + ringside_app::gui::timeline::TOP_PAD + ringside_app::gui::timeline::ROW * 1.5;
@@ -529,7 +529,7 @@ fn the_in_window_file_dialog_opens_a_take() {
     h.get_by_label("other.bvh").click();
     h.run_steps(2);
     h.get_by_label("Open").click();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    let deadline = std::time::Instant::now() + std::time::Duration::from_mins(1);
     while h.state().doc.as_ref().map(|d| d.path.clone()) != Some(other.clone()) {
         assert!(
             std::time::Instant::now() < deadline,

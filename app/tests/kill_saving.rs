@@ -64,15 +64,15 @@ fn child_edits_and_saves_until_killed() {
 }
 
 fn synthesized_take(dir: &Path) -> PathBuf {
-    std::fs::create_dir_all(dir).unwrap();
+    std::fs::create_dir_all(dir).expect("temp dir");
     let synth = synthesize(&SynthParams {
         minutes: 0.25,
         seed: 99,
         ..SynthParams::default()
     })
-    .unwrap();
+    .expect("synthesizes");
     let path = dir.join("take.bvh");
-    write_take(&synth, &path, false).unwrap();
+    write_take(&synth, &path, false).expect("writes the take");
     path
 }
 
@@ -174,7 +174,11 @@ fn killing_the_workstation_mid_write_never_loses_a_file() {
         .unwrap()
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".tmp"))
+        .filter(|n| {
+            std::path::Path::new(n)
+                .extension()
+                .is_some_and(|x| x.eq_ignore_ascii_case("tmp"))
+        })
         .collect();
     println!("24 kills, recovery offered after {offered}; temp files left: {litter:?}");
     std::fs::remove_dir_all(&dir).ok();

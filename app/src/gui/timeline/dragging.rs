@@ -127,9 +127,10 @@ impl TimelinePanel {
         geometry: &Geometry,
         doc: &Document,
         labels: &[Label],
-        playhead: usize,
         out: &mut TimelineOutput,
     ) {
+        // This frame's playhead (kept by `keep_playhead_in_view` before input is read).
+        let playhead = self.last_playhead.unwrap_or(0);
         let frames = doc.frame_count();
         let Some(mapping) = self.mapping.as_mut() else {
             return;

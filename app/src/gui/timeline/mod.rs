@@ -39,7 +39,7 @@ pub struct TimelinePanel {
     /// Frame boundaries a dragged edge snaps to.
     snaps: Vec<usize>,
     /// The playhead last frame (the view follows it only when it moves).
-    last_playhead: Option<usize>,
+    pub(super) last_playhead: Option<usize>,
     /// Where the timeline was drawn last frame (whole area, rows start 3 points down).
     pub rect: Option<Rect>,
 }
@@ -161,7 +161,7 @@ impl TimelinePanel {
             Stroke::new(1.5, Color32::from_rgb(255, 220, 80)),
         );
 
-        self.input(ui, &response, &geometry, doc, &labels, playhead, &mut out);
+        self.input(ui, &response, &geometry, doc, &labels, &mut out);
         out
     }
 }
