@@ -1,22 +1,136 @@
 //! Driven motion out as BVH on the take's skeleton, for the Drive tab's Record and
 //! `ringside evaluate --record`: joint rotations solved from the driven poses, the file
-//! checked and written atomically.
+//! checked and written atomically. A recording also keeps what was asked of the controller
+//! ([`RequestLog`]): the punches (with their targets) and the steps taken while stepping
+//! was asked become the labels of the recording's take file (origin "requested"), so it
+//! opens in the workstation like any labelled capture.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Context as _;
 use glam::Vec3;
-use ringside_core::Skeleton;
+use ringside_core::annotate::{
+    AnnotationInput, AnnotationParams, Label, Origin, Track, detect_steps,
+};
+use ringside_core::cleanup::contacts::{ContactParams, detect_contacts};
+use ringside_core::io::take::{Fingerprint, TakeFile, save_take, take_path};
+use ringside_core::rig::side::Side;
+use ringside_core::{Clip, RoleTable, Skeleton};
+use ringside_trainer::controller::{ControlInput, Controller};
+
+/// A punch being followed: its first frame, target, and closest approach so far
+/// (distance, frame, target in the character frame then).
+#[derive(Clone, Copy, Debug)]
+struct OpenPunch {
+    start: usize,
+    target: Vec3,
+    closest: (f32, usize, Vec3),
+}
+
+/// What was asked of a controller while it was recorded, turned into labels: each punch
+/// from the frame it was asked to the frame the controller ended it, its apex at the
+/// wrist's closest approach to the target; and each step the recorded motion takes (found
+/// by the step detector on it) that lifts off while stepping was asked.
+#[derive(Debug, Default)]
+pub struct RequestLog {
+    punches: [Option<OpenPunch>; 2],
+    /// Per recorded frame: stepping was asked.
+    stepping: Vec<bool>,
+    labels: Vec<Label>,
+}
+
+impl RequestLog {
+    /// Notes frame `frame` (counted from the recording's start) just driven with `input`.
+    pub fn push(&mut self, frame: usize, controller: &Controller, input: &ControlInput) {
+        let pose = controller.pose();
+        let hands = controller.layout().effectors.hands;
+        for (hand, &wrist_joint) in hands.iter().enumerate() {
+            match (self.punches[hand], controller.punch_target(hand)) {
+                (None, Some(target)) => {
+                    self.punches[hand] = Some(OpenPunch {
+                        start: frame,
+                        target,
+                        closest: (f32::INFINITY, frame, Vec3::ZERO),
+                    });
+                }
+                (Some(open), None) => {
+                    self.punches[hand] = None;
+                    self.close_punch(hand, open, frame.saturating_sub(1));
+                }
+                _ => {}
+            }
+            if let Some(open) = self.punches[hand].as_mut() {
+                let d = (pose.positions[wrist_joint] - open.target).length();
+                if d < open.closest.0 {
+                    open.closest = (d, frame, pose.local.point_to_local(open.target));
+                }
+            }
+        }
+        self.stepping.resize(frame, false);
+        self.stepping
+            .push(Vec3::new(input.velocity.x, 0.0, input.velocity.z).length() > 1e-3);
+    }
+
+    fn close_punch(&mut self, hand: usize, open: OpenPunch, end: usize) {
+        let (_, apex, local) = open.closest;
+        let end = end.max(open.start);
+        self.labels.push(Label {
+            apex: apex.clamp(open.start, end),
+            target_world: Some(open.target.to_array()),
+            target_local: Some(local.to_array()),
+            confidence: 1.0,
+            ..Label::span(
+                [Track::LeftPunch, Track::RightPunch][hand],
+                open.start,
+                end,
+                Origin::Requested,
+            )
+        });
+    }
+
+    /// The labels of the recorded `clip` (on a skeleton with `roles`): the punches asked
+    /// (one still running at the end ends at the last frame) and the steps the detector
+    /// finds on the clip that lift off while stepping was asked.
+    pub fn finish(mut self, clip: &Clip, roles: &RoleTable) -> anyhow::Result<Vec<Label>> {
+        let last = clip.frame_count().saturating_sub(1);
+        for hand in 0..2 {
+            if let Some(open) = self.punches[hand].take() {
+                self.close_punch(hand, open, last);
+            }
+        }
+        let params = AnnotationParams::default();
+        let contacts = detect_contacts(clip, roles, &ContactParams::default())
+            .context("the recording's foot contacts")?;
+        let input = AnnotationInput::new(clip, roles, &params);
+        for side in Side::BOTH {
+            for step in detect_steps(&input, &contacts, side, &params.step) {
+                if self.stepping.get(step.start + 1).copied().unwrap_or(false) {
+                    self.labels.push(Label {
+                        origin: Origin::Requested,
+                        confidence: 1.0,
+                        ..step
+                    });
+                }
+            }
+        }
+        let mut labels: Vec<Label> = self.labels.into_iter().filter(|l| l.end <= last).collect();
+        labels.sort_by_key(|l| (l.track, l.start));
+        for (i, l) in labels.iter_mut().enumerate() {
+            l.id = i as u64 + 1;
+        }
+        Ok(labels)
+    }
+}
 
 /// Writes `poses` (world joint positions per frame, metres) as BVH on `skeleton`; returns
-/// the frames written and the largest distance, metres, between a joint of the written
+/// the clip written and the largest distance, metres, between a joint of the written
 /// rotations' FK and its driven position.
-pub fn write_driven_bvh(
+fn write_clip(
     path: &Path,
     skeleton: &Skeleton,
     frame_time_s: f64,
     poses: &[Vec<Vec3>],
-) -> anyhow::Result<(usize, f32)> {
+) -> anyhow::Result<(Clip, f32)> {
     let (clip, worst_m) = ringside_core::kinematics::from_positions::clip_from_positions(
         skeleton,
         frame_time_s,
@@ -29,7 +143,40 @@ pub fn write_driven_bvh(
         ringside_core::io::bvh_write::bvh_string(&clip).as_bytes(),
     )
     .with_context(|| format!("writing {}", path.display()))?;
+    Ok((clip, worst_m))
+}
+
+/// Writes `poses` as BVH on `skeleton` (see [`write_clip`]); returns the frames written and
+/// the FK error, metres.
+pub fn write_driven_bvh(
+    path: &Path,
+    skeleton: &Skeleton,
+    frame_time_s: f64,
+    poses: &[Vec<Vec3>],
+) -> anyhow::Result<(usize, f32)> {
+    let (clip, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
     Ok((clip.frame_count(), worst_m))
+}
+
+/// Writes a recording as a take: the BVH (see [`write_driven_bvh`]) and beside it a take
+/// file holding what was asked (`requests`, origin "requested"; cleanup off: the driven
+/// motion is shown as it was driven). Returns the frames written, the labels and the FK
+/// error, metres.
+pub fn write_driven_take(
+    path: &Path,
+    skeleton: &Skeleton,
+    roles: &RoleTable,
+    frame_time_s: f64,
+    poses: &[Vec<Vec3>],
+    requests: RequestLog,
+) -> anyhow::Result<(usize, usize, f32)> {
+    let (clip, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut take = TakeFile::new(Fingerprint::of(path, &bytes, clip.frame_count()));
+    take.cleanup_enabled = false;
+    take.labels = requests.finish(&clip, roles)?;
+    save_take(&take_path(path), &take)?;
+    Ok((clip.frame_count(), take.labels.len(), worst_m))
 }
 
 /// The first free `STEM.drive-NNN.bvh` beside `take` (`take.bvh` -> `take.drive-001.bvh`),

@@ -112,11 +112,25 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     println!("punch target {target}");
     assert!((target.y - h.state().persisted.drive.target_height_m).abs() < 1e-3);
 
-    // Record a second of driving; Stop writes it beside the take as BVH on its skeleton.
+    // Record a second and a half of driving, stepping forward (W) and punching left (J);
+    // Stop writes it beside the take as BVH on its skeleton, with a take file of what was
+    // asked.
     h.get_by_label("Record").click();
     h.run_steps(1);
     let frames_before = h.state().driving.as_ref().unwrap().view().frames;
-    wait_frames(&mut h, frames_before + 60);
+    h.key_down(egui::Key::W);
+    wait_frames(&mut h, frames_before + 10);
+    h.key_press(egui::Key::J);
+    let start = Instant::now();
+    let mut asked = None;
+    while asked.is_none() && start.elapsed() < Duration::from_secs(20) {
+        h.run_steps(1);
+        asked = h.state().driving.as_ref().unwrap().view().targets[0];
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let asked = asked.expect("J started a left punch");
+    wait_frames(&mut h, frames_before + 90);
+    h.key_up(egui::Key::W);
     h.get_by_label_contains("Stop recording").click();
     h.run_steps(2);
     let recording = path.with_file_name("take.drive-001.bvh");
@@ -139,6 +153,37 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
             .iter()
             .any(|m| m.contains("take.drive-001.bvh"))
     );
+    // The recording opens as a take: its fingerprint matches, and its labels are what was
+    // asked: the left punch at its target, and the steps taken while W was held.
+    let opened =
+        ringside_core::io::take::open_take(&recording, &ringside_core::LoadOptions::default())
+            .expect("the recorded take opens");
+    assert!(opened.notices.is_empty(), "{:?}", opened.notices);
+    let labels = &opened.take.labels;
+    println!(
+        "asked labels: {:?}",
+        labels
+            .iter()
+            .map(|l| (l.track, l.start, l.end))
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        labels
+            .iter()
+            .all(|l| l.origin == ringside_core::annotate::Origin::Requested)
+    );
+    let punch = labels
+        .iter()
+        .find(|l| l.track == ringside_core::annotate::Track::LeftPunch)
+        .expect("the left punch is labelled");
+    let target = punch.target_world.expect("with its target");
+    assert!(
+        (glam::Vec3::from_array(target) - asked).length() < 1e-4,
+        "labelled at {target:?}, asked at {asked}"
+    );
+    assert!(punch.start <= punch.apex && punch.apex <= punch.end && punch.end < clip.frame_count());
+    let steps = labels.iter().filter(|l| !l.track.is_punch()).count();
+    assert!(steps >= 1, "the steps taken while W was held are labelled");
 
     h.get_by_label("Stop driving").click();
     h.run_steps(2);

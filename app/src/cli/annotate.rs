@@ -54,7 +54,7 @@ pub fn label_take(
     let hidden: Vec<_> = working
         .hidden
         .into_iter()
-        .filter(|l| l.origin == ringside_core::annotate::Origin::Manual)
+        .filter(|l| l.origin.is_kept())
         .collect();
     take.set_working_labels(labels.labels(), &hidden);
     take.capture = fingerprint;

@@ -11,7 +11,7 @@ use std::time::SystemTime;
 
 use glam::Vec3;
 use ringside_core::annotate::{
-    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, Origin, detect_all, reannotate,
+    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, detect_all, reannotate,
 };
 use ringside_core::cleanup::contacts::{
     Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
@@ -479,10 +479,7 @@ impl Document {
         let (offset, frames) = self.window();
         let split = split_labels(source_labels, offset, frames);
         let manual = |labels: Vec<Label>| -> Vec<Label> {
-            labels
-                .into_iter()
-                .filter(|l| l.origin == Origin::Manual)
-                .collect()
+            labels.into_iter().filter(|l| l.origin.is_kept()).collect()
         };
         let auto = detect_all(&self.input, self.contacts(), &self.take.annotation)?;
         self.labels.apply(Edit::Rebase {

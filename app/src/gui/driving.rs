@@ -4,6 +4,7 @@
 //! latest pose and the experts' activations.
 
 use crate::gui::file_browser::Browse;
+use crate::motion_out::RequestLog;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -84,8 +85,8 @@ struct Shared {
     velocity: Vec3,
     punch: Option<(usize, Vec3)>,
     view: DriveView,
-    /// The driven poses while recording.
-    recording: Option<Vec<Vec<Vec3>>>,
+    /// The driven poses and what was asked, while recording.
+    recording: Option<(Vec<Vec<Vec3>>, RequestLog)>,
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -100,8 +101,9 @@ pub struct DriveJob {
     pub parents: Vec<Option<usize>>,
     /// Joints of the four foot effectors.
     pub foot_joints: [usize; 4],
-    /// The driven skeleton and its frame time (what a recording is written on).
+    /// The driven skeleton, its roles and its frame time (what a recording is written on).
     skeleton: ringside_core::Skeleton,
+    roles: ringside_core::RoleTable,
     frame_time_s: f64,
 }
 
@@ -117,6 +119,7 @@ impl DriveJob {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let parents = take.clip.skeleton.parents();
         let skeleton = take.clip.skeleton.clone();
+        let roles = take.roles.clone();
         let frame_time_s = take.clip.frame_time_s;
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
         let s = shared.clone();
@@ -131,6 +134,7 @@ impl DriveJob {
             parents,
             foot_joints,
             skeleton,
+            roles,
             frame_time_s,
         })
     }
@@ -138,7 +142,7 @@ impl DriveJob {
     /// Starts keeping every driven pose (from the next frame).
     pub fn start_recording(&self) {
         let mut s = lock(&self.shared);
-        s.recording = Some(Vec::new());
+        s.recording = Some((Vec::new(), RequestLog::default()));
         s.view.recorded = Some(0);
     }
 
@@ -146,7 +150,7 @@ impl DriveJob {
     /// a line for the status bar. Nothing is written when no frame was recorded.
     #[must_use]
     pub fn stop_recording(&self, path: &Path) -> String {
-        let poses = {
+        let (poses, requests) = {
             let mut s = lock(&self.shared);
             s.view.recorded = None;
             s.recording.take().unwrap_or_default()
@@ -154,9 +158,16 @@ impl DriveJob {
         if poses.is_empty() {
             return "nothing recorded (no frame was driven while recording)".to_owned();
         }
-        match crate::motion_out::write_driven_bvh(path, &self.skeleton, self.frame_time_s, &poses) {
-            Ok((frames, worst_m)) => format!(
-                "recorded {frames} frames ({:.1} s) to {} (FK within {:.2} mm of the driven joints)",
+        match crate::motion_out::write_driven_take(
+            path,
+            &self.skeleton,
+            &self.roles,
+            self.frame_time_s,
+            &poses,
+            requests,
+        ) {
+            Ok((frames, asked, worst_m)) => format!(
+                "recorded {frames} frames ({:.1} s) to {} with its take file ({asked} punches and steps asked; FK within {:.2} mm of the driven joints)",
                 frames as f64 * self.frame_time_s,
                 path.display(),
                 worst_m * 1000.0
@@ -248,8 +259,9 @@ fn drive(
             let full = s
                 .recording
                 .as_ref()
-                .is_some_and(|r| r.len() >= MAX_RECORDED_FRAMES);
-            if let (Some(r), false) = (s.recording.as_mut(), full) {
+                .is_some_and(|(r, _)| r.len() >= MAX_RECORDED_FRAMES);
+            if let (Some((r, requests)), false) = (s.recording.as_mut(), full) {
+                requests.push(r.len(), &controller, &input);
                 r.push(pose.positions.clone());
                 let n = r.len();
                 s.view.recorded = Some(n);

@@ -330,7 +330,7 @@ impl LabelSet {
                     continue;
                 }
                 let kept = patch.inserted.iter().any(|i| i.id == o.id);
-                if o.origin == Origin::Manual || kept {
+                if o.origin.is_kept() || kept {
                     return Err(EditError::Overlap {
                         track: new.track,
                         start: new.start,
@@ -551,7 +551,7 @@ impl LabelSet {
                 let manual: Vec<Label> = self
                     .labels
                     .iter()
-                    .filter(|l| l.origin == Origin::Manual)
+                    .filter(|l| l.origin.is_kept())
                     .cloned()
                     .collect();
                 let inserted = self.fresh_auto(new, &manual, &removed);

@@ -80,6 +80,17 @@ pub enum Origin {
     Auto,
     /// The user (or a corrected auto label); never replaced automatically.
     Manual,
+    /// Asked of the controller while its motion was recorded (a punch at a target, a
+    /// step while stepping was asked); kept like a manual label.
+    Requested,
+}
+
+impl Origin {
+    /// True for labels re-annotation keeps (manual and requested ones).
+    #[must_use]
+    pub fn is_kept(self) -> bool {
+        self != Self::Auto
+    }
 }
 
 /// One punch or step.
@@ -117,7 +128,7 @@ pub struct Label {
     /// Detector confidence in [0, 1] (1 for manual labels).
     #[serde(default)]
     pub confidence: f32,
-    /// Auto or manual.
+    /// Auto, manual or requested.
     pub origin: Origin,
 }
 

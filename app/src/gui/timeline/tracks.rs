@@ -79,6 +79,16 @@ pub fn paint_labels(
                 Origin::Manual => {
                     painter.rect_filled(body, CornerRadius::same(2), c);
                 }
+                // Requested of the controller (a recorded drive): solid, lighter.
+                Origin::Requested => {
+                    painter.rect_filled(body, CornerRadius::same(2), c.gamma_multiply(0.7));
+                    painter.rect_stroke(
+                        body,
+                        CornerRadius::same(2),
+                        Stroke::new(1.0, Color32::WHITE),
+                        egui::StrokeKind::Inside,
+                    );
+                }
             }
             if track.is_punch() {
                 let ax = mapping.frame_to_x(l.apex as f64 + 0.5);
