@@ -7,6 +7,7 @@ pub mod evaluate;
 pub mod gating;
 pub mod inspect;
 pub mod outputs;
+pub mod serve;
 pub mod sweep;
 pub mod synth;
 pub mod train;
@@ -61,6 +62,9 @@ pub enum Command {
     /// Train and evaluate every (w, fs) window of the thesis' punch and stepping tables;
     /// resumable.
     Sweep(sweep::SweepArgs),
+    /// Serve the controller over WebSocket (JSON, one message per frame) for game engines
+    /// and scripts; loopback only unless `--listen` says otherwise.
+    Serve(serve::ServeArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -77,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Evaluate(args)) => evaluate::run(&args),
         Some(Command::Gating(args)) => gating::run(&args),
         Some(Command::Sweep(args)) => sweep::run(&args),
+        Some(Command::Serve(args)) => serve::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot, cli.model),
     }
 }

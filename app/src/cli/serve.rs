@@ -1,0 +1,651 @@
+//! `ringside serve`: the trained controller as a local WebSocket server for game engines
+//! and scripts. Each client gets its own controller, started from a frame of a labelled
+//! take, and talks JSON, one message per frame: it sends commands (step velocity and punch
+//! targets in the character's frame, reset, lock-step mode and ticks) and receives poses
+//! (root, joint positions and local rotations, foot contacts, gating weights) at 60 Hz, or
+//! one per tick in lock-step mode. A bad message gets an error reply and the client stays;
+//! a client that vanishes ends only its own thread. The protocol is in the README.
+//!
+//! Data flow: the listener accepts on loopback (another address only with `--listen`),
+//! one named thread per client runs [`Session`]; [`serve`] is the loop the command and
+//! the load benchmark (`app/examples/bench_serve.rs`) share.
+
+use std::io::ErrorKind;
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use clap::Args;
+use glam::{Quat, Vec3};
+use serde::{Deserialize, Serialize};
+use tungstenite::{Message, WebSocket};
+
+use ringside_core::Skeleton;
+use ringside_core::features::dataset::{EdgeMode, RecordedTake};
+use ringside_core::kinematics::from_positions::locals_from_positions;
+use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::model::Model;
+
+/// The protocol's version, sent in the hello message.
+pub const PROTOCOL_VERSION: u32 = 1;
+/// Fastest step asked, m/s (about twice a boxer's lunge).
+const MAX_SPEED_M_S: f32 = 5.0;
+/// Farthest punch target from the root, metres.
+const MAX_REACH_M: f32 = 3.0;
+/// Most frames one tick may ask for (10 s).
+const MAX_TICK_FRAMES: u32 = 600;
+
+/// Arguments of `ringside serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// The model file (`ringside train` writes it).
+    pub model: PathBuf,
+    /// A labelled take on the model's skeleton: every client's controller starts from it
+    /// (default: the shipped sample take).
+    #[arg(long)]
+    pub take: Option<PathBuf>,
+    /// The frame of the take every client starts from (default: the first the features
+    /// allow).
+    #[arg(long)]
+    pub start: Option<usize>,
+    /// Port on loopback (0: any free one, printed).
+    #[arg(long, default_value_t = 7878)]
+    pub port: u16,
+    /// Listen on this address instead of loopback (e.g. `0.0.0.0:7878`): reachable from
+    /// other machines, with no authentication.
+    #[arg(long, value_name = "ADDR")]
+    pub listen: Option<SocketAddr>,
+    /// Most clients served at once; more are told so and closed.
+    #[arg(long, default_value_t = 32)]
+    pub max_clients: usize,
+}
+
+/// What every client's controller is made from.
+pub struct Served {
+    /// The model.
+    pub model: Model,
+    /// The take the controllers start from.
+    pub take: RecordedTake,
+    /// Its skeleton (joint names, parents, offsets).
+    pub skeleton: Skeleton,
+    /// The frame every client starts from.
+    pub start: usize,
+    /// Seconds per frame.
+    pub frame_time_s: f64,
+    /// The model file's name, for the hello message.
+    pub model_name: String,
+}
+
+impl Served {
+    /// Loads `model` and the labelled `take` it starts from.
+    pub fn load(
+        model: &std::path::Path,
+        take: &std::path::Path,
+        start: Option<usize>,
+    ) -> anyhow::Result<Self> {
+        let m = Model::load(model).with_context(|| format!("{}", model.display()))?;
+        let labelled = super::open_labelled(take)?;
+        m.fits_skeleton(&labelled.clip.skeleton)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", model.display()))?;
+        let name = take
+            .file_name()
+            .map_or_else(|| "take".to_owned(), |n| n.to_string_lossy().into_owned());
+        let recorded = labelled
+            .as_labelled(&name)
+            .recorded(EdgeMode::Skip)
+            .with_context(|| format!("{}", take.display()))?;
+        let layout = &m.header.dataset.layout;
+        let (_, start) = ControllerState::start_at(&recorded, layout, start.unwrap_or(0))
+            .with_context(|| format!("{}", take.display()))?;
+        Ok(Self {
+            skeleton: labelled.clip.skeleton.clone(),
+            frame_time_s: labelled.clip.frame_time_s,
+            model_name: model
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            model: m,
+            take: recorded,
+            start,
+        })
+    }
+}
+
+/// Left or right hand.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Hand {
+    /// Left.
+    Left,
+    /// Right.
+    Right,
+}
+
+/// Where a punch target is given.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Space {
+    /// The character's frame now: x left, y up, z forward, metres from the root on the
+    /// floor.
+    #[default]
+    Character,
+    /// World coordinates, metres (y up).
+    World,
+}
+
+/// A client's command.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ClientCommand {
+    /// Step at this velocity `[x, z]` in the character's frame, m/s (`[0, 0]` stands).
+    Step {
+        /// Sideways (+x: the character's left) and forward (+z) speed.
+        velocity: [f32; 2],
+    },
+    /// Punch with `hand` at `target`.
+    Punch {
+        /// Which hand.
+        hand: Hand,
+        /// The target, metres.
+        target: [f32; 3],
+        /// The target's space (default: the character's frame).
+        #[serde(default)]
+        space: Space,
+    },
+    /// Start again from a frame of the take (default: the start frame).
+    Reset {
+        /// The frame.
+        #[serde(default)]
+        frame: Option<usize>,
+    },
+    /// Lock-step (a pose per tick) or real time (60 Hz).
+    Mode {
+        /// True for lock-step.
+        lockstep: bool,
+    },
+    /// Lock-step only: advance this many frames (default 1), a pose for each.
+    Tick {
+        /// Frames.
+        #[serde(default)]
+        frames: Option<u32>,
+    },
+}
+
+/// The character's root in a pose message.
+#[derive(Clone, Debug, Serialize)]
+pub struct Root {
+    /// On the floor under the hips, world metres.
+    pub position: [f32; 3],
+    /// Facing about +y, radians (0 faces +z).
+    pub yaw: f32,
+}
+
+/// What the server sends.
+#[derive(Clone, Debug, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum ServerMessage {
+    /// Once on connecting: the skeleton and the session.
+    Hello {
+        /// [`PROTOCOL_VERSION`].
+        protocol: u32,
+        /// The model file.
+        model: String,
+        /// Joint names, in the order of every pose's arrays.
+        joints: Vec<String>,
+        /// Each joint's parent index (`null` for the root).
+        parents: Vec<Option<usize>>,
+        /// The left and right wrist (indices into `joints`).
+        wrists: [usize; 2],
+        /// Heel and toe, left then right (indices into `joints`; the order of `contacts`).
+        feet: [usize; 4],
+        /// Seconds per frame.
+        frame_time_s: f64,
+        /// Experts of the gating network (length of `gating`).
+        experts: usize,
+        /// The take frame the controller started from.
+        start_frame: usize,
+        /// "realtime" or "lockstep".
+        mode: &'static str,
+    },
+    /// One frame of the controller.
+    Pose {
+        /// Frames driven since the start or the last reset.
+        frame: u64,
+        /// The root.
+        root: Root,
+        /// World joint positions, metres.
+        joints: Vec<[f32; 3]>,
+        /// Local joint rotations on the skeleton (x, y, z, w) reproducing `joints`.
+        rotations: Vec<[f32; 4]>,
+        /// Heel and toe contacts, left then right.
+        contacts: [bool; 4],
+        /// The experts' blend weights.
+        gating: Vec<f32>,
+        /// Each hand's punch target while it punches (world), else `null`.
+        punches: [Option<[f32; 3]>; 2],
+        /// Predictions the controller refused so far (diverged; see the README).
+        refused: u64,
+    },
+    /// The mode changed.
+    Mode {
+        /// "realtime" or "lockstep".
+        mode: &'static str,
+    },
+    /// The controller started again.
+    Reset {
+        /// The take frame it started from.
+        frame: usize,
+    },
+    /// A message could not be used; the session goes on.
+    Error {
+        /// What was wrong.
+        message: String,
+    },
+}
+
+fn mode_name(lockstep: bool) -> &'static str {
+    if lockstep { "lockstep" } else { "realtime" }
+}
+
+/// One client's controller and what it was asked.
+pub struct Session<'m> {
+    served: &'m Served,
+    controller: Controller<'m>,
+    /// Step velocity in the character's frame (x, z), m/s.
+    velocity: [f32; 2],
+    /// A punch asked and not yet passed on (hand, world target).
+    punch: Option<(usize, Vec3)>,
+    lockstep: bool,
+    frame: u64,
+    rotations: Vec<Quat>,
+    have_rotations: bool,
+}
+
+impl<'m> Session<'m> {
+    /// A controller at take frame `frame` (clamped to the frames the features allow).
+    pub fn new(served: &'m Served, frame: usize) -> anyhow::Result<(Self, usize)> {
+        let layout = &served.model.header.dataset.layout;
+        let (state, used) = ControllerState::start_at(&served.take, layout, frame)?;
+        let controller = Controller::new(&served.model, state, &served.skeleton.parents(), 1)?;
+        Ok((
+            Self {
+                served,
+                controller,
+                velocity: [0.0; 2],
+                punch: None,
+                lockstep: false,
+                frame: 0,
+                rotations: Vec::new(),
+                have_rotations: false,
+            },
+            used,
+        ))
+    }
+
+    /// The hello message.
+    #[must_use]
+    pub fn hello(&self) -> ServerMessage {
+        let s = self.served;
+        ServerMessage::Hello {
+            protocol: PROTOCOL_VERSION,
+            model: s.model_name.clone(),
+            joints: s.skeleton.joints.iter().map(|j| j.name.clone()).collect(),
+            parents: s.skeleton.parents(),
+            wrists: s.model.header.dataset.layout.effectors.hands,
+            feet: s.model.header.dataset.layout.effectors.feet,
+            frame_time_s: s.frame_time_s,
+            experts: s.model.network.dims.experts,
+            start_frame: s.start,
+            mode: mode_name(self.lockstep),
+        }
+    }
+
+    /// True in lock-step mode.
+    #[must_use]
+    pub fn lockstep(&self) -> bool {
+        self.lockstep
+    }
+
+    /// Handles one text message; returns the replies, and the frames to step now (ticks).
+    pub fn handle(&mut self, text: &str) -> (Vec<ServerMessage>, u32) {
+        let error = |message: String| (vec![ServerMessage::Error { message }], 0);
+        let command: ClientCommand = match serde_json::from_str(text) {
+            Ok(c) => c,
+            Err(e) => return error(format!("not a command: {e}")),
+        };
+        match command {
+            ClientCommand::Step { velocity } => {
+                let speed = velocity[0].hypot(velocity[1]);
+                if !(speed.is_finite() && speed <= MAX_SPEED_M_S) {
+                    return error(format!(
+                        "step velocity {velocity:?}: expected finite m/s up to {MAX_SPEED_M_S} in magnitude"
+                    ));
+                }
+                self.velocity = velocity;
+                (Vec::new(), 0)
+            }
+            ClientCommand::Punch {
+                hand,
+                target,
+                space,
+            } => {
+                let t = Vec3::from_array(target);
+                let local = self.controller.state.current;
+                let world = match space {
+                    Space::Character => local.point_to_world(t),
+                    Space::World => t,
+                };
+                let reach = local.point_to_local(world);
+                let reach = Vec3::new(reach.x, 0.0, reach.z).length();
+                if !(world.is_finite() && reach <= MAX_REACH_M) {
+                    return error(format!(
+                        "punch target {target:?}: expected finite metres within {MAX_REACH_M} m of the character"
+                    ));
+                }
+                self.punch = Some((
+                    match hand {
+                        Hand::Left => 0,
+                        Hand::Right => 1,
+                    },
+                    world,
+                ));
+                (Vec::new(), 0)
+            }
+            ClientCommand::Reset { frame } => {
+                match Session::new(self.served, frame.unwrap_or(self.served.start)) {
+                    Ok((fresh, used)) => {
+                        let lockstep = self.lockstep;
+                        *self = fresh;
+                        self.lockstep = lockstep;
+                        (vec![ServerMessage::Reset { frame: used }], 0)
+                    }
+                    Err(e) => error(format!("reset: {e:#}")),
+                }
+            }
+            ClientCommand::Mode { lockstep } => {
+                self.lockstep = lockstep;
+                (
+                    vec![ServerMessage::Mode {
+                        mode: mode_name(lockstep),
+                    }],
+                    0,
+                )
+            }
+            ClientCommand::Tick { frames } => {
+                let frames = frames.unwrap_or(1);
+                if !self.lockstep {
+                    return error(
+                        "tick is for lock-step mode: send {\"cmd\": \"mode\", \"lockstep\": true} first"
+                            .to_owned(),
+                    );
+                }
+                if frames == 0 || frames > MAX_TICK_FRAMES {
+                    return error(format!(
+                        "tick frames {frames}: expected 1 to {MAX_TICK_FRAMES}"
+                    ));
+                }
+                (Vec::new(), frames)
+            }
+        }
+    }
+
+    /// Drives one frame and returns its pose message.
+    pub fn step(&mut self) -> ServerMessage {
+        let local = self.controller.state.current;
+        let [x, z] = self.velocity;
+        let input = ControlInput {
+            velocity: local.rotation() * Vec3::new(x, 0.0, z),
+            punch: self.punch.take(),
+        };
+        self.controller.step(&input);
+        self.frame += 1;
+        let pose = self.controller.pose();
+        let previous = self.have_rotations.then(|| self.rotations.clone());
+        locals_from_positions(
+            &self.served.skeleton,
+            &pose.positions,
+            previous.as_deref(),
+            &mut self.rotations,
+        );
+        self.have_rotations = true;
+        ServerMessage::Pose {
+            frame: self.frame,
+            root: Root {
+                position: pose.local.origin.to_array(),
+                yaw: pose.local.yaw,
+            },
+            joints: pose.positions.iter().map(Vec3::to_array).collect(),
+            rotations: self.rotations.iter().map(Quat::to_array).collect(),
+            contacts: pose.contacts,
+            gating: self.controller.alpha.clone(),
+            punches: [0, 1].map(|h| self.controller.punch_target(h).map(|t| t.to_array())),
+            refused: self.controller.guard_report.events as u64,
+        }
+    }
+}
+
+/// What a finished server reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ServeSummary {
+    /// Clients served.
+    pub clients: usize,
+    /// Frames driven over all clients.
+    pub frames: u64,
+}
+
+fn send(ws: &mut WebSocket<TcpStream>, message: &ServerMessage) -> tungstenite::Result<()> {
+    let text = serde_json::to_string(message).unwrap_or_else(|e| {
+        format!("{{\"type\":\"error\",\"message\":\"the reply could not be written: {e}\"}}")
+    });
+    ws.send(Message::text(text))
+}
+
+/// True for the read errors that only mean "nothing yet".
+fn would_block(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut))
+}
+
+/// Serves one client until it leaves or `stop` is set; returns the frames driven.
+fn serve_client(stream: TcpStream, served: &Served, stop: &AtomicBool) -> anyhow::Result<u64> {
+    stream.set_nodelay(true)?;
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    stream.set_write_timeout(Some(Duration::from_secs(2)))?;
+    let mut ws = tungstenite::accept(stream).map_err(|e| anyhow::anyhow!("handshake: {e}"))?;
+    let (mut session, _) = Session::new(served, served.start)?;
+    send(&mut ws, &session.hello())?;
+    let tick = Duration::from_secs_f64(served.frame_time_s);
+    let mut next = Instant::now() + tick;
+    loop {
+        if stop.load(Ordering::SeqCst) {
+            let _ = ws.close(None);
+            let _ = ws.flush();
+            return Ok(session.frame);
+        }
+        // Wait for a message at most until the next real-time frame (lock-step: a while).
+        let wait = if session.lockstep() {
+            Duration::from_millis(100)
+        } else {
+            next.saturating_duration_since(Instant::now())
+                .max(Duration::from_micros(500))
+        };
+        ws.get_ref().set_read_timeout(Some(wait))?;
+        match ws.read() {
+            Ok(Message::Text(text)) => {
+                let (replies, frames) = session.handle(text.as_str());
+                for r in &replies {
+                    send(&mut ws, r)?;
+                }
+                for _ in 0..frames {
+                    let pose = session.step();
+                    send(&mut ws, &pose)?;
+                }
+            }
+            Ok(Message::Binary(_)) => send(
+                &mut ws,
+                &ServerMessage::Error {
+                    message: "binary messages are not understood: send JSON text".to_owned(),
+                },
+            )?,
+            Ok(Message::Close(_)) => return Ok(session.frame),
+            Ok(_) => {}
+            Err(e) if would_block(&e) => {}
+            Err(
+                tungstenite::Error::ConnectionClosed
+                | tungstenite::Error::AlreadyClosed
+                | tungstenite::Error::Protocol(_),
+            ) => return Ok(session.frame),
+            Err(e) => return Err(e.into()),
+        }
+        if !session.lockstep() && Instant::now() >= next {
+            let pose = session.step();
+            send(&mut ws, &pose)?;
+            next += tick;
+            // Far behind (a stalled client): catch up by skipping, not by bursting.
+            if Instant::now() > next + tick * 5 {
+                next = Instant::now() + tick;
+            }
+        }
+    }
+}
+
+/// Accepts clients on `listener` until `stop` is set, each on its own named thread, at
+/// most `max_clients` at once.
+pub fn serve(
+    listener: &TcpListener,
+    served: &Arc<Served>,
+    stop: &Arc<AtomicBool>,
+    max_clients: usize,
+) -> anyhow::Result<ServeSummary> {
+    listener.set_nonblocking(true)?;
+    let active = Arc::new(AtomicUsize::new(0));
+    let summary = Arc::new(Mutex::new(ServeSummary::default()));
+    let mut threads = Vec::new();
+    let mut next_id = 0usize;
+    while !stop.load(Ordering::SeqCst) {
+        match listener.accept() {
+            Ok((stream, peer)) => {
+                stream.set_nonblocking(false)?;
+                next_id += 1;
+                if active.load(Ordering::SeqCst) >= max_clients {
+                    log::warn!("serve: {peer} refused, {max_clients} clients already");
+                    if let Ok(mut ws) = tungstenite::accept(stream) {
+                        let _ = send(
+                            &mut ws,
+                            &ServerMessage::Error {
+                                message: format!("the server is full ({max_clients} clients)"),
+                            },
+                        );
+                        let _ = ws.close(None);
+                        let _ = ws.flush();
+                    }
+                    continue;
+                }
+                active.fetch_add(1, Ordering::SeqCst);
+                let (served, stop, active, summary) = (
+                    served.clone(),
+                    stop.clone(),
+                    active.clone(),
+                    summary.clone(),
+                );
+                let handle = std::thread::Builder::new()
+                    .name(format!("ringside-serve-{next_id}"))
+                    .spawn(move || {
+                        let result = serve_client(stream, &served, &stop);
+                        let mut s = summary.lock().unwrap_or_else(PoisonError::into_inner);
+                        s.clients += 1;
+                        match result {
+                            Ok(frames) => s.frames += frames,
+                            Err(e) => log::info!("serve: client {peer} left: {e:#}"),
+                        }
+                        active.fetch_sub(1, Ordering::SeqCst);
+                    })?;
+                threads.push(handle);
+                threads.retain(|t| !t.is_finished());
+            }
+            Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => return Err(e).context("accepting a client"),
+        }
+    }
+    for t in threads {
+        let _ = t.join();
+    }
+    let s = *summary.lock().unwrap_or_else(PoisonError::into_inner);
+    Ok(s)
+}
+
+/// Runs `ringside serve`.
+pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
+    let take = args.take.clone().unwrap_or_else(super::default_take);
+    let served = Arc::new(Served::load(&args.model, &take, args.start)?);
+    let addr = args
+        .listen
+        .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], args.port)));
+    let listener = TcpListener::bind(addr).with_context(|| format!("listening on {addr}"))?;
+    let bound = listener.local_addr()?;
+    if !bound.ip().is_loopback() {
+        eprintln!(
+            "warning: listening on {bound}: other machines can connect, with no authentication"
+        );
+    }
+    println!(
+        "serving {} from frame {} of {} on ws://{bound} (Ctrl-C stops)",
+        args.model.display(),
+        served.start,
+        take.display()
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+        .context("installing the Ctrl-C handler")?;
+    let summary = serve(&listener, &served, &stop, args.max_clients.max(1))?;
+    println!(
+        "stopped: {} clients served, {} frames driven",
+        summary.clients, summary.frames
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Commands parse from the README's JSON; unknown commands and fields are refused.
+    #[test]
+    fn commands_parse_as_the_protocol_says() {
+        let c: ClientCommand =
+            serde_json::from_str(r#"{"cmd": "step", "velocity": [0, 0.5]}"#).expect("step");
+        assert_eq!(
+            c,
+            ClientCommand::Step {
+                velocity: [0.0, 0.5]
+            }
+        );
+        let c: ClientCommand =
+            serde_json::from_str(r#"{"cmd": "punch", "hand": "left", "target": [0.1, 1.4, 0.6]}"#)
+                .expect("punch");
+        assert!(matches!(
+            c,
+            ClientCommand::Punch {
+                hand: Hand::Left,
+                space: Space::Character,
+                ..
+            }
+        ));
+        let c: ClientCommand = serde_json::from_str(r#"{"cmd": "tick"}"#).expect("tick");
+        assert_eq!(c, ClientCommand::Tick { frames: None });
+        assert!(serde_json::from_str::<ClientCommand>(r#"{"cmd": "jump"}"#).is_err());
+        assert!(
+            serde_json::from_str::<ClientCommand>(r#"{"cmd": "step", "velocity": [0, 1], "x": 1}"#)
+                .is_err()
+        );
+        assert!(
+            serde_json::from_str::<ClientCommand>(r#"{"cmd": "step", "velocity": [NaN, 0]}"#)
+                .is_err()
+        );
+    }
+}

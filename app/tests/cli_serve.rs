@@ -1,0 +1,244 @@
+//! `ringside serve` end to end: a model trained on the sample take is served on a free
+//! loopback port; a lock-step client punches at the first dataset target of `ringside
+//! evaluate` and its wrist's closest approach matches the evaluation's to 0.1 mm; a second
+//! client's garbage (malformed JSON, an unknown command, an infinite velocity, a tick
+//! outside lock-step) gets error replies while it stays connected, then it vanishes
+//! without closing and the first keeps being served; a real-time client gets 60 Hz poses;
+//! the Python example (when the `websockets` package is there; CI installs it) prints its
+//! closest approach; Ctrl-C stops the server cleanly.
+
+use std::io::{BufRead, BufReader};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use tungstenite::stream::MaybeTlsStream;
+use tungstenite::{Message, WebSocket};
+
+type Client = WebSocket<MaybeTlsStream<TcpStream>>;
+
+fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(args)
+        .args(paths)
+        .output()
+        .expect("runs");
+    assert!(
+        out.status.success(),
+        "ringside {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn receive(ws: &mut Client) -> serde_json::Value {
+    loop {
+        match ws.read().expect("the server answers") {
+            Message::Text(t) => return serde_json::from_str(t.as_str()).expect("JSON"),
+            Message::Close(c) => panic!("closed: {c:?}"),
+            _ => {}
+        }
+    }
+}
+
+fn send(ws: &mut Client, json: &str) {
+    ws.send(Message::text(json.to_owned())).expect("sends");
+}
+
+fn connect(url: &str) -> (Client, serde_json::Value) {
+    let (mut ws, _) = tungstenite::connect(url).expect("connects");
+    let hello = receive(&mut ws);
+    assert_eq!(hello["type"], "hello", "{hello}");
+    (ws, hello)
+}
+
+fn point(v: &serde_json::Value) -> glam::Vec3 {
+    let f = |i: usize| v[i].as_f64().expect("a number") as f32;
+    glam::Vec3::new(f(0), f(1), f(2))
+}
+
+/// Punches `hand` at `target` (character frame) in lock-step; returns the closest approach
+/// of the wrist, metres, and the frames the punch ran.
+fn punch(ws: &mut Client, hello: &serde_json::Value, hand: &str, target: [f32; 3]) -> (f32, u64) {
+    let h = usize::from(hand == "right");
+    let wrist = hello["wrists"][h].as_u64().expect("wrist index") as usize;
+    send(
+        ws,
+        &format!(r#"{{"cmd": "punch", "hand": "{hand}", "target": {target:?}}}"#),
+    );
+    let mut world = None;
+    let mut closest = f32::INFINITY;
+    for frames in 1..=120 {
+        send(ws, r#"{"cmd": "tick"}"#);
+        let pose = receive(ws);
+        assert_eq!(pose["type"], "pose", "{pose}");
+        let w = *world.get_or_insert_with(|| point(&pose["punches"][h]));
+        closest = closest.min((point(&pose["joints"][wrist]) - w).length());
+        if pose["punches"][h].is_null() {
+            return (closest, frames);
+        }
+    }
+    panic!("the punch never ended");
+}
+
+#[test]
+fn the_controller_is_served_over_websocket() {
+    let dir = std::env::temp_dir().join(format!("ringside-serve-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let take = dir.join("take.bvh");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
+        &take,
+    )
+    .unwrap();
+    let model = dir.join("model.safetensors");
+    let data = dir.join("ds");
+    ringside(&["annotate"], &[&take]);
+    ringside(&["dataset", "--out"], &[&data, &take]);
+    ringside(
+        &["train", "--preset", "quick", "--epochs", "1", "--out"],
+        &[&model, &data],
+    );
+    let out = ringside(
+        &[
+            "evaluate",
+            "--json",
+            "--start",
+            "300",
+            "--max-punches",
+            "1",
+            "--grid",
+            "1",
+        ],
+        &[&model, &take],
+    );
+    let eval: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let first = &eval["dataset_punches"][0];
+    let hand = if first["hand"].as_u64() == Some(0) {
+        "left"
+    } else {
+        "right"
+    };
+    let target = point(&first["target_local"]).to_array();
+    let evaluated = first["closest_m"].as_f64().unwrap() as f32;
+
+    let mut server = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["serve", "--port", "0", "--start", "300", "--take"])
+        .arg(&take)
+        .arg(&model)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the server starts");
+    let mut lines = BufReader::new(server.stdout.take().unwrap()).lines();
+    let banner = lines.next().expect("a banner").expect("text");
+    println!("{banner}");
+    let url: String = banner
+        .split_whitespace()
+        .find(|w| w.starts_with("ws://"))
+        .expect("the address")
+        .to_owned();
+
+    // Client A, lock-step: the same punch as the evaluation's first, the same approach.
+    let (mut a, hello) = connect(&url);
+    assert_eq!(hello["joints"].as_array().unwrap().len(), 23);
+    assert_eq!(hello["start_frame"], 300);
+    send(&mut a, r#"{"cmd": "mode", "lockstep": true}"#);
+    assert_eq!(receive(&mut a)["mode"], "lockstep");
+    let (closest, frames) = punch(&mut a, &hello, hand, target);
+    println!(
+        "served {hand} punch: closest {:.2} cm over {frames} frames; evaluate: {:.2} cm",
+        closest * 100.0,
+        evaluated * 100.0
+    );
+    assert!(
+        (closest - evaluated).abs() < 1e-4,
+        "served {closest} m, evaluated {evaluated} m"
+    );
+
+    // Client B: every bad message gets an error and the session goes on.
+    let (mut b, _) = connect(&url);
+    for bad in [
+        "{oops",
+        r#"{"cmd": "jump"}"#,
+        r#"{"cmd": "step", "velocity": [1e39, 0]}"#,
+        r#"{"cmd": "tick"}"#,
+        r#"{"cmd": "punch", "hand": "left", "target": [0, 1, 40]}"#,
+    ] {
+        send(&mut b, bad);
+        let reply = receive(&mut b);
+        println!("{bad} -> {}", reply["message"]);
+        assert_eq!(reply["type"], "error", "{bad}: {reply}");
+    }
+    send(&mut b, r#"{"cmd": "mode", "lockstep": true}"#);
+    assert_eq!(receive(&mut b)["mode"], "lockstep");
+    send(&mut b, r#"{"cmd": "tick", "frames": 3}"#);
+    for f in 1..=3 {
+        let pose = receive(&mut b);
+        assert_eq!(pose["frame"], f);
+        assert_eq!(pose["rotations"].as_array().unwrap().len(), 23);
+    }
+    // B vanishes without a close; A is still served, from where it was.
+    drop(b);
+    send(&mut a, r#"{"cmd": "tick"}"#);
+    let pose = receive(&mut a);
+    assert_eq!(pose["frame"].as_u64(), Some(frames + 1));
+
+    // Client C, real time: poses arrive at about 60 Hz.
+    let (mut c, _) = connect(&url);
+    let started = Instant::now();
+    let mut last = 0;
+    for _ in 0..60 {
+        let pose = receive(&mut c);
+        let f = pose["frame"].as_u64().unwrap();
+        assert!(f > last);
+        last = f;
+    }
+    let hz = 60.0 / started.elapsed().as_secs_f64();
+    println!("real time: 60 poses at {hz:.1} Hz");
+    assert!((40.0..80.0).contains(&hz), "{hz} Hz");
+    drop(c);
+
+    // The Python example, where its WebSocket package is installed.
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/serve_client.py");
+    let has_websockets = Command::new("python3")
+        .args(["-c", "import websockets.sync.client"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if has_websockets {
+        let out = Command::new("python3")
+            .arg(&example)
+            .arg(&url)
+            .output()
+            .expect("python runs");
+        let text = String::from_utf8_lossy(&out.stdout);
+        println!("python: {text}");
+        assert!(
+            out.status.success() && text.contains("closest approach of the left wrist"),
+            "{text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    } else {
+        println!("skipped the Python example: `pip install websockets` to run it");
+    }
+
+    // Ctrl-C stops it cleanly.
+    drop(a);
+    let pid = server.id().to_string();
+    let killed = Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    assert!(killed.success());
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let status = loop {
+        if let Some(s) = server.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the server did not stop");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "{status}");
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    println!("{rest:?}");
+    assert!(rest.iter().any(|l| l.starts_with("stopped:")), "{rest:?}");
+    let _: PathBuf = dir.clone();
+    std::fs::remove_dir_all(&dir).ok();
+}
