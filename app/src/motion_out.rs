@@ -40,6 +40,16 @@ pub struct RequestLog {
 }
 
 impl RequestLog {
+    /// The log of a trial that asked for stepping on every one of its `frames` frames and
+    /// for no punch (`evaluate`'s stepping protocols).
+    #[must_use]
+    pub fn stepping_throughout(frames: usize) -> Self {
+        Self {
+            stepping: vec![true; frames],
+            ..Self::default()
+        }
+    }
+
     /// Notes frame `frame` (counted from the recording's start) just driven with `input`.
     pub fn push(&mut self, frame: usize, controller: &Controller, input: &ControlInput) {
         let pose = controller.pose();

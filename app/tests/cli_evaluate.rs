@@ -204,6 +204,24 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
             back.skeleton.names().eq(original.skeleton.names()),
             "{name}"
         );
+        // It opens as a take (fingerprint matching) whose labels are the steps taken,
+        // origin "requested", inside the clip (this 1-epoch model may shuffle without a
+        // step: a 30-epoch one labels 20 and 16, README).
+        let opened = ringside_core::io::take::open_take(
+            &rec.join(name),
+            &ringside_core::LoadOptions::default(),
+        )
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            opened.existed && opened.notices.is_empty(),
+            "{name}: {:?}",
+            opened.notices
+        );
+        let take = opened.take;
+        println!("{name}: {} steps labelled", take.labels.len());
+        assert!(take.labels.iter().all(|l| !l.track.is_punch()
+            && l.origin == ringside_core::annotate::Origin::Requested
+            && l.end < 300));
     }
     std::fs::remove_dir_all(&dir).ok();
 }

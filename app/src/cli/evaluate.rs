@@ -44,8 +44,9 @@ pub struct EvaluateArgs {
     /// request sooner).
     #[arg(long, default_value_t = 0.25)]
     pub tau: f32,
-    /// Write each stepping trial's driven motion here as BVH on the take's skeleton
-    /// (`stepping_forward.bvh`, `stepping_backward.bvh`; rotations solved from the poses).
+    /// Write each stepping trial's driven motion here as a take: BVH on the take's skeleton
+    /// (`stepping_forward.bvh`, `stepping_backward.bvh`; rotations solved from the poses)
+    /// and a take file labelling the steps taken (origin "requested").
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
     /// Let planted feet follow the network (the controller holds them in place by default).
@@ -154,7 +155,8 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     };
     if let Some(dir) = &args.record {
         std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
-        for file in [true, false].into_iter().filter_map(record_file) {
+        let files = [true, false].into_iter().filter_map(record_file);
+        for file in files.flat_map(|f| [ringside_core::io::take::take_path(&f), f]) {
             super::outputs::check_writable(&file)?;
             super::outputs::refuse_overwrite(
                 &file,
@@ -172,14 +174,16 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             let Some(file) = record_file(s.direction > 0.0) else {
                 continue;
             };
-            let (frames, worst_m) = crate::motion_out::write_driven_bvh(
+            let (frames, steps, worst_m) = crate::motion_out::write_driven_take(
                 &file,
                 &labelled.clip.skeleton,
+                &labelled.capture.roles,
                 labelled.clip.frame_time_s,
                 &s.poses,
+                crate::motion_out::RequestLog::stepping_throughout(s.poses.len()),
             )?;
             eprintln!(
-                "ringside evaluate: wrote {} ({frames} frames; FK of its rotations is within {:.2} mm of the driven joints)",
+                "ringside evaluate: wrote {} ({frames} frames, {steps} steps labelled in its take file; FK of its rotations is within {:.2} mm of the driven joints)",
                 file.display(),
                 worst_m * 1000.0
             );
