@@ -205,7 +205,59 @@ pub fn next_recording_path(take: &Path) -> PathBuf {
 
 #[cfg(test)]
 mod tests {
-    use super::next_recording_path;
+    use super::{RequestLog, next_recording_path, write_driven_take};
+
+    /// A recording re-imports with its joints where they were driven: 120 frames of the
+    /// sample's own poses written as a take and loaded back (units, up axis and all) put
+    /// every joint within 1 mm, and the take file opens with the fingerprint matching.
+    #[test]
+    fn a_recorded_take_reimports_within_a_millimetre() {
+        let sample = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../sample_data/sparring_2min.bvh");
+        let capture = ringside_core::load_capture(&sample, &ringside_core::LoadOptions::default())
+            .expect("the sample loads");
+        let joints = capture.clip.joint_count();
+        let all = ringside_core::kinematics::fk::world_positions(&capture.clip);
+        let poses: Vec<Vec<glam::Vec3>> = (0..120)
+            .map(|f| all[f * joints..(f + 1) * joints].to_vec())
+            .collect();
+        let dir = std::env::temp_dir().join(format!("ringside-reimport-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let path = dir.join("take.drive-001.bvh");
+        let (frames, _, worst_m) = write_driven_take(
+            &path,
+            &capture.clip.skeleton,
+            &capture.roles,
+            capture.clip.frame_time_s,
+            &poses,
+            RequestLog::stepping_throughout(120),
+        )
+        .expect("writes");
+        assert_eq!(frames, 120);
+        let opened =
+            ringside_core::io::take::open_take(&path, &ringside_core::LoadOptions::default())
+                .expect("opens");
+        assert!(
+            opened.existed && opened.notices.is_empty(),
+            "{:?}",
+            opened.notices
+        );
+        let back = ringside_core::kinematics::fk::world_positions(&opened.capture.clip);
+        assert_eq!(back.len(), 120 * joints);
+        let worst_back = poses
+            .iter()
+            .flatten()
+            .zip(&back)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0_f32, f32::max);
+        println!(
+            "solved rotations within {:.3} mm, re-imported within {:.3} mm",
+            worst_m * 1000.0,
+            worst_back * 1000.0
+        );
+        assert!(worst_back < 1e-3, "{worst_back} m");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn recordings_are_numbered_and_never_replace_a_file() {
