@@ -19,12 +19,12 @@ use ringside_core::{Clip, RoleTable, Skeleton};
 use ringside_trainer::controller::{ControlInput, Controller};
 
 /// A punch being followed: its first frame, target, and closest approach so far
-/// (distance, frame, target in the character frame then).
+/// (distance, frame).
 #[derive(Clone, Copy, Debug)]
 struct OpenPunch {
     start: usize,
     target: Vec3,
-    closest: (f32, usize, Vec3),
+    closest: (f32, usize),
 }
 
 /// What was asked of a controller while it was recorded, turned into labels: each punch
@@ -60,7 +60,7 @@ impl RequestLog {
                     self.punches[hand] = Some(OpenPunch {
                         start: frame,
                         target,
-                        closest: (f32::INFINITY, frame, Vec3::ZERO),
+                        closest: (f32::INFINITY, frame),
                     });
                 }
                 (Some(open), None) => {
@@ -72,7 +72,7 @@ impl RequestLog {
             if let Some(open) = self.punches[hand].as_mut() {
                 let d = (pose.positions[wrist_joint] - open.target).length();
                 if d < open.closest.0 {
-                    open.closest = (d, frame, pose.local.point_to_local(open.target));
+                    open.closest = (d, frame);
                 }
             }
         }
@@ -82,16 +82,21 @@ impl RequestLog {
     }
 
     fn close_punch(&mut self, hand: usize, open: OpenPunch, end: usize) {
-        let (_, apex, local) = open.closest;
-        let end = end.max(open.start);
+        let (_, apex) = open.closest;
+        self.punch(hand, open.start, end, apex, open.target);
+    }
+
+    /// Notes a punch asked of `hand` at world `target` that ran over frames
+    /// `start..=end`, closest at `apex`.
+    pub fn punch(&mut self, hand: usize, start: usize, end: usize, apex: usize, target: Vec3) {
+        let end = end.max(start);
         self.labels.push(Label {
-            apex: apex.clamp(open.start, end),
-            target_world: Some(open.target.to_array()),
-            target_local: Some(local.to_array()),
+            apex: apex.clamp(start, end),
+            target_world: Some(target.to_array()),
             confidence: 1.0,
             ..Label::span(
-                [Track::LeftPunch, Track::RightPunch][hand],
-                open.start,
+                [Track::LeftPunch, Track::RightPunch][hand.min(1)],
+                start,
                 end,
                 Origin::Requested,
             )
@@ -112,6 +117,12 @@ impl RequestLog {
         let contacts = detect_contacts(clip, roles, &ContactParams::default())
             .context("the recording's foot contacts")?;
         let input = AnnotationInput::new(clip, roles, &params);
+        // Each punch's target in the character frame of its apex, as annotation gives it.
+        for l in &mut self.labels {
+            if let (Some(w), Some(frame)) = (l.target_world, input.frames.get(l.apex)) {
+                l.target_local = Some(frame.point_to_local(Vec3::from_array(w)).to_array());
+            }
+        }
         for side in Side::BOTH {
             for step in detect_steps(&input, &contacts, side, &params.step) {
                 if self.stepping.get(step.start + 1).copied().unwrap_or(false) {

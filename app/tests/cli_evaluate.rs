@@ -223,5 +223,40 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
             && l.origin == ringside_core::annotate::Origin::Requested
             && l.end < 300));
     }
+    // Every punch trial too, each a take holding its one requested punch.
+    let grid_files = std::fs::read_dir(&rec)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().into_owned();
+            n.starts_with("punch_grid_") && n.ends_with(".bvh")
+        })
+        .count();
+    assert_eq!(grid_files, 128);
+    let opened = ringside_core::io::take::open_take(
+        &rec.join("punch_dataset_001.bvh"),
+        &ringside_core::LoadOptions::default(),
+    )
+    .unwrap();
+    assert!(opened.notices.is_empty(), "{:?}", opened.notices);
+    let labels = &opened.take.labels;
+    assert_eq!(labels.len(), 1, "{labels:?}");
+    let l = &labels[0];
+    assert!(l.track.is_punch() && l.origin == ringside_core::annotate::Origin::Requested);
+    assert!(l.target_world.is_some() && l.target_local.is_some());
+    assert_eq!(l.end + 1, opened.capture.clip.frame_count());
+    // A second run into the same folder is refused before it evaluates.
+    let again = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["evaluate", "--record"])
+        .arg(&rec)
+        .arg(&model)
+        .arg(&take)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(
+        !again.status.success() && stderr.contains("earlier run"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

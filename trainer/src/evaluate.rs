@@ -69,7 +69,7 @@ impl Default for EvalSettings {
 }
 
 /// One punch trial.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PunchTrial {
     /// 0 left, 1 right.
     pub hand: usize,
@@ -86,6 +86,16 @@ pub struct PunchTrial {
     /// reports it beside PA and PE).
     #[serde(default)]
     pub fse_cm: f64,
+    /// The frame (from 0, the first driven) of the closest approach.
+    #[serde(default)]
+    pub closest_frame: usize,
+    /// The target in world space, metres.
+    #[serde(default)]
+    pub target_world: [f32; 3],
+    /// The driven poses (world joint positions per frame), kept when
+    /// [`EvalSettings::keep_poses`] asks for them.
+    #[serde(skip)]
+    pub poses: Vec<Vec<Vec3>>,
 }
 
 /// The feet of a driven trial, frame by frame, for its Foot Skating Error.
@@ -437,13 +447,24 @@ pub fn evaluate(
             punch: Some((hand, target)),
         });
         let mut closest = (c.pose().positions[hands[hand]] - target).length();
+        let mut closest_frame = 0;
         let mut feet = FeetTrack::new();
         feet.push(&c, &layout.effectors.feet);
+        let mut poses = Vec::new();
+        if settings.keep_poses {
+            poses.push(c.pose().positions.clone());
+        }
         let mut frames = 1;
         while c.punching(hand) {
             c.step(&ControlInput::default());
-            closest = closest.min((c.pose().positions[hands[hand]] - target).length());
+            let d = (c.pose().positions[hands[hand]] - target).length();
+            if d < closest {
+                (closest, closest_frame) = (d, frames);
+            }
             feet.push(&c, &layout.effectors.feet);
+            if settings.keep_poses {
+                poses.push(c.pose().positions.clone());
+            }
             frames += 1;
         }
         Ok(PunchTrial {
@@ -453,6 +474,9 @@ pub fn evaluate(
             frames,
             guard_events: c.guard_report.events,
             fse_cm: feet.fse_cm(contacts, start.frame_time_s),
+            closest_frame,
+            target_world: target.to_array(),
+            poses,
         })
     };
     let chosen: Vec<(usize, Vec3)> = match settings.max_dataset_punches {

@@ -44,9 +44,10 @@ pub struct EvaluateArgs {
     /// request sooner).
     #[arg(long, default_value_t = 0.25)]
     pub tau: f32,
-    /// Write each stepping trial's driven motion here as a take: BVH on the take's skeleton
-    /// (`stepping_forward.bvh`, `stepping_backward.bvh`; rotations solved from the poses)
-    /// and a take file labelling the steps taken (origin "requested").
+    /// Write every trial's driven motion into this new folder as a take: BVH on the take's
+    /// skeleton (`stepping_forward.bvh`, `stepping_backward.bvh`, `punch_dataset_001.bvh`,
+    /// ..., `punch_grid_001.bvh`, ...; rotations solved from the poses) and a take file
+    /// labelling what was asked (origin "requested": the punch, or the steps taken).
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
     /// Let planted feet follow the network (the controller holds them in place by default).
@@ -55,6 +56,49 @@ pub struct EvaluateArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Writes every punch trial into `dir` as a take (`punch_dataset_001.bvh`, ...,
+/// `punch_grid_001.bvh`, ...), each with a take file holding its one requested punch.
+fn record_punches(
+    dir: &std::path::Path,
+    labelled: &super::LabelledTake,
+    result: &ringside_trainer::evaluate::Evaluation,
+) -> anyhow::Result<()> {
+    let mut worst_m = 0.0_f32;
+    let mut written = 0;
+    for (kind, trials) in [
+        ("dataset", &result.dataset_punches),
+        ("grid", &result.grid_punches),
+    ] {
+        for (i, t) in trials.iter().enumerate() {
+            let file = dir.join(format!("punch_{kind}_{:03}.bvh", i + 1));
+            let mut asked = crate::motion_out::RequestLog::default();
+            asked.punch(
+                t.hand,
+                0,
+                t.frames.saturating_sub(1),
+                t.closest_frame,
+                glam::Vec3::from_array(t.target_world),
+            );
+            let (_, _, worst) = crate::motion_out::write_driven_take(
+                &file,
+                &labelled.clip.skeleton,
+                &labelled.capture.roles,
+                labelled.clip.frame_time_s,
+                &t.poses,
+                asked,
+            )?;
+            worst_m = worst_m.max(worst);
+            written += 1;
+        }
+    }
+    eprintln!(
+        "ringside evaluate: wrote {written} punch trials to {} (punch_dataset_*.bvh, punch_grid_*.bvh, each with its punch labelled; FK within {:.2} mm)",
+        dir.display(),
+        worst_m * 1000.0
+    );
+    Ok(())
 }
 
 fn score_text(s: &PunchScore) -> String {
@@ -155,6 +199,19 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     };
     if let Some(dir) = &args.record {
         std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
+        // The punch trials' files are numbered: a folder with an earlier run's would mix
+        // two runs, so it is refused.
+        let earlier = std::fs::read_dir(dir)
+            .with_context(|| format!("--record {}", dir.display()))?
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .find(|n| n.starts_with("punch_") || n.starts_with("stepping_"));
+        if let Some(name) = earlier {
+            anyhow::bail!(
+                "--record {}: holds the recordings of an earlier run ({name}); choose another folder",
+                dir.display()
+            );
+        }
         let files = [true, false].into_iter().filter_map(record_file);
         for file in files.flat_map(|f| [ringside_core::io::take::take_path(&f), f]) {
             super::outputs::check_writable(&file)?;
@@ -187,6 +244,9 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
                 file.display(),
                 worst_m * 1000.0
             );
+        }
+        if let Some(dir) = &args.record {
+            record_punches(dir, &labelled, &result)?;
         }
     }
     let diverged = result.diverged_trials();
