@@ -229,7 +229,10 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
         .flatten()
         .filter(|e| {
             let n = e.file_name().to_string_lossy().into_owned();
-            n.starts_with("punch_grid_") && n.ends_with(".bvh")
+            n.starts_with("punch_grid_")
+                && e.path()
+                    .extension()
+                    .is_some_and(|x| x.eq_ignore_ascii_case("bvh"))
         })
         .count();
     assert_eq!(grid_files, 128);
