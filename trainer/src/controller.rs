@@ -305,6 +305,14 @@ pub struct ControlSettings {
     pub input_clamp_std: Option<f32>,
     /// Holding planted feet in place (see [`crate::foot_lock`]).
     pub foot_lock: FootLockSettings,
+    /// Gain of the speed correction: while stepping is asked, the request blended into the
+    /// trajectory is the asked velocity plus this much of the shortfall of the root's
+    /// velocity over the last half second (at most 1.5 times the asked speed; 0: none).
+    /// 0.5: on 3 models and 2 unseen takes each, stepping at 0.5 m/s went 90-100 % of the
+    /// way instead of 84-99 %, SPE fell on every pair (13.4-22.7 cm to 9.4-14.8 cm for the
+    /// 30-epoch thesis model), and FSE stayed within 0.01 cm for two models and rose
+    /// 0.07-0.14 cm for the third (README "Speed correction").
+    pub speed_feedback: f32,
 }
 
 impl Default for ControlSettings {
@@ -316,6 +324,7 @@ impl Default for ControlSettings {
             min_punch_frames: 10,
             input_clamp_std: None,
             foot_lock: FootLockSettings::default(),
+            speed_feedback: 0.5,
         }
     }
 }
@@ -709,20 +718,34 @@ impl<'m> Controller<'m> {
                 closest: f32::INFINITY,
             });
         }
+        let velocity = self.corrected_velocity(input.velocity);
         let s = &mut self.state;
         let sample_time = (s.step_frames as f64 * s.frame_time_s) as f32;
-        blend_steps(
-            &mut s.future,
-            input.velocity,
-            sample_time,
-            self.settings.tau,
-        );
+        blend_steps(&mut s.future, velocity, sample_time, self.settings.tau);
         let last = s.past.len() - 1;
         for (hand, punch) in self.punches.iter().enumerate() {
             let Some(p) = punch else { continue };
             pull_wrist(&mut s.future, hand, p.target, self.settings.punch_strength);
             s.past[last].punch[hand] = (1.0, p.target);
         }
+    }
+
+    /// The asked velocity corrected by the root's shortfall over the last half second (see
+    /// [`ControlSettings::speed_feedback`]); standing (nothing asked) is never corrected.
+    fn corrected_velocity(&self, asked: Vec3) -> Vec3 {
+        let wanted = Vec3::new(asked.x, 0.0, asked.z);
+        let k = self.settings.speed_feedback;
+        let past = &self.state.past;
+        let n = ((0.5 / self.state.frame_time_s) as usize).clamp(1, past.len().saturating_sub(1));
+        if k <= 0.0 || wanted.length() < 1e-3 || past.len() < 2 {
+            return asked;
+        }
+        let (Some(now), Some(then)) = (past.back(), past.get(past.len() - 1 - n)) else {
+            return asked;
+        };
+        let moved = now.local.origin - then.local.origin;
+        let actual = moved / (n as f32 * self.state.frame_time_s as f32);
+        speed_corrected(wanted, actual, k)
     }
 
     /// Turns the prediction into the next frame of history and the next future.
@@ -816,6 +839,22 @@ pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32
     }
 }
 
+/// The velocity to ask of the trajectory when `wanted` (horizontal) is asked and the root
+/// moved at `actual`: `wanted + k (wanted - actual)` on the floor, at most 1.5 times as fast
+/// as `wanted`.
+#[must_use]
+pub fn speed_corrected(wanted: Vec3, actual: Vec3, k: f32) -> Vec3 {
+    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+    let (wanted, actual) = (flat(wanted), flat(actual));
+    let corrected = wanted + (wanted - actual) * k;
+    let limit = 1.5 * wanted.length();
+    if corrected.length() > limit {
+        corrected.normalize_or_zero() * limit
+    } else {
+        corrected
+    }
+}
+
 /// Pulls `hand`'s future wrist samples towards a punch target: sample `i` of `K` moves
 /// `min(1, strength i / K)` of the way.
 pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, strength: f32) {
@@ -830,7 +869,7 @@ pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, streng
 mod tests {
     use glam::Vec3;
 
-    use super::{FutureSample, blend_steps, pull_wrist};
+    use super::{FutureSample, blend_steps, pull_wrist, speed_corrected};
 
     fn standing(samples: usize) -> Vec<FutureSample> {
         vec![
@@ -867,6 +906,20 @@ mod tests {
 
     /// A punch pulls the far samples of its hand all the way (strength 1) and leaves the
     /// other hand and now alone.
+    /// A root 0.1 m/s short of a 0.5 m/s request asks 0.55 m/s at gain 0.5; a root that
+    /// stands asks at most 1.5 times the request; a root ahead asks less.
+    #[test]
+    fn the_speed_correction_makes_up_half_the_shortfall() {
+        let asked = Vec3::new(0.0, 0.0, 0.5);
+        let v = speed_corrected(asked, Vec3::new(0.0, 0.3, 0.4), 0.5);
+        assert!((v - Vec3::new(0.0, 0.0, 0.55)).length() < 1e-6, "{v}");
+        let v = speed_corrected(asked, Vec3::ZERO, 2.0);
+        assert!((v.length() - 0.75).abs() < 1e-6, "{v}");
+        let v = speed_corrected(asked, Vec3::new(0.0, 0.0, 0.7), 0.5);
+        assert!((v.z - 0.4).abs() < 1e-6, "{v}");
+        assert_eq!(speed_corrected(asked, asked, 0.0), asked);
+    }
+
     #[test]
     fn a_punch_pulls_its_wrist_samples_to_the_target() {
         let mut future = standing(5);

@@ -46,6 +46,9 @@ pub struct EvalSettings {
     pub foot_lock: bool,
     /// The stepping blend's exponent (see [`crate::controller::ControlSettings::tau`]).
     pub tau: f32,
+    /// The stepping speed correction's gain (see
+    /// [`crate::controller::ControlSettings::speed_feedback`]).
+    pub speed_feedback: f32,
     /// Keep each stepping trial's driven poses (for writing them out).
     pub keep_poses: bool,
 }
@@ -63,6 +66,7 @@ impl Default for EvalSettings {
             input_clamp_std: None,
             foot_lock: true,
             tau: ControlSettings::default().tau,
+            speed_feedback: ControlSettings::default().speed_feedback,
             keep_poses: false,
         }
     }
@@ -422,6 +426,7 @@ pub fn controller<'m>(
     c.settings.input_clamp_std = settings.input_clamp_std;
     c.settings.foot_lock.enabled = settings.foot_lock;
     c.settings.tau = settings.tau;
+    c.settings.speed_feedback = settings.speed_feedback;
     Ok(c)
 }
 

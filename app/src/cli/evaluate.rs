@@ -50,6 +50,9 @@ pub struct EvaluateArgs {
     /// labelling what was asked (origin "requested": the punch, or the steps taken).
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
+    /// Gain of the stepping speed correction (0: none; see the README).
+    #[arg(long, default_value_t = ringside_trainer::controller::ControlSettings::default().speed_feedback)]
+    pub speed_feedback: f32,
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
@@ -126,6 +129,12 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     if !(args.tau.is_finite() && args.tau > 0.0 && args.tau <= 10.0) {
         anyhow::bail!("--tau {}: expected a number in (0, 10]", args.tau);
     }
+    if !(args.speed_feedback.is_finite() && (0.0..=5.0).contains(&args.speed_feedback)) {
+        anyhow::bail!(
+            "--speed-feedback {}: expected a gain in [0, 5]",
+            args.speed_feedback
+        );
+    }
     if !(args.speed.is_finite() && (0.0..=10.0).contains(&args.speed)) {
         anyhow::bail!("--speed {}: expected 0 to 10 m/s", args.speed);
     }
@@ -155,6 +164,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         input_clamp_std: args.clamp,
         foot_lock: !args.no_foot_lock,
         tau: args.tau,
+        speed_feedback: args.speed_feedback,
         keep_poses: args.record.is_some(),
         ..EvalSettings::default()
     };
