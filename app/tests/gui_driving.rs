@@ -188,5 +188,49 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     h.get_by_label("Stop driving").click();
     h.run_steps(2);
     assert!(h.state().driving.is_none());
+
+    // The Stats tab runs the model over the take: one activation per expert for every
+    // frame with a row, drawn under the timeline, the class table, and the CSV export.
+    h.state_mut().persisted.tab = Tab::Stats;
+    h.run_steps(2);
+    let timeline_before = h.state().timeline.rect.expect("drawn").height();
+    h.get_by_label("Run over this take").click();
+    let start = Instant::now();
+    while h.state().experts.result.is_none() {
+        assert!(
+            start.elapsed() < Duration::from_mins(1),
+            "{:?}",
+            h.state().messages
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.run_steps(2);
+    let frames = h.state().doc.as_ref().unwrap().frame_count();
+    let r = h.state().experts.result.as_ref().unwrap();
+    let rows = r.trace.frames.len();
+    println!("experts over {rows} of {frames} frames");
+    assert!(rows > frames - 200 && rows <= frames, "{rows} of {frames}");
+    assert!(
+        r.trace
+            .alpha
+            .iter()
+            .all(|a| a.len() == 4 && (a.iter().sum::<f32>() - 1.0).abs() < 1e-4)
+    );
+    assert_eq!(r.means.mean.len(), 4);
+    assert!(
+        h.state().timeline.rect.unwrap().height() > timeline_before + 40.0,
+        "the strip is drawn under the tracks"
+    );
+    h.get_by_label("Export CSV...").click();
+    h.run_steps(2);
+    h.get_by_label("Save").click();
+    h.run_steps(2);
+    let csv = std::fs::read_to_string(path.with_extension("gating.csv")).expect("the CSV");
+    assert_eq!(
+        csv.lines().count(),
+        rows + 1,
+        "a header and a line per frame"
+    );
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

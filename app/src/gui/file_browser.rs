@@ -20,6 +20,8 @@ pub enum Browse {
     SaveModel,
     /// The model the Drive tab drives.
     DriveModel,
+    /// Where the expert activations go (CSV).
+    SaveCsv,
 }
 
 impl Browse {
@@ -30,6 +32,7 @@ impl Browse {
             Self::TrainFolder => "Folder of takes to train on",
             Self::SaveModel => "Save the model as",
             Self::DriveModel => "Choose a model",
+            Self::SaveCsv => "Export the expert activations as",
         }
     }
 
@@ -38,6 +41,7 @@ impl Browse {
         match self {
             Self::OpenTake => &["bvh", "mvnx"],
             Self::SaveModel | Self::DriveModel => &["safetensors"],
+            Self::SaveCsv => &["csv"],
             Self::OpenFolder | Self::TrainFolder => &[],
         }
     }
@@ -47,7 +51,15 @@ impl Browse {
     }
 
     fn saves(self) -> bool {
-        self == Self::SaveModel
+        matches!(self, Self::SaveModel | Self::SaveCsv)
+    }
+
+    /// The file name a save starts with.
+    fn default_name(self) -> &'static str {
+        match self {
+            Self::SaveCsv => "gating.csv",
+            _ => "model.safetensors",
+        }
     }
 
     /// The system dialog for the same purpose (blocks until it closes; `None` when it was
@@ -142,8 +154,8 @@ impl FileBrowser {
             ),
             None => (cwd, String::new()),
         };
-        let name = if purpose.saves() && name.is_empty() {
-            "model.safetensors".to_owned()
+        let name = if purpose.saves() && (name.is_empty() || start.is_some_and(Path::is_dir)) {
+            purpose.default_name().to_owned()
         } else {
             name
         };

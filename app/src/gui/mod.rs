@@ -14,6 +14,7 @@ pub mod camera;
 pub mod commands;
 pub mod document;
 pub mod driving;
+pub mod experts;
 pub mod file_browser;
 pub mod jobs;
 pub mod panels;

@@ -90,6 +90,8 @@ pub struct RingsideApp {
     pub show_log: bool,
     /// The file dialog, while one is open.
     pub browser: Option<FileBrowser>,
+    /// Expert activations over the open take.
+    pub experts: super::experts::ExpertsPanel,
     /// The Train tab: the run in progress and its curves.
     pub training: TrainingPanel,
     /// The boxer being driven live.
@@ -131,6 +133,7 @@ impl RingsideApp {
             messages_logged: 0,
             show_log: false,
             browser: None,
+            experts: super::experts::ExpertsPanel::default(),
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
@@ -310,6 +313,10 @@ impl RingsideApp {
                     .map(|d| d.path.with_extension("safetensors"))
             }),
             Browse::DriveModel => self.persisted.drive.model.clone(),
+            Browse::SaveCsv => self
+                .doc
+                .as_ref()
+                .map(|d| d.path.with_extension("gating.csv")),
         }
         .or_else(|| self.doc.as_ref().map(|d| d.path.clone()));
         self.browser = Some(FileBrowser::new(purpose, start.as_deref()));
@@ -326,6 +333,18 @@ impl RingsideApp {
             Browse::TrainFolder => self.persisted.train.folder = Some(path),
             Browse::SaveModel => self.persisted.train.out = Some(path),
             Browse::DriveModel => self.persisted.drive.model = Some(path),
+            Browse::SaveCsv => {
+                let Some(r) = self.experts.result.as_ref() else {
+                    return;
+                };
+                let csv = ringside_trainer::gating::trace_csv(&r.trace);
+                self.messages.push(
+                    match ringside_core::io::atomic::write_atomic(&path, csv.as_bytes()) {
+                        Ok(()) => format!("wrote {}", path.display()),
+                        Err(e) => format!("{}: not written: {e}", path.display()),
+                    },
+                );
+            }
         }
     }
 
@@ -376,6 +395,9 @@ impl RingsideApp {
     /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
     pub fn logic(&mut self, ctx: &egui::Context) {
         self.poll_cleanup();
+        if let Some(m) = self.experts.poll() {
+            self.messages.push(m);
+        }
         if let Some(job) = self.loading.as_mut()
             && let Some(result) = job.poll()
         {
@@ -458,12 +480,14 @@ impl RingsideApp {
                 .show(ui, |ui| {
                     self.playback_bar(ui);
                     let Some(doc) = self.doc.as_ref() else { return };
+                    let experts = self.experts.trace_for(doc).map(|r| &r.trace);
                     let out = self.timeline.ui(
                         ui,
                         doc,
                         self.playback.frame,
                         self.selected,
                         self.persisted.view.timeline_follows,
+                        experts,
                     );
                     if let Some(f) = out.playhead {
                         self.playback.seek(f, doc.frame_count());

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use egui::Ui;
 
 use super::super::driving::drive_ui;
+use super::super::experts::experts_ui;
 use super::super::jobs::{BackgroundJob, Polled};
 use super::super::panels;
 use super::super::training::training_ui;
@@ -45,7 +46,19 @@ impl RingsideApp {
                 (Tab::Clean, Some(doc)) => {
                     commands = panels::cleanup_ui(ui, doc, self.playback.frame, asked, cleaning);
                 }
-                (Tab::Stats, Some(doc)) => panels::stats_ui(ui, doc),
+                (Tab::Stats, Some(doc)) => {
+                    panels::stats_ui(ui, doc);
+                    ui.separator();
+                    if let Some(m) = experts_ui(
+                        ui,
+                        &mut self.experts,
+                        self.persisted.drive.model.as_ref(),
+                        doc,
+                        &mut browse,
+                    ) {
+                        self.messages.push(m);
+                    }
+                }
                 (Tab::Takes, _) => self.takes_ui(ui),
                 (Tab::Train, doc) => {
                     if let Some(m) = training_ui(

@@ -1,5 +1,6 @@
-//! The timeline: a scrubber, one track per label kind, and contact strips per foot effector
-//! (ours, and Xsens' for MVNX). Wheel zooms, dragging the background pans, clicking seeks
+//! The timeline: a scrubber, one track per label kind, contact strips per foot effector
+//! (ours, and Xsens' for MVNX), and, after a model ran over the take, a strip of each
+//! expert's activation ([`super::experts`]). Wheel zooms, dragging the background pans, clicking seeks
 //! and selects, dragging a label's edges or apex moves them (snapping, never over a
 //! neighbour), double-click adds a label in the free frames.
 //!
@@ -18,6 +19,7 @@ use ringside_core::annotate::{Label, Origin, Track};
 use self::dragging::{DragTarget, Preview};
 use self::mapping::TimelineMapping;
 use super::document::{Command, Document};
+use ringside_trainer::gating::GatingTrace;
 
 /// Height of one row, points.
 pub const ROW: f32 = 18.0;
@@ -25,6 +27,8 @@ pub const ROW: f32 = 18.0;
 const NAME_W: f32 = 110.0;
 /// Space above the first row, points.
 pub const TOP_PAD: f32 = 3.0;
+/// Rows the expert activation strip takes, when there is one.
+const EXPERT_ROWS: usize = 3;
 
 /// Timeline state kept between frames.
 #[derive(Debug, Default)]
@@ -124,10 +128,12 @@ impl TimelinePanel {
         playhead: usize,
         selected: Option<u64>,
         follow: bool,
+        experts: Option<&GatingTrace>,
     ) -> TimelineOutput {
         let mut out = TimelineOutput::default();
         let frames = doc.frame_count();
-        let rows = 1 + Track::ALL.len() + doc.contact_strips.len();
+        let strip_rows = 1 + Track::ALL.len() + doc.contact_strips.len();
+        let rows = strip_rows + if experts.is_some() { EXPERT_ROWS } else { 0 };
         let (rect, response) = ui.allocate_exact_size(
             vec2(ui.available_width(), ROW * rows as f32 + 2.0 * TOP_PAD),
             Sense::click_and_drag(),
@@ -155,6 +161,13 @@ impl TimelinePanel {
         let labels = tracks::displayed_labels(doc.labels.labels(), self.preview);
         tracks::paint_labels(&painter, &geometry, &view, &labels, selected);
         tracks::paint_contacts(&painter, &geometry, &view, &doc.contact_strips);
+        if let Some(trace) = experts {
+            geometry.name(&painter, strip_rows + 1, "experts");
+            let top = geometry.row_rect(strip_rows).top();
+            let bottom = geometry.row_rect(strip_rows + EXPERT_ROWS - 1).bottom();
+            let area = Rect::from_x_y_ranges(geometry.strip.x_range(), top..=bottom);
+            super::experts::paint_strip(&painter, area, &view, trace);
+        }
         let px = view.frame_to_x(playhead as f64 + 0.5);
         painter.line_segment(
             [Pos2::new(px, rect.top()), Pos2::new(px, rect.bottom())],
