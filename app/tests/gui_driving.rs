@@ -232,5 +232,45 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
         rows + 1,
         "a header and a line per frame"
     );
+
+    // The Evaluate tab runs the protocols from the playhead on a worker, shows them, and
+    // saves them beside the model.
+    h.state_mut().persisted.tab = Tab::Evaluate;
+    h.state_mut().evaluation.grid = 2;
+    h.state_mut().evaluation.max_punches = 4;
+    h.run_steps(2);
+    h.get_by_label("Evaluate from the playhead").click();
+    let start = Instant::now();
+    while h.state().evaluation.outcome.is_none() {
+        assert!(
+            start.elapsed() < Duration::from_mins(2),
+            "{:?}",
+            h.state().messages
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.run_steps(3);
+    let o = h.state().evaluation.outcome.as_ref().unwrap();
+    let e = &o.evaluation;
+    println!(
+        "evaluated: dataset PA {:.1} %, uniform PA {:.1} %, stepping {:.2} / {:.2} m",
+        e.dataset_score.all.accuracy_percent,
+        e.grid_score.all.accuracy_percent,
+        e.steps[0].progress_m,
+        e.steps[1].progress_m
+    );
+    assert_eq!(e.dataset_punches.len(), 4);
+    assert_eq!(e.grid_punches.len(), 16, "2 x 2 x 2 per hand");
+    assert!(e.steps.iter().all(|s| s.path_m.len() == 300));
+    let saved = o.saved.as_ref().expect("saved").clone();
+    let back: ringside_trainer::evaluate::Evaluation =
+        serde_json::from_slice(&std::fs::read(&saved).expect("the JSON")).expect("parses");
+    assert_eq!(back.grid_punches.len(), 16);
+    assert!(
+        (back.dataset_score.all.accuracy_percent - e.dataset_score.all.accuracy_percent).abs()
+            < 1e-9
+    );
+    h.get_by_label("left hand");
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

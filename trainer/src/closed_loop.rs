@@ -12,7 +12,7 @@ use ringside_core::features::dataset::{DatasetError, EdgeMode, LabelledClip};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControllerError, ControllerState};
-use crate::evaluate::{EvalSettings, Evaluation, evaluate};
+use crate::evaluate::{EvalSettings, Evaluation};
 use crate::model::Model;
 
 /// Why a closed-loop check could not be set up.
@@ -128,13 +128,23 @@ impl ClosedLoopCheck {
 
     /// Runs the protocols on `model`.
     pub fn run(&self, model: &Model) -> Result<Evaluation, ControllerError> {
-        evaluate(
+        self.run_with_progress(model, &mut |_, _| {})
+    }
+
+    /// [`Self::run`], calling `progress(done, total)` after every trial.
+    pub fn run_with_progress(
+        &self,
+        model: &Model,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Evaluation, ControllerError> {
+        crate::evaluate::evaluate_with_progress(
             model,
             &self.start,
             &self.parents,
             &self.targets,
             &self.contacts,
             &self.settings,
+            progress,
         )
     }
 

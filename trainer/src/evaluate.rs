@@ -282,6 +282,18 @@ pub struct StepTrial {
     /// [`EvalSettings::keep_poses`] asks for them.
     #[serde(skip)]
     pub poses: Vec<Vec<Vec3>>,
+    /// The root's path on the floor (x, z world metres), one point per frame.
+    #[serde(default)]
+    pub path_m: Vec<[f32; 2]>,
+    /// Where it started and the asked direction (x, z), for the goal path.
+    #[serde(default)]
+    pub from_m: [f32; 2],
+    /// The asked velocity (x, z), m/s.
+    #[serde(default)]
+    pub velocity_m_s: [f32; 2],
+    /// Seconds per frame of `path_m`.
+    #[serde(default)]
+    pub frame_time_s: f64,
 }
 
 /// Everything the protocols measured.
@@ -441,6 +453,27 @@ pub fn evaluate(
     contacts: &ContactTrack,
     settings: &EvalSettings,
 ) -> Result<Evaluation, ControllerError> {
+    evaluate_with_progress(
+        model,
+        start,
+        parents,
+        dataset_targets,
+        contacts,
+        settings,
+        &mut |_, _| {},
+    )
+}
+
+/// [`evaluate`], calling `progress(done, total)` after every trial.
+pub fn evaluate_with_progress(
+    model: &Model,
+    start: &ControllerState,
+    parents: &[Option<usize>],
+    dataset_targets: &[(usize, Vec3)],
+    contacts: &ContactTrack,
+    settings: &EvalSettings,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Evaluation, ControllerError> {
     let layout = &model.header.dataset.layout;
     let hands = layout.effectors.hands;
     let lf = start.current;
@@ -490,11 +523,22 @@ pub fn evaluate(
             .collect(),
         _ => dataset_targets.to_vec(),
     };
-    let dataset_punches = chosen.iter().map(punch).collect::<Result<Vec<_>, _>>()?;
-    let grid_punches = uniform_targets(dataset_targets, settings.grid)
-        .iter()
-        .map(punch)
-        .collect::<Result<Vec<_>, _>>()?;
+    let grid_targets = uniform_targets(dataset_targets, settings.grid);
+    let total = chosen.len() + grid_targets.len() + 2 + usize::from(settings.soak_frames > 0);
+    let mut done = 0;
+    let mut trials = |targets: &[(usize, Vec3)], done: &mut usize| {
+        targets
+            .iter()
+            .map(|t| {
+                let trial = punch(t);
+                *done += 1;
+                progress(*done, total);
+                trial
+            })
+            .collect::<Result<Vec<_>, _>>()
+    };
+    let dataset_punches = trials(&chosen, &mut done)?;
+    let grid_punches = trials(&grid_targets, &mut done)?;
     let mut steps = Vec::new();
     for direction in [1.0_f32, -1.0] {
         let mut c = controller(model, start, parents, settings)?;
@@ -526,11 +570,20 @@ pub fn evaluate(
             asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
             guard_events: c.guard_report.events,
             poses,
+            path_m: actual.iter().map(|p| [p.x, p.z]).collect(),
+            from_m: [lf.origin.x, lf.origin.z],
+            velocity_m_s: [velocity.x, velocity.z],
+            frame_time_s: start.frame_time_s,
         });
+        done += 1;
+        progress(done, total);
     }
     let soak = (settings.soak_frames > 0)
         .then(|| soak(model, start, parents, dataset_targets, contacts, settings))
         .transpose()?;
+    if soak.is_some() {
+        progress(total, total);
+    }
     let threshold = settings.p_threshold_m;
     Ok(Evaluation {
         dataset_score: HandScores::of(&dataset_punches, threshold),

@@ -14,6 +14,7 @@ pub mod camera;
 pub mod commands;
 pub mod document;
 pub mod driving;
+pub mod evaluation;
 pub mod experts;
 pub mod file_browser;
 pub mod jobs;

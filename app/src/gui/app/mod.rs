@@ -70,6 +70,8 @@ pub enum Tab {
     Train,
     /// Driving the trained boxer.
     Drive,
+    /// The thesis' protocols for a model on the open take.
+    Evaluate,
 }
 
 /// The app.
@@ -92,6 +94,8 @@ pub struct RingsideApp {
     pub browser: Option<FileBrowser>,
     /// Expert activations over the open take.
     pub experts: super::experts::ExpertsPanel,
+    /// The Evaluate tab.
+    pub evaluation: super::evaluation::EvaluationPanel,
     /// The Train tab: the run in progress and its curves.
     pub training: TrainingPanel,
     /// The boxer being driven live.
@@ -134,6 +138,7 @@ impl RingsideApp {
             show_log: false,
             browser: None,
             experts: super::experts::ExpertsPanel::default(),
+            evaluation: super::evaluation::EvaluationPanel::default(),
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
@@ -396,6 +401,9 @@ impl RingsideApp {
     pub fn logic(&mut self, ctx: &egui::Context) {
         self.poll_cleanup();
         if let Some(m) = self.experts.poll() {
+            self.messages.push(m);
+        }
+        if let Some(m) = self.evaluation.poll() {
             self.messages.push(m);
         }
         if let Some(job) = self.loading.as_mut()

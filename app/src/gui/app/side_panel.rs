@@ -31,6 +31,7 @@ impl RingsideApp {
                 (Tab::Takes, "Takes"),
                 (Tab::Train, "Train"),
                 (Tab::Drive, "Drive"),
+                (Tab::Evaluate, "Evaluate"),
             ] {
                 ui.selectable_value(&mut self.persisted.tab, tab, name);
             }
@@ -88,11 +89,22 @@ impl RingsideApp {
                         self.messages.push(m);
                     }
                 }
+                (Tab::Evaluate, doc) => {
+                    if let Some(m) = super::super::evaluation::evaluation_ui(
+                        ui,
+                        &mut self.evaluation,
+                        self.persisted.drive.model.as_ref(),
+                        doc,
+                        self.playback.frame,
+                    ) {
+                        self.messages.push(m);
+                    }
+                }
                 (_, None) => {
                     ui.label("No take open.");
                 }
             }
-            if !matches!(self.persisted.tab, Tab::Train | Tab::Drive)
+            if !matches!(self.persisted.tab, Tab::Train | Tab::Drive | Tab::Evaluate)
                 && let Some(doc) = self.doc.as_ref()
             {
                 ui.separator();

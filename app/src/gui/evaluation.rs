@@ -1,0 +1,411 @@
+//! The Evaluate tab: the thesis' protocols (`trainer::evaluate`, what `ringside evaluate`
+//! runs) for the Drive tab's model on the open take from the playhead, on a named worker
+//! with progress. It shows the PA/PE/SPE/FSE table, each hand's uniform targets as top and
+//! side scatter plots by hit and miss (the thesis' punch-accuracy plots), and the stepping
+//! goal paths against the driven root paths; the results are saved beside the model as
+//! JSON (`MODEL.eval-TAKE.json`).
+
+use std::path::{Path, PathBuf};
+
+use egui::{Color32, Ui};
+use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck};
+use ringside_trainer::evaluate::{EvalSettings, Evaluation, PunchScore, PunchTrial};
+use ringside_trainer::model::Model;
+
+use super::document::Document;
+use super::jobs::{BackgroundJob, Polled};
+use super::take_rows::TakeRows;
+
+/// What the worker sends.
+enum EvalMessage {
+    Progress(usize, usize),
+    Done(Box<Result<EvalOutcome, String>>),
+}
+
+/// A finished evaluation.
+pub struct EvalOutcome {
+    /// The model.
+    pub model: PathBuf,
+    /// The take.
+    pub take: PathBuf,
+    /// The frame the trials started from.
+    pub start_frame: usize,
+    /// What the protocols measured.
+    pub evaluation: Evaluation,
+    /// Where the JSON went, or why it did not.
+    pub saved: Result<PathBuf, String>,
+}
+
+/// The tab's settings, run and result.
+pub struct EvaluationPanel {
+    job: Option<BackgroundJob<EvalMessage>>,
+    progress: (usize, usize),
+    /// The last finished evaluation.
+    pub outcome: Option<EvalOutcome>,
+    /// Uniform targets per axis and hand.
+    pub grid: usize,
+    /// At most this many punches at the take's targets.
+    pub max_punches: usize,
+    /// Stepping speed, m/s.
+    pub speed: f32,
+    /// Minutes of free driving (0: none).
+    pub soak_minutes: f64,
+}
+
+impl Default for EvaluationPanel {
+    fn default() -> Self {
+        Self {
+            job: None,
+            progress: (0, 0),
+            outcome: None,
+            grid: 4,
+            max_punches: 100,
+            speed: 0.5,
+            soak_minutes: 0.0,
+        }
+    }
+}
+
+/// `MODEL.eval-TAKE.json` beside the model.
+#[must_use]
+pub fn results_path(model: &Path, take: &Path) -> PathBuf {
+    let stem = |p: &Path| {
+        p.file_stem()
+            .map_or_else(|| "x".to_owned(), |s| s.to_string_lossy().into_owned())
+    };
+    model.with_file_name(format!("{}.eval-{}.json", stem(model), stem(take)))
+}
+
+fn run(
+    model: &Path,
+    rows: &TakeRows,
+    start: usize,
+    settings: EvalSettings,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<EvalOutcome, String> {
+    let m = Model::load(model).map_err(|e| format!("{}: {e}", model.display()))?;
+    m.fits_skeleton(&rows.clip.skeleton)
+        .map_err(|e| format!("{}: {e}", model.display()))?;
+    let check = ClosedLoopCheck::from_take(
+        &rows.as_labelled(),
+        &m.header.dataset.layout,
+        CheckPart::Whole { start },
+        settings,
+    )
+    .map_err(|e| format!("{}: {e}", rows.name))?;
+    let evaluation = check
+        .run_with_progress(&m, progress)
+        .map_err(|e| format!("evaluation: {e}"))?;
+    let take = PathBuf::from(&rows.name);
+    let path = results_path(model, &take);
+    let saved = serde_json::to_vec_pretty(&evaluation)
+        .map_err(|e| e.to_string())
+        .and_then(|json| {
+            ringside_core::io::atomic::write_atomic(&path, &json).map_err(|e| e.to_string())
+        })
+        .map(|()| path.clone())
+        .map_err(|e| format!("{}: not saved: {e}", path.display()));
+    Ok(EvalOutcome {
+        model: model.to_owned(),
+        take,
+        start_frame: check.start_frame,
+        evaluation,
+        saved,
+    })
+}
+
+impl EvaluationPanel {
+    /// Starts the protocols for `model` on the open take from `start`.
+    pub fn start(
+        &mut self,
+        model: PathBuf,
+        doc: &Document,
+        start: usize,
+        wake: impl Fn() + Send + 'static,
+    ) -> Result<(), String> {
+        let rows = TakeRows::of_document(
+            doc,
+            ringside_core::features::dataset::DatasetParams::default(),
+        );
+        let settings = EvalSettings {
+            grid: self.grid,
+            max_dataset_punches: Some(self.max_punches),
+            step_speed_m_s: self.speed,
+            soak_frames: (self.soak_minutes * 3600.0).round() as usize,
+            ..EvalSettings::default()
+        };
+        let job = BackgroundJob::spawn("ringside-evaluate", wake, move |out| {
+            let mut progress = |d, t| out.send(EvalMessage::Progress(d, t));
+            let result = run(&model, &rows, start, settings, &mut progress);
+            out.send(EvalMessage::Done(Box::new(result)));
+        })
+        .map_err(|e| format!("cannot start the evaluation: {e}"))?;
+        self.progress = (0, 0);
+        self.job = Some(job);
+        Ok(())
+    }
+
+    /// True while the protocols run.
+    #[must_use]
+    pub fn running(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Takes the worker's news; returns a message when it failed or saved.
+    pub fn poll(&mut self) -> Option<String> {
+        let mut message = None;
+        while let Some(job) = self.job.as_ref() {
+            match job.poll() {
+                Polled::Empty => break,
+                Polled::Message(EvalMessage::Progress(d, t)) => self.progress = (d, t),
+                Polled::Message(EvalMessage::Done(result)) => {
+                    self.job = None;
+                    match *result {
+                        Ok(o) => {
+                            message = Some(match &o.saved {
+                                Ok(p) => format!("evaluation saved to {}", p.display()),
+                                Err(e) => e.clone(),
+                            });
+                            self.outcome = Some(o);
+                        }
+                        Err(e) => message = Some(e),
+                    }
+                }
+                Polled::Finished => {
+                    message = Some(job.ended_text("the evaluation"));
+                    self.job = None;
+                }
+            }
+        }
+        message
+    }
+
+    /// Gives up on the evaluation under way (it finishes unseen on its worker).
+    pub fn stop(&mut self) {
+        if let Some(job) = self.job.take() {
+            job.detach();
+        }
+    }
+}
+
+fn score_row(ui: &mut Ui, name: &str, s: &PunchScore) {
+    ui.label(name);
+    ui.label(format!("{}", s.punches));
+    ui.label(format!("{:.1} %", s.accuracy_percent));
+    ui.label(s.error_cm.map_or("-".to_owned(), |e| format!("{e:.2} cm")));
+    ui.label(
+        s.hit_error_cm
+            .map_or("-".to_owned(), |e| format!("{e:.2} cm")),
+    );
+    ui.end_row();
+}
+
+/// Green for a hit, red for a miss.
+fn hit_color(hit: bool) -> Color32 {
+    if hit {
+        Color32::from_rgb(90, 200, 120)
+    } else {
+        Color32::from_rgb(230, 80, 80)
+    }
+}
+
+/// One hand's uniform targets seen from above (x, z) or from the side (z, y).
+fn target_plot(ui: &mut Ui, id: &str, trials: &[&PunchTrial], threshold: f32, top: bool) {
+    let point = |t: &PunchTrial| {
+        let [x, y, z] = t.target_local;
+        if top {
+            [f64::from(x), f64::from(z)]
+        } else {
+            [f64::from(z), f64::from(y)]
+        }
+    };
+    Plot::new(id)
+        .height(170.0)
+        .width(200.0)
+        .data_aspect(1.0)
+        .legend(Legend::default())
+        .show(ui, |plot| {
+            for hit in [true, false] {
+                let pts: Vec<[f64; 2]> = trials
+                    .iter()
+                    .filter(|t| (t.closest_m < threshold) == hit)
+                    .map(|t| point(t))
+                    .collect();
+                plot.points(
+                    Points::new(if hit { "hit" } else { "miss" }, PlotPoints::from(pts))
+                        .color(hit_color(hit))
+                        .radius(3.5),
+                );
+            }
+        });
+}
+
+/// The tab. Returns a message for the status line, if any.
+pub fn evaluation_ui(
+    ui: &mut Ui,
+    panel: &mut EvaluationPanel,
+    model: Option<&PathBuf>,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Option<String> {
+    let mut message = None;
+    ui.heading("Model");
+    ui.label(
+        model.map_or("(choose one in the Drive tab)".to_owned(), |p| {
+            p.display().to_string()
+        }),
+    );
+    ui.add_enabled_ui(!panel.running(), |ui| {
+        ui.add(egui::Slider::new(&mut panel.grid, 1..=6).text("uniform targets per axis"));
+        ui.add(egui::Slider::new(&mut panel.max_punches, 1..=500).text("dataset punches at most"));
+        ui.add(
+            egui::Slider::new(&mut panel.speed, 0.1..=1.5)
+                .text("stepping speed")
+                .suffix(" m/s"),
+        );
+        ui.add(
+            egui::Slider::new(&mut panel.soak_minutes, 0.0..=10.0)
+                .text("free-driving soak")
+                .suffix(" min"),
+        );
+    });
+    ui.horizontal(|ui| {
+        if panel.running() {
+            let (d, t) = panel.progress;
+            let share = if t == 0 { 0.0 } else { d as f32 / t as f32 };
+            ui.add(
+                egui::ProgressBar::new(share)
+                    .text(format!("{d} of {t} trials"))
+                    .desired_width(200.0),
+            );
+            if ui.button("Stop").clicked() {
+                panel.stop();
+            }
+        } else if let (Some(m), Some(doc)) = (model, doc)
+            && ui
+                .button("Evaluate from the playhead")
+                .on_hover_text("Punches at the take's targets and a uniform grid per hand, stepping forward and back, as `ringside evaluate`")
+                .clicked()
+        {
+            let ctx = ui.ctx().clone();
+            if let Err(e) = panel.start(m.clone(), doc, playhead, move || ctx.request_repaint()) {
+                message = Some(e);
+            }
+        }
+    });
+    let Some(o) = panel.outcome.as_ref() else {
+        return message;
+    };
+    let e = &o.evaluation;
+    ui.separator();
+    ui.label(format!(
+        "{} from frame {} of {} (threshold {:.0} cm; closed-loop score {:.1})",
+        o.model
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        o.start_frame,
+        o.take
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        e.threshold_m * 100.0,
+        e.closed_loop_score()
+    ));
+    egui::Grid::new("eval_scores").striped(true).show(ui, |ui| {
+        for h in ["targets", "punches", "PA", "PE", "PE of hits"] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        score_row(ui, "dataset", &e.dataset_score.all);
+        score_row(ui, "  left", &e.dataset_score.left);
+        score_row(ui, "  right", &e.dataset_score.right);
+        score_row(ui, "uniform", &e.grid_score.all);
+        score_row(ui, "  left", &e.grid_score.left);
+        score_row(ui, "  right", &e.grid_score.right);
+    });
+    egui::Grid::new("eval_steps").striped(true).show(ui, |ui| {
+        for h in ["stepping", "got", "SPE", "FSE"] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        for s in &e.steps {
+            ui.label(if s.direction > 0.0 {
+                "forward"
+            } else {
+                "backward"
+            });
+            ui.label(format!(
+                "{:.2} of {:.2} m ({:.0} %)",
+                s.progress_m,
+                s.asked_m,
+                100.0 * s.progress_m / s.asked_m.max(1e-6)
+            ));
+            ui.label(format!("{:.2} cm", s.spe_cm));
+            ui.label(format!("{:.3} cm", s.fse_cm));
+            ui.end_row();
+        }
+    });
+    if let Some(s) = &e.soak {
+        ui.label(format!(
+            "soak {:.1} min: a foot on the floor in {:.1} % of frames, worst bone error {:.2} mm, {} frames refused",
+            s.frames as f64 / 3600.0,
+            s.feet_on_floor_share * 100.0,
+            s.worst_bone_error_m * 1000.0,
+            s.guard.events
+        ));
+    }
+    ui.separator();
+    ui.label("Uniform targets (character frame at the start; metres): top view x-z, side view z-y");
+    for (hand, name) in [(0, "left"), (1, "right")] {
+        let trials: Vec<&PunchTrial> = e.grid_punches.iter().filter(|t| t.hand == hand).collect();
+        ui.label(format!("{name} hand"));
+        ui.horizontal(|ui| {
+            target_plot(
+                ui,
+                &format!("eval_top_{hand}"),
+                &trials,
+                e.threshold_m,
+                true,
+            );
+            target_plot(
+                ui,
+                &format!("eval_side_{hand}"),
+                &trials,
+                e.threshold_m,
+                false,
+            );
+        });
+    }
+    ui.label("Stepping: the goal path (thin) and the driven root (world x-z, metres)");
+    Plot::new("eval_paths")
+        .height(200.0)
+        .data_aspect(1.0)
+        .legend(Legend::default())
+        .show(ui, |plot| {
+            for s in &e.steps {
+                let name = if s.direction > 0.0 {
+                    "forward"
+                } else {
+                    "backward"
+                };
+                let dt = s.frame_time_s as f32;
+                let goal: Vec<[f64; 2]> = (0..=s.path_m.len())
+                    .map(|f| {
+                        let t = f as f32 * dt;
+                        [
+                            f64::from(s.from_m[0] + s.velocity_m_s[0] * t),
+                            f64::from(s.from_m[1] + s.velocity_m_s[1] * t),
+                        ]
+                    })
+                    .collect();
+                plot.line(Line::new(format!("{name} goal"), PlotPoints::from(goal)).width(1.0));
+                let driven: Vec<[f64; 2]> = s
+                    .path_m
+                    .iter()
+                    .map(|p| [f64::from(p[0]), f64::from(p[1])])
+                    .collect();
+                plot.line(Line::new(format!("{name} driven"), PlotPoints::from(driven)).width(2.0));
+            }
+        });
+    message
+}
