@@ -96,6 +96,26 @@ pub struct Projection {
 }
 
 impl Projection {
+    /// Distance of a world point in front of the camera (clip w; larger is farther).
+    #[must_use]
+    pub fn depth(&self, p: Vec3) -> f32 {
+        (self.clip_from_world * p.extend(1.0)).w
+    }
+
+    /// Points per metre at world point `p` (how thick a bone of a given radius looks
+    /// there): the longest of the three axes' 10 cm projected, over 10 cm.
+    #[must_use]
+    pub fn points_per_metre(&self, p: Vec3) -> f32 {
+        let Some(at) = self.project(p) else {
+            return 0.0;
+        };
+        [Vec3::X, Vec3::Y, Vec3::Z]
+            .iter()
+            .filter_map(|d| self.project(p + *d * 0.1))
+            .map(|q| (q[0] - at[0]).hypot(q[1] - at[1]) / 0.1)
+            .fold(0.0, f32::max)
+    }
+
     /// Screen position (points) of a world point, or `None` behind the camera.
     #[must_use]
     pub fn project(&self, p: Vec3) -> Option<[f32; 2]> {

@@ -101,6 +101,10 @@ pub struct DriveJob {
     pub parents: Vec<Option<usize>>,
     /// Joints of the four foot effectors.
     pub foot_joints: [usize; 4],
+    /// Each joint's limb side (see [`crate::gui::viewport::limb_sides`]).
+    pub sides: Vec<u8>,
+    /// The take's floor height, metres.
+    pub floor_m: f32,
     /// The driven skeleton, its roles and its frame time (what a recording is written on).
     skeleton: ringside_core::Skeleton,
     roles: ringside_core::RoleTable,
@@ -120,6 +124,8 @@ impl DriveJob {
         let parents = take.clip.skeleton.parents();
         let skeleton = take.clip.skeleton.clone();
         let roles = take.roles.clone();
+        let sides = crate::gui::viewport::limb_sides(&parents, &roles);
+        let floor_m = take.contacts.floor_m;
         let frame_time_s = take.clip.frame_time_s;
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
         let s = shared.clone();
@@ -133,6 +139,8 @@ impl DriveJob {
             job,
             parents,
             foot_joints,
+            sides,
+            floor_m,
             skeleton,
             roles,
             frame_time_s,

@@ -1,5 +1,7 @@
-//! The 3D viewport: floor grid, skeleton, contacts, character-local frame, trajectory window,
-//! punch targets, and the original-vs-cleaned ghost, painted with egui's painter.
+//! The 3D viewport: floor grid, the body (limbs as shaded capsules, left and right in two
+//! tints, far ones first, with a shadow on the floor), contacts, character-local frame,
+//! trajectory window, punch targets, and the original-vs-cleaned ghost, painted with
+//! egui's painter.
 
 use egui::{Color32, Pos2, Sense, Stroke, Ui};
 use glam::Vec3;
@@ -124,13 +126,14 @@ pub fn viewport_ui(
             1.5,
         );
     }
-    draw_skeleton(
+    let sides = limb_sides(&skeleton.parents(), &doc.capture.roles);
+    draw_body(
         &painter,
         &proj,
-        skeleton,
+        &skeleton.parents(),
+        &sides,
         positions,
-        Color32::from_rgb(230, 230, 235),
-        2.5,
+        doc.contacts().floor_m,
     );
 
     if view.show_contacts {
@@ -208,13 +211,13 @@ pub fn drive_viewport_ui(
     let proj = camera.projection(rect.left(), rect.top(), rect.width(), rect.height());
     draw_grid(&painter, &proj, Vec3::from(camera.target));
     if state.positions.len() == job.parents.len() {
-        draw_bones(
+        draw_body(
             &painter,
             &proj,
             &job.parents,
+            &job.sides,
             &state.positions,
-            Color32::from_rgb(230, 230, 235),
-            2.5,
+            job.floor_m,
         );
         if view.show_contacts {
             for (e, &joint) in job.foot_joints.iter().enumerate() {
@@ -331,5 +334,130 @@ fn draw_bones(
         if let Some(a) = screen[j] {
             painter.circle_filled(pos(a), width * 0.9, color);
         }
+    }
+}
+
+/// Which side each joint's limb is on: 0 the trunk and head, 1 left, 2 right (a joint under
+/// a left shoulder, upper arm or upper leg is left).
+#[must_use]
+pub fn limb_sides(parents: &[Option<usize>], roles: &ringside_core::RoleTable) -> Vec<u8> {
+    use ringside_core::JointRole as R;
+    let mut side = vec![0_u8; parents.len()];
+    for (roots, s) in [
+        ([R::LeftShoulder, R::LeftUpperArm, R::LeftUpperLeg], 1),
+        ([R::RightShoulder, R::RightUpperArm, R::RightUpperLeg], 2),
+    ] {
+        for role in roots {
+            if let Some(j) = roles.get(role).filter(|&j| j < side.len()) {
+                side[j] = s;
+            }
+        }
+    }
+    // Parents come before children in a skeleton: one pass carries the side down.
+    for j in 0..parents.len() {
+        if side[j] == 0
+            && let Some(p) = parents[j].filter(|&p| p < j)
+        {
+            side[j] = side[p];
+        }
+    }
+    side
+}
+
+/// Limb radius, metres (a forearm's is about 4 cm).
+const LIMB_RADIUS_M: f32 = 0.035;
+
+/// The body: each bone a capsule (a dark rim, its side's tint, a lighter core), far bones
+/// first so near ones cover them, and under it the bones' shadow on the floor at
+/// `floor_y`.
+fn draw_body(
+    painter: &egui::Painter,
+    proj: &Projection,
+    parents: &[Option<usize>],
+    sides: &[u8],
+    positions: &[Vec3],
+    floor_y: f32,
+) {
+    const TINTS: [Color32; 3] = [
+        Color32::from_rgb(215, 215, 222),
+        Color32::from_rgb(100, 170, 245),
+        Color32::from_rgb(245, 125, 110),
+    ];
+    let shadow = Color32::from_rgba_unmultiplied(0, 0, 0, 90);
+    let on_floor = |p: Vec3| Vec3::new(p.x, floor_y + 0.002, p.z);
+    let mut bones: Vec<(f32, usize, usize)> = Vec::new();
+    for (j, parent) in parents.iter().enumerate() {
+        if let Some(p) = *parent
+            && p < positions.len()
+            && j < positions.len()
+        {
+            let mid = (positions[p] + positions[j]) * 0.5;
+            bones.push((proj.depth(mid), p, j));
+        }
+    }
+    for &(_, a, b) in &bones {
+        let (pa, pb) = (on_floor(positions[a]), on_floor(positions[b]));
+        if let (Some(sa), Some(sb)) = (proj.project(pa), proj.project(pb)) {
+            let w = 2.0 * LIMB_RADIUS_M * proj.points_per_metre((pa + pb) * 0.5);
+            painter.line_segment([pos(sa), pos(sb)], Stroke::new(w.max(1.0), shadow));
+        }
+    }
+    bones.sort_by(|x, y| y.0.total_cmp(&x.0));
+    for &(_, a, b) in &bones {
+        let (Some(sa), Some(sb)) = (proj.project(positions[a]), proj.project(positions[b])) else {
+            continue;
+        };
+        let r = (LIMB_RADIUS_M * proj.points_per_metre((positions[a] + positions[b]) * 0.5))
+            .clamp(1.5, 40.0);
+        let tint = TINTS[usize::from(sides.get(b).copied().unwrap_or(0)).min(2)];
+        let rim = tint.gamma_multiply(0.45);
+        let core = tint.lerp_to_gamma(Color32::WHITE, 0.35);
+        for (p, w, c) in [
+            (sa, r + 1.0, rim),
+            (sb, r + 1.0, rim),
+            (sa, r, tint),
+            (sb, r, tint),
+        ] {
+            painter.circle_filled(pos(p), w, c);
+        }
+        painter.line_segment([pos(sa), pos(sb)], Stroke::new(2.0 * r + 2.0, rim));
+        painter.line_segment([pos(sa), pos(sb)], Stroke::new(2.0 * r, tint));
+        // A highlight a little up the screen from the bone's axis reads as shading.
+        let lift = egui::vec2(0.0, -0.35 * r);
+        painter.line_segment([pos(sa) + lift, pos(sb) + lift], Stroke::new(0.6 * r, core));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::limb_sides;
+    use ringside_core::{JointRole, RoleTable};
+
+    /// Joints under the left shoulder or hip are left, under the right ones right, the
+    /// trunk neither.
+    #[test]
+    fn limbs_take_the_side_of_their_shoulder_or_hip() {
+        // 0 hips, 1 spine, 2 l shoulder, 3 l elbow, 4 r shoulder, 5 r elbow, 6 l hip, 7 r hip.
+        let parents = [
+            None,
+            Some(0),
+            Some(1),
+            Some(2),
+            Some(1),
+            Some(4),
+            Some(0),
+            Some(0),
+        ];
+        let roles = RoleTable::from_pairs(
+            "test",
+            [
+                (JointRole::Hips, 0),
+                (JointRole::LeftShoulder, 2),
+                (JointRole::RightShoulder, 4),
+                (JointRole::LeftUpperLeg, 6),
+                (JointRole::RightUpperLeg, 7),
+            ],
+        );
+        assert_eq!(limb_sides(&parents, &roles), [0, 0, 1, 1, 2, 2, 1, 2]);
     }
 }
