@@ -137,3 +137,78 @@ fn the_train_tab_starts_shows_progress_and_stops() {
     assert!(h.query_by_label_contains("the model so far").is_some());
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
+
+/// The sweep launcher queues every combination (2 learning rates x 1 K x 1 hidden, one
+/// epoch each) one after another; each run writes its model and run record named by its
+/// values, and the runs list shows them with their loss curves overlaid when ticked.
+#[test]
+fn the_sweep_launcher_queues_runs_and_the_runs_list_compares_them() {
+    let path = sample_copy("sweep");
+    let persisted = Persisted {
+        tab: Tab::Train,
+        ..Persisted::default()
+    };
+    let app = RingsideApp::new(persisted, Some(path.clone()), None);
+    let mut h = harness(app, [1400.0, 1400.0]);
+    h.state_mut().persisted.train.epochs = 1;
+    h.state_mut().training.sweep_text =
+        ["0.001, 0.002".to_owned(), "2".to_owned(), "16".to_owned()];
+    h.run_steps(2);
+    h.get_by_label("Sweep: queue runs over lr, K and hidden")
+        .click();
+    h.run_steps(2);
+    h.get_by_label("Queue 2 runs (1 epochs each)").click();
+    h.run_steps(1);
+    let start = Instant::now();
+    while h
+        .state()
+        .training
+        .queue
+        .as_ref()
+        .is_none_or(|q| q.finished.len() < 2)
+    {
+        assert!(
+            start.elapsed() < Duration::from_mins(5),
+            "the sweep did not end"
+        );
+        assert!(
+            !matches!(h.state().training.outcome, Some(Err(_))),
+            "{:?}",
+            h.state().training.outcome
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let q = h.state().training.queue.as_ref().unwrap();
+    assert_eq!(q.total, 2);
+    let dir = path.parent().unwrap();
+    for lr in ["0.001", "0.002"] {
+        let model = dir.join(format!("take.model.lr{lr}_k2_h16.safetensors"));
+        assert_eq!(model_epochs(&model), 1, "{}", model.display());
+        let m = Model::load(&model).unwrap();
+        assert_eq!(m.network.dims.experts, 2);
+        assert!(model.with_extension("run.json").exists());
+    }
+    // The runs list reads the folder on a worker; both runs appear and can be drawn.
+    let start = Instant::now();
+    while h.state().training.runs.runs.len() < 2 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the runs are listed"
+        );
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let runs: Vec<_> = h
+        .state()
+        .training
+        .runs
+        .runs
+        .iter()
+        .map(|r| r.path.clone())
+        .collect();
+    h.state_mut().training.runs.ticked.extend(runs);
+    h.state_mut().training.runs.log_scale = true;
+    h.run_steps(2);
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -10,6 +10,7 @@ use ringside_core::{Clip, RoleTable};
 use super::document::Document;
 
 /// Rows to cut from one take: copies of what the worker needs.
+#[derive(Clone)]
 pub struct TakeRows {
     /// Name for messages.
     pub name: String,

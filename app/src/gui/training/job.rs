@@ -16,6 +16,7 @@ use crate::gui::jobs::{BackgroundJob, Outbox};
 use crate::gui::take_rows::TakeRows;
 
 /// What the worker trains on.
+#[derive(Clone)]
 pub enum TrainInput {
     /// Rows cut from one take.
     Take(Box<TakeRows>),

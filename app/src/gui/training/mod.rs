@@ -6,10 +6,13 @@
 //! UI, which never waits on it. The trainer crate knows nothing of egui: the worker turns
 //! its events into messages and answers Stop when asked.
 //!
-//! Split by concern: [`job`] (the worker and what it writes), [`ui`] (the tab's widgets);
-//! this file holds the settings and the panel's state fed by the worker's messages.
+//! Split by concern: [`job`] (the worker and what it writes), [`runs`] (the run records of
+//! the model's folder and the sweep launcher's grid), [`ui`] (the tab's widgets); this file
+//! holds the settings, the queue of runs and the panel's state fed by the worker's
+//! messages.
 
 mod job;
+pub mod runs;
 mod ui;
 
 use std::path::PathBuf;
@@ -98,9 +101,27 @@ pub struct EpochRow {
     pub experts: Vec<f64>,
 }
 
+/// Runs waiting their turn (the sweep launcher): what they train on, each run's config and
+/// model file, how many there were and how many finished, and the UI's wake-up.
+pub struct Queue {
+    input: TrainInput,
+    runs: std::collections::VecDeque<(TrainConfig, PathBuf)>,
+    /// Runs queued in all.
+    pub total: usize,
+    /// Runs finished (written) so far.
+    pub finished: Vec<PathBuf>,
+    wake: std::sync::Arc<dyn Fn() + Send + Sync>,
+}
+
 /// The Train tab's state.
 #[derive(Default)]
 pub struct TrainingPanel {
+    /// The sweep under way, if any.
+    pub queue: Option<Queue>,
+    /// The run records of the model's folder.
+    pub runs: runs::RunsPanel,
+    /// The sweep launcher's values: learning rates, expert counts, hidden sizes.
+    pub sweep_text: [String; 3],
     /// The run in progress.
     pub job: Option<TrainJob>,
     /// Epochs finished in the current (or last) run.
@@ -145,9 +166,56 @@ impl TrainingPanel {
             job: Some(job),
             total_epochs: epochs,
             started: Some(Instant::now()),
+            queue: self.queue.take(),
+            runs: std::mem::take(&mut self.runs),
+            sweep_text: std::mem::take(&mut self.sweep_text),
             ..Self::default()
         };
         Ok(())
+    }
+
+    /// Queues `runs` on `input` and starts the first; each next one starts when the one
+    /// before finishes, and Stop ends the queue (keeping what finished and the model so
+    /// far of the one under way).
+    pub fn start_queue(
+        &mut self,
+        input: TrainInput,
+        runs: Vec<(TrainConfig, PathBuf)>,
+        wake: impl Fn() + Send + Sync + 'static,
+    ) -> Result<(), String> {
+        if self.running() || runs.is_empty() {
+            return Ok(());
+        }
+        self.queue = Some(Queue {
+            input,
+            total: runs.len(),
+            runs: runs.into(),
+            finished: Vec::new(),
+            wake: std::sync::Arc::new(wake),
+        });
+        self.start_next()
+    }
+
+    /// Starts the queue's next run; ends the queue when none is left.
+    fn start_next(&mut self) -> Result<(), String> {
+        let Some(q) = self.queue.as_mut() else {
+            return Ok(());
+        };
+        let Some((config, out)) = q.runs.pop_front() else {
+            return Ok(());
+        };
+        let (input, wake) = (q.input.clone(), q.wake.clone());
+        self.start(input, config, out, move || wake())
+    }
+
+    /// Ends the queue after the run under way (which stops now, keeping its model so far).
+    pub fn stop_queue(&mut self) {
+        if let Some(q) = self.queue.as_mut() {
+            q.runs.clear();
+        }
+        if let Some(job) = &self.job {
+            job.stop();
+        }
     }
 
     /// Takes in what the worker sent; true when a run just ended.
@@ -189,8 +257,22 @@ impl TrainingPanel {
                     {
                         self.batch = Some((f.epochs.saturating_sub(1), batches - 1, batches, loss));
                     }
+                    let go_on = matches!(&result, Ok(f) if !f.stopped);
+                    if let (Some(q), Ok(f)) = (self.queue.as_mut(), &result) {
+                        q.finished.push(f.path.clone());
+                        if !go_on {
+                            q.runs.clear();
+                        }
+                    }
                     self.outcome = Some(result);
                     self.job = None;
+                    if self.queue.as_ref().is_some_and(|q| !q.runs.is_empty()) {
+                        if let Err(e) = self.start_next() {
+                            self.outcome = Some(Err(e));
+                        }
+                        // The queue goes on: the run just finished is not the end.
+                        return self.job.is_none();
+                    }
                     return true;
                 }
                 Polled::Empty => return false,

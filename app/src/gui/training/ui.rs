@@ -52,16 +52,120 @@ pub fn training_ui(
                     egui::Button::new("Stop (keeps the model so far)"),
                 )
                 .clicked()
-                && let Some(job) = &panel.job
             {
-                job.stop();
+                panel.stop_queue();
             }
         } else if ui.button("Start training").clicked() {
+            panel.queue = None;
             message = start(ui.ctx(), panel, settings, doc, out.clone()).err();
         }
     });
+    if let Some(q) = &panel.queue {
+        let current = q.finished.len() + usize::from(panel.running());
+        ui.label(if panel.running() {
+            format!("sweep: run {current} of {}", q.total)
+        } else {
+            format!("sweep: {} of {} runs written", q.finished.len(), q.total)
+        });
+    }
     progress_ui(ui, panel);
     plots_ui(ui, panel);
+    ui.separator();
+    if let Some(m) = sweep_ui(ui, panel, settings, doc, out.as_deref()) {
+        message = Some(m);
+    }
+    if let Some(dir) = out.as_deref().and_then(std::path::Path::parent) {
+        let dir = if dir.as_os_str().is_empty() {
+            std::path::Path::new(".")
+        } else {
+            dir
+        };
+        panel.runs.refresh(dir, ui.ctx());
+        super::runs::runs_ui(ui, &mut panel.runs);
+    }
+    message
+}
+
+/// The sweep launcher: values of lr, K and hidden, every combination queued as a run of the
+/// chosen preset and epochs, each model beside the model file named by its values.
+fn sweep_ui(
+    ui: &mut Ui,
+    panel: &mut TrainingPanel,
+    settings: &TrainSettings,
+    doc: Option<&Document>,
+    out: Option<&std::path::Path>,
+) -> Option<String> {
+    let mut message = None;
+    egui::CollapsingHeader::new("Sweep: queue runs over lr, K and hidden").show(ui, |ui| {
+        if panel.sweep_text.iter().all(String::is_empty) {
+            panel.sweep_text = [
+                "0.001, 0.0003".to_owned(),
+                "4, 8".to_owned(),
+                "64".to_owned(),
+            ];
+        }
+        let [lr, k, h] = &mut panel.sweep_text;
+        egui::Grid::new("sweep_values").show(ui, |ui| {
+            ui.label("learning rates");
+            ui.text_edit_singleline(lr);
+            ui.end_row();
+            ui.label("experts K");
+            ui.text_edit_singleline(k);
+            ui.end_row();
+            ui.label("hidden units");
+            ui.text_edit_singleline(h);
+            ui.end_row();
+        });
+        let planned = (|| -> Result<Vec<(TrainConfig, PathBuf)>, String> {
+            let base = {
+                let mut c = TrainConfig::preset(&settings.preset)
+                    .ok_or_else(|| format!("unknown preset `{}`", settings.preset))?;
+                c.epochs = settings.epochs.max(1);
+                c
+            };
+            let out = out.ok_or("choose where the models go")?;
+            super::runs::sweep_runs(
+                &base,
+                out,
+                &super::runs::parse_list(lr, "learning rates")?,
+                &super::runs::parse_list(k, "experts")?,
+                &super::runs::parse_list(h, "hidden units")?,
+            )
+        })();
+        match planned {
+            Err(e) => {
+                ui.colored_label(ui.visuals().error_fg_color, e);
+            }
+            Ok(runs) => {
+                let text = format!(
+                    "Queue {} runs ({} epochs each)",
+                    runs.len(),
+                    settings.epochs
+                );
+                if ui
+                    .add_enabled(!panel.running(), egui::Button::new(text))
+                    .clicked()
+                {
+                    let input = match settings.source {
+                        SourceKind::OpenTake => doc
+                            .map(|d| TrainInput::from_document(d, settings))
+                            .ok_or_else(|| "no take is open".to_owned()),
+                        SourceKind::Folder => settings
+                            .folder
+                            .clone()
+                            .map(TrainInput::Folder)
+                            .ok_or_else(|| "choose a dataset folder first".to_owned()),
+                    };
+                    let ctx = ui.ctx().clone();
+                    message = input
+                        .and_then(|input| {
+                            panel.start_queue(input, runs, move || ctx.request_repaint())
+                        })
+                        .err();
+                }
+            }
+        }
+    });
     message
 }
 
