@@ -220,18 +220,38 @@ fn target_plot(ui: &mut Ui, id: &str, trials: &[&PunchTrial], threshold: f32, to
             [f64::from(z), f64::from(y)]
         }
     };
+    let of_kind = |hit: bool| -> Vec<&PunchTrial> {
+        trials
+            .iter()
+            .copied()
+            .filter(|t| (t.closest_m < threshold) == hit)
+            .collect()
+    };
+    let (hits, misses) = (of_kind(true), of_kind(false));
     Plot::new(id)
         .height(170.0)
         .width(200.0)
         .data_aspect(1.0)
         .legend(Legend::default())
+        // Hovering a target says how close its punch came.
+        .label_formatter(move |pos| match pos {
+            egui_plot::HoverPosition::NearDataPoint {
+                plot_name, index, ..
+            } => {
+                let list = if *plot_name == "hit" { &hits } else { &misses };
+                list.get(*index).map(|t| {
+                    let [x, y, z] = t.target_local;
+                    format!(
+                        "{plot_name}: closest {:.1} cm\ntarget ({x:.2}, {y:.2}, {z:.2}) m",
+                        t.closest_m * 100.0
+                    )
+                })
+            }
+            egui_plot::HoverPosition::Elsewhere { .. } => None,
+        })
         .show(ui, |plot| {
             for hit in [true, false] {
-                let pts: Vec<[f64; 2]> = trials
-                    .iter()
-                    .filter(|t| (t.closest_m < threshold) == hit)
-                    .map(|t| point(t))
-                    .collect();
+                let pts: Vec<[f64; 2]> = of_kind(hit).into_iter().map(point).collect();
                 plot.points(
                     Points::new(if hit { "hit" } else { "miss" }, PlotPoints::from(pts))
                         .color(hit_color(hit))
