@@ -42,10 +42,9 @@ pub fn gating_over_take(
         EdgeMode::Skip,
     )?;
     let builder = RowBuilder::new(layout.clone());
-    let (_, _, dy) = builder.dims();
+    // The experts' weights come from the gating network alone.
     let mut predictor = model.predictor_on(1);
     let (mut x, mut g, mut y_row) = (Vec::new(), Vec::new(), Vec::new());
-    let mut y = vec![0.0; dy];
     let mut alpha = vec![0.0; model.network.dims.experts];
     let mut trace = GatingTrace {
         frames: Vec::new(),
@@ -53,7 +52,7 @@ pub fn gating_over_take(
     };
     for f in recorded.row_frames(layout) {
         builder.build(&recorded, f, &mut x, &mut g, &mut y_row);
-        predictor.predict(&x, &g, &mut y, &mut alpha);
+        predictor.gate(&g, &mut alpha);
         trace.frames.push(f);
         trace.alpha.push(alpha.clone());
     }

@@ -365,24 +365,14 @@ impl Predictor<'_> {
         1 + self.helpers.len()
     }
 
-    /// Predicts one frame from raw (unnormalized) `x` and `g`; writes the raw output into `y`
-    /// and the expert weights into `alpha`.
-    pub fn predict(&mut self, x: &[f32], g: &[f32], y: &mut [f32], alpha: &mut [f32]) {
-        for h in &self.helpers {
-            h.wake();
-        }
+    /// The gating network alone: the experts' blend weights for the raw gating input `g`
+    /// (what [`Self::predict`] computes first; a trace of the experts over a take needs
+    /// nothing more, about a hundredth of the whole network's work).
+    pub fn gate(&mut self, g: &[f32], alpha: &mut [f32]) {
         let m = self.model;
-        let d = m.network.dims;
         let p = &m.network.params;
         let ds = &m.header.dataset;
         let clamp = self.input_clamp.unwrap_or(f32::INFINITY);
-        for (i, v) in self.xn.iter_mut().enumerate() {
-            *v = ((x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i]).clamp(-clamp, clamp);
-        }
-        // The workers start on the first expert layer while this thread runs the gating.
-        for h in &mut self.helpers {
-            h.post(0, &self.xn);
-        }
         for (i, v) in self.gn.iter_mut().enumerate() {
             *v = ((g[i] - ds.g_norm.mean[i]) / ds.g_norm.std[i]).clamp(-clamp, clamp);
         }
@@ -409,6 +399,27 @@ impl Predictor<'_> {
         for v in alpha.iter_mut() {
             *v /= sum;
         }
+    }
+
+    /// Predicts one frame from raw (unnormalized) `x` and `g`; writes the raw output into `y`
+    /// and the expert weights into `alpha`.
+    pub fn predict(&mut self, x: &[f32], g: &[f32], y: &mut [f32], alpha: &mut [f32]) {
+        for h in &self.helpers {
+            h.wake();
+        }
+        let m = self.model;
+        let d = m.network.dims;
+        let p = &m.network.params;
+        let ds = &m.header.dataset;
+        let clamp = self.input_clamp.unwrap_or(f32::INFINITY);
+        for (i, v) in self.xn.iter_mut().enumerate() {
+            *v = ((x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i]).clamp(-clamp, clamp);
+        }
+        // The workers start on the first expert layer while this thread runs the gating.
+        for h in &mut self.helpers {
+            h.post(0, &self.xn);
+        }
+        self.gate(g, alpha);
         let k = d.experts;
         let blend =
             |stacked: &[f32], bias: &Array2<f32>, alpha: &[f32], out: &mut [f32], act: bool| {

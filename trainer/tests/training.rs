@@ -204,6 +204,10 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
             one.predict(x, g, &mut y1, &mut a1);
             split.predict(x, g, &mut y2, &mut a2);
             assert_eq!(a1, a2, "the gating runs on the calling thread alone");
+            // The gating network alone gives the very weights the whole network blends by.
+            let mut alone = vec![0.0; a1.len()];
+            one.gate(g, &mut alone);
+            assert_eq!(alone, a1, "gate() is predict()'s gating");
             for (c, (a, b)) in y1.iter().zip(&y2).enumerate() {
                 assert!(
                     (a - b).abs() <= 1e-5 * a.abs().max(1.0),
