@@ -40,6 +40,9 @@ pub struct Cli {
     /// A model to drive in the Drive tab (instead of choosing it in a file dialog).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// The side panel's tab to open on (with `--screenshot`, the tab pictured).
+    #[arg(long, value_enum)]
+    pub tab: Option<crate::gui::app::Tab>,
 }
 
 /// Sub-commands.
@@ -82,7 +85,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Gating(args)) => gating::run(&args),
         Some(Command::Sweep(args)) => sweep::run(&args),
         Some(Command::Serve(args)) => serve::run(&args),
-        None => crate::gui::run(cli.file, cli.screenshot, cli.model),
+        None => crate::gui::run(cli.file, cli.screenshot, cli.model, cli.tab),
     }
 }
 

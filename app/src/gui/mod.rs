@@ -30,11 +30,12 @@ pub mod viewport;
 use std::path::PathBuf;
 
 /// Opens the workstation window; `screenshot` renders a few frames, writes a PNG and exits;
-/// `model` is chosen for the Drive tab, which opens.
+/// `model` is chosen for the Drive tab, which opens (unless `tab` names another).
 pub fn run(
     open: Option<PathBuf>,
     screenshot: Option<PathBuf>,
     model: Option<PathBuf>,
+    tab: Option<app::Tab>,
 ) -> anyhow::Result<std::process::ExitCode> {
     if let Some(m) = &model
         && !m.is_file()
@@ -67,6 +68,9 @@ pub fn run(
             if let Some(m) = model {
                 persisted.drive.model = Some(m);
                 persisted.tab = app::Tab::Drive;
+            }
+            if let Some(t) = tab {
+                persisted.tab = t;
             }
             let mut app = app::RingsideApp::new(persisted, open, Some(&cc.egui_ctx));
             app.screenshot_ok = status_in;

@@ -55,7 +55,7 @@ pub struct Persisted {
 }
 
 /// Tabs of the side panel.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 pub enum Tab {
     /// Annotation thresholds.
     #[default]
