@@ -2,7 +2,10 @@
 //! panel, viewport and the timeline with every label) on a 10-minute take, without a GPU.
 //! Tessellation and the GL upload are not included.
 //!
-//! Run: `cargo run --release -p ringside_app --example bench_ui`
+//! With a MODEL on the Xsens skeleton, its expert strip is drawn under the timeline too
+//! (the trace computed first, and timed).
+//!
+//! Run: `cargo run --release -p ringside_app --example bench_ui [-- MODEL]`
 
 use std::time::Instant;
 
@@ -29,6 +32,30 @@ fn main() {
         .with_size([1600.0, 1000.0])
         .build_ui_state(|ui, app: &mut RingsideApp| app.frame(ui), app);
     h.run_steps(5);
+    if let Some(model) = std::env::args().nth(1) {
+        let t = Instant::now();
+        {
+            let app = h.state_mut();
+            let doc = app.doc.as_ref().expect("the take is open");
+            app.experts
+                .start(model.into(), doc, || {})
+                .expect("the expert run starts");
+        }
+        while h.state().experts.result.is_none() {
+            assert!(
+                h.state().experts.running(),
+                "{:?}",
+                h.state_mut().experts.poll()
+            );
+            h.state_mut().experts.poll();
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        println!(
+            "expert trace over the take: {:.2} s (rows built, gating network run)",
+            t.elapsed().as_secs_f64()
+        );
+        h.run_steps(2);
+    }
     let mut frames: Vec<f64> = (0..60)
         .map(|_| {
             let t = Instant::now();
