@@ -582,6 +582,19 @@ impl LabelSet {
     fn fresh_auto(&mut self, new: Vec<Label>, manual: &[Label], old: &[Label]) -> Vec<Label> {
         let mut reused = std::collections::HashSet::new();
         let mut inserted = Vec::new();
+        // The old labels of each track by start, with the track's longest label: a new
+        // label is compared only with the old ones that can overlap it (a 10-minute take's
+        // 800 labels against each other took 3 ms a slider move).
+        let mut tracks: std::collections::HashMap<Track, (Vec<usize>, usize)> =
+            std::collections::HashMap::new();
+        for (i, o) in old.iter().enumerate() {
+            let t = tracks.entry(o.track).or_default();
+            t.0.push(i);
+            t.1 = t.1.max(o.end.saturating_sub(o.start));
+        }
+        for (idx, _) in tracks.values_mut() {
+            idx.sort_by_key(|&i| old[i].start);
+        }
         for mut label in new {
             let overlaps_manual = manual
                 .iter()
@@ -590,17 +603,28 @@ impl LabelSet {
                 continue;
             }
             label.origin = Origin::Auto;
-            let before = old
-                .iter()
-                .filter(|o| o.track == label.track && !reused.contains(&o.id))
-                .map(|o| {
-                    (
-                        o.id,
-                        interval_iou((o.start, o.end), (label.start, label.end)),
-                    )
-                })
-                .filter(|&(_, iou)| iou >= 0.5)
-                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let before = tracks.get(&label.track).and_then(|(idx, longest)| {
+                let hi = idx.partition_point(|&i| old[i].start <= label.end);
+                let from = label.start.saturating_sub(*longest);
+                let lo = idx.partition_point(|&i| old[i].start < from);
+                // In the old labels' order, as a scan of all of them would meet them.
+                let mut near: Vec<usize> = idx[lo..hi.max(lo)]
+                    .iter()
+                    .copied()
+                    .filter(|&i| !reused.contains(&old[i].id))
+                    .collect();
+                near.sort_unstable();
+                near.into_iter()
+                    .map(|i| {
+                        let o = &old[i];
+                        (
+                            o.id,
+                            interval_iou((o.start, o.end), (label.start, label.end)),
+                        )
+                    })
+                    .filter(|&(_, iou)| iou >= 0.5)
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+            });
             label.id = match before {
                 Some((id, _)) => {
                     reused.insert(id);
