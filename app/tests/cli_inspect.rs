@@ -71,3 +71,66 @@ fn a_good_file_exits_zero_with_json() {
     assert_eq!(import["frames"], 1842);
     assert_eq!(import["unit"]["unit"], "centimetre");
 }
+
+/// Where roles come from joint names rather than a known table, `inspect` says per role
+/// which joint took it and why: the sample with its limbs renamed in the `UpperArm_L`
+/// style, text and JSON.
+#[test]
+fn inspect_says_why_each_role_was_taken() {
+    let dir = std::env::temp_dir().join(format!("ringside-inspect-why-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
+    )
+    .unwrap();
+    for (side, suffix) in [("Left", "L"), ("Right", "R")] {
+        for (from, to) in [
+            ("Collar", "Clavicle"),
+            ("Shoulder", "UpperArm"),
+            ("Elbow", "LowerArm"),
+            ("Wrist", "Hand"),
+            ("Hip", "UpperLeg"),
+            ("Knee", "LowerLeg"),
+            ("Ankle", "Foot"),
+            ("Toe", "Toes"),
+        ] {
+            text = text.replace(
+                &format!("JOINT {side}{from}\n"),
+                &format!("JOINT {to}_{suffix}\n"),
+            );
+        }
+    }
+    let path = dir.join("suffix.bvh");
+    std::fs::write(&path, text).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["inspect", "--json"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let why = json[0]["roles_why"].as_array().expect("roles_why");
+    assert_eq!(why.len(), 23, "every role explained");
+    let arm = why
+        .iter()
+        .find(|w| w[0] == "LeftUpperArm")
+        .expect("LeftUpperArm");
+    assert_eq!(arm[1], "UpperArm_L");
+    assert_eq!(arm[2], "its name: side left, part `upperarm`");
+    let text_out = std::process::Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .arg("inspect")
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text_out = String::from_utf8_lossy(&text_out.stdout);
+    assert!(
+        text_out
+            .contains("RightFoot      Foot_R                   its name: side right, part `foot`"),
+        "{text_out}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -46,8 +46,48 @@ struct FileReport<'a> {
     roles_found: Vec<(String, &'a str)>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     roles_missing: Vec<String>,
+    /// For each role found: the joint and why it took the role.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    roles_why: Vec<(String, String, String)>,
     #[serde(skip_serializing_if = "Option::is_none")]
     import: Option<&'a ringside_core::ImportReport>,
+}
+
+/// Why `joint` took `role` in `c`: the End Site taken as the wrist, the name as the map
+/// lists it, or the side and part read from the normalized name.
+fn why(c: &Capture, joint: usize) -> String {
+    let joints = &c.clip.skeleton.joints;
+    let name = joints[joint].name.as_str();
+    let parent = joints[joint].parent.map(|p| joints[p].name.as_str());
+    if joints[joint].channels.is_empty()
+        && let Some(forearm) = parent
+        && name == format!("{forearm}_wrist")
+    {
+        return format!("the End Site of the forearm `{forearm}` (no hand joint)");
+    }
+    if c.roles.map_name == ringside_core::rig::name_roles::NAMES_MAP {
+        let parts = ringside_core::rig::name_roles::name_parts(name);
+        let side = match parts.left {
+            Some(true) => "left",
+            Some(false) => "right",
+            None => "central",
+        };
+        return format!("its name: side {side}, part `{}`", parts.part);
+    }
+    format!("`{name}` in the {} map", c.roles.map_name)
+}
+
+fn roles_why(c: &Capture) -> Vec<(String, String, String)> {
+    c.roles
+        .found()
+        .map(|(r, j)| {
+            (
+                r.to_string(),
+                c.clip.skeleton.joints[j].name.clone(),
+                why(c, j),
+            )
+        })
+        .collect()
 }
 
 /// Runs `ringside inspect`.
@@ -96,6 +136,7 @@ fn report<'a>(path: &std::path::Path, result: &'a Result<Capture, String>) -> Fi
             role_map: None,
             roles_found: Vec::new(),
             roles_missing: Vec::new(),
+            roles_why: Vec::new(),
             import: None,
         },
         Ok(c) => FileReport {
@@ -111,6 +152,7 @@ fn report<'a>(path: &std::path::Path, result: &'a Result<Capture, String>) -> Fi
                 .map(|(r, j)| (r.to_string(), c.clip.skeleton.joints[j].name.as_str()))
                 .collect(),
             roles_missing: missing_optional(c),
+            roles_why: roles_why(c),
             import: Some(&c.report),
         },
     }
@@ -144,6 +186,18 @@ fn print_text(c: &Capture) {
         .map(|(role, j)| format!("{role}={}", c.clip.skeleton.joints[j].name))
         .collect();
     println!("  roles found {}", found.join(" "));
+    // Where a role came from other than one known table, say so per role.
+    if c.roles.map_name == ringside_core::rig::name_roles::NAMES_MAP
+        || c.clip
+            .skeleton
+            .joints
+            .iter()
+            .any(|j| j.name.ends_with("_wrist"))
+    {
+        for (role, joint, reason) in roles_why(c) {
+            println!("    {role:<14} {joint:<24} {reason}");
+        }
+    }
     let missing = missing_optional(c);
     println!(
         "  roles missing {}",

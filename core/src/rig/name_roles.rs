@@ -21,6 +21,9 @@ const PREFIXES: [&str; 7] = [
     "b",
 ];
 
+/// The map name of a role table read from normalized joint names.
+pub const NAMES_MAP: &str = "names (normalized)";
+
 /// What a normalized name says: its side (`Some(true)` left) and its body part.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct NameParts {
@@ -230,7 +233,7 @@ pub fn roles_from_names(skeleton: &Skeleton) -> RoleTable {
             }
         }
     }
-    RoleTable::from_pairs("names (normalized)", roles)
+    RoleTable::from_pairs(NAMES_MAP, roles)
 }
 
 /// Whether `j` lies below `ancestor`.
