@@ -81,6 +81,11 @@ fn every_real_capture_loads_with_roles_units_and_60_hz() {
         );
         assert!(c.roles.missing_required().is_empty(), "{name}");
         assert_eq!(c.roles.get(JointRole::LeftToe).is_some(), toes, "{name}");
+        assert!(
+            !r.warnings.iter().any(|w| w.contains("sides swapped")),
+            "{name}: its left and right agree with its feet: {:?}",
+            r.warnings
+        );
         // Duration is kept: 60 Hz frames cover the source duration to within one frame.
         assert!(
             (r.duration_s - r.source_duration_s).abs() <= 1.0 / 60.0 + 1e-9,
@@ -292,4 +297,33 @@ fn unit_override_is_applied_and_reported() {
     assert!((c.report.unit.standing_height_m - 0.16726).abs() < 1e-3);
     // ...and out-of-range heights are flagged.
     assert!(c.report.warnings.iter().any(|w| w.contains("outside")));
+}
+
+/// A capture whose Left and Right joint names are swapped gets a warning that its sides
+/// disagree with its feet (the shipped sample with every `Left` joint renamed `Right` and
+/// back); the sample itself gets none.
+#[test]
+fn swapped_side_names_are_reported() {
+    let sample =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let text = std::fs::read_to_string(&sample).unwrap();
+    let swapped = text
+        .replace("JOINT Left", "JOINT Tmp")
+        .replace("JOINT Right", "JOINT Left")
+        .replace("JOINT Tmp", "JOINT Right");
+    let dir = std::env::temp_dir().join(format!("ringside-swapped-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("swapped.bvh");
+    std::fs::write(&path, swapped).unwrap();
+    let warned = |p: &std::path::Path| {
+        load_capture(p, &LoadOptions::default())
+            .unwrap()
+            .report
+            .warnings
+            .iter()
+            .any(|w| w.contains("8 of 8 frames") && w.contains("sides swapped"))
+    };
+    assert!(warned(&path), "swapped names are reported");
+    assert!(!warned(&sample), "the sample's sides agree");
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -256,6 +256,7 @@ fn finish(
     }
     scale_clip(&mut clip, unit.metres_per_unit);
     let clip = resample(&clip, target_fps);
+    warnings.extend(crate::rig::roles::sides_contradicted(&clip, &roles));
     let xsens_contacts = contacts.map(|c| {
         let width = c.labels.len();
         let mut flags = Vec::with_capacity(clip.frame_count() * width);

@@ -513,3 +513,52 @@ pub fn wrists_from_end_sites(clip: &mut crate::Clip, roles: &mut RoleTable) -> V
     }
     notes
 }
+
+/// A warning when the joints named left stand on the character's right (the names or the
+/// map may have the sides swapped): over eight frames spread through the clip (Y up), the
+/// facing from the feet (ankle to toe, both feet) and the left hip against the right along
+/// the character's left. `None` when the sides agree, or the rig lacks toes to tell.
+#[must_use]
+pub fn sides_contradicted(clip: &crate::Clip, roles: &RoleTable) -> Option<String> {
+    use JointRole as R;
+    let joints = [
+        R::LeftUpperLeg,
+        R::RightUpperLeg,
+        R::LeftFoot,
+        R::RightFoot,
+        R::LeftToe,
+        R::RightToe,
+    ]
+    .map(|r| roles.get(r));
+    let [Some(lh), Some(rh), Some(lf), Some(rf), Some(lt), Some(rt)] = joints else {
+        return None;
+    };
+    let frames = clip.frame_count();
+    if frames == 0 {
+        return None;
+    }
+    let n = clip.joint_count();
+    let world = crate::kinematics::fk::world_positions(clip);
+    let (mut agree, mut disagree) = (0, 0);
+    for k in 0..8 {
+        let f = k * frames / 8;
+        let p = |j: usize| world[f * n + j];
+        let forward = (p(lt) - p(lf)) + (p(rt) - p(rf));
+        let left = glam::Vec3::new(forward.z, 0.0, -forward.x);
+        let across = p(lh) - p(rh);
+        if left.length() < 1e-6 || across.length() < 1e-6 {
+            continue;
+        }
+        if across.dot(left) >= 0.0 {
+            agree += 1;
+        } else {
+            disagree += 1;
+        }
+    }
+    (disagree > agree + 2).then(|| {
+        format!(
+            "the joints named left stand on the character's right in {disagree} of {} frames looked at (facing from the feet): the names or the role map may have the sides swapped",
+            agree + disagree
+        )
+    })
+}
