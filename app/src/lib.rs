@@ -6,7 +6,9 @@
 //! `ringside_trainer` (training, model files); the GUI keeps one document per open take,
 //! edits it through commands, and trains on a background thread that reports back over a
 //! channel. Errors reach the user as one line through [`error_text::error_text`]; driven
-//! motion leaves as BVH through [`motion_out`].
+//! motion leaves as labelled BVH takes through [`motion_out`], and live through
+//! `ringside serve` ([`cli::serve`]); [`logging`] sends log records to stderr and the
+//! workstation's log window.
 
 pub mod cli;
 pub mod error_text;

@@ -3,11 +3,13 @@
 //!
 //! Data flow: [`document::Document`] holds one take and is changed only through
 //! [`document::Command`]s applied in one place; panels and the timeline return commands.
-//! Every thread is a [`jobs::BackgroundJob`]: loading ([`jobs::LoadJob`]), training
-//! ([`training::TrainJob`], which streams its progress back) and the live controller
-//! ([`driving::DriveJob`], at 60 Hz). Menus and keys read one command
-//! table ([`commands::UiCommand`]); the playhead is a small pure type
-//! ([`playback::Playback`]).
+//! Every thread is a [`jobs::BackgroundJob`]: loading ([`jobs::LoadJob`]), cleanup
+//! ([`jobs::CleanupJob`], the latest request winning), training ([`training::TrainJob`],
+//! which streams its progress back, one run or a queue), the live controller
+//! ([`driving::DriveJob`], at 60 Hz), expert traces ([`experts`]) and evaluations
+//! ([`evaluation`]). Menus and keys read one command table ([`commands::UiCommand`]); the
+//! playhead is a small pure type ([`playback::Playback`]); files are chosen in
+//! [`file_browser`].
 
 pub mod app;
 pub mod camera;
