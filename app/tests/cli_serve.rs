@@ -13,6 +13,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "common/interrupt.rs"]
+mod signal;
+
+use signal::interrupt;
 use tungstenite::stream::MaybeTlsStream;
 use tungstenite::{Message, WebSocket};
 
@@ -224,9 +228,7 @@ fn the_controller_is_served_over_websocket() {
 
     // Ctrl-C stops it cleanly.
     drop(a);
-    let pid = server.id().to_string();
-    let killed = Command::new("kill").args(["-INT", &pid]).status().unwrap();
-    assert!(killed.success());
+    assert!(interrupt(server.id()), "SIGINT sent");
     let deadline = Instant::now() + Duration::from_secs(10);
     let status = loop {
         if let Some(s) = server.try_wait().unwrap() {

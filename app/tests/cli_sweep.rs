@@ -2,6 +2,9 @@
 //! the quick preset, one epoch, two windows): the tables' rows, a rerun that keeps the
 //! finished cells, a rerun with other settings refused, and Ctrl-C keeping nothing half done.
 
+#[path = "common/interrupt.rs"]
+mod signal;
+
 use std::io::{BufRead as _, BufReader, Read as _};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -136,14 +139,7 @@ fn ctrl_c_keeps_no_half_trained_cell() {
             break;
         }
     }
-    let pid = child.id().to_string();
-    assert!(
-        Command::new("kill")
-            .args(["-INT", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    assert!(signal::interrupt(child.id()), "SIGINT sent");
     let mut rest = String::new();
     for line in stdout.lines() {
         rest.push_str(&line.unwrap());
