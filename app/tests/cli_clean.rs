@@ -17,6 +17,7 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
         return;
     }
     let dir = std::env::temp_dir().join(format!("ringside-clean-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("cleaned.bvh");
     let out = ringside()
@@ -115,6 +116,7 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
 #[test]
 fn errors_name_the_file_at_fault_once() {
     let dir = std::env::temp_dir().join(format!("ringside-cli-errors-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let empty = dir.join("empty.bvh");
     std::fs::write(&empty, "").unwrap();

@@ -22,6 +22,7 @@ fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
 #[test]
 fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let dir = std::env::temp_dir().join(format!("ringside-evaluate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
     std::fs::copy(

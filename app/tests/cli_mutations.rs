@@ -31,6 +31,7 @@ fn hash(path: &Path) -> u64 {
 #[test]
 fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
     let dir = std::env::temp_dir().join(format!("ringside-cli-mutations-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
     let take_file = dir.join("take.bvh.ringside.json");

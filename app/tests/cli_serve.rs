@@ -89,6 +89,7 @@ fn punch(ws: &mut Client, hello: &serde_json::Value, hand: &str, target: [f32; 3
 #[test]
 fn the_controller_is_served_over_websocket() {
     let dir = std::env::temp_dir().join(format!("ringside-serve-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
     std::fs::copy(

@@ -312,6 +312,7 @@ fn swapped_side_names_are_reported() {
         .replace("JOINT Right", "JOINT Left")
         .replace("JOINT Tmp", "JOINT Right");
     let dir = std::env::temp_dir().join(format!("ringside-swapped-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("swapped.bvh");
     std::fs::write(&path, swapped).unwrap();

@@ -97,6 +97,7 @@ fn a_resumed_run_gives_the_same_losses_as_one_that_never_stopped() {
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
     let dir = std::env::temp_dir().join(format!("ringside-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let ckpt = dir.join("run.ckpt");
     let epochs = |e: &Event, out: &mut Vec<f64>| {
