@@ -144,14 +144,14 @@ impl RequestLog {
 }
 
 /// Writes `poses` (world joint positions per frame, metres) as BVH on `skeleton`; returns
-/// the clip written and the largest distance, metres, between a joint of the written
-/// rotations' FK and its driven position.
+/// the clip and the bytes written, and the largest distance, metres, between a joint of
+/// the written rotations' FK and its driven position.
 fn write_clip(
     path: &Path,
     skeleton: &Skeleton,
     frame_time_s: f64,
     poses: &[Vec<Vec3>],
-) -> anyhow::Result<(Clip, f32)> {
+) -> anyhow::Result<(Clip, Vec<u8>, f32)> {
     let (clip, worst_m) = ringside_core::kinematics::from_positions::clip_from_positions(
         skeleton,
         frame_time_s,
@@ -159,12 +159,10 @@ fn write_clip(
     );
     ringside_core::io::bvh_write::check_writable(&clip)
         .with_context(|| format!("{}: the driven motion cannot be written", path.display()))?;
-    ringside_core::io::atomic::write_atomic(
-        path,
-        ringside_core::io::bvh_write::bvh_string(&clip).as_bytes(),
-    )
-    .with_context(|| format!("writing {}", path.display()))?;
-    Ok((clip, worst_m))
+    let bytes = ringside_core::io::bvh_write::bvh_string(&clip).into_bytes();
+    ringside_core::io::atomic::write_atomic(path, &bytes)
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok((clip, bytes, worst_m))
 }
 
 /// Writes `poses` as BVH on `skeleton` (see [`write_clip`]); returns the frames written and
@@ -175,7 +173,7 @@ pub fn write_driven_bvh(
     frame_time_s: f64,
     poses: &[Vec<Vec3>],
 ) -> anyhow::Result<(usize, f32)> {
-    let (clip, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
+    let (clip, _, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
     Ok((clip.frame_count(), worst_m))
 }
 
@@ -191,8 +189,7 @@ pub fn write_driven_take(
     poses: &[Vec<Vec3>],
     requests: RequestLog,
 ) -> anyhow::Result<(usize, usize, f32)> {
-    let (clip, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let (clip, bytes, worst_m) = write_clip(path, skeleton, frame_time_s, poses)?;
     let mut take = TakeFile::new(Fingerprint::of(path, &bytes, clip.frame_count()));
     take.cleanup_enabled = false;
     take.labels = requests.finish(&clip, roles)?;

@@ -6,25 +6,20 @@
 //! what is saved reads back equal to what is shown, and every 6 steps a fresh reopen of the
 //! take shows the same.
 
-use std::path::{Path, PathBuf};
+#[path = "common/synthesized.rs"]
+mod synthesized;
 
 use ringside_app::gui::document::{Command, Document};
 use ringside_app::gui::timeline::label_to_add;
 use ringside_core::annotate::{AnnotationParams, Edit, Label, Origin, Track};
 use ringside_core::cleanup::{CleanupParams, FrameRange};
 use ringside_core::io::take::{TakeFile, load_take, take_path};
-use ringside_core::synth::{SynthParams, synthesize, write_take};
+use ringside_core::rng::Rng;
+use synthesized::synthesized_take;
 
-/// A tiny deterministic generator.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self, n: u64) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 33) % n.max(1)
-    }
+/// A uniform index below `n` (0 when `n` is 0).
+fn below(rng: &mut Rng, n: usize) -> usize {
+    if n == 0 { 0 } else { rng.int(0, n - 1) }
 }
 
 /// What the document shows and would save: labels in source frames and the settings.
@@ -66,26 +61,13 @@ fn manual_spans(s: &State) -> Vec<(Track, usize, usize)> {
     v
 }
 
-fn take(dir: &Path) -> PathBuf {
-    std::fs::create_dir_all(dir).expect("temp dir");
-    let synth = synthesize(&SynthParams {
-        minutes: 0.25,
-        seed: 4242,
-        ..SynthParams::default()
-    })
-    .expect("synthesizes");
-    let path = dir.join("take.bvh");
-    write_take(&synth, &path, false).expect("writes the take");
-    path
-}
-
 /// A random command for the document as it stands.
-fn random_command(rng: &mut Lcg, doc: &Document) -> Command {
+fn random_command(rng: &mut Rng, doc: &Document) -> Command {
     let frames = doc.frame_count();
     let source_frames = doc.capture.clip.frame_count();
     let labels = doc.labels.labels();
-    let pick = |rng: &mut Lcg| labels.get(rng.next(labels.len() as u64) as usize);
-    match rng.next(12) {
+    let pick = |rng: &mut Rng| labels.get(below(rng, labels.len()));
+    match below(rng, 12) {
         11 => {
             // A label stretched onto the start of the next on its track: an auto neighbour
             // gives way, a manual one refuses.
@@ -94,7 +76,7 @@ fn random_command(rng: &mut Lcg, doc: &Document) -> Command {
                 .filter(|w| w[0].track == w[1].track)
                 .map(|w| (&w[0], &w[1]))
                 .collect();
-            match pairs.get(rng.next(pairs.len() as u64) as usize) {
+            match pairs.get(below(rng, pairs.len())) {
                 Some((a, b)) => Command::Edit(Edit::SetRange {
                     id: a.id,
                     start: a.start,
@@ -104,8 +86,8 @@ fn random_command(rng: &mut Lcg, doc: &Document) -> Command {
             }
         }
         0 | 1 => {
-            let track = Track::ALL[rng.next(4) as usize];
-            let frame = rng.next(frames as u64) as usize;
+            let track = Track::ALL[below(rng, 4)];
+            let frame = below(rng, frames);
             match label_to_add(doc, track, frame) {
                 Ok(l) => Command::Edit(Edit::Add(l)),
                 Err(_) => Command::Undo,
@@ -113,34 +95,34 @@ fn random_command(rng: &mut Lcg, doc: &Document) -> Command {
         }
         2 => pick(rng).map_or(Command::Redo, |l| Command::Edit(Edit::Delete(l.id))),
         3 => pick(rng).map_or(Command::Undo, |l| {
-            let start = l.start.saturating_sub(rng.next(6) as usize);
+            let start = l.start.saturating_sub(below(rng, 6));
             Command::Edit(Edit::SetRange {
                 id: l.id,
                 start,
                 // Up to 40 frames longer: into the next label at times (an auto one gives
                 // way, a manual one refuses).
-                end: (l.end + rng.next(40) as usize).min(frames - 1),
+                end: (l.end + below(rng, 40)).min(frames - 1),
             })
         }),
         4 => {
             let mut p = doc.take.annotation;
-            p.punch.speed_threshold_m_s = 1.5 + 0.25 * rng.next(10) as f32;
+            p.punch.speed_threshold_m_s = 1.5 + 0.25 * below(rng, 10) as f32;
             Command::SetAnnotation(p)
         }
         5 => {
             let mut c = doc.take.cleanup;
-            c.trim = match rng.next(3) {
+            c.trim = match below(rng, 3) {
                 0 => None,
                 _ => Some(FrameRange {
-                    start: rng.next(200) as usize,
-                    end: source_frames - rng.next(200) as usize,
+                    start: below(rng, 200),
+                    end: source_frames - below(rng, 200),
                 }),
             };
             Command::SetCleanup(c)
         }
         6 => {
             let mut c = doc.take.cleanup;
-            c.floor_offset_m = 0.01 * rng.next(5) as f32;
+            c.floor_offset_m = 0.01 * below(rng, 5) as f32;
             Command::SetCleanup(c)
         }
         7 => Command::SetCleanupEnabled(!doc.take.cleanup_enabled),
@@ -182,7 +164,7 @@ fn round_trip(doc: &mut Document, start: &State, seed: u64, step: usize) {
 #[test]
 fn random_document_commands_keep_one_exact_history() {
     let dir = std::env::temp_dir().join(format!("ringside-history-{}", std::process::id()));
-    let path = take(&dir);
+    let path = synthesized_take(&dir, 4242);
     let mut commands_run = 0;
     let mut refused = 0;
     for seed in 0..4_u64 {
@@ -193,7 +175,7 @@ fn random_document_commands_keep_one_exact_history() {
             "the first annotation is not an undo step"
         );
         let start = state(&doc);
-        let mut rng = Lcg(seed * 7919 + 1);
+        let mut rng = Rng::new(seed * 7919 + 1);
         for step in 0..24 {
             let before = state(&doc);
             let command = random_command(&mut rng, &doc);

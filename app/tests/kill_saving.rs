@@ -6,14 +6,17 @@
 //! capture is untouched, and the next open offers a recovery holding at least the last
 //! autosave reported (or the take file already does).
 
+#[path = "common/synthesized.rs"]
+mod synthesized;
+
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command as Process, Stdio};
 
 use ringside_app::gui::document::{Command, Document, recovery_path};
 use ringside_core::annotate::{Edit, Label, Origin, Track};
 use ringside_core::io::take::{load_take, take_path};
-use ringside_core::synth::{SynthParams, synthesize, write_take};
+use synthesized::synthesized_take;
 
 const CHILD_ENV: &str = "RINGSIDE_KILL_TEST_TAKE";
 
@@ -63,26 +66,13 @@ fn child_edits_and_saves_until_killed() {
     }
 }
 
-fn synthesized_take(dir: &Path) -> PathBuf {
-    std::fs::create_dir_all(dir).expect("temp dir");
-    let synth = synthesize(&SynthParams {
-        minutes: 0.25,
-        seed: 99,
-        ..SynthParams::default()
-    })
-    .expect("synthesizes");
-    let path = dir.join("take.bvh");
-    write_take(&synth, &path, false).expect("writes the take");
-    path
-}
-
 #[test]
 fn killing_the_workstation_mid_write_never_loses_a_file() {
     if std::env::var_os(CHILD_ENV).is_some() {
         return;
     }
     let dir = std::env::temp_dir().join(format!("ringside-kill-{}", std::process::id()));
-    let path = synthesized_take(&dir);
+    let path = synthesized_take(&dir, 99);
     let capture = std::fs::read(&path).unwrap();
     let exe = std::env::current_exe().unwrap();
     let mut seed = 12345_u64;

@@ -260,8 +260,10 @@ pub struct Session<'m> {
     punch: Option<(usize, Vec3)>,
     lockstep: bool,
     frame: u64,
+    /// This frame's local rotations, and last frame's (empty before the first) for the
+    /// solver's continuity.
     rotations: Vec<Quat>,
-    have_rotations: bool,
+    previous: Vec<Quat>,
 }
 
 impl<'m> Session<'m> {
@@ -279,7 +281,7 @@ impl<'m> Session<'m> {
                 lockstep: false,
                 frame: 0,
                 rotations: Vec::new(),
-                have_rotations: false,
+                previous: Vec::new(),
             },
             used,
         ))
@@ -403,14 +405,13 @@ impl<'m> Session<'m> {
         self.controller.step(&input);
         self.frame += 1;
         let pose = self.controller.pose();
-        let previous = self.have_rotations.then(|| self.rotations.clone());
+        std::mem::swap(&mut self.previous, &mut self.rotations);
         locals_from_positions(
             &self.served.skeleton,
             &pose.positions,
-            previous.as_deref(),
+            (!self.previous.is_empty()).then_some(self.previous.as_slice()),
             &mut self.rotations,
         );
-        self.have_rotations = true;
         ServerMessage::Pose {
             frame: self.frame,
             root: Root {

@@ -537,12 +537,12 @@ pub fn sides_contradicted(clip: &crate::Clip, roles: &RoleTable) -> Option<Strin
     if frames == 0 {
         return None;
     }
-    let n = clip.joint_count();
-    let world = crate::kinematics::fk::world_positions(clip);
+    // FK of the eight frames looked at only (a 10-minute take has 36,000).
+    let mut pose = crate::kinematics::fk::Pose::default();
     let (mut agree, mut disagree) = (0, 0);
     for k in 0..8 {
-        let f = k * frames / 8;
-        let p = |j: usize| world[f * n + j];
+        crate::kinematics::fk::pose_at(clip, k * frames / 8, &mut pose);
+        let p = |j: usize| pose.world_positions[j];
         let forward = (p(lt) - p(lf)) + (p(rt) - p(rf));
         let left = glam::Vec3::new(forward.z, 0.0, -forward.x);
         let across = p(lh) - p(rh);
