@@ -428,7 +428,10 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
     assert_eq!(s.guard.events, 0);
     // Bones are put back on the skeleton every frame (float rounding only).
     assert!(s.worst_bone_error_m < 1e-4, "{}", s.worst_bone_error_m);
-    assert!((0.0..=1.0).contains(&s.feet_on_floor_share));
+    // The foot lock stands planted feet on the take's floor and keeps free ones above it:
+    // a foot within 3 cm of the floor in 98.3 % of frames on the machine this was written
+    // on (the margin is for other CPUs' rounding).
+    assert!(s.feet_on_floor_share >= 0.9, "{}", s.feet_on_floor_share);
     assert!(s.pelvis_height_m[0] <= s.start_pelvis_height_m + 0.2);
     assert!(s.pelvis_height_m[0] <= s.pelvis_height_m[1]);
     // Seconds are frames / 60.

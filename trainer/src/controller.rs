@@ -119,6 +119,9 @@ pub struct ControllerState {
     pub current: LocalFrame,
     /// Trajectory samples at offsets `0, fs, 2 fs, ...` from `frame`.
     pub future: Vec<FutureSample>,
+    /// World height of each foot effector standing on the floor (heel L, toe L, heel R,
+    /// toe R), when the recording knows it: the foot lock plants feet there.
+    pub foot_rest_m: Option<[f32; 4]>,
 }
 
 impl ControllerState {
@@ -166,6 +169,7 @@ impl ControllerState {
             past,
             current: src.local(f),
             future,
+            foot_rest_m: src.rest_heights(),
         }
     }
 
@@ -606,8 +610,13 @@ impl<'m> Controller<'m> {
             && let Some(legs) = &self.legs
         {
             let planted = self.shown.contacts;
-            self.foot_lock
-                .apply(&mut self.shown.positions, planted, legs, lock);
+            self.foot_lock.apply(
+                &mut self.shown.positions,
+                planted,
+                legs,
+                self.state.foot_rest_m,
+                lock,
+            );
         }
     }
 

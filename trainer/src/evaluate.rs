@@ -102,9 +102,11 @@ pub struct PunchTrial {
     pub poses: Vec<Vec<Vec3>>,
 }
 
-/// The feet of a driven trial, frame by frame, for its Foot Skating Error.
+/// The feet of a driven trial, frame by frame, for its Foot Skating Error: as shown (the
+/// foot lock's) and as the network put them.
 struct FeetTrack {
     tracks: Vec<Vec<Vec3>>,
+    network: Vec<Vec<Vec3>>,
     planted: Vec<Vec<bool>>,
 }
 
@@ -112,25 +114,31 @@ impl FeetTrack {
     fn new() -> Self {
         Self {
             tracks: vec![Vec::new(); 4],
+            network: vec![Vec::new(); 4],
             planted: vec![Vec::new(); 4],
         }
     }
 
     fn push(&mut self, c: &Controller<'_>, feet: &[usize; 4]) {
         let pose = c.pose();
+        let predicted = c.state.past.back().unwrap_or(pose);
         for (e, &j) in feet.iter().enumerate() {
             self.tracks[e].push(pose.positions[j]);
+            self.network[e].push(predicted.positions[j]);
             self.planted[e].push(pose.contacts[e]);
         }
     }
 
-    /// FSE in cm, with the recorded take's resting foot heights and the driven contacts.
-    fn fse_cm(self, contacts: &ContactTrack, frame_time_s: f64) -> f64 {
+    /// FSE in cm of the shown feet and of the network's, with the recorded take's resting
+    /// foot heights and the driven contacts.
+    fn fse_cm(self, contacts: &ContactTrack, frame_time_s: f64) -> (f64, f64) {
         let driven = ContactTrack {
             planted: self.planted,
             ..contacts.clone()
         };
-        foot_skating_on_tracks(&self.tracks, frame_time_s, &driven).fse_cm
+        let fse =
+            |tracks: &[Vec<Vec3>]| foot_skating_on_tracks(tracks, frame_time_s, &driven).fse_cm;
+        (fse(&self.tracks), fse(&self.network))
     }
 }
 
@@ -270,6 +278,9 @@ pub struct StepTrial {
     pub spe_cm: f64,
     /// Foot Skating Error of the driven motion, cm.
     pub fse_cm: f64,
+    /// Foot Skating Error of the network's own feet, before the foot lock, cm.
+    #[serde(default)]
+    pub network_fse_cm: f64,
     /// How far the root got along the asked direction, metres.
     pub progress_m: f32,
     /// How far it was asked to go (speed x time), metres.
@@ -511,7 +522,7 @@ pub fn evaluate_with_progress(
             closest_m: closest,
             frames,
             guard_events: c.guard_report.events,
-            fse_cm: feet.fse_cm(contacts, start.frame_time_s),
+            fse_cm: feet.fse_cm(contacts, start.frame_time_s).0,
             closest_frame,
             target_world: target.to_array(),
             poses,
@@ -562,10 +573,12 @@ pub fn evaluate_with_progress(
             feet.push(&c, &layout.effectors.feet);
         }
         let end = actual.last().copied().unwrap_or(lf.origin);
+        let (fse_cm, network_fse_cm) = feet.fse_cm(contacts, start.frame_time_s);
         steps.push(StepTrial {
             direction,
             spe_cm: stepping_path_error(&goal, &actual),
-            fse_cm: feet.fse_cm(contacts, start.frame_time_s),
+            fse_cm,
+            network_fse_cm,
             progress_m: (end - lf.origin).dot(lf.facing() * direction),
             asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
             guard_events: c.guard_report.events,

@@ -5,6 +5,7 @@
 
 use glam::Vec3;
 use ringside_core::cleanup::contacts::ContactTrack;
+use ringside_core::rig::name_roles::mirror_partners;
 use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +15,9 @@ use crate::model::Model;
 
 /// Frames at the end of a soak in which nothing is asked (2 s at 60 Hz).
 pub const QUIET_FRAMES: usize = 120;
+
+/// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
+const SETTLED_M: f32 = 0.08;
 
 /// What a soak measured.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -38,8 +42,13 @@ pub struct SoakReport {
     /// The expert of that run.
     pub pinned_expert: Option<usize>,
     /// Seconds after the last command until the pose stays within 8 cm (mean over joints,
-    /// character-local) of the start pose; `None` when it does not settle before the end.
+    /// character-local) of the start pose, or of its mirror image for a model trained on
+    /// mirrored takes (which has learnt both stances); `None` when it does not settle
+    /// before the end.
     pub settle_s: Option<f32>,
+    /// The pose it settled into was the start pose's mirror image (the other stance).
+    #[serde(default)]
+    pub settled_mirrored: bool,
 }
 
 /// Mean distance between two poses in their own local frames, metres.
@@ -77,6 +86,13 @@ pub fn soak(
             .collect()
     };
     let guard_pose = local(&first);
+    // A model trained on mirrored takes knows both stances: either is a guard.
+    let mirrored_guard = model.header.dataset.params.mirror.then(|| {
+        mirror_partners(&layout.joint_names)
+            .iter()
+            .map(|&p| guard_pose[p] * Vec3::new(-1.0, 1.0, 1.0))
+            .collect::<Vec<Vec3>>()
+    });
     let rest: Vec<Option<f32>> = parents
         .iter()
         .enumerate()
@@ -94,6 +110,7 @@ pub fn soak(
         longest_pinned_expert_s: 0.0,
         pinned_expert: None,
         settle_s: None,
+        settled_mirrored: false,
     };
     let mut on_floor = 0usize;
     let mut pinned: Option<(usize, usize)> = None;
@@ -163,8 +180,16 @@ pub fn soak(
             longest = run;
             report.pinned_expert = Some(k);
         }
-        if f == last_command || pose_distance(&local(pose), &guard_pose) > 0.08 {
+        let now = local(pose);
+        let in_guard = pose_distance(&now, &guard_pose) <= SETTLED_M;
+        let in_mirrored = mirrored_guard
+            .as_ref()
+            .is_some_and(|g| pose_distance(&now, g) <= SETTLED_M);
+        if f == last_command || !(in_guard || in_mirrored) {
             unsettled_since_command = f + 1;
+        }
+        if f + 1 == frames {
+            report.settled_mirrored = in_mirrored && !in_guard;
         }
     }
     report.guard = c.guard_report;

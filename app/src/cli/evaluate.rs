@@ -279,7 +279,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         scores_line("uniform targets", &result.grid_score);
         for s in &result.steps {
             println!(
-                "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm, got {:.2} m of {:.2} m ({:.0} %)",
+                "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm ({:.3} cm before the foot lock), got {:.2} m of {:.2} m ({:.0} %)",
                 if s.direction > 0.0 {
                     "forward"
                 } else {
@@ -289,6 +289,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
                 settings.step_frames,
                 s.spe_cm,
                 s.fse_cm,
+                s.network_fse_cm,
                 s.progress_m,
                 s.asked_m,
                 100.0 * s.progress_m / s.asked_m.max(1e-6)
@@ -309,7 +310,14 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
                     .map_or(String::new(), |k| format!(" (expert {k})")),
                 s.settle_s.map_or(
                     "did not settle into guard before the end".to_owned(),
-                    |t| format!("back in guard {t:.2} s after the last command")
+                    |t| format!(
+                        "back in guard {t:.2} s after the last command{}",
+                        if s.settled_mirrored {
+                            " (in the mirrored stance)"
+                        } else {
+                            ""
+                        }
+                    )
                 )
             );
         }

@@ -361,7 +361,11 @@ pub fn evaluation_ui(
                 100.0 * s.progress_m / s.asked_m.max(1e-6)
             ));
             ui.label(format!("{:.2} cm", s.spe_cm));
-            ui.label(format!("{:.3} cm", s.fse_cm));
+            ui.label(format!("{:.3} cm", s.fse_cm))
+                .on_hover_text(format!(
+                    "{:.3} cm before the foot lock (the network's own feet)",
+                    s.network_fse_cm
+                ));
             ui.end_row();
         }
     });

@@ -18,6 +18,7 @@ use crate::io::take::Fingerprint;
 use crate::kinematics::fk::world_positions;
 use crate::kinematics::local_frame::{LocalFrame, local_frames};
 use crate::rig::clip::Clip;
+use crate::rig::name_roles::mirror_partners;
 use crate::rig::roles::{JointRole, RoleTable};
 use crate::rig::side::Side;
 
@@ -314,6 +315,8 @@ pub struct RecordedTake {
     /// Punch label and world target per hand per frame.
     punches: [Vec<(f32, Vec3)>; 2],
     contacts: [Vec<bool>; 4],
+    /// Height of each foot effector standing on the floor (the contacts' resting heights).
+    rest_height_m: Option<[f32; 4]>,
     edges: EdgeMode,
 }
 
@@ -348,6 +351,7 @@ impl RecordedTake {
                 punches[side.index()].push((s.label[f], target));
             }
         }
+        let rest_height_m = <[f32; 4]>::try_from(contacts.rest_height_m.as_slice()).ok();
         let contacts = [0, 1, 2, 3].map(|e| contacts.planted[e].clone());
         Ok(Self {
             name: name.to_owned(),
@@ -357,6 +361,7 @@ impl RecordedTake {
             joints: clip.joint_count(),
             punches,
             contacts,
+            rest_height_m,
             edges,
         })
     }
@@ -393,6 +398,7 @@ impl RecordedTake {
                 .collect()
         });
         let contacts = [2, 3, 0, 1].map(|e: usize| self.contacts[e].clone());
+        let rest_height_m = self.rest_height_m.map(|h| [h[2], h[3], h[0], h[1]]);
         Self {
             name: format!("{} (mirrored)", self.name),
             frame_time_s: self.frame_time_s,
@@ -401,6 +407,7 @@ impl RecordedTake {
             joints: n,
             punches,
             contacts,
+            rest_height_m,
             edges: self.edges,
         }
     }
@@ -450,12 +457,17 @@ impl FrameSource for RecordedTake {
     fn contact(&self, f: usize, e: usize) -> bool {
         self.contacts[e][self.index(f)]
     }
+    fn rest_heights(&self) -> Option<[f32; 4]> {
+        self.rest_height_m
+    }
 }
 
-/// Mirror partner of every joint: by role, else by swapping `Left`/`Right` in the name.
+/// Mirror partner of every joint: by role, else by the name's side token (see
+/// [`mirror_partners`]).
 #[must_use]
 pub fn mirror_pairs(clip: &Clip, roles: &RoleTable) -> Vec<usize> {
     let names: Vec<&str> = clip.skeleton.names().collect();
+    let by_name = mirror_partners(&names);
     (0..names.len())
         .map(|j| {
             if let Some((role, _)) = roles.found().find(|(_, i)| *i == j)
@@ -463,11 +475,7 @@ pub fn mirror_pairs(clip: &Clip, roles: &RoleTable) -> Vec<usize> {
             {
                 return p;
             }
-            let swapped = names[j]
-                .replace("Left", "\u{0}")
-                .replace("Right", "Left")
-                .replace('\u{0}', "Right");
-            names.iter().position(|n| *n == swapped).unwrap_or(j)
+            by_name[j]
         })
         .collect()
 }

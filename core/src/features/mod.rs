@@ -24,6 +24,11 @@ pub trait FrameSource {
     fn punch(&self, f: usize, hand: usize) -> (f32, Vec3);
     /// Contact of foot effector `e` (heel L, toe L, heel R, toe R) at `f`.
     fn contact(&self, f: usize, e: usize) -> bool;
+    /// World height of each foot effector standing on the floor, when the source knows it
+    /// (a recorded take's contacts do): the live controller keeps planted feet there.
+    fn rest_heights(&self) -> Option<[f32; 4]> {
+        None
+    }
     /// World velocity of feature joint `j` at `f`: a central difference of positions, unless
     /// the source knows it otherwise (the live controller keeps the network's own).
     fn joint_velocity(&self, f: usize, j: usize) -> Vec3 {

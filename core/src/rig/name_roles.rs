@@ -87,6 +87,27 @@ pub fn name_parts(name: &str) -> NameParts {
     }
 }
 
+/// Mirror partner of every name: the name with the other side token and the same body part
+/// (`LeftArm` and `RightArm`, `upper_arm.L` and `upper_arm.R`, `Hand_L` and `Hand_R`);
+/// a name without a side, or whose partner is missing, is its own.
+#[must_use]
+pub fn mirror_partners<S: AsRef<str>>(names: &[S]) -> Vec<usize> {
+    let parts: Vec<NameParts> = names.iter().map(|n| name_parts(n.as_ref())).collect();
+    parts
+        .iter()
+        .enumerate()
+        .map(|(j, p)| {
+            p.left
+                .and_then(|left| {
+                    parts
+                        .iter()
+                        .position(|q| q.left == Some(!left) && q.part == p.part)
+                })
+                .unwrap_or(j)
+        })
+        .collect()
+}
+
 /// The limb part a name stands for, before the chain settles ambiguous ones.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Limb {
@@ -251,6 +272,28 @@ fn descends(skeleton: &Skeleton, j: usize, ancestor: usize) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mirror_partners_pair_sides_in_every_style() {
+        let names = [
+            "Hips",
+            "LeftUpLeg",
+            "RightUpLeg",
+            "upper_arm.L",
+            "upper_arm.R",
+            "Hand_L",
+            "Hand_R",
+            "mixamorig:LeftToeBase",
+            "mixamorig:RightToeBase",
+            "l_wrist",
+            "LeftEye",
+        ];
+        // LeftEye has no partner and stays its own, like the central Hips.
+        assert_eq!(
+            mirror_partners(&names),
+            vec![0, 2, 1, 4, 3, 6, 5, 8, 7, 9, 10]
+        );
+    }
 
     #[test]
     fn names_split_into_side_and_part_in_every_style() {
