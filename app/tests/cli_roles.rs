@@ -1,5 +1,6 @@
-//! A role map given once: `ringside annotate --roles` on a capture whose joint names nothing
-//! recognizes stores the map in the take file, and later commands on the take use it.
+//! A capture whose joint names nothing recognizes: its roles come from the hierarchy's
+//! shape, and a role map given once (`ringside annotate --roles`) is stored in the take file
+//! and used by later commands on the take instead.
 
 use std::process::Command;
 
@@ -66,18 +67,52 @@ fn renamed_sample(test: &str) -> (std::path::PathBuf, std::path::PathBuf) {
 fn a_role_map_given_to_annotate_is_kept_for_the_later_commands() {
     let (capture, map) = renamed_sample("roles-once");
     let dir = capture.parent().expect("folder").to_owned();
-    // Without a map nothing recognizes the joints.
+    // Without a map no name is recognized, and the hierarchy's shape gives the roles: the
+    // same joints as the sample's names (spine joints compared as a set, since maps number
+    // them differently).
     let out = ringside()
-        .arg("annotate")
+        .args(["inspect", "--json"])
         .arg(&capture)
         .output()
         .expect("run");
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("renamed.bvh") && err.contains("no joint for"),
-        "{err}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("inspect json");
+    let warnings = report[0]["import"]["warnings"].to_string();
+    assert!(warnings.contains("hierarchy's shape"), "{warnings}");
+    let by_map: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&map).expect("map")).expect("map json");
+    let spine = ["Spine", "Spine1", "Spine2", "Spine3"];
+    let split = |pairs: Vec<(String, String)>| {
+        let (mut s, mut rest): (Vec<_>, Vec<_>) = pairs
+            .into_iter()
+            .partition(|(r, _)| spine.contains(&r.as_str()));
+        rest.sort();
+        let mut s: Vec<String> = s.drain(..).map(|(_, j)| j).collect();
+        s.sort();
+        (rest, s)
+    };
+    let found: Vec<(String, String)> = report[0]["roles_found"]
+        .as_array()
+        .expect("roles_found")
+        .iter()
+        .map(|p| {
+            (
+                p[0].as_str().expect("role").to_owned(),
+                p[1].as_str().expect("joint").to_owned(),
+            )
+        })
+        .collect();
+    let named: Vec<(String, String)> = by_map
+        .as_object()
+        .expect("map object")
+        .iter()
+        .map(|(j, r)| (r.as_str().expect("role").to_owned(), j.clone()))
+        .collect();
+    assert_eq!(split(found), split(named));
     // With it, annotate labels the take and stores the map.
     let out = ringside()
         .arg("annotate")
@@ -103,7 +138,7 @@ fn a_role_map_given_to_annotate_is_kept_for_the_later_commands() {
     );
     let labels = take["labels"].as_array().map_or(0, Vec::len);
     assert!(labels > 50, "{labels} labels");
-    // A later command on the take needs no flag.
+    // A later command on the take needs no flag: it reads the stored map, not the shape.
     let out = ringside()
         .arg("dataset")
         .arg(&capture)
@@ -111,11 +146,9 @@ fn a_role_map_given_to_annotate_is_kept_for_the_later_commands() {
         .arg(dir.join("ds"))
         .output()
         .expect("run");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("hierarchy's shape"), "{err}");
     assert!(dir.join("ds").join("header.json").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

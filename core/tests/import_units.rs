@@ -675,3 +675,159 @@ fn a_forearm_end_site_is_the_wrist_of_a_rig_without_hands() {
         );
     }
 }
+
+/// The adult body with every joint renamed `joint0`, `joint1`, ... (no name says anything)
+/// opens with the same roles as its Mixamo-named original, from the hierarchy's shape: in
+/// an upright T-pose, with its bones along X (where the rest pose cannot tell up or left:
+/// the motion does), and written Z-up; each in centimetres, 1.81 m tall.
+#[test]
+fn rigs_with_meaningless_names_get_their_roles_from_the_hierarchy() {
+    use ringside_core::rig::topology_roles::TOPOLOGY_MAP;
+    for (case, along_x, up) in [
+        ("T-pose", false, Vec3::Y),
+        ("bones along X", true, Vec3::Y),
+        ("Z up", false, Vec3::Z),
+    ] {
+        let named = adult_body(along_x);
+        // Compared as loaded: a written BVH lists the joints depth first.
+        let mut anonymous = named.clone();
+        let named = written_and_loaded(&named, &format!("named-{}", case.replace(' ', "-")));
+        let want = roles_without_spine_numbers(&named);
+        for (j, joint) in anonymous.skeleton.joints.iter_mut().enumerate() {
+            joint.name = format!("joint{j}");
+        }
+        if up != Vec3::Y {
+            ringside_core::io::normalize::rotate_clip(
+                &mut anonymous,
+                Quat::from_rotation_arc(Vec3::Y, up),
+            );
+        }
+        let c = written_and_loaded(&anonymous, &format!("anonymous-{}", case.replace(' ', "-")));
+        println!("{case}: {:?}", c.report.warnings);
+        assert_eq!(c.roles.map_name, TOPOLOGY_MAP, "{case}");
+        assert_eq!(roles_without_spine_numbers(&c), want, "{case}");
+        assert_eq!(c.report.unit.unit, LengthUnit::Centimetre, "{case}");
+        // 1.81 m by the upright rest pose, 1.77 m by the bones where it lies along X.
+        assert!(
+            (c.report.unit.standing_height_m - named.report.unit.standing_height_m).abs() < 1e-6,
+            "{case}: {} vs {}",
+            c.report.unit.standing_height_m,
+            named.report.unit.standing_height_m
+        );
+        assert!(
+            c.report
+                .warnings
+                .iter()
+                .any(|w| w.contains("hierarchy's shape") && w.contains("LeftHand")),
+            "{case}: {:?}",
+            c.report.warnings
+        );
+        assert!(
+            c.report
+                .warnings
+                .iter()
+                .any(|w| w.contains("in 8 of 8 frames")),
+            "{case}: sides from every frame looked at: {:?}",
+            c.report.warnings
+        );
+    }
+}
+
+/// The same body turned to face -Z in every frame and with its rest pose mirrored (left
+/// limbs at -X): the rest pose's convention would swap the sides, the motion does not.
+#[test]
+fn topology_sides_follow_the_motion_not_the_rest_pose() {
+    let named = adult_body(false);
+    let want = roles_without_spine_numbers(&written_and_loaded(&named, "named-turned"));
+    // World positions of the body turned half a turn about Y, solved for a skeleton whose
+    // rest offsets are mirrored in X (so the rest pose puts the left limbs at -X).
+    let turned = {
+        let mut c = named.clone();
+        ringside_core::io::normalize::rotate_clip(
+            &mut c,
+            Quat::from_rotation_y(std::f32::consts::PI),
+        );
+        c
+    };
+    let mut mirrored = named.skeleton.clone();
+    for (j, joint) in mirrored.joints.iter_mut().enumerate() {
+        joint.offset.x = -joint.offset.x;
+        joint.name = format!("joint{j}");
+    }
+    let world = ringside_core::kinematics::fk::world_positions(&turned);
+    let n = mirrored.len();
+    let poses: Vec<Vec<Vec3>> = world.chunks(n).map(<[Vec3]>::to_vec).collect();
+    let (clip, worst) = ringside_core::kinematics::from_positions::clip_from_positions(
+        &mirrored,
+        1.0 / 60.0,
+        &poses,
+    );
+    assert!(worst < 1e-3, "the solved frames miss by {worst} cm");
+    let c = written_and_loaded(&clip, "anonymous-turned");
+    println!("{:?}", c.report.warnings);
+    assert_eq!(roles_without_spine_numbers(&c), want);
+}
+
+/// Every role and its joint, the spine's numbered roles as one set (maps number a chest
+/// `Spine1` or `Spine2`; the joints are what matter).
+fn roles_without_spine_numbers(
+    c: &ringside_core::Capture,
+) -> (Vec<(JointRole, usize)>, Vec<usize>) {
+    use JointRole as R;
+    let spine = [R::Spine, R::Spine1, R::Spine2, R::Spine3];
+    let (mut numbered, rest): (Vec<_>, Vec<_>) =
+        c.roles.found().partition(|(r, _)| spine.contains(r));
+    numbered.sort_by_key(|&(_, j)| j);
+    (rest, numbered.into_iter().map(|(_, j)| j).collect())
+}
+
+/// The upright body in every length unit, and in an A-pose (forearms and hands 45 degrees
+/// down): each opens in its own unit at 1.81 m with the roles of the centimetre T-pose,
+/// named and anonymous (roles then from the hierarchy).
+#[test]
+fn every_unit_and_an_a_pose_open_alike() {
+    let reference = written_and_loaded(&adult_body(false), "unit-reference");
+    let want = roles_without_spine_numbers(&reference);
+    let a_pose = {
+        let mut c = adult_body(false);
+        for joint in &mut c.skeleton.joints {
+            if joint.name.ends_with("ForeArm") || joint.name.ends_with("Hand") {
+                let o = joint.offset;
+                let d = std::f32::consts::FRAC_1_SQRT_2;
+                joint.offset = Vec3::new(o.x * d, -o.x.abs() * d, 0.0);
+            }
+        }
+        c
+    };
+    let cases = [
+        ("metres", LengthUnit::Metre, 0.01, false),
+        ("millimetres", LengthUnit::Millimetre, 10.0, false),
+        ("inches", LengthUnit::Inch, 1.0 / 2.54, false),
+        ("A-pose", LengthUnit::Centimetre, 1.0, true),
+    ];
+    for (case, unit, per_cm, a) in cases {
+        let mut clip = if a { a_pose.clone() } else { adult_body(false) };
+        ringside_core::io::normalize::scale_clip(&mut clip, per_cm);
+        for anonymous in [false, true] {
+            let mut clip = clip.clone();
+            if anonymous {
+                for (j, joint) in clip.skeleton.joints.iter_mut().enumerate() {
+                    joint.name = format!("joint{j}");
+                }
+            }
+            let c = written_and_loaded(&clip, &format!("unit-{case}-{anonymous}"));
+            let u = &c.report.unit;
+            assert_eq!(u.unit, unit, "{case}: {}", u.reason);
+            assert!(
+                (u.standing_height_m - 1.81).abs() < 2e-3,
+                "{case}: {} m",
+                u.standing_height_m
+            );
+            assert_eq!(
+                roles_without_spine_numbers(&c),
+                want,
+                "{case}, anonymous {anonymous}"
+            );
+        }
+    }
+}

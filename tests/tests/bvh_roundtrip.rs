@@ -148,3 +148,67 @@ fn a_generated_clip_with_every_rotation_order_survives_a_round_trip() {
     let (angle2, pos2) = difference(&back, &round_trip(&back));
     assert!(angle2 < 1e-4 && pos2 < 1e-3, "{angle2} {pos2}");
 }
+
+/// A skeleton whose joints are not in depth-first order (the last joint hangs from the
+/// first child, as a wrist added at a forearm's End Site does): the file lists the
+/// hierarchy depth first, and the motion must follow it. Every joint lands within 1e-4
+/// units of where the clip puts it and keeps its rotation within 1e-4 rad (the rotations
+/// were written to the wrong joints before).
+#[test]
+fn a_clip_whose_joints_are_not_depth_first_survives_a_round_trip() {
+    use ringside_core::{Channel as C, Joint, Skeleton};
+    let joint = |name: &str, parent: Option<usize>, offset: Vec3| Joint {
+        name: name.into(),
+        parent,
+        offset,
+        channels: if parent.is_none() {
+            vec![
+                C::Xposition,
+                C::Yposition,
+                C::Zposition,
+                C::Zrotation,
+                C::Xrotation,
+                C::Yrotation,
+            ]
+        } else {
+            vec![C::Zrotation, C::Xrotation, C::Yrotation]
+        },
+        end_site: None,
+    };
+    // root -> a -> b, root -> c, and d under a, listed last.
+    let skeleton = Skeleton {
+        joints: vec![
+            joint("root", None, Vec3::ZERO),
+            joint("a", Some(0), Vec3::new(0.0, 10.0, 0.0)),
+            joint("b", Some(1), Vec3::new(0.0, 10.0, 0.0)),
+            joint("c", Some(0), Vec3::new(5.0, 0.0, 0.0)),
+            joint("d", Some(1), Vec3::new(3.0, 0.0, 2.0)),
+        ],
+    };
+    let frames = 4;
+    let rotations: Vec<Quat> = (0..frames * skeleton.len())
+        .map(|i| Quat::from_euler(glam::EulerRot::YXZ, 0.3 * i as f32, 0.2, -0.1 * i as f32))
+        .collect();
+    let clip = Clip {
+        root_positions: vec![Vec3::new(1.0, 2.0, 3.0); frames],
+        frame_time_s: 1.0 / 60.0,
+        rotations,
+        skeleton,
+    };
+    let back = round_trip(&clip);
+    // The file lists d after a's other child b: compare joints by name.
+    let want = fk::world_positions(&clip);
+    let got = fk::world_positions(&back);
+    let n = clip.skeleton.len();
+    let (mut worst, mut worst_angle) = (0.0_f32, 0.0_f32);
+    for f in 0..frames {
+        for (j, name) in clip.skeleton.names().enumerate() {
+            let k = back.skeleton.index_of(name).expect("every joint written");
+            worst = worst.max((want[f * n + j] - got[f * n + k]).length());
+            let angle = rotation_angle(clip.rotations[f * n + j], back.rotations[f * n + k]);
+            worst_angle = worst_angle.max(angle);
+        }
+    }
+    assert!(worst < 1e-4, "joints off by {worst}");
+    assert!(worst_angle < 1e-4, "rotations off by {worst_angle} rad");
+}

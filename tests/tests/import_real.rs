@@ -328,3 +328,76 @@ fn swapped_side_names_are_reported() {
     assert!(!warned(&sample), "the sample's sides agree");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Every real BVH with a full body (and the shipped sample), every joint renamed `J0`,
+/// `J1`, ... so no name helps: the hierarchy's shape gives the roles the names gave, joint
+/// for joint (the spine's joints compared as a set: maps number them differently).
+#[test]
+fn renamed_real_captures_get_their_roles_from_the_hierarchy() {
+    let sample =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let mut files = vec![sample];
+    if let Some(dir) = mocap_dir("renamed_real_captures") {
+        let mut real: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "bvh"))
+            .collect();
+        real.sort();
+        files.extend(real);
+    }
+    let dir = std::env::temp_dir().join(format!("ringside-renamed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let spine = [
+        JointRole::Spine,
+        JointRole::Spine1,
+        JointRole::Spine2,
+        JointRole::Spine3,
+    ];
+    let split = |c: &ringside_core::Capture| {
+        let (s, mut rest): (Vec<_>, Vec<_>) = c.roles.found().partition(|(r, _)| spine.contains(r));
+        rest.sort();
+        let mut s: Vec<usize> = s.into_iter().map(|(_, j)| j).collect();
+        s.sort_unstable();
+        (rest, s)
+    };
+    let mut compared = 0;
+    for file in &files {
+        let named = load_capture(file, &LoadOptions::default()).unwrap();
+        let legs = named.roles.get(JointRole::LeftFoot).is_some();
+        if !legs {
+            println!("{}: no legs, skipped", file.display());
+            continue;
+        }
+        let text = std::fs::read_to_string(file).unwrap();
+        let mut next = 0;
+        let renamed: Vec<String> = text
+            .lines()
+            .map(|line| {
+                let t = line.trim_start();
+                match ["ROOT ", "JOINT "].into_iter().find(|k| t.starts_with(k)) {
+                    Some(k) => {
+                        next += 1;
+                        format!("{}{k}J{}", &line[..line.len() - t.len()], next - 1)
+                    }
+                    None => line.to_owned(),
+                }
+            })
+            .collect();
+        let path = dir.join(file.file_name().unwrap());
+        std::fs::write(&path, renamed.join("\n") + "\n").unwrap();
+        let anonymous = load_capture(&path, &LoadOptions::default())
+            .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        println!(
+            "{}: {} roles by {}",
+            file.display(),
+            anonymous.roles.found().count(),
+            anonymous.roles.map_name
+        );
+        assert_eq!(split(&anonymous), split(&named), "{}", file.display());
+        compared += 1;
+    }
+    assert!(compared >= 1);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -65,6 +65,9 @@ fn why(c: &Capture, joint: usize) -> String {
     {
         return format!("the End Site of the forearm `{forearm}` (no hand joint)");
     }
+    if c.roles.map_name == ringside_core::rig::topology_roles::TOPOLOGY_MAP {
+        return "its place in the hierarchy (limb pairs, the two longest bones of each limb; sides from the motion)".to_owned();
+    }
     if c.roles.map_name == ringside_core::rig::name_roles::NAMES_MAP {
         let parts = ringside_core::rig::name_roles::name_parts(name);
         let side = match parts.left {

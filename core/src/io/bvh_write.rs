@@ -113,7 +113,10 @@ pub fn bvh_string(clip: &Clip) -> String {
 
     let mut out = String::with_capacity(64 * n + clip.frame_count() * n * 30);
     out.push_str("HIERARCHY\n");
-    // Iterative depth-first walk: (joint, depth, entering?).
+    // Iterative depth-first walk: (joint, depth, entering?). The MOTION lines list the
+    // channels in the order the hierarchy is written, which is not the joints' order when
+    // a joint was added after its siblings' subtrees (a wrist at a forearm's End Site).
+    let mut written: Vec<usize> = Vec::with_capacity(n);
     let mut stack: Vec<(usize, usize, bool)> = Vec::new();
     if n > 0 {
         stack.push((0, 0, true));
@@ -129,6 +132,7 @@ pub fn bvh_string(clip: &Clip) -> String {
             let _ = writeln!(out, "{pad}}}");
             continue;
         }
+        written.push(j);
         let joint = &skeleton.joints[j];
         let kind = if joint.parent.is_none() {
             "ROOT"
@@ -158,7 +162,7 @@ pub fn bvh_string(clip: &Clip) -> String {
     for f in 0..clip.frame_count() {
         let rotations = clip.frame_rotations(f);
         let mut first = true;
-        for j in 0..n {
+        for &j in &written {
             let joint = &skeleton.joints[j];
             let euler = euler_angles_deg(rotations[j], orders[j]);
             let mut rot_k = 0;

@@ -16,6 +16,7 @@ use crate::io::normalize::{
 };
 use crate::rig::clip::Clip;
 use crate::rig::roles::{RoleMap, RoleTable, detect_roles, wrists_from_end_sites};
+use crate::rig::topology_roles::roles_from_topology;
 
 /// The lowest source frame rate a capture may have, Hz (below it, resampling to 60 Hz would
 /// invent more than 60 frames from every recorded one).
@@ -203,6 +204,35 @@ fn finish(
         )));
     }
     let mut roles = detect_roles(&clip.skeleton, options.role_map.as_ref());
+    // Names that give no complete body: the hierarchy's shape may (a role map given by the
+    // user is never second-guessed).
+    if options.role_map.is_none()
+        && !roles.missing_required().is_empty()
+        && let Some((table, notes)) = roles_from_topology(&clip)
+    {
+        // Would the End Sites supply the hands? (Tried on the skeleton alone.)
+        let mut trial = table.clone();
+        let mut scratch = Clip {
+            skeleton: clip.skeleton.clone(),
+            frame_time_s: clip.frame_time_s,
+            rotations: Vec::new(),
+            root_positions: Vec::new(),
+        };
+        wrists_from_end_sites(&mut scratch, &mut trial);
+        if trial.missing_required().is_empty() {
+            warnings.push(format!(
+                "the joint names give no complete body (no {}); roles read from the hierarchy's shape instead",
+                roles
+                    .missing_required()
+                    .iter()
+                    .map(ToString::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+            warnings.extend(notes);
+            roles = table;
+        }
+    }
     warnings.extend(wrists_from_end_sites(&mut clip, &mut roles));
     let missing = roles.missing_required();
     if !missing.is_empty() {
