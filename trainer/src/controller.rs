@@ -312,10 +312,10 @@ pub struct ControlSettings {
     /// Gain of the speed correction: while stepping is asked, the request blended into the
     /// trajectory is the asked velocity plus this much of the shortfall of the root's
     /// velocity over the last half second (at most 1.5 times the asked speed; 0: none).
-    /// 0.5: on 3 models and 2 unseen takes each, stepping at 0.5 m/s went 90-100 % of the
-    /// way instead of 84-99 %, SPE fell on every pair (13.4-22.7 cm to 9.4-14.8 cm for the
-    /// 30-epoch thesis model), and FSE stayed within 0.01 cm for two models and rose
-    /// 0.07-0.14 cm for the third (README "Speed correction").
+    /// 1.0: with the floor-aware foot lock, on 4 models and 1-3 unseen takes each,
+    /// stepping at 0.5 m/s went 91-103 % of the way (88-102 % at 0.5), SPE fell on every
+    /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (README
+    /// "Speed correction").
     pub speed_feedback: f32,
 }
 
@@ -328,7 +328,7 @@ impl Default for ControlSettings {
             min_punch_frames: 10,
             input_clamp_std: None,
             foot_lock: FootLockSettings::default(),
-            speed_feedback: 0.5,
+            speed_feedback: 1.0,
         }
     }
 }
