@@ -401,3 +401,59 @@ fn renamed_real_captures_get_their_roles_from_the_hierarchy() {
     assert!(compared >= 1);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Names checked against the hierarchy's shape: the sample with Left and Right swapped in
+/// its names gets a warning for each of its 16 limb joints that the shape and the motion
+/// put on the other side; the sample and every real capture get none.
+#[test]
+fn names_that_contradict_the_hierarchy_are_reported() {
+    let sample =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let text = std::fs::read_to_string(&sample).unwrap();
+    let swapped = text
+        .replace("JOINT Left", "JOINT Tmp")
+        .replace("JOINT Right", "JOINT Left")
+        .replace("JOINT Tmp", "JOINT Right");
+    let dir = std::env::temp_dir().join(format!("ringside-contradicted-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("swapped.bvh");
+    std::fs::write(&path, swapped).unwrap();
+    let contradicted = |p: &std::path::Path| -> Vec<String> {
+        load_capture(p, &LoadOptions::default())
+            .unwrap()
+            .report
+            .warnings
+            .into_iter()
+            .filter(|w| w.contains("the hierarchy's shape and the motion put it"))
+            .collect()
+    };
+    let found = contradicted(&path);
+    println!("{found:#?}");
+    // Collar, upper arm, forearm, hand and upper leg, lower leg, foot, toe, both sides.
+    assert_eq!(found.len(), 16, "{found:#?}");
+    assert!(
+        found.iter().any(
+            |w| w.contains("LeftHand by its name (left arm)") && w.contains("in the right arm")
+        ),
+        "{found:#?}"
+    );
+    let mut files = vec![sample];
+    if let Some(dir) = mocap_dir("names_that_contradict") {
+        files.extend(
+            std::fs::read_dir(&dir)
+                .unwrap()
+                .map(|e| e.unwrap().path())
+                .filter(|p| p.extension().is_some_and(|e| e == "bvh" || e == "mvnx")),
+        );
+    }
+    for file in &files {
+        assert_eq!(
+            contradicted(file),
+            Vec::<String>::new(),
+            "{}",
+            file.display()
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

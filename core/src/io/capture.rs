@@ -232,6 +232,9 @@ fn finish(
             warnings.extend(notes);
             roles = table;
         }
+    } else if options.role_map.is_none() {
+        // Names that give a body: the shape checks them.
+        warnings.extend(crate::rig::topology_roles::contradictions(&clip, &roles));
     }
     warnings.extend(wrists_from_end_sites(&mut clip, &mut roles));
     let missing = roles.missing_required();

@@ -277,3 +277,45 @@ fn sides(
     }
     (pick(votes[0], legs), pick(votes[1], arms), notes)
 }
+
+/// The limb a role belongs to: "left arm", "right leg", ...; `None` for central roles.
+fn limb_name(role: JointRole) -> Option<&'static str> {
+    use super::side::Side;
+    Side::BOTH.into_iter().find_map(|side| {
+        let (arm, leg, collar) = match side {
+            Side::Left => ("left arm", "left leg", JointRole::LeftShoulder),
+            Side::Right => ("right arm", "right leg", JointRole::RightShoulder),
+        };
+        if side.arm().contains(&role) || role == collar {
+            Some(arm)
+        } else if side.leg().contains(&role) {
+            Some(leg)
+        } else {
+            None
+        }
+    })
+}
+
+/// Warnings where names put a joint in another limb than the hierarchy's shape and the
+/// motion do (`LeftHand` on a joint of the right arm, a "hand" in a leg): one per joint,
+/// naming both. Empty when they agree or the hierarchy cannot be read.
+#[must_use]
+pub fn contradictions(clip: &Clip, names: &RoleTable) -> Vec<String> {
+    let Some((shape, _)) = roles_from_topology(clip) else {
+        return Vec::new();
+    };
+    let by_joint: BTreeMap<usize, JointRole> = shape.found().map(|(r, j)| (j, r)).collect();
+    names
+        .found()
+        .filter_map(|(role, j)| {
+            let named = limb_name(role)?;
+            let seen = by_joint.get(&j).and_then(|&r| limb_name(r))?;
+            (named != seen).then(|| {
+                format!(
+                    "joint `{}` is the {role} by its name ({}), but the hierarchy's shape and the motion put it in the {seen}",
+                    clip.skeleton.joints[j].name, named
+                )
+            })
+        })
+        .collect()
+}
