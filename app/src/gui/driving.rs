@@ -14,7 +14,9 @@ use egui::Ui;
 use glam::Vec3;
 use ringside_core::features::dataset::EdgeMode;
 use ringside_core::kinematics::local_frame::LocalFrame;
-use ringside_trainer::controller::{ControlInput, Controller, ControllerState, GuardReport};
+use ringside_trainer::controller::{
+    ControlInput, ControlSettings, Controller, ControllerState, GuardReport,
+};
 use ringside_trainer::model::Model;
 use serde::{Deserialize, Serialize};
 
@@ -42,16 +44,46 @@ pub struct DriveSettings {
     pub target_height_m: f32,
     /// Distance of keyboard punch targets in front of the hips, metres.
     pub target_distance_m: f32,
+    /// Hold planted feet on the floor (the controller's foot lock).
+    pub hold_feet: bool,
+    /// How high a released foot is carried over the floor, metres.
+    pub foot_lift_m: f32,
+    /// Frames a released foot takes to reach the network's.
+    pub swing_frames: usize,
+    /// A held foot is let go when the network puts it this far away, metres.
+    pub let_go_m: f32,
+    /// Gain of the stepping speed correction.
+    pub speed_feedback: f32,
 }
 
 impl Default for DriveSettings {
     fn default() -> Self {
+        let control = ControlSettings::default();
         Self {
             model: None,
             speed_m_s: 0.8,
             target_height_m: 1.5,
             target_distance_m: 0.55,
+            hold_feet: control.foot_lock.enabled,
+            foot_lift_m: control.foot_lock.lift_m,
+            swing_frames: control.foot_lock.release_frames,
+            let_go_m: control.foot_lock.max_slip_m,
+            speed_feedback: control.speed_feedback,
         }
+    }
+}
+
+impl DriveSettings {
+    /// The controller settings these ask for (the rest at their defaults).
+    #[must_use]
+    pub fn control(&self) -> ControlSettings {
+        let mut c = ControlSettings::default();
+        c.foot_lock.enabled = self.hold_feet;
+        c.foot_lock.lift_m = self.foot_lift_m.clamp(0.0, 0.2);
+        c.foot_lock.release_frames = self.swing_frames.clamp(1, 60);
+        c.foot_lock.max_slip_m = self.let_go_m.clamp(0.02, 1.0);
+        c.speed_feedback = self.speed_feedback.clamp(0.0, 5.0);
+        c
     }
 }
 
@@ -87,6 +119,8 @@ struct Shared {
     view: DriveView,
     /// The driven poses and what was asked, while recording.
     recording: Option<(Vec<Vec<Vec3>>, RequestLog)>,
+    /// Controller settings changed in the window, for the worker to take.
+    control: Option<ControlSettings>,
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -118,9 +152,13 @@ impl DriveJob {
         model: PathBuf,
         take: TakeRows,
         start: usize,
+        control: ControlSettings,
         wake: impl Fn() + Send + 'static,
     ) -> std::io::Result<Self> {
-        let shared = Arc::new(Mutex::new(Shared::default()));
+        let shared = Arc::new(Mutex::new(Shared {
+            control: Some(control),
+            ..Shared::default()
+        }));
         let parents = take.clip.skeleton.parents();
         let skeleton = take.clip.skeleton.clone();
         let roles = take.roles.clone();
@@ -189,6 +227,11 @@ impl DriveJob {
         lock(&self.shared).velocity = v;
     }
 
+    /// Changes the controller's settings from the next frame on.
+    pub fn set_control(&self, control: ControlSettings) {
+        lock(&self.shared).control = Some(control);
+    }
+
     /// Asks for a punch by `hand` (0 left, 1 right) at a world target.
     pub fn punch(&self, hand: usize, target: Vec3) {
         lock(&self.shared).punch = Some((hand, target));
@@ -240,6 +283,9 @@ fn drive(
     while !outbox.stop_requested() {
         let input = {
             let mut s = lock(shared);
+            if let Some(control) = s.control.take() {
+                controller.settings = control;
+            }
             ControlInput {
                 velocity: s.velocity,
                 punch: s.punch.take(),
@@ -322,6 +368,43 @@ pub fn drive_ui(
         egui::Slider::new(&mut settings.target_distance_m, 0.2..=1.0)
             .text("key target distance (m)"),
     );
+    ui.collapsing("Feet and stepping", |ui| {
+        let before = settings.clone();
+        ui.checkbox(&mut settings.hold_feet, "hold planted feet on the floor")
+            .on_hover_text("the foot lock: off shows the network's own feet");
+        ui.add_enabled_ui(settings.hold_feet, |ui| {
+            ui.add(
+                egui::Slider::new(&mut settings.foot_lift_m, 0.0..=0.1)
+                    .text("carry a released foot over the floor (m)"),
+            );
+            ui.add(
+                egui::Slider::new(&mut settings.swing_frames, 1..=30)
+                    .text("frames to swing it back"),
+            );
+            ui.add(
+                egui::Slider::new(&mut settings.let_go_m, 0.05..=0.5)
+                    .text("let a dragged foot go beyond (m)"),
+            );
+        });
+        ui.add(
+            egui::Slider::new(&mut settings.speed_feedback, 0.0..=2.0)
+                .text("stepping speed correction"),
+        )
+        .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        if ui.button("Defaults").clicked() {
+            let d = DriveSettings::default();
+            settings.hold_feet = d.hold_feet;
+            settings.foot_lift_m = d.foot_lift_m;
+            settings.swing_frames = d.swing_frames;
+            settings.let_go_m = d.let_go_m;
+            settings.speed_feedback = d.speed_feedback;
+        }
+        if *settings != before
+            && let Some(j) = job.as_ref()
+        {
+            j.set_control(settings.control());
+        }
+    });
     let running = job.as_ref().is_some_and(DriveJob::running);
     ui.horizontal(|ui| {
         if running {
@@ -419,8 +502,10 @@ fn start(
     let ctx = ctx.clone();
     *job = None;
     *job = Some(
-        DriveJob::start(model, take, playhead, move || ctx.request_repaint())
-            .map_err(|e| format!("cannot start driving: {e}"))?,
+        DriveJob::start(model, take, playhead, settings.control(), move || {
+            ctx.request_repaint();
+        })
+        .map_err(|e| format!("cannot start driving: {e}"))?,
     );
     Ok(())
 }
@@ -438,4 +523,29 @@ fn alpha_plots(ui: &mut Ui, alpha: &VecDeque<Vec<f32>>) {
     });
     let now: Vec<f64> = now.iter().map(|a| f64::from(*a)).collect();
     plots::expert_bars(ui, "drive_alpha_now", 90.0, "now", &now);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drive_settings_ask_for_the_controller_defaults_and_clamp_the_rest() {
+        let d = DriveSettings::default();
+        assert_eq!(d.control(), ControlSettings::default());
+        let odd = DriveSettings {
+            hold_feet: false,
+            foot_lift_m: 3.0,
+            swing_frames: 0,
+            let_go_m: -1.0,
+            speed_feedback: f32::INFINITY,
+            ..d
+        };
+        let c = odd.control();
+        assert!(!c.foot_lock.enabled);
+        assert!((c.foot_lock.lift_m - 0.2).abs() < 1e-6);
+        assert_eq!(c.foot_lock.release_frames, 1);
+        assert!((c.foot_lock.max_slip_m - 0.02).abs() < 1e-6);
+        assert!((c.speed_feedback - 5.0).abs() < 1e-6);
+    }
 }
