@@ -6,6 +6,7 @@
 //! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400] [--no-infer]`
 //! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system `OpenBLAS`).
 
+use ringside_trainer::predictor::Precision;
 use std::time::Instant;
 
 use ndarray::Array2;
@@ -116,8 +117,16 @@ fn main() {
     let gs = g.row(0).to_vec();
     // Back to back, then one frame every 4 ms (the workers sleep between frames, as they do
     // in a 60 Hz controller, and are woken at the start of each frame).
-    for (threads, pause_ms) in [(1, 0), (2, 0), (2, 4)] {
-        let mut p = model.predictor_on(threads);
+    let mut exact = vec![0.0; dims.y];
+    model.predictor().predict(&xs, &gs, &mut exact, &mut a);
+    for (threads, pause_ms, precision) in [
+        (1, 0, Precision::F32),
+        (2, 0, Precision::F32),
+        (2, 4, Precision::F32),
+        (1, 0, Precision::Bf16),
+        (2, 0, Precision::Bf16),
+    ] {
+        let mut p = model.predictor_with(threads, precision);
         for _ in 0..200 {
             p.predict(&xs, &gs, &mut yo, &mut a);
         }
@@ -136,11 +145,20 @@ fn main() {
         } else {
             format!("one frame every {pause_ms} ms")
         };
+        // The error of this precision against f32: the largest output difference over
+        // the largest output magnitude.
+        let scale = exact.iter().fold(0.0_f32, |m, v| m.max(v.abs())).max(1e-12);
+        let error = yo
+            .iter()
+            .zip(&exact)
+            .fold(0.0_f32, |m, (a, b)| m.max((a - b).abs()))
+            / scale;
         println!(
-            "batch-1 inference (allocation-free predictor, {} thread(s), {pacing}): median {:.0} us, p90 {:.0} us",
+            "batch-1 inference ({precision:?} weights, {} thread(s), {pacing}): median {:.0} us, p90 {:.0} us; largest output error {:.1e} of the largest output",
             p.threads(),
             times[frames / 2],
-            times[frames * 9 / 10]
+            times[frames * 9 / 10],
+            error
         );
     }
 }

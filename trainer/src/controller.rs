@@ -16,6 +16,7 @@ use ringside_core::kinematics::local_frame::{LocalFrame, yaw_of};
 
 use crate::foot_lock::{FootLock, FootLockSettings, Leg};
 use crate::model::Model;
+use crate::predictor::Precision;
 use crate::predictor::Predictor;
 
 /// Why a controller could not be started.
@@ -504,6 +505,18 @@ impl<'m> Controller<'m> {
         parents: &[Option<usize>],
         threads: usize,
     ) -> Result<Self, ControllerError> {
+        Self::with_precision(model, state, parents, threads, Precision::F32)
+    }
+
+    /// [`Self::new`] with the expert weights held at `precision` (see
+    /// [`crate::predictor::Precision`]).
+    pub fn with_precision(
+        model: &'m Model,
+        state: ControllerState,
+        parents: &[Option<usize>],
+        threads: usize,
+        precision: Precision,
+    ) -> Result<Self, ControllerError> {
         let layout = model.header.dataset.layout.clone();
         let builder = RowBuilder::new(layout);
         let (dx, dg, dy) = builder.dims();
@@ -554,7 +567,7 @@ impl<'m> Controller<'m> {
             legs,
             foot_lock: FootLock::default(),
             shown: state.past[state.past.len() - 1].clone(),
-            predictor: model.predictor_on(threads),
+            predictor: model.predictor_with(threads, precision),
             builder,
             state,
             settings: ControlSettings::default(),

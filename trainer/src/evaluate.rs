@@ -51,6 +51,9 @@ pub struct EvalSettings {
     pub speed_feedback: f32,
     /// Keep each stepping trial's driven poses (for writing them out).
     pub keep_poses: bool,
+    /// Run the network with bf16 expert weights (see [`crate::predictor::Precision`]).
+    #[serde(default)]
+    pub bf16_weights: bool,
 }
 
 impl Default for EvalSettings {
@@ -68,6 +71,7 @@ impl Default for EvalSettings {
             tau: ControlSettings::default().tau,
             speed_feedback: ControlSettings::default().speed_feedback,
             keep_poses: false,
+            bf16_weights: false,
         }
     }
 }
@@ -445,7 +449,12 @@ pub fn controller<'m>(
     parents: &[Option<usize>],
     settings: &EvalSettings,
 ) -> Result<Controller<'m>, ControllerError> {
-    let mut c = Controller::new(model, start.clone(), parents, 1)?;
+    let precision = if settings.bf16_weights {
+        crate::predictor::Precision::Bf16
+    } else {
+        crate::predictor::Precision::F32
+    };
+    let mut c = Controller::with_precision(model, start.clone(), parents, 1, precision)?;
     c.settings.input_clamp_std = settings.input_clamp_std;
     c.settings.foot_lock.enabled = settings.foot_lock;
     c.settings.tau = settings.tau;

@@ -42,11 +42,18 @@ impl Model {
     /// a worker cannot be started.
     #[must_use]
     pub fn predictor_on(&self, threads: usize) -> Predictor<'_> {
+        self.predictor_with(threads, Precision::F32)
+    }
+
+    /// [`Self::predictor_on`] with the expert weights held at `precision` (a copy made
+    /// here for [`Precision::Bf16`]; the gating network stays f32).
+    #[must_use]
+    pub fn predictor_with(&self, threads: usize, precision: Precision) -> Predictor<'_> {
         let d = self.network.dims;
         let parts = threads.clamp(1, 16);
         let mut helpers = Vec::new();
         for part in 1..parts {
-            match Helper::start(self, part, parts) {
+            match Helper::start(self, part, parts, precision) {
                 Ok(h) => helpers.push(h),
                 Err(e) => {
                     log::warn!("predictor: no worker thread {part} ({e}); running on fewer");
@@ -62,8 +69,18 @@ impl Model {
                     h.rows[i].0
                 })
         });
+        let reduced = (precision == Precision::Bf16).then(|| {
+            std::array::from_fn(|i| {
+                let w = &self.network.params[EXPERT_LAYERS[i]];
+                let own = own_rows[i] * w.ncols();
+                w.as_slice().map_or_else(Vec::new, |s| {
+                    s[..own].iter().map(|&v| Bf16::of(v)).collect()
+                })
+            })
+        });
         Predictor {
             model: self,
+            reduced,
             xn: vec![0.0; d.x],
             gn: vec![0.0; d.g],
             gh: [vec![0.0; d.gating_hidden], vec![0.0; d.gating_hidden]],
@@ -83,6 +100,8 @@ pub struct Predictor<'a> {
     /// never shows the network values far outside what it was trained on.
     pub input_clamp: Option<f32>,
     model: &'a Model,
+    /// The caller's rows of the expert weights in bf16, when asked for.
+    reduced: Option<[Vec<Bf16>; 3]>,
     xn: Vec<f32>,
     gn: Vec<f32>,
     gh: [Vec<f32>; 2],
@@ -93,19 +112,81 @@ pub struct Predictor<'a> {
     helpers: Vec<Helper>,
 }
 
+/// How the predictor holds the expert weights.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// As trained (the default).
+    #[default]
+    F32,
+    /// bfloat16 (8 bits of mantissa, rounded to nearest even): half the bytes to stream per
+    /// frame, at a small error against f32 (see the README's benchmarks).
+    Bf16,
+}
+
+/// A bfloat16 number: the upper half of an f32's bits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct Bf16(u16);
+
+impl Bf16 {
+    /// `v` rounded to the nearest bfloat16 (ties to even; weights are finite).
+    #[must_use]
+    pub fn of(v: f32) -> Self {
+        let b = v.to_bits();
+        let rounded = b.wrapping_add(0x7fff + ((b >> 16) & 1));
+        Self((rounded >> 16) as u16)
+    }
+}
+
+/// A weight element the product kernel reads.
+trait Weight: Copy + Send + Sync + 'static {
+    fn value(self) -> f32;
+}
+
+impl Weight for f32 {
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn value(self) -> f32 {
+        self
+    }
+}
+
+impl Weight for Bf16 {
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn value(self) -> f32 {
+        f32::from_bits(u32::from(self.0) << 16)
+    }
+}
+
+/// A worker's rows of one expert weight matrix, at the predictor's precision.
+enum Rows {
+    F32(Vec<f32>),
+    Bf16(Vec<Bf16>),
+}
+
+impl Rows {
+    fn len(&self) -> usize {
+        match self {
+            Self::F32(w) => w.len(),
+            Self::Bf16(w) => w.len(),
+        }
+    }
+}
+
 /// `out = input . w` for a row-major `w` (`input.len()` x `out.len()`), eight rows at a time:
 /// eight streams from memory in flight and an eighth of the passes over `out`, compiled for
 /// the best vector unit found at run time. One row at a time streams at about 13 GB/s here,
 /// eight at about 21 GB/s (1.5 ms -> 0.98 ms per frame on one core).
-fn vec_mat(input: &[f32], w: &[f32], out: &mut [f32]) {
+fn vec_mat<W: Weight>(input: &[f32], w: &[W], out: &mut [f32]) {
     /// Rows streamed together.
     const R: usize = 8;
-    struct VecMat<'a> {
+    struct VecMat<'a, W> {
         input: &'a [f32],
-        w: &'a [f32],
+        w: &'a [W],
         out: &'a mut [f32],
     }
-    impl pulp::WithSimd for VecMat<'_> {
+    impl<W: Weight> pulp::WithSimd for VecMat<'_, W> {
         type Output = ();
         // pulp compiles this for the dispatched instruction set only if it inlines into
         // its dispatch.
@@ -120,18 +201,18 @@ fn vec_mat(input: &[f32], w: &[f32], out: &mut [f32]) {
                 .chunks_exact(R * cols)
                 .zip(input.chunks_exact(R))
             {
-                let r: [&[f32]; R] = std::array::from_fn(|q| &block[q * cols..(q + 1) * cols]);
+                let r: [&[W]; R] = std::array::from_fn(|q| &block[q * cols..(q + 1) * cols]);
                 for j in 0..cols {
                     let mut acc = out[j];
                     for q in 0..R {
-                        acc = vs[q].mul_add(r[q][j], acc);
+                        acc = vs[q].mul_add(r[q][j].value(), acc);
                     }
                     out[j] = acc;
                 }
             }
             for (row, &v) in w[full * cols..].chunks_exact(cols).zip(&input[full..]) {
                 for (o, &a) in out.iter_mut().zip(row) {
-                    *o = v.mul_add(a, *o);
+                    *o = v.mul_add(a.value(), *o);
                 }
             }
         }
@@ -172,7 +253,12 @@ struct Helper {
 
 impl Helper {
     /// Starts the worker for part `part` of `parts` (by weight rows, in multiples of 8).
-    fn start(model: &Model, part: usize, parts: usize) -> std::io::Result<Self> {
+    fn start(
+        model: &Model,
+        part: usize,
+        parts: usize,
+        precision: Precision,
+    ) -> std::io::Result<Self> {
         let d = model.network.dims;
         // Part boundaries in multiples of 8 rows (the streaming block); the last part ends
         // at the last row.
@@ -187,15 +273,16 @@ impl Helper {
             let n = model.network.params[l].nrows();
             (bound(n, part), bound(n, part + 1))
         });
-        let weights: [(Vec<f32>, usize); 3] = std::array::from_fn(|i| {
+        let weights: [(Rows, usize); 3] = std::array::from_fn(|i| {
             let w = &model.network.params[EXPERT_LAYERS[i]];
             let cols = w.ncols();
             let (lo, hi) = rows[i];
-            (
-                w.as_slice()
-                    .map_or_else(Vec::new, |s| s[lo * cols..hi * cols].to_vec()),
-                cols,
-            )
+            let part = w.as_slice().map_or(&[][..], |s| &s[lo * cols..hi * cols]);
+            let part = match precision {
+                Precision::F32 => Rows::F32(part.to_vec()),
+                Precision::Bf16 => Rows::Bf16(part.iter().map(|&v| Bf16::of(v)).collect()),
+            };
+            (part, cols)
         });
         let widest_in = rows.iter().map(|(lo, hi)| hi - lo).max().unwrap_or(0);
         let shared = Arc::new(Shared {
@@ -306,7 +393,7 @@ fn spin_until<T>(mut ready: impl FnMut() -> Option<T>, mut idle: impl FnMut() ->
 }
 
 /// The worker loop: wait for a layer, multiply its rows, publish, until told to stop.
-fn work(shared: &Shared, weights: &[(Vec<f32>, usize); 3]) {
+fn work(shared: &Shared, weights: &[(Rows, usize); 3]) {
     let mut done = 0_u64;
     loop {
         let job = spin_until(
@@ -327,7 +414,10 @@ fn work(shared: &Shared, weights: &[(Vec<f32>, usize); 3]) {
             let input = lock(&shared.input);
             let mut out = lock(&shared.output);
             let rows = w.len() / (*cols).max(1);
-            vec_mat(&input[..rows], w, &mut out[..*cols]);
+            match w {
+                Rows::F32(w) => vec_mat(&input[..rows], w, &mut out[..*cols]),
+                Rows::Bf16(w) => vec_mat(&input[..rows], w, &mut out[..*cols]),
+            }
         }
         done = job >> 2;
         shared.finished.store(done, Ordering::Release);
@@ -336,11 +426,13 @@ fn work(shared: &Shared, weights: &[(Vec<f32>, usize); 3]) {
 
 /// `out = input . w` with the rows past `own` given to the helpers (posted beforehand
 /// with [`Helper::post`] unless `post` is set).
+#[allow(clippy::too_many_arguments)]
 fn expert_product(
     helpers: &mut [Helper],
     layer: usize,
     own: usize,
     w: &Array2<f32>,
+    reduced: Option<&[Bf16]>,
     input: &[f32],
     out: &mut [f32],
     post: bool,
@@ -352,7 +444,10 @@ fn expert_product(
         }
     }
     let cols = out.len();
-    vec_mat(&input[..own], &w[..own * cols], out);
+    match reduced {
+        Some(r) => vec_mat(&input[..own], &r[..own * cols], out),
+        None => vec_mat(&input[..own], &w[..own * cols], out),
+    }
     for h in helpers.iter_mut() {
         h.add_into(layer, w, out);
     }
@@ -445,6 +540,7 @@ impl Predictor<'_> {
             0,
             own[0],
             &p[param::W0],
+            self.reduced.as_ref().map(|r| r[0].as_slice()),
             &self.xn,
             stacked,
             false,
@@ -456,6 +552,7 @@ impl Predictor<'_> {
             1,
             own[1],
             &p[param::W1],
+            self.reduced.as_ref().map(|r| r[1].as_slice()),
             &h0[0],
             stacked,
             true,
@@ -467,6 +564,7 @@ impl Predictor<'_> {
             2,
             own[2],
             &p[param::W2],
+            self.reduced.as_ref().map(|r| r[2].as_slice()),
             &h1[0],
             stacked,
             true,
@@ -474,6 +572,29 @@ impl Predictor<'_> {
         blend(stacked, &p[param::B2], alpha, y, false);
         for (i, v) in y.iter_mut().enumerate() {
             *v = *v * ds.y_norm.std[i] + ds.y_norm.mean[i];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bf16_rounds_to_the_nearest_even() {
+        let back = |v: f32| Bf16::of(v).value();
+        assert_eq!(back(1.0), 1.0);
+        assert_eq!(back(-0.15625), -0.15625);
+        // 1 + 2^-8 lies half way between 1 and 1 + 2^-7: ties go to the even mantissa, 1.
+        assert_eq!(back(1.0 + 2.0_f32.powi(-8)), 1.0);
+        // 1 + 3 * 2^-8 lies half way between 1 + 2^-7 and 1 + 2^-6: the even one is 1 + 2^-6.
+        assert_eq!(back(1.0 + 3.0 * 2.0_f32.powi(-8)), 1.0 + 2.0_f32.powi(-6));
+        // Otherwise the nearest: 0.1 becomes 0.10009765625; no value moves by more than
+        // half a step, 2^-8 of its power of two (1234.5 becomes 1232).
+        assert_eq!(back(0.1), 0.100_097_656);
+        assert_eq!(back(1234.5), 1232.0);
+        for v in [0.1_f32, 3.3, -7.77e-3, 1234.5] {
+            assert!((back(v) - v).abs() <= v.abs() * 2.0_f32.powi(-8), "{v}");
         }
     }
 }

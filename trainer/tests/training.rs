@@ -217,6 +217,33 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
             }
         }
     }
+    // bf16 expert weights: on 1 and 2 threads the outputs stay within 0.1 % of the largest
+    // f32 output of the frame (4.8e-5 where this was written: bf16 keeps 8 bits of
+    // mantissa, 0.4 % per weight at most, and the errors cancel in the sums), and the
+    // gating, kept f32, is exact.
+    for threads in [1, 2] {
+        let mut reduced =
+            model.predictor_with(threads, ringside_trainer::predictor::Precision::Bf16);
+        let mut worst = 0.0_f32;
+        for row in 0..d.header.validation_rows.min(20) {
+            let (x, g) = (
+                &d.validation.x[row * dx..(row + 1) * dx],
+                &d.validation.g[row * dg..(row + 1) * dg],
+            );
+            one.predict(x, g, &mut y1, &mut a1);
+            reduced.predict(x, g, &mut y2, &mut a2);
+            assert_eq!(a1, a2, "the gating stays f32");
+            let scale = y1.iter().fold(0.0_f32, |m, v| m.max(v.abs())).max(1e-6);
+            for (a, b) in y1.iter().zip(&y2) {
+                worst = worst.max((a - b).abs() / scale);
+            }
+        }
+        println!(
+            "bf16 on {threads} thread(s): largest error {worst:.2e} of the frame's largest output"
+        );
+        assert!(worst > 0.0, "the weights are really rounded");
+        assert!(worst < 1e-3, "{threads} threads: {worst}");
+    }
     // Truncated and mismatched files are refused with a reason.
     let e = Model::from_bytes(&bytes[..bytes.len() / 2])
         .unwrap_err()

@@ -56,6 +56,10 @@ pub struct EvaluateArgs {
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
+    /// Run the network with bf16 expert weights: about half the time per frame, at a small
+    /// error against f32 (see the README's benchmarks)
+    #[arg(long)]
+    pub bf16: bool,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -166,6 +170,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         tau: args.tau,
         speed_feedback: args.speed_feedback,
         keep_poses: args.record.is_some(),
+        bf16_weights: args.bf16,
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
