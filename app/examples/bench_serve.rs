@@ -4,9 +4,10 @@
 //! tick to its pose (median and 99th percentile). Real time: the poses per second each
 //! client receives (60 is full rate).
 //!
-//! Run: `cargo run --release -p ringside_app --example bench_serve -- MODEL [TAKE] [SECONDS]`
-//! (TAKE: a labelled take on the model's skeleton, default the shipped sample with its take
-//! file; SECONDS per run, default 3).
+//! Run: `cargo run --release -p ringside_app --example bench_serve -- MODEL [TAKE] [SECONDS]
+//! [bf16]` (TAKE: a labelled take on the model's skeleton, default the shipped sample with
+//! its take file; SECONDS per run, default 3; `bf16`: the controllers hold bf16 expert
+//! weights, as `ringside serve --bf16`).
 
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
@@ -79,14 +80,18 @@ fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
     let model = PathBuf::from(args.next().ok_or_else(|| {
         anyhow::anyhow!(
-            "usage: bench_serve MODEL [TAKE] [SECONDS] (train one with `ringside train`)"
+            "usage: bench_serve MODEL [TAKE] [SECONDS] [bf16] (train one with `ringside train`)"
         )
     })?);
     let take = args
         .next()
         .map_or_else(ringside_app::cli::default_take, PathBuf::from);
     let seconds: f64 = args.next().map_or(Ok(3.0), |s| s.parse())?;
-    let served = Arc::new(Served::load(&model, &take, None)?);
+    let mut served = Served::load(&model, &take, None)?;
+    if args.next().as_deref() == Some("bf16") {
+        served.precision = ringside_trainer::predictor::Precision::Bf16;
+    }
+    let served = Arc::new(served);
     let listener = TcpListener::bind("127.0.0.1:0")?;
     let url = format!("ws://{}", listener.local_addr()?);
     let stop = Arc::new(AtomicBool::new(false));

@@ -29,6 +29,7 @@ use ringside_core::features::dataset::{EdgeMode, RecordedTake};
 use ringside_core::kinematics::from_positions::locals_from_positions;
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
 use ringside_trainer::model::Model;
+use ringside_trainer::predictor::Precision;
 
 /// The protocol's version, sent in the hello message.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -62,6 +63,10 @@ pub struct ServeArgs {
     /// Most clients served at once; more are told so and closed.
     #[arg(long, default_value_t = 32)]
     pub max_clients: usize,
+    /// Run the network with bf16 expert weights: about half the time per frame, at a small
+    /// error against f32 (see the README's benchmarks)
+    #[arg(long)]
+    pub bf16: bool,
 }
 
 /// What every client's controller is made from.
@@ -78,6 +83,8 @@ pub struct Served {
     pub frame_time_s: f64,
     /// The model file's name, for the hello message.
     pub model_name: String,
+    /// How the controllers hold the expert weights (f32 unless asked).
+    pub precision: Precision,
 }
 
 impl Served {
@@ -110,6 +117,7 @@ impl Served {
             model: m,
             take: recorded,
             start,
+            precision: Precision::F32,
         })
     }
 }
@@ -271,7 +279,13 @@ impl<'m> Session<'m> {
     pub fn new(served: &'m Served, frame: usize) -> anyhow::Result<(Self, usize)> {
         let layout = &served.model.header.dataset.layout;
         let (state, used) = ControllerState::start_at(&served.take, layout, frame)?;
-        let controller = Controller::new(&served.model, state, &served.skeleton.parents(), 1)?;
+        let controller = Controller::with_precision(
+            &served.model,
+            state,
+            &served.skeleton.parents(),
+            1,
+            served.precision,
+        )?;
         Ok((
             Self {
                 served,
@@ -582,7 +596,11 @@ pub fn serve(
 /// Runs `ringside serve`.
 pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
     let take = args.take.clone().unwrap_or_else(super::default_take);
-    let served = Arc::new(Served::load(&args.model, &take, args.start)?);
+    let mut served = Served::load(&args.model, &take, args.start)?;
+    if args.bf16 {
+        served.precision = Precision::Bf16;
+    }
+    let served = Arc::new(served);
     let addr = args
         .listen
         .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], args.port)));
