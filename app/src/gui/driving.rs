@@ -18,6 +18,7 @@ use ringside_trainer::controller::{
     ControlInput, ControlSettings, Controller, ControllerState, GuardReport,
 };
 use ringside_trainer::model::Model;
+use ringside_trainer::predictor::Precision;
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
@@ -54,6 +55,8 @@ pub struct DriveSettings {
     pub let_go_m: f32,
     /// Gain of the stepping speed correction.
     pub speed_feedback: f32,
+    /// Run the network with bf16 expert weights (faster, approximate; from the next start).
+    pub bf16_weights: bool,
 }
 
 impl Default for DriveSettings {
@@ -69,6 +72,7 @@ impl Default for DriveSettings {
             swing_frames: control.foot_lock.release_frames,
             let_go_m: control.foot_lock.max_slip_m,
             speed_feedback: control.speed_feedback,
+            bf16_weights: false,
         }
     }
 }
@@ -153,6 +157,7 @@ impl DriveJob {
         take: TakeRows,
         start: usize,
         control: ControlSettings,
+        precision: Precision,
         wake: impl Fn() + Send + 'static,
     ) -> std::io::Result<Self> {
         let shared = Arc::new(Mutex::new(Shared {
@@ -168,7 +173,7 @@ impl DriveJob {
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));
         let s = shared.clone();
         let job = BackgroundJob::spawn("ringside-drive", wake, move |outbox| {
-            if let Err(e) = drive(&model, &take, start, &s, outbox) {
+            if let Err(e) = drive(&model, &take, start, precision, &s, outbox) {
                 lock(&s).view.error = Some(e);
             }
         })?;
@@ -260,6 +265,7 @@ fn drive(
     path: &Path,
     take: &TakeRows,
     start: usize,
+    precision: Precision,
     shared: &Mutex<Shared>,
     outbox: &Outbox<()>,
 ) -> Result<(), String> {
@@ -274,8 +280,9 @@ fn drive(
         .map_err(|e| e.to_string())?;
     let (state, _) =
         ControllerState::start_at(&recorded, layout, start).map_err(|e| e.to_string())?;
-    let mut controller = Controller::new(&model, state, &take.clip.skeleton.parents(), 2)
-        .map_err(|e| e.to_string())?;
+    let mut controller =
+        Controller::with_precision(&model, state, &take.clip.skeleton.parents(), 2, precision)
+            .map_err(|e| e.to_string())?;
     let tick = Duration::from_secs_f64(take.clip.frame_time_s);
     let mut next = Instant::now();
     let mut total = Duration::ZERO;
@@ -391,6 +398,10 @@ pub fn drive_ui(
                 .text("stepping speed correction"),
         )
         .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        ui.checkbox(&mut settings.bf16_weights, "bf16 weights (from the next start)")
+            .on_hover_text(
+                "the network's expert weights rounded to bfloat16: about half the time per frame, a small error against f32",
+            );
         if ui.button("Defaults").clicked() {
             let d = DriveSettings::default();
             settings.hold_feet = d.hold_feet;
@@ -398,6 +409,7 @@ pub fn drive_ui(
             settings.swing_frames = d.swing_frames;
             settings.let_go_m = d.let_go_m;
             settings.speed_feedback = d.speed_feedback;
+            settings.bf16_weights = d.bf16_weights;
         }
         if *settings != before
             && let Some(j) = job.as_ref()
@@ -500,11 +512,23 @@ fn start(
         ringside_core::features::dataset::DatasetParams::default(),
     );
     let ctx = ctx.clone();
+    let precision = if settings.bf16_weights {
+        Precision::Bf16
+    } else {
+        Precision::F32
+    };
     *job = None;
     *job = Some(
-        DriveJob::start(model, take, playhead, settings.control(), move || {
-            ctx.request_repaint();
-        })
+        DriveJob::start(
+            model,
+            take,
+            playhead,
+            settings.control(),
+            precision,
+            move || {
+                ctx.request_repaint();
+            },
+        )
         .map_err(|e| format!("cannot start driving: {e}"))?,
     );
     Ok(())
