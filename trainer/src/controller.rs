@@ -602,7 +602,7 @@ impl<'m> Controller<'m> {
 
     /// The last predicted frame (world joint positions, contacts, punch labels).
     /// With the foot lock on, its feet are the held ones; the network is fed back its own
-    /// pose (see [`Self::show`]).
+    /// pose (the private `show` explains why).
     #[must_use]
     pub fn pose(&self) -> &PastFrame {
         &self.shown

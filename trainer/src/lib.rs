@@ -8,10 +8,10 @@
 //! are consumed as they are made);
 //! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
 //! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
-//! one frame without allocating, on one core or several); [`controller::Controller`] wraps
-//! it into the live boxing controller (inputs from the same row builder as training, the
-//! user's stepping and punch requests blended in, planted feet held by [`foot_lock`], the
-//! prediction fed back), which
+//! one frame without allocating, on one core or several, f32 or bf16 expert weights);
+//! [`controller::Controller`] wraps it into the live boxing controller (inputs from the same
+//! row builder as training, the user's stepping and punch requests blended in, planted feet
+//! held on the floor and carried over it by [`foot_lock`], the prediction fed back), which
 //! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
 //! training products run on [`gemm`]'s kernels. [`gating`] runs a model over a recorded take
 //! to show what each expert is active for. This crate never depends on egui.
