@@ -457,3 +457,50 @@ fn names_that_contradict_the_hierarchy_are_reported() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The root's translation checked against the bones: on the sample and every real capture
+/// that travels, the standing foot holds still at a root scale within 0.6-1.6 (0.999 on
+/// the sample; 0.76-0.82 on the CMU walk and hop and the boxing take, where the lower foot
+/// is not always the planted one), so no warning (it takes 0.5-2); the sample's root motion
+/// shrunk 100 times (metres stored beside centimetre bones) needs about 100.
+#[test]
+fn the_roots_translation_is_checked_against_the_bones() {
+    use ringside_core::io::normalize::root_translation_scale;
+    let sample =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let mut files = vec![sample.clone()];
+    if let Some(dir) = mocap_dir("the_roots_translation") {
+        let mut real: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "bvh" || e == "mvnx"))
+            .collect();
+        real.sort();
+        files.extend(real);
+    }
+    for file in &files {
+        let c = load_capture(file, &LoadOptions::default()).unwrap();
+        let s = root_translation_scale(&c.clip, &c.roles);
+        println!("{}: {s:?}", file.display());
+        if let Some(s) = s {
+            assert!((0.6..=1.6).contains(&s), "{}: {s}", file.display());
+        }
+        assert!(
+            !c.report
+                .warnings
+                .iter()
+                .any(|w| w.contains("root's translation")),
+            "{}: {:?}",
+            file.display(),
+            c.report.warnings
+        );
+    }
+    let c = load_capture(&sample, &LoadOptions::default()).unwrap();
+    let mut shrunk = c.clip.clone();
+    for p in &mut shrunk.root_positions {
+        *p *= 0.01;
+    }
+    let s = root_translation_scale(&shrunk, &c.roles).expect("the sample travels");
+    println!("shrunk: {s}");
+    assert!((80.0..=125.0).contains(&s), "{s}");
+}

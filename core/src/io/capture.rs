@@ -290,6 +290,15 @@ fn finish(
     scale_clip(&mut clip, unit.metres_per_unit);
     let clip = resample(&clip, target_fps);
     warnings.extend(crate::rig::roles::sides_contradicted(&clip, &roles));
+    // The unit came from the bones; the root's translation may be in another one.
+    if let Some(s) = crate::io::normalize::root_translation_scale(&clip, &roles)
+        && !(0.5..=2.0).contains(&s)
+    {
+        warnings.push(format!(
+            "the standing foot holds still only if the root's translation is scaled by {s:.3}: the file may store the root's motion in another unit than its bones (the unit, {}, is the bones')",
+            unit.unit.symbol()
+        ));
+    }
     let xsens_contacts = contacts.map(|c| {
         let width = c.labels.len();
         let mut flags = Vec::with_capacity(clip.frame_count() * width);

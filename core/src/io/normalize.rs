@@ -381,3 +381,55 @@ pub fn nearest_source_frame(
     let s = (i as f64 / fps) / source_frame_time_s;
     (s.round() as usize).min(source_frames.saturating_sub(1))
 }
+
+/// How much the root's translation would have to be scaled for the supporting foot to hold
+/// still: over up to 2,000 frame pairs, the lower foot of each frame (the one standing) is
+/// taken as planted, and `s` minimizes its horizontal slide `|s dr + dq|` (dr the root's
+/// move, dq the foot's move relative to the root; a least-squares fit). About 1 when the
+/// root's translation is in the bones' unit; 100 when the file stores it in metres beside
+/// centimetre bones. `None` when the feet move less than the legs are long relative to the
+/// root, when the root's moves explain less than half of that (stepping in place: nothing
+/// to tell from), or when the roles lack feet.
+#[must_use]
+pub fn root_translation_scale(clip: &Clip, roles: &RoleTable) -> Option<f64> {
+    let feet = [
+        roles.get(JointRole::LeftFoot)?,
+        roles.get(JointRole::RightFoot)?,
+    ];
+    let leg = bone_height(clip, roles)? * 0.45;
+    let frames = clip.frame_count();
+    if frames < 3 {
+        return None;
+    }
+    let step = (frames / 2000).max(1);
+    let mut pose = crate::kinematics::fk::Pose::default();
+    let mut next = crate::kinematics::fk::Pose::default();
+    let (mut cross, mut travel, mut slide, mut path) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+    for f in (0..frames - 1).step_by(step) {
+        crate::kinematics::fk::pose_at(clip, f, &mut pose);
+        crate::kinematics::fk::pose_at(clip, f + 1, &mut next);
+        let p = &pose.world_positions;
+        let standing = if p[feet[0]].y <= p[feet[1]].y {
+            feet[0]
+        } else {
+            feet[1]
+        };
+        let dr = flat(clip.root_positions[f + 1] - clip.root_positions[f]);
+        let dq = flat(
+            (next.world_positions[standing] - clip.root_positions[f + 1])
+                - (p[standing] - clip.root_positions[f]),
+        );
+        cross += f64::from(dr.dot(dq));
+        travel += f64::from(dr.length_squared());
+        slide += f64::from(dq.length_squared());
+        path += f64::from(dq.length());
+    }
+    // The share of the foot's slide the fitted root motion explains.
+    let explained = if travel > 0.0 && slide > 0.0 {
+        cross * cross / (travel * slide)
+    } else {
+        0.0
+    };
+    (path * step as f64 > leg && explained > 0.5).then(|| -cross / travel)
+}
