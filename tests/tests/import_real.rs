@@ -1,7 +1,7 @@
 //! Real captures: every file in `../shared/mocap` loads with the right roles, units and rate;
 //! our BVH reader agrees with `bvh_anim`; the MVNX and BVH of the same take agree.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use ringside_core::io::bvh_read::parse_bvh;
 use ringside_core::io::normalize::{BONE_CHAIN_PER_HEIGHT, bone_height};
@@ -299,23 +299,30 @@ fn unit_override_is_applied_and_reported() {
     assert!(c.report.warnings.iter().any(|w| w.contains("outside")));
 }
 
+/// The shipped sample, and a copy of it with every `Left` joint renamed `Right` and back in
+/// a fresh temporary folder: (sample, folder, copy).
+fn swapped_sample(test: &str) -> (PathBuf, PathBuf, PathBuf) {
+    let sample =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let text = std::fs::read_to_string(&sample).expect("read the sample");
+    let swapped = text
+        .replace("JOINT Left", "JOINT Tmp")
+        .replace("JOINT Right", "JOINT Left")
+        .replace("JOINT Tmp", "JOINT Right");
+    let dir = std::env::temp_dir().join(format!("ringside-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("swapped.bvh");
+    std::fs::write(&path, swapped).expect("write the copy");
+    (sample, dir, path)
+}
+
 /// A capture whose Left and Right joint names are swapped gets a warning that its sides
 /// disagree with its feet (the shipped sample with every `Left` joint renamed `Right` and
 /// back); the sample itself gets none.
 #[test]
 fn swapped_side_names_are_reported() {
-    let sample =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
-    let text = std::fs::read_to_string(&sample).unwrap();
-    let swapped = text
-        .replace("JOINT Left", "JOINT Tmp")
-        .replace("JOINT Right", "JOINT Left")
-        .replace("JOINT Tmp", "JOINT Right");
-    let dir = std::env::temp_dir().join(format!("ringside-swapped-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("swapped.bvh");
-    std::fs::write(&path, swapped).unwrap();
+    let (sample, dir, path) = swapped_sample("swapped");
     let warned = |p: &std::path::Path| {
         load_capture(p, &LoadOptions::default())
             .unwrap()
@@ -407,18 +414,7 @@ fn renamed_real_captures_get_their_roles_from_the_hierarchy() {
 /// put on the other side; the sample and every real capture get none.
 #[test]
 fn names_that_contradict_the_hierarchy_are_reported() {
-    let sample =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
-    let text = std::fs::read_to_string(&sample).unwrap();
-    let swapped = text
-        .replace("JOINT Left", "JOINT Tmp")
-        .replace("JOINT Right", "JOINT Left")
-        .replace("JOINT Tmp", "JOINT Right");
-    let dir = std::env::temp_dir().join(format!("ringside-contradicted-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("swapped.bvh");
-    std::fs::write(&path, swapped).unwrap();
+    let (sample, dir, path) = swapped_sample("contradicted");
     let contradicted = |p: &std::path::Path| -> Vec<String> {
         load_capture(p, &LoadOptions::default())
             .unwrap()
