@@ -449,11 +449,7 @@ pub fn controller<'m>(
     parents: &[Option<usize>],
     settings: &EvalSettings,
 ) -> Result<Controller<'m>, ControllerError> {
-    let precision = if settings.bf16_weights {
-        crate::predictor::Precision::Bf16
-    } else {
-        crate::predictor::Precision::F32
-    };
+    let precision = crate::predictor::Precision::bf16_if(settings.bf16_weights);
     let mut c = Controller::with_precision(model, start.clone(), parents, 1, precision)?;
     c.settings.input_clamp_std = settings.input_clamp_std;
     c.settings.foot_lock.enabled = settings.foot_lock;

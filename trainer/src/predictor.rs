@@ -123,6 +123,14 @@ pub enum Precision {
     Bf16,
 }
 
+impl Precision {
+    /// bf16 when `bf16` is set, else f32 (for settings that store a flag).
+    #[must_use]
+    pub fn bf16_if(bf16: bool) -> Self {
+        if bf16 { Self::Bf16 } else { Self::F32 }
+    }
+}
+
 /// A bfloat16 number: the upper half of an f32's bits.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[repr(transparent)]

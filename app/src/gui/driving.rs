@@ -403,13 +403,14 @@ pub fn drive_ui(
                 "the network's expert weights rounded to bfloat16: about half the time per frame, a small error against f32",
             );
         if ui.button("Defaults").clicked() {
-            let d = DriveSettings::default();
-            settings.hold_feet = d.hold_feet;
-            settings.foot_lift_m = d.foot_lift_m;
-            settings.swing_frames = d.swing_frames;
-            settings.let_go_m = d.let_go_m;
-            settings.speed_feedback = d.speed_feedback;
-            settings.bf16_weights = d.bf16_weights;
+            // The model and the Drive section's choices stay.
+            *settings = DriveSettings {
+                model: settings.model.take(),
+                speed_m_s: settings.speed_m_s,
+                target_height_m: settings.target_height_m,
+                target_distance_m: settings.target_distance_m,
+                ..DriveSettings::default()
+            };
         }
         if *settings != before
             && let Some(j) = job.as_ref()
@@ -512,11 +513,7 @@ fn start(
         ringside_core::features::dataset::DatasetParams::default(),
     );
     let ctx = ctx.clone();
-    let precision = if settings.bf16_weights {
-        Precision::Bf16
-    } else {
-        Precision::F32
-    };
+    let precision = Precision::bf16_if(settings.bf16_weights);
     *job = None;
     *job = Some(
         DriveJob::start(

@@ -407,7 +407,12 @@ pub fn root_translation_scale(clip: &Clip, roles: &RoleTable) -> Option<f64> {
     let (mut cross, mut travel, mut slide, mut path) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
     let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
     for f in (0..frames - 1).step_by(step) {
-        crate::kinematics::fk::pose_at(clip, f, &mut pose);
+        if step == 1 && f > 0 {
+            // Consecutive pairs: this frame was the last pair's second.
+            std::mem::swap(&mut pose, &mut next);
+        } else {
+            crate::kinematics::fk::pose_at(clip, f, &mut pose);
+        }
         crate::kinematics::fk::pose_at(clip, f + 1, &mut next);
         let p = &pose.world_positions;
         let standing = if p[feet[0]].y <= p[feet[1]].y {
