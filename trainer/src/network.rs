@@ -36,6 +36,34 @@ pub trait Real:
     ) -> bool {
         false
     }
+
+    /// One expert's share of a blended output row: `dst[i] += a (v[i] + bias[i])` (all one
+    /// length).
+    fn blend_into(a: Self, dst: &mut [Self], v: &[Self], bias: &[Self]) {
+        for ((d, &v), &b) in dst.iter_mut().zip(v).zip(bias) {
+            *d += a * (v + b);
+        }
+    }
+
+    /// One expert's share of a blended row's backward pass from its output gradient `d`:
+    /// `ds[i] = a d[i]`, `db[i] += a d[i]`; returns `sum_i d[i] (s[i] + bias[i])`, the
+    /// gradient of the expert's blending weight `a`.
+    fn unblend(
+        a: Self,
+        ds: &mut [Self],
+        db: &mut [Self],
+        d: &[Self],
+        s: &[Self],
+        bias: &[Self],
+    ) -> Self {
+        let mut acc = Self::zero();
+        for ((((ds, db), &d), &s), &b) in ds.iter_mut().zip(db.iter_mut()).zip(d).zip(s).zip(bias) {
+            *ds = a * d;
+            *db += a * d;
+            acc += d * (s + b);
+        }
+        acc
+    }
 }
 
 impl Real for f32 {
@@ -49,6 +77,102 @@ impl Real for f32 {
         out: ArrayViewMut2<'_, f32>,
     ) -> bool {
         crate::gemm::matmul(a, b, out)
+    }
+
+    fn blend_into(a: f32, dst: &mut [f32], v: &[f32], bias: &[f32]) {
+        crate::gemm::arch().dispatch(BlendInto { a, dst, v, bias });
+    }
+
+    fn unblend(a: f32, ds: &mut [f32], db: &mut [f32], d: &[f32], s: &[f32], bias: &[f32]) -> f32 {
+        crate::gemm::arch().dispatch(Unblend {
+            a,
+            ds,
+            db,
+            d,
+            s,
+            bias,
+        })
+    }
+}
+
+/// [`Real::blend_into`] in the dispatched vectors (the same arithmetic as the scalar one, no
+/// fused multiply-add).
+struct BlendInto<'a> {
+    a: f32,
+    dst: &'a mut [f32],
+    v: &'a [f32],
+    bias: &'a [f32],
+}
+
+impl pulp::WithSimd for BlendInto<'_> {
+    type Output = ();
+
+    // Compiled for the dispatched instruction set only when inlined into the dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        let Self { a, dst, v, bias } = self;
+        let n = dst.len();
+        let (dh, dt) = S::as_mut_simd_f32s(dst);
+        let (vh, vt) = S::as_simd_f32s(&v[..n]);
+        let (bh, bt) = S::as_simd_f32s(&bias[..n]);
+        let av = simd.splat_f32s(a);
+        for ((d, v), b) in dh.iter_mut().zip(vh).zip(bh) {
+            *d = simd.add_f32s(*d, simd.mul_f32s(av, simd.add_f32s(*v, *b)));
+        }
+        for ((d, &v), &b) in dt.iter_mut().zip(vt).zip(bt) {
+            *d += a * (v + b);
+        }
+    }
+}
+
+/// [`Real::unblend`] in the dispatched vectors (the sum is kept per lane, then reduced).
+struct Unblend<'a> {
+    a: f32,
+    ds: &'a mut [f32],
+    db: &'a mut [f32],
+    d: &'a [f32],
+    s: &'a [f32],
+    bias: &'a [f32],
+}
+
+impl pulp::WithSimd for Unblend<'_> {
+    type Output = f32;
+
+    // Compiled for the dispatched instruction set only when inlined into the dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f32 {
+        let Self {
+            a,
+            ds,
+            db,
+            d,
+            s,
+            bias,
+        } = self;
+        let n = ds.len();
+        let (dsh, dst) = S::as_mut_simd_f32s(ds);
+        let (dbh, dbt) = S::as_mut_simd_f32s(&mut db[..n]);
+        let (dh, dt) = S::as_simd_f32s(&d[..n]);
+        let (sh, st) = S::as_simd_f32s(&s[..n]);
+        let (bh, bt) = S::as_simd_f32s(&bias[..n]);
+        let av = simd.splat_f32s(a);
+        let mut acc = simd.splat_f32s(0.0);
+        for ((((ds, db), d), s), b) in dsh.iter_mut().zip(dbh.iter_mut()).zip(dh).zip(sh).zip(bh) {
+            let ad = simd.mul_f32s(av, *d);
+            *ds = ad;
+            *db = simd.add_f32s(*db, ad);
+            acc = simd.add_f32s(acc, simd.mul_f32s(*d, simd.add_f32s(*s, *b)));
+        }
+        let mut tail = 0.0;
+        for ((((ds, db), &d), &s), &b) in dst.iter_mut().zip(dbt.iter_mut()).zip(dt).zip(st).zip(bt)
+        {
+            *ds = a * d;
+            *db += a * d;
+            tail += d * (s + b);
+        }
+        simd.reduce_sum_f32s(acc) + tail
     }
 }
 
@@ -214,17 +338,20 @@ fn blend<F: Real>(stacked: &Array2<F>, bias: &Array2<F>, alpha: &Array2<F>, out:
     if out.dim() != (b, o) {
         *out = Array2::zeros((b, o));
     }
-    for r in 0..b {
-        let s = stacked.row(r);
-        let mut dst = out.row_mut(r);
+    let (stacked, bias) = (stacked.as_standard_layout(), bias.as_standard_layout());
+    let (Some(stacked), Some(bias), Some(out)) =
+        (stacked.as_slice(), bias.as_slice(), out.as_slice_mut())
+    else {
+        unreachable!("standard-layout arrays have slices");
+    };
+    for (r, (dst, s)) in out
+        .chunks_exact_mut(o)
+        .zip(stacked.chunks_exact(k * o))
+        .enumerate()
+    {
         dst.fill(F::zero());
-        for e in 0..k {
-            let a = alpha[[r, e]];
-            let src = s.slice(ndarray::s![e * o..(e + 1) * o]);
-            Zip::from(&mut dst)
-                .and(&src)
-                .and(&bias.row(e))
-                .for_each(|d, &v, &bb| *d += a * (v + bb));
+        for (e, (src, bias)) in s.chunks_exact(o).zip(bias.chunks_exact(o)).enumerate() {
+            F::blend_into(alpha[[r, e]], dst, src, bias);
         }
     }
 }
@@ -396,25 +523,36 @@ impl<F: Real> Mann<F> {
             // d stacked = alpha (x) delta; d alpha += sum_o delta * (stacked + bias); d bias.
             let mut d_stacked = Array2::<F>::zeros((batch, k * o));
             let mut d_bias = Array2::<F>::zeros((k, o));
-            for r in 0..batch {
-                let dv = delta.row(r);
-                let stacked = c.stacked[l].row(r);
-                let mut d_row = d_stacked.row_mut(r);
-                for e in 0..k {
-                    let a = c.alpha[[r, e]];
-                    let cols = ndarray::s![e * o..(e + 1) * o];
-                    let mut acc = F::zero();
-                    Zip::from(d_row.slice_mut(cols))
-                        .and(d_bias.row_mut(e))
-                        .and(&dv)
-                        .and(stacked.slice(cols))
-                        .and(p[b].row(e))
-                        .for_each(|ds, db, &d, &s, &bias| {
-                            *ds = a * d;
-                            *db += a * d;
-                            acc += d * (s + bias);
-                        });
-                    d_alpha[[r, e]] += acc;
+            {
+                let (delta, stacked, bias) = (
+                    delta.as_standard_layout(),
+                    c.stacked[l].as_standard_layout(),
+                    p[b].as_standard_layout(),
+                );
+                let (Some(delta), Some(stacked), Some(bias), Some(d_st), Some(d_b)) = (
+                    delta.as_slice(),
+                    stacked.as_slice(),
+                    bias.as_slice(),
+                    d_stacked.as_slice_mut(),
+                    d_bias.as_slice_mut(),
+                ) else {
+                    unreachable!("standard-layout arrays have slices");
+                };
+                for (r, ((dv, s), d_row)) in delta
+                    .chunks_exact(o)
+                    .zip(stacked.chunks_exact(k * o))
+                    .zip(d_st.chunks_exact_mut(k * o))
+                    .enumerate()
+                {
+                    for (e, (((ds, db), s), bias)) in d_row
+                        .chunks_exact_mut(o)
+                        .zip(d_b.chunks_exact_mut(o))
+                        .zip(s.chunks_exact(o))
+                        .zip(bias.chunks_exact(o))
+                        .enumerate()
+                    {
+                        d_alpha[[r, e]] += F::unblend(c.alpha[[r, e]], ds, db, dv, s, bias);
+                    }
                 }
             }
             grads[b] = d_bias;
@@ -512,4 +650,58 @@ pub fn mse<F: Real>(output: &Array2<F>, target: ArrayView2<'_, F>, grad: &mut Ar
             *g = F::of(2.0) * d / n;
         });
     loss / n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Real;
+
+    /// The vectorized f32 blend and its backward agree with the scalar f64 ones on lengths
+    /// that are and are not multiples of the vector width (the tails run in scalar code).
+    #[test]
+    fn vector_blend_matches_the_scalar_one() {
+        for n in [1, 7, 15, 16, 17, 37, 350, 512] {
+            let v: Vec<f32> = (0..n)
+                .map(|i| ((i * 37 % 23) as f32 - 11.0) / 7.0)
+                .collect();
+            let s: Vec<f32> = (0..n).map(|i| ((i * 13 % 17) as f32 - 8.0) / 5.0).collect();
+            let bias: Vec<f32> = (0..n).map(|i| (i % 5) as f32 * 0.25 - 0.5).collect();
+            let wide = |x: &[f32]| x.iter().map(|&v| f64::from(v)).collect::<Vec<f64>>();
+            let a = 0.3_f32;
+
+            let mut dst = vec![0.5_f32; n];
+            f32::blend_into(a, &mut dst, &v, &bias);
+            let mut want = vec![0.5_f64; n];
+            f64::blend_into(f64::from(a), &mut want, &wide(&v), &wide(&bias));
+            for (i, (got, want)) in dst.iter().zip(&want).enumerate() {
+                assert!(
+                    (f64::from(*got) - want).abs() < 1e-6,
+                    "blend {n}, element {i}"
+                );
+            }
+
+            let (mut ds, mut db) = (vec![9.0_f32; n], vec![0.25_f32; n]);
+            let acc = f32::unblend(a, &mut ds, &mut db, &v, &s, &bias);
+            let (mut ds64, mut db64) = (vec![9.0_f64; n], vec![0.25_f64; n]);
+            let want_acc = f64::unblend(
+                f64::from(a),
+                &mut ds64,
+                &mut db64,
+                &wide(&v),
+                &wide(&s),
+                &wide(&bias),
+            );
+            assert!(
+                (f64::from(acc) - want_acc).abs() < 1e-5 * (1.0 + want_acc.abs()),
+                "unblend {n}: {acc} vs {want_acc}"
+            );
+            for i in 0..n {
+                assert!(
+                    (f64::from(ds[i]) - ds64[i]).abs() < 1e-6,
+                    "d stacked {n}, {i}"
+                );
+                assert!((f64::from(db[i]) - db64[i]).abs() < 1e-6, "d bias {n}, {i}");
+            }
+        }
+    }
 }

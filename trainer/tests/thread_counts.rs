@@ -73,11 +73,19 @@ fn losses_after_400_steps_are_the_same_on_1_2_and_3_threads() {
             assert!(out.status.success(), "{threads} threads: {out:?}");
             let lines: Vec<String> = String::from_utf8_lossy(&out.stdout)
                 .lines()
-                .filter(|l| ["threads ", "loss ", "params "].iter().any(|p| l.starts_with(p)))
+                .filter(|l| {
+                    ["threads ", "loss ", "params "]
+                        .iter()
+                        .any(|p| l.starts_with(p))
+                })
                 .map(str::to_owned)
                 .collect();
             assert_eq!(lines.first(), Some(&format!("threads {threads}")));
-            assert_eq!(lines.len(), 1 + 5 + 1, "{threads} threads printed {lines:?}");
+            assert_eq!(
+                lines.len(),
+                1 + 5 + 1,
+                "{threads} threads printed {lines:?}"
+            );
             lines[1..].to_vec()
         })
         .collect();
