@@ -139,10 +139,12 @@ fn matmul_on(
         let b = b.as_slice().unwrap_or(&[]);
         if a.is_standard_layout() {
             // x . w: split by columns, so each thread streams its share of the weights.
-            let panels = pack_rows(&a);
+            let micro = Micro::forward(arch);
+            let panels = pack_rows(&a, micro.rows);
             split_columns(threads, out, n, NR, |col0, part| {
                 through_buffer(part, |width, buf| {
                     arch.dispatch(RowsTimesB {
+                        micro,
                         panels: &panels,
                         rows: m,
                         b,
@@ -164,7 +166,9 @@ fn matmul_on(
             let Some(out) = out.into_slice() else {
                 return false;
             };
-            let per = rows_per_part(m, threads);
+            // The weight gradient's shape: the reduction is the batch.
+            let micro = Micro::gradient(arch);
+            let per = rows_per_part(m, threads, micro.rows);
             let parts: Vec<(usize, &mut [f32])> = out
                 .chunks_mut(per * n)
                 .enumerate()
@@ -172,8 +176,9 @@ fn matmul_on(
                 .collect();
             parallel(parts, |(row0, chunk)| {
                 let rows = chunk.len() / n;
-                let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + rows, ..]));
+                let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + rows, ..]), micro.rows);
                 arch.dispatch(RowsTimesB {
+                    micro,
                     panels: &panels,
                     rows,
                     b,
@@ -240,7 +245,7 @@ fn weight_gradient_update_on(
     let dy = dy.as_slice().unwrap_or(&[]);
     let mut tiles = vec![0.0_f32; batch * n];
     pack_tiles(dy, (batch, n), (0, n), &mut tiles);
-    let per = rows_per_part(rows, threads);
+    let per = rows_per_part(rows, threads, Micro::gradient(arch).rows);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
         .zip(m.chunks_mut(per * n))
@@ -250,7 +255,10 @@ fn weight_gradient_update_on(
         .collect();
     parallel(parts, |(row0, w, m, v)| {
         let count = w.len() / n;
-        let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]));
+        let panels = pack_rows(
+            &a.slice(ndarray::s![row0..row0 + count, ..]),
+            Micro::gradient(arch).rows,
+        );
         arch.dispatch(RowsTimesTiles {
             panels: &panels,
             rows: count,
@@ -265,9 +273,56 @@ fn weight_gradient_update_on(
     true
 }
 
-/// Rows per thread when a product is split by rows: whole micro-tile blocks.
-fn rows_per_part(rows: usize, threads: usize) -> usize {
-    rows.div_ceil(threads).next_multiple_of(MR)
+/// Rows per thread when a product is split by rows: whole blocks of `block` rows.
+fn rows_per_part(rows: usize, threads: usize, block: usize) -> usize {
+    rows.div_ceil(threads).next_multiple_of(block)
+}
+
+/// The micro-tile a kernel runs on: `rows` rows of `a` (its packed panels) times `tiles`
+/// 16-column tiles at once. On 16 lanes (AVX-512) both shapes fill 24 of the 32 vector
+/// registers with accumulators. The forward product (`a` = the batch) takes 8 x 3: at batch
+/// 32 that is four whole blocks where 6 x 4 computes a sixth block two thirds padding
+/// (forward 4.79 -> 4.61 ms a training step on an Ice Lake Xeon, 2 threads). The weight
+/// gradient (`a` = the weight rows, the reduction the batch) keeps 6 x 4: 12 x 2, faster in
+/// a scratch benchmark with the data in cache (122 against 90 GFLOP/s), made the training
+/// step's backward slower (10.7 -> 11.5 ms). Narrower vectors keep the 6-row tile tuned on
+/// AVX2, one tile (two 8-lane vectors per row) at a time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Micro {
+    rows: usize,
+    tiles: usize,
+}
+
+impl Micro {
+    /// For `x . w` (and the stored `x^T . dy`).
+    fn forward(arch: Arch) -> Self {
+        if lanes(arch) == NR {
+            Self { rows: 8, tiles: 3 }
+        } else {
+            Self { rows: MR, tiles: 1 }
+        }
+    }
+
+    /// For the weight gradient, stored or consumed by the optimizer.
+    fn gradient(arch: Arch) -> Self {
+        if lanes(arch) == NR {
+            Self { rows: 6, tiles: 4 }
+        } else {
+            Self { rows: MR, tiles: 1 }
+        }
+    }
+}
+
+/// f32 lanes of `arch`'s vectors.
+fn lanes(arch: Arch) -> usize {
+    struct Lanes;
+    impl WithSimd for Lanes {
+        type Output = usize;
+        fn with_simd<S: Simd>(self, _simd: S) -> usize {
+            S::F32_LANES
+        }
+    }
+    arch.dispatch(Lanes)
 }
 
 /// `a . b` with `b` already packed as 16-column tiles, a block of 6 output rows at a time
@@ -291,6 +346,20 @@ impl<Sk: FnMut(usize, &[f32])> WithSimd for RowsTimesTiles<'_, Sk> {
     #[allow(clippy::inline_always)]
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) {
+        // The shapes of `Micro::gradient`.
+        if S::F32_LANES == NR {
+            self.run::<S, 6, 4>(simd);
+        } else {
+            self.run::<S, MR, 1>(simd);
+        }
+    }
+}
+
+impl<Sk: FnMut(usize, &[f32])> RowsTimesTiles<'_, Sk> {
+    /// [`WithSimd::with_simd`] on micro-tiles of `R` rows x `W` tiles.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn run<S: Simd, const R: usize, const W: usize>(self, simd: S) {
         let Self {
             panels,
             rows,
@@ -300,10 +369,10 @@ impl<Sk: FnMut(usize, &[f32])> WithSimd for RowsTimesTiles<'_, Sk> {
         } = self;
         let count = tiles.len() / (k * NR);
         let n = count * NR;
-        let mut block_rows = vec![0.0_f32; MR * n];
-        for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
-            for group in tile_groups::<S>(count) {
-                tile_group(
+        let mut block_rows = vec![0.0_f32; R * n];
+        for (block, panel) in panels.chunks_exact(k * R).enumerate() {
+            for group in tile_groups(count, W) {
+                tile_group::<S, R, W>(
                     simd,
                     group,
                     panel,
@@ -316,8 +385,8 @@ impl<Sk: FnMut(usize, &[f32])> WithSimd for RowsTimesTiles<'_, Sk> {
                     },
                 );
             }
-            let first = block * MR;
-            let valid = MR.min(rows - first);
+            let first = block * R;
+            let valid = R.min(rows - first);
             sink(first, &block_rows[..valid * n]);
         }
     }
@@ -497,27 +566,30 @@ fn through_buffer(mut part: ArrayViewMut2<'_, f32>, fill: impl FnOnce(usize, &mu
     }
 }
 
-/// Rows of `a` in panels of 6: `panel[block][kk * 6 + r] = a[block * 6 + r, kk]`, the last
+/// Rows of `a` in panels of `r`: `panel[block][kk * r + i] = a[block * r + i, kk]`, the last
 /// panel padded with zeros.
-fn pack_rows(a: &ArrayView2<'_, f32>) -> Vec<f32> {
+fn pack_rows(a: &ArrayView2<'_, f32>, r: usize) -> Vec<f32> {
     let (m, k) = a.dim();
-    let blocks = m.div_ceil(MR);
-    let mut panels = vec![0.0_f32; blocks * k * MR];
+    let blocks = m.div_ceil(r);
+    let mut panels = vec![0.0_f32; blocks * k * r];
     for (i, row) in a.rows().into_iter().enumerate() {
-        let base = (i / MR) * k * MR + i % MR;
-        for (dst, v) in panels[base..].iter_mut().step_by(MR).zip(row) {
+        let base = (i / r) * k * r + i % r;
+        for (dst, v) in panels[base..].iter_mut().step_by(r).zip(row) {
             *dst = *v;
         }
     }
     panels
 }
 
-/// Rows per micro-tile of `a . b` (12 accumulators of 8 lanes).
+/// Rows per micro-tile of `a . b` on vectors narrower than a tile row (AVX2: 12
+/// accumulators of 8 lanes).
 const MR: usize = 6;
 
 /// `a . b[:, col0..col0 + width]` from packed row panels of `a`, each finished 16-column piece
 /// of a row handed to `sink(row, column, values)` (columns counted from `col0`).
 struct RowsTimesB<'a, Sk> {
+    /// The shape `panels` were packed for ([`Micro::forward`] or [`Micro::gradient`]).
+    micro: Micro,
     panels: &'a [f32],
     rows: usize,
     b: &'a [f32],
@@ -536,7 +608,22 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
     #[allow(clippy::inline_always)]
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) {
+        // The shapes of `Micro::forward` and `Micro::gradient`.
+        match (S::F32_LANES == NR, self.micro.rows) {
+            (true, 8) => self.run::<S, 8, 3>(simd),
+            (true, _) => self.run::<S, 6, 4>(simd),
+            (false, _) => self.run::<S, MR, 1>(simd),
+        }
+    }
+}
+
+impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
+    /// [`WithSimd::with_simd`] on micro-tiles of `R` rows x `W` tiles.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn run<S: Simd, const R: usize, const W: usize>(self, simd: S) {
         let Self {
+            micro: _,
             panels,
             rows,
             b,
@@ -546,14 +633,16 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> WithSimd for RowsTimesB<'_, Sk> {
             width,
             mut sink,
         } = self;
-        let mut packed = vec![0.0_f32; k * NB];
+        // Whole groups of `W` tiles per packed block.
+        let block_cols = NB.next_multiple_of(W * NR);
+        let mut packed = vec![0.0_f32; k * block_cols];
         let mut j0 = 0;
         while j0 < width {
-            let nb = NB.min(width - j0);
+            let nb = block_cols.min(width - j0);
             pack_tiles(b, (k, n), (col0 + j0, nb), &mut packed);
-            for group in tile_groups::<S>(nb / NR) {
-                for (block, panel) in panels.chunks_exact(k * MR).enumerate() {
-                    tile_group(
+            for group in tile_groups(nb / NR, W) {
+                for (block, panel) in panels.chunks_exact(k * R).enumerate() {
+                    tile_group::<S, R, W>(
                         simd,
                         group,
                         panel,
@@ -588,14 +677,14 @@ fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), ou
 /// leaving out the padding rows at or past `rows`.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn for_rows(
-    tile: &[[f32; NR]; MR],
+fn for_rows<const R: usize>(
+    tile: &[[f32; NR]; R],
     block: usize,
     rows: usize,
     mut emit: impl FnMut(usize, &[f32; NR]),
 ) {
     for (r, values) in tile.iter().enumerate() {
-        let i = block * MR + r;
+        let i = block * R + r;
         if i >= rows {
             break;
         }
@@ -603,17 +692,11 @@ fn for_rows(
     }
 }
 
-/// Tiles one kernel call computes together where a vector holds a whole tile row (16 lanes,
-/// AVX-512): 6 rows x 4 tiles are 24 accumulators of the 32 registers, with 4 loads and 6
-/// broadcasts per 24 multiply-adds. With 8-lane vectors (AVX2) a tile is already 6 x 2
-/// vectors, 12 of the 16 registers, and tiles go one at a time.
-const WIDE: usize = 4;
-
-/// The groups `(first tile, tiles)` that tiles `0..count` are computed in on `S`.
+/// The groups `(first tile, tiles)` that tiles `0..count` are computed in, `wide` at a time
+/// and the rest one by one.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn tile_groups<S: Simd>(count: usize) -> impl Iterator<Item = (usize, usize)> {
-    let wide = if S::F32_LANES == NR { WIDE } else { 1 };
+fn tile_groups(count: usize, wide: usize) -> impl Iterator<Item = (usize, usize)> {
     let full = count / wide * wide;
     (0..full)
         .step_by(wide)
@@ -622,42 +705,43 @@ fn tile_groups<S: Simd>(count: usize) -> impl Iterator<Item = (usize, usize)> {
 }
 
 /// One group of tiles of a row block: `panel^T . tile(t)` for each tile `t` of the group
-/// (`panel` is `k x MR`, each tile `k x NR`), handed to `emit(t, result)`.
+/// (`panel` is `k x R`, each tile `k x NR`), handed to `emit(t, result)`; a group of `W`
+/// tiles in one kernel call.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn tile_group<'p, S: Simd>(
+fn tile_group<'p, S: Simd, const R: usize, const W: usize>(
     simd: S,
     (first, tiles): (usize, usize),
     panel: &[f32],
     tile: impl Fn(usize) -> &'p [f32],
-    mut emit: impl FnMut(usize, &[[f32; NR]; MR]),
+    mut emit: impl FnMut(usize, &[[f32; NR]; R]),
 ) {
-    if tiles == WIDE {
-        let mut acc = [[[0.0_f32; NR]; MR]; WIDE];
+    if tiles == W && W > 1 {
+        let mut acc = [[[0.0_f32; NR]; R]; W];
         let b = std::array::from_fn(|c| tile(first + c));
-        micro_tiles_acc::<S, WIDE>(simd, panel, b, &mut acc);
+        micro_tiles_acc::<S, W, R>(simd, panel, b, &mut acc);
         for (c, result) in acc.iter().enumerate() {
             emit(first + c, result);
         }
     } else {
         for t in first..first + tiles {
-            let mut acc = [[[0.0_f32; NR]; MR]; 1];
-            micro_tiles_acc::<S, 1>(simd, panel, [tile(t)], &mut acc);
+            let mut acc = [[[0.0_f32; NR]; R]; 1];
+            micro_tiles_acc::<S, 1, R>(simd, panel, [tile(t)], &mut acc);
             emit(t, &acc[0]);
         }
     }
 }
 
-/// `acc[c] += panel^T . tiles[c]` for `C` tiles at once: `panel` is `k x MR`, each tile
+/// `acc[c] += panel^T . tiles[c]` for `C` tiles at once: `panel` is `k x R`, each tile
 /// `k x NR`. In explicit vectors where one holds a tile row (AVX-512), else per tile in
 /// arrays the compiler vectorizes (tuned on AVX2: two 8-lane vectors per row).
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn micro_tiles_acc<S: Simd, const C: usize>(
+fn micro_tiles_acc<S: Simd, const C: usize, const R: usize>(
     simd: S,
     panel: &[f32],
     tiles: [&[f32]; C],
-    acc: &mut [[[f32; NR]; MR]; C],
+    acc: &mut [[[f32; NR]; R]; C],
 ) {
     if S::F32_LANES != NR {
         for (tile_b, tile) in tiles.iter().zip(acc.iter_mut()) {
@@ -665,12 +749,12 @@ fn micro_tiles_acc<S: Simd, const C: usize>(
         }
         return;
     }
-    let k = panel.len() / MR;
-    let panel = &panel[..k * MR];
+    let k = panel.len() / R;
+    let panel = &panel[..k * R];
     let b: [&[S::f32s]; C] = tiles.map(|t| &S::as_simd_f32s(t).0[..k]);
-    let mut v: [[S::f32s; C]; MR] =
+    let mut v: [[S::f32s; C]; R] =
         std::array::from_fn(|r| std::array::from_fn(|c| S::as_simd_f32s(&acc[c][r]).0[0]));
-    for (kk, a) in panel.chunks_exact(MR).enumerate() {
+    for (kk, a) in panel.chunks_exact(R).enumerate() {
         let bv: [S::f32s; C] = std::array::from_fn(|c| b[c][kk]);
         for (row, av) in v.iter_mut().zip(a) {
             let av = simd.splat_f32s(*av);
@@ -686,14 +770,14 @@ fn micro_tiles_acc<S: Simd, const C: usize>(
     }
 }
 
-/// `acc += panel^T . tile_b` (`panel` `k x MR`, `tile_b` `k x NR`) in arrays the compiler
+/// `acc += panel^T . tile_b` (`panel` `k x R`, `tile_b` `k x NR`) in arrays the compiler
 /// vectorizes.
 #[allow(clippy::inline_always)]
 #[inline(always)]
-fn micro_tile_acc(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; MR]) {
+fn micro_tile_acc<const R: usize>(panel: &[f32], tile_b: &[f32], tile: &mut [[f32; NR]; R]) {
     let mut acc = *tile;
-    for (a, brow) in panel.chunks_exact(MR).zip(tile_b.chunks_exact(NR)) {
-        for r in 0..MR {
+    for (a, brow) in panel.chunks_exact(R).zip(tile_b.chunks_exact(NR)) {
+        for r in 0..R {
             for c in 0..NR {
                 acc[r][c] = a[r].mul_add(brow[c], acc[r][c]);
             }
