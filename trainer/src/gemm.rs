@@ -8,7 +8,8 @@
 //! as the arithmetic at batch 32, and its threads slow `dy . w^T` down. Here the weights are
 //! packed a block of columns at a time into a buffer that stays in cache (a power-of-two row
 //! stride would otherwise map every row of a tile to the same cache set), and `dy . w^T` is
-//! dot products of rows in explicit vectors. Each output element is computed by one thread in
+//! rows of `w` broadcast against `dy^T` on 16 lanes, dot products of rows on narrower
+//! vectors. Each output element is computed by one thread in
 //! a fixed order, so results do not depend on the thread count. Figures:
 //! `cargo run --release -p ringside_trainer --example bench_gemm` (README).
 
@@ -124,6 +125,31 @@ fn matmul_on(
         let (Some(a), Some(w)) = (a.to_slice(), wt.to_slice()) else {
             return false;
         };
+        if lanes(arch) == NR {
+            // 16 lanes: a^T in tiles of 16 rows (`k x 16` each, zero padded), shared by the
+            // threads; each thread broadcasts its rows of w against them.
+            let mut a_t = vec![0.0_f32; m.div_ceil(NR) * k * NR];
+            for (i, row) in a.chunks_exact(k).enumerate() {
+                let base = (i / NR) * k * NR + i % NR;
+                for (dst, value) in a_t[base..].iter_mut().step_by(NR).zip(row) {
+                    *dst = *value;
+                }
+            }
+            split_columns(threads, out, n, 4, |col0, part| {
+                through_buffer(part, |width, buf| {
+                    arch.dispatch(WeightRowsTimesTiles {
+                        w,
+                        k,
+                        col0,
+                        a_t: &a_t,
+                        rows: m,
+                        width,
+                        out: buf,
+                    });
+                });
+            });
+            return true;
+        }
         split_columns(threads, out, n, 4, |col0, part| {
             arch.dispatch(RowsDotRows {
                 a,
@@ -388,6 +414,100 @@ impl<Sk: FnMut(usize, &[f32])> RowsTimesTiles<'_, Sk> {
             let first = block * R;
             let valid = R.min(rows - first);
             sink(first, &block_rows[..valid * n]);
+        }
+    }
+}
+
+/// `out[i * width + c] = a[i] . w[col0 + c]` for every row `i < rows` of `a` and column `c <
+/// width`, 16 lanes only: a block of 12 rows of `w` at a time, each element broadcast
+/// against a row of `a_t` (`a^T` in tiles of 16 rows of `a`, `k x 16` each), two tiles at
+/// once: 24 accumulators hold finished sums (no horizontal reduction), and the rows of `w`
+/// stream from memory in order, 12 streams the prefetchers follow. (The dot products of
+/// [`RowsDotRows`], tuned on AVX2, reach about 66 GFLOP/s on 2 threads of an Ice Lake Xeon.)
+struct WeightRowsTimesTiles<'a> {
+    w: &'a [f32],
+    k: usize,
+    col0: usize,
+    a_t: &'a [f32],
+    rows: usize,
+    width: usize,
+    out: &'a mut [f32],
+}
+
+/// Rows of `w` per block of [`WeightRowsTimesTiles`].
+const WR: usize = 12;
+
+impl WithSimd for WeightRowsTimesTiles<'_> {
+    type Output = ();
+
+    // pulp compiles this for the dispatched instruction set only if it inlines into its
+    // dispatch.
+    #[allow(clippy::inline_always)]
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        let Self {
+            w,
+            k,
+            col0,
+            a_t,
+            rows,
+            width,
+            out,
+        } = self;
+        if S::F32_LANES != NR {
+            return;
+        }
+        let tiles: Vec<&[S::f32s]> = a_t
+            .chunks_exact(k * NR)
+            .map(|t| &S::as_simd_f32s(t).0[..k])
+            .collect();
+        let mut c0 = 0;
+        while c0 < width {
+            let valid = WR.min(width - c0);
+            // Short blocks repeat their last row; only `valid` columns are written.
+            let w_rows: [&[f32]; WR] = std::array::from_fn(|r| {
+                let row = col0 + c0 + r.min(valid - 1);
+                &w[row * k..(row + 1) * k]
+            });
+            let mut emit = |t: usize, sums: &[S::f32s]| {
+                for (r, sum) in sums.iter().enumerate().take(valid) {
+                    let mut lanes = [0.0_f32; NR];
+                    S::as_mut_simd_f32s(&mut lanes).0[0] = *sum;
+                    for (q, value) in lanes.iter().enumerate() {
+                        let i = t * NR + q;
+                        if i < rows {
+                            out[i * width + c0 + r] = *value;
+                        }
+                    }
+                }
+            };
+            let mut t = 0;
+            while t + 2 <= tiles.len() {
+                let (b0, b1) = (tiles[t], tiles[t + 1]);
+                let mut v = [[simd.splat_f32s(0.0); 2]; WR];
+                for j in 0..k {
+                    let bv = [b0[j], b1[j]];
+                    for (acc, row) in v.iter_mut().zip(&w_rows) {
+                        let av = simd.splat_f32s(row[j]);
+                        acc[0] = simd.mul_add_f32s(av, bv[0], acc[0]);
+                        acc[1] = simd.mul_add_f32s(av, bv[1], acc[1]);
+                    }
+                }
+                emit(t, &v.map(|acc| acc[0]));
+                emit(t + 1, &v.map(|acc| acc[1]));
+                t += 2;
+            }
+            if t < tiles.len() {
+                let b0 = tiles[t];
+                let mut v = [simd.splat_f32s(0.0); WR];
+                for (j, bv) in b0.iter().enumerate() {
+                    for (acc, row) in v.iter_mut().zip(&w_rows) {
+                        *acc = simd.mul_add_f32s(simd.splat_f32s(row[j]), *bv, *acc);
+                    }
+                }
+                emit(t, &v);
+            }
+            c0 += valid;
         }
     }
 }
