@@ -128,23 +128,29 @@ fn matmul_on(
         if lanes(arch) == NR {
             // 16 lanes: a^T in tiles of 16 rows (`k x 16` each, zero padded), shared by the
             // threads; each thread broadcasts its rows of w against them.
-            let mut a_t = vec![0.0_f32; m.div_ceil(NR) * k * NR];
-            for (i, row) in a.chunks_exact(k).enumerate() {
-                let base = (i / NR) * k * NR + i % NR;
-                for (dst, value) in a_t[base..].iter_mut().step_by(NR).zip(row) {
-                    *dst = *value;
+            with_scratch(m.div_ceil(NR) * k * NR, |a_t| {
+                if !m.is_multiple_of(NR) {
+                    // The padding rows of the last tile.
+                    a_t[(m / NR) * k * NR..].fill(0.0);
                 }
-            }
-            split_columns(threads, out, n, 4, |col0, part| {
-                through_buffer(part, |width, buf| {
-                    arch.dispatch(WeightRowsTimesTiles {
-                        w,
-                        k,
-                        col0,
-                        a_t: &a_t,
-                        rows: m,
-                        width,
-                        out: buf,
+                for (i, row) in a.chunks_exact(k).enumerate() {
+                    let base = (i / NR) * k * NR + i % NR;
+                    for (dst, value) in a_t[base..].iter_mut().step_by(NR).zip(row) {
+                        *dst = *value;
+                    }
+                }
+                let a_t = &*a_t;
+                split_columns(threads, out, n, 4, |col0, part| {
+                    through_buffer(part, |width, buf| {
+                        arch.dispatch(WeightRowsTimesTiles {
+                            w,
+                            k,
+                            col0,
+                            a_t,
+                            rows: m,
+                            width,
+                            out: buf,
+                        });
                     });
                 });
             });
@@ -169,18 +175,21 @@ fn matmul_on(
             let panels = pack_rows(&a, micro.rows);
             split_columns(threads, out, n, NR, |col0, part| {
                 through_buffer(part, |width, buf| {
-                    arch.dispatch(RowsTimesB {
-                        micro,
-                        panels: &panels,
-                        rows: m,
-                        b,
-                        k,
-                        n,
-                        col0,
-                        width,
-                        sink: |i: usize, at: usize, values: &[f32; NR]| {
-                            buf[i * width + at..i * width + at + NR].copy_from_slice(values);
-                        },
+                    with_scratch(micro.packed_len(k), |packed| {
+                        arch.dispatch(RowsTimesB {
+                            micro,
+                            packed,
+                            panels: &panels,
+                            rows: m,
+                            b,
+                            k,
+                            n,
+                            col0,
+                            width,
+                            sink: |i: usize, at: usize, values: &[f32; NR]| {
+                                buf[i * width + at..i * width + at + NR].copy_from_slice(values);
+                            },
+                        });
                     });
                 });
             });
@@ -203,18 +212,21 @@ fn matmul_on(
             parallel(parts, |(row0, chunk)| {
                 let rows = chunk.len() / n;
                 let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + rows, ..]), micro.rows);
-                arch.dispatch(RowsTimesB {
-                    micro,
-                    panels: &panels,
-                    rows,
-                    b,
-                    k,
-                    n,
-                    col0: 0,
-                    width: n,
-                    sink: |i: usize, at: usize, values: &[f32; NR]| {
-                        chunk[i * n + at..i * n + at + NR].copy_from_slice(values);
-                    },
+                with_scratch(micro.packed_len(k), |packed| {
+                    arch.dispatch(RowsTimesB {
+                        micro,
+                        packed,
+                        panels: &panels,
+                        rows,
+                        b,
+                        k,
+                        n,
+                        col0: 0,
+                        width: n,
+                        sink: |i: usize, at: usize, values: &[f32; NR]| {
+                            chunk[i * n + at..i * n + at + NR].copy_from_slice(values);
+                        },
+                    });
                 });
             });
             return true;
@@ -269,8 +281,23 @@ fn weight_gradient_update_on(
     let a = x.t();
     // dy packed once as 16-column tiles (`batch x 16` each), shared by the threads.
     let dy = dy.as_slice().unwrap_or(&[]);
-    let mut tiles = vec![0.0_f32; batch * n];
-    pack_tiles(dy, (batch, n), (0, n), &mut tiles);
+    with_scratch(batch * n, |tiles| {
+        pack_tiles(dy, (batch, n), (0, n), tiles);
+        update_by_rows((threads, arch), a, tiles, (w, m, v), update);
+    });
+    true
+}
+
+/// The part of [`weight_gradient_update_on`] after `dy` is packed in `tiles`.
+fn update_by_rows(
+    (threads, arch): (usize, Arch),
+    a: ArrayView2<'_, f32>,
+    tiles: &[f32],
+    (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
+    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+) {
+    let (rows, batch) = a.dim();
+    let n = tiles.len() / batch;
     let per = rows_per_part(rows, threads, Micro::gradient(arch).rows);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
@@ -279,24 +306,24 @@ fn weight_gradient_update_on(
         .enumerate()
         .map(|(t, ((w, m), v))| (t * per, w, m, v))
         .collect();
+    let micro = Micro::gradient(arch);
     parallel(parts, |(row0, w, m, v)| {
         let count = w.len() / n;
-        let panels = pack_rows(
-            &a.slice(ndarray::s![row0..row0 + count, ..]),
-            Micro::gradient(arch).rows,
-        );
-        arch.dispatch(RowsTimesTiles {
-            panels: &panels,
-            rows: count,
-            tiles: &tiles,
-            k: batch,
-            sink: |first: usize, g: &[f32]| {
-                let span = first * n..first * n + g.len();
-                update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
-            },
+        let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]), micro.rows);
+        with_scratch(micro.rows * n, |block_rows| {
+            arch.dispatch(RowsTimesTiles {
+                panels: &panels,
+                rows: count,
+                tiles,
+                k: batch,
+                block_rows,
+                sink: |first: usize, g: &[f32]| {
+                    let span = first * n..first * n + g.len();
+                    update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                },
+            });
         });
     });
-    true
 }
 
 /// Rows per thread when a product is split by rows: whole blocks of `block` rows.
@@ -327,6 +354,16 @@ impl Micro {
         } else {
             Self { rows: MR, tiles: 1 }
         }
+    }
+
+    /// Columns of `b` packed at a time for groups of `tiles` tiles: whole groups.
+    fn block_cols(tiles: usize) -> usize {
+        NB.next_multiple_of(tiles * NR)
+    }
+
+    /// Floats of the packed columns of a `k`-row `b`.
+    fn packed_len(self, k: usize) -> usize {
+        k * Self::block_cols(self.tiles)
     }
 
     /// For the weight gradient, stored or consumed by the optimizer.
@@ -361,6 +398,8 @@ struct RowsTimesTiles<'a, Sk> {
     rows: usize,
     tiles: &'a [f32],
     k: usize,
+    /// Scratch for one finished row block: at least `rows x n` of [`Micro::gradient`].
+    block_rows: &'a mut [f32],
     sink: Sk,
 }
 
@@ -391,11 +430,12 @@ impl<Sk: FnMut(usize, &[f32])> RowsTimesTiles<'_, Sk> {
             rows,
             tiles,
             k,
+            block_rows,
             mut sink,
         } = self;
         let count = tiles.len() / (k * NR);
         let n = count * NR;
-        let mut block_rows = vec![0.0_f32; R * n];
+        let block_rows = &mut block_rows[..R * n];
         for (block, panel) in panels.chunks_exact(k * R).enumerate() {
             for group in tile_groups(count, W) {
                 tile_group::<S, R, W>(
@@ -673,17 +713,37 @@ fn pool() -> Option<&'static rayon::ThreadPool> {
 
 /// Runs `fill(width, buf)` on a row-major buffer the shape of `part` (a column block of a
 /// row-major matrix, whose rows are contiguous), then copies it into `part` row by row.
+/// `fill` must write every element of the buffer (it starts with unspecified contents).
 fn through_buffer(mut part: ArrayViewMut2<'_, f32>, fill: impl FnOnce(usize, &mut [f32])) {
     let width = part.ncols();
-    let mut buf = vec![0.0_f32; part.nrows() * width];
-    fill(width, &mut buf);
-    for (mut row, values) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
-        if let Some(row) = row.as_slice_mut() {
-            row.copy_from_slice(values);
-        } else {
-            row.iter_mut().zip(values).for_each(|(d, v)| *d = *v);
+    with_scratch(part.nrows() * width, |buf| {
+        fill(width, buf);
+        for (mut row, values) in part.rows_mut().into_iter().zip(buf.chunks_exact(width)) {
+            if let Some(row) = row.as_slice_mut() {
+                row.copy_from_slice(values);
+            } else {
+                row.iter_mut().zip(values).for_each(|(d, v)| *d = *v);
+            }
         }
+    });
+}
+
+/// Runs `f` on a buffer of `len` floats kept per thread between calls (its contents are
+/// what an earlier call left: `f` writes what it reads). The packing buffers of a training
+/// step, about 7 MB in all, were allocated and zeroed on every call: 1.6 % of a step's
+/// samples went to `memset` alone, on the calling thread while the other waited. Calls nest
+/// (each takes its own buffer).
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
+    thread_local! {
+        static POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
     }
+    let mut buf = POOL.with_borrow_mut(Vec::pop).unwrap_or_default();
+    if buf.len() < len {
+        buf.resize(len, 0.0);
+    }
+    let result = f(&mut buf[..len]);
+    POOL.with_borrow_mut(|pool| pool.push(buf));
+    result
 }
 
 /// Rows of `a` in panels of `r`: `panel[block][kk * r + i] = a[block * r + i, kk]`, the last
@@ -710,6 +770,8 @@ const MR: usize = 6;
 struct RowsTimesB<'a, Sk> {
     /// The shape `panels` were packed for ([`Micro::forward`] or [`Micro::gradient`]).
     micro: Micro,
+    /// Scratch for the packed columns of `b`: at least [`Micro::packed_len`].
+    packed: &'a mut [f32],
     panels: &'a [f32],
     rows: usize,
     b: &'a [f32],
@@ -744,6 +806,7 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
     fn run<S: Simd, const R: usize, const W: usize>(self, simd: S) {
         let Self {
             micro: _,
+            packed,
             panels,
             rows,
             b,
@@ -753,13 +816,12 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
             width,
             mut sink,
         } = self;
-        // Whole groups of `W` tiles per packed block.
-        let block_cols = NB.next_multiple_of(W * NR);
-        let mut packed = vec![0.0_f32; k * block_cols];
+        let block_cols = Micro::block_cols(W);
+        let packed = &mut packed[..k * block_cols];
         let mut j0 = 0;
         while j0 < width {
             let nb = block_cols.min(width - j0);
-            pack_tiles(b, (k, n), (col0 + j0, nb), &mut packed);
+            pack_tiles(b, (k, n), (col0 + j0, nb), packed);
             for group in tile_groups(nb / NR, W) {
                 for (block, panel) in panels.chunks_exact(k * R).enumerate() {
                     tile_group::<S, R, W>(
