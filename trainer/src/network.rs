@@ -275,10 +275,6 @@ fn elu<F: Real>(v: F) -> F {
     if v > F::zero() { v } else { v.exp() - F::one() }
 }
 
-fn elu_grad<F: Real>(pre: F) -> F {
-    if pre > F::zero() { F::one() } else { pre.exp() }
-}
-
 /// What one layer's forward pass keeps for its backward pass.
 #[derive(Clone, Debug, Default)]
 struct LayerCache<F: Real> {
@@ -386,8 +382,12 @@ impl<F: Real> Mann<F> {
         self.params.iter().map(Array2::len).sum()
     }
 
+    /// `out = f(input)` through dropout (each kept with probability `keep` and scaled by
+    /// `1 / keep`, the scale or 0 recorded in `mask`), in one pass without an intermediate
+    /// array (`f` is the previous layer's ELU, or the identity for the network's inputs).
     fn dropout(
         input: ArrayView2<'_, F>,
+        f: impl Fn(F) -> F,
         keep: f64,
         rng: &mut Option<&mut dyn DropoutRng>,
         mask: &mut Array2<F>,
@@ -404,12 +404,12 @@ impl<F: Real> Mann<F> {
                 }
                 for (m, (o, &i)) in mask.iter_mut().zip(out.iter_mut().zip(input.iter())) {
                     *m = if rng.unit() < keep { scale } else { F::zero() };
-                    *o = i * *m;
+                    *o = f(i) * *m;
                 }
             }
             _ => {
                 *mask = Array2::zeros((0, 0));
-                out.assign(&input);
+                out.zip_mut_with(&input, |o, &i| *o = f(i));
             }
         }
     }
@@ -433,6 +433,7 @@ impl<F: Real> Mann<F> {
         // Gating network.
         Self::dropout(
             g,
+            |v| v,
             keep,
             &mut rng,
             &mut c.gating[0].mask,
@@ -445,14 +446,16 @@ impl<F: Real> Mann<F> {
                 &mut c.gating[layer].pre,
             );
             add_bias(&mut c.gating[layer].pre, &p[b]);
-            let activated = c.gating[layer].pre.mapv(elu);
+            let pre = std::mem::take(&mut c.gating[layer].pre);
             Self::dropout(
-                activated.view(),
+                pre.view(),
+                elu,
                 keep,
                 &mut rng,
                 &mut c.gating[layer + 1].mask,
                 &mut c.gating[layer + 1].input,
             );
+            c.gating[layer].pre = pre;
         }
         let mut logits = Array2::zeros((0, 0));
         matmul(c.gating[2].input.view(), p[V2].view(), &mut logits);
@@ -467,6 +470,7 @@ impl<F: Real> Mann<F> {
         // Motion prediction network.
         Self::dropout(
             x,
+            |v| v,
             keep,
             &mut rng,
             &mut c.experts[0].mask,
@@ -476,15 +480,15 @@ impl<F: Real> Mann<F> {
             Self::expert_product(c, layer, &p[w]);
             let mut pre = std::mem::take(&mut c.experts[layer].pre);
             blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
-            let activated = pre.mapv(elu);
-            c.experts[layer].pre = pre;
             Self::dropout(
-                activated.view(),
+                pre.view(),
+                elu,
                 keep,
                 &mut rng,
                 &mut c.experts[layer + 1].mask,
                 &mut c.experts[layer + 1].input,
             );
+            c.experts[layer].pre = pre;
         }
         Self::expert_product(c, 2, &p[W2]);
         let mut out = std::mem::take(&mut c.output);
@@ -559,8 +563,7 @@ impl<F: Real> Mann<F> {
             if l > 0 {
                 let mut d_in = Array2::zeros((0, 0));
                 matmul(d_stacked.view(), p[w].t(), &mut d_in);
-                delta =
-                    Self::through_dropout_and_elu(d_in, &c.experts[l].mask, &c.experts[l - 1].pre);
+                delta = Self::through_dropout_and_elu(d_in, &c.experts[l], &c.experts[l - 1].pre);
             }
             match keep.as_deref_mut() {
                 Some(kept) => kept[l] = d_stacked,
@@ -584,19 +587,36 @@ impl<F: Real> Mann<F> {
             if l > 0 {
                 let mut d_in = Array2::zeros((0, 0));
                 matmul(delta.view(), p[w].t(), &mut d_in);
-                delta =
-                    Self::through_dropout_and_elu(d_in, &c.gating[l].mask, &c.gating[l - 1].pre);
+                delta = Self::through_dropout_and_elu(d_in, &c.gating[l], &c.gating[l - 1].pre);
             }
         }
     }
 
-    fn through_dropout_and_elu(mut d: Array2<F>, mask: &Array2<F>, pre: &Array2<F>) -> Array2<F> {
+    /// The gradient `d` of a layer's input `input = dropout(elu(pre))` (dropout's scales in
+    /// `mask`, empty without dropout) taken back to `pre`. The ELU's slope below zero,
+    /// `exp(pre)`, is `elu(pre) + 1`: with the scale `m`, `input + m`, so no exponential is
+    /// taken again.
+    fn through_dropout_and_elu(
+        mut d: Array2<F>,
+        layer: &LayerCache<F>,
+        pre: &Array2<F>,
+    ) -> Array2<F> {
+        let LayerCache { input, mask, .. } = layer;
         if mask.dim() == d.dim() {
-            d *= mask;
+            Zip::from(&mut d)
+                .and(pre)
+                .and(input)
+                .and(mask)
+                .for_each(|v, &p, &i, &m| *v *= if p > F::zero() { m } else { i + m });
+        } else {
+            Zip::from(&mut d).and(pre).and(input).for_each(|v, &p, &i| {
+                *v *= if p > F::zero() {
+                    F::one()
+                } else {
+                    i + F::one()
+                }
+            });
         }
-        Zip::from(&mut d)
-            .and(pre)
-            .for_each(|v, &p| *v *= elu_grad(p));
         d
     }
 }

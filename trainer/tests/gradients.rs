@@ -1,20 +1,48 @@
-//! Every gradient of the network against central finite differences in f64, the schedule
-//! against hand-written values, and learning a known smooth function.
+//! Every gradient of the network against central finite differences in f64, without and
+//! with dropout, the schedule against hand-written values, and learning a known smooth
+//! function.
 
 use ndarray::Array2;
 use ringside_core::rng::Rng;
-use ringside_trainer::network::{Cache, Dims, Mann, mse};
+use ringside_trainer::network::{Cache, Dims, DropoutRng, Mann, mse};
 use ringside_trainer::optimizer::schedule;
 
-fn loss(net: &Mann<f64>, x: &Array2<f64>, g: &Array2<f64>, y: &Array2<f64>) -> f64 {
+/// Dropout draws replayed from a seed, so every forward pass of one check drops the same
+/// inputs.
+struct Replay(Rng);
+
+impl DropoutRng for Replay {
+    fn unit(&mut self) -> f64 {
+        f64::from(self.0.unit())
+    }
+}
+
+/// The forward pass with dropout keeping `keep` (masks drawn from seed 7 every time).
+fn forward(net: &Mann<f64>, x: &Array2<f64>, g: &Array2<f64>, keep: f64, c: &mut Cache<f64>) {
+    let mut rng = Replay(Rng::new(7));
+    net.forward(x.view(), g.view(), keep, Some(&mut rng), c);
+}
+
+fn loss(net: &Mann<f64>, x: &Array2<f64>, g: &Array2<f64>, y: &Array2<f64>, keep: f64) -> f64 {
     let mut c = Cache::default();
-    net.forward(x.view(), g.view(), 1.0, None, &mut c);
+    forward(net, x, g, keep, &mut c);
     let mut grad = Array2::zeros((0, 0));
     mse(&c.output, y.view(), &mut grad)
 }
 
 #[test]
 fn every_parameter_gradient_matches_finite_differences() {
+    check_gradients(1.0);
+}
+
+/// With dropout the backward pass takes the ELU's slope from the dropped-out input
+/// (`input + scale`), which only holds where the mask is right.
+#[test]
+fn gradients_through_dropout_match_finite_differences() {
+    check_gradients(0.7);
+}
+
+fn check_gradients(keep: f64) {
     let dims = Dims {
         x: 5,
         g: 4,
@@ -34,7 +62,7 @@ fn every_parameter_gradient_matches_finite_differences() {
     let g = Array2::from_shape_fn((b, dims.g), |_| f64::from(rng.unit()) * 2.0 - 1.0);
     let y = Array2::from_shape_fn((b, dims.y), |_| f64::from(rng.unit()) * 2.0 - 1.0);
     let mut c = Cache::default();
-    net.forward(x.view(), g.view(), 1.0, None, &mut c);
+    forward(&net, &x, &g, keep, &mut c);
     let mut d_out = Array2::zeros((0, 0));
     mse(&c.output, y.view(), &mut d_out);
     let mut grads: Vec<Array2<f64>> = net.params.iter().map(|p| Array2::zeros(p.dim())).collect();
@@ -46,17 +74,17 @@ fn every_parameter_gradient_matches_finite_differences() {
             let (r, col) = (idx / net.params[t].ncols(), idx % net.params[t].ncols());
             let orig = net.params[t][[r, col]];
             net.params[t][[r, col]] = orig + h;
-            let up = loss(&net, &x, &g, &y);
+            let up = loss(&net, &x, &g, &y, keep);
             net.params[t][[r, col]] = orig - h;
-            let down = loss(&net, &x, &g, &y);
+            let down = loss(&net, &x, &g, &y, keep);
             net.params[t][[r, col]] = orig;
             let numeric = (up - down) / (2.0 * h);
             let analytic = grads[t][[r, col]];
             let rel = (numeric - analytic).abs() / numeric.abs().max(analytic.abs()).max(1e-6);
             worst = worst.max(rel);
         }
-        println!("{name:<18} worst relative error {worst:.2e}");
-        assert!(worst < 1e-5, "{name}: {worst}");
+        println!("{name:<18} keep {keep}: worst relative error {worst:.2e}");
+        assert!(worst < 1e-5, "{name}, keep {keep}: {worst}");
     }
 }
 
