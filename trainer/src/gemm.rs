@@ -133,10 +133,14 @@ fn matmul_on(
                     // The padding rows of the last tile.
                     a_t[(m / NR) * k * NR..].fill(0.0);
                 }
-                for (i, row) in a.chunks_exact(k).enumerate() {
-                    let base = (i / NR) * k * NR + i % NR;
-                    for (dst, value) in a_t[base..].iter_mut().step_by(NR).zip(row) {
-                        *dst = *value;
+                // Sixteen rows at a time, each line of the tile written whole (a row at a
+                // time wrote every float to a different line: 1.3 % of a step's samples).
+                for (rows16, tile) in a.chunks(k * NR).zip(a_t.chunks_exact_mut(k * NR)) {
+                    let rows: Vec<&[f32]> = rows16.chunks_exact(k).collect();
+                    for (j, line) in tile.chunks_exact_mut(NR).enumerate() {
+                        for (dst, row) in line.iter_mut().zip(&rows) {
+                            *dst = row[j];
+                        }
                     }
                 }
                 let a_t = &*a_t;
