@@ -851,6 +851,16 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), out: &mut [f32]) {
+    if k <= SHORT_PACK {
+        // A tile at a time, written in order (rows in cache: the batch's gradient).
+        for (t, tile) in out[..k * width].chunks_exact_mut(k * NR).enumerate() {
+            for (kk, dst) in tile.chunks_exact_mut(NR).enumerate() {
+                let at = kk * n + c0 + t * NR;
+                dst.copy_from_slice(&b[at..at + NR]);
+            }
+        }
+        return;
+    }
     for kk in 0..k {
         let src = &b[kk * n + c0..kk * n + c0 + width];
         for (t, chunk) in src.chunks_exact(NR).enumerate() {
@@ -858,6 +868,10 @@ fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), ou
         }
     }
 }
+
+/// Rows up to which [`pack_tiles`] writes a tile at a time (a batch of output gradients)
+/// rather than reads a row at a time (weights streaming from memory).
+const SHORT_PACK: usize = 64;
 
 /// Hands each row of a finished micro-tile of row block `block` to `emit(row, values)`,
 /// leaving out the padding rows at or past `rows`.
