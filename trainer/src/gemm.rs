@@ -99,9 +99,10 @@ pub fn machine() -> String {
     format!("{cpu}, kernels {level} ({lanes} f32 lanes)")
 }
 
-/// `out = a . b` for row-major `a`, and `b` either row-major with its columns a multiple of
-/// 16 or the transpose of a row-major matrix with its columns a multiple of 4, and enough
-/// work; otherwise `false`, `out` untouched, for the caller's fallback. `out` must already have shape `(a.rows, b.cols)`.
+/// `out = a . b` for row-major `a`, and `b` either row-major (any width: a last partial
+/// tile is padded) or the transpose of a row-major matrix with its columns a multiple of 4,
+/// and enough work; otherwise `false`, `out` untouched, for the caller's fallback. `out`
+/// must already have shape `(a.rows, b.cols)`.
 #[must_use]
 pub fn matmul(a: ArrayView2<'_, f32>, b: ArrayView2<'_, f32>, out: ArrayViewMut2<'_, f32>) -> bool {
     matmul_on((threads(), arch()), a, b, out)
@@ -171,7 +172,7 @@ fn matmul_on(
         });
         return true;
     }
-    if b.is_standard_layout() && n.is_multiple_of(NR) {
+    if b.is_standard_layout() {
         let b = b.as_slice().unwrap_or(&[]);
         if a.is_standard_layout() {
             // x . w: split by columns, so each thread streams its share of the weights.
@@ -191,7 +192,10 @@ fn matmul_on(
                             col0,
                             width,
                             sink: |i: usize, at: usize, values: &[f32; NR]| {
-                                buf[i * width + at..i * width + at + NR].copy_from_slice(values);
+                                // The last tile of a width not a multiple of 16 is cut.
+                                let len = NR.min(width - at);
+                                buf[i * width + at..i * width + at + len]
+                                    .copy_from_slice(&values[..len]);
                             },
                         });
                     });
@@ -228,7 +232,8 @@ fn matmul_on(
                         col0: 0,
                         width: n,
                         sink: |i: usize, at: usize, values: &[f32; NR]| {
-                            chunk[i * n + at..i * n + at + NR].copy_from_slice(values);
+                            let len = NR.min(n - at);
+                            chunk[i * n + at..i * n + at + len].copy_from_slice(&values[..len]);
                         },
                     });
                 });
@@ -273,7 +278,6 @@ fn weight_gradient_update_on(
     let n = dy.ncols();
     if threads == 0
         || dy.nrows() != batch
-        || !n.is_multiple_of(NR)
         || !dy.is_standard_layout()
         || w.len() != rows * n
         || m.len() != w.len()
@@ -283,11 +287,12 @@ fn weight_gradient_update_on(
         return false;
     }
     let a = x.t();
-    // dy packed once as 16-column tiles (`batch x 16` each), shared by the threads.
+    // dy packed once as 16-column tiles (`batch x 16` each, the last zero padded), shared
+    // by the threads.
     let dy = dy.as_slice().unwrap_or(&[]);
-    with_scratch(batch * n, |tiles| {
+    with_scratch(batch * n.next_multiple_of(NR), |tiles| {
         pack_tiles(dy, (batch, n), (0, n), tiles);
-        update_by_rows((threads, arch), a, tiles, (w, m, v), update);
+        update_by_rows((threads, arch), a, (tiles, n), (w, m, v), update);
     });
     true
 }
@@ -296,12 +301,13 @@ fn weight_gradient_update_on(
 fn update_by_rows(
     (threads, arch): (usize, Arch),
     a: ArrayView2<'_, f32>,
-    tiles: &[f32],
+    (tiles, n): (&[f32], usize),
     (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
     update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
 ) {
     let (rows, batch) = a.dim();
-    let n = tiles.len() / batch;
+    // The gradient's rows come `padded` wide (whole tiles); the weights' are `n`.
+    let padded = n.next_multiple_of(NR);
     let per = rows_per_part(rows, threads, Micro::gradient(arch).rows);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
@@ -314,7 +320,7 @@ fn update_by_rows(
     parallel(parts, |(row0, w, m, v)| {
         let count = w.len() / n;
         let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]), micro.rows);
-        with_scratch(micro.rows * n, |block_rows| {
+        with_scratch(micro.rows * padded, |block_rows| {
             arch.dispatch(RowsTimesTiles {
                 panels: &panels,
                 rows: count,
@@ -322,8 +328,16 @@ fn update_by_rows(
                 k: batch,
                 block_rows,
                 sink: |first: usize, g: &[f32]| {
-                    let span = first * n..first * n + g.len();
-                    update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                    if padded == n {
+                        let span = first * n..first * n + g.len();
+                        update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                        return;
+                    }
+                    for (r, g) in g.chunks_exact(padded).enumerate() {
+                        let span = (first + r) * n..(first + r + 1) * n;
+                        let g = &g[..n];
+                        update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                    }
                 },
             });
         });
@@ -826,7 +840,7 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
         while j0 < width {
             let nb = block_cols.min(width - j0);
             pack_tiles(b, (k, n), (col0 + j0, nb), packed);
-            for group in tile_groups(nb / NR, W) {
+            for group in tile_groups(nb.div_ceil(NR), W) {
                 for (block, panel) in panels.chunks_exact(k * R).enumerate() {
                     tile_group::<S, R, W>(
                         simd,
@@ -847,24 +861,31 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
 }
 
 /// Columns `c0..c0 + width` of a row-major `k x n` matrix `b` as 16-column tiles, each
-/// `k x 16` row-major, one after another at the start of `out`.
+/// `k x 16` row-major, one after another at the start of `out`; where `width` is not a
+/// multiple of 16 the last tile's missing columns are zeros (the real output width of the
+/// thesis' last layer, 8 x 243, is one).
 #[allow(clippy::inline_always)]
 #[inline(always)]
 fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), out: &mut [f32]) {
+    let tiles = width.div_ceil(NR);
     if k <= SHORT_PACK {
         // A tile at a time, written in order (rows in cache: the batch's gradient).
-        for (t, tile) in out[..k * width].chunks_exact_mut(k * NR).enumerate() {
+        for (t, tile) in out[..k * tiles * NR].chunks_exact_mut(k * NR).enumerate() {
+            let len = NR.min(width - t * NR);
             for (kk, dst) in tile.chunks_exact_mut(NR).enumerate() {
                 let at = kk * n + c0 + t * NR;
-                dst.copy_from_slice(&b[at..at + NR]);
+                dst[..len].copy_from_slice(&b[at..at + len]);
+                dst[len..].fill(0.0);
             }
         }
         return;
     }
     for kk in 0..k {
         let src = &b[kk * n + c0..kk * n + c0 + width];
-        for (t, chunk) in src.chunks_exact(NR).enumerate() {
-            out[t * k * NR + kk * NR..t * k * NR + kk * NR + NR].copy_from_slice(chunk);
+        for (t, chunk) in src.chunks(NR).enumerate() {
+            let dst = &mut out[t * k * NR + kk * NR..t * k * NR + kk * NR + NR];
+            dst[..chunk.len()].copy_from_slice(chunk);
+            dst[chunk.len()..].fill(0.0);
         }
     }
 }
@@ -1005,9 +1026,15 @@ mod tests {
     /// the tile group; shapes they do not take are refused.
     #[test]
     fn kernels_match_the_reference_product() {
-        for ((m, k, n), (level, arch)) in [(32, 400, 4096), (7, 96, 2800), (13, 512, 1024)]
-            .into_iter()
-            .flat_map(|shape| levels().into_iter().map(move |l| (shape, l)))
+        for ((m, k, n), (level, arch)) in [
+            (32, 400, 4096),
+            (7, 96, 2800),
+            (13, 512, 1024),
+            (32, 512, 1944),
+            (5, 300, 1000),
+        ]
+        .into_iter()
+        .flat_map(|shape| levels().into_iter().map(move |l| (shape, l)))
         {
             let a = filled(m, k, 1);
             let b = filled(k, n, 2);
@@ -1061,70 +1088,73 @@ mod tests {
 
     /// The fused weight-gradient update hands every element its own gradient exactly once:
     /// the same result as forming `x^T . dy` and then updating, on 1, 2 and 3 threads of
-    /// every instruction set and with a row count that is not a multiple of the micro-tile;
+    /// every instruction set, with a row count that is not a multiple of the micro-tile and a
+    /// width that is not a multiple of 16 (the padded gradient's extra columns must not
+    /// reach the update);
     /// on one instruction set the result does not depend on the thread count, to the bit.
     #[test]
     fn fused_update_sees_each_gradient_once() {
-        let (batch, rows, n) = (32, 70, 2048);
-        let x = filled(batch, rows, 3);
-        let dy = filled(batch, n, 4);
-        let mut g = Array2::zeros((rows, n));
-        general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut g);
-        let update = |w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
-            for (((w, g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                *w -= 0.5 * g;
-                *m += g;
-                *v += 1.0;
+        for (batch, rows, n) in [(32, 70, 2048), (21, 65, 1944)] {
+            let x = filled(batch, rows, 3);
+            let dy = filled(batch, n, 4);
+            let mut g = Array2::zeros((rows, n));
+            general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut g);
+            let update = |w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
+                for (((w, g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                    *w -= 0.5 * g;
+                    *m += g;
+                    *v += 1.0;
+                }
+            };
+            let mut on_one_thread = std::collections::HashMap::new();
+            for (threads, (level, arch)) in [1, 2, 3]
+                .into_iter()
+                .flat_map(|t| levels().into_iter().map(move |l| (t, l)))
+            {
+                let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
+                let start = w.clone();
+                let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
+                assert!(weight_gradient_update_on(
+                    (threads, arch),
+                    x.view(),
+                    dy.view(),
+                    (&mut w, &mut m, &mut v),
+                    &update,
+                ));
+                let first = on_one_thread.entry(level).or_insert_with(|| w.clone());
+                assert!(
+                    *first == w,
+                    "{level}: {threads} threads differ from one thread"
+                );
+                let g = g.as_slice().unwrap();
+                let worst = (0..rows * n)
+                    .map(|i| {
+                        (m[i] - g[i])
+                            .abs()
+                            .max((w[i] - (start[i] - 0.5 * g[i])).abs())
+                    })
+                    .fold(0.0_f32, f32::max);
+                assert!(
+                    worst < 1e-4 * batch as f32,
+                    "{threads} threads on {level}: {worst}"
+                );
+                assert!(
+                    v.iter().all(|c| *c == 1.0),
+                    "an element updated other than once"
+                );
             }
-        };
-        let mut on_one_thread = std::collections::HashMap::new();
-        for (threads, (level, arch)) in [1, 2, 3]
-            .into_iter()
-            .flat_map(|t| levels().into_iter().map(move |l| (t, l)))
-        {
-            let mut w = filled(rows, n, 5).into_raw_vec_and_offset().0;
-            let start = w.clone();
-            let (mut m, mut v) = (vec![0.0_f32; rows * n], vec![0.0_f32; rows * n]);
-            assert!(weight_gradient_update_on(
-                (threads, arch),
+            let (mut w, mut m, mut v) = (
+                vec![0.0; rows * n],
+                vec![0.0; rows * n],
+                vec![0.0; rows * n],
+            );
+            assert!(!weight_gradient_update_on(
+                (0, super::arch()),
                 x.view(),
                 dy.view(),
                 (&mut w, &mut m, &mut v),
                 &update,
             ));
-            let first = on_one_thread.entry(level).or_insert_with(|| w.clone());
-            assert!(
-                *first == w,
-                "{level}: {threads} threads differ from one thread"
-            );
-            let g = g.as_slice().unwrap();
-            let worst = (0..rows * n)
-                .map(|i| {
-                    (m[i] - g[i])
-                        .abs()
-                        .max((w[i] - (start[i] - 0.5 * g[i])).abs())
-                })
-                .fold(0.0_f32, f32::max);
-            assert!(
-                worst < 1e-4 * batch as f32,
-                "{threads} threads on {level}: {worst}"
-            );
-            assert!(
-                v.iter().all(|c| *c == 1.0),
-                "an element updated other than once"
-            );
         }
-        let (mut w, mut m, mut v) = (
-            vec![0.0; rows * n],
-            vec![0.0; rows * n],
-            vec![0.0; rows * n],
-        );
-        assert!(!weight_gradient_update_on(
-            (0, super::arch()),
-            x.view(),
-            dy.view(),
-            (&mut w, &mut m, &mut v),
-            &update,
-        ));
     }
 }
