@@ -192,10 +192,7 @@ fn matmul_on(
                             col0,
                             width,
                             sink: |i: usize, at: usize, values: &[f32; NR]| {
-                                // The last tile of a width not a multiple of 16 is cut.
-                                let len = NR.min(width - at);
-                                buf[i * width + at..i * width + at + len]
-                                    .copy_from_slice(&values[..len]);
+                                put_tile(&mut buf[i * width + at..(i + 1) * width], values);
                             },
                         });
                     });
@@ -232,8 +229,7 @@ fn matmul_on(
                         col0: 0,
                         width: n,
                         sink: |i: usize, at: usize, values: &[f32; NR]| {
-                            let len = NR.min(n - at);
-                            chunk[i * n + at..i * n + at + len].copy_from_slice(&values[..len]);
+                            put_tile(&mut chunk[i * n + at..(i + 1) * n], values);
                         },
                     });
                 });
@@ -295,6 +291,22 @@ fn weight_gradient_update_on(
         update_by_rows((threads, arch), a, (tiles, n), (w, m, v), update);
     });
     true
+}
+
+/// Writes a tile row's 16 values at the start of `dst`, cut to `dst`'s length at the end of
+/// a row whose width is not a multiple of 16. (A copy of a length not known at compile
+/// time is a `memmove` call: a quarter of a training step's samples when every piece went
+/// through one.)
+#[allow(clippy::inline_always)]
+#[inline(always)]
+fn put_tile(dst: &mut [f32], values: &[f32; NR]) {
+    if let Some(dst) = dst.first_chunk_mut::<NR>() {
+        *dst = *values;
+    } else {
+        for (d, v) in dst.iter_mut().zip(values) {
+            *d = *v;
+        }
+    }
 }
 
 /// The part of [`weight_gradient_update_on`] after `dy` is packed in `tiles`.
@@ -868,26 +880,38 @@ impl<Sk: FnMut(usize, usize, &[f32; NR])> RowsTimesB<'_, Sk> {
 #[inline(always)]
 fn pack_tiles(b: &[f32], (k, n): (usize, usize), (c0, width): (usize, usize), out: &mut [f32]) {
     let tiles = width.div_ceil(NR);
+    let full = width / NR * NR;
     if k <= SHORT_PACK {
         // A tile at a time, written in order (rows in cache: the batch's gradient).
         for (t, tile) in out[..k * tiles * NR].chunks_exact_mut(k * NR).enumerate() {
-            let len = NR.min(width - t * NR);
             for (kk, dst) in tile.chunks_exact_mut(NR).enumerate() {
                 let at = kk * n + c0 + t * NR;
-                dst[..len].copy_from_slice(&b[at..at + len]);
-                dst[len..].fill(0.0);
+                if t * NR < full {
+                    dst.copy_from_slice(&b[at..at + NR]);
+                } else {
+                    last_tile(dst, &b[at..kk * n + c0 + width]);
+                }
             }
         }
         return;
     }
     for kk in 0..k {
         let src = &b[kk * n + c0..kk * n + c0 + width];
-        for (t, chunk) in src.chunks(NR).enumerate() {
-            let dst = &mut out[t * k * NR + kk * NR..t * k * NR + kk * NR + NR];
-            dst[..chunk.len()].copy_from_slice(chunk);
-            dst[chunk.len()..].fill(0.0);
+        let (whole, rest) = src.split_at(full);
+        for (t, chunk) in whole.chunks_exact(NR).enumerate() {
+            out[t * k * NR + kk * NR..t * k * NR + kk * NR + NR].copy_from_slice(chunk);
+        }
+        if !rest.is_empty() {
+            let at = (full / NR) * k * NR + kk * NR;
+            last_tile(&mut out[at..at + NR], rest);
         }
     }
+}
+
+/// `dst` (16 floats) = the last columns of a row (`src`, fewer than 16), padded with zeros.
+fn last_tile(dst: &mut [f32], src: &[f32]) {
+    dst[..src.len()].copy_from_slice(src);
+    dst[src.len()..].fill(0.0);
 }
 
 /// Rows up to which [`pack_tiles`] writes a tile at a time (a batch of output gradients)
