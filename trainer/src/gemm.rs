@@ -320,7 +320,8 @@ fn update_by_rows(
     let (rows, batch) = a.dim();
     // The gradient's rows come `padded` wide (whole tiles); the weights' are `n`.
     let padded = n.next_multiple_of(NR);
-    let per = rows_per_part(rows, threads, Micro::gradient(arch).rows);
+    let micro = Micro::gradient(arch);
+    let per = rows_per_part(rows, threads, micro.rows);
     let parts: Vec<_> = w
         .chunks_mut(per * n)
         .zip(m.chunks_mut(per * n))
@@ -328,7 +329,6 @@ fn update_by_rows(
         .enumerate()
         .map(|(t, ((w, m), v))| (t * per, w, m, v))
         .collect();
-    let micro = Micro::gradient(arch);
     parallel(parts, |(row0, w, m, v)| {
         let count = w.len() / n;
         let panels = pack_rows(&a.slice(ndarray::s![row0..row0 + count, ..]), micro.rows);
@@ -524,9 +524,11 @@ impl WithSimd for WeightRowsTimesTiles<'_> {
             width,
             out,
         } = self;
-        if S::F32_LANES != NR {
-            return;
-        }
+        assert_eq!(
+            S::F32_LANES,
+            NR,
+            "dispatched on 16 lanes only (see `matmul_on`)"
+        );
         let tiles: Vec<&[S::f32s]> = a_t
             .chunks_exact(k * NR)
             .map(|t| &S::as_simd_f32s(t).0[..k])
