@@ -3,7 +3,7 @@
 //! synthetic rows. Prints samples/s, achieved GFLOP/s (31.0 MFLOP per sample per step),
 //! peak memory, and one-frame inference latency on one and two threads.
 //!
-//! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400] [--no-infer]`
+//! Run: `MATMUL_NUM_THREADS=2 cargo run --release -p ringside_trainer --example bench_train [-- --steps 400] [--no-infer] [--moments bf16]`
 //! (add `--features openblas` and `OPENBLAS_NUM_THREADS=2` for the system `OpenBLAS`).
 
 use ringside_trainer::predictor::Precision;
@@ -12,7 +12,7 @@ use std::time::Instant;
 use ndarray::Array2;
 use ringside_core::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
-use ringside_trainer::optimizer::{AdamW, AdamWConfig};
+use ringside_trainer::optimizer::{AdamW, AdamWConfig, MomentPrecision};
 
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
@@ -58,7 +58,17 @@ fn main() {
         (f64::from(rng.unit()) * 2.0 - 1.0) as f32
     });
     let mut net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
-    let mut opt = AdamW::new(AdamWConfig::default(), &net.params);
+    // `--moments bf16`: the optimizer's moments in bfloat16 (off by default, as in training).
+    let moments = if std::env::args().any(|a| a == "bf16") {
+        MomentPrecision::Bf16
+    } else {
+        MomentPrecision::F32
+    };
+    let config = AdamWConfig {
+        moments,
+        ..AdamWConfig::default()
+    };
+    let mut opt = AdamW::new(config, &net.params);
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
     let batch = 32;
@@ -92,7 +102,7 @@ fn main() {
     let s = t.elapsed().as_secs_f64();
     let samples = (steps * batch) as f64;
     println!(
-        "training, batch 32, {threads} thread(s) ({backend}): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
+        "training, batch 32, {threads} thread(s) ({backend}, {moments:?} moments): {:.0} samples/s, {:.1} GFLOP/s, {:.2} ms/step, {steps} steps, last loss {loss:.4}",
         samples / s,
         samples * 31.03e6 / s / 1e9,
         s * 1000.0 / steps as f64

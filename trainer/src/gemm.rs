@@ -241,8 +241,9 @@ fn matmul_on(
 }
 
 /// The weight gradient `x^T . dy` consumed as it is made: each finished block of rows goes
-/// straight to `update(w, g, m, v)` with the same rows of the weights and their
-/// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`),
+/// straight to `update(offset, (w, g, m, v))` with the same rows of the weights and their
+/// optimizer moments (`w`, `m`, `v` row-major like the gradient, `x.ncols() x dy.ncols()`;
+/// the moments of any element type; `offset` the index of the rows' first element),
 /// so the gradient is never stored and the optimizer's pass over the weights runs while
 /// the products are computed. (An earlier version also left the updated weights packed for
 /// the next forward product; writing that copy cost more than the forward's own packing of
@@ -252,23 +253,23 @@ fn matmul_on(
 /// `false` when
 /// `threads` is 0 or the shapes do not fit, with nothing changed.
 #[must_use]
-pub fn weight_gradient_update(
+pub fn weight_gradient_update<M: Send + Sync>(
     threads: usize,
     x: ArrayView2<'_, f32>,
     dy: ArrayView2<'_, f32>,
-    moments: (&mut [f32], &mut [f32], &mut [f32]),
-    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+    moments: (&mut [f32], &mut [M], &mut [M]),
+    update: &(impl Fn(usize, Rows<'_, M>) + Sync),
 ) -> bool {
     weight_gradient_update_on((threads, arch()), x, dy, moments, update)
 }
 
 /// [`weight_gradient_update`] on instruction set `arch`.
-fn weight_gradient_update_on(
+fn weight_gradient_update_on<M: Send + Sync>(
     (threads, arch): (usize, Arch),
     x: ArrayView2<'_, f32>,
     dy: ArrayView2<'_, f32>,
-    (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
-    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+    (w, m, v): (&mut [f32], &mut [M], &mut [M]),
+    update: &(impl Fn(usize, Rows<'_, M>) + Sync),
 ) -> bool {
     let (batch, rows) = x.dim();
     let n = dy.ncols();
@@ -293,6 +294,10 @@ fn weight_gradient_update_on(
     true
 }
 
+/// Rows of the weights, their gradient and their two optimizer moments (`w`, `g`, `m`, `v`),
+/// one length, as [`weight_gradient_update`] hands them to the update.
+pub type Rows<'a, M> = (&'a mut [f32], &'a [f32], &'a mut [M], &'a mut [M]);
+
 /// Writes a tile row's 16 values at the start of `dst`, cut to `dst`'s length at the end of
 /// a row whose width is not a multiple of 16. (A copy of a length not known at compile
 /// time is a `memmove` call: a quarter of a training step's samples when every piece went
@@ -310,12 +315,12 @@ fn put_tile(dst: &mut [f32], values: &[f32; NR]) {
 }
 
 /// The part of [`weight_gradient_update_on`] after `dy` is packed in `tiles`.
-fn update_by_rows(
+fn update_by_rows<M: Send + Sync>(
     (threads, arch): (usize, Arch),
     a: ArrayView2<'_, f32>,
     (tiles, n): (&[f32], usize),
-    (w, m, v): (&mut [f32], &mut [f32], &mut [f32]),
-    update: &(impl Fn(&mut [f32], &[f32], &mut [f32], &mut [f32]) + Sync),
+    (w, m, v): (&mut [f32], &mut [M], &mut [M]),
+    update: &(impl Fn(usize, Rows<'_, M>) + Sync),
 ) {
     let (rows, batch) = a.dim();
     // The gradient's rows come `padded` wide (whole tiles); the weights' are `n`.
@@ -340,15 +345,27 @@ fn update_by_rows(
                 k: batch,
                 block_rows,
                 sink: |first: usize, g: &[f32]| {
+                    let base = row0 * n;
                     if padded == n {
                         let span = first * n..first * n + g.len();
-                        update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                        let rows = (
+                            &mut w[span.clone()],
+                            g,
+                            &mut m[span.clone()],
+                            &mut v[span.clone()],
+                        );
+                        update(base + span.start, rows);
                         return;
                     }
                     for (r, g) in g.chunks_exact(padded).enumerate() {
                         let span = (first + r) * n..(first + r + 1) * n;
-                        let g = &g[..n];
-                        update(&mut w[span.clone()], g, &mut m[span.clone()], &mut v[span]);
+                        let rows = (
+                            &mut w[span.clone()],
+                            &g[..n],
+                            &mut m[span.clone()],
+                            &mut v[span.clone()],
+                        );
+                        update(base + span.start, rows);
                     }
                 },
             });
@@ -1116,7 +1133,7 @@ mod tests {
     /// the same result as forming `x^T . dy` and then updating, on 1, 2 and 3 threads of
     /// every instruction set, with a row count that is not a multiple of the micro-tile and a
     /// width that is not a multiple of 16 (the padded gradient's extra columns must not
-    /// reach the update);
+    /// reach the update), and each at its own index;
     /// on one instruction set the result does not depend on the thread count, to the bit.
     #[test]
     fn fused_update_sees_each_gradient_once() {
@@ -1125,11 +1142,19 @@ mod tests {
             let dy = filled(batch, n, 4);
             let mut g = Array2::zeros((rows, n));
             general_mat_mul(1.0, &x.t(), &dy, 0.0, &mut g);
-            let update = |w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]| {
-                for (((w, g), m), v) in w.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+            // v counts the updates of each element, weighted by the index the update was
+            // told: once, at the right index, leaves v[i] = i + 1.
+            let update = |offset: usize, (w, g, m, v): super::Rows<'_, f32>| {
+                for (j, (((w, g), m), v)) in w
+                    .iter_mut()
+                    .zip(g)
+                    .zip(m.iter_mut())
+                    .zip(v.iter_mut())
+                    .enumerate()
+                {
                     *w -= 0.5 * g;
                     *m += g;
-                    *v += 1.0;
+                    *v += (offset + j) as f32 + 1.0;
                 }
             };
             let mut on_one_thread = std::collections::HashMap::new();
@@ -1165,8 +1190,8 @@ mod tests {
                     "{threads} threads on {level}: {worst}"
                 );
                 assert!(
-                    v.iter().all(|c| *c == 1.0),
-                    "an element updated other than once"
+                    v.iter().enumerate().all(|(i, c)| *c == (i + 1) as f32),
+                    "an element updated other than once, or told the wrong index"
                 );
             }
             let (mut w, mut m, mut v) = (

@@ -1,6 +1,6 @@
 //! Ringside trainer: the Mode-Adaptive Neural Network (gating network plus blended experts),
-//! its hand-written backprop, the `AdamW` optimizer with cosine warm restarts, the training
-//! loop and model files.
+//! its hand-written backprop, the `AdamW` optimizer with cosine warm restarts (f32 moments, or
+//! bf16 ones rounded stochastically: [`bf16`]), the training loop and model files.
 //!
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
 //! [`train::train`], which runs [`network::Mann`] forward, then backward and one
@@ -16,6 +16,7 @@
 //! training products run on [`gemm`]'s kernels. [`gating`] runs a model over a recorded take
 //! to show what each expert is active for. This crate never depends on egui.
 
+pub mod bf16;
 pub mod closed_loop;
 pub mod controller;
 pub mod evaluate;

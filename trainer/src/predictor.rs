@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 
 use ndarray::Array2;
 
+use crate::bf16::Bf16;
 use crate::model::Model;
 use crate::network::param;
 
@@ -131,21 +132,6 @@ impl Precision {
     }
 }
 
-/// A bfloat16 number: the upper half of an f32's bits.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[repr(transparent)]
-pub struct Bf16(u16);
-
-impl Bf16 {
-    /// `v` rounded to the nearest bfloat16 (ties to even; weights are finite).
-    #[must_use]
-    pub fn of(v: f32) -> Self {
-        let b = v.to_bits();
-        let rounded = b.wrapping_add(0x7fff + ((b >> 16) & 1));
-        Self((rounded >> 16) as u16)
-    }
-}
-
 /// A weight element the product kernel reads.
 trait Weight: Copy + Send + Sync + 'static {
     fn value(self) -> f32;
@@ -163,7 +149,7 @@ impl Weight for Bf16 {
     #[allow(clippy::inline_always)]
     #[inline(always)]
     fn value(self) -> f32 {
-        f32::from_bits(u32::from(self.0) << 16)
+        Bf16::value(self)
     }
 }
 
@@ -580,29 +566,6 @@ impl Predictor<'_> {
         blend(stacked, &p[param::B2], alpha, y, false);
         for (i, v) in y.iter_mut().enumerate() {
             *v = *v * ds.y_norm.std[i] + ds.y_norm.mean[i];
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bf16_rounds_to_the_nearest_even() {
-        let back = |v: f32| Bf16::of(v).value();
-        assert_eq!(back(1.0), 1.0);
-        assert_eq!(back(-0.15625), -0.15625);
-        // 1 + 2^-8 lies half way between 1 and 1 + 2^-7: ties go to the even mantissa, 1.
-        assert_eq!(back(1.0 + 2.0_f32.powi(-8)), 1.0);
-        // 1 + 3 * 2^-8 lies half way between 1 + 2^-7 and 1 + 2^-6: the even one is 1 + 2^-6.
-        assert_eq!(back(1.0 + 3.0 * 2.0_f32.powi(-8)), 1.0 + 2.0_f32.powi(-6));
-        // Otherwise the nearest: 0.1 becomes 0.10009765625; no value moves by more than
-        // half a step, 2^-8 of its power of two (1234.5 becomes 1232).
-        assert_eq!(back(0.1), 0.100_097_656);
-        assert_eq!(back(1234.5), 1232.0);
-        for v in [0.1_f32, 3.3, -7.77e-3, 1234.5] {
-            assert!((back(v) - v).abs() <= v.abs() * 2.0_f32.powi(-8), "{v}");
         }
     }
 }

@@ -9,11 +9,13 @@ use ringside_core::features::dataset::{Dataset, Normalization};
 use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::bf16::Bf16;
 use crate::closed_loop::{ClosedLoopCheck, ClosedLoopScores};
 use crate::controller::ControllerError;
 use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
-use crate::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
+use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
+use safetensors::tensor::Dtype;
 
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -372,24 +374,31 @@ impl Checkpoint {
             path: path.to_owned(),
             message,
         };
-        let mut owned: Vec<(String, Vec<usize>, Vec<u8>)> = Vec::new();
-        for (group, tensors) in [
-            ("param", &self.network.params),
-            ("adam.m", &self.optimizer.m),
-            ("adam.v", &self.optimizer.v),
-        ] {
-            for (i, t) in tensors.iter().enumerate() {
-                owned.push((
-                    format!("{group}.{i}"),
-                    vec![t.nrows(), t.ncols()],
-                    t.iter().flat_map(|v| v.to_le_bytes()).collect(),
-                ));
+        let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+        let mut add = |group: &str, i: usize, dtype: Dtype, dim: (usize, usize), bytes: Vec<u8>| {
+            owned.push((format!("{group}.{i}"), dtype, vec![dim.0, dim.1], bytes));
+        };
+        let f32_bytes = |t: &Array2<f32>| t.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let bf16_bytes = |t: &Array2<Bf16>| t.iter().flat_map(|v| v.0.to_le_bytes()).collect();
+        for (i, t) in self.network.params.iter().enumerate() {
+            add("param", i, Dtype::F32, t.dim(), f32_bytes(t));
+        }
+        // The moments at the precision they train at (bf16 moments saved as BF16 tensors).
+        for (group, f32s, bf16s) in match &self.optimizer.moments {
+            Moments::F32 { m, v } => [("adam.m", Some(m), None), ("adam.v", Some(v), None)],
+            Moments::Bf16 { m, v } => [("adam.m", None, Some(m)), ("adam.v", None, Some(v))],
+        } {
+            for (i, t) in f32s.into_iter().flatten().enumerate() {
+                add(group, i, Dtype::F32, t.dim(), f32_bytes(t));
+            }
+            for (i, t) in bf16s.into_iter().flatten().enumerate() {
+                add(group, i, Dtype::BF16, t.dim(), bf16_bytes(t));
             }
         }
         let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = owned
             .iter()
-            .map(|(n, s, d)| {
-                safetensors::tensor::TensorView::new(safetensors::tensor::Dtype::F32, s.clone(), d)
+            .map(|(n, dtype, s, d)| {
+                safetensors::tensor::TensorView::new(*dtype, s.clone(), d)
                     .map(|v| (n.clone(), v))
                     .map_err(|e| err(e.to_string()))
             })
@@ -442,11 +451,24 @@ impl Checkpoint {
                             t.shape()
                         )));
                     }
-                    let vals = t
-                        .data()
-                        .chunks_exact(4)
-                        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                        .collect();
+                    // f32, or the moments' bf16 (widened exactly).
+                    let vals = match t.dtype() {
+                        safetensors::tensor::Dtype::F32 => t
+                            .data()
+                            .chunks_exact(4)
+                            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                            .collect(),
+                        safetensors::tensor::Dtype::BF16 if group != "param" => t
+                            .data()
+                            .chunks_exact(2)
+                            .map(|b| Bf16(u16::from_le_bytes([b[0], b[1]])).value())
+                            .collect(),
+                        other => {
+                            return Err(err(format!(
+                                "tensor {group}.{i} is {other:?}, expected F32"
+                            )));
+                        }
+                    };
                     Array2::from_shape_vec((r, c), vals).map_err(|e| err(e.to_string()))
                 })
                 .collect()
@@ -465,8 +487,7 @@ impl Checkpoint {
             },
             optimizer: AdamW {
                 config,
-                m: read("adam.m")?,
-                v: read("adam.v")?,
+                moments: Moments::from_f32(config.moments, read("adam.m")?, read("adam.v")?),
                 step,
             },
             epochs_done: v["epochs_done"].as_u64().unwrap_or(0) as usize,

@@ -5,7 +5,7 @@
 use ndarray::Array2;
 use ringside_core::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, DropoutRng, Mann, mse};
-use ringside_trainer::optimizer::schedule;
+use ringside_trainer::optimizer::{MomentPrecision, schedule};
 
 /// Dropout draws replayed from a seed, so every forward pass of one check drops the same
 /// inputs.
@@ -115,6 +115,79 @@ fn the_warm_restart_schedule_matches_hand_written_values() {
 
 #[test]
 fn a_small_network_learns_a_smooth_function() {
+    assert!(learns_a_smooth_function(MomentPrecision::F32) < 0.005);
+}
+
+/// The same with bf16 moments, and after one step the same weights as with f32 moments (the
+/// step is computed from the moments before they are rounded for storage), which differ from
+/// the f32 ones by less than one bfloat16 step.
+#[test]
+fn bf16_moments_step_like_f32_ones_and_learn_as_well() {
+    use ringside_trainer::optimizer::{AdamW, AdamWConfig, Moments};
+    let dims = Dims {
+        x: 5,
+        g: 3,
+        y: 4,
+        hidden: 16,
+        gating_hidden: 8,
+        experts: 4,
+    };
+    let mut rng = Rng::new(3);
+    let net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
+    let grads: Vec<Array2<f32>> = net
+        .params
+        .iter()
+        .map(|p| p.mapv(|w| w * 0.37 + 0.01))
+        .collect();
+    let mut after = Vec::new();
+    for moments in [MomentPrecision::F32, MomentPrecision::Bf16] {
+        let mut params = net.params.clone();
+        let config = AdamWConfig {
+            moments,
+            ..AdamWConfig::default()
+        };
+        let mut opt = AdamW::new(config, &params);
+        opt.step(&mut params, &grads, 10);
+        after.push((params, opt.moments.to_f32()));
+    }
+    assert_eq!(after[0].0, after[1].0, "the first step's weights");
+    let (f32_moments, bf16_moments) = (&after[0].1, &after[1].1);
+    for (exact, rounded) in [
+        (&f32_moments.0, &bf16_moments.0),
+        (&f32_moments.1, &bf16_moments.1),
+    ] {
+        for (a, b) in exact.iter().zip(rounded) {
+            for (a, b) in a.iter().zip(b) {
+                // One bfloat16 step is 2^-7 of the power of two below the value.
+                assert!(
+                    (a - b).abs() <= a.abs() * 2.0_f32.powi(-7),
+                    "{a} stored as {b}"
+                );
+            }
+        }
+    }
+    assert!(matches!(
+        AdamW::new(
+            AdamWConfig {
+                moments: MomentPrecision::Bf16,
+                ..AdamWConfig::default()
+            },
+            &net.params
+        )
+        .moments,
+        Moments::Bf16 { .. }
+    ));
+    let end = learns_a_smooth_function(MomentPrecision::Bf16);
+    let reference = learns_a_smooth_function(MomentPrecision::F32);
+    // Within 10 % of the f32 run's validation error after 3,000 batches.
+    assert!(
+        (end - reference).abs() < 0.1 * reference,
+        "bf16 {end}, f32 {reference}"
+    );
+}
+
+/// 3,000 batches of a small network on `sin(2a) cos(1.5b)`: the validation MSE at the end.
+fn learns_a_smooth_function(moments: MomentPrecision) -> f32 {
     use ringside_trainer::optimizer::{AdamW, AdamWConfig, WeightDecayMode};
     let dims = Dims {
         x: 2,
@@ -131,6 +204,7 @@ fn a_small_network_learns_a_smooth_function() {
         weight_decay: 0.0,
         weight_decay_mode: WeightDecayMode::Plain,
         restart_epochs: 1000,
+        moments,
         ..AdamWConfig::default()
     };
     let mut opt = AdamW::new(config, &net.params);
@@ -155,6 +229,6 @@ fn a_small_network_learns_a_smooth_function() {
     }
     net.forward(vx.view(), vx.view(), 1.0, None, &mut cache);
     let end = mse(&cache.output, vy.view(), &mut grad);
-    println!("validation MSE {start:.4} -> {end:.5} after 3000 batches");
-    assert!(end < 0.005, "{end}");
+    println!("{moments:?} moments: validation MSE {start:.4} -> {end:.5} after 3000 batches");
+    end
 }

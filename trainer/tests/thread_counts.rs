@@ -1,24 +1,33 @@
 //! Training gives the same numbers on 1, 2 and 3 threads, to the bit: 400 steps of a network
 //! large enough for every expert product to take the crate's own kernels (the fused weight
-//! update and both split products), each thread count in its own process because the thread
-//! count is read once from `MATMUL_NUM_THREADS`.
+//! update and both split products), with f32 and with bf16 optimizer moments (whose rounding
+//! draws depend on each element's index, not on the thread that updates it), each thread
+//! count in its own process because the thread count is read once from `MATMUL_NUM_THREADS`.
 
 use std::process::Command;
 
 use ndarray::Array2;
 use ringside_core::rng::Rng;
 use ringside_trainer::network::{Cache, Dims, Mann, mse};
-use ringside_trainer::optimizer::{AdamW, AdamWConfig};
+use ringside_trainer::optimizer::{AdamW, AdamWConfig, MomentPrecision};
 
 const CHILD: &str = "RINGSIDE_THREAD_COUNT_CHILD";
 
-/// Runs 400 steps and prints the thread count, the loss every 100 steps and a checksum of
-/// the final parameters, all as exact bits. Only does so in a child of the test below.
+/// Runs 400 steps at each moment precision and prints the thread count, the loss every 100
+/// steps and a checksum of the final parameters, all as exact bits. Only does so in a child
+/// of the test below.
 #[test]
 fn steps_on_this_thread_count() {
     if std::env::var_os(CHILD).is_none() {
         return;
     }
+    println!("threads {}", ringside_trainer::gemm::threads());
+    for moments in [MomentPrecision::F32, MomentPrecision::Bf16] {
+        train_400_steps(moments);
+    }
+}
+
+fn train_400_steps(moments: MomentPrecision) {
     let dims = Dims {
         x: 96,
         g: 12,
@@ -37,17 +46,20 @@ fn steps_on_this_thread_count() {
         (x[[r, c]] * 0.5 - x[[r, c + 1]] * g[[r, c % dims.g]]).tanh()
     });
     let mut net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
-    let mut opt = AdamW::new(AdamWConfig::default(), &net.params);
+    let config = AdamWConfig {
+        moments,
+        ..AdamWConfig::default()
+    };
+    let mut opt = AdamW::new(config, &net.params);
     let (mut cache, mut d_out) = (Cache::default(), Array2::zeros((0, 0)));
     let batches = rows / batch;
-    println!("threads {}", ringside_trainer::gemm::threads());
     for step in 0..400 {
         let span = ndarray::s![(step % batches) * batch..(step % batches + 1) * batch, ..];
         net.forward(x.slice(span), g.slice(span), 1.0, None, &mut cache);
         let loss = mse(&cache.output, y.slice(span), &mut d_out);
         net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
         if step % 100 == 0 || step == 399 {
-            println!("loss {step} {loss} {:08x}", loss.to_bits());
+            println!("loss {moments:?} {step} {loss} {:08x}", loss.to_bits());
         }
     }
     let checksum = net
@@ -55,7 +67,7 @@ fn steps_on_this_thread_count() {
         .iter()
         .flat_map(|p| p.iter())
         .fold(0u64, |h, v| h.rotate_left(5) ^ u64::from(v.to_bits()));
-    println!("params {checksum:016x}");
+    println!("params {moments:?} {checksum:016x}");
 }
 
 #[test]
@@ -83,7 +95,7 @@ fn losses_after_400_steps_are_the_same_on_1_2_and_3_threads() {
             assert_eq!(lines.first(), Some(&format!("threads {threads}")));
             assert_eq!(
                 lines.len(),
-                1 + 5 + 1,
+                1 + 2 * (5 + 1),
                 "{threads} threads printed {lines:?}"
             );
             lines[1..].to_vec()
@@ -91,13 +103,22 @@ fn losses_after_400_steps_are_the_same_on_1_2_and_3_threads() {
         .collect();
     let loss_at = |line: &str| -> f32 {
         line.split_whitespace()
-            .nth(2)
+            .nth(3)
             .and_then(|v| v.parse().ok())
             .expect("a loss")
     };
     // The network learns (so the runs compare real training), then the three agree exactly.
+    // Lines 0-4 are the f32 run's losses, 6-10 the bf16 run's.
     let (first, last) = (loss_at(&runs[0][0]), loss_at(&runs[0][4]));
     assert!(last < 0.5 * first, "loss {first} -> {last}");
+    // bf16 moments learn as well: the same first loss (nothing stepped yet), and after 400
+    // steps within 0.5 % of the f32 run's loss (0.004 % on an Ice Lake Xeon).
+    let (first_bf16, last_bf16) = (loss_at(&runs[0][6]), loss_at(&runs[0][10]));
+    assert_eq!(first_bf16, first);
+    assert!(
+        (last_bf16 - last).abs() < 0.005 * last,
+        "loss after 400 steps: bf16 moments {last_bf16}, f32 {last}"
+    );
     assert_eq!(runs[0], runs[1], "1 against 2 threads");
     assert_eq!(runs[0], runs[2], "1 against 3 threads");
 }

@@ -11,6 +11,7 @@ use ringside_core::features::dataset::{
 };
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::model::Model;
+use ringside_trainer::optimizer::MomentPrecision;
 use ringside_trainer::train::{Checkpoint, Event, Flow, TrainConfig, TrainingData, train};
 
 fn dataset() -> &'static Dataset {
@@ -94,9 +95,31 @@ fn the_loss_goes_down_on_a_real_dataset() {
 
 #[test]
 fn a_resumed_run_gives_the_same_losses_as_one_that_never_stopped() {
+    resumed_run_matches(MomentPrecision::F32);
+}
+
+/// With bf16 moments too: the checkpoint keeps them exactly (as BF16 tensors, half the
+/// bytes of f32 ones) and the rounding draws follow the step count, not the process.
+#[test]
+fn a_resumed_run_with_bf16_moments_gives_the_same_losses() {
+    let bytes = resumed_run_matches(MomentPrecision::Bf16);
+    let f32_bytes = resumed_run_matches(MomentPrecision::F32);
+    // Weights (4 bytes each) plus two moments: 8 bytes a weight against 12, less the header.
+    let ratio = bytes as f64 / f32_bytes as f64;
+    assert!(
+        (ratio - 8.0 / 12.0).abs() < 0.01,
+        "checkpoint sizes {bytes} / {f32_bytes}"
+    );
+}
+
+/// Trains `small()` at `moments` straight through and again stopped after epoch 2 and
+/// resumed from its checkpoint; both must agree to the bit. Returns the checkpoint's size.
+#[allow(clippy::unwrap_used)] // a test's helper: a failure is the test's
+fn resumed_run_matches(moments: MomentPrecision) -> u64 {
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
-    let dir = std::env::temp_dir().join(format!("ringside-train-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("ringside-train-{}-{moments:?}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let ckpt = dir.join("run.ckpt");
@@ -105,6 +128,11 @@ fn a_resumed_run_gives_the_same_losses_as_one_that_never_stopped() {
             out.push(*train_loss);
         }
         Flow::Continue
+    };
+    let small = || {
+        let mut c = small();
+        c.optimizer.moments = moments;
+        c
     };
     let mut straight = Vec::new();
     let full = train(&small(), d, &data, None, |e| epochs(e, &mut straight)).unwrap();
@@ -120,18 +148,21 @@ fn a_resumed_run_gives_the_same_losses_as_one_that_never_stopped() {
         if first.len() == 2 { Flow::Stop } else { f }
     })
     .unwrap();
+    let bytes = std::fs::metadata(&ckpt).unwrap().len();
     let resumed_state = Checkpoint::load(&ckpt).unwrap();
     assert_eq!(resumed_state.epochs_done, 2);
+    assert_eq!(resumed_state.optimizer.moments.precision(), moments);
     let mut second = Vec::new();
     let resumed = train(&small(), d, &data, Some(resumed_state), |e| {
         epochs(e, &mut second)
     })
     .unwrap();
     first.extend(second);
-    println!("straight {straight:?}\nresumed  {first:?}");
+    println!("{moments:?}: straight {straight:?}\nresumed  {first:?}");
     assert_eq!(straight, first);
     assert_eq!(full.network, resumed.network);
     std::fs::remove_dir_all(dir).ok();
+    bytes
 }
 
 #[test]

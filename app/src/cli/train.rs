@@ -14,6 +14,7 @@ use clap::Args;
 use ringside_core::features::dataset::load_dataset;
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::model::RunRecord;
+use ringside_trainer::optimizer::MomentPrecision;
 use ringside_trainer::train::{
     Checkpoint, Event, Flow, Keep, TrainConfig, TrainingData, train_with,
 };
@@ -54,6 +55,19 @@ pub struct TrainArgs {
     /// Stop when N checks in a row did not improve the best closed-loop score.
     #[arg(long)]
     pub early_stop: Option<usize>,
+    /// How the optimizer stores its moments: f32, or bf16 (stochastically rounded; less
+    /// memory traffic per step, the update still computed in f32).
+    #[arg(long, default_value = "f32", value_parser = parse_moments)]
+    pub moments: MomentPrecision,
+}
+
+/// `--moments`: f32 or bf16.
+fn parse_moments(s: &str) -> Result<MomentPrecision, String> {
+    match s {
+        "f32" => Ok(MomentPrecision::F32),
+        "bf16" => Ok(MomentPrecision::Bf16),
+        other => Err(format!("`{other}`: expected f32 or bf16")),
+    }
 }
 
 /// The closed-loop check of a run: `--check`, else the dataset's first source when found.
@@ -125,6 +139,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     config.keep = args.keep;
     config.early_stop_checks = args.early_stop;
     config.input_noise_std = args.noise;
+    config.optimizer.moments = args.moments;
     let checkpoint = args.out.with_extension("ckpt");
     config.checkpoint_path = Some(checkpoint.clone());
     // Nothing the run writes may replace the dataset it reads.

@@ -19,6 +19,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use ringside_trainer::closed_loop::ClosedLoopScores;
+use ringside_trainer::optimizer::MomentPrecision;
 use ringside_trainer::train::{Event, TrainConfig};
 use serde::{Deserialize, Serialize};
 
@@ -53,8 +54,25 @@ pub struct TrainSettings {
     pub preset: String,
     /// Epochs (the preset's unless changed).
     pub epochs: usize,
+    /// Store the optimizer's moments in bf16 (off: f32).
+    pub bf16_moments: bool,
     /// Model file; `None` puts it beside the take or in the dataset folder.
     pub out: Option<PathBuf>,
+}
+
+impl TrainSettings {
+    /// The training settings these choose: the preset, with the epochs and moments set here.
+    pub fn config(&self) -> Result<TrainConfig, String> {
+        let mut c = TrainConfig::preset(&self.preset)
+            .ok_or_else(|| format!("unknown preset `{}`", self.preset))?;
+        c.epochs = self.epochs.max(1);
+        c.optimizer.moments = if self.bf16_moments {
+            MomentPrecision::Bf16
+        } else {
+            MomentPrecision::F32
+        };
+        Ok(c)
+    }
 }
 
 impl Default for TrainSettings {
@@ -67,6 +85,7 @@ impl Default for TrainSettings {
             mirror: false,
             preset: "quick".to_owned(),
             epochs: TrainConfig::quick().epochs,
+            bf16_moments: false,
             out: None,
         }
     }

@@ -117,12 +117,7 @@ fn sweep_ui(
             ui.end_row();
         });
         let planned = (|| -> Result<Vec<(TrainConfig, PathBuf)>, String> {
-            let base = {
-                let mut c = TrainConfig::preset(&settings.preset)
-                    .ok_or_else(|| format!("unknown preset `{}`", settings.preset))?;
-                c.epochs = settings.epochs.max(1);
-                c
-            };
+            let base = settings.config()?;
             let out = out.ok_or("choose where the models go")?;
             super::runs::sweep_runs(
                 &base,
@@ -176,9 +171,7 @@ fn start(
     doc: Option<&Document>,
     out: Option<PathBuf>,
 ) -> Result<(), String> {
-    let mut config = TrainConfig::preset(&settings.preset)
-        .ok_or_else(|| format!("unknown preset `{}`", settings.preset))?;
-    config.epochs = settings.epochs.max(1);
+    let config = settings.config()?;
     let input = match settings.source {
         SourceKind::OpenTake => TrainInput::from_document(doc.ok_or("no take is open")?, settings),
         SourceKind::Folder => TrainInput::Folder(
@@ -263,6 +256,12 @@ fn settings_ui(
         ui.label(*line);
     }
     ui.add(egui::Slider::new(&mut settings.epochs, 1..=300).text("epochs"));
+    ui.checkbox(&mut settings.bf16_moments, "Optimizer moments in bf16")
+        .on_hover_text(
+            "Adam's two moments stored in bfloat16 with stochastic rounding: a third less \
+             memory traffic per step and 2 bytes less per weight, the update still in f32. \
+             Off: f32, as PyTorch.",
+        );
 }
 
 fn progress_ui(ui: &mut Ui, panel: &TrainingPanel) {
