@@ -46,9 +46,9 @@ impl Bf16 {
 /// function of where an element is and which step writes it, so results do not depend on
 /// how the work is split over threads. One multiply (Fibonacci hashing) and one xor-shift
 /// that folds the well-mixed high half into the low half: the optimizer makes a draw per
-/// element and step, and a three-multiply finalizer (`MurmurHash3`'s) cost the bf16 moments
-/// all they saved (2,275 against 2,271 samples/s on 2 threads of an Ice Lake Xeon, where
-/// this one gives 2,224 against 2,057 in the same interleaved runs).
+/// element and step, and a three-multiply finalizer (`MurmurHash3`'s) with 64-bit indices
+/// cost the bf16 moments all they save (2,271 against f32's 2,275 samples/s on 2 threads of
+/// an Ice Lake Xeon; this one: 2,206 against 2,074 in the same kind of interleaved runs).
 #[allow(clippy::inline_always)]
 #[inline(always)]
 #[must_use]
