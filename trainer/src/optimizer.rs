@@ -2,9 +2,9 @@
 //! The schedule is a pure function of the step, tested against hand-written values.
 
 use ndarray::{Array2, ArrayView2};
+use serde::{Deserialize, Serialize};
 
 use crate::bf16::Bf16;
-use serde::{Deserialize, Serialize};
 
 /// How weight decay is scaled.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,7 +46,8 @@ pub enum MomentPrecision {
     #[default]
     F32,
     /// bfloat16 with stochastic rounding: 16 bytes of optimizer traffic per weight and
-    /// step instead of 24 (the step is bound by it), the update itself computed in f32.
+    /// step instead of 24 and 2 bytes less memory per weight, the update itself computed
+    /// in f32.
     Bf16,
 }
 

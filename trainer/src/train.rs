@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use ndarray::{Array2, Axis};
 use ringside_core::features::dataset::{Dataset, Normalization};
 use ringside_core::rng::Rng;
+use safetensors::tensor::Dtype;
 use serde::{Deserialize, Serialize};
 
 use crate::bf16::Bf16;
@@ -15,7 +16,6 @@ use crate::controller::ControllerError;
 use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
-use safetensors::tensor::Dtype;
 
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -384,15 +384,20 @@ impl Checkpoint {
             add("param", i, Dtype::F32, t.dim(), f32_bytes(t));
         }
         // The moments at the precision they train at (bf16 moments saved as BF16 tensors).
-        for (group, f32s, bf16s) in match &self.optimizer.moments {
-            Moments::F32 { m, v } => [("adam.m", Some(m), None), ("adam.v", Some(v), None)],
-            Moments::Bf16 { m, v } => [("adam.m", None, Some(m)), ("adam.v", None, Some(v))],
-        } {
-            for (i, t) in f32s.into_iter().flatten().enumerate() {
-                add(group, i, Dtype::F32, t.dim(), f32_bytes(t));
+        match &self.optimizer.moments {
+            Moments::F32 { m, v } => {
+                for (group, tensors) in [("adam.m", m), ("adam.v", v)] {
+                    for (i, t) in tensors.iter().enumerate() {
+                        add(group, i, Dtype::F32, t.dim(), f32_bytes(t));
+                    }
+                }
             }
-            for (i, t) in bf16s.into_iter().flatten().enumerate() {
-                add(group, i, Dtype::BF16, t.dim(), bf16_bytes(t));
+            Moments::Bf16 { m, v } => {
+                for (group, tensors) in [("adam.m", m), ("adam.v", v)] {
+                    for (i, t) in tensors.iter().enumerate() {
+                        add(group, i, Dtype::BF16, t.dim(), bf16_bytes(t));
+                    }
+                }
             }
         }
         let views: Vec<(String, safetensors::tensor::TensorView<'_>)> = owned
@@ -453,12 +458,12 @@ impl Checkpoint {
                     }
                     // f32, or the moments' bf16 (widened exactly).
                     let vals = match t.dtype() {
-                        safetensors::tensor::Dtype::F32 => t
+                        Dtype::F32 => t
                             .data()
                             .chunks_exact(4)
                             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
                             .collect(),
-                        safetensors::tensor::Dtype::BF16 if group != "param" => t
+                        Dtype::BF16 if group != "param" => t
                             .data()
                             .chunks_exact(2)
                             .map(|b| Bf16(u16::from_le_bytes([b[0], b[1]])).value())

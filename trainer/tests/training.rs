@@ -116,10 +116,15 @@ fn a_resumed_run_with_bf16_moments_gives_the_same_losses() {
 /// resumed from its checkpoint; both must agree to the bit. Returns the checkpoint's size.
 #[allow(clippy::unwrap_used)] // a test's helper: a failure is the test's
 fn resumed_run_matches(moments: MomentPrecision) -> u64 {
+    // A folder of its own per call: two tests run this at once for f32.
+    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
-    let dir =
-        std::env::temp_dir().join(format!("ringside-train-{}-{moments:?}", std::process::id()));
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!(
+        "ringside-train-{}-{moments:?}-{call}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let ckpt = dir.join("run.ckpt");
