@@ -286,8 +286,10 @@ fn step_products<M: Moment>(
         ) else {
             unreachable!("parameters and moments are standard-layout arrays");
         };
+        // The tensor's seed once, not per block of rows.
+        let of_tensor = update.of_tensor(i);
         let apply = |offset: usize, rows: crate::gemm::Rows<'_, M>| {
-            update.of_tensor(i).apply(offset, rows);
+            of_tensor.apply(offset, rows);
         };
         if crate::gemm::weight_gradient_update(threads, x, dy, (p, mi, vi), &apply) {
             consumed.push(i);
