@@ -169,12 +169,28 @@ fn the_controller_is_served_over_websocket() {
         r#"{"cmd": "step", "velocity": [1e39, 0]}"#,
         r#"{"cmd": "tick"}"#,
         r#"{"cmd": "punch", "hand": "left", "target": [0, 1, 40]}"#,
+        r#"{"cmd": "reset", "frame": 1000000000000}"#,
+        r#"{"cmd": "settings", "settings": {"tau": -1}}"#,
+        r#"{"cmd": "settings", "settings": {"foot_lock": {"grip": 1}}}"#,
     ] {
         send(&mut b, bad);
         let reply = receive(&mut b);
         println!("{bad} -> {}", reply["message"]);
         assert_eq!(reply["type"], "error", "{bad}: {reply}");
     }
+    // A settings message changes the fields it names and keeps the others.
+    send(
+        &mut b,
+        r#"{"cmd": "settings", "settings": {"tau": 0.3, "input_clamp_std": 8, "foot_lock": {"enabled": false}}}"#,
+    );
+    let reply = receive(&mut b);
+    assert_eq!(reply["type"], "settings", "{reply}");
+    let s = &reply["settings"];
+    assert!((s["tau"].as_f64().unwrap() - 0.3).abs() < 1e-6, "{s}");
+    assert_eq!(s["input_clamp_std"], 8.0);
+    assert_eq!(s["foot_lock"]["enabled"], false);
+    assert_eq!(s["foot_lock"]["release_frames"], 8);
+    assert_eq!(s["speed_feedback"], 1.0);
     send(&mut b, r#"{"cmd": "mode", "lockstep": true}"#);
     assert_eq!(receive(&mut b)["mode"], "lockstep");
     send(&mut b, r#"{"cmd": "tick", "frames": 3}"#);

@@ -112,6 +112,15 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     println!("punch target {target}");
     assert!((target.y - h.state().persisted.drive.target_height_m).abs() < 1e-3);
 
+    // The click's punch ends before the recording starts, so the recording holds J's alone.
+    let start = Instant::now();
+    while h.state().driving.as_ref().unwrap().view().targets[0].is_some()
+        && start.elapsed() < Duration::from_secs(20)
+    {
+        h.run_steps(1);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+
     // Record a second and a half of driving, stepping forward (W) and punching left (J);
     // Stop writes it beside the take as BVH on its skeleton, with a take file of what was
     // asked.

@@ -590,3 +590,44 @@ fn an_mvnx_cut_inside_a_frame_keeps_the_whole_frames_with_a_warning() {
         read.warnings
     );
 }
+
+#[test]
+fn a_named_pipe_is_refused_with_its_path_rather_than_read_forever() {
+    // `ringside inspect pipe.mvnx` once blocked forever on a FIFO. The load runs on a
+    // thread so that a regression fails the test instead of hanging it.
+    let dir = std::env::temp_dir().join(format!("ringside-fifo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pipe = dir.join("pipe.mvnx");
+    let made = std::process::Command::new("mkfifo").arg(&pipe).status();
+    if !made.is_ok_and(|s| s.success()) {
+        println!("mkfifo is not available here; skipped");
+        return;
+    }
+    let (tx, rx) = std::sync::mpsc::channel();
+    let path = pipe.clone();
+    std::thread::Builder::new()
+        .name("fifo-load".to_owned())
+        .spawn(move || {
+            let r = ringside_core::load_capture(&path, &ringside_core::LoadOptions::default());
+            tx.send(r.map(|_| ()).map_err(|e| e.to_string())).ok();
+        })
+        .unwrap();
+    let result = rx
+        .recv_timeout(std::time::Duration::from_secs(10))
+        .expect("the load returned instead of blocking on the pipe");
+    let err = result.expect_err("a pipe is not a capture");
+    assert!(
+        err.contains("pipe.mvnx") && err.contains("not a regular file"),
+        "{err}"
+    );
+    let folder = dir.join("folder.bvh");
+    std::fs::create_dir_all(&folder).unwrap();
+    let err = ringside_core::load_capture(&folder, &ringside_core::LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("folder.bvh") && err.contains("a folder"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

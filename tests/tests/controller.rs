@@ -2,7 +2,7 @@
 //! exported inputs; a model trained on a synthesized take steps where it is asked and
 //! reaches towards punch targets, frame after frame, without blowing up.
 
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 use glam::Vec3;
 use ringside_core::annotate::{AnnotationParams, Track, auto_annotate};
@@ -14,9 +14,10 @@ use ringside_core::features::{FrameSource, RowBuilder};
 use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
-use ringside_trainer::evaluate::{EvalSettings, evaluate, punch_score};
+use ringside_trainer::evaluate::{EvalSettings, TrialStart, evaluate, punch_score};
 use ringside_trainer::model::Model;
 use ringside_trainer::model::RunRecord;
+use ringside_trainer::recovery::RecoveryPoses;
 use ringside_trainer::train::{Event, Flow, Keep, TrainConfig, TrainingData, train, train_with};
 
 struct Fixture {
@@ -250,8 +251,11 @@ fn the_thesis_protocols_run_through_the_controller() {
     let settings = EvalSettings::default();
     let e = evaluate(
         &f.model,
-        &state,
-        &f.parents,
+        &TrialStart {
+            state: &state,
+            parents: &f.parents,
+            recovery: None,
+        },
         &f.targets,
         &f.contacts,
         &settings,
@@ -376,12 +380,16 @@ fn a_diverging_model_never_puts_nan_or_a_stretched_bone_into_the_pose() {
         max_dataset_punches: Some(3),
         step_frames: 30,
         soak_frames: 200,
+        random_per_hand: 0,
         ..EvalSettings::default()
     };
     let e = evaluate(
         &model,
-        &state,
-        &f.parents,
+        &TrialStart {
+            state: &state,
+            parents: &f.parents,
+            recovery: None,
+        },
         &f.targets,
         &f.contacts,
         &settings,
@@ -389,8 +397,11 @@ fn a_diverging_model_never_puts_nan_or_a_stretched_bone_into_the_pose() {
     .expect("evaluation");
     let names: Vec<String> = e.diverged_trials().into_iter().map(|t| t.0).collect();
     println!("diverged trials: {names:?}");
-    // 3 dataset punches, 2 uniform (one per hand), 2 stepping trials, the soak.
-    assert_eq!(names.len(), 8, "{names:?}");
+    // 3 dataset punches, 2 uniform and 2 at the fixed volume (one per hand), 2 stepping
+    // trials, the soak.
+    assert_eq!(names.len(), 10, "{names:?}");
+    // Without recorded poses none of them recovered, so each fell apart.
+    assert_eq!(e.unrecovered_trials().len(), 10);
     assert!(names.contains(&"stepping forward".to_owned()) && names.contains(&"soak".to_owned()));
     assert!(e.non_finite_figures().is_empty());
     assert!(e.closed_loop_score() >= 800.0, "{}", e.closed_loop_score());
@@ -413,8 +424,11 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
     };
     let s = ringside_trainer::soak::soak(
         &f.model,
-        &state,
-        &f.parents,
+        &TrialStart {
+            state: &state,
+            parents: &f.parents,
+            recovery: None,
+        },
         &f.targets,
         &f.contacts,
         &settings,
@@ -518,4 +532,78 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
     let reference = train(&until_best, &f.dataset, &data, None, |_| Flow::Continue).unwrap();
     assert_eq!(loaded.network.params, reference.network.params);
     std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn a_controller_whose_predictions_go_bad_for_a_few_frames_recovers_within_30_frames() {
+    // The model's weights are blown up for 6 frames (every prediction refused), then
+    // restored: the controller restarts from the nearest recorded pose of the take and must
+    // be accepting predictions again within 30 frames, its pose on the skeleton, a foot near
+    // the floor and the pelvis at standing height. Without recorded poses it can only coast.
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let recovery = RecoveryPoses::from_take(&f.take, layout).map(Arc::new);
+    assert!(recovery.as_ref().is_some_and(|r| r.len() > 100));
+    let mut broken = f.model.clone();
+    for p in &mut broken.network.params {
+        p.mapv_inplace(|w| w * 1e4);
+    }
+    let start = f.take.row_frames(layout).start + 300;
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let rest = bones(&f.parents, &state.past[0].positions);
+    let floor = &f.contacts.rest_height_m;
+    let feet = layout.effectors.feet;
+    let pelvis_start = state.past[state.past.len() - 1].positions[0].y;
+    let mut c = Controller::new(&f.model, state, &f.parents, 1)
+        .expect("controller")
+        .with_recovery(recovery);
+    let walk = ControlInput {
+        velocity: c.state.current.facing() * 0.5,
+        punch: None,
+    };
+    for _ in 0..60 {
+        c.step(&walk);
+    }
+    assert_eq!(c.guard_report.events, 0);
+    c.swap_model(&broken).expect("same widths");
+    for _ in 0..6 {
+        c.step(&walk);
+    }
+    assert_eq!(c.guard_report.events, 6, "{}", c.guard_report);
+    assert_eq!(c.guard_report.restarts, 6);
+    c.swap_model(&f.model).expect("same widths");
+    for _ in 0..120 {
+        c.step(&walk);
+        let pose = c.pose();
+        assert!(pose.positions.iter().all(|p| p.is_finite()));
+    }
+    let r = c.guard_report;
+    println!("after 6 corrupted frames: {r}");
+    assert!(r.recovered(), "{r}");
+    assert_eq!((r.events, r.recoveries), (6, 1), "{r}");
+    assert!(r.longest_recovery_frames <= 30, "{r}");
+    let pose = c.pose();
+    for (a, b) in bones(&f.parents, &pose.positions).iter().zip(&rest) {
+        assert!((a - b).abs() < 1e-3, "bone {a} against {b}");
+    }
+    let lowest = (0..4)
+        .map(|e| (pose.positions[feet[e]].y - floor[e]).abs())
+        .fold(f32::INFINITY, f32::min);
+    assert!(lowest < 0.05, "lowest foot {lowest} m off the floor");
+    let pelvis = pose.positions[0].y;
+    assert!(
+        (pelvis - pelvis_start).abs() < 0.1,
+        "pelvis {pelvis} m, started at {pelvis_start} m"
+    );
+
+    // A controller still refusing after 40 frames (no recorded poses, a model that stays
+    // broken) is reported as not recovered, with every frame in recovery.
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let mut coasting = Controller::new(&broken, state, &f.parents, 1).expect("controller");
+    for _ in 0..40 {
+        coasting.step(&walk);
+    }
+    assert!(!coasting.guard_report.recovered());
+    assert_eq!(coasting.guard_report.restarts, 0);
+    assert_eq!(coasting.guard_report.frames_in_recovery(), 40);
 }

@@ -420,3 +420,69 @@ fn a_npy_shape_past_usize_is_refused_and_named() {
     assert!(message.contains(&huge.to_string()), "{message}");
     assert!(message.contains("the file has 8"), "{message}");
 }
+
+/// An edit of a dataset header's JSON.
+type HeaderEdit = fn(&mut serde_json::Value);
+
+#[test]
+fn an_edited_dataset_header_is_refused_naming_the_file_and_field() {
+    // Issue 33's edits, each of which once trained or panicked on the closed-loop path:
+    // a short normalization, a zero step, an effector outside the joints, a negative or
+    // infinite spread, a garbled column name.
+    let take = recorded(EdgeMode::Skip);
+    let l = layout(14, 3);
+    let d = build_dataset(&l, &[(take, None)], None, &DatasetParams::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("ringside-header-{}", std::process::id()));
+    save_dataset(&dir, &d).unwrap();
+    let header = dir.join("header.json");
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&header).unwrap()).unwrap();
+    let cases: [(&str, HeaderEdit, &str); 6] = [
+        (
+            "short mean",
+            |h| {
+                h["x_norm"]["mean"].as_array_mut().unwrap().pop();
+            },
+            "x_norm: mean has 307",
+        ),
+        (
+            "step 0",
+            |h| h["layout"]["step_frames"] = 0.into(),
+            "layout:",
+        ),
+        (
+            "hand 999",
+            |h| h["layout"]["effectors"]["hands"][1] = 999.into(),
+            "layout:",
+        ),
+        (
+            "negative std",
+            |h| h["y_norm"]["std"][5] = (-1.0).into(),
+            "y_norm[5]:",
+        ),
+        (
+            "infinite std",
+            |h| h["g_norm"]["std"][0] = 1e39.into(),
+            "g_norm[0]:",
+        ),
+        (
+            "garbled column",
+            |h| h["x_columns"][7]["name"] = "zzz".into(),
+            "x_columns[7]:",
+        ),
+    ];
+    for (what, edit, needle) in cases {
+        let mut h = good.clone();
+        edit(&mut h);
+        std::fs::write(&header, serde_json::to_vec(&h).unwrap()).unwrap();
+        let err = load_dataset(&dir).unwrap_err().to_string();
+        println!("{what}: {err}");
+        assert!(
+            err.contains("header.json") && err.contains(needle),
+            "{what}: {err}"
+        );
+    }
+    std::fs::write(&header, serde_json::to_vec(&good).unwrap()).unwrap();
+    assert!(load_dataset(&dir).is_ok());
+    std::fs::remove_dir_all(dir).ok();
+}

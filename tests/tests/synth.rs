@@ -258,3 +258,54 @@ fn the_shipped_sample_is_what_its_command_makes() {
         (7200, 108, 80)
     );
 }
+
+#[test]
+fn punch_targets_fill_the_thesis_volume_per_hand() {
+    // The thesis' real-data box per hand (issue 32); the old synthesizer's targets filled
+    // 22 x 48 x 17 cm of the left hand's 57 x 52 x 35, and still do by default. Aimed over
+    // the box, each hand's targets span at least 75 % of it along every axis, none lies
+    // more than 5 cm outside it, and most grid points have a target near them.
+    use ringside_core::annotate::TargetVolume;
+    let volume = TargetVolume::THESIS;
+    let take = synthesize(&SynthParams {
+        minutes: 10.0,
+        seed: 7,
+        target_volume: Some(volume),
+        ..SynthParams::default()
+    })
+    .expect("synthesize");
+    for hand in [Side::Left, Side::Right] {
+        let b = volume.hand(hand.index());
+        let targets: Vec<Vec3> = take
+            .truth
+            .punches
+            .iter()
+            .filter(|p| p.hand == hand)
+            .map(|p| Vec3::from(p.target_local))
+            .collect();
+        let span = ringside_core::annotate::TargetBox::of_points(targets.iter().copied())
+            .expect("targets");
+        let share = span.size() / b.size();
+        println!(
+            "{hand:?}: {} targets span {share:.2} of the thesis box",
+            targets.len()
+        );
+        assert!(share.min_element() > 0.75, "{hand:?}: {share}");
+        for p in &targets {
+            for i in 0..3 {
+                assert!(
+                    p[i] > b.lo[i] - 0.05 && p[i] < b.hi[i] + 0.05,
+                    "{hand:?}: {p}"
+                );
+            }
+        }
+        let grid = volume.grid(4);
+        let near = grid
+            .iter()
+            .filter(|(h, _)| *h == hand.index())
+            .filter(|(_, g)| targets.iter().any(|t| t.distance(*g) < 0.10))
+            .count();
+        println!("{hand:?}: {near} of 64 grid points have a target within 10 cm");
+        assert!(near >= 40, "{hand:?}: {near}");
+    }
+}

@@ -12,8 +12,12 @@ use ringside_core::features::dataset::{DatasetError, EdgeMode, LabelledClip};
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControllerError, ControllerState};
-use crate::evaluate::{EvalSettings, Evaluation};
+use std::sync::Arc;
+
+use crate::evaluate::{EvalSettings, Evaluation, TrialStart};
 use crate::model::Model;
+use crate::recovery::RecoveryPoses;
+use crate::soak::SoakReport;
 
 /// Why a closed-loop check could not be set up.
 #[derive(Debug, thiserror::Error)]
@@ -62,18 +66,22 @@ pub struct ClosedLoopCheck {
     pub contacts: ContactTrack,
     /// Protocol settings.
     pub settings: EvalSettings,
+    /// Recorded states of the take a controller restarts from when a prediction is refused.
+    pub recovery: Option<Arc<RecoveryPoses>>,
 }
 
 /// The short fixed protocol run between epochs: up to 16 dataset punches, a 2 x 2 x 2
-/// uniform grid per hand, 150 frames of stepping each way and a 300-frame soak (about
-/// 1,300 controller frames).
+/// uniform grid per hand over the take's targets and another over the fixed volume,
+/// 150 frames of stepping each way and a 60-second soak (about 5,000 controller frames;
+/// a 300-frame soak missed drives that fell apart after minutes).
 #[must_use]
 pub fn between_epochs() -> EvalSettings {
     EvalSettings {
         grid: 2,
         max_dataset_punches: Some(16),
         step_frames: 150,
-        soak_frames: 300,
+        soak_frames: 3600,
+        random_per_hand: 0,
         ..EvalSettings::default()
     }
 }
@@ -123,7 +131,18 @@ impl ClosedLoopCheck {
             targets,
             contacts: take.contacts.clone(),
             settings,
+            recovery: RecoveryPoses::from_take(&recorded, layout).map(Arc::new),
         })
+    }
+
+    /// Where its trials start.
+    #[must_use]
+    pub fn trial_start(&self) -> TrialStart<'_> {
+        TrialStart {
+            state: &self.start,
+            parents: &self.parents,
+            recovery: self.recovery.as_ref(),
+        }
     }
 
     /// Runs the protocols on `model`.
@@ -139,12 +158,26 @@ impl ClosedLoopCheck {
     ) -> Result<Evaluation, ControllerError> {
         crate::evaluate::evaluate_with_progress(
             model,
-            &self.start,
-            &self.parents,
+            &self.trial_start(),
             &self.targets,
             &self.contacts,
             &self.settings,
             progress,
+        )
+    }
+
+    /// Drives `frames` frames of the soak alone (its seed and commands as the check's).
+    pub fn long_soak(&self, model: &Model, frames: usize) -> Result<SoakReport, ControllerError> {
+        let settings = EvalSettings {
+            soak_frames: frames,
+            ..self.settings.clone()
+        };
+        crate::soak::soak(
+            model,
+            &self.trial_start(),
+            &self.targets,
+            &self.contacts,
+            &settings,
         )
     }
 
@@ -175,6 +208,9 @@ pub struct ClosedLoopScores {
     pub step_progress: f64,
     /// Trials that hit the divergence guard.
     pub diverged_trials: usize,
+    /// Of those, the ones that fell apart (see [`Evaluation::fallen_apart_trials`]).
+    #[serde(default)]
+    pub fallen_apart_trials: usize,
     /// The soak's share of frames with a foot on the floor (1 without a soak).
     pub feet_on_floor: f64,
 }
@@ -193,6 +229,7 @@ impl ClosedLoopScores {
             fse_cm: e.step_mean(|s| s.fse_cm),
             step_progress: e.step_mean(|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
             diverged_trials: e.diverged_trials().len(),
+            fallen_apart_trials: e.fallen_apart_trials(),
             feet_on_floor: e.soak.map_or(1.0, |s| s.feet_on_floor_share),
         }
     }
@@ -211,7 +248,10 @@ impl ClosedLoopScores {
             self.fse_cm,
             self.feet_on_floor * 100.0,
             if self.diverged_trials > 0 {
-                format!("; {} trials diverged", self.diverged_trials)
+                format!(
+                    "; {} trials diverged, {} of them fell apart",
+                    self.diverged_trials, self.fallen_apart_trials
+                )
             } else {
                 String::new()
             }

@@ -8,6 +8,7 @@
 //! a recorded take ([`ControllerState::from_recording`]).
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 use glam::Vec3;
 use ringside_core::features::dataset::RecordedTake;
@@ -18,6 +19,7 @@ use crate::foot_lock::{FootLock, FootLockSettings, Leg};
 use crate::model::Model;
 use crate::predictor::Precision;
 use crate::predictor::Predictor;
+use crate::recovery::RecoveryPoses;
 
 /// Why a controller could not be started.
 #[derive(Debug, thiserror::Error)]
@@ -289,8 +291,13 @@ impl FrameSource for StateSource<'_> {
     }
 }
 
-/// How the user's requests are blended in (DESIGN.md section 5).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// How the controller runs (DESIGN.md section 5): how the user's requests are blended in,
+/// the input clamp, the foot lock and the speed correction. One type for `ringside
+/// evaluate`, `ringside serve` (flags, a settings file, the `settings` message), the Drive
+/// and Evaluate tabs; a JSON object of any subset of its fields sets those
+/// (`{"tau": 0.25, "foot_lock": {"enabled": false}}`), an unknown field is refused.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ControlSettings {
     /// Exponent of the stepping blend `s_i = (i / K)^tau` over the future samples (the far
     /// future follows the request, the present the network) (0.25: the near future follows
@@ -318,6 +325,37 @@ pub struct ControlSettings {
     /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (README
     /// "Speed correction").
     pub speed_feedback: f32,
+}
+
+impl ControlSettings {
+    /// Checks every field; the error names it, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
+        use ringside_core::param_check::{count_within, within};
+        if !(self.tau.is_finite() && self.tau > 0.0 && self.tau <= 10.0) {
+            return Err(ringside_core::ParamError::new(
+                "tau",
+                self.tau,
+                "in (0, 10]",
+            ));
+        }
+        within("punch_strength", self.punch_strength, 0.0, 2.0)?;
+        count_within("punch_frames", self.punch_frames, 1, 600)?;
+        count_within(
+            "min_punch_frames",
+            self.min_punch_frames,
+            0,
+            self.punch_frames,
+        )?;
+        if let Some(k) = self.input_clamp_std {
+            within("input_clamp_std", k, 0.1, 1000.0)?;
+        }
+        within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
+        let l = &self.foot_lock;
+        count_within("foot_lock.release_frames", l.release_frames, 1, 60)?;
+        within("foot_lock.max_slip_m", l.max_slip_m, 0.02, 1.0)?;
+        within("foot_lock.lift_m", l.lift_m, 0.0, 0.2)?;
+        Ok(())
+    }
 }
 
 impl Default for ControlSettings {
@@ -425,24 +463,76 @@ impl std::fmt::Display for Divergence {
     }
 }
 
-/// The frames a controller refused, since it started.
+/// A refusal counts as recovered when accepted predictions resume within this many frames
+/// (0.5 s at 60 Hz).
+pub const RECOVERY_LIMIT_FRAMES: usize = 30;
+
+/// The frames a controller refused, since it started, and how it recovered.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GuardReport {
     /// Frames whose prediction was replaced by a safe frame.
     pub events: usize,
     /// The first one: controller frame and why.
     pub first: Option<(usize, Divergence)>,
+    /// Recoveries: runs of frames from a refused prediction to the next accepted one.
+    #[serde(default)]
+    pub recoveries: usize,
+    /// Frames spent in recovery (from each refusal up to the next accepted prediction).
+    #[serde(default)]
+    pub recovery_frames: usize,
+    /// The longest recovery, frames.
+    #[serde(default)]
+    pub longest_recovery_frames: usize,
+    /// Restarts from a recorded pose (see [`crate::recovery`]).
+    #[serde(default)]
+    pub restarts: usize,
+    /// Frames since the refusal still under way (0: accepting predictions).
+    #[serde(default)]
+    pub in_recovery_frames: usize,
+}
+
+impl GuardReport {
+    /// True when every refusal was followed by accepted predictions within
+    /// [`RECOVERY_LIMIT_FRAMES`] (so also with no refusal at all); a controller still
+    /// refusing is not recovered.
+    #[must_use]
+    pub fn recovered(&self) -> bool {
+        self.in_recovery_frames == 0 && self.longest_recovery_frames <= RECOVERY_LIMIT_FRAMES
+    }
+
+    /// The longest recovery so far, counting one still under way.
+    #[must_use]
+    pub fn worst_recovery_frames(&self) -> usize {
+        self.longest_recovery_frames.max(self.in_recovery_frames)
+    }
+
+    /// Frames in recovery, counting one still under way.
+    #[must_use]
+    pub fn frames_in_recovery(&self) -> usize {
+        self.recovery_frames + self.in_recovery_frames
+    }
 }
 
 impl std::fmt::Display for GuardReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self.first {
             None => write!(f, "no diverged frame"),
-            Some((frame, why)) => write!(
-                f,
-                "{} diverged frame(s) replaced, the first at controller frame {frame}: {why}",
-                self.events
-            ),
+            Some((frame, why)) => {
+                write!(
+                    f,
+                    "{} diverged frame(s) replaced, the first at controller frame {frame}: {why}; ",
+                    self.events
+                )?;
+                if self.in_recovery_frames > 0 {
+                    write!(f, "still refusing after {} frames", self.in_recovery_frames)
+                } else {
+                    write!(
+                        f,
+                        "{} recoveries, {} frames in recovery, the longest {} frames",
+                        self.recoveries, self.recovery_frames, self.longest_recovery_frames
+                    )
+                }
+            }
         }
     }
 }
@@ -493,7 +583,18 @@ pub struct Controller<'m> {
     pub guard: GuardSettings,
     /// The frames refused so far.
     pub guard_report: GuardReport,
+    /// Recorded states to restart from when a prediction is refused (none: coast only).
+    recovery: Option<Arc<RecoveryPoses>>,
+    /// After a restart, the offset of each joint from where the pose was shown, and the
+    /// frames left to fade it out.
+    blend: Option<(Vec<Vec3>, usize)>,
+    /// Cores and weight precision the predictor runs with.
+    threads: usize,
+    precision: Precision,
 }
+
+/// Frames over which the shown pose fades from where it was to a restarted state.
+const RESTART_BLEND_FRAMES: usize = 10;
 
 impl<'m> Controller<'m> {
     /// A controller for `model` starting from `state` (see
@@ -579,7 +680,39 @@ impl<'m> Controller<'m> {
             alpha: vec![0.0; dims.experts],
             guard: GuardSettings::default(),
             guard_report: GuardReport::default(),
+            recovery: None,
+            blend: None,
+            threads,
+            precision,
         })
+    }
+
+    /// Drives on with `model` from the state reached (a model trained since, or another of
+    /// the same feature layout and widths); refused with the widths when they differ.
+    pub fn swap_model(&mut self, model: &'m Model) -> Result<(), ControllerError> {
+        let dims = model.network.dims;
+        let (dx, dg, dy) = self.builder.dims();
+        if (dx, dg, dy) != (dims.x, dims.g, dims.y)
+            || model.header.dataset.layout != self.builder.layout
+        {
+            return Err(ControllerError::Dims {
+                network: [dims.x, dims.g, dims.y],
+                layout: [dx, dg, dy],
+            });
+        }
+        self.predictor = model.predictor_with(self.threads, self.precision);
+        if self.alpha.len() != dims.experts {
+            self.alpha = vec![0.0; dims.experts];
+        }
+        Ok(())
+    }
+
+    /// Restarts from the nearest of these recorded states when a prediction is refused
+    /// (see [`crate::recovery`]); `None` only coasts.
+    #[must_use]
+    pub fn with_recovery(mut self, recovery: Option<Arc<RecoveryPoses>>) -> Self {
+        self.recovery = recovery;
+        self
     }
 
     /// The feature layout the model reads.
@@ -618,6 +751,16 @@ impl<'m> Controller<'m> {
             .back()
             .expect("the controller keeps its history");
         self.shown.clone_from(newest);
+        if let Some((offsets, left)) = &mut self.blend {
+            let w = *left as f32 / (RESTART_BLEND_FRAMES + 1) as f32;
+            for (p, o) in self.shown.positions.iter_mut().zip(offsets.iter()) {
+                *p += *o * w;
+            }
+            *left -= 1;
+            if *left == 0 {
+                self.blend = None;
+            }
+        }
         let lock = &self.settings.foot_lock;
         if lock.enabled
             && let Some(legs) = &self.legs
@@ -645,17 +788,27 @@ impl<'m> Controller<'m> {
             .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
         self.builder.output.decode(&self.y, &mut self.out);
         match self.divergence() {
-            None => self.feed_back(),
+            None => {
+                let r = &mut self.guard_report;
+                if r.in_recovery_frames > 0 {
+                    r.recoveries += 1;
+                    r.recovery_frames += r.in_recovery_frames;
+                    r.longest_recovery_frames = r.longest_recovery_frames.max(r.in_recovery_frames);
+                    r.in_recovery_frames = 0;
+                }
+                self.feed_back();
+            }
             Some(why) => {
                 let r = &mut self.guard_report;
                 r.events += 1;
+                r.in_recovery_frames += 1;
                 r.first.get_or_insert((self.state.frame, why));
                 log::trace!("controller frame {}: {why}", self.state.frame);
                 if !self.alpha.iter().all(|a| a.is_finite()) {
                     let even = 1.0 / self.alpha.len().max(1) as f32;
                     self.alpha.fill(even);
                 }
-                self.coast();
+                self.restart_or_coast();
             }
         }
         self.show();
@@ -695,6 +848,35 @@ impl<'m> Controller<'m> {
             }
         }
         None
+    }
+
+    /// Replaces a refused prediction: with recorded states to restart from, the nearest one
+    /// put where the character stands (the shown pose fading over from where it was);
+    /// without, [`Self::coast`].
+    fn restart_or_coast(&mut self) {
+        let restarted = self
+            .recovery
+            .as_ref()
+            .and_then(|r| r.restart_from(&self.state));
+        let Some(mut state) = restarted else {
+            self.coast();
+            return;
+        };
+        state.frame += 1;
+        let Some(newest) = state.past.back() else {
+            self.coast();
+            return;
+        };
+        let offsets = self
+            .shown
+            .positions
+            .iter()
+            .zip(&newest.positions)
+            .map(|(was, now)| *was - *now)
+            .collect();
+        self.blend = Some((offsets, RESTART_BLEND_FRAMES));
+        self.state = state;
+        self.guard_report.restarts += 1;
     }
 
     /// The safe frame that replaces a refused prediction: the last pose and trajectory moved

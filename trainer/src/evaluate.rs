@@ -1,6 +1,9 @@
 //! The thesis' evaluation protocols (DESIGN.md section 6) run through the live controller:
-//! punches at the dataset's targets and at a uniform grid per hand spanning that hand's
-//! targets (Punch Accuracy and Punch Error, over all punches and over the hits, per hand),
+//! punches at the dataset's targets, at a uniform grid per hand spanning that hand's
+//! targets, at a uniform grid and at seeded random targets in a fixed volume per hand (the
+//! thesis' real-data box by default, so a narrow dataset cannot make its own evaluation
+//! easy), and at a target set from a file (Punch Accuracy and Punch Error, over all punches
+//! and over the hits, per hand),
 //! stepping forward and backward along the character's Z (Stepping Path Error and Foot
 //! Skating Error of the driven motion), and an optional free-driving soak.
 //!
@@ -9,14 +12,18 @@
 //! ([`Evaluation::diverged_trials`]); its figures describe the guarded motion.
 
 use glam::Vec3;
+use ringside_core::annotate::TargetVolume;
 use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::cleanup::metrics::foot_skating_on_tracks;
 use serde::{Deserialize, Serialize};
+
+use std::sync::Arc;
 
 use crate::controller::{
     ControlInput, ControlSettings, Controller, ControllerError, ControllerState,
 };
 use crate::model::Model;
+use crate::recovery::RecoveryPoses;
 use crate::soak::{SoakReport, soak};
 
 /// Protocol settings.
@@ -39,21 +46,23 @@ pub struct EvalSettings {
     pub soak_frames: usize,
     /// Seed of the soak's commands.
     pub soak_seed: u64,
-    /// The controller clamps the network's normalized inputs to this many training
-    /// standard deviations (`None`: no clamp).
-    pub input_clamp_std: Option<f32>,
-    /// The controller holds planted feet in place (true; see [`crate::foot_lock`]).
-    pub foot_lock: bool,
-    /// The stepping blend's exponent (see [`crate::controller::ControlSettings::tau`]).
-    pub tau: f32,
-    /// The stepping speed correction's gain (see
-    /// [`crate::controller::ControlSettings::speed_feedback`]).
-    pub speed_feedback: f32,
+    /// How the controller runs (input clamp, foot lock, stepping blend, speed correction).
+    pub control: ControlSettings,
     /// Keep each stepping trial's driven poses (for writing them out).
     pub keep_poses: bool,
     /// Run the network with bf16 expert weights (see [`crate::predictor::Precision`]).
     #[serde(default)]
     pub bf16_weights: bool,
+    /// The fixed target volume per hand, character-local (the thesis' box,
+    /// [`TargetVolume::THESIS`]); `None` skips its two protocols.
+    pub volume: Option<TargetVolume>,
+    /// Random targets per hand drawn in [`Self::volume`] (64, as many as the 4 x 4 x 4 grid;
+    /// 0: none).
+    pub random_per_hand: usize,
+    /// Seed of the random targets.
+    pub random_seed: u64,
+    /// Targets from a file (hand, character-local), punched as their own protocol.
+    pub target_set: Vec<(usize, Vec3)>,
 }
 
 impl Default for EvalSettings {
@@ -66,14 +75,19 @@ impl Default for EvalSettings {
             step_frames: 300,
             soak_frames: 0,
             soak_seed: 1,
-            input_clamp_std: None,
-            foot_lock: true,
-            tau: ControlSettings::default().tau,
-            speed_feedback: ControlSettings::default().speed_feedback,
+            control: ControlSettings::default(),
             keep_poses: false,
             bf16_weights: false,
+            volume: Some(TargetVolume::THESIS),
+            random_per_hand: 64,
+            random_seed: 1,
+            target_set: Vec::new(),
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// One punch trial.
@@ -90,6 +104,9 @@ pub struct PunchTrial {
     /// Frames whose prediction the controller refused as diverged.
     #[serde(default)]
     pub guard_events: usize,
+    /// Every refusal was followed by accepted predictions within 30 frames.
+    #[serde(default = "yes")]
+    pub recovered: bool,
     /// Foot Skating Error of the feet while the punch ran, cm (the thesis' punch table
     /// reports it beside PA and PE).
     #[serde(default)]
@@ -293,6 +310,9 @@ pub struct StepTrial {
     /// Frames whose prediction the controller refused as diverged.
     #[serde(default)]
     pub guard_events: usize,
+    /// Every refusal was followed by accepted predictions within 30 frames.
+    #[serde(default = "yes")]
+    pub recovered: bool,
     /// The driven poses (world joint positions per frame), kept when
     /// [`EvalSettings::keep_poses`] asks for them.
     #[serde(skip)]
@@ -311,6 +331,15 @@ pub struct StepTrial {
     pub frame_time_s: f64,
 }
 
+/// The punches of one protocol and their scores.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TargetTrials {
+    /// One trial per target.
+    pub punches: Vec<PunchTrial>,
+    /// Their scores.
+    pub score: HandScores,
+}
+
 /// Everything the protocols measured.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
@@ -318,10 +347,19 @@ pub struct Evaluation {
     pub dataset_punches: Vec<PunchTrial>,
     /// Their scores.
     pub dataset_score: HandScores,
-    /// Punches at the uniform targets, both hands.
+    /// Punches at the uniform targets over the box of the take's targets, both hands.
     pub grid_punches: Vec<PunchTrial>,
     /// Their scores.
     pub grid_score: HandScores,
+    /// Punches at the uniform grid over the fixed volume ([`EvalSettings::volume`]).
+    #[serde(default)]
+    pub volume: Option<TargetTrials>,
+    /// Punches at random targets in the fixed volume.
+    #[serde(default)]
+    pub random: Option<TargetTrials>,
+    /// Punches at the file's targets ([`EvalSettings::target_set`]).
+    #[serde(default)]
+    pub target_set: Option<TargetTrials>,
     /// Forward and backward stepping.
     pub steps: Vec<StepTrial>,
     /// Free driving, when asked for.
@@ -350,6 +388,9 @@ impl Evaluation {
         };
         let mut out = punches("dataset", &self.dataset_punches);
         out.extend(punches("uniform", &self.grid_punches));
+        for (what, trials) in self.target_protocols() {
+            out.extend(punches(what, &trials.punches));
+        }
         out.extend(self.steps.iter().filter(|s| s.guard_events > 0).map(|s| {
             let way = if s.direction > 0.0 {
                 "forward"
@@ -366,14 +407,59 @@ impl Evaluation {
         out
     }
 
+    /// The trials (as [`Self::diverged_trials`] names them) whose controller refused a
+    /// prediction and did not get back to accepted ones within
+    /// [`crate::controller::RECOVERY_LIMIT_FRAMES`].
+    #[must_use]
+    pub fn unrecovered_trials(&self) -> Vec<(String, usize)> {
+        let mut reports = self
+            .dataset_punches
+            .iter()
+            .chain(&self.grid_punches)
+            .chain(
+                self.target_protocols()
+                    .into_iter()
+                    .flat_map(|(_, t)| &t.punches),
+            )
+            .map(|t| (t.guard_events, t.recovered))
+            .chain(self.steps.iter().map(|s| (s.guard_events, s.recovered)))
+            .chain(
+                self.soak
+                    .iter()
+                    .map(|s| (s.guard.events, s.guard.recovered())),
+            )
+            .filter(|(events, _)| *events > 0);
+        self.diverged_trials()
+            .into_iter()
+            .filter(|_| reports.next().is_some_and(|(_, recovered)| !recovered))
+            .collect()
+    }
+
+    /// Trials that fell apart: unrecovered ones ([`Self::unrecovered_trials`]), and the soak
+    /// when more than 0.1 % of its frames were in recovery.
+    #[must_use]
+    pub fn fallen_apart_trials(&self) -> usize {
+        let soak = self.soak.as_ref().is_some_and(|s| {
+            s.guard.recovered()
+                && s.guard.frames_in_recovery() as f64
+                    > crate::soak::RECOVERY_SHARE_GOAL * s.frames.max(1) as f64
+        });
+        self.unrecovered_trials().len() + usize::from(soak)
+    }
+
     /// The names of figures that are not finite (none, unless the guard failed).
     #[must_use]
     pub fn non_finite_figures(&self) -> Vec<String> {
         let mut out = Vec::new();
+        let protocols = self.target_protocols();
+        let extra = protocols.iter().map(|(what, t)| (*what, &t.punches));
         for (what, trials) in [
             ("dataset", &self.dataset_punches),
             ("uniform", &self.grid_punches),
-        ] {
+        ]
+        .into_iter()
+        .chain(extra)
+        {
             if let Some(i) = trials.iter().position(|t| !t.closest_m.is_finite()) {
                 out.push(format!("{what} punch {i}: closest distance"));
             }
@@ -386,23 +472,44 @@ impl Evaluation {
         out
     }
 
-    /// PA and PE over every punch, at the dataset's and the uniform targets together.
+    /// The protocols beyond the take's own targets that ran, by name: `volume`, `random`,
+    /// `target set`.
     #[must_use]
-    pub fn every_punch_score(&self) -> PunchScore {
-        let all: Vec<f32> = self
-            .dataset_punches
+    pub fn target_protocols(&self) -> Vec<(&'static str, &TargetTrials)> {
+        [
+            ("volume", &self.volume),
+            ("random", &self.random),
+            ("target set", &self.target_set),
+        ]
+        .into_iter()
+        .filter_map(|(what, t)| Some((what, t.as_ref()?)))
+        .collect()
+    }
+
+    /// Every punch trial of every protocol.
+    pub fn every_punch(&self) -> impl Iterator<Item = &PunchTrial> {
+        let extra: Vec<&PunchTrial> = self
+            .target_protocols()
+            .into_iter()
+            .flat_map(|(_, t)| &t.punches)
+            .collect();
+        self.dataset_punches
             .iter()
             .chain(&self.grid_punches)
-            .map(|t| t.closest_m)
-            .collect();
+            .chain(extra)
+    }
+
+    /// PA and PE over every punch of every protocol together.
+    #[must_use]
+    pub fn every_punch_score(&self) -> PunchScore {
+        let all: Vec<f32> = self.every_punch().map(|t| t.closest_m).collect();
         punch_score(&all, self.threshold_m)
     }
 
-    /// The Foot Skating Error over every frame of every punch trial (dataset and uniform
-    /// targets), cm; 0 without punches.
+    /// The Foot Skating Error over every frame of every punch trial, cm; 0 without punches.
     #[must_use]
     pub fn punch_fse_cm(&self) -> f64 {
-        let trials = || self.dataset_punches.iter().chain(&self.grid_punches);
+        let trials = || self.every_punch();
         let frames: usize = trials().map(|t| t.frames).sum();
         if frames == 0 {
             return 0.0;
@@ -422,17 +529,19 @@ impl Evaluation {
 
     /// The closed-loop score, lower is better:
     /// `(100 - PA) + SPE + 10 FSE + 100 D`, with PA the Punch Accuracy over every punch
-    /// (dataset and uniform targets), percent; SPE and FSE the means over the stepping
-    /// trials, cm; D the number of trials that hit the divergence guard. A perfect
-    /// controller scores 0; one that stands still misses every punch and scores about
-    /// 100 + 125 (the SPE of 2.5 m of goal path left behind).
+    /// (every protocol), percent; SPE and FSE the means over the stepping trials, cm; D the
+    /// number of trials that fell apart: a refused prediction not recovered within 30
+    /// frames, or a soak with more than 0.1 % of its frames in recovery (a refusal the
+    /// controller recovers from at once costs nothing more). A perfect controller scores 0;
+    /// one that stands still misses every punch and scores about 100 + 125 (the SPE of
+    /// 2.5 m of goal path left behind).
     #[must_use]
     pub fn closed_loop_score(&self) -> f64 {
         let pa = self.every_punch_score().accuracy_percent;
         let score = (100.0 - pa)
             + self.step_mean(|s| s.spe_cm)
             + 10.0 * self.step_mean(|s| s.fse_cm)
-            + 100.0 * self.diverged_trials().len() as f64;
+            + 100.0 * self.fallen_apart_trials() as f64;
         if score.is_finite() {
             score
         } else {
@@ -441,20 +550,30 @@ impl Evaluation {
     }
 }
 
-/// A controller for one trial: from `start`, on one core, with the settings' input clamp,
-/// foot lock and stepping blend.
+/// Where every trial starts: the recorded state, the skeleton's parents, and the recorded
+/// states a controller restarts from when a prediction is refused.
+#[derive(Clone, Copy, Debug)]
+pub struct TrialStart<'a> {
+    /// The state every trial starts from.
+    pub state: &'a ControllerState,
+    /// Parent of every joint of the skeleton.
+    pub parents: &'a [Option<usize>],
+    /// Recorded states to restart from (none: the controller only coasts).
+    pub recovery: Option<&'a Arc<RecoveryPoses>>,
+}
+
+/// A controller for one trial: from `start`, on one core, with the settings' controller
+/// settings.
 pub fn controller<'m>(
     model: &'m Model,
-    start: &ControllerState,
-    parents: &[Option<usize>],
+    start: &TrialStart<'_>,
     settings: &EvalSettings,
 ) -> Result<Controller<'m>, ControllerError> {
     let precision = crate::predictor::Precision::bf16_if(settings.bf16_weights);
-    let mut c = Controller::with_precision(model, start.clone(), parents, 1, precision)?;
-    c.settings.input_clamp_std = settings.input_clamp_std;
-    c.settings.foot_lock.enabled = settings.foot_lock;
-    c.settings.tau = settings.tau;
-    c.settings.speed_feedback = settings.speed_feedback;
+    let mut c =
+        Controller::with_precision(model, start.state.clone(), start.parents, 1, precision)?
+            .with_recovery(start.recovery.cloned());
+    c.settings = settings.control;
     Ok(c)
 }
 
@@ -463,8 +582,7 @@ pub fn controller<'m>(
 /// heights of the foot effectors for the skating measure.
 pub fn evaluate(
     model: &Model,
-    start: &ControllerState,
-    parents: &[Option<usize>],
+    start: &TrialStart<'_>,
     dataset_targets: &[(usize, Vec3)],
     contacts: &ContactTrack,
     settings: &EvalSettings,
@@ -472,7 +590,6 @@ pub fn evaluate(
     evaluate_with_progress(
         model,
         start,
-        parents,
         dataset_targets,
         contacts,
         settings,
@@ -483,8 +600,7 @@ pub fn evaluate(
 /// [`evaluate`], calling `progress(done, total)` after every trial.
 pub fn evaluate_with_progress(
     model: &Model,
-    start: &ControllerState,
-    parents: &[Option<usize>],
+    trial_start: &TrialStart<'_>,
     dataset_targets: &[(usize, Vec3)],
     contacts: &ContactTrack,
     settings: &EvalSettings,
@@ -492,9 +608,10 @@ pub fn evaluate_with_progress(
 ) -> Result<Evaluation, ControllerError> {
     let layout = &model.header.dataset.layout;
     let hands = layout.effectors.hands;
+    let start = trial_start.state;
     let lf = start.current;
     let punch = |&(hand, local): &(usize, Vec3)| -> Result<PunchTrial, ControllerError> {
-        let mut c = controller(model, start, parents, settings)?;
+        let mut c = controller(model, trial_start, settings)?;
         let target = lf.point_to_world(local);
         c.step(&ControlInput {
             velocity: Vec3::ZERO,
@@ -527,6 +644,7 @@ pub fn evaluate_with_progress(
             closest_m: closest,
             frames,
             guard_events: c.guard_report.events,
+            recovered: c.guard_report.recovered(),
             fse_cm: feet.fse_cm(contacts, start.frame_time_s).0,
             closest_frame,
             target_world: target.to_array(),
@@ -540,7 +658,21 @@ pub fn evaluate_with_progress(
         _ => dataset_targets.to_vec(),
     };
     let grid_targets = uniform_targets(dataset_targets, settings.grid);
-    let total = chosen.len() + grid_targets.len() + 2 + usize::from(settings.soak_frames > 0);
+    let volume_targets = settings.volume.map(|v| v.grid(settings.grid));
+    let random_targets = settings
+        .volume
+        .filter(|_| settings.random_per_hand > 0)
+        .map(|v| v.random(settings.random_per_hand, settings.random_seed));
+    let set_targets = (!settings.target_set.is_empty()).then(|| settings.target_set.clone());
+    let extra_targets = [&volume_targets, &random_targets, &set_targets]
+        .iter()
+        .map(|t| t.as_ref().map_or(0, Vec::len))
+        .sum::<usize>();
+    let total = chosen.len()
+        + grid_targets.len()
+        + extra_targets
+        + 2
+        + usize::from(settings.soak_frames > 0);
     let mut done = 0;
     let mut trials = |targets: &[(usize, Vec3)], done: &mut usize| {
         targets
@@ -555,9 +687,24 @@ pub fn evaluate_with_progress(
     };
     let dataset_punches = trials(&chosen, &mut done)?;
     let grid_punches = trials(&grid_targets, &mut done)?;
+    let threshold = settings.p_threshold_m;
+    let mut protocol = |targets: Option<Vec<(usize, Vec3)>>| {
+        targets
+            .map(|t| {
+                let punches = trials(&t, &mut done)?;
+                Ok::<_, ControllerError>(TargetTrials {
+                    score: HandScores::of(&punches, threshold),
+                    punches,
+                })
+            })
+            .transpose()
+    };
+    let volume = protocol(volume_targets)?;
+    let random = protocol(random_targets)?;
+    let target_set = protocol(set_targets)?;
     let mut steps = Vec::new();
     for direction in [1.0_f32, -1.0] {
-        let mut c = controller(model, start, parents, settings)?;
+        let mut c = controller(model, trial_start, settings)?;
         let velocity = lf.facing() * (settings.step_speed_m_s * direction);
         let dt = start.frame_time_s as f32;
         let mut goal = Vec::with_capacity(settings.step_frames);
@@ -587,6 +734,7 @@ pub fn evaluate_with_progress(
             progress_m: (end - lf.origin).dot(lf.facing() * direction),
             asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
             guard_events: c.guard_report.events,
+            recovered: c.guard_report.recovered(),
             poses,
             path_m: actual.iter().map(|p| [p.x, p.z]).collect(),
             from_m: [lf.origin.x, lf.origin.z],
@@ -597,17 +745,19 @@ pub fn evaluate_with_progress(
         progress(done, total);
     }
     let soak = (settings.soak_frames > 0)
-        .then(|| soak(model, start, parents, dataset_targets, contacts, settings))
+        .then(|| soak(model, trial_start, dataset_targets, contacts, settings))
         .transpose()?;
     if soak.is_some() {
         progress(total, total);
     }
-    let threshold = settings.p_threshold_m;
     Ok(Evaluation {
         dataset_score: HandScores::of(&dataset_punches, threshold),
         dataset_punches,
         grid_score: HandScores::of(&grid_punches, threshold),
         grid_punches,
+        volume,
+        random,
+        target_set,
         steps,
         soak,
         threshold_m: threshold,

@@ -9,7 +9,8 @@ use glam::Vec3;
 use ringside_core::kinematics::ik::two_bone_ik;
 
 /// How planted feet are held.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FootLockSettings {
     /// Hold planted feet at all (true).
     pub enabled: bool,

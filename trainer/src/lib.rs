@@ -11,7 +11,8 @@
 //! one frame without allocating, on one core or several, f32 or bf16 expert weights);
 //! [`controller::Controller`] wraps it into the live boxing controller (inputs from the same
 //! row builder as training, the user's stepping and punch requests blended in, planted feet
-//! held on the floor and carried over it by [`foot_lock`], the prediction fed back), which
+//! held on the floor and carried over it by [`foot_lock`], the prediction fed back, a refused
+//! prediction answered by a restart from the nearest recorded pose, [`recovery`]), which
 //! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
 //! training products run on [`gemm`]'s kernels. [`gating`] runs a model over a recorded take
 //! to show what each expert is active for. This crate never depends on egui.
@@ -27,6 +28,7 @@ pub mod model;
 pub mod network;
 pub mod optimizer;
 pub mod predictor;
+pub mod recovery;
 pub mod soak;
 pub mod sweep;
 pub mod train;

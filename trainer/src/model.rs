@@ -171,8 +171,8 @@ pub enum ModelError {
     Field {
         /// File.
         path: PathBuf,
-        /// The field, e.g. `dataset.layout.step_frames`.
-        field: &'static str,
+        /// The field, e.g. `dataset.layout` or `dataset.x_norm[3]`.
+        field: String,
         /// What is wrong with its value.
         message: String,
     },
@@ -409,7 +409,7 @@ pub const MAX_HIDDEN: usize = 1 << 16;
 /// Checks the header's own fields against each other: the layout is valid and gives the
 /// dims' widths, the normalization vectors are as long as the columns and their spreads
 /// positive, the dims are not zero. Returns the field and what is wrong.
-fn check_header(h: &ModelHeader) -> Result<(), (&'static str, String)> {
+fn check_header(h: &ModelHeader) -> Result<(), (String, String)> {
     let d = &h.dims;
     let ds = &h.dataset;
     // Bounds far above any network Ringside trains, so that no shape product overflows
@@ -419,65 +419,24 @@ fn check_header(h: &ModelHeader) -> Result<(), (&'static str, String)> {
         || !(1..=MAX_HIDDEN).contains(&d.gating_hidden)
     {
         return Err((
-            "dims",
+            "dims".to_owned(),
             format!(
                 "hidden {}, gating_hidden {} and experts {} must be 1 to {MAX_HIDDEN} units and 1 to {MAX_EXPERTS} experts",
                 d.hidden, d.gating_hidden, d.experts
             ),
         ));
     }
-    ds.layout
-        .validate()
-        .map_err(|e| ("dataset.layout", e.to_string()))?;
+    ds.validate()
+        .map_err(|(field, message)| (format!("dataset.{field}"), message))?;
     let widths = [ds.x_columns.len(), ds.g_columns.len(), ds.y_columns.len()];
     if widths != [d.x, d.g, d.y] {
         return Err((
-            "dims",
+            "dims".to_owned(),
             format!(
                 "x {}, g {}, y {} disagree with its columns ({}, {}, {})",
                 d.x, d.g, d.y, widths[0], widths[1], widths[2]
             ),
         ));
-    }
-    let (bx, bg, by) = ringside_core::features::RowBuilder::new(ds.layout.clone()).dims();
-    if [bx, bg, by] != widths {
-        return Err((
-            "dataset.layout",
-            format!(
-                "gives rows of x {bx}, g {bg}, y {by}, the columns are ({}, {}, {})",
-                widths[0], widths[1], widths[2]
-            ),
-        ));
-    }
-    for (field, n, width) in [
-        ("dataset.x_norm", &ds.x_norm, d.x),
-        ("dataset.g_norm", &ds.g_norm, d.g),
-        ("dataset.y_norm", &ds.y_norm, d.y),
-    ] {
-        if n.mean.len() != width || n.std.len() != width {
-            return Err((
-                field,
-                format!(
-                    "mean has {} and std {} values, the columns are {width}",
-                    n.mean.len(),
-                    n.std.len()
-                ),
-            ));
-        }
-        if let Some(i) = n
-            .mean
-            .iter()
-            .zip(&n.std)
-            .position(|(m, s)| !(m.is_finite() && s.is_finite() && *s > 0.0))
-        {
-            return Err((
-                field,
-                format!(
-                    "column {i} has mean {} and std {}: the std must be positive and both finite",
-                    n.mean[i], n.std[i]
-                ),
-            ));
-        }
     }
     Ok(())
 }

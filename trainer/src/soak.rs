@@ -9,8 +9,8 @@ use ringside_core::rig::name_roles::mirror_partners;
 use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, ControllerError, ControllerState, GuardReport};
-use crate::evaluate::{EvalSettings, controller};
+use crate::controller::{ControlInput, ControllerError, GuardReport};
+use crate::evaluate::{EvalSettings, TrialStart, controller};
 use crate::model::Model;
 
 /// Frames at the end of a soak in which nothing is asked (2 s at 60 Hz).
@@ -42,13 +42,63 @@ pub struct SoakReport {
     /// The expert of that run.
     pub pinned_expert: Option<usize>,
     /// Seconds after the last command until the pose stays within 8 cm (mean over joints,
-    /// character-local) of the start pose, or of its mirror image for a model trained on
-    /// mirrored takes (which has learnt both stances); `None` when it does not settle
-    /// before the end.
+    /// character-local) of the guard pose (where the boxer rests after a long soak's first
+    /// two quiet seconds; the start pose in a short soak), or of its mirror image for a
+    /// model trained on mirrored takes (which has learnt both stances); `None` when it does
+    /// not settle before the end.
     pub settle_s: Option<f32>,
-    /// The pose it settled into was the start pose's mirror image (the other stance).
+    /// The pose it settled into was the guard pose's mirror image (the other stance).
     #[serde(default)]
     pub settled_mirrored: bool,
+}
+
+/// Issue 31's goals for a soak: the share of frames with a foot on the floor, at least.
+pub const FEET_ON_FLOOR_GOAL: f64 = 0.95;
+/// ... the share of frames in recovery, at most (0.1 %).
+pub const RECOVERY_SHARE_GOAL: f64 = 0.001;
+/// ... seconds to be back in guard after the last command, at most.
+pub const SETTLE_GOAL_S: f32 = 2.0;
+
+impl SoakReport {
+    /// The goals this soak missed, each as a sentence (empty: it passed): every refusal
+    /// recovered within [`crate::controller::RECOVERY_LIMIT_FRAMES`], at most 0.1 % of
+    /// frames in recovery, a foot on the floor in at least 95 % of frames, back in guard
+    /// within 2 s of the last command.
+    #[must_use]
+    pub fn failures(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let g = &self.guard;
+        if !g.recovered() {
+            out.push(format!(
+                "a refusal took {} frames to recover (at most {})",
+                g.worst_recovery_frames(),
+                crate::controller::RECOVERY_LIMIT_FRAMES
+            ));
+        }
+        let share = g.frames_in_recovery() as f64 / self.frames.max(1) as f64;
+        if share > RECOVERY_SHARE_GOAL {
+            out.push(format!(
+                "{:.2} % of frames in recovery (at most {:.1} %)",
+                share * 100.0,
+                RECOVERY_SHARE_GOAL * 100.0
+            ));
+        }
+        if self.feet_on_floor_share < FEET_ON_FLOOR_GOAL {
+            out.push(format!(
+                "a foot on the floor in {:.1} % of frames (at least {:.0} %)",
+                self.feet_on_floor_share * 100.0,
+                FEET_ON_FLOOR_GOAL * 100.0
+            ));
+        }
+        match self.settle_s {
+            Some(t) if t <= SETTLE_GOAL_S => {}
+            Some(t) => out.push(format!(
+                "back in guard after {t:.2} s (at most {SETTLE_GOAL_S} s)"
+            )),
+            None => out.push("never back in guard after the last command".to_owned()),
+        }
+        out
+    }
 }
 
 /// Mean distance between two poses in their own local frames, metres.
@@ -61,13 +111,13 @@ fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
 }
 
 /// Drives `settings.soak_frames` frames of scripted random commands (seeded by
-/// `settings.soak_seed`) from `start` (the last [`QUIET_FRAMES`] ask nothing). `targets` are
+/// `settings.soak_seed`) from `trial_start` (the first and the last [`QUIET_FRAMES`] ask
+/// nothing; the first set the guard pose). `targets` are
 /// the take's punch targets (hand, character-local); `contacts` gives the feet's resting
 /// heights.
 pub fn soak(
     model: &Model,
-    start: &ControllerState,
-    parents: &[Option<usize>],
+    trial_start: &TrialStart<'_>,
     targets: &[(usize, Vec3)],
     contacts: &ContactTrack,
     settings: &EvalSettings,
@@ -75,7 +125,8 @@ pub fn soak(
     let layout = &model.header.dataset.layout;
     let feet = layout.effectors.feet;
     let frames = settings.soak_frames;
-    let mut c = controller(model, start, parents, settings)?;
+    let (start, parents) = (trial_start.state, trial_start.parents);
+    let mut c = controller(model, trial_start, settings)?;
     let mut rng = Rng::new(settings.soak_seed);
     let dt = start.frame_time_s as f32;
     let first = c.pose().clone();
@@ -85,14 +136,25 @@ pub fn soak(
             .map(|&p| pose.local.point_to_local(p))
             .collect()
     };
-    let guard_pose = local(&first);
+    // The guard is where the boxer rests when asked nothing: the pose after the first
+    // QUIET_FRAMES of a long soak, which ask nothing (from a start frame caught mid-punch or
+    // mid-step the start pose is no guard), else the start pose.
+    let lead_in = if frames >= 4 * QUIET_FRAMES {
+        QUIET_FRAMES
+    } else {
+        0
+    };
+    let mirror_of = |pose: &[Vec3]| -> Option<Vec<Vec3>> {
+        model.header.dataset.params.mirror.then(|| {
+            mirror_partners(&layout.joint_names)
+                .iter()
+                .map(|&p| pose[p] * Vec3::new(-1.0, 1.0, 1.0))
+                .collect()
+        })
+    };
+    let mut guard_pose = local(&first);
     // A model trained on mirrored takes knows both stances: either is a guard.
-    let mirrored_guard = model.header.dataset.params.mirror.then(|| {
-        mirror_partners(&layout.joint_names)
-            .iter()
-            .map(|&p| guard_pose[p] * Vec3::new(-1.0, 1.0, 1.0))
-            .collect::<Vec<Vec3>>()
-    });
+    let mut mirrored_guard = mirror_of(&guard_pose);
     let rest: Vec<Option<f32>> = parents
         .iter()
         .enumerate()
@@ -121,7 +183,7 @@ pub fn soak(
     let mut velocity = Vec3::ZERO;
     for f in 0..frames {
         let mut input = ControlInput::default();
-        if f < active {
+        if f >= lead_in && f < active {
             if segment_left == 0 {
                 segment_left = rng.int(20, 90);
                 let roll = rng.unit();
@@ -147,6 +209,10 @@ pub fn soak(
         }
         c.step(&input);
         let pose = c.pose();
+        if f + 1 == lead_in {
+            guard_pose = local(pose);
+            mirrored_guard = mirror_of(&guard_pose);
+        }
         for (j, r) in rest.iter().enumerate() {
             if let (Some(r), Some(p)) = (r, parents[j]) {
                 let error = ((pose.positions[j] - pose.positions[p]).length() - r).abs();

@@ -16,6 +16,7 @@ use crate::controller::ControllerError;
 use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
+use crate::soak::SoakReport;
 
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -57,6 +58,12 @@ pub struct TrainConfig {
     /// training batch (0: none).
     #[serde(default)]
     pub input_noise_std: f32,
+    /// With `keep == Best`, the checked epochs are driven this many frames of free driving
+    /// (the soak of `ringside evaluate --soak`), best score first, and the first that passes
+    /// ([`crate::soak::SoakReport::failures`]) is kept (36,000: 10 minutes; 0: none). A
+    /// 300-frame soak between epochs kept an epoch that fell apart after 400 frames.
+    #[serde(default)]
+    pub final_soak_frames: usize,
 }
 
 fn default_closed_loop_every() -> usize {
@@ -108,6 +115,7 @@ impl TrainConfig {
             keep: Keep::Best,
             early_stop_checks: None,
             input_noise_std: 0.0,
+            final_soak_frames: 36_000,
         }
     }
 
@@ -135,6 +143,7 @@ impl TrainConfig {
             gating_hidden: 16,
             epochs: 10,
             checkpoint_every: 0,
+            final_soak_frames: 0,
             ..Self::thesis()
         }
     }
@@ -163,6 +172,8 @@ impl TrainConfig {
                 Ok(())
             }
         };
+        // Zero epochs would write an untrained model and call it a success.
+        at_least_one("epochs", self.epochs)?;
         at_least_one("experts", self.experts)?;
         at_least_one("hidden", self.hidden)?;
         at_least_one("gating_hidden", self.gating_hidden)?;
@@ -224,6 +235,15 @@ pub enum Event {
     Checkpoint(PathBuf),
     /// The closed-loop check ran on the model as it stood after an epoch.
     ClosedLoop(ClosedLoopScores),
+    /// A checked epoch was driven in the long soak before it could be kept.
+    FinalSoak {
+        /// The epoch.
+        epoch: usize,
+        /// What the soak measured.
+        report: SoakReport,
+        /// The goals it missed (empty: kept).
+        failures: Vec<String>,
+    },
 }
 
 /// The callback's answer.
@@ -625,6 +645,8 @@ pub fn train_with(
     let mut epochs = start_epoch;
     let mut history: Vec<EpochRecord> = Vec::new();
     let mut best: Option<Best> = None;
+    // Every checked epoch, for the long soak at the end.
+    let mut candidates: Vec<Best> = Vec::new();
     // Runs the check on the weights after `epochs` epochs; true when the run should stop
     // early.
     let mut closed_loop = |net: &Mann<f32>,
@@ -641,6 +663,14 @@ pub fn train_with(
             record.closed_loop = Some(scores);
         }
         on_event(&Event::ClosedLoop(scores));
+        if config.keep == Keep::Best && config.final_soak_frames > 0 {
+            candidates.push(Best {
+                net: net.clone(),
+                scores,
+                losses,
+                stale: 0,
+            });
+        }
         match &mut best {
             Some(b) if scores.score >= b.scores.score => b.stale += 1,
             _ => {
@@ -783,8 +813,51 @@ pub fn train_with(
     if checked_at != Some(epochs) && epochs > start_epoch {
         closed_loop(&net, epochs, last, &mut history, &mut on_event)?;
     }
-    let (kept_net, kept) = match (config.keep, best) {
-        (Keep::Best, Some(b)) => (
+    // The long soak: checked epochs best score first, the first that passes is kept.
+    let mut soaked = None;
+    if let (Keep::Best, Some(check), true) = (config.keep, check, config.final_soak_frames > 0) {
+        candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
+        let tried = candidates.len();
+        for c in candidates.drain(..) {
+            let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
+            let report = check.long_soak(&model, config.final_soak_frames)?;
+            let failures = report.failures();
+            let passed = failures.is_empty();
+            on_event(&Event::FinalSoak {
+                epoch: c.scores.epoch,
+                report,
+                failures,
+            });
+            if passed {
+                soaked = Some((c, tried));
+                break;
+            }
+        }
+        if soaked.is_none() {
+            soaked = best.take().map(|b| (b, 0));
+        }
+    }
+    let minutes = config.final_soak_frames as f64 / 3600.0;
+    let (kept_net, kept) = match (config.keep, soaked, best) {
+        (Keep::Best, Some((b, tried)), _) => {
+            let rule = if tried > 0 {
+                format!("best closed-loop score that passed the {minutes:.0}-minute soak")
+            } else {
+                format!(
+                    "best closed-loop score (no checked epoch passed the {minutes:.0}-minute soak)"
+                )
+            };
+            (
+                b.net,
+                KeptModel {
+                    epoch: b.scores.epoch,
+                    rule,
+                    score: Some(b.scores.score),
+                    losses: b.losses,
+                },
+            )
+        }
+        (Keep::Best, None, Some(b)) => (
             b.net,
             KeptModel {
                 epoch: b.scores.epoch,
@@ -793,7 +866,7 @@ pub fn train_with(
                 losses: b.losses,
             },
         ),
-        (keep, best) => (
+        (keep, _, best) => (
             net,
             KeptModel {
                 epoch: epochs,

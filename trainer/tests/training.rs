@@ -372,9 +372,17 @@ fn a_model_header_that_cannot_be_right_is_refused_by_field() {
     );
     let e = refused(&|m| m.header.dataset.y_norm.std[5] = 0.0);
     assert!(
-        e.contains("`dataset.y_norm`: column 5 has mean") && e.contains("std 0"),
+        e.contains("`dataset.y_norm[5]`: mean") && e.contains("std 0"),
         "{e}"
     );
     let e = refused(&|m| m.header.dataset.layout.window_frames += 3);
-    assert!(e.contains("`dataset.layout`: gives rows of x"), "{e}");
+    assert!(
+        e.contains("`dataset.x_columns`: ") && e.contains("columns, the layout gives"),
+        "{e}"
+    );
+    let e = refused(&|m| m.header.dataset.x_columns[4].group = "nonsense".to_owned());
+    assert!(
+        e.contains("`dataset.x_columns[4]`:") && e.contains("`nonsense`"),
+        "{e}"
+    );
 }

@@ -49,6 +49,7 @@ pub fn label_take(
     // outside the trimmed clip are kept; auto ones there are dropped (annotation re-finds
     // what the clip holds).
     let working = take.working_labels(clip.frame_count());
+    super::refuse_labels_past(&working.hidden, fingerprint.frames).context("the take file")?;
     let mut labels = LabelSet::from_labels(working.shown);
     reannotate(&mut labels, &input, &contacts, &take.annotation, false).context("annotation")?;
     let hidden: Vec<_> = working

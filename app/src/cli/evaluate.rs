@@ -2,7 +2,8 @@
 //! controller from a frame of a labelled take: Punch Accuracy and Punch Error at the take's
 //! punch targets and at a uniform 4 x 4 x 4 grid per hand, the Stepping Path Error and Foot
 //! Skating Error of stepping forward and backward, and optionally a free-driving soak.
-//! Exits non-zero when a trial's controller had to refuse a diverged prediction.
+//! Exits non-zero when a trial's controller refused a diverged prediction and did not
+//! recover within 30 frames, or a figure is not finite.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,32 +38,66 @@ pub struct EvaluateArgs {
     /// Minutes of free driving with scripted random commands (0: none).
     #[arg(long, default_value_t = 0.0)]
     pub soak: f64,
-    /// Clamp the network's normalized inputs to K training standard deviations.
-    #[arg(long, value_name = "K")]
-    pub clamp: Option<f32>,
-    /// Exponent of the stepping blend over the future samples (0.25; smaller follows the
-    /// request sooner).
-    #[arg(long, default_value_t = 0.25)]
-    pub tau: f32,
     /// Write every trial's driven motion into this new folder as a take: BVH on the take's
     /// skeleton (`stepping_forward.bvh`, `stepping_backward.bvh`, `punch_dataset_001.bvh`,
     /// ..., `punch_grid_001.bvh`, ...; rotations solved from the poses) and a take file
     /// labelling what was asked (origin "requested": the punch, or the steps taken).
     #[arg(long, value_name = "DIR")]
     pub record: Option<PathBuf>,
-    /// Gain of the stepping speed correction (0: none; see the README).
-    #[arg(long, default_value_t = ringside_trainer::controller::ControlSettings::default().speed_feedback)]
-    pub speed_feedback: f32,
-    /// Let planted feet follow the network (the controller holds them in place by default).
-    #[arg(long)]
-    pub no_foot_lock: bool,
+    /// Controller settings.
+    #[command(flatten)]
+    pub control: super::control_args::ControlArgs,
     /// Run the network with bf16 expert weights: about half the time per frame, at a small
     /// error against f32 (see the README's benchmarks)
     #[arg(long)]
     pub bf16: bool,
+    /// A target set punched as its own protocol: a JSON list of character-local [x, y, z]
+    /// in metres (the thesis' format; the hand from the file's name, `..._left.json`, or
+    /// from a `left:` / `right:` prefix) or an object `{"left": [...], "right": [...]}`.
+    /// May be given more than once.
+    #[arg(long, value_name = "FILE")]
+    pub targets: Vec<String>,
+    /// A punch counts as a hit within this many metres of its target (0.10; the thesis'
+    /// code used 0.15).
+    #[arg(long, value_name = "M", default_value_t = 0.10)]
+    pub threshold: f32,
+    /// Random targets per hand in the fixed volume (the thesis' box), seeded by
+    /// `--random-seed`; 0: none.
+    #[arg(long, default_value_t = 64)]
+    pub random_targets: usize,
+    /// Seed of the random targets.
+    #[arg(long, default_value_t = 1)]
+    pub random_seed: u64,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Reads every `--targets` argument (`FILE`, `left:FILE` or `right:FILE`).
+pub fn read_target_sets(args: &[String]) -> anyhow::Result<Vec<(usize, glam::Vec3)>> {
+    use ringside_core::annotate::target_volume::{hand_from_name, parse_target_set};
+    let mut out = Vec::new();
+    for arg in args {
+        let (hand, file) = match arg.split_once(':') {
+            Some(("left", f)) => (Some(0), f),
+            Some(("right", f)) => (Some(1), f),
+            _ => (None, arg.as_str()),
+        };
+        let path = std::path::Path::new(file);
+        let hand = hand.or_else(|| {
+            path.file_name()
+                .and_then(|n| hand_from_name(&n.to_string_lossy()))
+        });
+        let text = crate::cli::read_text_file(path)
+            .with_context(|| format!("--targets {}", path.display()))?;
+        let targets = parse_target_set(&text, hand)
+            .with_context(|| format!("--targets {}", path.display()))?;
+        if targets.is_empty() {
+            anyhow::bail!("--targets {}: holds no targets", path.display());
+        }
+        out.extend(targets);
+    }
+    Ok(out)
 }
 
 /// Writes every punch trial into `dir` as a take (`punch_dataset_001.bvh`, ...,
@@ -130,29 +165,26 @@ fn scores_line(what: &str, s: &HandScores) {
 
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
-    if !(args.tau.is_finite() && args.tau > 0.0 && args.tau <= 10.0) {
-        anyhow::bail!("--tau {}: expected a number in (0, 10]", args.tau);
-    }
-    if !(args.speed_feedback.is_finite() && (0.0..=5.0).contains(&args.speed_feedback)) {
-        anyhow::bail!(
-            "--speed-feedback {}: expected a gain in [0, 5]",
-            args.speed_feedback
-        );
-    }
+    let control = args.control.settings()?;
     if !(args.speed.is_finite() && (0.0..=10.0).contains(&args.speed)) {
         anyhow::bail!("--speed {}: expected 0 to 10 m/s", args.speed);
     }
     if !(1..=10).contains(&args.grid) {
         anyhow::bail!("--grid {}: expected 1 to 10 targets per axis", args.grid);
     }
-    if let Some(k) = args.clamp
-        && !(k.is_finite() && k > 0.0)
-    {
-        anyhow::bail!("--clamp {k}: expected a positive number of standard deviations");
-    }
     if !(args.soak.is_finite() && (0.0..=600.0).contains(&args.soak)) {
         anyhow::bail!("--soak {}: expected 0 to 600 minutes", args.soak);
     }
+    if !(args.threshold.is_finite() && args.threshold > 0.0 && args.threshold <= 1.0) {
+        anyhow::bail!("--threshold {}: expected (0, 1] metres", args.threshold);
+    }
+    if args.random_targets > 1000 {
+        anyhow::bail!(
+            "--random-targets {}: expected at most 1000 per hand",
+            args.random_targets
+        );
+    }
+    let target_set = read_target_sets(&args.targets)?;
     let model = Model::load(&args.model)?;
     let labelled = super::open_labelled(&args.take)?;
     model
@@ -165,12 +197,13 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         grid: args.grid,
         soak_frames: (args.soak * 60.0 * 60.0).round() as usize,
         max_dataset_punches: Some(args.max_punches),
-        input_clamp_std: args.clamp,
-        foot_lock: !args.no_foot_lock,
-        tau: args.tau,
-        speed_feedback: args.speed_feedback,
+        control,
         keep_poses: args.record.is_some(),
         bf16_weights: args.bf16,
+        p_threshold_m: args.threshold,
+        random_per_hand: args.random_targets,
+        random_seed: args.random_seed,
+        target_set,
         ..EvalSettings::default()
     };
     let check = ClosedLoopCheck::from_take(
@@ -282,6 +315,37 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         );
         scores_line("dataset targets", &result.dataset_score);
         scores_line("uniform targets", &result.grid_score);
+        for (what, trials) in result.target_protocols() {
+            let name = match what {
+                "volume" => "volume grid",
+                "random" => "volume random",
+                other => other,
+            };
+            scores_line(name, &trials.score);
+        }
+        if (settings.p_threshold_m - 0.15).abs() > 1e-6 {
+            // The thesis' code counted a hit within 15 cm: its figures beside ours.
+            let at_15 = |t: &[ringside_trainer::evaluate::PunchTrial]| HandScores::of(t, 0.15);
+            let mut parts = vec![format!(
+                "dataset {:.1} %",
+                at_15(&result.dataset_punches).all.accuracy_percent
+            )];
+            parts.push(format!(
+                "uniform {:.1} %",
+                at_15(&result.grid_punches).all.accuracy_percent
+            ));
+            for (what, trials) in result.target_protocols() {
+                let s = at_15(&trials.punches);
+                parts.push(format!(
+                    "{what} {:.1} % (left {:.1} %, right {:.1} %)",
+                    s.all.accuracy_percent, s.left.accuracy_percent, s.right.accuracy_percent
+                ));
+            }
+            println!(
+                "  PA at 15 cm (the thesis' threshold): {}",
+                parts.join(", ")
+            );
+        }
         for s in &result.steps {
             println!(
                 "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm ({:.3} cm before the foot lock), got {:.2} m of {:.2} m ({:.0} %)",
@@ -301,6 +365,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             );
         }
         if let Some(s) = &result.soak {
+            println!("  soak guard: {}", s.guard);
             println!(
                 "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, pelvis {:.2}-{:.2} m (start {:.2} m), one expert above 0.99 for at most {:.1} s{}, {}",
                 s.frames as f64 / 3600.0,
@@ -331,16 +396,23 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             result.closed_loop_score()
         );
     }
-    if diverged.is_empty() && non_finite.is_empty() {
-        return Ok(ExitCode::SUCCESS);
-    }
+    let unrecovered = result.unrecovered_trials();
     for (trial, events) in &diverged {
         eprintln!(
-            "ringside evaluate: {trial}: the controller refused {events} diverged prediction(s); its figures describe the guarded motion"
+            "ringside evaluate: {trial}: the controller refused {events} diverged prediction(s){}",
+            if unrecovered.iter().any(|(t, _)| t == trial) {
+                "; it did not recover within 30 frames, so its figures describe the guarded motion"
+            } else {
+                ", each recovered within 30 frames"
+            }
         );
     }
     for figure in &non_finite {
         eprintln!("ringside evaluate: {figure} is not finite");
     }
-    Ok(ExitCode::from(3))
+    if unrecovered.is_empty() && non_finite.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Ok(ExitCode::from(3))
+    }
 }

@@ -2,6 +2,7 @@
 
 pub mod annotate;
 pub mod clean;
+pub mod control_args;
 pub mod dataset;
 pub mod evaluate;
 pub mod gating;
@@ -123,6 +124,25 @@ impl LabelledTake {
     }
 }
 
+/// Reads a small text file (a params, role map or target file): anything that is not a
+/// regular file (a folder, a named pipe, a device) is refused with its path rather than
+/// read, and files over 64 MB are refused before they are read.
+pub fn read_text_file(path: &std::path::Path) -> anyhow::Result<String> {
+    use anyhow::Context as _;
+    let meta = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
+    if !meta.is_file() {
+        anyhow::bail!("{}: not a regular file", path.display());
+    }
+    if meta.len() > 64 << 20 {
+        anyhow::bail!(
+            "{}: {} bytes, more than a settings file holds (64 MB)",
+            path.display(),
+            meta.len()
+        );
+    }
+    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+}
+
 /// Load options with the role map of `--roles FILE`, if given (a JSON object of joint name
 /// to role, or a named map; see the README).
 pub fn load_options(roles: Option<&std::path::Path>) -> anyhow::Result<ringside_core::LoadOptions> {
@@ -138,8 +158,28 @@ pub fn load_options(roles: Option<&std::path::Path>) -> anyhow::Result<ringside_
     Ok(options)
 }
 
+/// Refuses a take file whose labels run past the capture's `frames` (an edited or
+/// mismatched take file): such labels would point at no motion.
+pub fn refuse_labels_past(
+    labels: &[ringside_core::annotate::Label],
+    frames: usize,
+) -> anyhow::Result<()> {
+    if let Some(l) = labels.iter().find(|l| l.end >= frames || l.start > l.end) {
+        anyhow::bail!(
+            "label {} ({:?}) runs {}..{} with its apex at {}, past the capture's {frames} frames",
+            l.id,
+            l.track,
+            l.start,
+            l.end,
+            l.apex
+        );
+    }
+    Ok(())
+}
+
 /// Opens `path` with its take file; a capture without one is refused with the way out.
 pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
+    use anyhow::Context as _;
     let opened = ringside_core::io::take::open_take(path, &ringside_core::LoadOptions::default())?;
     if !opened.existed {
         anyhow::bail!(
@@ -165,22 +205,8 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
         .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_file.display()))?;
     let frames = clip.frame_count();
     let working = opened.take.working_labels(frames);
-    if let Some(l) = working
-        .hidden
-        .iter()
-        .find(|l| l.end >= opened.fingerprint.frames)
-    {
-        anyhow::bail!(
-            "{}: label {} ({:?}) runs {}..{} with its apex at {}, past the capture's {} frames",
-            take_file.display(),
-            l.id,
-            l.track,
-            l.start,
-            l.end,
-            l.apex,
-            opened.fingerprint.frames
-        );
-    }
+    refuse_labels_past(&working.hidden, opened.fingerprint.frames)
+        .with_context(|| take_file.display().to_string())?;
     if !working.hidden.is_empty() {
         eprintln!(
             "note: {}: {} labels lie outside the trimmed clip and are left out",

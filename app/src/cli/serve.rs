@@ -27,9 +27,10 @@ use tungstenite::{Message, WebSocket};
 use ringside_core::Skeleton;
 use ringside_core::features::dataset::{EdgeMode, RecordedTake};
 use ringside_core::kinematics::from_positions::locals_from_positions;
-use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::controller::{ControlInput, ControlSettings, Controller, ControllerState};
 use ringside_trainer::model::Model;
 use ringside_trainer::predictor::Precision;
+use ringside_trainer::recovery::RecoveryPoses;
 
 /// The protocol's version, sent in the hello message.
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -67,6 +68,10 @@ pub struct ServeArgs {
     /// error against f32 (see the README's benchmarks)
     #[arg(long)]
     pub bf16: bool,
+    /// Controller settings every session starts with (a client changes its own with the
+    /// `settings` message).
+    #[command(flatten)]
+    pub control: super::control_args::ControlArgs,
 }
 
 /// What every client's controller is made from.
@@ -85,6 +90,11 @@ pub struct Served {
     pub model_name: String,
     /// How the controllers hold the expert weights (f32 unless asked).
     pub precision: Precision,
+    /// Recorded states of the take every controller restarts from when a prediction is
+    /// refused (shared by all sessions).
+    pub recovery: Option<Arc<RecoveryPoses>>,
+    /// The controller settings every session starts with.
+    pub control: ControlSettings,
 }
 
 impl Served {
@@ -114,10 +124,12 @@ impl Served {
             model_name: model
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+            recovery: RecoveryPoses::from_take(&recorded, layout).map(Arc::new),
             model: m,
             take: recorded,
             start,
             precision: Precision::F32,
+            control: ControlSettings::default(),
         })
     }
 }
@@ -180,6 +192,13 @@ pub enum ClientCommand {
         #[serde(default)]
         frames: Option<u32>,
     },
+    /// Change this session's controller settings: any subset of their fields, the rest
+    /// kept (without `settings`: only the reply with the current ones).
+    Settings {
+        /// Fields of `ControlSettings`, as JSON.
+        #[serde(default)]
+        settings: Option<serde_json::Value>,
+    },
 }
 
 /// The character's root in a pose message.
@@ -236,6 +255,9 @@ pub enum ServerMessage {
         punches: [Option<[f32; 3]>; 2],
         /// Predictions the controller refused so far (diverged; see the README).
         refused: u64,
+        /// Frames spent recovering from refused predictions so far (the controller restarts
+        /// from the nearest recorded pose; a frame counts until predictions are accepted).
+        recovery_frames: u64,
     },
     /// The mode changed.
     Mode {
@@ -247,11 +269,33 @@ pub enum ServerMessage {
         /// The take frame it started from.
         frame: usize,
     },
+    /// The session's controller settings (after a `settings` message).
+    Settings {
+        /// Every field.
+        settings: ControlSettings,
+    },
     /// A message could not be used; the session goes on.
     Error {
         /// What was wrong.
         message: String,
     },
+}
+
+/// Writes every field of `change` over `base`, objects field by field.
+fn merge_json(base: &mut serde_json::Value, change: serde_json::Value) {
+    match (base, change) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(c)) => {
+            for (k, v) in c {
+                match b.get_mut(&k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge_json(slot, v),
+                    _ => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, c) => *b = c,
+    }
 }
 
 fn mode_name(lockstep: bool) -> &'static str {
@@ -279,13 +323,15 @@ impl<'m> Session<'m> {
     pub fn new(served: &'m Served, frame: usize) -> anyhow::Result<(Self, usize)> {
         let layout = &served.model.header.dataset.layout;
         let (state, used) = ControllerState::start_at(&served.take, layout, frame)?;
-        let controller = Controller::with_precision(
+        let mut controller = Controller::with_precision(
             &served.model,
             state,
             &served.skeleton.parents(),
             1,
             served.precision,
-        )?;
+        )?
+        .with_recovery(served.recovery.clone());
+        controller.settings = served.control;
         Ok((
             Self {
                 served,
@@ -371,15 +417,53 @@ impl<'m> Session<'m> {
                 (Vec::new(), 0)
             }
             ClientCommand::Reset { frame } => {
+                let rows = self
+                    .served
+                    .take
+                    .row_frames(&self.served.model.header.dataset.layout);
+                if let Some(f) = frame
+                    && !rows.contains(&f)
+                {
+                    return error(format!(
+                        "reset frame {f}: expected a frame of the take from {} to {} (the frames the model's features allow)",
+                        rows.start,
+                        rows.end.saturating_sub(1)
+                    ));
+                }
                 match Session::new(self.served, frame.unwrap_or(self.served.start)) {
                     Ok((fresh, used)) => {
                         let lockstep = self.lockstep;
+                        let settings = self.controller.settings;
                         *self = fresh;
                         self.lockstep = lockstep;
+                        self.controller.settings = settings;
                         (vec![ServerMessage::Reset { frame: used }], 0)
                     }
                     Err(e) => error(format!("reset: {e:#}")),
                 }
+            }
+            ClientCommand::Settings { settings } => {
+                let mut current = match serde_json::to_value(self.controller.settings) {
+                    Ok(v) => v,
+                    Err(e) => return error(format!("settings: {e}")),
+                };
+                if let Some(change) = settings {
+                    if !change.is_object() {
+                        return error(
+                            "settings: expected an object of ControlSettings fields".to_owned(),
+                        );
+                    }
+                    merge_json(&mut current, change);
+                }
+                let parsed: ControlSettings = match serde_json::from_value(current) {
+                    Ok(s) => s,
+                    Err(e) => return error(format!("settings: {e}")),
+                };
+                if let Err(e) = parsed.validate() {
+                    return error(format!("settings: {e}"));
+                }
+                self.controller.settings = parsed;
+                (vec![ServerMessage::Settings { settings: parsed }], 0)
             }
             ClientCommand::Mode { lockstep } => {
                 self.lockstep = lockstep;
@@ -438,6 +522,7 @@ impl<'m> Session<'m> {
             gating: self.controller.alpha.clone(),
             punches: [0, 1].map(|h| self.controller.punch_target(h).map(|t| t.to_array())),
             refused: self.controller.guard_report.events as u64,
+            recovery_frames: self.controller.guard_report.frames_in_recovery() as u64,
         }
     }
 }
@@ -600,6 +685,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
     if args.bf16 {
         served.precision = Precision::Bf16;
     }
+    served.control = args.control.settings()?;
     let served = Arc::new(served);
     let addr = args
         .listen

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Args;
+use ringside_core::annotate::TargetVolume;
 use ringside_core::synth::{ArtifactParams, SynthParams, synthesize, write_take};
 
 /// Arguments of `ringside synth`.
@@ -22,6 +23,11 @@ pub struct SynthArgs {
     /// Boxer height in metres.
     #[arg(long, default_value_t = 1.78)]
     pub height: f32,
+    /// Where the punches aim: `narrow` (the first synthesizer's head and body targets
+    /// straight ahead) or `thesis` (over the thesis' target volume per hand, scaled to
+    /// `--height`; body shots, wide hooks, low uppercuts).
+    #[arg(long, default_value = "narrow")]
+    pub volume: String,
     /// Also write the take without artifacts as NAME.clean.bvh.
     #[arg(long)]
     pub clean: bool,
@@ -38,11 +44,17 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<ExitCode> {
             args.artifacts
         )
     })?;
+    let target_volume = match args.volume.as_str() {
+        "narrow" => None,
+        "thesis" => Some(TargetVolume::thesis_for_height(args.height)),
+        other => anyhow::bail!("--volume `{other}`: expected narrow or thesis"),
+    };
     let params = SynthParams {
         minutes: args.minutes,
         seed: args.seed,
         height_m: args.height,
         artifacts,
+        target_volume,
     };
     let take = synthesize(&params).map_err(|e| anyhow::anyhow!("synth: {e}"))?;
     let written = write_take(&take, &args.out, args.clean)

@@ -220,6 +220,23 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
             Event::ClosedLoop(scores) => {
                 println!("  after epoch {:>3}: {}", scores.epoch, scores.line());
             }
+            Event::FinalSoak {
+                epoch,
+                report,
+                failures,
+            } => {
+                println!(
+                    "  {:.0}-minute soak of epoch {epoch}: {}; a foot on the floor {:.1} %; {}",
+                    report.frames as f64 / 3600.0,
+                    report.guard,
+                    report.feet_on_floor_share * 100.0,
+                    if failures.is_empty() {
+                        "passed".to_owned()
+                    } else {
+                        format!("failed: {}", failures.join("; "))
+                    }
+                );
+            }
         }
         if interrupted.load(Ordering::SeqCst) {
             Flow::Stop

@@ -19,6 +19,7 @@ use ringside_trainer::controller::{
 };
 use ringside_trainer::model::Model;
 use ringside_trainer::predictor::Precision;
+use ringside_trainer::recovery::RecoveryPoses;
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
@@ -45,49 +46,48 @@ pub struct DriveSettings {
     pub target_height_m: f32,
     /// Distance of keyboard punch targets in front of the hips, metres.
     pub target_distance_m: f32,
-    /// Hold planted feet on the floor (the controller's foot lock).
-    pub hold_feet: bool,
-    /// How high a released foot is carried over the floor, metres.
-    pub foot_lift_m: f32,
-    /// Frames a released foot takes to reach the network's.
-    pub swing_frames: usize,
-    /// A held foot is let go when the network puts it this far away, metres.
-    pub let_go_m: f32,
-    /// Gain of the stepping speed correction.
-    pub speed_feedback: f32,
+    /// The controller's settings (the type `ringside evaluate` and `serve` take).
+    pub control: ControlSettings,
     /// Run the network with bf16 expert weights (faster, approximate; from the next start).
     pub bf16_weights: bool,
 }
 
 impl Default for DriveSettings {
     fn default() -> Self {
-        let control = ControlSettings::default();
         Self {
             model: None,
             speed_m_s: 0.8,
             target_height_m: 1.5,
             target_distance_m: 0.55,
-            hold_feet: control.foot_lock.enabled,
-            foot_lift_m: control.foot_lock.lift_m,
-            swing_frames: control.foot_lock.release_frames,
-            let_go_m: control.foot_lock.max_slip_m,
-            speed_feedback: control.speed_feedback,
+            control: ControlSettings::default(),
             bf16_weights: false,
         }
     }
 }
 
 impl DriveSettings {
-    /// The controller settings these ask for (the rest at their defaults).
+    /// The controller settings these ask for, each field brought into the range
+    /// [`ControlSettings::validate`] allows (saved settings may come from anywhere); a
+    /// field that is not a number takes its default.
     #[must_use]
     pub fn control(&self) -> ControlSettings {
-        let mut c = ControlSettings::default();
-        c.foot_lock.enabled = self.hold_feet;
-        c.foot_lock.lift_m = self.foot_lift_m.clamp(0.0, 0.2);
-        c.foot_lock.release_frames = self.swing_frames.clamp(1, 60);
-        c.foot_lock.max_slip_m = self.let_go_m.clamp(0.02, 1.0);
-        c.speed_feedback = self.speed_feedback.clamp(0.0, 5.0);
-        c
+        let d = ControlSettings::default();
+        let c = &self.control;
+        let fit = |v: f32, lo: f32, hi: f32, default: f32| {
+            if v.is_nan() { default } else { v.clamp(lo, hi) }
+        };
+        let mut out = *c;
+        out.tau = fit(c.tau, 0.01, 10.0, d.tau);
+        out.punch_strength = fit(c.punch_strength, 0.0, 2.0, d.punch_strength);
+        out.punch_frames = c.punch_frames.clamp(1, 600);
+        out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
+        out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
+        out.speed_feedback = fit(c.speed_feedback, 0.0, 5.0, d.speed_feedback);
+        let (l, dl) = (&c.foot_lock, &d.foot_lock);
+        out.foot_lock.release_frames = l.release_frames.clamp(1, 60);
+        out.foot_lock.max_slip_m = fit(l.max_slip_m, 0.02, 1.0, dl.max_slip_m);
+        out.foot_lock.lift_m = fit(l.lift_m, 0.0, 0.2, dl.lift_m);
+        out
     }
 }
 
@@ -280,9 +280,11 @@ fn drive(
         .map_err(|e| e.to_string())?;
     let (state, _) =
         ControllerState::start_at(&recorded, layout, start).map_err(|e| e.to_string())?;
+    let recovery = RecoveryPoses::from_take(&recorded, layout).map(Arc::new);
     let mut controller =
         Controller::with_precision(&model, state, &take.clip.skeleton.parents(), 2, precision)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| e.to_string())?
+            .with_recovery(recovery);
     let tick = Duration::from_secs_f64(take.clip.frame_time_s);
     let mut next = Instant::now();
     let mut total = Duration::ZERO;
@@ -377,27 +379,35 @@ pub fn drive_ui(
     );
     ui.collapsing("Feet and stepping", |ui| {
         let before = settings.clone();
-        ui.checkbox(&mut settings.hold_feet, "hold planted feet on the floor")
+        let c = &mut settings.control;
+        ui.checkbox(&mut c.foot_lock.enabled, "hold planted feet on the floor")
             .on_hover_text("the foot lock: off shows the network's own feet");
-        ui.add_enabled_ui(settings.hold_feet, |ui| {
+        ui.add_enabled_ui(c.foot_lock.enabled, |ui| {
             ui.add(
-                egui::Slider::new(&mut settings.foot_lift_m, 0.0..=0.1)
+                egui::Slider::new(&mut c.foot_lock.lift_m, 0.0..=0.1)
                     .text("carry a released foot over the floor (m)"),
             );
             ui.add(
-                egui::Slider::new(&mut settings.swing_frames, 1..=30)
+                egui::Slider::new(&mut c.foot_lock.release_frames, 1..=30)
                     .text("frames to swing it back"),
             );
             ui.add(
-                egui::Slider::new(&mut settings.let_go_m, 0.05..=0.5)
+                egui::Slider::new(&mut c.foot_lock.max_slip_m, 0.05..=0.5)
                     .text("let a dragged foot go beyond (m)"),
             );
         });
-        ui.add(
-            egui::Slider::new(&mut settings.speed_feedback, 0.0..=2.0)
-                .text("stepping speed correction"),
-        )
-        .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        ui.add(egui::Slider::new(&mut c.speed_feedback, 0.0..=2.0).text("stepping speed correction"))
+            .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))
+            .on_hover_text("how soon the future trajectory follows the request (smaller: sooner)");
+        let mut clamp = c.input_clamp_std.is_some();
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut clamp, "clamp the inputs to")
+                .on_hover_text("the network's normalized inputs held within K training standard deviations");
+            let mut k = c.input_clamp_std.unwrap_or(8.0);
+            ui.add_enabled(clamp, egui::Slider::new(&mut k, 1.0..=20.0).suffix(" std"));
+            c.input_clamp_std = clamp.then_some(k);
+        });
         ui.checkbox(&mut settings.bf16_weights, "bf16 weights (from the next start)")
             .on_hover_text(
                 "the network's expert weights rounded to bfloat16: about half the time per frame, a small error against f32",
@@ -554,19 +564,20 @@ mod tests {
     fn drive_settings_ask_for_the_controller_defaults_and_clamp_the_rest() {
         let d = DriveSettings::default();
         assert_eq!(d.control(), ControlSettings::default());
-        let odd = DriveSettings {
-            hold_feet: false,
-            foot_lift_m: 3.0,
-            swing_frames: 0,
-            let_go_m: -1.0,
-            speed_feedback: f32::INFINITY,
-            ..d
-        };
+        let mut odd = d.clone();
+        odd.control.foot_lock.enabled = false;
+        odd.control.foot_lock.lift_m = 3.0;
+        odd.control.foot_lock.release_frames = 0;
+        odd.control.foot_lock.max_slip_m = -1.0;
+        odd.control.speed_feedback = f32::INFINITY;
+        odd.control.tau = f32::NAN;
         let c = odd.control();
         assert!(!c.foot_lock.enabled);
         assert!((c.foot_lock.lift_m - 0.2).abs() < 1e-6);
         assert_eq!(c.foot_lock.release_frames, 1);
         assert!((c.foot_lock.max_slip_m - 0.02).abs() < 1e-6);
         assert!((c.speed_feedback - 5.0).abs() < 1e-6);
+        assert!((c.tau - ControlSettings::default().tau).abs() < 1e-6);
+        assert!(c.validate().is_ok());
     }
 }

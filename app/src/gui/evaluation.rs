@@ -51,6 +51,12 @@ pub struct EvaluationPanel {
     pub speed: f32,
     /// Minutes of free driving (0: none).
     pub soak_minutes: f64,
+    /// A punch counts within this many metres of its target.
+    pub threshold_m: f32,
+    /// The target file typed in (the thesis' format; see `ringside evaluate --targets`).
+    pub targets_path: String,
+    /// The targets loaded from it (hand, character-local), punched as their own protocol.
+    pub target_set: Vec<(usize, glam::Vec3)>,
 }
 
 impl Default for EvaluationPanel {
@@ -63,6 +69,9 @@ impl Default for EvaluationPanel {
             max_punches: 100,
             speed: 0.5,
             soak_minutes: 0.0,
+            threshold_m: 0.10,
+            targets_path: String::new(),
+            target_set: Vec::new(),
         }
     }
 }
@@ -133,6 +142,8 @@ impl EvaluationPanel {
             max_dataset_punches: Some(self.max_punches),
             step_speed_m_s: self.speed,
             soak_frames: (self.soak_minutes * 3600.0).round() as usize,
+            p_threshold_m: self.threshold_m.clamp(0.01, 1.0),
+            target_set: self.target_set.clone(),
             ..EvalSettings::default()
         };
         let job = BackgroundJob::spawn("ringside-evaluate", wake, move |out| {
@@ -144,6 +155,38 @@ impl EvaluationPanel {
         self.progress = (0, 0);
         self.job = Some(job);
         Ok(())
+    }
+
+    /// Loads the target file at [`Self::targets_path`] (a list for the hand its name gives,
+    /// or `{"left": [...], "right": [...]}`); returns what happened, for the status line.
+    pub fn load_targets(&mut self) -> String {
+        use ringside_core::annotate::target_volume::{hand_from_name, parse_target_set};
+        let path = Path::new(self.targets_path.trim());
+        let hand = path
+            .file_name()
+            .and_then(|n| hand_from_name(&n.to_string_lossy()));
+        let read = std::fs::metadata(path)
+            .map_err(|e| e.to_string())
+            .and_then(|m| {
+                if m.is_file() {
+                    std::fs::read_to_string(path).map_err(|e| e.to_string())
+                } else {
+                    Err("not a regular file".to_owned())
+                }
+            })
+            .and_then(|text| parse_target_set(&text, hand).map_err(|e| e.to_string()));
+        match read {
+            Ok(targets) => {
+                let left = targets.iter().filter(|t| t.0 == 0).count();
+                self.target_set = targets;
+                format!(
+                    "{}: {left} left and {} right targets loaded",
+                    path.display(),
+                    self.target_set.len() - left
+                )
+            }
+            Err(e) => format!("{}: {e}", path.display()),
+        }
     }
 
     /// True while the protocols run.
@@ -289,6 +332,29 @@ pub fn evaluation_ui(
                 .text("free-driving soak")
                 .suffix(" min"),
         );
+        let mut cm = panel.threshold_m * 100.0;
+        if ui
+            .add(egui::Slider::new(&mut cm, 5.0..=30.0).text("hit threshold").suffix(" cm"))
+            .on_hover_text("The thesis' code counted a hit within 15 cm; DESIGN.md's default is 10 cm")
+            .changed()
+        {
+            panel.threshold_m = cm / 100.0;
+        }
+        ui.horizontal(|ui| {
+            ui.label("Target file");
+            ui.text_edit_singleline(&mut panel.targets_path).on_hover_text(
+                "A JSON list of character-local [x, y, z] in metres (the hand from the file's name, ..._left.json) or {\"left\": [...], \"right\": [...]}",
+            );
+            if ui.button("Load").clicked() {
+                message = Some(panel.load_targets());
+            }
+            if !panel.target_set.is_empty() {
+                ui.label(format!("{} targets", panel.target_set.len()));
+                if ui.button("Clear").clicked() {
+                    panel.target_set.clear();
+                }
+            }
+        });
     });
     ui.horizontal(|ui| {
         if panel.running() {
@@ -342,6 +408,16 @@ pub fn evaluation_ui(
         score_row(ui, "uniform", &e.grid_score.all);
         score_row(ui, "  left", &e.grid_score.left);
         score_row(ui, "  right", &e.grid_score.right);
+        for (what, trials) in e.target_protocols() {
+            let name = match what {
+                "volume" => "thesis volume grid",
+                "random" => "thesis volume random",
+                other => other,
+            };
+            score_row(ui, name, &trials.score.all);
+            score_row(ui, "  left", &trials.score.left);
+            score_row(ui, "  right", &trials.score.right);
+        }
     });
     egui::Grid::new("eval_steps").striped(true).show(ui, |ui| {
         for h in ["stepping", "got", "SPE", "FSE"] {

@@ -11,6 +11,7 @@ pub mod label;
 pub mod params;
 pub mod punch_kind;
 pub mod signals;
+pub mod target_volume;
 pub mod vocabulary;
 
 pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
@@ -19,6 +20,7 @@ pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
 pub use punch_kind::classify_punch;
 pub use signals::{KindCount, LabelStats, PunchSignal, label_stats, punch_signals};
+pub use target_volume::{TargetBox, TargetVolume};
 pub use vocabulary::{PunchKind, StepDirection};
 
 /// Why re-annotation failed; the label set is unchanged.

@@ -55,6 +55,16 @@ pub enum DatasetError {
     /// The feature layout is not valid.
     #[error(transparent)]
     Layout(#[from] FeatureError),
+    /// A dataset header's field does not hold together with the rest.
+    #[error("{}: {field}: {message}", path.display())]
+    HeaderField {
+        /// The header file.
+        path: PathBuf,
+        /// The field (`x_norm[3]`, `layout`, ...).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
     /// A gating group that no column has.
     #[error("unknown gating group `{group}` (known: {known})")]
     UnknownGatingGroup {
@@ -619,6 +629,70 @@ pub struct DatasetHeader {
     pub sources: Vec<SourceTake>,
 }
 
+impl DatasetHeader {
+    /// Checks the header as a whole before anything reads by it: the layout (window, step,
+    /// effectors), the columns against the ones the layout gives (names and groups, so a
+    /// renamed or garbled column is caught), and each normalization's length and values
+    /// (finite means, finite positive spreads). Returns the field and what is wrong.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        self.layout
+            .validate()
+            .map_err(|e| ("layout".to_owned(), e.to_string()))?;
+        for (field, found, wanted) in [
+            ("x_columns", &self.x_columns, self.layout.x_columns()),
+            ("g_columns", &self.g_columns, self.layout.g_columns()),
+            ("y_columns", &self.y_columns, self.layout.y_columns()),
+        ] {
+            if found.len() != wanted.len() {
+                return Err((
+                    field.to_owned(),
+                    format!("{} columns, the layout gives {}", found.len(), wanted.len()),
+                ));
+            }
+            if let Some(i) = found.iter().zip(&wanted).position(|(a, b)| a != b) {
+                return Err((
+                    format!("{field}[{i}]"),
+                    format!(
+                        "`{}` (group `{}`), the layout gives `{}` (group `{}`) there",
+                        found[i].name, found[i].group, wanted[i].name, wanted[i].group
+                    ),
+                ));
+            }
+        }
+        for (field, n, width) in [
+            ("x_norm", &self.x_norm, self.x_columns.len()),
+            ("g_norm", &self.g_norm, self.g_columns.len()),
+            ("y_norm", &self.y_norm, self.y_columns.len()),
+        ] {
+            if n.mean.len() != width || n.std.len() != width {
+                return Err((
+                    field.to_owned(),
+                    format!(
+                        "mean has {} and std {} values, the columns are {width}",
+                        n.mean.len(),
+                        n.std.len()
+                    ),
+                ));
+            }
+            if let Some(i) = n
+                .mean
+                .iter()
+                .zip(&n.std)
+                .position(|(m, s)| !(m.is_finite() && s.is_finite() && *s > 0.0))
+            {
+                return Err((
+                    format!("{field}[{i}]"),
+                    format!(
+                        "mean {} and std {}: the std must be positive and both finite",
+                        n.mean[i], n.std[i]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The matrices, raw (not normalized), row-major.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Matrices {
@@ -911,6 +985,13 @@ pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
             found: header.version,
         });
     }
+    header
+        .validate()
+        .map_err(|(field, message)| DatasetError::HeaderField {
+            path: path("header.json"),
+            field,
+            message,
+        })?;
     let (dx, dg, dy) = (
         header.x_columns.len(),
         header.g_columns.len(),

@@ -98,6 +98,25 @@ pub struct Capture {
     pub report: ImportReport,
 }
 
+/// Refuses to read what is not a regular file: a named pipe would block the reader forever,
+/// a device would stream without end, a folder cannot be read.
+pub fn regular_file(path: &Path) -> std::io::Result<()> {
+    let meta = std::fs::metadata(path)?;
+    if meta.is_file() {
+        Ok(())
+    } else {
+        let kind = if meta.is_dir() {
+            "a folder"
+        } else {
+            "a named pipe, socket or device"
+        };
+        Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("not a regular file ({kind})"),
+        ))
+    }
+}
+
 /// Loads and normalizes a capture file.
 pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadError> {
     let format = CaptureFormat::from_path(path).ok_or_else(|| LoadError::UnknownFormat {
@@ -107,6 +126,7 @@ pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadE
         path: path.to_owned(),
         source,
     };
+    regular_file(path).map_err(io_err)?;
     match format {
         CaptureFormat::Bvh => {
             let bytes = std::fs::read(path).map_err(io_err)?;

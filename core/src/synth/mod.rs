@@ -22,7 +22,7 @@ use crate::annotate::vocabulary::PunchKind;
 use crate::io::bvh_write::xsens_bvh;
 use crate::kinematics::fk::{Pose, pose_at};
 use crate::kinematics::ik::{aim, two_bone_ik};
-use crate::kinematics::local_frame::local_frame_of;
+use crate::kinematics::local_frame::{LocalFrame, local_frame_of, yaw_of};
 use crate::param_check::ParamError;
 use crate::rig::clip::Clip;
 use crate::rig::roles::{JointRole, RoleTable};
@@ -30,7 +30,7 @@ use crate::rig::side::Side;
 use crate::rig::skeleton::Skeleton;
 use crate::rng::Rng;
 pub use params::{ArtifactParams, SynthParams};
-use script::{PunchPlan, Script, heading_to_world};
+use script::{PunchPlan, Script};
 pub use truth::{Truth, TruthContacts, TruthPunch, TruthStep};
 
 /// Forward lean of the hips in guard, radians.
@@ -65,6 +65,18 @@ fn punch_bump(p: &PunchPlan, f: usize) -> f32 {
         min_jerk((f - p.start) as f32 / (p.apex - p.start) as f32)
     } else {
         1.0 - min_jerk((f - p.apex) as f32 / (p.end - p.apex) as f32)
+    }
+}
+
+/// The character-local frame the posed shoulders give (as
+/// [`crate::kinematics::local_frame::local_frame_of`] finds it in the finished take).
+fn shoulders_frame(poser: &Poser<'_>, joints: &Joints) -> LocalFrame {
+    let across = poser.pos[joints.arm[1][0]] - poser.pos[joints.arm[0][0]];
+    let facing = Vec3::Y.cross(across);
+    let hips = poser.pos[joints.hips];
+    LocalFrame {
+        origin: Vec3::new(hips.x, 0.0, hips.z),
+        yaw: yaw_of(facing),
     }
 }
 
@@ -231,6 +243,8 @@ struct TorsoFrame {
     root: Vec3,
     hips_yaw: f32,
     twist: f32,
+    /// The upper body's bend: horizontal direction times radians, spread over the spine.
+    bend: Vec3,
     heading: f32,
 }
 
@@ -249,7 +263,12 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
     let skeleton = body::xsens_skeleton(params.height_m);
     let roles = body::xsens_roles();
     let joints = Joints::new(&roles);
-    let mut script = script::plan(&mut rng, frames, params.artifacts.half_punch_fraction);
+    let mut script = script::plan(
+        &mut rng,
+        frames,
+        params.artifacts.half_punch_fraction,
+        params.target_volume.is_some(),
+    );
     let feet = foot_states(&script, frames);
     let heading = headings(&script, frames);
 
@@ -272,65 +291,75 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
         + skeleton.joints[joints.arm[0][2]].offset.length();
     let breath_phase = rng.range(0.0, 2.0 * PI);
 
-    let torso: Vec<TorsoFrame> = (0..frames)
-        .map(|f| {
-            let t = f as f32 / FPS as f32;
-            let [l, r] = [feet[0][f], feet[1][f]];
-            let mut xz = (l.xz + r.xz) * 0.5;
-            let mut dip = 0.0;
-            for (me, other) in [(l, r), (r, l)] {
-                if !me.planted {
-                    let bump = (PI * me.swing_phase).sin();
-                    xz += (other.xz - xz) * 0.3 * bump;
-                    dip += 0.012 * bump;
+    let torso_frames = |punches: &[PunchPlan]| -> Vec<TorsoFrame> {
+        (0..frames)
+            .map(|f| {
+                let t = f as f32 / FPS as f32;
+                let [l, r] = [feet[0][f], feet[1][f]];
+                let mut xz = (l.xz + r.xz) * 0.5;
+                let mut dip = 0.0;
+                for (me, other) in [(l, r), (r, l)] {
+                    if !me.planted {
+                        let bump = (PI * me.swing_phase).sin();
+                        xz += (other.xz - xz) * 0.3 * bump;
+                        dip += 0.012 * bump;
+                    }
                 }
-            }
-            let twist: f32 = script
-                .punches
-                .iter()
-                .filter(|p| f > p.start && f < p.end)
-                .map(|p| {
-                    let amp = match p.kind {
-                        PunchKind::Jab => 0.12,
-                        PunchKind::Cross => 0.45,
-                        PunchKind::Hook => 0.40,
-                        PunchKind::Uppercut => 0.30,
-                    } * if p.half { 0.5 } else { 1.0 };
-                    -p.hand.sign() * amp * punch_bump(p, f)
-                })
-                .sum();
-            let sway = 0.02 * (t * 0.7 + breath_phase).sin();
-            let mut root = Vec3::new(
-                xz.x + sway,
-                hips_height + 0.004 * (2.0 * PI * 0.25 * t + breath_phase).sin() - dip,
-                xz.y,
-            );
-            let hips_yaw = heading[f] - 0.45;
-            // Lower the hips where a wide stance would over-stretch a leg (98 % of its length).
-            let hips_rot =
-                Quat::from_rotation_y(hips_yaw + 0.4 * twist) * Quat::from_rotation_x(HIPS_LEAN);
-            for (side, foot) in [(Side::Left, l), (Side::Right, r)] {
-                let [up, low, ankle, _] = joints.leg[side.index()];
-                let reach = 0.98
-                    * (skeleton.joints[low].offset.length()
-                        + skeleton.joints[ankle].offset.length());
-                let hip = root + hips_rot * skeleton.joints[up].offset;
-                let target = Vec3::new(foot.xz.x, ankle_height + foot.lift_m, foot.xz.y);
-                let horizontal = Vec2::new(hip.x - target.x, hip.z - target.z).length();
-                let max_drop = (reach * reach - horizontal * horizontal).max(0.0).sqrt();
-                let excess = (hip.y - target.y) - max_drop;
-                if excess > 0.0 {
-                    root.y -= excess;
+                let twist: f32 = punches
+                    .iter()
+                    .filter(|p| f > p.start && f < p.end)
+                    .map(|p| {
+                        let amp = match p.kind {
+                            PunchKind::Jab => 0.12,
+                            PunchKind::Cross => 0.45,
+                            PunchKind::Hook => 0.40,
+                            PunchKind::Uppercut => 0.30,
+                        } * if p.half { 0.5 } else { 1.0 };
+                        -p.hand.sign() * amp * punch_bump(p, f)
+                    })
+                    .sum();
+                let sway = 0.02 * (t * 0.7 + breath_phase).sin();
+                let (bend, sink) = punches.iter().filter(|p| f > p.start && f < p.end).fold(
+                    (Vec3::ZERO, 0.0),
+                    |(b, s), p| {
+                        let k = punch_bump(p, f);
+                        (b + p.bend * k, s + p.sink_m * k)
+                    },
+                );
+                let mut root = Vec3::new(
+                    xz.x + sway,
+                    hips_height + 0.004 * (2.0 * PI * 0.25 * t + breath_phase).sin() - dip - sink,
+                    xz.y,
+                );
+                let hips_yaw = heading[f] - 0.45;
+                // Lower the hips where a wide stance would over-stretch a leg (98 % of its length).
+                let hips_rot = Quat::from_rotation_y(hips_yaw + 0.4 * twist)
+                    * Quat::from_rotation_x(HIPS_LEAN);
+                for (side, foot) in [(Side::Left, l), (Side::Right, r)] {
+                    let [up, low, ankle, _] = joints.leg[side.index()];
+                    let reach = 0.98
+                        * (skeleton.joints[low].offset.length()
+                            + skeleton.joints[ankle].offset.length());
+                    let hip = root + hips_rot * skeleton.joints[up].offset;
+                    let target = Vec3::new(foot.xz.x, ankle_height + foot.lift_m, foot.xz.y);
+                    let horizontal = Vec2::new(hip.x - target.x, hip.z - target.z).length();
+                    let max_drop = (reach * reach - horizontal * horizontal).max(0.0).sqrt();
+                    let excess = (hip.y - target.y) - max_drop;
+                    if excess > 0.0 {
+                        root.y -= excess;
+                    }
                 }
-            }
-            TorsoFrame {
-                root,
-                hips_yaw,
-                twist,
-                heading: heading[f],
-            }
-        })
-        .collect();
+                TorsoFrame {
+                    root,
+                    hips_yaw,
+                    twist,
+                    bend,
+                    heading: heading[f],
+                }
+            })
+            .collect()
+    };
+    let mut torso = torso_frames(&script.punches);
 
     let mut poser = Poser {
         skeleton: &skeleton,
@@ -346,9 +375,13 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                 * Quat::from_rotation_x(lean)
                 * jitter(),
         );
+        let bend_axis = Vec3::Y.cross(tf.bend).normalize_or_zero();
+        let bend_rad = tf.bend.length();
         for (k, &s) in joints.spine.iter().enumerate() {
             let share = 0.4 + 0.15 * (k + 1) as f32;
-            let q = Quat::from_rotation_y(tf.hips_yaw + 0.2 + share * tf.twist)
+            let bent = Quat::from_axis_angle(bend_axis, bend_rad * (k + 1) as f32 / 4.0);
+            let q = bent
+                * Quat::from_rotation_y(tf.hips_yaw + 0.2 + share * tf.twist)
                 * Quat::from_rotation_x(lean + 0.03 * k as f32);
             poser.place(s, q * jitter());
         }
@@ -380,25 +413,76 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                 * (params.height_m / 1.78)
     };
 
-    // Pass 1: place every punch target within reach of its shoulder at the apex.
+    // Pass 1: where every punch aims, in the character-local frame of its apex (the
+    // shoulders'); a target beyond the arm's reach makes the upper body bend towards it (up
+    // to 0.8 rad over the spine) and a low one makes the hips sink, then the torso is posed
+    // again.
     let mut no_jitter = || Quat::IDENTITY;
-    for p in &mut script.punches {
-        pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
-        let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
-        let h = torso[p.apex].heading;
-        let origin = Vec3::new(torso[p.apex].root.x, 0.0, torso[p.apex].root.z);
-        let desired_xz = heading_to_world(Vec2::new(p.lateral_m, 0.6), h);
-        let desired = origin
-            + Vec3::new(
-                desired_xz.x,
-                p.height_fraction * params.height_m,
-                desired_xz.y,
-            );
-        let dir = (desired - shoulder).normalize_or(Vec3::Z);
-        p.target = shoulder + dir * p.extension * arm_length;
+    if let Some(volume) = params.target_volume {
+        let aims: Vec<Vec3> = script
+            .punches
+            .iter()
+            .map(|p| {
+                pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
+                let lf = shoulders_frame(&poser, &joints);
+                let local = volume.hand(p.hand.index()).grown(0.03).at(p.aim);
+                lf.point_to_world(local)
+            })
+            .collect();
+        let spine_m = (poser.pos[joints.neck] - poser.pos[joints.hips]).length();
+        // Four rounds: each poses the bent torso and bends further by what is still missing.
+        for _ in 0..4 {
+            for (p, aim) in script.punches.iter_mut().zip(&aims) {
+                pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
+                let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+                let to = *aim - shoulder;
+                let excess = to.length() - 0.9 * arm_length;
+                let flat = Vec3::new(to.x, 0.0, to.z).normalize_or_zero();
+                let bend = p.bend + flat * (excess / spine_m).max(0.0);
+                p.bend = bend.clamp_length_max(0.8);
+                p.sink_m = (p.sink_m + (shoulder.y - 0.25 - aim.y).max(0.0) * 0.5).min(0.1);
+            }
+            torso = torso_frames(&script.punches);
+        }
+        // Pass 2: each target within reach of its shoulder at the apex: up to 97 % of the arm,
+        // and at least 85 % for a straight punch (which ends near full extension; the lead
+        // hand's guard is already at about 60 %, so a shorter one is no punch to the detector or
+        // to a boxer) and 72 % for a hook or uppercut.
+        for (p, aim) in script.punches.iter_mut().zip(&aims) {
+            pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
+            let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+            let to = *aim - shoulder;
+            let least = match p.kind {
+                PunchKind::Jab | PunchKind::Cross if !p.half => 0.85,
+                _ => 0.72,
+            };
+            let reach = to.length().clamp(least * arm_length, 0.97 * arm_length);
+            p.target = shoulder + to.normalize_or(Vec3::Z) * reach;
+            pose_torso(&mut poser, &torso[p.start], &mut no_jitter);
+            p.from = guard(&poser, p.hand);
+        }
+    } else {
+        // Narrow aiming (the first synthesizer's): every target within reach of its shoulder
+        // at the apex, at the planned height, offset and extension.
+        for p in &mut script.punches {
+            pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
+            let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+            let h = torso[p.apex].heading;
+            let origin = Vec3::new(torso[p.apex].root.x, 0.0, torso[p.apex].root.z);
+            let desired_xz = script::heading_to_world(Vec2::new(p.lateral_m, 0.6), h);
+            let desired = origin
+                + Vec3::new(
+                    desired_xz.x,
+                    p.height_fraction * params.height_m,
+                    desired_xz.y,
+                );
+            let dir = (desired - shoulder).normalize_or(Vec3::Z);
+            p.target = shoulder + dir * p.extension * arm_length;
+        }
     }
 
-    // Pass 2: full poses, clean and with artifacts.
+    // Pass 3: full poses, clean and with artifacts.
+    let wide = params.target_volume.is_some();
     let art = params.artifacts;
     let slide: Vec<Vec2> = script
         .swings
@@ -454,7 +538,11 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                         PunchKind::Uppercut => heading_rot * Vec3::new(0.0, -0.15, -0.02),
                         _ => Vec3::ZERO,
                     };
-                    wrist = wrist.lerp(p.target, s) + offset * arc * if out { 1.0 } else { 0.5 };
+                    // Over a wide volume, out from where the guard was when the punch started
+                    // (a torso that bends or sinks on the way does not curve the path), back
+                    // to where it is now; narrow punches follow the guard both ways.
+                    let from = if out && wide { p.from } else { wrist };
+                    wrist = from.lerp(p.target, s) + offset * arc * if out { 1.0 } else { 0.5 };
                     if p.kind == PunchKind::Hook {
                         pole =
                             pole.lerp(chest * Vec3::new(side.sign(), -0.2, 0.0), punch_bump(p, f));

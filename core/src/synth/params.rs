@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::annotate::target_volume::TargetVolume;
 use crate::param_check::{ParamError, within};
 
 /// Suit artifacts added on top of the clean motion; each is off at 0.
@@ -70,6 +71,14 @@ pub struct SynthParams {
     pub height_m: f32,
     /// Suit artifacts.
     pub artifacts: ArtifactParams,
+    /// The box per hand the punches aim over, character-local (for the thesis' real-data
+    /// box scaled to the boxer, [`TargetVolume::thesis_for_height`]; `synth --volume
+    /// thesis`). Targets beyond the arm's reach make the upper body bend towards them, nearer
+    /// ones are moved out to 72-85 % of the arm. `None` (the default, and the shipped sample):
+    /// the first synthesizer's narrow aiming at head and body height straight ahead (a box
+    /// of about 22 x 48 x 17 cm for the left hand).
+    #[serde(default)]
+    pub target_volume: Option<TargetVolume>,
 }
 
 impl Default for SynthParams {
@@ -79,6 +88,7 @@ impl Default for SynthParams {
             seed: 1,
             height_m: 1.78,
             artifacts: ArtifactParams::DEFAULT,
+            target_volume: None,
         }
     }
 }
@@ -98,6 +108,15 @@ impl SynthParams {
             ("artifacts.half_punch_fraction", a.half_punch_fraction, 1.0),
         ] {
             within(name, v, 0.0, max)?;
+        }
+        if let Some(v) = &self.target_volume {
+            for (hand, b) in [("left", &v.left), ("right", &v.right)] {
+                for axis in 0..3 {
+                    let field = format!("target_volume.{hand}.lo[{axis}]");
+                    within(&field, b.lo[axis], -2.0, 3.0)?;
+                    within(&field.replace(".lo", ".hi"), b.hi[axis], b.lo[axis], 3.0)?;
+                }
+            }
         }
         Ok(())
     }

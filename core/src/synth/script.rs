@@ -48,14 +48,26 @@ pub struct PunchPlan {
     pub end: usize,
     /// A too-slow half punch.
     pub half: bool,
-    /// Desired target height over the boxer's height (head ~0.9, body ~0.65).
+    /// Narrow aiming ([`crate::synth::SynthParams::target_volume`] `None`): desired target
+    /// height over the boxer's height (head ~0.9, body ~0.65).
     pub height_fraction: f32,
-    /// Desired lateral target offset in the heading frame, metres.
+    /// Narrow aiming: desired lateral target offset in the heading frame, metres.
     pub lateral_m: f32,
-    /// Shoulder-to-target distance over arm length at the apex.
+    /// Narrow aiming: shoulder-to-target distance over arm length at the apex.
     pub extension: f32,
+    /// Aiming over a target volume: fractions along x, y and z of the hand's box (see
+    /// [`crate::synth::SynthParams::target_volume`]), in the character-local frame of the apex.
+    pub aim: [f32; 3],
+    /// How far the upper body bends towards the target at the apex: the horizontal
+    /// direction of the bend times its angle in radians (filled when the target lies beyond
+    /// the arm's reach).
+    pub bend: Vec3,
+    /// How far the hips sink at the apex for a low target, metres.
+    pub sink_m: f32,
     /// Target, world (filled once the torso is known).
     pub target: Vec3,
+    /// The wrist's guard position when the punch starts, world (filled with the target).
+    pub from: Vec3,
 }
 
 /// Heading changes (pivots) as (frame, new heading) in order.
@@ -94,6 +106,8 @@ struct Planner<'a> {
     feet_free: usize,
     half_fraction: f32,
     frames: usize,
+    /// Aim over a target volume (else the narrow aiming of the first synthesizer).
+    wide: bool,
 }
 
 impl Planner<'_> {
@@ -119,23 +133,62 @@ impl Planner<'_> {
         }
         let apex_at = if half { 0.5 } else { 0.42 };
         let apex = start + (duration as f32 * apex_at).round() as usize;
-        let body = self.rng.chance(0.25);
-        let height_fraction = match kind {
-            PunchKind::Uppercut => self.rng.range(0.78, 0.86),
-            _ if body => self.rng.range(0.60, 0.72),
-            _ => self.rng.range(0.86, 0.93),
-        };
-        let lateral_m = match kind {
-            PunchKind::Hook => -hand.sign() * self.rng.range(-0.02, 0.10),
-            _ => -hand.sign() * self.rng.range(0.0, 0.12),
-        };
-        let mut extension = match kind {
-            PunchKind::Jab | PunchKind::Cross => self.rng.range(0.88, 0.96),
-            PunchKind::Hook => self.rng.range(0.70, 0.80),
-            PunchKind::Uppercut => self.rng.range(0.68, 0.78),
-        };
-        if half {
-            extension *= 0.8;
+        // Both ways of aiming draw the same four numbers, so a seed plans the same session
+        // either way.
+        let (mut height_fraction, mut lateral_m, mut extension) = (0.0, 0.0, 0.0);
+        let mut aim = [0.0; 3];
+        if self.wide {
+            // Where in the hand's target box (fractions along x, y, z; `outer` from the
+            // body's centre line towards the hand's own side) the punch aims: straight
+            // punches at the head or the body over most of the box's depth, hooks at its
+            // wide and near part, uppercuts low and near. Together they cover the box.
+            let body = self.rng.chance(0.3);
+            let (outer, up, forward) = match kind {
+                PunchKind::Jab | PunchKind::Cross => (
+                    self.rng.range(0.0, 0.75),
+                    if body {
+                        self.rng.range(0.0, 0.4)
+                    } else {
+                        self.rng.range(0.3, 1.0)
+                    },
+                    self.rng.range(0.2, 1.0),
+                ),
+                PunchKind::Hook => (
+                    self.rng.range(0.4, 1.0),
+                    self.rng.range(0.1, 1.0),
+                    self.rng.range(0.0, 0.75),
+                ),
+                PunchKind::Uppercut => (
+                    self.rng.range(0.0, 0.7),
+                    self.rng.range(0.0, 0.6),
+                    self.rng.range(0.0, 0.7),
+                ),
+            };
+            let across = if hand == Side::Left {
+                outer
+            } else {
+                1.0 - outer
+            };
+            aim = [across, up, if half { forward * 0.6 } else { forward }];
+        } else {
+            let body = self.rng.chance(0.25);
+            height_fraction = match kind {
+                PunchKind::Uppercut => self.rng.range(0.78, 0.86),
+                _ if body => self.rng.range(0.60, 0.72),
+                _ => self.rng.range(0.86, 0.93),
+            };
+            lateral_m = match kind {
+                PunchKind::Hook => -hand.sign() * self.rng.range(-0.02, 0.10),
+                _ => -hand.sign() * self.rng.range(0.0, 0.12),
+            };
+            extension = match kind {
+                PunchKind::Jab | PunchKind::Cross => self.rng.range(0.88, 0.96),
+                PunchKind::Hook => self.rng.range(0.70, 0.80),
+                PunchKind::Uppercut => self.rng.range(0.68, 0.78),
+            };
+            if half {
+                extension *= 0.8;
+            }
         }
         self.script.punches.push(PunchPlan {
             hand,
@@ -147,9 +200,16 @@ impl Planner<'_> {
             height_fraction,
             lateral_m,
             extension,
+            aim,
+            bend: Vec3::ZERO,
+            sink_m: 0.0,
             target: Vec3::ZERO,
+            from: Vec3::ZERO,
         });
-        self.hand_free[hand.index()] = end + 1;
+        // Over a wide volume, a few frames back in guard before the same hand punches again
+        // (without them two long punches run into each other, for the detector as for a
+        // boxer).
+        self.hand_free[hand.index()] = end + if self.wide { 4 } else { 1 };
         Some(apex)
     }
 
@@ -252,7 +312,7 @@ impl Planner<'_> {
 
 /// Plans a session of `frames` frames.
 #[must_use]
-pub fn plan(rng: &mut Rng, frames: usize, half_fraction: f32) -> Script {
+pub fn plan(rng: &mut Rng, frames: usize, half_fraction: f32, wide: bool) -> Script {
     let mut p = Planner {
         rng,
         script: Script::default(),
@@ -263,6 +323,7 @@ pub fn plan(rng: &mut Rng, frames: usize, half_fraction: f32) -> Script {
         feet_free: 0,
         half_fraction,
         frames,
+        wide,
     };
     p.script.headings.push((0, 0.0));
     let mut t = 30usize;

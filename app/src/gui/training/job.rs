@@ -145,7 +145,10 @@ fn run(
                 }
                 due
             }
-            Event::Epoch { .. } | Event::Checkpoint(_) | Event::ClosedLoop(_) => true,
+            Event::Epoch { .. }
+            | Event::Checkpoint(_)
+            | Event::ClosedLoop(_)
+            | Event::FinalSoak { .. } => true,
         };
         if send {
             outbox.send(Message::Event(event.clone()));

@@ -147,6 +147,8 @@ pub struct TrainingPanel {
     pub epochs: Vec<EpochRow>,
     /// Closed-loop checks of the current (or last) run.
     pub closed_loop: Vec<ClosedLoopScores>,
+    /// The long soaks at the end of the current (or last) run: one line per epoch driven.
+    pub final_soaks: Vec<String>,
     /// Latest batch: epoch, batch, batches, loss.
     pub batch: Option<(usize, usize, usize, f64)>,
     /// Rows of the training set (train, validation).
@@ -269,6 +271,9 @@ impl TrainingPanel {
                 Polled::Message(Message::Event(Event::ClosedLoop(scores))) => {
                     self.closed_loop.push(scores);
                 }
+                Polled::Message(Message::Event(Event::FinalSoak {
+                    epoch, failures, ..
+                })) => self.final_soaks.push(final_soak_line(epoch, &failures)),
                 Polled::Message(Message::Done(result)) => {
                     // Batch messages are thinned out: a finished run shows its last batch.
                     if let (Ok(f), Some((_, _, batches, loss))) = (&result, self.batch)
@@ -344,3 +349,16 @@ pub fn default_model_path(settings: &TrainSettings, doc: Option<&Document>) -> O
 use job::Message;
 pub use job::{Finished, TrainInput, TrainJob};
 pub use ui::training_ui;
+
+/// One line on a long soak at the end of a run.
+#[must_use]
+pub fn final_soak_line(epoch: usize, failures: &[String]) -> String {
+    if failures.is_empty() {
+        format!("epoch {epoch} passed the long soak: kept")
+    } else {
+        format!(
+            "epoch {epoch} failed the long soak: {}",
+            failures.join("; ")
+        )
+    }
+}

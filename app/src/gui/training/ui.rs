@@ -354,7 +354,7 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
     if !panel.closed_loop.is_empty() {
         ui.label("Closed-loop checks: score (lower is better), PA %, SPE cm")
             .on_hover_text(
-                "score = (100 - PA) + SPE + 10 FSE + 100 x trials that diverged; punches at the take's held-out targets and a 2 x 2 x 2 grid per hand, 150 frames of stepping each way, a 300-frame soak",
+                "score = (100 - PA) + SPE + 10 FSE + 100 x trials that diverged; punches at the take's held-out targets, a 2 x 2 x 2 grid per hand over them and another over the thesis' target volume, 150 frames of stepping each way, a 60-second soak; at the end the best epochs are driven in a 10-minute soak and the first that passes is kept",
             );
         let points = |f: &dyn Fn(&ClosedLoopScores) -> f64| -> Vec<[f64; 2]> {
             panel
@@ -377,6 +377,9 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
             });
         if let Some(last) = panel.closed_loop.last() {
             ui.label(last.line());
+        }
+        for line in &panel.final_soaks {
+            ui.label(line);
         }
     }
     let experts = panel.epochs.last().map_or(0, |e| e.experts.len());

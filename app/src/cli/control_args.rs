@@ -1,0 +1,74 @@
+//! The controller settings every driving command takes (`evaluate`, `serve`): a settings
+//! file and the flags for its most used fields, read into the one
+//! [`ControlSettings`] type the Drive and Evaluate tabs use too.
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use clap::Args;
+use ringside_trainer::controller::ControlSettings;
+
+/// Controller flags shared by `evaluate` and `serve`.
+#[derive(Debug, Args)]
+pub struct ControlArgs {
+    /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
+    /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
+    /// `speed_feedback`, `foot_lock` {`enabled`, `release_frames`, `max_slip_m`,
+    /// `lift_m`}); the flags below override it.
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<PathBuf>,
+    /// Clamp the network's normalized inputs to K training standard deviations.
+    #[arg(long, value_name = "K")]
+    pub clamp: Option<f32>,
+    /// Exponent of the stepping blend over the future samples (default 0.25; smaller
+    /// follows the request sooner).
+    #[arg(long)]
+    pub tau: Option<f32>,
+    /// Gain of the stepping speed correction (default 1; 0: none; see the README).
+    #[arg(long)]
+    pub speed_feedback: Option<f32>,
+    /// Let planted feet follow the network (the controller holds them in place by default).
+    #[arg(long)]
+    pub no_foot_lock: bool,
+}
+
+impl ControlArgs {
+    /// The settings file (or the defaults) with the flags applied, checked; the error names
+    /// the file or flag and the field.
+    pub fn settings(&self) -> anyhow::Result<ControlSettings> {
+        let mut s = match &self.settings {
+            Some(path) => {
+                let text = super::read_text_file(path)?;
+                serde_json::from_str::<ControlSettings>(&text)
+                    .with_context(|| format!("--settings {}", path.display()))?
+            }
+            None => ControlSettings::default(),
+        };
+        if let Some(path) = &self.settings {
+            s.validate()
+                .with_context(|| format!("--settings {}", path.display()))?;
+        }
+        if self.clamp.is_some() {
+            s.input_clamp_std = self.clamp;
+        }
+        if let Some(t) = self.tau {
+            s.tau = t;
+        }
+        if let Some(k) = self.speed_feedback {
+            s.speed_feedback = k;
+        }
+        if self.no_foot_lock {
+            s.foot_lock.enabled = false;
+        }
+        s.validate().map_err(|e| {
+            let flag = match e.field.as_str() {
+                "tau" => "--tau",
+                "speed_feedback" => "--speed-feedback",
+                "input_clamp_std" => "--clamp",
+                _ => "--settings",
+            };
+            anyhow::anyhow!("{flag}: {e}")
+        })?;
+        Ok(s)
+    }
+}
