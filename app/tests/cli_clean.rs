@@ -166,3 +166,40 @@ fn errors_name_the_file_at_fault_once() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn cleaning_a_cut_off_bvh_says_so_on_stderr() {
+    // Issue 33: `inspect` warned about a BVH whose header promises more frames than it
+    // holds, `clean` of the same file said nothing and wrote a shorter take.
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
+    let dir = std::env::temp_dir().join(format!("ringside-clean-cut-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(&sample).unwrap();
+    let motion = text.find("MOTION").unwrap();
+    // Keep the header and the first 421 frames of the 7200 it declares.
+    let kept: String = text[motion..]
+        .lines()
+        .take(3 + 421)
+        .collect::<Vec<_>>()
+        .join("\n");
+    let cut = dir.join("cut.bvh");
+    std::fs::write(&cut, format!("{}{kept}\n", &text[..motion])).unwrap();
+    for command in ["clean", "inspect"] {
+        let mut c = ringside();
+        c.arg(command);
+        if command == "clean" {
+            c.arg("--out").arg(dir.join("cleaned.bvh"));
+        }
+        let out = c.arg(&cut).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        println!("{command}: {stderr}");
+        assert!(
+            stderr.contains("warning:")
+                && stderr.contains("cut.bvh")
+                && stderr.contains("7200 frames but the file holds 421"),
+            "{command}: {stderr}"
+        );
+    }
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -49,6 +49,11 @@ pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?;
     }
     let capture = load_capture(&args.input, &super::load_options(args.roles.as_deref())?)?;
+    // A loader warning (a cut-off file, a header that promises more frames) reaches the
+    // user here as in every command, not only in `inspect`.
+    for w in &capture.report.warnings {
+        eprintln!("warning: {}: {w}", args.input.display());
+    }
     let result = clean(&capture.clip, &capture.roles, &params).with_context(|| {
         format!(
             "{}: the cleanup parameters do not fit this capture",

@@ -108,6 +108,15 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
         })
         .collect();
     let all_ok = results.iter().all(|(_, r)| r.is_ok());
+    // Loader warnings also go to stderr (the report below repeats them), so a script that
+    // reads only stderr still learns that a file was cut off.
+    for (path, result) in &results {
+        if let Ok(capture) = result {
+            for w in &capture.report.warnings {
+                eprintln!("warning: {}: {w}", path.display());
+            }
+        }
+    }
     if args.json {
         let reports: Vec<FileReport<'_>> = results.iter().map(|(p, r)| report(p, r)).collect();
         println!("{}", serde_json::to_string_pretty(&reports)?);
