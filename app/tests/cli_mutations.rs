@@ -103,3 +103,62 @@ fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
     assert!(refused > mutants.len() / 2, "{refused} refused");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn annotate_refuses_labels_past_the_capture_and_train_refuses_zero_epochs() {
+    // Issue 33: `annotate` kept labels that `dataset` and `evaluate` refuse; `train
+    // --epochs 0` wrote an untrained model and reported success.
+    let dir = std::env::temp_dir().join(format!("ringside-cli-past-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let take = dir.join("take.bvh");
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
+        &take,
+    )
+    .unwrap();
+    assert!(ringside(&["annotate"], &[&take]).status.success());
+    let take_file = dir.join("take.bvh.ringside.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&take_file).unwrap()).unwrap();
+    let label = &mut json["labels"][0];
+    label["origin"] = "manual".into();
+    label["start"] = 999_999.into();
+    label["apex"] = 999_999.into();
+    label["end"] = u64::MAX.into();
+    std::fs::write(&take_file, serde_json::to_vec(&json).unwrap()).unwrap();
+    let before = hash(&take_file);
+    let out = ringside(&["annotate"], &[&take]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("annotate: {stderr}");
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("take file") && stderr.contains("past the capture's 7200 frames"),
+        "{stderr}"
+    );
+    assert_eq!(hash(&take_file), before, "the take file is left as it was");
+
+    // A dataset of the sample (its own take file again) and zero epochs.
+    std::fs::remove_file(&take_file).unwrap();
+    assert!(ringside(&["annotate"], &[&take]).status.success());
+    let data = dir.join("ds");
+    assert!(
+        ringside(&["dataset", "--out"], &[&data, &take])
+            .status
+            .success()
+    );
+    let model = dir.join("m.safetensors");
+    let out = ringside(
+        &["train", "--preset", "quick", "--epochs", "0", "--out"],
+        &[&model, &data],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("train --epochs 0: {stderr}");
+    assert_ne!(out.status.code(), Some(0), "{stderr}");
+    assert!(
+        stderr.contains("epochs") && stderr.contains("at least 1"),
+        "{stderr}"
+    );
+    assert!(!model.exists());
+    std::fs::remove_dir_all(dir).ok();
+}
