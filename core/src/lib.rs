@@ -13,7 +13,8 @@
 //! file beside it, and writes atomically. [`kinematics`] turns local rotations into world
 //! positions (FK), solves two-bone IK and gives the character-local frame features live in.
 //! [`cleanup`] finds planted feet (contacts), pins them and fixes root drift, and measures
-//! foot skating. [`annotate`] labels punches and steps (auto and manual, undoable).
+//! foot skating. [`annotate`] labels punches and steps (auto and manual, undoable) and
+//! holds the punch target volume the synthesizer aims over and the evaluation punches at.
 //! [`features`] builds the thesis' X/G/Y rows (one builder for training and the live
 //! controller) and [`features::dataset`] cuts, splits, normalizes and stores them as `.npy`.
 //! Beside the flow: [`synth`] makes procedural sparring takes with ground truth (the shipped
