@@ -84,8 +84,7 @@ pub fn run(args: &AnnotateArgs) -> anyhow::Result<ExitCode> {
         take.role_map = role_map;
     }
     if let Some(path) = &args.params {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let text = super::read_text_file(path)?;
         take.annotation = ringside_core::io::json::from_str::<AnnotationParams>(&text)
             .with_context(|| format!("{}: not valid annotation parameters", path.display()))?;
         // A value out of range is the params file's fault: name it, not the capture.

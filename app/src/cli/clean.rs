@@ -35,8 +35,7 @@ pub struct CleanArgs {
 pub fn run(args: &CleanArgs) -> anyhow::Result<ExitCode> {
     let params: CleanupParams = match &args.params {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
+            let text = super::read_text_file(path)?;
             ringside_core::io::json::from_str(&text)
                 .with_context(|| format!("{}: not valid cleanup parameters", path.display()))?
         }

@@ -149,8 +149,7 @@ pub fn load_options(roles: Option<&std::path::Path>) -> anyhow::Result<ringside_
     use anyhow::Context as _;
     let mut options = ringside_core::LoadOptions::default();
     if let Some(path) = roles {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading role map {}", path.display()))?;
+        let text = read_text_file(path).context("the role map")?;
         let map = ringside_core::RoleMap::from_json(&text)
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         options.role_map = Some(map);
