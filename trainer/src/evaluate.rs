@@ -372,8 +372,29 @@ impl Evaluation {
     /// The trials whose controller refused diverged predictions, by name, with the count.
     #[must_use]
     pub fn diverged_trials(&self) -> Vec<(String, usize)> {
+        self.guarded_trials()
+            .into_iter()
+            .map(|(name, events, _)| (name, events))
+            .collect()
+    }
+
+    /// The trials (as [`Self::diverged_trials`] names them) whose controller refused a
+    /// prediction and did not get back to accepted ones within
+    /// [`crate::controller::RECOVERY_LIMIT_FRAMES`].
+    #[must_use]
+    pub fn unrecovered_trials(&self) -> Vec<(String, usize)> {
+        self.guarded_trials()
+            .into_iter()
+            .filter(|(_, _, recovered)| !recovered)
+            .map(|(name, events, _)| (name, events))
+            .collect()
+    }
+
+    /// Every trial whose controller refused a prediction: its name, the refused frames and
+    /// whether each refusal was recovered within the limit.
+    fn guarded_trials(&self) -> Vec<(String, usize, bool)> {
         let hand = |h: usize| if h == 0 { "left" } else { "right" };
-        let punches = |what: &str, trials: &[PunchTrial]| -> Vec<(String, usize)> {
+        let punches = |what: &str, trials: &[PunchTrial]| -> Vec<(String, usize, bool)> {
             trials
                 .iter()
                 .enumerate()
@@ -382,6 +403,7 @@ impl Evaluation {
                     (
                         format!("{what} punch {i} ({})", hand(t.hand)),
                         t.guard_events,
+                        t.recovered,
                     )
                 })
                 .collect()
@@ -397,42 +419,14 @@ impl Evaluation {
             } else {
                 "backward"
             };
-            (format!("stepping {way}"), s.guard_events)
+            (format!("stepping {way}"), s.guard_events, s.recovered)
         }));
         if let Some(s) = &self.soak
             && s.guard.events > 0
         {
-            out.push(("soak".to_owned(), s.guard.events));
+            out.push(("soak".to_owned(), s.guard.events, s.guard.recovered()));
         }
         out
-    }
-
-    /// The trials (as [`Self::diverged_trials`] names them) whose controller refused a
-    /// prediction and did not get back to accepted ones within
-    /// [`crate::controller::RECOVERY_LIMIT_FRAMES`].
-    #[must_use]
-    pub fn unrecovered_trials(&self) -> Vec<(String, usize)> {
-        let mut reports = self
-            .dataset_punches
-            .iter()
-            .chain(&self.grid_punches)
-            .chain(
-                self.target_protocols()
-                    .into_iter()
-                    .flat_map(|(_, t)| &t.punches),
-            )
-            .map(|t| (t.guard_events, t.recovered))
-            .chain(self.steps.iter().map(|s| (s.guard_events, s.recovered)))
-            .chain(
-                self.soak
-                    .iter()
-                    .map(|s| (s.guard.events, s.guard.recovered())),
-            )
-            .filter(|(events, _)| *events > 0);
-        self.diverged_trials()
-            .into_iter()
-            .filter(|_| reports.next().is_some_and(|(_, recovered)| !recovered))
-            .collect()
     }
 
     /// Trials that fell apart: unrecovered ones ([`Self::unrecovered_trials`]), and the soak
