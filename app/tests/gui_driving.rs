@@ -203,7 +203,8 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     h.state_mut().persisted.tab = Tab::Stats;
     h.run_steps(2);
     let timeline_before = h.state().timeline.rect.expect("drawn").height();
-    h.get_by_label("Run over this take").click();
+    // Through accesskit: the button may sit below the fold of the side panel.
+    h.get_by_label("Run over this take").click_accesskit();
     let start = Instant::now();
     while h.state().experts.result.is_none() {
         assert!(
@@ -231,7 +232,7 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
         h.state().timeline.rect.unwrap().height() > timeline_before + 40.0,
         "the strip is drawn under the tracks"
     );
-    h.get_by_label("Export CSV...").click();
+    h.get_by_label("Export CSV...").click_accesskit();
     h.run_steps(2);
     h.get_by_label("Save").click();
     h.run_steps(2);

@@ -145,6 +145,13 @@ fn a_label_edge_is_grabbed_where_the_button_went_down() {
     let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
     let mut h = harness(app, [1400.0, 900.0]);
     h.run_steps(3);
+    // Zoomed in to 600 frames (about 1.6 points per frame, a 27-frame punch 43 points
+    // wide): zoomed out to the whole take, a punch is 4 points wide and its end edge is
+    // nearer the press than its start.
+    if let Some(m) = h.state_mut().timeline.mapping.as_mut() {
+        m.visible_frames = 600.0;
+    }
+    h.run_steps(2);
     let (mapping, rect) = {
         let t = &h.state().timeline;
         (
@@ -158,7 +165,11 @@ fn a_label_edge_is_grabbed_where_the_button_went_down() {
         .labels
         .labels()
         .iter()
-        .find(|l| l.track == Track::LeftPunch && l.start as f64 > mapping.first_frame + 50.0)
+        .find(|l| {
+            l.track == Track::LeftPunch
+                && l.start as f64 > mapping.first_frame + 50.0
+                && (l.end as f64) < mapping.first_frame + mapping.visible_frames - 50.0
+        })
         .cloned()
         .expect("a left punch");
     let first_before = mapping.first_frame;
@@ -451,6 +462,13 @@ fn a_click_on_a_track_scrubs() {
     let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
     let mut h = harness(app, [1400.0, 900.0]);
     h.run_steps(3);
+    // Zoomed in to 600 frames (about 1.6 points per frame, a 27-frame punch 43 points
+    // wide): zoomed out to the whole take, a punch is 4 points wide and its end edge is
+    // nearer the press than its start.
+    if let Some(m) = h.state_mut().timeline.mapping.as_mut() {
+        m.visible_frames = 600.0;
+    }
+    h.run_steps(2);
     let (mapping, rect) = {
         let t = &h.state().timeline;
         (t.mapping.expect("drawn"), t.rect.expect("drawn"))

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use common::{harness, sample_copy};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
 use ringside_app::gui::training::{TrainInput, TrainSettings, TrainingPanel};
 use ringside_trainer::model::Model;
@@ -121,6 +121,21 @@ fn the_train_tab_starts_shows_progress_and_stops() {
         "the tab says where the model went"
     );
     assert!(h.query_by_label_contains("epoch 1: train").is_some());
+    // The model just trained is the current one: Stats can run it without a visit to Drive.
+    assert_eq!(h.state().persisted.drive.model.as_ref(), Some(&out));
+    h.state_mut().persisted.tab = Tab::Stats;
+    h.run_steps(3);
+    assert!(
+        h.query_by_label("take.model.safetensors").is_some(),
+        "its name is shown"
+    );
+    assert!(
+        !h.get_by_label("Run over this take")
+            .accesskit_node()
+            .is_disabled()
+    );
+    h.state_mut().persisted.tab = Tab::Train;
+    h.run_steps(2);
 
     // A long run stopped at once still leaves a usable model.
     h.get_by_role_and_label(Role::Slider, "epochs")

@@ -620,3 +620,88 @@ fn an_edit_that_would_overlap_a_neighbour_is_refused() {
         .collect();
     assert_eq!(right, [(150, 180), (200, 230), (400, 420), (430, 450)]);
 }
+
+/// A punch drawn by hand over an automatic punch's frames gets, from the motion, what the
+/// detector gave it (target to 1e-6 m, kind, peak speed); moving its apex moves the target
+/// to the wrist at the new frame; a hand-made step gets the detector's direction.
+#[test]
+fn hand_made_and_moved_labels_are_described_from_the_motion() {
+    let f = fixture();
+    let auto = detect_all(&f.input, &f.contacts, &AnnotationParams::default()).expect("detect");
+    let punch = auto
+        .iter()
+        .find(|l| l.track == Track::RightPunch && l.punch_kind.is_some())
+        .expect("a right punch");
+    let describe = |l: &mut Label| {
+        ringside_core::annotate::describe_label(&f.input, &AnnotationParams::default().step, l);
+    };
+    let mut set = LabelSet::default();
+    let id = set
+        .apply_described(
+            Edit::Add(Label {
+                apex: punch.apex,
+                ..Label::span(Track::RightPunch, punch.start, punch.end, Origin::Manual)
+            }),
+            &describe,
+        )
+        .expect("add")
+        .expect("an id");
+    let made = set.get(id).expect("added").clone();
+    let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-6);
+    assert!(close(
+        made.target_world.unwrap(),
+        punch.target_world.unwrap()
+    ));
+    assert!(close(
+        made.target_local.unwrap(),
+        punch.target_local.unwrap()
+    ));
+    assert_eq!(made.punch_kind, punch.punch_kind);
+    assert!((made.peak_speed_m_s - punch.peak_speed_m_s).abs() < 1e-6);
+    assert!(made.peak_speed_m_s > 1.0, "{} m/s", made.peak_speed_m_s);
+
+    let apex = (punch.apex - 3).max(punch.start);
+    set.apply_described(Edit::SetApex { id, apex }, &describe)
+        .expect("move apex");
+    let moved = set.get(id).expect("moved");
+    let wrist = f.input.arms[Side::Right.index()].wrist_world[apex].to_array();
+    assert!(close(moved.target_world.unwrap(), wrist));
+    if apex != punch.apex {
+        assert!(!close(
+            moved.target_world.unwrap(),
+            punch.target_world.unwrap()
+        ));
+    }
+    // Without a describer (the command line's edits), a bare label stays bare.
+    let bare = set
+        .apply(Edit::Add(Label::span(
+            Track::LeftPunch,
+            punch.start,
+            punch.end,
+            Origin::Manual,
+        )))
+        .expect("add")
+        .expect("an id");
+    assert!(set.get(bare).unwrap().target_world.is_none());
+
+    let step = auto
+        .iter()
+        .find(|l| !l.track.is_punch() && l.step_direction.is_some())
+        .expect("a step");
+    let mut set = LabelSet::default();
+    let id = set
+        .apply_described(
+            Edit::Add(Label::span(
+                step.track,
+                step.start,
+                step.end,
+                Origin::Manual,
+            )),
+            &describe,
+        )
+        .expect("add")
+        .expect("an id");
+    let made = set.get(id).unwrap();
+    assert_eq!(made.step_direction, step.step_direction);
+    assert_eq!(made.displacement_m, step.displacement_m);
+}

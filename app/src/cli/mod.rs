@@ -44,6 +44,28 @@ pub struct Cli {
     /// The side panel's tab to open on (with `--screenshot`, the tab pictured).
     #[arg(long, value_enum)]
     pub tab: Option<crate::gui::app::Tab>,
+    /// The window's size in points, `WIDTHxHEIGHT` (default `1400x860`).
+    #[arg(long, value_parser = parse_window_size)]
+    pub window: Option<[f32; 2]>,
+}
+
+/// `800x500` as [800, 500]: each side a number of points from 200 to 10,000.
+fn parse_window_size(text: &str) -> Result<[f32; 2], String> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{text}`: expected WIDTHxHEIGHT, such as 800x500"))?;
+    let side = |s: &str, what: &str| -> Result<f32, String> {
+        let v: f32 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{text}`: the {what} `{s}` is not a number"))?;
+        if (200.0..=10_000.0).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("`{text}`: the {what} must be 200 to 10000 points"))
+        }
+    };
+    Ok([side(w, "width")?, side(h, "height")?])
 }
 
 /// Sub-commands.
@@ -86,7 +108,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Gating(args)) => gating::run(&args),
         Some(Command::Sweep(args)) => sweep::run(&args),
         Some(Command::Serve(args)) => serve::run(&args),
-        None => crate::gui::run(cli.file, cli.screenshot, cli.model, cli.tab),
+        None => crate::gui::run(cli.file, cli.screenshot, cli.model, cli.tab, cli.window),
     }
 }
 

@@ -37,6 +37,8 @@ pub enum UiCommand {
     AddLabel,
     /// Put the camera back where it started.
     ResetCamera,
+    /// Close the window (asking first when there are unsaved changes).
+    Quit,
 }
 
 const fn key(modifiers: Modifiers, key: Key) -> KeyboardShortcut {
@@ -46,8 +48,10 @@ const fn key(modifiers: Modifiers, key: Key) -> KeyboardShortcut {
 const COMMAND_SHIFT: Modifiers = Modifiers::COMMAND.plus(Modifiers::SHIFT);
 
 /// Every shortcut of every command (commands without one are not listed).
-const SHORTCUTS: [(UiCommand, &[KeyboardShortcut]); 12] = [
+const SHORTCUTS: [(UiCommand, &[KeyboardShortcut]); 14] = [
+    (UiCommand::Open, &[key(Modifiers::COMMAND, Key::O)]),
     (UiCommand::Save, &[key(Modifiers::COMMAND, Key::S)]),
+    (UiCommand::Quit, &[key(Modifiers::COMMAND, Key::Q)]),
     (UiCommand::Undo, &[key(Modifiers::COMMAND, Key::Z)]),
     (
         UiCommand::Redo,
@@ -80,7 +84,7 @@ impl UiCommand {
     /// Every command, in the order the key handler tries them: shifted and Ctrl+Shift
     /// combinations before the plain ones they contain (egui matches a plain binding when
     /// Shift is held too).
-    pub const ALL: [Self; 15] = [
+    pub const ALL: [Self; 16] = [
         Self::Redo,
         Self::Undo,
         Self::Save,
@@ -96,6 +100,7 @@ impl UiCommand {
         Self::DeleteLabel,
         Self::AddLabel,
         Self::ResetCamera,
+        Self::Quit,
     ];
 
     /// Text in menus and buttons.
@@ -117,6 +122,7 @@ impl UiCommand {
             Self::DeleteLabel => "Delete label",
             Self::AddLabel => "Add label",
             Self::ResetCamera => "Reset camera",
+            Self::Quit => "Quit",
         }
     }
 
@@ -141,6 +147,7 @@ impl UiCommand {
                 "Add a label at the playhead on the selected label's track (left punch otherwise)"
             }
             Self::ResetCamera => "Put the camera back where it started",
+            Self::Quit => "Close Ringside (asks first when the take has unsaved changes)",
         }
     }
 
@@ -173,12 +180,17 @@ impl UiCommand {
             })
     }
 
-    /// A menu button for the command (its shortcut beside the text, its tooltip on hover);
-    /// true when clicked.
+    /// A menu button for the command (its shortcuts beside the text, its tooltip on
+    /// hover); true when clicked.
     pub fn menu_button(self, ui: &mut egui::Ui, enabled: bool) -> bool {
         let mut button = egui::Button::new(self.text());
-        if let Some(s) = self.shortcuts().first() {
-            button = button.shortcut_text(ui.ctx().format_shortcut(s));
+        if !self.shortcuts().is_empty() {
+            let keys: Vec<String> = self
+                .shortcuts()
+                .iter()
+                .map(|s| ui.ctx().format_shortcut(s))
+                .collect();
+            button = button.shortcut_text(keys.join(", "));
         }
         ui.add_enabled(enabled, button)
             .on_hover_text(self.tooltip())
@@ -199,7 +211,7 @@ mod tests {
             .enumerate()
             .flat_map(|(i, c)| c.shortcuts().iter().map(move |s| (i, *s)))
             .collect();
-        assert_eq!(all.len(), 13);
+        assert_eq!(all.len(), 15);
         for (i, a) in &all {
             for (j, b) in &all {
                 if i == j {

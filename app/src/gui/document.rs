@@ -11,7 +11,8 @@ use std::time::SystemTime;
 
 use glam::Vec3;
 use ringside_core::annotate::{
-    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, detect_all, reannotate,
+    AnnotationInput, AnnotationParams, Edit, Label, LabelSet, describe_label, detect_all,
+    reannotate,
 };
 use ringside_core::cleanup::contacts::{
     Agreement, ContactTrack, Span, agreement_with_xsens, detect_contacts, spans_of,
@@ -38,6 +39,9 @@ pub enum Command {
     SetCleanup(CleanupParams),
     /// Apply or revert cleanup.
     SetCleanupEnabled(bool),
+    /// A gesture (a slider drag, a click, a key press) is over: the next threshold or
+    /// cleanup change starts a new undo step instead of folding into this one.
+    EndGesture,
 }
 
 /// An open take.
@@ -68,8 +72,11 @@ pub struct Document {
     pub input: AnnotationInput,
     /// World positions of the source, frame-major (drawing cache).
     pub source_positions: Vec<Vec3>,
-    /// Unsaved changes.
+    /// Unsaved changes: the take file as it would be saved differs from the one last saved
+    /// or loaded (undoing back to it clears the mark).
     pub dirty: bool,
+    /// The take file as last saved or loaded, revision left out ([`Self::content`]).
+    saved: TakeFile,
     /// Messages for the user (fingerprint mismatch, recovery).
     pub notices: Vec<String>,
     /// A recovery file newer than the take file, offered back to the user.
@@ -194,6 +201,7 @@ impl Document {
             // opening must not empty the tracks.
             doc.reannotate(false)?;
             doc.labels.forget_history();
+            doc.saved = doc.content();
         }
         Ok(doc)
     }
@@ -217,6 +225,7 @@ impl Document {
         let labels = LabelSet::from_labels(working.shown);
         let source_positions = world_positions(&capture.clip);
         let cleanups = vec![(take.cleanup, cleaned.clone())];
+        let saved = take.clone();
         let mut doc = Self {
             path,
             capture: Arc::new(capture),
@@ -231,6 +240,7 @@ impl Document {
             input,
             source_positions,
             dirty: false,
+            saved,
             notices,
             recovery,
             settings_undo: Vec::new(),
@@ -238,6 +248,7 @@ impl Document {
             revision: 0,
         };
         doc.revision = doc.take.revision;
+        doc.saved = doc.content();
         doc.refresh_strips();
         Ok(doc)
     }
@@ -392,9 +403,18 @@ impl Document {
             join_labels(self.labels.labels(), &self.hidden, self.take.label_offset());
         match command {
             Command::Edit(edit) => {
-                focus = self.labels.apply(edit)?;
+                let (input, steps) = (&self.input, &self.take.annotation.step);
+                focus = self
+                    .labels
+                    .apply_described(edit, &|l| describe_label(input, steps, l))?;
+            }
+            Command::EndGesture => {
+                self.labels.end_merging();
+                return Ok(None);
             }
             Command::Undo => {
+                let ids_before: std::collections::HashSet<u64> =
+                    self.labels.labels().iter().map(|l| l.id).collect();
                 if self.labels.undo()
                     && let Some(step) = self.settings_undo.pop_if(|s| s.depth == depth)
                 {
@@ -403,7 +423,13 @@ impl Document {
                     self.settings_redo.push(step);
                 }
                 self.touched();
-                return Ok(None);
+                // An undone delete (or any undo that brings back one label) selects it.
+                let labels = self.labels.labels();
+                let mut back = labels.iter().filter(|l| !ids_before.contains(&l.id));
+                return Ok(match (back.next(), back.next()) {
+                    (Some(l), None) if labels.len() == ids_before.len() + 1 => Some(l.id),
+                    _ => None,
+                });
             }
             Command::Redo => {
                 let redone = self.labels.redo();
@@ -461,10 +487,20 @@ impl Document {
         Ok(focus)
     }
 
-    /// Marks an edit: unsaved, one revision on.
+    /// Marks an edit: one revision on, unsaved unless it led back to the saved state.
     fn touched(&mut self) {
-        self.dirty = true;
         self.revision += 1;
+        self.dirty = self.content() != self.saved;
+    }
+
+    /// The take file as it would be saved now, without its revision (which counts edits,
+    /// so it never comes back to the saved one): what decides whether there are unsaved
+    /// changes.
+    fn content(&self) -> TakeFile {
+        TakeFile {
+            revision: 0,
+            ..self.take_file()
+        }
     }
 
     /// The shown clip's window on the source: its first source frame and its length.
@@ -564,6 +600,7 @@ impl Document {
         let path = take_path(&self.path);
         save_take(&path, &self.take_file())?;
         let _ = std::fs::remove_file(recovery_path(&self.path));
+        self.saved = self.content();
         self.dirty = false;
         Ok(path)
     }
@@ -588,7 +625,7 @@ impl Document {
         let working = self.take.working_labels(self.frame_count());
         self.labels = LabelSet::from_labels(working.shown);
         self.hidden = working.hidden;
-        self.dirty = true;
+        self.dirty = self.content() != self.saved;
         Ok(())
     }
 

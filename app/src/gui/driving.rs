@@ -3,7 +3,6 @@
 //! network); the window sends the stepping velocity and punch requests and reads back the
 //! latest pose and the experts' activations.
 
-use crate::gui::file_browser::Browse;
 use crate::motion_out::RequestLog;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -348,28 +347,9 @@ pub fn drive_ui(
     job: &mut Option<DriveJob>,
     settings: &mut DriveSettings,
     doc: Option<&Document>,
-    trained: Option<&PathBuf>,
     playhead: usize,
-    browse: &mut Option<Browse>,
 ) -> Option<String> {
     let mut message = None;
-    ui.heading("Model");
-    ui.label(
-        settings
-            .model
-            .as_ref()
-            .map_or("(none chosen)".to_owned(), |p| p.display().to_string()),
-    );
-    ui.horizontal(|ui| {
-        if ui.button("Choose model...").clicked() {
-            *browse = Some(Browse::DriveModel);
-        }
-        if let Some(t) = trained
-            && ui.button("Use the model just trained").clicked()
-        {
-            settings.model = Some(t.clone());
-        }
-    });
     ui.heading("Drive");
     ui.add(egui::Slider::new(&mut settings.speed_m_s, 0.1..=2.5).text("step speed (m/s)"));
     ui.add(egui::Slider::new(&mut settings.target_height_m, 0.8..=2.0).text("target height (m)"));

@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use egui::{Color32, Ui};
-use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
+use egui_plot::{Legend, Line, PlotPoints, Points};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck};
 use ringside_trainer::evaluate::{EvalSettings, Evaluation, PunchScore, PunchTrial};
 use ringside_trainer::model::Model;
@@ -271,7 +271,7 @@ fn target_plot(ui: &mut Ui, id: &str, trials: &[&PunchTrial], threshold: f32, to
             .collect()
     };
     let (hits, misses) = (of_kind(true), of_kind(false));
-    Plot::new(id)
+    super::plots::panel_plot(id)
         .height(170.0)
         .width(200.0)
         .data_aspect(1.0)
@@ -313,12 +313,6 @@ pub fn evaluation_ui(
     playhead: usize,
 ) -> Option<String> {
     let mut message = None;
-    ui.heading("Model");
-    ui.label(
-        model.map_or("(choose one in the Drive tab)".to_owned(), |p| {
-            p.display().to_string()
-        }),
-    );
     ui.add_enabled_ui(!panel.running(), |ui| {
         ui.add(egui::Slider::new(&mut panel.grid, 1..=6).text("uniform targets per axis"));
         ui.add(egui::Slider::new(&mut panel.max_punches, 1..=500).text("dataset punches at most"));
@@ -477,7 +471,7 @@ pub fn evaluation_ui(
         });
     }
     ui.label("Stepping: the goal path (thin) and the driven root (world x-z, metres)");
-    Plot::new("eval_paths")
+    super::plots::panel_plot("eval_paths")
         .height(200.0)
         .data_aspect(1.0)
         .legend(Legend::default())

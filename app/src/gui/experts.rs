@@ -133,15 +133,6 @@ pub fn experts_ui(
     let mut message = None;
     ui.heading("Expert activations");
     ui.horizontal(|ui| {
-        ui.label(model.map_or(
-            "(no model: the Drive tab's model is used)".to_owned(),
-            |p| p.display().to_string(),
-        ));
-        if ui.button("Choose model...").clicked() {
-            *browse = Some(Browse::DriveModel);
-        }
-    });
-    ui.horizontal(|ui| {
         let can_run = model.is_some() && !panel.running();
         if ui
             .add_enabled(can_run, egui::Button::new("Run over this take"))

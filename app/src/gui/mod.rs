@@ -32,12 +32,14 @@ pub mod viewport;
 use std::path::PathBuf;
 
 /// Opens the workstation window; `screenshot` renders a few frames, writes a PNG and exits;
-/// `model` is chosen for the Drive tab, which opens (unless `tab` names another).
+/// `model` is chosen for the Drive tab, which opens (unless `tab` names another); `window`
+/// is the window's size in points (default 1400 x 860).
 pub fn run(
     open: Option<PathBuf>,
     screenshot: Option<PathBuf>,
     model: Option<PathBuf>,
     tab: Option<app::Tab>,
+    window: Option<[f32; 2]>,
 ) -> anyhow::Result<std::process::ExitCode> {
     if let Some(m) = &model
         && !m.is_file()
@@ -46,7 +48,7 @@ pub fn run(
     }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
-            .with_inner_size([1400.0, 860.0])
+            .with_inner_size(window.unwrap_or([1400.0, 860.0]))
             .with_title("Ringside")
             .with_drag_and_drop(true),
         persist_window: screenshot.is_none(),

@@ -2,7 +2,7 @@
 //! inspector. Each returns commands; none edits the document directly.
 
 use egui::{Slider, Ui};
-use egui_plot::{Bar, BarChart, Legend, Plot, Points};
+use egui_plot::{Bar, BarChart, Legend, Points};
 use ringside_core::annotate::PunchKind;
 use ringside_core::annotate::{AnnotationParams, Edit, Track, label_stats};
 use ringside_core::cleanup::{Anchor, CleanupParams, FrameRange};
@@ -279,7 +279,7 @@ pub fn stats_ui(ui: &mut Ui, doc: &Document) {
         }
     });
     let scatter = |ui: &mut Ui, id: &str, axes: (usize, usize)| {
-        Plot::new(id)
+        super::plots::panel_plot(id)
             .height(170.0)
             .data_aspect(1.0)
             .legend(Legend::default())
@@ -309,7 +309,7 @@ pub fn stats_ui(ui: &mut Ui, doc: &Document) {
             .iter()
             .map(|(d, n)| Bar::new(*d as f64, *n as f64).width(0.9))
             .collect();
-        Plot::new(id)
+        super::plots::panel_plot(id)
             .height(120.0)
             .show(ui, |plot| plot.bar_chart(BarChart::new(name, bars)));
     };

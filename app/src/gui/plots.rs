@@ -1,8 +1,61 @@
-//! Plot helpers the Train and Drive tabs share: expert activations as one line per expert
-//! and as one bar per expert, both on a 0-1 scale.
+//! Plots of the side panel: the one constructor they all use (the wheel scrolls the panel,
+//! not the plot), the train and validation colours, and expert activations as one line or
+//! one bar per expert on a 0-1 scale.
 
-use egui::Ui;
-use egui_plot::{Bar, BarChart, Legend, Line, Plot, PlotPoints};
+use egui::{Color32, Ui};
+use egui_plot::{Bar, BarChart, Legend, Line, LineStyle, Plot, PlotPoints};
+
+/// Training loss of a single run, wherever it is drawn.
+pub const TRAIN_COLOR: Color32 = Color32::from_rgb(70, 160, 230);
+/// Validation loss of a single run, wherever it is drawn.
+pub const VALIDATION_COLOR: Color32 = Color32::from_rgb(240, 150, 40);
+/// Training loss is dashed, validation solid, in every loss plot.
+pub const TRAIN_STYLE: LineStyle = LineStyle::Dashed { length: 6.0 };
+/// One colour per run when several runs share a plot.
+const RUN_COLORS: [Color32; 6] = [
+    Color32::from_rgb(240, 150, 40),
+    Color32::from_rgb(70, 160, 230),
+    Color32::from_rgb(110, 200, 90),
+    Color32::from_rgb(220, 90, 200),
+    Color32::from_rgb(230, 80, 100),
+    Color32::from_rgb(200, 200, 80),
+];
+
+/// The (train, validation) colours of run `i` of `runs` in a loss plot: one run keeps
+/// the single-run colours (as in the live loss plot); several get one colour each, train
+/// told from validation by its dashes.
+#[must_use]
+pub fn loss_colors(i: usize, runs: usize) -> (Color32, Color32) {
+    if runs <= 1 {
+        (TRAIN_COLOR, VALIDATION_COLOR)
+    } else {
+        let c = RUN_COLORS[i % RUN_COLORS.len()];
+        (c, c)
+    }
+}
+
+/// What every side-panel plot says on hover about moving it.
+pub const PLOT_HINT: &str = "Drag to pan, Ctrl+wheel to zoom, double-click to reset";
+
+/// The egui id of the side-panel plot named `name` (the same wherever the panel puts it,
+/// so its memory, the view it shows, can be read back).
+#[must_use]
+pub fn plot_id(name: &str) -> egui::Id {
+    egui::Id::unique(("ringside_plot", name))
+}
+
+/// A plot inside the scrolling side panel: the mouse wheel scrolls the panel (a plot under
+/// the pointer does not take it), Ctrl+wheel zooms, a drag pans and a double-click resets
+/// the view to the data.
+#[must_use]
+pub fn panel_plot<'a>(id: &str) -> Plot<'a> {
+    Plot::new(id)
+        .id(plot_id(id))
+        .allow_scroll(false)
+        .allow_zoom(true)
+        .allow_drag(true)
+        .allow_double_click_reset(true)
+}
 
 /// One line per expert (`points(k)` gives expert `k`'s (x, activation) points).
 pub fn expert_lines(
@@ -12,7 +65,7 @@ pub fn expert_lines(
     experts: usize,
     points: impl Fn(usize) -> Vec<[f64; 2]>,
 ) {
-    Plot::new(id)
+    panel_plot(id)
         .height(height)
         .include_y(0.0)
         .include_y(1.0)
@@ -34,7 +87,7 @@ pub fn expert_bars(ui: &mut Ui, id: &str, height: f32, name: &str, values: &[f64
         .enumerate()
         .map(|(k, a)| Bar::new(k as f64, *a).width(0.8))
         .collect();
-    Plot::new(id)
+    panel_plot(id)
         .height(height)
         .include_y(0.0)
         .include_y(1.0)

@@ -207,25 +207,15 @@ pub fn detect_punches(input: &AnnotationInput, hand: Side, params: &PunchParams)
             .last()
             .is_none_or(|p| s >= p.end + params.min_gap_frames);
         if fast_enough && shaped && clear_of_previous {
-            let frame = &input.frames[apex];
-            let target = arm.wrist_world[apex];
             let speed_score = (peak_out / params.speed_threshold_m_s).min(1.0);
             let ext_score = ((ext[apex] - params.extension_threshold) / 0.2 + 0.5).clamp(0.0, 1.0);
-            out.push(Label {
-                id: 0,
-                track: Track::punch(hand),
-                start: s,
-                end: e,
+            let mut label = Label {
                 apex,
-                target_local: Some(frame.point_to_local(target).to_array()),
-                target_world: Some(target.to_array()),
-                punch_kind: Some(classify_punch(input, hand, s, apex)),
-                step_direction: None,
-                displacement_m: None,
-                peak_speed_m_s: peak_out,
                 confidence: speed_score * ext_score,
-                origin: Origin::Auto,
-            });
+                ..Label::span(Track::punch(hand), s, e, Origin::Auto)
+            };
+            describe_punch(input, &mut label);
+            out.push(label);
             f = e.max(peak + 1);
         } else {
             f = peak + 1;
@@ -262,30 +252,83 @@ pub fn detect_steps(
         if horizontal.length() < params.min_displacement_m && !turned_in_place {
             continue;
         }
-        let turn = (input.frames[land].yaw - input.frames[lift].yaw + std::f32::consts::PI)
-            .rem_euclid(std::f32::consts::TAU)
-            - std::f32::consts::PI;
-        let local = input.frames[lift].vector_to_local(horizontal);
-        let direction = if turn.abs() > pivot || horizontal.length() < params.min_displacement_m {
-            StepDirection::Pivot
-        } else if local.z.abs() >= local.x.abs() {
-            if local.z > 0.0 {
-                StepDirection::Forward
-            } else {
-                StepDirection::Back
-            }
-        } else if local.x > 0.0 {
-            StepDirection::Left
-        } else {
-            StepDirection::Right
-        };
+        let (direction, displacement) = step_motion(input, foot, lift, land, params);
         out.push(Label {
             step_direction: Some(direction),
-            displacement_m: Some([horizontal.x, horizontal.z]),
+            displacement_m: Some(displacement),
             ..Label::span(Track::step(foot), lift, land, Origin::Auto)
         });
     }
     out
+}
+
+/// A step's direction (pivot, forward, back, left, right in the character's frame at lift)
+/// and its horizontal displacement (x, z), world metres, from the heel at `lift` and `land`.
+fn step_motion(
+    input: &AnnotationInput,
+    foot: Side,
+    lift: usize,
+    land: usize,
+    params: &StepParams,
+) -> (StepDirection, [f32; 2]) {
+    let track = &input.heels[foot.index()];
+    let d = track[land] - track[lift];
+    let horizontal = Vec3::new(d.x, 0.0, d.z);
+    let pivot = params.pivot_angle_deg.to_radians();
+    let turn = (input.frames[land].yaw - input.frames[lift].yaw + std::f32::consts::PI)
+        .rem_euclid(std::f32::consts::TAU)
+        - std::f32::consts::PI;
+    let local = input.frames[lift].vector_to_local(horizontal);
+    let direction = if turn.abs() > pivot || horizontal.length() < params.min_displacement_m {
+        StepDirection::Pivot
+    } else if local.z.abs() >= local.x.abs() {
+        if local.z > 0.0 {
+            StepDirection::Forward
+        } else {
+            StepDirection::Back
+        }
+    } else if local.x > 0.0 {
+        StepDirection::Left
+    } else {
+        StepDirection::Right
+    };
+    (direction, [horizontal.x, horizontal.z])
+}
+
+/// Fills a punch label's target (the wrist at its apex, world and character-local), kind
+/// and peak speed (start to apex) from the motion, as the detector does; its frames, origin
+/// and confidence stay. Frames past the clip are clamped to its last frame.
+pub fn describe_punch(input: &AnnotationInput, label: &mut Label) {
+    let arm = &input.arms[label.track.side().index()];
+    let Some(last) = arm.wrist_world.len().checked_sub(1) else {
+        return;
+    };
+    let (start, apex) = (label.start.min(last), label.apex.min(last));
+    let target = arm.wrist_world[apex];
+    label.target_world = Some(target.to_array());
+    label.target_local = Some(input.frames[apex].point_to_local(target).to_array());
+    label.punch_kind = Some(classify_punch(input, label.track.side(), start, apex));
+    label.peak_speed_m_s = arm.speed_m_s[start..=apex.max(start)]
+        .iter()
+        .copied()
+        .fold(0.0_f32, f32::max);
+}
+
+/// Fills what the motion says about a label the user made or moved: a punch's target, kind
+/// and peak speed ([`describe_punch`]); a step's direction and displacement. Its frames,
+/// origin and confidence stay.
+pub fn describe_label(input: &AnnotationInput, params: &StepParams, label: &mut Label) {
+    if label.track.is_punch() {
+        describe_punch(input, label);
+        return;
+    }
+    let Some(last) = input.heels[0].len().checked_sub(1) else {
+        return;
+    };
+    let (lift, land) = (label.start.min(last), label.end.min(last));
+    let (direction, displacement) = step_motion(input, label.track.side(), lift, land, params);
+    label.step_direction = Some(direction);
+    label.displacement_m = Some(displacement);
 }
 
 /// How far `foot` turned about the vertical from `lift` to `land` (heel-to-toe direction),

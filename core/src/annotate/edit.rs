@@ -259,9 +259,41 @@ impl LabelSet {
     /// re-annotation), and an edit that would overlap a manual label is refused
     /// ([`EditError::Overlap`]).
     pub fn apply(&mut self, edit: Edit) -> Result<Option<u64>, EditError> {
+        self.apply_described(edit, &|_| {})
+    }
+
+    /// [`Self::apply`], with `describe` filling what the motion says about each label the
+    /// edit moves (new frames, apex or hand: split, merge, range, apex, track) or adds bare
+    /// (a punch without a target, a step without a direction), before it is recorded: the
+    /// workstation passes the detector's own description (`detect::describe_label`), so a
+    /// hand-made or moved punch has its target, kind and speed like an automatic one.
+    pub fn apply_described(
+        &mut self,
+        edit: Edit,
+        describe: &dyn Fn(&mut Label),
+    ) -> Result<Option<u64>, EditError> {
         let checked = !matches!(edit, Edit::ReplaceAuto(_) | Edit::Rebase { .. });
+        let moves = matches!(
+            edit,
+            Edit::SetRange { .. }
+                | Edit::SetApex { .. }
+                | Edit::SetTrack { .. }
+                | Edit::Split { .. }
+                | Edit::Merge { .. }
+        );
+        let adds = matches!(edit, Edit::Add(_));
         let next_id = self.next_id;
         let (mut patch, focus) = self.patch_for(edit)?;
+        for label in &mut patch.inserted {
+            let bare = if label.track.is_punch() {
+                label.target_world.is_none()
+            } else {
+                label.step_direction.is_none()
+            };
+            if moves || (adds && bare) {
+                describe(label);
+            }
+        }
         if checked {
             match self.overlapped(&patch) {
                 Ok(autos) => patch.removed.extend(autos),
@@ -290,6 +322,12 @@ impl LabelSet {
         self.apply(Edit::ReplaceAuto(auto))?;
         self.last_was_reannotation = true;
         Ok(())
+    }
+
+    /// Ends a run of merging re-annotations: the next one is a step of its own (a slider
+    /// released, then another dragged, undo one at a time).
+    pub fn end_merging(&mut self) {
+        self.last_was_reannotation = false;
     }
 
     /// Undoes the last edit; false when there is none.

@@ -14,7 +14,9 @@ pub mod signals;
 pub mod target_volume;
 pub mod vocabulary;
 
-pub use detect::{AnnotationInput, detect_all, detect_punches, detect_steps};
+pub use detect::{
+    AnnotationInput, describe_label, describe_punch, detect_all, detect_punches, detect_steps,
+};
 pub use edit::{Edit, EditError, LabelSet, Patch};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};

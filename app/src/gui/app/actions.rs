@@ -126,6 +126,17 @@ impl RingsideApp {
                 }
             }
             UiCommand::ResetCamera => self.persisted.camera = OrbitCamera::default(),
+            UiCommand::Quit => {
+                // The same path as the window's close button: unsaved changes ask first.
+                if self.doc.as_ref().is_some_and(|d| d.dirty) {
+                    self.confirm_close = true;
+                } else {
+                    self.quit = true;
+                    if let Some(ctx) = &self.ctx {
+                        ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+                    }
+                }
+            }
         }
     }
 

@@ -29,6 +29,11 @@ impl RingsideApp {
                     self.run(UiCommand::Save);
                     ui.close();
                 }
+                ui.separator();
+                if UiCommand::Quit.menu_button(ui, true) {
+                    self.run(UiCommand::Quit);
+                    ui.close();
+                }
             });
             ui.menu_button("Edit", |ui| {
                 let (can_undo, can_redo) = self.doc.as_ref().map_or((false, false), |d| {
@@ -66,21 +71,27 @@ impl RingsideApp {
                     }
                 }
             });
-            ui.menu_button("View", |ui| {
-                let v = &mut self.persisted.view;
-                ui.checkbox(&mut v.follow, "Follow character");
-                ui.checkbox(&mut v.ghost, "Original as ghost");
-                ui.checkbox(&mut v.show_contacts, "Foot contacts");
-                ui.checkbox(&mut v.show_local_frame, "Character frame");
-                ui.checkbox(&mut v.show_trajectory, "Trajectory window");
-                ui.checkbox(&mut v.timeline_follows, "Timeline follows playhead");
-                ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
-                ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
-                ui.checkbox(&mut self.show_log, "Log window");
-                if UiCommand::ResetCamera.menu_button(ui, true) {
-                    self.run(UiCommand::ResetCamera);
-                }
-            });
+            // The View menu stays open while its boxes are ticked (a click outside closes it).
+            let stays_open = egui::containers::menu::MenuConfig::new()
+                .close_behavior(egui::PopupCloseBehavior::CloseOnClickOutside);
+            egui::containers::menu::MenuButton::new("View")
+                .config(stays_open)
+                .ui(ui, |ui| {
+                    let v = &mut self.persisted.view;
+                    ui.checkbox(&mut v.follow, "Follow character");
+                    ui.checkbox(&mut v.ghost, "Original as ghost");
+                    ui.checkbox(&mut v.show_contacts, "Foot contacts");
+                    ui.checkbox(&mut v.show_local_frame, "Character frame");
+                    ui.checkbox(&mut v.show_trajectory, "Trajectory window");
+                    ui.checkbox(&mut v.timeline_follows, "Timeline follows playhead");
+                    ui.add(egui::Slider::new(&mut v.window_frames, 1..=60).text("window w"));
+                    ui.add(egui::Slider::new(&mut v.step_frames, 1..=10).text("step fs"));
+                    ui.checkbox(&mut self.show_log, "Log window");
+                    if UiCommand::ResetCamera.menu_button(ui, true) {
+                        self.run(UiCommand::ResetCamera);
+                        ui.close();
+                    }
+                });
             if let Some(job) = &self.loading {
                 ui.spinner();
                 ui.label(format!("loading {}", job.path.display()));

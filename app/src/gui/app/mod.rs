@@ -32,6 +32,11 @@ use super::viewport::{ViewOptions, drive_viewport_ui, viewport_ui};
 /// Seconds between autosaves while there are unsaved changes.
 const AUTOSAVE_EVERY: Duration = Duration::from_secs(5);
 
+/// The side panel's width at first start, points.
+const SIDE_PANEL_WIDTH: f32 = 330.0;
+/// The narrowest the side panel can be dragged, points.
+const SIDE_PANEL_MIN_WIDTH: f32 = 200.0;
+
 /// Window state saved between runs.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -443,12 +448,16 @@ impl RingsideApp {
         }
         if self.training.poll() {
             match &self.training.outcome {
-                Some(Ok(f)) => self.messages.push(format!(
-                    "training {}: {} ({} epochs)",
-                    if f.stopped { "stopped" } else { "done" },
-                    f.path.display(),
-                    f.epochs
-                )),
+                Some(Ok(f)) => {
+                    // The model just trained is the one Stats, Drive and Evaluate use.
+                    self.persisted.drive.model = Some(f.path.clone());
+                    self.messages.push(format!(
+                        "training {}: {} ({} epochs), now the current model",
+                        if f.stopped { "stopped" } else { "done" },
+                        f.path.display(),
+                        f.epochs
+                    ));
+                }
                 Some(Err(e)) => self.messages.push(format!("training failed: {e}")),
                 None => {}
             }
@@ -478,8 +487,12 @@ impl RingsideApp {
         if !self.messages.is_empty() {
             self.messages_bar(ui);
         }
+        // The side panel keeps the width it is given (its content scrolls sideways rather
+        // than widening it) and leaves the viewport at least half the window.
+        let window_width = ui.ctx().content_rect().width();
         egui::Panel::left("side")
-            .default_size(330.0)
+            .default_size(SIDE_PANEL_WIDTH.min(window_width * 0.45))
+            .size_range(SIDE_PANEL_MIN_WIDTH..=(window_width * 0.5).max(SIDE_PANEL_MIN_WIDTH))
             .resizable(true)
             .show(ui, |ui| self.side_panel(ui));
         if self.doc.is_some() {

@@ -12,7 +12,12 @@ impl RingsideApp {
     /// Draws the playback bar.
     pub(super) fn playback_bar(&mut self, ui: &mut Ui) {
         let frames = self.doc.as_ref().map_or(0, Document::frame_count);
-        ui.horizontal(|ui| {
+        let frame_time_s = self
+            .doc
+            .as_ref()
+            .map_or(1.0 / 60.0, |d| d.clip().frame_time_s);
+        // Wrapped: in a narrow window the bar takes two rows instead of running off.
+        ui.horizontal_wrapped(|ui| {
             let play = if self.playback.playing {
                 "Pause"
             } else {
@@ -55,7 +60,7 @@ impl RingsideApp {
                     .prefix("frame "),
             );
             self.playback.seek(f, frames);
-            ui.label(format!("/ {frames}  ({:.2} s)", f as f64 / 60.0));
+            ui.label(format!("/ {frames}  ({:.2} s)", f as f64 * frame_time_s));
             let looping = self.playback.loop_range.is_some();
             if ui.selectable_label(looping, "Loop selection").clicked() {
                 self.playback.loop_range = if looping {

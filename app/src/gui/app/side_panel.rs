@@ -6,8 +6,10 @@ use std::time::{Duration, Instant};
 
 use egui::Ui;
 
+use super::super::document::Command;
 use super::super::driving::drive_ui;
 use super::super::experts::experts_ui;
+use super::super::file_browser::Browse;
 use super::super::jobs::{BackgroundJob, Polled};
 use super::super::panels;
 use super::super::training::training_ui;
@@ -23,7 +25,7 @@ const TAKES_REFRESH_EVERY: Duration = Duration::from_secs(2);
 impl RingsideApp {
     /// Draws the side panel of the chosen tab.
     pub(super) fn side_panel(&mut self, ui: &mut Ui) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             for (tab, name) in [
                 (Tab::Annotate, "Annotate"),
                 (Tab::Clean, "Clean"),
@@ -39,81 +41,91 @@ impl RingsideApp {
         ui.separator();
         let mut commands = Vec::new();
         let mut browse = None;
+        if matches!(self.persisted.tab, Tab::Stats | Tab::Drive | Tab::Evaluate) {
+            current_model_ui(ui, self.persisted.drive.model.as_deref(), &mut browse);
+            ui.separator();
+        }
         let asked = self.asked_cleanup().unwrap_or_default();
         let cleaning = self.cleaning();
-        egui::ScrollArea::vertical().show(ui, |ui| {
-            match (self.persisted.tab, self.doc.as_ref()) {
-                (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc, asked),
-                (Tab::Clean, Some(doc)) => {
-                    commands = panels::cleanup_ui(ui, doc, self.playback.frame, asked, cleaning);
+        // Both ways, not shrunk to the content: a wide table or plot scrolls sideways
+        // instead of widening the panel.
+        egui::ScrollArea::both()
+            .auto_shrink([false, false])
+            .show(ui, |ui| {
+                match (self.persisted.tab, self.doc.as_ref()) {
+                    (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc, asked),
+                    (Tab::Clean, Some(doc)) => {
+                        commands =
+                            panels::cleanup_ui(ui, doc, self.playback.frame, asked, cleaning);
+                    }
+                    (Tab::Stats, Some(doc)) => {
+                        panels::stats_ui(ui, doc);
+                        ui.separator();
+                        if let Some(m) = experts_ui(
+                            ui,
+                            &mut self.experts,
+                            self.persisted.drive.model.as_ref(),
+                            doc,
+                            &mut browse,
+                        ) {
+                            self.messages.push(m);
+                        }
+                    }
+                    (Tab::Takes, _) => self.takes_ui(ui),
+                    (Tab::Train, doc) => {
+                        if let Some(m) = training_ui(
+                            ui,
+                            &mut self.training,
+                            &mut self.persisted.train,
+                            doc,
+                            &mut browse,
+                        ) {
+                            self.messages.push(m);
+                        }
+                    }
+                    (Tab::Drive, doc) => {
+                        if let Some(m) = drive_ui(
+                            ui,
+                            &mut self.driving,
+                            &mut self.persisted.drive,
+                            doc,
+                            self.playback.frame,
+                        ) {
+                            self.messages.push(m);
+                        }
+                    }
+                    (Tab::Evaluate, doc) => {
+                        if let Some(m) = super::super::evaluation::evaluation_ui(
+                            ui,
+                            &mut self.evaluation,
+                            self.persisted.drive.model.as_ref(),
+                            doc,
+                            self.playback.frame,
+                        ) {
+                            self.messages.push(m);
+                        }
+                    }
+                    (_, None) => {
+                        ui.label("No take open.");
+                    }
                 }
-                (Tab::Stats, Some(doc)) => {
-                    panels::stats_ui(ui, doc);
+                if !matches!(self.persisted.tab, Tab::Train | Tab::Drive | Tab::Evaluate)
+                    && let Some(doc) = self.doc.as_ref()
+                {
                     ui.separator();
-                    if let Some(m) = experts_ui(
-                        ui,
-                        &mut self.experts,
-                        self.persisted.drive.model.as_ref(),
-                        doc,
-                        &mut browse,
-                    ) {
-                        self.messages.push(m);
-                    }
+                    ui.heading("Selected label");
+                    commands.extend(panels::inspector_ui(ui, doc, self.selected));
                 }
-                (Tab::Takes, _) => self.takes_ui(ui),
-                (Tab::Train, doc) => {
-                    if let Some(m) = training_ui(
-                        ui,
-                        &mut self.training,
-                        &mut self.persisted.train,
-                        doc,
-                        &mut browse,
-                    ) {
-                        self.messages.push(m);
-                    }
-                }
-                (Tab::Drive, doc) => {
-                    let trained = match &self.training.outcome {
-                        Some(Ok(f)) => Some(&f.path),
-                        _ => None,
-                    };
-                    if let Some(m) = drive_ui(
-                        ui,
-                        &mut self.driving,
-                        &mut self.persisted.drive,
-                        doc,
-                        trained,
-                        self.playback.frame,
-                        &mut browse,
-                    ) {
-                        self.messages.push(m);
-                    }
-                }
-                (Tab::Evaluate, doc) => {
-                    if let Some(m) = super::super::evaluation::evaluation_ui(
-                        ui,
-                        &mut self.evaluation,
-                        self.persisted.drive.model.as_ref(),
-                        doc,
-                        self.playback.frame,
-                    ) {
-                        self.messages.push(m);
-                    }
-                }
-                (_, None) => {
-                    ui.label("No take open.");
-                }
-            }
-            if !matches!(self.persisted.tab, Tab::Train | Tab::Drive | Tab::Evaluate)
-                && let Some(doc) = self.doc.as_ref()
-            {
-                ui.separator();
-                ui.heading("Selected label");
-                commands.extend(panels::inspector_ui(ui, doc, self.selected));
-            }
-        });
+            });
+        // A settings change made without a drag (a click, a key, a typed value) or a drag
+        // let go ends its gesture: the next change is an undo step of its own.
+        let gesture_over = ui.input(|i| i.pointer.any_released())
+            || (!commands.is_empty() && ui.ctx().dragged_id().is_none());
         for c in commands {
             self.command(c);
+        }
+        if gesture_over {
+            self.command(Command::EndGesture);
         }
         if let Some(purpose) = browse {
             self.browse(purpose);
@@ -184,6 +196,33 @@ impl RingsideApp {
             }
         }
     }
+}
+
+/// The current model (the one just trained, or the one chosen) that Stats, Drive and
+/// Evaluate all use, and the button to choose another.
+fn current_model_ui(ui: &mut Ui, model: Option<&std::path::Path>, browse: &mut Option<Browse>) {
+    ui.horizontal_wrapped(|ui| {
+        ui.strong("Model:");
+        match model {
+            Some(p) => {
+                let name = p.file_name().map_or_else(
+                    || p.display().to_string(),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                ui.label(name).on_hover_text(format!(
+                    "{}\nStats, Drive and Evaluate use this model; a model trained in the Train tab becomes the current one",
+                    p.display()
+                ));
+            }
+            None => {
+                ui.weak("none: train one in the Train tab, or choose a file");
+            }
+        }
+        if ui.button("Choose model...").clicked() {
+            *browse = Some(Browse::DriveModel);
+        }
+    });
+    ui.weak(super::super::plots::PLOT_HINT);
 }
 
 /// The captures in `dir`, sorted, each with whether it has a take file (an unreadable

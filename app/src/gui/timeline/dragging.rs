@@ -40,18 +40,49 @@ pub type Preview = (u64, usize, usize, usize);
 /// nothing (the background pans).
 #[must_use]
 pub fn grab(l: &Label, x: f32, mapping: &TimelineMapping) -> Option<DragTarget> {
+    grab_distance(l, x, mapping).map(|(target, _)| target)
+}
+
+/// The part of `l` nearest `x` within [`GRAB_PX`] (start edge, end edge, a punch's apex)
+/// and how far it is, points.
+fn grab_distance(l: &Label, x: f32, mapping: &TimelineMapping) -> Option<(DragTarget, f32)> {
     let xs = mapping.frame_to_x(l.start as f64);
     let xe = mapping.frame_to_x(l.end as f64 + 1.0);
     let xa = mapping.frame_to_x(l.apex as f64 + 0.5);
-    if (x - xs).abs() <= GRAB_PX {
-        Some(DragTarget::Start(l.id))
-    } else if (x - xe).abs() <= GRAB_PX {
-        Some(DragTarget::End(l.id))
-    } else if l.track.is_punch() && (x - xa).abs() <= GRAB_PX {
-        Some(DragTarget::Apex(l.id))
-    } else {
-        None
+    let mut parts = vec![
+        (DragTarget::Start(l.id), (x - xs).abs()),
+        (DragTarget::End(l.id), (x - xe).abs()),
+    ];
+    if l.track.is_punch() {
+        parts.push((DragTarget::Apex(l.id), (x - xa).abs()));
     }
+    parts
+        .into_iter()
+        .filter(|(_, d)| *d <= GRAB_PX)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// What a press at `x` on `track` grabs among all its labels: the nearest edge or apex
+/// within [`GRAB_PX`] of any of them (a neighbour just outside the pointer's label does not
+/// hide that label's edge); at equal distance, the label the pointer is inside.
+#[must_use]
+pub fn grab_among<'a>(
+    labels: &'a [Label],
+    track: Track,
+    x: f32,
+    mapping: &TimelineMapping,
+) -> Option<(&'a Label, DragTarget)> {
+    let frame = mapping.x_to_frame(x);
+    labels
+        .iter()
+        .filter(|l| l.track == track)
+        .filter_map(|l| {
+            let (target, d) = grab_distance(l, x, mapping)?;
+            let inside = frame >= l.start as f64 && frame < l.end as f64 + 1.0;
+            Some((l, target, d, !inside))
+        })
+        .min_by(|a, b| a.2.total_cmp(&b.2).then(a.3.cmp(&b.3)))
+        .map(|(l, target, _, _)| (l, target))
 }
 
 /// The frames a label may grow into on its track: from just after the label before it to
@@ -169,10 +200,14 @@ impl TimelinePanel {
                 .input(|i| i.pointer.press_origin())
                 .or(response.interact_pointer_pos())
         {
-            self.drag = Some(match hit(p) {
-                Some((_, Some(l))) => {
+            let grabbed = geometry
+                .track_row(p.y)
+                .and_then(|row| grab_among(labels, Track::ALL[row], p.x, &view));
+            let pressed = grabbed.map(|(l, _)| l).or_else(|| hit(p).and_then(|h| h.1));
+            self.drag = Some(match pressed {
+                Some(l) => {
                     out.select = Some(Some(l.id));
-                    let target = grab(l, p.x, &view);
+                    let target = grabbed.map(|(_, t)| t);
                     self.preview = target.map(|_| (l.id, l.start, l.end, l.apex));
                     let room = room_around(labels, l, frames);
                     self.room = room;
@@ -270,6 +305,31 @@ mod tests {
         let mut step = l.clone();
         step.track = Track::LeftStep;
         assert_eq!(grab(&step, 222.0, &m), None, "steps have no apex to grab");
+    }
+
+    #[test]
+    fn a_press_just_inside_an_edge_grabs_it_beside_a_close_neighbour() {
+        // 1.6 points per frame, as on a long take; two punches 2 frames apart.
+        let m = TimelineMapping {
+            left_px: 0.0,
+            width_px: 1600.0,
+            first_frame: 0.0,
+            visible_frames: 1000.0,
+        };
+        let mut a = super::super::new_label(Track::LeftPunch, 10, (0, 999));
+        a.id = 1; // 10..=36: its end edge at 37 * 1.6 = 59.2
+        let mut b = super::super::new_label(Track::LeftPunch, 39, (0, 999));
+        b.id = 2; // 39..=65: its start edge at 62.4
+        let labels = [a, b];
+        // 1 point inside b's start edge: b's start, though a's end is 4.2 points away.
+        let (l, t) = grab_among(&labels, Track::LeftPunch, 63.4, &m).expect("grabbed");
+        assert_eq!((l.id, t), (2, DragTarget::Start(2)));
+        // 1 point inside a's end edge: a's end.
+        let (l, t) = grab_among(&labels, Track::LeftPunch, 58.2, &m).expect("grabbed");
+        assert_eq!((l.id, t), (1, DragTarget::End(1)));
+        // Another track's labels are not grabbed; far from any edge nothing is.
+        assert!(grab_among(&labels, Track::RightPunch, 63.4, &m).is_none());
+        assert!(grab_among(&labels, Track::LeftPunch, 40.0, &m).is_none());
     }
 
     #[test]

@@ -94,8 +94,14 @@ impl Geometry {
         y < self.rect.top() + TOP_PAD + ROW
     }
 
-    /// Writes a row's name left of the strip.
+    /// Writes a row's name left of the strip, clipped to the names' column (whatever
+    /// `painter` is clipped to).
     pub fn name(&self, painter: &Painter, i: usize, text: &str) {
+        let mut painter = painter.clone();
+        painter.set_clip_rect(Rect::from_min_max(
+            self.rect.min,
+            Pos2::new(self.strip.left() - 2.0, self.rect.bottom()),
+        ));
         painter.text(
             Pos2::new(self.rect.left() + 4.0, self.row_rect(i).center().y),
             Align2::LEFT_CENTER,
@@ -155,21 +161,24 @@ impl TimelinePanel {
         };
         let painter = ui.painter_at(rect);
         painter.rect_filled(rect, 0.0, Color32::from_gray(30));
+        // Frames are drawn clipped to the strip: a label scrolled half out of view, or a
+        // tick number near its left edge, never draws over the row names.
+        let frames_painter = ui.painter_at(strip);
 
         geometry.name(&painter, 0, "frame");
-        ticks::paint(&painter, &geometry, &view, frames);
+        ticks::paint(&frames_painter, &geometry, &view, frames);
         let labels = tracks::displayed_labels(doc.labels.labels(), self.preview);
-        tracks::paint_labels(&painter, &geometry, &view, &labels, selected);
-        tracks::paint_contacts(&painter, &geometry, &view, &doc.contact_strips);
+        tracks::paint_labels(&frames_painter, &geometry, &view, &labels, selected);
+        tracks::paint_contacts(&frames_painter, &geometry, &view, &doc.contact_strips);
         if let Some(trace) = experts {
             geometry.name(&painter, strip_rows + 1, "experts");
             let top = geometry.row_rect(strip_rows).top();
             let bottom = geometry.row_rect(strip_rows + EXPERT_ROWS - 1).bottom();
             let area = Rect::from_x_y_ranges(geometry.strip.x_range(), top..=bottom);
-            super::experts::paint_strip(&painter, area, &view, trace);
+            super::experts::paint_strip(&frames_painter, area, &view, trace);
         }
         let px = view.frame_to_x(playhead as f64 + 0.5);
-        painter.line_segment(
+        frames_painter.line_segment(
             [Pos2::new(px, rect.top()), Pos2::new(px, rect.bottom())],
             Stroke::new(1.5, Color32::from_rgb(255, 220, 80)),
         );

@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use egui::Ui;
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use egui_plot::{Legend, Line, PlotPoints};
+
+use crate::gui::plots;
 use ringside_trainer::model::RunRecord;
 use ringside_trainer::train::TrainConfig;
 
@@ -119,7 +121,10 @@ pub fn runs_ui(ui: &mut Ui, panel: &mut RunsPanel) {
         ui.weak(format!("No run records (MODEL.run.json) in {dir} yet."));
         return;
     }
-    ui.label(format!("{} runs in {dir}", panel.runs.len()));
+    ui.label(format!(
+        "{} in {dir}",
+        super::ui::plural(panel.runs.len(), "run", "runs")
+    ));
     egui::Grid::new("runs_table").striped(true).show(ui, |ui| {
         for h in [
             "",
@@ -177,11 +182,16 @@ pub fn runs_ui(ui: &mut Ui, panel: &mut RunsPanel) {
     ui.checkbox(&mut panel.log_scale, "Log scale (log10 of the loss)");
     let log = panel.log_scale;
     let y = |v: f64| if log { v.max(1e-12).log10() } else { v };
-    Plot::new("runs_losses")
+    plots::panel_plot("runs_losses")
         .height(180.0)
         .legend(Legend::default())
         .show(ui, |plot| {
-            for run in panel.runs.iter().filter(|r| panel.ticked.contains(&r.path)) {
+            let ticked: Vec<_> = panel
+                .runs
+                .iter()
+                .filter(|r| panel.ticked.contains(&r.path))
+                .collect();
+            for (i, run) in ticked.iter().enumerate() {
                 let points = |f: &dyn Fn(&ringside_trainer::model::EpochRecord) -> Option<f64>| {
                     run.record
                         .history
@@ -189,16 +199,21 @@ pub fn runs_ui(ui: &mut Ui, panel: &mut RunsPanel) {
                         .filter_map(|e| f(e).map(|v| [e.epoch as f64, y(v)]))
                         .collect::<Vec<[f64; 2]>>()
                 };
-                plot.line(Line::new(
-                    format!("{} validation", run.name),
-                    PlotPoints::from(points(&|e| e.validation_loss)),
-                ));
+                let (train, validation) = plots::loss_colors(i, ticked.len());
+                plot.line(
+                    Line::new(
+                        format!("{} validation", run.name),
+                        PlotPoints::from(points(&|e| e.validation_loss)),
+                    )
+                    .color(validation),
+                );
                 plot.line(
                     Line::new(
                         format!("{} train", run.name),
                         PlotPoints::from(points(&|e| Some(e.train_loss))),
                     )
-                    .width(0.8),
+                    .color(train)
+                    .style(plots::TRAIN_STYLE),
                 );
             }
         });

@@ -5,7 +5,7 @@ use crate::gui::file_browser::Browse;
 use std::path::PathBuf;
 
 use egui::Ui;
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use egui_plot::{Legend, Line, PlotPoints};
 use ringside_trainer::closed_loop::ClosedLoopScores;
 use ringside_trainer::train::TrainConfig;
 
@@ -57,7 +57,11 @@ pub fn training_ui(
             }
         } else if ui.button("Start training").clicked() {
             panel.queue = None;
-            message = start(ui.ctx(), panel, settings, doc, out.clone()).err();
+            // The status line says the new run started (not the last one's "done").
+            message = Some(match start(ui.ctx(), panel, settings, doc, out.clone()) {
+                Ok(()) => format!("training started ({} epochs)", settings.epochs),
+                Err(e) => e,
+            });
         }
     });
     if let Some(q) = &panel.queue {
@@ -133,8 +137,8 @@ fn sweep_ui(
             }
             Ok(runs) => {
                 let text = format!(
-                    "Queue {} runs ({} epochs each)",
-                    runs.len(),
+                    "Queue {} ({} epochs each)",
+                    plural(runs.len(), "run", "runs"),
                     settings.epochs
                 );
                 if ui
@@ -152,11 +156,15 @@ fn sweep_ui(
                             .ok_or_else(|| "choose a dataset folder first".to_owned()),
                     };
                     let ctx = ui.ctx().clone();
-                    message = input
-                        .and_then(|input| {
+                    let count = runs.len();
+                    message = Some(
+                        match input.and_then(|input| {
                             panel.start_queue(input, runs, move || ctx.request_repaint())
-                        })
-                        .err();
+                        }) {
+                            Ok(()) => format!("sweep started: {}", plural(count, "run", "runs")),
+                            Err(e) => e,
+                        },
+                    );
                 }
             }
         }
@@ -344,12 +352,21 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
     };
     let train = series(&|e| Some(e.train));
     let validation = series(&|e| e.validation);
-    Plot::new("training_loss")
+    plots::panel_plot("training_loss")
         .height(150.0)
         .legend(Legend::default())
+        .include_x(0.0)
+        .include_x(panel.epochs.len() as f64)
         .show(ui, |plot| {
-            plot.line(Line::new("train", PlotPoints::from(train)));
-            plot.line(Line::new("validation", PlotPoints::from(validation)));
+            let (train_color, validation_color) = plots::loss_colors(0, 1);
+            plot.line(
+                Line::new("train", PlotPoints::from(train))
+                    .color(train_color)
+                    .style(plots::TRAIN_STYLE),
+            );
+            plot.line(
+                Line::new("validation", PlotPoints::from(validation)).color(validation_color),
+            );
         });
     if !panel.closed_loop.is_empty() {
         ui.label("Closed-loop checks: score (lower is better), PA %, SPE cm")
@@ -363,9 +380,14 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
                 .map(|c| [c.epoch as f64, f(c)])
                 .collect()
         };
-        Plot::new("closed_loop")
+        // A single check would sit alone on an axis egui widens around it (-30..40):
+        // the axis spans the epochs trained, from 0.
+        let last_epoch = panel.closed_loop.iter().map(|c| c.epoch).max().unwrap_or(1);
+        plots::panel_plot("closed_loop")
             .height(150.0)
             .legend(Legend::default())
+            .include_x(0.0)
+            .include_x(last_epoch.max(panel.epochs.len()) as f64)
             .include_y(0.0)
             .show(ui, |plot| {
                 plot.line(Line::new("score", PlotPoints::from(points(&|c| c.score))));
@@ -397,4 +419,9 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
     plots::expert_lines(ui, "expert_history", 120.0, experts, |k| {
         series(&|e| e.experts.get(k).copied())
     });
+}
+
+/// `n` and the noun in its number: "1 run", "3 runs".
+pub(super) fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }

@@ -1,0 +1,275 @@
+//! The workstation's rough edges from a new user's tour (issue 34), driven by
+//! `egui_kittest`: the wheel over a side-panel plot scrolls the panel, two slider gestures
+//! are two undo steps, a moved or hand-made punch gets its target and kind from the motion,
+//! an undone delete selects its label again, undo back to the saved state clears the
+//! unsaved mark, and the side panel never takes more than half the window.
+
+mod common;
+
+use common::{harness, sample_copy};
+use egui::accesskit::Role;
+use egui_kittest::kittest::Queryable;
+use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
+use ringside_app::gui::document::Command;
+use ringside_app::gui::plots::plot_id;
+use ringside_core::annotate::{Edit, Label, Origin, Track};
+
+fn opened(test: &str, tab: Tab) -> (std::path::PathBuf, RingsideApp) {
+    let path = sample_copy(test);
+    let persisted = Persisted {
+        tab,
+        ..Persisted::default()
+    };
+    let app = RingsideApp::new(persisted, Some(path.clone()), None);
+    assert!(app.doc.is_some(), "{:?}", app.messages);
+    (path, app)
+}
+
+/// Ten notches of the wheel with the pointer over the punch-duration histogram: the panel
+/// scrolls (the histogram's heading moves up by more than 50 points) and the plot's view
+/// stays where it was (bounds equal to 1e-9).
+#[test]
+fn the_wheel_over_a_panel_plot_scrolls_the_panel_not_the_plot() {
+    let (path, app) = opened("wheel", Tab::Stats);
+    let mut h = harness(app, [1100.0, 900.0]);
+    h.run_steps(4);
+    let heading = "Punch durations (frames)";
+    let before = h.get_by_label(heading).rect();
+    let bounds = |h: &egui_kittest::Harness<'_, RingsideApp>| {
+        egui_plot::PlotMemory::load(&h.ctx, plot_id("punch_hist"))
+            .map(|m| *m.bounds())
+            .expect("the step histogram was drawn")
+    };
+    let plot_before = bounds(&h);
+    // The histogram sits under its heading; the pointer goes 40 points into it.
+    let over_plot = egui::pos2(before.left() + 60.0, before.bottom() + 40.0);
+    assert!(
+        over_plot.y < 900.0,
+        "the histogram is on screen: {before:?}"
+    );
+    h.hover_at(over_plot);
+    h.run_steps(1);
+    for _ in 0..10 {
+        h.event(egui::Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Line,
+            delta: egui::vec2(0.0, -1.0),
+            phase: egui::TouchPhase::Move,
+            source: egui::MouseWheelSource::Wheel,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.run_steps(2);
+    }
+    h.run_steps(20);
+    let after = h.get_by_label(heading).rect();
+    println!(
+        "heading top {:.0} -> {:.0} points",
+        before.top(),
+        after.top()
+    );
+    assert!(
+        after.top() < before.top() - 50.0,
+        "the panel scrolled: {before:?} -> {after:?}"
+    );
+    let plot_after = bounds(&h);
+    for (a, b) in [
+        (plot_before.min(), plot_after.min()),
+        (plot_before.max(), plot_after.max()),
+    ] {
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "the plot kept its view: {plot_before:?} -> {plot_after:?}"
+        );
+    }
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// Blend moved, let go, then the floor offset moved: two undo steps. Undo once puts back
+/// the floor offset only; undo again the blend; redo twice brings each back in turn.
+#[test]
+fn two_slider_gestures_are_two_undo_steps() {
+    let (path, app) = opened("gestures", Tab::Clean);
+    let mut h = harness(app, [1100.0, 900.0]);
+    h.run_steps(3);
+    let cleanup = |h: &egui_kittest::Harness<'_, RingsideApp>| {
+        let c = h.state().doc.as_ref().unwrap().take.cleanup;
+        (c.blend_frames, c.floor_offset_m)
+    };
+    let (blend0, floor0) = cleanup(&h);
+    h.get_by_role_and_label(Role::Slider, "Blend")
+        .set_value_accesskit(29.0);
+    h.run_steps(3);
+    h.get_by_role_and_label(Role::Slider, "Floor offset")
+        .set_value_accesskit(0.17);
+    h.run_steps(3);
+    assert_eq!(cleanup(&h), (29, 0.17));
+    let undo = |h: &mut egui_kittest::Harness<'_, RingsideApp>, c: Command| {
+        h.state_mut().command(c);
+        h.run_steps(2);
+    };
+    undo(&mut h, Command::Undo);
+    assert_eq!(
+        cleanup(&h),
+        (29, floor0),
+        "the first undo takes back the floor only"
+    );
+    undo(&mut h, Command::Undo);
+    assert_eq!(cleanup(&h), (blend0, floor0));
+    undo(&mut h, Command::Redo);
+    assert_eq!(cleanup(&h), (29, floor0));
+    undo(&mut h, Command::Redo);
+    assert_eq!(cleanup(&h), (29, 0.17));
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// Moving an automatic punch's apex gives it the wrist's position at its new frame as its
+/// target (the take file saves that); a punch drawn by hand over the same frames gets the
+/// automatic one's target (1e-5 m), kind and peak speed, and counts in the Stats kind table.
+#[test]
+fn moved_and_hand_made_punches_get_their_target_and_kind() {
+    let (path, mut app) = opened("describe", Tab::Stats);
+    let doc = app.doc.as_ref().unwrap();
+    let auto = doc
+        .labels
+        .labels()
+        .iter()
+        .find(|l| l.track == Track::RightPunch && l.origin == Origin::Auto && l.apex > l.start + 4)
+        .cloned()
+        .expect("an automatic right punch");
+    let wrist = |doc: &ringside_app::gui::document::Document, f: usize| {
+        doc.input.arms[1].wrist_world[f].to_array()
+    };
+    let new_apex = auto.apex - 3;
+    app.command(Command::Edit(Edit::SetApex {
+        id: auto.id,
+        apex: new_apex,
+    }));
+    let doc = app.doc.as_ref().unwrap();
+    let moved = doc.labels.get(auto.id).expect("still there").clone();
+    let close = |a: [f32; 3], b: [f32; 3]| (0..3).all(|i| (a[i] - b[i]).abs() < 1e-5);
+    assert!(close(moved.target_world.unwrap(), wrist(doc, new_apex)));
+    assert!(!close(
+        moved.target_world.unwrap(),
+        auto.target_world.unwrap()
+    ));
+    let saved = doc
+        .take_file()
+        .labels
+        .into_iter()
+        .find(|l| l.id == auto.id)
+        .expect("saved");
+    assert_eq!(saved.target_world, moved.target_world);
+
+    // Delete it and draw it again by hand, as the timeline's double-click would.
+    app.command(Command::Edit(Edit::Delete(auto.id)));
+    let right_before = right_kinds(&app);
+    app.command(Command::Edit(Edit::Add(Label {
+        apex: auto.apex,
+        ..Label::span(Track::RightPunch, auto.start, auto.end, Origin::Manual)
+    })));
+    let id = app.selected.expect("the new label is selected");
+    let made = app.doc.as_ref().unwrap().labels.get(id).unwrap().clone();
+    assert!(close(
+        made.target_world.unwrap(),
+        auto.target_world.unwrap()
+    ));
+    assert_eq!(made.punch_kind, auto.punch_kind);
+    assert!((made.peak_speed_m_s - auto.peak_speed_m_s).abs() < 1e-5);
+    assert_eq!(
+        right_kinds(&app),
+        right_before + 1,
+        "the kind table counts it"
+    );
+
+    // Undoing a delete selects the label it brings back.
+    app.command(Command::Edit(Edit::Delete(id)));
+    assert!(app.selected.is_none());
+    app.command(Command::Undo);
+    assert_eq!(app.selected, Some(id));
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// Right punches the Stats tab's kind table counts.
+fn right_kinds(app: &RingsideApp) -> usize {
+    let s = ringside_core::annotate::label_stats(
+        app.doc.as_ref().expect("a take is open").labels.labels(),
+    );
+    s.by_kind[1].iter().map(|k| k.count).sum()
+}
+
+/// An edit marks the take unsaved; undoing it clears the mark (the window title's
+/// "(unsaved)" goes); after a save, an edit and its undo leave it saved; redo marks it
+/// unsaved again.
+#[test]
+fn undo_back_to_the_saved_state_clears_the_unsaved_mark() {
+    let (path, app) = opened("saved", Tab::Annotate);
+    let mut h = harness(app, [1100.0, 800.0]);
+    h.run_steps(2);
+    let dirty = |h: &egui_kittest::Harness<'_, RingsideApp>| h.state().doc.as_ref().unwrap().dirty;
+    assert!(!dirty(&h));
+    let first = h.state().doc.as_ref().unwrap().labels.labels()[0].id;
+    let act = |h: &mut egui_kittest::Harness<'_, RingsideApp>, c: Command| {
+        h.state_mut().command(c);
+        h.run_steps(2);
+    };
+    act(&mut h, Command::Edit(Edit::Delete(first)));
+    assert!(dirty(&h));
+    assert!(h.query_by_label_contains("(unsaved)").is_some());
+    act(&mut h, Command::Undo);
+    assert!(!dirty(&h), "undo back to the opened state");
+    assert!(h.query_by_label_contains("(unsaved)").is_none());
+    act(&mut h, Command::Redo);
+    assert!(dirty(&h));
+    h.state_mut().save();
+    h.run_steps(2);
+    assert!(!dirty(&h));
+    h.get_by_role_and_label(Role::Slider, "Speed threshold")
+        .set_value_accesskit(3.0);
+    h.run_steps(2);
+    println!(
+        "speed threshold {} m/s, {:?}",
+        h.state()
+            .doc
+            .as_ref()
+            .unwrap()
+            .take
+            .annotation
+            .punch
+            .speed_threshold_m_s,
+        h.state().messages
+    );
+    assert!(dirty(&h));
+    act(&mut h, Command::Undo);
+    assert!(!dirty(&h), "undo back to the saved state");
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// At 800 x 500 the side panel takes at most half the window whatever its tab holds (the
+/// Stats plots and tables, the Train tab), and the playback bar's last control is inside
+/// the window.
+#[test]
+fn the_side_panel_leaves_the_viewport_and_the_playback_bar_whole() {
+    for tab in [Tab::Annotate, Tab::Stats, Tab::Train, Tab::Evaluate] {
+        let (path, app) = opened("narrow", tab);
+        let mut h = harness(app, [800.0, 500.0]);
+        h.run_steps(4);
+        // The playback bar starts where the side panel ends.
+        // The playback bar's Play (a Drive tab button of that name may be there too: the
+        // lowest one is the bar's).
+        let play = h
+            .query_all_by_role_and_label(Role::Button, "Play")
+            .map(|n| n.rect())
+            .max_by(|a, b| a.top().total_cmp(&b.top()))
+            .expect("the playback bar's Play button");
+        println!("{tab:?}: the side panel ends at {:.0} points", play.left());
+        assert!(
+            play.left() <= 400.0 + 16.0,
+            "{tab:?}: the side panel is too wide: {play:?}"
+        );
+        let last = h.get_by_label("Loop selection").rect();
+        assert!(
+            last.right() <= 800.0,
+            "{tab:?}: the playback bar is cut off: {last:?}"
+        );
+        std::fs::remove_dir_all(path.parent().unwrap()).ok();
+    }
+}
