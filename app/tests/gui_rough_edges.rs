@@ -121,6 +121,56 @@ fn two_slider_gestures_are_two_undo_steps() {
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
 
+/// The same with the pointer: press on the Blend slider, drag it, let go; then drag the
+/// floor offset. Undo takes back the floor offset only.
+#[test]
+fn two_slider_drags_with_the_pointer_are_two_undo_steps() {
+    let (path, app) = opened("drags", Tab::Clean);
+    let mut h = harness(app, [1100.0, 900.0]);
+    h.run_steps(3);
+    let cleanup = |h: &egui_kittest::Harness<'_, RingsideApp>| {
+        let c = h.state().doc.as_ref().unwrap().take.cleanup;
+        (c.blend_frames, c.floor_offset_m)
+    };
+    let (blend0, floor0) = cleanup(&h);
+    let drag = |h: &mut egui_kittest::Harness<'_, RingsideApp>, slider: &str, dx: f32| {
+        let r = h.get_by_role_and_label(Role::Slider, slider).rect();
+        let from = egui::pos2(r.left() + 0.5 * r.width(), r.center().y);
+        h.hover_at(from);
+        h.run_steps(1);
+        h.drag_at(from);
+        h.run_steps(1);
+        for i in 1..=5 {
+            h.hover_at(from + egui::vec2(dx * i as f32 / 5.0, 0.0));
+            h.run_steps(1);
+        }
+        h.drop_at(from + egui::vec2(dx, 0.0));
+        // Waits out the cleanup worker (none here: commands run at once without a window).
+        h.run_steps(4);
+    };
+    drag(&mut h, "Blend", 40.0);
+    let (blend1, _) = cleanup(&h);
+    assert_ne!(blend1, blend0, "the drag moved the blend");
+    drag(&mut h, "Floor offset", 40.0);
+    let (_, floor1) = cleanup(&h);
+    assert!(
+        (floor1 - floor0).abs() > 1e-4,
+        "the drag moved the floor offset"
+    );
+    println!("blend {blend0} -> {blend1}, floor {floor0} -> {floor1}");
+    h.state_mut().command(Command::Undo);
+    h.run_steps(2);
+    assert_eq!(
+        cleanup(&h),
+        (blend1, floor0),
+        "one undo takes back the second drag only"
+    );
+    h.state_mut().command(Command::Undo);
+    h.run_steps(2);
+    assert_eq!(cleanup(&h), (blend0, floor0));
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
 /// Moving an automatic punch's apex gives it the wrist's position at its new frame as its
 /// target (the take file saves that); a punch drawn by hand over the same frames gets the
 /// automatic one's target (1e-5 m), kind and peak speed, and counts in the Stats kind table.
