@@ -486,3 +486,53 @@ fn an_edited_dataset_header_is_refused_naming_the_file_and_field() {
     assert!(load_dataset(&dir).is_ok());
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Every byte of an `.npy` file's header, flipped (each bit pattern turned into two others),
+/// gives an error that names the file, or, where the byte does not matter (the padding),
+/// the very same matrix: a flip never loads a different matrix silently and never panics.
+#[test]
+fn a_byte_flip_in_an_npy_header_is_an_error_naming_the_file_or_changes_nothing() {
+    let take = recorded(EdgeMode::Skip);
+    let l = layout(14, 3);
+    let d = build_dataset(&l, &[(take, None)], None, &DatasetParams::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("ringside-npy-flip-{}", std::process::id()));
+    save_dataset(&dir, &d).unwrap();
+    let file = dir.join("X_train.npy");
+    let good = std::fs::read(&file).unwrap();
+    // The header: 10 bytes of magic, version and length, then the dict and its padding.
+    let header_len = 10 + usize::from(u16::from_le_bytes([good[8], good[9]]));
+    let (mut refused, mut same) = (0, 0);
+    for at in 0..header_len {
+        for flip in [0x01_u8, 0x20] {
+            let mut bytes = good.clone();
+            bytes[at] ^= flip;
+            std::fs::write(&file, &bytes).unwrap();
+            match load_dataset(&dir) {
+                Err(e) => {
+                    let message = e.to_string();
+                    assert!(
+                        message.contains("X_train.npy"),
+                        "byte {at} ^ {flip:#x}: {message}"
+                    );
+                    refused += 1;
+                }
+                Ok(loaded) => {
+                    assert!(
+                        loaded.train.x == d.train.x,
+                        "byte {at} ^ {flip:#x} ({:?} -> {:?}) loaded a different matrix",
+                        good[at] as char,
+                        bytes[at] as char
+                    );
+                    same += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "{header_len} header bytes, 2 flips each: {refused} refused naming the file, {same} loaded the same matrix"
+    );
+    assert!(refused > header_len / 4, "{refused}");
+    std::fs::write(&file, &good).unwrap();
+    assert!(load_dataset(&dir).is_ok());
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -325,6 +325,11 @@ pub struct ControlSettings {
     /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (README
     /// "Speed correction").
     pub speed_feedback: f32,
+    /// Share of each joint's new position taken from its last position moved on by the
+    /// predicted velocity, the rest from the predicted position (MANN's pose update,
+    /// `lerp(predicted, last + v dt, 0.5)`; 0: the predicted position alone). Fed back to
+    /// the network with the pose.
+    pub velocity_blend: f32,
 }
 
 impl ControlSettings {
@@ -350,6 +355,7 @@ impl ControlSettings {
             within("input_clamp_std", k, 0.1, 1000.0)?;
         }
         within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
+        within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         let l = &self.foot_lock;
         count_within("foot_lock.release_frames", l.release_frames, 1, 60)?;
         within("foot_lock.max_slip_m", l.max_slip_m, 0.02, 1.0)?;
@@ -368,6 +374,7 @@ impl Default for ControlSettings {
             input_clamp_std: None,
             foot_lock: FootLockSettings::default(),
             speed_feedback: 1.0,
+            velocity_blend: 0.0,
         }
     }
 }
@@ -983,6 +990,16 @@ impl<'m> Controller<'m> {
             .iter()
             .map(|&p| lf.point_to_world(p))
             .collect();
+        let velocities: Vec<Vec3> = out.velocities.iter().map(|&v| lf.rotation() * v).collect();
+        let blend = self.settings.velocity_blend;
+        if blend > 0.0
+            && let Some(last) = self.state.past.back()
+        {
+            let dt = self.state.frame_time_s as f32;
+            for ((p, last), v) in pose.iter_mut().zip(&last.positions).zip(&velocities) {
+                *p = p.lerp(*last + *v * dt, blend);
+            }
+        }
         for (j, bone) in self.bones.iter().enumerate() {
             if let Some((parent, length)) = *bone {
                 let dir = (pose[j] - pose[parent]).normalize_or(Vec3::Y);
@@ -994,7 +1011,7 @@ impl<'m> Controller<'m> {
             local: lf,
             root_velocity: self.state.future[0].root_velocity,
             positions: pose,
-            velocities: out.velocities.iter().map(|&v| lf.rotation() * v).collect(),
+            velocities,
             // The user raises punch labels (see `apply_input`); the network's own guesses
             // are not fed back, so it never starts a punch by itself.
             punch: [(0.0, Vec3::ZERO); 2],

@@ -13,7 +13,7 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `foot_lock` {`enabled`, `release_frames`, `max_slip_m`,
+    /// `speed_feedback`, `velocity_blend`, `foot_lock` {`enabled`, `release_frames`, `max_slip_m`,
     /// `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
@@ -30,6 +30,10 @@ pub struct ControlArgs {
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
+    /// Share of each joint's new position taken from its last one moved on by the predicted
+    /// velocity (0 to 1; MANN uses 0.5).
+    #[arg(long)]
+    pub velocity_blend: Option<f32>,
 }
 
 impl ControlArgs {
@@ -60,11 +64,15 @@ impl ControlArgs {
         if self.no_foot_lock {
             s.foot_lock.enabled = false;
         }
+        if let Some(b) = self.velocity_blend {
+            s.velocity_blend = b;
+        }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
                 "speed_feedback" => "--speed-feedback",
                 "input_clamp_std" => "--clamp",
+                "velocity_blend" => "--velocity-blend",
                 _ => "--settings",
             };
             anyhow::anyhow!("{flag}: {e}")

@@ -82,6 +82,7 @@ impl DriveSettings {
         out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
         out.speed_feedback = fit(c.speed_feedback, 0.0, 5.0, d.speed_feedback);
+        out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);
         out.foot_lock.release_frames = l.release_frames.clamp(1, 60);
         out.foot_lock.max_slip_m = fit(l.max_slip_m, 0.02, 1.0, dl.max_slip_m);
@@ -378,6 +379,8 @@ pub fn drive_ui(
         });
         ui.add(egui::Slider::new(&mut c.speed_feedback, 0.0..=2.0).text("stepping speed correction"))
             .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
+            .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))
             .on_hover_text("how soon the future trajectory follows the request (smaller: sooner)");
         let mut clamp = c.input_clamp_std.is_some();
