@@ -10,13 +10,13 @@ fn ringside() -> Command {
 
 #[test]
 fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
-    let mvnx =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap/xsens_upper_body_60hz.mvnx");
-    if !mvnx.exists() {
-        eprintln!("skipping: {} is missing", mvnx.display());
+    let Some(mvnx) = ringside_tests::mocap_file(
+        "cleaning_an_mvnx_reports_skating_and_agreement_with_xsens",
+        "xsens_upper_body_60hz.mvnx",
+    ) else {
         return;
-    }
-    let dir = std::env::temp_dir().join(format!("ringside-clean-{}", std::process::id()));
+    };
+    let dir = ringside_tests::temp_folder("clean");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("cleaned.bvh");
@@ -115,7 +115,7 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
 
 #[test]
 fn errors_name_the_file_at_fault_once() {
-    let dir = std::env::temp_dir().join(format!("ringside-cli-errors-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("cli-errors");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let empty = dir.join("empty.bvh");
@@ -172,7 +172,7 @@ fn cleaning_a_cut_off_bvh_says_so_on_stderr() {
     // Issue 33: `inspect` warned about a BVH whose header promises more frames than it
     // holds, `clean` of the same file said nothing and wrote a shorter take.
     let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
-    let dir = std::env::temp_dir().join(format!("ringside-clean-cut-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("clean-cut");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(&sample).unwrap();

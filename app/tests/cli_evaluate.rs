@@ -21,7 +21,7 @@ fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
 
 #[test]
 fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
-    let dir = std::env::temp_dir().join(format!("ringside-evaluate-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("evaluate");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
@@ -207,7 +207,7 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
         );
         // It opens as a take (fingerprint matching) whose labels are the steps taken,
         // origin "requested", inside the clip (this 1-epoch model may shuffle without a
-        // step: a 30-epoch one labels 20 and 16, README).
+        // step: a 30-epoch one labels 20 and 16, docs/benchmarks.md).
         let opened = ringside_core::io::take::open_take(
             &rec.join(name),
             &ringside_core::LoadOptions::default(),

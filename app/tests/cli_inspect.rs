@@ -8,18 +8,20 @@ fn ringside() -> Command {
 
 #[test]
 fn a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected() {
-    let dir = std::env::temp_dir().join(format!("ringside-inspect-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("inspect");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.bvh");
     std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n}\n").unwrap();
-    let mvnx = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/mocap/xsens_upper_body_60hz.mvnx");
+    let mvnx = ringside_tests::mocap_file(
+        "a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected",
+        "xsens_upper_body_60hz.mvnx",
+    );
     let mut cmd = ringside();
     cmd.arg("inspect").arg(&bad);
-    let have_real = mvnx.exists();
-    if have_real {
-        cmd.arg(&mvnx);
+    let have_real = mvnx.is_some();
+    if let Some(mvnx) = &mvnx {
+        cmd.arg(mvnx);
     }
     let out = cmd.output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -53,12 +55,12 @@ fn a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected() {
 
 #[test]
 fn a_good_file_exits_zero_with_json() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/mocap/boxing_warmup_100hz.bvh");
-    if !path.exists() {
-        eprintln!("skipping: {} is missing", path.display());
+    let Some(path) = ringside_tests::mocap_file(
+        "a_good_file_exits_zero_with_json",
+        "boxing_warmup_100hz.bvh",
+    ) else {
         return;
-    }
+    };
     let out = ringside()
         .args(["inspect", "--json"])
         .arg(&path)
@@ -78,7 +80,7 @@ fn a_good_file_exits_zero_with_json() {
 /// style, text and JSON.
 #[test]
 fn inspect_says_why_each_role_was_taken() {
-    let dir = std::env::temp_dir().join(format!("ringside-inspect-why-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("inspect-why");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let mut text = std::fs::read_to_string(

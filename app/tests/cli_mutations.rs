@@ -30,7 +30,7 @@ fn hash(path: &Path) -> u64 {
 
 #[test]
 fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
-    let dir = std::env::temp_dir().join(format!("ringside-cli-mutations-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("cli-mutations");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
@@ -108,7 +108,7 @@ fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
 fn annotate_refuses_labels_past_the_capture_and_train_refuses_zero_epochs() {
     // Issue 33: `annotate` kept labels that `dataset` and `evaluate` refuse; `train
     // --epochs 0` wrote an untrained model and reported success.
-    let dir = std::env::temp_dir().join(format!("ringside-cli-past-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("cli-past");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");

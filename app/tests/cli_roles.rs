@@ -12,7 +12,7 @@ fn ringside() -> Command {
 /// knows), a map from those names to the sample's roles (as `inspect --json` reports them),
 /// and the folder they are in.
 fn renamed_sample(test: &str) -> (std::path::PathBuf, std::path::PathBuf) {
-    let dir = std::env::temp_dir().join(format!("ringside-{test}-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder(test);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let sample =

@@ -88,7 +88,7 @@ fn punch(ws: &mut Client, hello: &serde_json::Value, hand: &str, target: [f32; 3
 
 #[test]
 fn the_controller_is_served_over_websocket() {
-    let dir = std::env::temp_dir().join(format!("ringside-serve-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("serve");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");

@@ -42,7 +42,7 @@ fn rows(path: &Path) -> Vec<Vec<String>> {
 
 #[test]
 fn a_sweep_fills_both_tables_and_resumes() {
-    let dir = std::env::temp_dir().join(format!("ringside-sweep-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("sweep");
     let _ = std::fs::remove_dir_all(&dir);
     let args = ["--epochs", "1", "--windows", "14:3,10:2"];
     let out = sweep(&dir, &args);
@@ -114,7 +114,7 @@ fn a_sweep_fills_both_tables_and_resumes() {
 
 #[test]
 fn ctrl_c_keeps_no_half_trained_cell() {
-    let dir = std::env::temp_dir().join(format!("ringside-sweep-stop-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("sweep-stop");
     let _ = std::fs::remove_dir_all(&dir);
     let mut child = Command::new(env!("CARGO_BIN_EXE_ringside"))
         .arg("sweep")

@@ -163,7 +163,7 @@ fn round_trip(doc: &mut Document, start: &State, seed: u64, step: usize) {
 
 #[test]
 fn random_document_commands_keep_one_exact_history() {
-    let dir = std::env::temp_dir().join(format!("ringside-history-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("history");
     let path = synthesized_take(&dir, 4242);
     let mut commands_run = 0;
     let mut refused = 0;

@@ -1,4 +1,4 @@
-//! The workstation's rough edges from a new user's tour (issue 34), driven by
+//! The workstation's rough edges from a new user's tour, driven by
 //! `egui_kittest`: the wheel over a side-panel plot scrolls the panel, two slider gestures
 //! are two undo steps, a moved or hand-made punch gets its target and kind from the motion,
 //! an undone delete selects its label again, undo back to the saved state clears the

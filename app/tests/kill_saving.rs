@@ -71,7 +71,7 @@ fn killing_the_workstation_mid_write_never_loses_a_file() {
     if std::env::var_os(CHILD_ENV).is_some() {
         return;
     }
-    let dir = std::env::temp_dir().join(format!("ringside-kill-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("kill");
     let path = synthesized_take(&dir, 99);
     let capture = std::fs::read(&path).unwrap();
     let exe = std::env::current_exe().unwrap();

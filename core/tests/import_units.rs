@@ -450,14 +450,14 @@ fn adult_body(along_x: bool) -> Clip {
 
 /// Writes `clip` as BVH into a fresh temporary folder and loads it back as a capture.
 fn written_and_loaded(clip: &Clip, name: &str) -> ringside_core::Capture {
-    let dir = std::env::temp_dir().join(format!("ringside-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join(format!("{name}.bvh"));
+    let dir = tempfile::Builder::new()
+        .prefix(&format!("ringside-{name}-"))
+        .tempdir()
+        .expect("temp dir");
+    let path = dir.path().join(format!("{name}.bvh"));
     std::fs::write(&path, ringside_core::io::bvh_write::bvh_string(clip)).expect("write");
-    let loaded = ringside_core::load_capture(&path, &ringside_core::LoadOptions::default())
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let _ = std::fs::remove_dir_all(&dir);
-    loaded
+    ringside_core::load_capture(&path, &ringside_core::LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// The adult body loaded from a written BVH, upright and with its bones along X: both are

@@ -6,26 +6,67 @@
 
 use std::path::PathBuf;
 
+/// Set (to anything but `0`) where the real captures must be present, as in CI: a test that
+/// needs them then fails instead of skipping.
+pub const REQUIRE_MOCAP_VAR: &str = "RINGSIDE_REQUIRE_MOCAP";
+
 /// The folder of real captures (`../shared/mocap` beside the repository), if present.
 /// Prints a skip message and returns `None` when it is missing.
+///
+/// # Panics
+/// When it is missing and [`REQUIRE_MOCAP_VAR`] is set: CI must not pass by skipping.
 #[must_use]
 pub fn mocap_dir(test: &str) -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/mocap");
     if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!(
-            "skipping {test}: {} is missing (real captures live beside the repository)",
-            dir.display()
-        );
-        None
+        return Some(dir);
     }
+    let why = format!(
+        "{test}: {} is missing (real captures live beside the repository)",
+        dir.display()
+    );
+    assert!(
+        std::env::var(REQUIRE_MOCAP_VAR).map_or(true, |v| v == "0"),
+        "{why}, and {REQUIRE_MOCAP_VAR} says they must be there"
+    );
+    eprintln!("skipping {why}");
+    None
 }
 
 /// One real capture by file name, or `None` (with a skip message) when the folder is absent.
+///
+/// # Panics
+/// As [`mocap_dir`]; also when the folder is there without the file and
+/// [`REQUIRE_MOCAP_VAR`] is set.
 #[must_use]
 pub fn mocap_file(test: &str, name: &str) -> Option<PathBuf> {
-    mocap_dir(test).map(|d| d.join(name))
+    let path = mocap_dir(test)?.join(name);
+    if path.is_file() {
+        return Some(path);
+    }
+    assert!(
+        std::env::var(REQUIRE_MOCAP_VAR).map_or(true, |v| v == "0"),
+        "{test}: {} is missing, and {REQUIRE_MOCAP_VAR} says it must be there",
+        path.display()
+    );
+    eprintln!("skipping {test}: {} is missing", path.display());
+    None
+}
+
+/// A new, empty folder of its own under the system's temporary folder, named after `what`
+/// (`ringside-WHAT-` and a random suffix): tests running at once, or a run after a crashed
+/// one, never share a folder. The folder stays after the test (tests remove what they
+/// made; a failed test leaves its files to look at).
+///
+/// # Panics
+/// When the temporary folder cannot be written.
+#[must_use]
+pub fn temp_folder(what: &str) -> PathBuf {
+    tempfile::Builder::new()
+        .prefix(&format!("ringside-{what}-"))
+        .tempdir()
+        .expect("a folder in the system's temporary folder")
+        .keep()
 }
 
 /// The repository root.

@@ -595,7 +595,7 @@ fn an_mvnx_cut_inside_a_frame_keeps_the_whole_frames_with_a_warning() {
 fn a_named_pipe_is_refused_with_its_path_rather_than_read_forever() {
     // `ringside inspect pipe.mvnx` once blocked forever on a FIFO. The load runs on a
     // thread so that a regression fails the test instead of hanging it.
-    let dir = std::env::temp_dir().join(format!("ringside-fifo-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("fifo");
     std::fs::create_dir_all(&dir).unwrap();
     let pipe = dir.join("pipe.mvnx");
     let made = std::process::Command::new("mkfifo").arg(&pipe).status();

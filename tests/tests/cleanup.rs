@@ -85,7 +85,7 @@ fn assert_bones_kept(a: &Clip, b: &Clip) {
     }
 }
 
-/// Cleanup settles: cleaning a cleaned take again moves nothing beyond 1 mm (issue 4).
+/// Cleanup settles: cleaning a cleaned take again moves nothing beyond 1 mm.
 #[test]
 fn cleaning_a_cleaned_take_changes_nothing() {
     let t = take();

@@ -276,7 +276,7 @@ fn the_dataset_folder_round_trips_and_numpy_reads_it() {
         d.header.train_rows + d.header.validation_rows,
         2 * take.frame_count() - 2 * (l.reach().0 + l.reach().1).min(take.frame_count() / 20)
     );
-    let dir = std::env::temp_dir().join(format!("ringside-dataset-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("dataset");
     save_dataset(&dir, &d).unwrap();
     let back = load_dataset(&dir).unwrap();
     assert_eq!(back, d);
@@ -432,7 +432,7 @@ fn an_edited_dataset_header_is_refused_naming_the_file_and_field() {
     let take = recorded(EdgeMode::Skip);
     let l = layout(14, 3);
     let d = build_dataset(&l, &[(take, None)], None, &DatasetParams::default()).unwrap();
-    let dir = std::env::temp_dir().join(format!("ringside-header-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("header");
     save_dataset(&dir, &d).unwrap();
     let header = dir.join("header.json");
     let good: serde_json::Value =
@@ -495,7 +495,7 @@ fn a_byte_flip_in_an_npy_header_is_an_error_naming_the_file_or_changes_nothing()
     let take = recorded(EdgeMode::Skip);
     let l = layout(14, 3);
     let d = build_dataset(&l, &[(take, None)], None, &DatasetParams::default()).unwrap();
-    let dir = std::env::temp_dir().join(format!("ringside-npy-flip-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("npy-flip");
     save_dataset(&dir, &d).unwrap();
     let file = dir.join("X_train.npy");
     let good = std::fs::read(&file).unwrap();

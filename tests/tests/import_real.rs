@@ -309,7 +309,7 @@ fn swapped_sample(test: &str) -> (PathBuf, PathBuf, PathBuf) {
         .replace("JOINT Left", "JOINT Tmp")
         .replace("JOINT Right", "JOINT Left")
         .replace("JOINT Tmp", "JOINT Right");
-    let dir = std::env::temp_dir().join(format!("ringside-{test}-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder(test);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("swapped.bvh");
@@ -353,7 +353,7 @@ fn renamed_real_captures_get_their_roles_from_the_hierarchy() {
         real.sort();
         files.extend(real);
     }
-    let dir = std::env::temp_dir().join(format!("ringside-renamed-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder("renamed");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let spine = [

@@ -51,7 +51,7 @@ struct Fixture {
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("ringside-mutations-{}", std::process::id()));
+        let dir = ringside_tests::temp_folder("mutations");
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let synth = synthesize(&SynthParams {

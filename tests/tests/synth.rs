@@ -261,7 +261,7 @@ fn the_shipped_sample_is_what_its_command_makes() {
 
 #[test]
 fn punch_targets_fill_the_thesis_volume_per_hand() {
-    // The thesis' real-data box per hand (issue 32); the old synthesizer's targets filled
+    // The thesis' real-data box per hand; the old synthesizer's targets filled
     // 22 x 48 x 17 cm of the left hand's 57 x 52 x 35, and still do by default. Aimed over
     // the box, each hand's targets span at least 75 % of it along every axis, none lies
     // more than 5 cm outside it, and most grid points have a target near them.

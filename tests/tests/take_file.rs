@@ -13,7 +13,7 @@ use ringside_core::{LoadOptions, load_capture};
 use ringside_tests::mocap_file;
 
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ringside-{name}-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder(name);
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
 }

@@ -1,4 +1,4 @@
-//! The live boxing controller (DESIGN.md section 5): each frame it builds the network's
+//! The live boxing controller: each frame it builds the network's
 //! inputs from its own recent history and predicted future (with the user's stepping and
 //! punch requests blended in), runs the trained model, applies the predicted root update
 //! and feeds the predicted pose back.
@@ -291,7 +291,7 @@ impl FrameSource for StateSource<'_> {
     }
 }
 
-/// How the controller runs (DESIGN.md section 5): how the user's requests are blended in,
+/// How the controller runs: how the user's requests are blended in,
 /// the input clamp, the foot lock and the speed correction. One type for `ringside
 /// evaluate`, `ringside serve` (flags, a settings file, the `settings` message), the Drive
 /// and Evaluate tabs; a JSON object of any subset of its fields sets those
@@ -303,7 +303,7 @@ pub struct ControlSettings {
     /// future follows the request, the present the network) (0.25: the near future follows
     /// the request early; against 0.5, a 10-epoch thesis model on two unseen takes stepped
     /// 83-90 % of the asked distance instead of 74-88 %, SPE 13-23 cm instead of 16-34 cm,
-    /// README "Stepping blend").
+    /// docs/benchmarks.md "Stepping blend").
     pub tau: f32,
     /// How strongly a punch pulls the future wrist samples towards its target (0.5).
     pub punch_strength: f32,
@@ -322,7 +322,7 @@ pub struct ControlSettings {
     /// velocity over the last half second (at most 1.5 times the asked speed; 0: none).
     /// 1.0: with the floor-aware foot lock, on 4 models and 1-3 unseen takes each,
     /// stepping at 0.5 m/s went 91-103 % of the way (88-102 % at 0.5), SPE fell on every
-    /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (README
+    /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (docs/benchmarks.md
     /// "Speed correction").
     pub speed_feedback: f32,
     /// Share of each joint's new position taken from its last position moved on by the

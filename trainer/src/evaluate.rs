@@ -1,4 +1,4 @@
-//! The thesis' evaluation protocols (DESIGN.md section 6) run through the live controller:
+//! The thesis' evaluation protocols run through the live controller:
 //! punches at the dataset's targets, at a uniform grid per hand spanning that hand's
 //! targets, at a uniform grid and at seeded random targets in a fixed volume per hand (the
 //! thesis' real-data box by default, so a narrow dataset cannot make its own evaluation

@@ -11,7 +11,7 @@
 //! rows of `w` broadcast against `dy^T` on 16 lanes, dot products of rows on narrower
 //! vectors. Each output element is computed by one thread in
 //! a fixed order, so results do not depend on the thread count. Figures:
-//! `cargo run --release -p ringside_trainer --example bench_gemm` (README).
+//! `cargo run --release -p ringside_trainer --example bench_gemm` (docs/benchmarks.md).
 
 use std::sync::OnceLock;
 

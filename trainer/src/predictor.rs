@@ -120,7 +120,7 @@ pub enum Precision {
     #[default]
     F32,
     /// bfloat16 (8 bits of mantissa, rounded to nearest even): half the bytes to stream per
-    /// frame, at a small error against f32 (see the README's benchmarks).
+    /// frame, at a small error against f32 (see docs/benchmarks.md).
     Bf16,
 }
 

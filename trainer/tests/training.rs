@@ -117,16 +117,13 @@ fn a_resumed_run_with_bf16_moments_gives_the_same_losses() {
 #[allow(clippy::unwrap_used)] // a test's helper: a failure is the test's
 fn resumed_run_matches(moments: MomentPrecision) -> u64 {
     // A folder of its own per call: two tests run this at once for f32.
-    static CALLS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
-    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!(
-        "ringside-train-{}-{moments:?}-{call}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!("ringside-train-{moments:?}-"))
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path().to_path_buf();
     let ckpt = dir.join("run.ckpt");
     let epochs = |e: &Event, out: &mut Vec<f64>| {
         if let Event::Epoch { train_loss, .. } = e {
@@ -334,7 +331,7 @@ fn input_noise_is_seeded_and_checked() {
 }
 
 /// A model file whose header cannot be right is refused at load, naming the field, instead
-/// of panicking later (issue 21's cases: step 0, a hand index out of range, normalization
+/// of panicking later (the hostile-input cases: step 0, a hand index out of range, normalization
 /// vectors of the wrong length, a zero spread).
 #[test]
 fn a_model_header_that_cannot_be_right_is_refused_by_field() {

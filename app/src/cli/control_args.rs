@@ -24,7 +24,7 @@ pub struct ControlArgs {
     /// follows the request sooner).
     #[arg(long)]
     pub tau: Option<f32>,
-    /// Gain of the stepping speed correction (default 1; 0: none; see the README).
+    /// Gain of the stepping speed correction (default 1; 0: none; see docs/benchmarks.md, "Speed correction").
     #[arg(long)]
     pub speed_feedback: Option<f32>,
     /// Let planted feet follow the network (the controller holds them in place by default).

@@ -48,7 +48,7 @@ pub struct EvaluateArgs {
     #[command(flatten)]
     pub control: super::control_args::ControlArgs,
     /// Run the network with bf16 expert weights: about half the time per frame, at a small
-    /// error against f32 (see the README's benchmarks)
+    /// error against f32 (see docs/benchmarks.md)
     #[arg(long)]
     pub bf16: bool,
     /// A target set punched as its own protocol: a JSON list of character-local [x, y, z]

@@ -166,7 +166,7 @@ pub fn read_text_file(path: &std::path::Path) -> anyhow::Result<String> {
 }
 
 /// Load options with the role map of `--roles FILE`, if given (a JSON object of joint name
-/// to role, or a named map; see the README).
+/// to role, or a named map; see docs/commands.md).
 pub fn load_options(roles: Option<&std::path::Path>) -> anyhow::Result<ringside_core::LoadOptions> {
     use anyhow::Context as _;
     let mut options = ringside_core::LoadOptions::default();

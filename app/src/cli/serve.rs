@@ -4,7 +4,7 @@
 //! targets in the character's frame, reset, lock-step mode and ticks) and receives poses
 //! (root, joint positions and local rotations, foot contacts, gating weights) at 60 Hz, or
 //! one per tick in lock-step mode. A bad message gets an error reply and the client stays;
-//! a client that vanishes ends only its own thread. The protocol is in the README.
+//! a client that vanishes ends only its own thread. The protocol is in docs/commands.md.
 //!
 //! Data flow: the listener accepts on loopback (another address only with `--listen`),
 //! one named thread per client runs [`Session`]; [`serve`] is the loop the command and
@@ -65,7 +65,7 @@ pub struct ServeArgs {
     #[arg(long, default_value_t = 32)]
     pub max_clients: usize,
     /// Run the network with bf16 expert weights: about half the time per frame, at a small
-    /// error against f32 (see the README's benchmarks)
+    /// error against f32 (see docs/benchmarks.md)
     #[arg(long)]
     pub bf16: bool,
     /// Controller settings every session starts with (a client changes its own with the
@@ -253,7 +253,7 @@ pub enum ServerMessage {
         gating: Vec<f32>,
         /// Each hand's punch target while it punches (world), else `null`.
         punches: [Option<[f32; 3]>; 2],
-        /// Predictions the controller refused so far (diverged; see the README).
+        /// Predictions the controller refused so far (diverged; see docs/commands.md).
         refused: u64,
         /// Frames spent recovering from refused predictions so far (the controller restarts
         /// from the nearest recorded pose; a frame counts until predictions are accepted).
@@ -719,7 +719,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
 mod tests {
     use super::*;
 
-    /// Commands parse from the README's JSON; unknown commands and fields are refused.
+    /// Commands parse from the JSON of docs/commands.md; unknown commands and fields are refused.
     #[test]
     fn commands_parse_as_the_protocol_says() {
         let c: ClientCommand =

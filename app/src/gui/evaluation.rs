@@ -329,7 +329,7 @@ pub fn evaluation_ui(
         let mut cm = panel.threshold_m * 100.0;
         if ui
             .add(egui::Slider::new(&mut cm, 5.0..=30.0).text("hit threshold").suffix(" cm"))
-            .on_hover_text("The thesis' code counted a hit within 15 cm; DESIGN.md's default is 10 cm")
+            .on_hover_text("The thesis' code counted a hit within 15 cm; Ringside's default is 10 cm")
             .changed()
         {
             panel.threshold_m = cm / 100.0;

@@ -1,4 +1,4 @@
-//! Expert activations over the open take (issue 18's first view): the chosen model run over
+//! Expert activations over the open take: the chosen model run over
 //! the take's own rows on a worker (the row builder of training, no feedback), drawn as one
 //! line per expert in a strip under the timeline's tracks (sharing its zoom, pan and
 //! playhead), and in the Stats tab a table of each expert's mean activation per label class

@@ -8,7 +8,7 @@ use ringside_app::gui::app::RingsideApp;
 
 /// A private copy of the sample take (each test its own folder: tests run in parallel).
 pub fn sample_copy(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("ringside-gui-{test}-{}", std::process::id()));
+    let dir = ringside_tests::temp_folder(&format!("gui-{test}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("take.bvh");

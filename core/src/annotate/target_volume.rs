@@ -68,7 +68,7 @@ pub const THESIS_HEIGHT_M: f32 = 1.78;
 
 impl TargetVolume {
     /// The box of the thesis' real Xsens targets per hand (its
-    /// `uniform_punch_targets_{left,right}.json`, DESIGN.md section 6): left x -0.006..0.562,
+    /// `uniform_punch_targets_{left,right}.json`): left x -0.006..0.562,
     /// y 1.154..1.673, z 0.331..0.685; right x -0.370..0.080, y 1.152..1.613, z 0.496..0.736.
     pub const THESIS: Self = Self {
         left: TargetBox {

@@ -1,4 +1,4 @@
-//! The thesis' features (DESIGN.md section 4): one row builder shared by dataset export and
+//! The thesis' features: one row builder shared by dataset export and
 //! the live controller. A [`FrameSource`] provides the motion state around a frame (a
 //! recorded take, or the controller's history); [`FeatureLayout`] names every column, and
 //! [`OutputLayout`] is the one description of the output row that the builder encodes
@@ -113,7 +113,7 @@ pub struct Column {
     pub group: String,
 }
 
-/// The default gating groups (DESIGN.md section 4).
+/// The default gating groups (the thesis' gating input).
 pub const DEFAULT_GATING: [&str; 7] = [
     "traj.root.pos",
     "traj.root.dir",
@@ -364,7 +364,7 @@ pub struct TrajectorySample {
     pub wrist_velocities: [Vec3; 2],
 }
 
-/// The values of one output row `y_f`, by meaning (DESIGN.md section 4): what the row
+/// The values of one output row `y_f`, by meaning (the thesis' output row): what the row
 /// builder encodes and the controller decodes, through one [`OutputLayout`].
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OutputFrame {

@@ -1,4 +1,4 @@
-//! Training runs as records (issue 18, part 2): the run files (`MODEL.run.json`) in the model's
+//! Training runs as records: the run files (`MODEL.run.json`) in the model's
 //! folder, listed on a worker every few seconds, their loss curves overlaid for the ones
 //! ticked (log scale at will: how the thesis chose lr, K and the hidden size), and the
 //! sweep launcher's grid of values (lr x K x hidden) turned into queued runs.
