@@ -330,6 +330,11 @@ pub struct ControlSettings {
     /// `lerp(predicted, last + v dt, 0.5)`; 0: the predicted position alone). Fed back to
     /// the network with the pose.
     pub velocity_blend: f32,
+    /// The same for the foot effectors (heels, toes), weighted by the network's own contact
+    /// prediction: a foot the network calls planted takes this share from its last position
+    /// moved on by its predicted velocity (about zero), one in the air follows the
+    /// prediction (0: none; the larger of this and `velocity_blend` applies).
+    pub contact_blend: f32,
 }
 
 impl ControlSettings {
@@ -356,6 +361,7 @@ impl ControlSettings {
         }
         within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
+        within("contact_blend", self.contact_blend, 0.0, 1.0)?;
         let l = &self.foot_lock;
         count_within("foot_lock.release_frames", l.release_frames, 1, 60)?;
         within("foot_lock.max_slip_m", l.max_slip_m, 0.02, 1.0)?;
@@ -375,6 +381,7 @@ impl Default for ControlSettings {
             foot_lock: FootLockSettings::default(),
             speed_feedback: 1.0,
             velocity_blend: 0.0,
+            contact_blend: 0.0,
         }
     }
 }
@@ -991,13 +998,25 @@ impl<'m> Controller<'m> {
             .map(|&p| lf.point_to_world(p))
             .collect();
         let velocities: Vec<Vec3> = out.velocities.iter().map(|&v| lf.rotation() * v).collect();
-        let blend = self.settings.velocity_blend;
-        if blend > 0.0
+        let (blend, contact_blend) = (self.settings.velocity_blend, self.settings.contact_blend);
+        if (blend > 0.0 || contact_blend > 0.0)
             && let Some(last) = self.state.past.back()
         {
             let dt = self.state.frame_time_s as f32;
-            for ((p, last), v) in pose.iter_mut().zip(&last.positions).zip(&velocities) {
-                *p = p.lerp(*last + *v * dt, blend);
+            let mut share = vec![blend; pose.len()];
+            let feet = self.builder.layout.effectors.feet;
+            for (e, &j) in feet.iter().enumerate() {
+                if let Some(s) = share.get_mut(j) {
+                    *s = s.max(contact_blend * out.contacts[e].clamp(0.0, 1.0));
+                }
+            }
+            for (((p, last), v), s) in pose
+                .iter_mut()
+                .zip(&last.positions)
+                .zip(&velocities)
+                .zip(share)
+            {
+                *p = p.lerp(*last + *v * dt, s);
             }
         }
         for (j, bone) in self.bones.iter().enumerate() {

@@ -1,4 +1,4 @@
-//! Free driving (issue 15's soak): scripted random commands, steps in every direction at
+//! Free driving (the soak): scripted random commands, steps in every direction at
 //! 0.3-1.0 m/s, punches at the take's targets, idle gaps, then two quiet seconds; and what a
 //! user would see go wrong: diverged frames, stretched bones, feet off the floor, the pelvis
 //! leaving its range, one expert taking over, and how long the boxer needs to settle.
@@ -13,8 +13,20 @@ use crate::controller::{ControlInput, ControllerError, GuardReport};
 use crate::evaluate::{EvalSettings, TrialStart, controller};
 use crate::model::Model;
 
-/// Frames at the end of a soak in which nothing is asked (2 s at 60 Hz).
+/// Frames at the start of a long soak, and at least at its end, in which nothing is asked
+/// (2 s at 60 Hz).
 pub const QUIET_FRAMES: usize = 120;
+
+/// Quiet frames at the end of a soak of at least ten times as many (5 s at 60 Hz): room to
+/// measure a settle that takes longer than the 2-second goal, rather than report "never"
+/// for one that takes 2.1 s.
+pub const SETTLE_WINDOW_FRAMES: usize = 300;
+
+/// The quiet frames that end a soak of `frames` frames.
+#[must_use]
+pub fn quiet_tail(frames: usize) -> usize {
+    QUIET_FRAMES.max(SETTLE_WINDOW_FRAMES.min(frames / 10))
+}
 
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
 const SETTLED_M: f32 = 0.08;
@@ -111,8 +123,8 @@ fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
 }
 
 /// Drives `settings.soak_frames` frames of scripted random commands (seeded by
-/// `settings.soak_seed`) from `trial_start` (the first and the last [`QUIET_FRAMES`] ask
-/// nothing; the first set the guard pose). `targets` are
+/// `settings.soak_seed`) from `trial_start` (the first [`QUIET_FRAMES`] and the last
+/// [`quiet_tail`] ask nothing; the first set the guard pose). `targets` are
 /// the take's punch targets (hand, character-local); `contacts` gives the feet's resting
 /// heights.
 pub fn soak(
@@ -160,7 +172,7 @@ pub fn soak(
         .enumerate()
         .map(|(j, p)| p.map(|p| (first.positions[j] - first.positions[p]).length()))
         .collect();
-    let active = frames.saturating_sub(QUIET_FRAMES);
+    let active = frames.saturating_sub(quiet_tail(frames));
     let mut report = SoakReport {
         frames,
         commands: 0,

@@ -34,6 +34,10 @@ pub struct ControlArgs {
     /// velocity (0 to 1; MANN uses 0.5).
     #[arg(long)]
     pub velocity_blend: Option<f32>,
+    /// The same for feet the network calls planted, weighted by its contact prediction
+    /// (0 to 1).
+    #[arg(long)]
+    pub contact_blend: Option<f32>,
 }
 
 impl ControlArgs {
@@ -67,12 +71,16 @@ impl ControlArgs {
         if let Some(b) = self.velocity_blend {
             s.velocity_blend = b;
         }
+        if let Some(b) = self.contact_blend {
+            s.contact_blend = b;
+        }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
                 "speed_feedback" => "--speed-feedback",
                 "input_clamp_std" => "--clamp",
                 "velocity_blend" => "--velocity-blend",
+                "contact_blend" => "--contact-blend",
                 _ => "--settings",
             };
             anyhow::anyhow!("{flag}: {e}")

@@ -83,6 +83,7 @@ impl DriveSettings {
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
         out.speed_feedback = fit(c.speed_feedback, 0.0, 5.0, d.speed_feedback);
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
+        out.contact_blend = fit(c.contact_blend, 0.0, 1.0, d.contact_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);
         out.foot_lock.release_frames = l.release_frames.clamp(1, 60);
         out.foot_lock.max_slip_m = fit(l.max_slip_m, 0.02, 1.0, dl.max_slip_m);
