@@ -85,7 +85,7 @@ fn main() -> anyhow::Result<()> {
     })?);
     let take = args
         .next()
-        .map_or_else(ringside_app::cli::default_take, PathBuf::from);
+        .map_or_else(ringside_app::default_take, PathBuf::from);
     let seconds: f64 = args.next().map_or(Ok(3.0), |s| s.parse())?;
     let mut served = Served::load(&model, &take, None)?;
     if args.next().as_deref() == Some("bf16") {

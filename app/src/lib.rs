@@ -15,3 +15,16 @@ pub mod error_text;
 pub mod gui;
 pub mod logging;
 pub mod motion_out;
+
+/// The shipped sample take: `sample_data/` of the working directory, else of the source tree
+/// this binary was built from.
+#[must_use]
+pub fn default_take() -> std::path::PathBuf {
+    let relative = std::path::PathBuf::from("sample_data/sparring_2min.bvh");
+    if relative.exists() {
+        return relative;
+    }
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(relative)
+}

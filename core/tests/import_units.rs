@@ -4,7 +4,8 @@
 use glam::{EulerRot, Quat, Vec3};
 use ringside_core::io::bvh_read::parse_number;
 use ringside_core::io::normalize::{LengthUnit, decide_unit, resample};
-use ringside_core::rig::roles::{JointRole, RoleMap, builtin_maps, detect_roles};
+use ringside_core::rig::role_detection::detect_roles;
+use ringside_core::rig::roles::{JointRole, RoleMap, builtin_maps};
 use ringside_core::rig::skeleton::compose_rotation;
 use ringside_core::{Channel, Clip, Joint, Skeleton};
 

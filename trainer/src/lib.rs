@@ -1,37 +1,38 @@
-//! Ringside trainer: the Mode-Adaptive Neural Network (gating network plus blended experts),
-//! its hand-written backprop, the `AdamW` optimizer with cosine warm restarts (f32 moments, or
-//! bf16 ones rounded stochastically: [`bf16`]), the training loop and model files.
+//! Ringside trainer: the Mode-Adaptive Neural Network (a gating network blending 8 expert
+//! networks), its training, its model files, the live boxing controller built on it, and
+//! the protocols that measure that controller. This crate never depends on egui.
+//!
+//! Layers, each importing only the ones above it:
+//! - [`numerics`]: the matrix kernels, their thread pool and SIMD dispatch, bf16 rounding.
+//! - [`nn`]: the network's forward pass and hand-written backprop, the `AdamW` optimizer
+//!   with warm restarts (f32 or bf16 moments), the allocation-free one-frame predictor.
+//! - [`model`]: the model file (safetensors with the dataset's header and the run record;
+//!   the closed-loop scores it records are plain data).
+//! - [`control`]: the controller's memory and settings, the controller with its divergence
+//!   guard, the foot lock, recovery from a refused prediction.
+//! - [`protocols`]: a trial's start, the thesis' protocols (PA, PE, SPE, FSE), the soak,
+//!   the closed-loop check between epochs, expert activations over a take, the (w, fs) sweep.
+//! - [`train`]: the training loop, which checks its epochs through the protocols.
 //!
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
 //! [`train::train`], which runs [`network::Mann`] forward, then backward and one
-//! [`optimizer::AdamW`] step together (`Mann::backward_and_step`: the expert weight gradients
-//! are consumed as they are made);
-//! the result is a [`model::Model`] saved as one safetensors file. The live controller loads
-//! that model and calls [`predictor::Predictor::predict`] (from [`model::Model::predictor_on`],
-//! one frame without allocating, on one core or several, f32 or bf16 expert weights);
-//! [`controller::Controller`] wraps it into the live boxing controller (inputs from the same
-//! row builder as training, the user's stepping and punch requests blended in, planted feet
-//! held on the floor and carried over it by [`foot_lock`], the prediction fed back, a refused
-//! prediction answered by a restart from the nearest recorded pose, [`recovery`]), which
-//! [`evaluate`] drives through the thesis' protocols (PA, PE, SPE, FSE). The large
-//! training products run on [`gemm`]'s kernels. [`gating`] runs a model over a recorded take
-//! to show what each expert is active for. This crate never depends on egui.
+//! [`optimizer::AdamW`] step together; every few epochs [`closed_loop`] drives the network
+//! as a [`controller::Controller`] and the best epoch that passes a long soak is kept. The
+//! result is a [`model::Model`], one safetensors file, which the controller loads and runs
+//! through [`predictor::Predictor::predict`], one frame at a time.
 
-pub mod bf16;
-pub mod closed_loop;
-pub mod controller;
-pub mod evaluate;
-pub mod foot_lock;
-pub mod gating;
-pub mod gemm;
+pub mod control;
 pub mod model;
-pub mod network;
-pub mod optimizer;
-pub mod predictor;
-pub mod recovery;
-pub mod soak;
-pub mod sweep;
+pub mod nn;
+pub mod numerics;
+pub mod protocols;
 pub mod train;
+
+// Every module keeps its short path (`ringside_trainer::controller`, `crate::gemm`).
+pub use control::{control_settings, control_state, controller, foot_lock, recovery};
+pub use nn::{network, optimizer, predictor};
+pub use numerics::{bf16, gemm};
+pub use protocols::{closed_loop, evaluate, gating, soak, sweep, trial};
 
 // Link the BLAS implementation when the `openblas` feature is on.
 #[cfg(feature = "openblas")]

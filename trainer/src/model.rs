@@ -10,7 +10,6 @@ use ringside_core::features::dataset::{DatasetHeader, Normalization};
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
-use crate::closed_loop::ClosedLoopScores;
 use crate::network::{Dims, Mann, param, shapes};
 
 /// Version of the model file format.
@@ -439,4 +438,33 @@ fn check_header(h: &ModelHeader) -> Result<(), (String, String)> {
         ));
     }
     Ok(())
+}
+
+/// The headline figures of one closed-loop check, as the run record keeps them (plain
+/// data: [`crate::closed_loop`] computes them from an evaluation).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopScores {
+    /// Epochs trained when it ran.
+    pub epoch: usize,
+    /// [`crate::evaluate::Evaluation::closed_loop_score`]: lower is better.
+    pub score: f64,
+    /// PA at the take's targets, percent.
+    pub dataset_pa: f64,
+    /// PA at the uniform targets, percent.
+    pub uniform_pa: f64,
+    /// PE over every punch (both kinds), cm.
+    pub pe_cm: f64,
+    /// Mean SPE of the stepping trials, cm.
+    pub spe_cm: f64,
+    /// Mean FSE of the stepping trials, cm.
+    pub fse_cm: f64,
+    /// Mean share of the asked distance the stepping trials covered.
+    pub step_progress: f64,
+    /// Trials that hit the divergence guard.
+    pub diverged_trials: usize,
+    /// Of those, the ones that fell apart (see [`crate::evaluate::Evaluation::fallen_apart_trials`]).
+    #[serde(default)]
+    pub fallen_apart_trials: usize,
+    /// The soak's share of frames with a foot on the floor (1 without a soak).
+    pub feet_on_floor: f64,
 }

@@ -244,16 +244,3 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
         labels: working.shown,
     })
 }
-
-/// The shipped sample take: `sample_data/` of the working directory, else of the source tree
-/// this binary was built from.
-#[must_use]
-pub fn default_take() -> PathBuf {
-    let relative = PathBuf::from("sample_data/sparring_2min.bvh");
-    if relative.exists() {
-        return relative;
-    }
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("..")
-        .join(relative)
-}

@@ -680,7 +680,7 @@ pub fn serve(
 
 /// Runs `ringside serve`.
 pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
-    let take = args.take.clone().unwrap_or_else(super::default_take);
+    let take = args.take.clone().unwrap_or_else(crate::default_take);
     let mut served = Served::load(&args.model, &take, args.start)?;
     if args.bf16 {
         served.precision = Precision::Bf16;

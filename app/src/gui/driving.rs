@@ -140,7 +140,7 @@ pub struct DriveJob {
     pub parents: Vec<Option<usize>>,
     /// Joints of the four foot effectors.
     pub foot_joints: [usize; 4],
-    /// Each joint's limb side (see [`crate::gui::viewport::limb_sides`]).
+    /// Each joint's limb side (see [`ringside_core::RoleTable::limb_sides`]).
     pub sides: Vec<u8>,
     /// The take's floor height, metres.
     pub floor_m: f32,
@@ -168,7 +168,7 @@ impl DriveJob {
         let parents = take.clip.skeleton.parents();
         let skeleton = take.clip.skeleton.clone();
         let roles = take.roles.clone();
-        let sides = crate::gui::viewport::limb_sides(&parents, &roles);
+        let sides = roles.limb_sides(&parents);
         let floor_m = take.contacts.floor_m;
         let frame_time_s = take.clip.frame_time_s;
         let foot_joints = [0, 1, 2, 3].map(|e| take.contacts.joints.get(e).copied().unwrap_or(0));

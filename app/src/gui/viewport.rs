@@ -126,7 +126,7 @@ pub fn viewport_ui(
             1.5,
         );
     }
-    let sides = limb_sides(&skeleton.parents(), &doc.capture.roles);
+    let sides = doc.capture.roles.limb_sides(&skeleton.parents());
     draw_body(
         &painter,
         &proj,
@@ -337,33 +337,6 @@ fn draw_bones(
     }
 }
 
-/// Which side each joint's limb is on: 0 the trunk and head, 1 left, 2 right (a joint under
-/// a left shoulder, upper arm or upper leg is left).
-#[must_use]
-pub fn limb_sides(parents: &[Option<usize>], roles: &ringside_core::RoleTable) -> Vec<u8> {
-    use ringside_core::JointRole as R;
-    let mut side = vec![0_u8; parents.len()];
-    for (roots, s) in [
-        ([R::LeftShoulder, R::LeftUpperArm, R::LeftUpperLeg], 1),
-        ([R::RightShoulder, R::RightUpperArm, R::RightUpperLeg], 2),
-    ] {
-        for role in roots {
-            if let Some(j) = roles.get(role).filter(|&j| j < side.len()) {
-                side[j] = s;
-            }
-        }
-    }
-    // Parents come before children in a skeleton: one pass carries the side down.
-    for j in 0..parents.len() {
-        if side[j] == 0
-            && let Some(p) = parents[j].filter(|&p| p < j)
-        {
-            side[j] = side[p];
-        }
-    }
-    side
-}
-
 /// Limb radius, metres (a forearm's is about 4 cm).
 const LIMB_RADIUS_M: f32 = 0.035;
 
@@ -430,7 +403,6 @@ fn draw_body(
 
 #[cfg(test)]
 mod tests {
-    use super::limb_sides;
     use ringside_core::{JointRole, RoleTable};
 
     /// Joints under the left shoulder or hip are left, under the right ones right, the
@@ -458,6 +430,6 @@ mod tests {
                 (JointRole::RightUpperLeg, 7),
             ],
         );
-        assert_eq!(limb_sides(&parents, &roles), [0, 0, 1, 1, 2, 2, 1, 2]);
+        assert_eq!(roles.limb_sides(&parents), [0, 0, 1, 1, 2, 2, 1, 2]);
     }
 }

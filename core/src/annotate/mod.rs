@@ -7,6 +7,7 @@
 
 pub mod detect;
 pub mod edit;
+pub mod input;
 pub mod label;
 pub mod params;
 pub mod punch_kind;
@@ -14,10 +15,9 @@ pub mod signals;
 pub mod target_volume;
 pub mod vocabulary;
 
-pub use detect::{
-    AnnotationInput, describe_label, describe_punch, detect_all, detect_punches, detect_steps,
-};
+pub use detect::{describe_label, describe_punch, detect_all, detect_punches, detect_steps};
 pub use edit::{Edit, EditError, LabelSet, Patch};
+pub use input::{AnnotationInput, ArmSignals};
 pub use label::{Label, Origin, Track, interval_iou};
 pub use params::{AnnotationParams, PunchParams, StepParams};
 pub use punch_kind::classify_punch;

@@ -6,7 +6,7 @@
 
 use glam::Vec3;
 
-use super::detect::AnnotationInput;
+use super::input::AnnotationInput;
 use super::vocabulary::PunchKind;
 use crate::rig::side::Side;
 

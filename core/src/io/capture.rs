@@ -15,7 +15,8 @@ use crate::io::normalize::{
     nearest_source_frame, resample, rest_height, rotate_clip, scale_clip,
 };
 use crate::rig::clip::Clip;
-use crate::rig::roles::{RoleMap, RoleTable, detect_roles, wrists_from_end_sites};
+use crate::rig::role_detection::detect_roles;
+use crate::rig::roles::{RoleMap, RoleTable, wrists_from_end_sites};
 use crate::rig::topology_roles::roles_from_topology;
 
 /// The lowest source frame rate a capture may have, Hz (below it, resampling to 60 Hz would

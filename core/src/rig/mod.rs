@@ -5,6 +5,7 @@
 
 pub mod clip;
 pub mod name_roles;
+pub mod role_detection;
 pub mod roles;
 pub mod side;
 pub mod skeleton;

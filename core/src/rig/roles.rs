@@ -193,6 +193,45 @@ impl RoleTable {
         self.indices.iter().map(|(r, i)| (*r, *i))
     }
 
+    /// How many roles were found.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.indices.len()
+    }
+
+    /// True when no role was found.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty()
+    }
+
+    /// Which side each joint's limb is on: 0 the trunk and head, 1 left, 2 right (a joint
+    /// under a left shoulder, upper arm or upper leg is left); `parents` as the skeleton's.
+    #[must_use]
+    pub fn limb_sides(&self, parents: &[Option<usize>]) -> Vec<u8> {
+        use JointRole as R;
+        let mut side = vec![0_u8; parents.len()];
+        for (roots, s) in [
+            ([R::LeftShoulder, R::LeftUpperArm, R::LeftUpperLeg], 1),
+            ([R::RightShoulder, R::RightUpperArm, R::RightUpperLeg], 2),
+        ] {
+            for role in roots {
+                if let Some(j) = self.get(role).filter(|&j| j < side.len()) {
+                    side[j] = s;
+                }
+            }
+        }
+        // Parents come before children in a skeleton: one pass carries the side down.
+        for j in 0..parents.len() {
+            if side[j] == 0
+                && let Some(p) = parents[j].filter(|&p| p < j)
+            {
+                side[j] = side[p];
+            }
+        }
+        side
+    }
+
     /// Gives `role` to joint `joint` (for a joint added after detection).
     pub fn set(&mut self, role: JointRole, joint: usize) {
         self.indices.insert(role, joint);
@@ -437,37 +476,6 @@ pub fn builtin_maps() -> Vec<RoleMap> {
             Some("mixamorig"),
         ),
     ]
-}
-
-/// Picks the built-in (or user) map that gives a skeleton the most roles, preferring maps
-/// that find every required role; names no table knows are read by
-/// [`super::name_roles::roles_from_names`]. Returns the table and the missing required roles.
-#[must_use]
-pub fn detect_roles(skeleton: &Skeleton, user_map: Option<&RoleMap>) -> RoleTable {
-    if let Some(map) = user_map {
-        return map.apply(skeleton);
-    }
-    let mut best: Option<(usize, usize, RoleTable)> = None;
-    // The built-in tables first: on a tie they win, so captures they read keep their map.
-    let maps = builtin_maps();
-    let tables = maps
-        .iter()
-        .map(|map| map.apply(skeleton))
-        .chain(std::iter::once(super::name_roles::roles_from_names(
-            skeleton,
-        )));
-    for table in tables {
-        let complete = JointRole::REQUIRED.len() - table.missing_required().len();
-        let total = table.indices.len();
-        let better = match &best {
-            None => true,
-            Some((c, t, _)) => (complete, total) > (*c, *t),
-        };
-        if better {
-            best = Some((complete, total, table));
-        }
-    }
-    best.map(|(_, _, t)| t).unwrap_or_default()
 }
 
 /// Where a side has a forearm but no hand joint and the forearm ends in an End Site (rigs

@@ -161,7 +161,7 @@ impl RingsideApp {
         };
         let target = open
             .or_else(|| app.persisted.last_take.clone().filter(|p| p.exists()))
-            .unwrap_or_else(crate::cli::default_take);
+            .unwrap_or_else(crate::default_take);
         app.open(target, ctx);
         app
     }

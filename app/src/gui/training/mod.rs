@@ -362,3 +362,8 @@ pub fn final_soak_line(epoch: usize, failures: &[String]) -> String {
         )
     }
 }
+
+/// `n` and the noun in its number: "1 run", "3 runs".
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}

@@ -123,7 +123,7 @@ pub fn runs_ui(ui: &mut Ui, panel: &mut RunsPanel) {
     }
     ui.label(format!(
         "{} in {dir}",
-        super::ui::plural(panel.runs.len(), "run", "runs")
+        super::plural(panel.runs.len(), "run", "runs")
     ));
     egui::Grid::new("runs_table").striped(true).show(ui, |ui| {
         for h in [

@@ -138,7 +138,7 @@ fn sweep_ui(
             Ok(runs) => {
                 let text = format!(
                     "Queue {} ({} epochs each)",
-                    plural(runs.len(), "run", "runs"),
+                    super::plural(runs.len(), "run", "runs"),
                     settings.epochs
                 );
                 if ui
@@ -161,7 +161,9 @@ fn sweep_ui(
                         match input.and_then(|input| {
                             panel.start_queue(input, runs, move || ctx.request_repaint())
                         }) {
-                            Ok(()) => format!("sweep started: {}", plural(count, "run", "runs")),
+                            Ok(()) => {
+                                format!("sweep started: {}", super::plural(count, "run", "runs"))
+                            }
                             Err(e) => e,
                         },
                     );
@@ -419,9 +421,4 @@ fn plots_ui(ui: &mut Ui, panel: &TrainingPanel) {
     plots::expert_lines(ui, "expert_history", 120.0, experts, |k| {
         series(&|e| e.experts.get(k).copied())
     });
-}
-
-/// `n` and the noun in its number: "1 run", "3 runs".
-pub(super) fn plural(n: usize, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
 }

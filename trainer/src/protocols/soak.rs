@@ -10,8 +10,8 @@ use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControlInput, ControllerError, GuardReport};
-use crate::evaluate::{EvalSettings, TrialStart, controller};
 use crate::model::Model;
+use crate::trial::{EvalSettings, TrialStart, controller};
 
 /// Frames at the start of a long soak, and at least at its end, in which nothing is asked
 /// (2 s at 60 Hz).

@@ -11,7 +11,7 @@ use ringside_core::features::FeatureLayout;
 use ringside_core::features::dataset::RecordedTake;
 use ringside_core::kinematics::local_frame::LocalFrame;
 
-use crate::controller::{ControllerState, FutureSample, PastFrame};
+use crate::control_state::{ControllerState, FutureSample, PastFrame};
 
 /// At most this many recorded states are kept (a 10-minute take is sampled every 24 frames,
 /// a 3-minute one every 8), so memory stays a few tens of MB however long the take.

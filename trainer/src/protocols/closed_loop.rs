@@ -4,6 +4,7 @@
 //! controller feeds itself its own predictions for hundreds of frames, and only a check like
 //! this sees how that goes.
 
+pub use crate::model::ClosedLoopScores;
 use glam::Vec3;
 use ringside_core::annotate::{Label, Track};
 use ringside_core::cleanup::contacts::ContactTrack;
@@ -185,34 +186,6 @@ impl ClosedLoopCheck {
     pub fn scores(&self, model: &Model, epoch: usize) -> Result<ClosedLoopScores, ControllerError> {
         Ok(ClosedLoopScores::of(&self.run(model)?, epoch))
     }
-}
-
-/// The headline figures of one closed-loop check.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ClosedLoopScores {
-    /// Epochs trained when it ran.
-    pub epoch: usize,
-    /// [`Evaluation::closed_loop_score`]: lower is better.
-    pub score: f64,
-    /// PA at the take's targets, percent.
-    pub dataset_pa: f64,
-    /// PA at the uniform targets, percent.
-    pub uniform_pa: f64,
-    /// PE over every punch (both kinds), cm.
-    pub pe_cm: f64,
-    /// Mean SPE of the stepping trials, cm.
-    pub spe_cm: f64,
-    /// Mean FSE of the stepping trials, cm.
-    pub fse_cm: f64,
-    /// Mean share of the asked distance the stepping trials covered.
-    pub step_progress: f64,
-    /// Trials that hit the divergence guard.
-    pub diverged_trials: usize,
-    /// Of those, the ones that fell apart (see [`Evaluation::fallen_apart_trials`]).
-    #[serde(default)]
-    pub fallen_apart_trials: usize,
-    /// The soak's share of frames with a foot on the floor (1 without a soak).
-    pub feet_on_floor: f64,
 }
 
 impl ClosedLoopScores {

@@ -1,0 +1,99 @@
+//! How the controller runs, as one settings type for every driver of it (the command line,
+//! the settings file and message of `serve`, the Drive and Evaluate tabs).
+
+use crate::foot_lock::FootLockSettings;
+
+/// How the controller runs: how the user's requests are blended in,
+/// the input clamp, the foot lock and the speed correction. One type for `ringside
+/// evaluate`, `ringside serve` (flags, a settings file, the `settings` message), the Drive
+/// and Evaluate tabs; a JSON object of any subset of its fields sets those
+/// (`{"tau": 0.25, "foot_lock": {"enabled": false}}`), an unknown field is refused.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlSettings {
+    /// Exponent of the stepping blend `s_i = (i / K)^tau` over the future samples (the far
+    /// future follows the request, the present the network) (0.25: the near future follows
+    /// the request early; against 0.5, a 10-epoch thesis model on two unseen takes stepped
+    /// 83-90 % of the asked distance instead of 74-88 %, SPE 13-23 cm instead of 16-34 cm,
+    /// docs/benchmarks.md "Stepping blend").
+    pub tau: f32,
+    /// How strongly a punch pulls the future wrist samples towards its target (0.5).
+    pub punch_strength: f32,
+    /// Frames after which a punch ends even when the target was not reached (45).
+    pub punch_frames: usize,
+    /// Frames a punch runs at least before its wrist turning back ends it (10: a punch
+    /// takes about 27 frames in the thesis' data, its extension about half).
+    pub min_punch_frames: usize,
+    /// Clamp the network's normalized inputs to this many training standard deviations
+    /// (`None`: no clamp).
+    pub input_clamp_std: Option<f32>,
+    /// Holding planted feet in place (see [`crate::foot_lock`]).
+    pub foot_lock: FootLockSettings,
+    /// Gain of the speed correction: while stepping is asked, the request blended into the
+    /// trajectory is the asked velocity plus this much of the shortfall of the root's
+    /// velocity over the last half second (at most 1.5 times the asked speed; 0: none).
+    /// 1.0: with the floor-aware foot lock, on 4 models and 1-3 unseen takes each,
+    /// stepping at 0.5 m/s went 91-103 % of the way (88-102 % at 0.5), SPE fell on every
+    /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (docs/benchmarks.md
+    /// "Speed correction").
+    pub speed_feedback: f32,
+    /// Share of each joint's new position taken from its last position moved on by the
+    /// predicted velocity, the rest from the predicted position (MANN's pose update,
+    /// `lerp(predicted, last + v dt, 0.5)`; 0: the predicted position alone). Fed back to
+    /// the network with the pose.
+    pub velocity_blend: f32,
+    /// The same for the foot effectors (heels, toes), weighted by the network's own contact
+    /// prediction: a foot the network calls planted takes this share from its last position
+    /// moved on by its predicted velocity (about zero), one in the air follows the
+    /// prediction (0: none; the larger of this and `velocity_blend` applies).
+    pub contact_blend: f32,
+}
+
+impl ControlSettings {
+    /// Checks every field; the error names it, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
+        use ringside_core::param_check::{count_within, within};
+        if !(self.tau.is_finite() && self.tau > 0.0 && self.tau <= 10.0) {
+            return Err(ringside_core::ParamError::new(
+                "tau",
+                self.tau,
+                "in (0, 10]",
+            ));
+        }
+        within("punch_strength", self.punch_strength, 0.0, 2.0)?;
+        count_within("punch_frames", self.punch_frames, 1, 600)?;
+        count_within(
+            "min_punch_frames",
+            self.min_punch_frames,
+            0,
+            self.punch_frames,
+        )?;
+        if let Some(k) = self.input_clamp_std {
+            within("input_clamp_std", k, 0.1, 1000.0)?;
+        }
+        within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
+        within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
+        within("contact_blend", self.contact_blend, 0.0, 1.0)?;
+        let l = &self.foot_lock;
+        count_within("foot_lock.release_frames", l.release_frames, 1, 60)?;
+        within("foot_lock.max_slip_m", l.max_slip_m, 0.02, 1.0)?;
+        within("foot_lock.lift_m", l.lift_m, 0.0, 0.2)?;
+        Ok(())
+    }
+}
+
+impl Default for ControlSettings {
+    fn default() -> Self {
+        Self {
+            tau: 0.25,
+            punch_strength: 0.5,
+            punch_frames: 45,
+            min_punch_frames: 10,
+            input_clamp_std: None,
+            foot_lock: FootLockSettings::default(),
+            speed_feedback: 1.0,
+            velocity_blend: 0.0,
+            contact_blend: 0.0,
+        }
+    }
+}
