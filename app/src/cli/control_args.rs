@@ -31,7 +31,7 @@ pub struct ControlArgs {
     #[arg(long)]
     pub no_foot_lock: bool,
     /// Share of each joint's new position taken from its last one moved on by the predicted
-    /// velocity (0 to 1; MANN uses 0.5).
+    /// velocity (0 to 1; default 0.5, as MANN; 0: the predicted position alone).
     #[arg(long)]
     pub velocity_blend: Option<f32>,
     /// The same for feet the network calls planted, weighted by its contact prediction

@@ -40,12 +40,17 @@ pub struct ControlSettings {
     /// Share of each joint's new position taken from its last position moved on by the
     /// predicted velocity, the rest from the predicted position (MANN's pose update,
     /// `lerp(predicted, last + v dt, 0.5)`; 0: the predicted position alone). Fed back to
-    /// the network with the pose.
+    /// the network with the pose. 0.5: on three thesis-preset models from two unseen takes
+    /// each, the network's own feet skated 0.20-0.89 cm instead of 0.43-1.36, the shown
+    /// feet 0.06-0.22 cm instead of 0.07-0.35, the soak's pelvis stayed under 1.00 m
+    /// instead of reaching 1.59 m, and stepping forward went 87-102 % of the way instead of
+    /// 91-102 % (docs/benchmarks.md, "Velocity blend").
     pub velocity_blend: f32,
     /// The same for the foot effectors (heels, toes), weighted by the network's own contact
     /// prediction: a foot the network calls planted takes this share from its last position
     /// moved on by its predicted velocity (about zero), one in the air follows the
-    /// prediction (0: none; the larger of this and `velocity_blend` applies).
+    /// prediction (the larger of this and `velocity_blend` applies). 0: at 1.0 the same
+    /// models' soaks refused up to 62 frames and one model's stepping fell to 79-84 %.
     pub contact_blend: f32,
 }
 
@@ -92,7 +97,7 @@ impl Default for ControlSettings {
             input_clamp_std: None,
             foot_lock: FootLockSettings::default(),
             speed_feedback: 1.0,
-            velocity_blend: 0.0,
+            velocity_blend: 0.5,
             contact_blend: 0.0,
         }
     }

@@ -31,6 +31,9 @@ pub fn quiet_tail(frames: usize) -> usize {
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
 const SETTLED_M: f32 = 0.08;
 
+/// Frames a pose must stay in a guard to count as back in it (0.5 s at 60 Hz).
+pub const SETTLE_HOLD_FRAMES: usize = 30;
+
 /// What a soak measured.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoakReport {
@@ -53,8 +56,8 @@ pub struct SoakReport {
     pub longest_pinned_expert_s: f32,
     /// The expert of that run.
     pub pinned_expert: Option<usize>,
-    /// Seconds after the last command until the pose stays within 8 cm (mean over joints,
-    /// character-local) of the guard pose (where the boxer rests after a long soak's first
+    /// Seconds after the last command until the pose comes within 8 cm (mean over joints,
+    /// character-local) and stays there for [`SETTLE_HOLD_FRAMES`], of the guard pose (where the boxer rests after a long soak's first
     /// two quiet seconds; the start pose in a short soak), or of its mirror image for a
     /// model trained on mirrored takes (which has learnt both stances); `None` when it does
     /// not settle before the end.
@@ -190,7 +193,8 @@ pub fn soak(
     let mut pinned: Option<(usize, usize)> = None;
     let mut longest = 0usize;
     let mut last_command = 0usize;
-    let mut unsettled_since_command = 0usize;
+    // Per frame: in a guard (its own or the mirrored one), and which.
+    let mut guarded: Vec<(bool, bool)> = Vec::with_capacity(frames);
     let mut segment_left = 0usize;
     let mut velocity = Vec3::ZERO;
     for f in 0..frames {
@@ -263,19 +267,23 @@ pub fn soak(
         let in_mirrored = mirrored_guard
             .as_ref()
             .is_some_and(|g| pose_distance(&now, g) <= SETTLED_M);
-        if f == last_command || !(in_guard || in_mirrored) {
-            unsettled_since_command = f + 1;
-        }
-        if f + 1 == frames {
-            report.settled_mirrored = in_mirrored && !in_guard;
-        }
+        guarded.push((in_guard || in_mirrored, in_mirrored && !in_guard));
     }
     report.guard = c.guard_report;
     report.feet_on_floor_share = on_floor as f64 / frames.max(1) as f64;
     report.longest_pinned_expert_s = longest as f32 * dt;
-    if frames > 0 && unsettled_since_command < frames {
-        report.settle_s =
-            Some(unsettled_since_command.saturating_sub(last_command + 1) as f32 * dt);
+    // Settled: the first frame after the last command from which the pose holds a guard for
+    // SETTLE_HOLD_FRAMES (a boxer bounces in guard; later bounces do not undo the settle).
+    let after = (last_command + 1).min(guarded.len());
+    let mut run = 0usize;
+    for (i, &(in_a_guard, mirrored)) in guarded.iter().enumerate().skip(after) {
+        run = if in_a_guard { run + 1 } else { 0 };
+        if run == SETTLE_HOLD_FRAMES.min(frames - after) {
+            let from = i + 1 - run;
+            report.settle_s = Some((from - after) as f32 * dt);
+            report.settled_mirrored = mirrored;
+            break;
+        }
     }
     Ok(report)
 }
