@@ -13,8 +13,8 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `velocity_blend`, `foot_lock` {`enabled`, `release_frames`, `max_slip_m`,
-    /// `lift_m`}); the flags below override it.
+    /// `speed_feedback`, `velocity_blend`, `contact_blend`, `foot_lock` {`enabled`,
+    /// `release_frames`, `max_slip_m`, `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
     /// Clamp the network's normalized inputs to K training standard deviations.
