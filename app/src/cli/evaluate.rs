@@ -166,32 +166,16 @@ fn scores_line(what: &str, s: &HandScores) {
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     let control = args.control.settings()?;
-    if !(args.speed.is_finite() && (0.0..=10.0).contains(&args.speed)) {
-        anyhow::bail!("--speed {}: expected 0 to 10 m/s", args.speed);
-    }
-    if !(1..=10).contains(&args.grid) {
-        anyhow::bail!("--grid {}: expected 1 to 10 targets per axis", args.grid);
-    }
-    if !(args.soak.is_finite() && (0.0..=600.0).contains(&args.soak)) {
-        anyhow::bail!("--soak {}: expected 0 to 600 minutes", args.soak);
-    }
-    if !(args.threshold.is_finite() && args.threshold > 0.0 && args.threshold <= 1.0) {
-        anyhow::bail!("--threshold {}: expected (0, 1] metres", args.threshold);
-    }
-    if args.random_targets > 1000 {
+    // The soak in minutes is checked before it becomes frames (an infinite one would not).
+    let soak = *EvalSettings::SOAK_MINUTES.start()..=*EvalSettings::SOAK_MINUTES.end();
+    if !(args.soak.is_finite() && soak.contains(&(args.soak as f32))) {
         anyhow::bail!(
-            "--random-targets {}: expected at most 1000 per hand",
-            args.random_targets
+            "--soak {}: expected {} to {} minutes",
+            args.soak,
+            soak.start(),
+            soak.end()
         );
     }
-    let target_set = read_target_sets(&args.targets)?;
-    let model = Model::load(&args.model)?;
-    let labelled = super::open_labelled(&args.take)?;
-    model
-        .fits_skeleton(&labelled.clip.skeleton)
-        .with_context(|| format!("{} on {}", args.model.display(), args.take.display()))?;
-    let layout = &model.header.dataset.layout;
-    let name = args.take.display().to_string();
     let settings = EvalSettings {
         step_speed_m_s: args.speed,
         grid: args.grid,
@@ -203,8 +187,31 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         p_threshold_m: args.threshold,
         random_per_hand: args.random_targets,
         random_seed: args.random_seed,
-        target_set,
         ..EvalSettings::default()
+    };
+    settings.validate().map_err(|e| {
+        let flag = match e.field.as_str() {
+            "grid" => "--grid",
+            "max_dataset_punches" => "--max-punches",
+            "step_speed_m_s" => "--speed",
+            "soak_frames" => "--soak",
+            "p_threshold_m" => "--threshold",
+            "random_per_hand" => "--random-targets",
+            _ => "--settings",
+        };
+        anyhow::anyhow!("{flag}: {e}")
+    })?;
+    let target_set = read_target_sets(&args.targets)?;
+    let model = Model::load(&args.model)?;
+    let labelled = super::open_labelled(&args.take)?;
+    model
+        .fits_skeleton(&labelled.clip.skeleton)
+        .with_context(|| format!("{} on {}", args.model.display(), args.take.display()))?;
+    let layout = &model.header.dataset.layout;
+    let name = args.take.display().to_string();
+    let settings = EvalSettings {
+        target_set,
+        ..settings
     };
     let check = ClosedLoopCheck::from_take(
         &labelled.as_labelled(&name),

@@ -142,10 +142,13 @@ impl EvaluationPanel {
             max_dataset_punches: Some(self.max_punches),
             step_speed_m_s: self.speed,
             soak_frames: (self.soak_minutes * 3600.0).round() as usize,
-            p_threshold_m: self.threshold_m.clamp(0.01, 1.0),
+            p_threshold_m: self.threshold_m,
             target_set: self.target_set.clone(),
             ..EvalSettings::default()
         };
+        settings
+            .validate()
+            .map_err(|e| format!("not evaluated: {e}"))?;
         let job = BackgroundJob::spawn("ringside-evaluate", wake, move |out| {
             let mut progress = |d, t| out.send(EvalMessage::Progress(d, t));
             let result = run(&model, &rows, start, settings, &mut progress);
@@ -314,21 +317,40 @@ pub fn evaluation_ui(
 ) -> Option<String> {
     let mut message = None;
     ui.add_enabled_ui(!panel.running(), |ui| {
-        ui.add(egui::Slider::new(&mut panel.grid, 1..=6).text("uniform targets per axis"));
-        ui.add(egui::Slider::new(&mut panel.max_punches, 1..=500).text("dataset punches at most"));
+        // The ranges `ringside evaluate` takes, logarithmic where they span decades.
         ui.add(
-            egui::Slider::new(&mut panel.speed, 0.1..=1.5)
+            egui::Slider::new(&mut panel.grid, EvalSettings::GRID).text("uniform targets per axis"),
+        );
+        ui.add(
+            egui::Slider::new(&mut panel.max_punches, EvalSettings::MAX_DATASET_PUNCHES)
+                .logarithmic(true)
+                .text("dataset punches at most"),
+        );
+        ui.add(
+            egui::Slider::new(&mut panel.speed, EvalSettings::STEP_SPEED_M_S)
+                .logarithmic(true)
                 .text("stepping speed")
                 .suffix(" m/s"),
         );
         ui.add(
-            egui::Slider::new(&mut panel.soak_minutes, 0.0..=10.0)
+            egui::Slider::new(
+                &mut panel.soak_minutes,
+                f64::from(*EvalSettings::SOAK_MINUTES.start())
+                    ..=f64::from(*EvalSettings::SOAK_MINUTES.end()),
+            )
+                .logarithmic(true)
                 .text("free-driving soak")
                 .suffix(" min"),
         );
         let mut cm = panel.threshold_m * 100.0;
+        let cm_range = *EvalSettings::THRESHOLD_M.start() * 100.0..=*EvalSettings::THRESHOLD_M.end() * 100.0;
         if ui
-            .add(egui::Slider::new(&mut cm, 5.0..=30.0).text("hit threshold").suffix(" cm"))
+            .add(
+                egui::Slider::new(&mut cm, cm_range)
+                    .logarithmic(true)
+                    .text("hit threshold")
+                    .suffix(" cm"),
+            )
             .on_hover_text("The thesis' code counted a hit within 15 cm; Ringside's default is 10 cm")
             .changed()
         {

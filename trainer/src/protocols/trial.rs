@@ -73,6 +73,48 @@ impl Default for EvalSettings {
     }
 }
 
+impl EvalSettings {
+    /// Uniform targets per axis and hand (`--grid`, the Evaluate tab's slider).
+    pub const GRID: std::ops::RangeInclusive<usize> = 1..=10;
+    /// Punches at the take's own targets at most (`--max-punches`, the slider).
+    pub const MAX_DATASET_PUNCHES: std::ops::RangeInclusive<usize> = 1..=100_000;
+    /// Stepping speed, m/s (`--speed`, the slider).
+    pub const STEP_SPEED_M_S: std::ops::RangeInclusive<f32> = 0.05..=10.0;
+    /// Soak length, minutes (`--soak`, the slider; 0: none).
+    pub const SOAK_MINUTES: std::ops::RangeInclusive<f32> = 0.0..=600.0;
+    /// Hit threshold, metres (`--threshold`, the slider in cm).
+    pub const THRESHOLD_M: std::ops::RangeInclusive<f32> = 0.01..=1.0;
+    /// Seeded random targets per hand (`--random-targets`; 0: none).
+    pub const RANDOM_PER_HAND: std::ops::RangeInclusive<usize> = 0..=1000;
+
+    /// Checks every field against the ranges above (and the controller settings); the
+    /// error names the field, its value and what it allows.
+    pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
+        use ringside_core::param_check::{count_within, within};
+        let count = |field: &str, v: usize, r: &std::ops::RangeInclusive<usize>| {
+            count_within(field, v, *r.start(), *r.end())
+        };
+        let real = |field: &str, v: f32, r: &std::ops::RangeInclusive<f32>| {
+            within(field, v, *r.start(), *r.end())
+        };
+        count("grid", self.grid, &Self::GRID)?;
+        if let Some(n) = self.max_dataset_punches {
+            count("max_dataset_punches", n, &Self::MAX_DATASET_PUNCHES)?;
+        }
+        real("step_speed_m_s", self.step_speed_m_s, &Self::STEP_SPEED_M_S)?;
+        let max_soak = (*Self::SOAK_MINUTES.end() * 3600.0) as usize;
+        count("soak_frames", self.soak_frames, &(0..=max_soak))?;
+        real("p_threshold_m", self.p_threshold_m, &Self::THRESHOLD_M)?;
+        count(
+            "random_per_hand",
+            self.random_per_hand,
+            &Self::RANDOM_PER_HAND,
+        )?;
+        count("step_frames", self.step_frames, &(1..=36_000))?;
+        self.control.validate()
+    }
+}
+
 /// Where every trial starts: the recorded state, the skeleton's parents, and the recorded
 /// states a controller restarts from when a prediction is refused.
 #[derive(Clone, Copy, Debug)]
@@ -98,4 +140,35 @@ pub fn controller<'m>(
             .with_recovery(start.recovery.cloned());
     c.settings = settings.control;
     Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::EvalSettings;
+
+    type Edit = fn(&mut EvalSettings);
+
+    /// The defaults and the training check's settings pass; each field out of its range is
+    /// refused by name, at the first value past either end.
+    #[test]
+    fn eval_settings_are_checked_field_by_field() {
+        assert_eq!(EvalSettings::default().validate(), Ok(()));
+        assert_eq!(crate::closed_loop::between_epochs().validate(), Ok(()));
+        let cases: [(Edit, &str); 8] = [
+            (|s| s.grid = 0, "grid"),
+            (|s| s.grid = 11, "grid"),
+            (|s| s.max_dataset_punches = Some(0), "max_dataset_punches"),
+            (|s| s.step_speed_m_s = f32::NAN, "step_speed_m_s"),
+            (|s| s.soak_frames = 600 * 3600 + 1, "soak_frames"),
+            (|s| s.p_threshold_m = 0.0, "p_threshold_m"),
+            (|s| s.random_per_hand = 1001, "random_per_hand"),
+            (|s| s.control.tau = -1.0, "tau"),
+        ];
+        for (edit, field) in cases {
+            let mut s = EvalSettings::default();
+            edit(&mut s);
+            let e = s.validate().expect_err(field);
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
 }
