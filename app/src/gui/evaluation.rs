@@ -250,9 +250,9 @@ fn score_row(ui: &mut Ui, name: &str, s: &PunchScore) {
 /// Green for a hit, red for a miss.
 fn hit_color(hit: bool) -> Color32 {
     if hit {
-        Color32::from_rgb(90, 200, 120)
+        super::theme::HIT
     } else {
-        Color32::from_rgb(230, 80, 80)
+        super::theme::MISS
     }
 }
 

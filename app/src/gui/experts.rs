@@ -189,7 +189,7 @@ pub fn experts_ui(
 /// Paints each expert's activation over the visible frames into `area` (0 at the bottom,
 /// 1 at the top), one line per expert.
 pub fn paint_strip(painter: &Painter, area: Rect, mapping: &TimelineMapping, trace: &GatingTrace) {
-    painter.rect_filled(area, 0.0, Color32::from_gray(22));
+    painter.rect_filled(area, 0.0, super::theme::STRIP_BACKGROUND);
     let Some(experts) = trace.alpha.first().map(Vec::len) else {
         return;
     };

@@ -25,6 +25,7 @@ pub mod playback;
 pub mod plots;
 pub mod screenshot;
 pub mod take_rows;
+pub mod theme;
 pub mod timeline;
 pub mod training;
 pub mod viewport;

@@ -285,8 +285,8 @@ pub fn stats_ui(ui: &mut Ui, doc: &Document) {
             .legend(Legend::default())
             .show(ui, |plot| {
                 for (hand, name, color) in [
-                    (0, "left", egui::Color32::from_rgb(70, 160, 230)),
-                    (1, "right", egui::Color32::from_rgb(230, 80, 100)),
+                    (0, "left", super::theme::LEFT),
+                    (1, "right", super::theme::RIGHT),
                 ] {
                     let pts: Vec<[f64; 2]> = s.targets_local[hand]
                         .iter()

@@ -3,33 +3,21 @@
 //! one bar per expert on a 0-1 scale.
 
 use egui::{Color32, Ui};
+
+use super::theme;
 use egui_plot::{Bar, BarChart, Legend, Line, LineStyle, Plot, PlotPoints};
 
-/// Training loss of a single run, wherever it is drawn.
-pub const TRAIN_COLOR: Color32 = Color32::from_rgb(70, 160, 230);
-/// Validation loss of a single run, wherever it is drawn.
-pub const VALIDATION_COLOR: Color32 = Color32::from_rgb(240, 150, 40);
 /// Training loss is dashed, validation solid, in every loss plot.
 pub const TRAIN_STYLE: LineStyle = LineStyle::Dashed { length: 6.0 };
-/// One colour per run when several runs share a plot.
-const RUN_COLORS: [Color32; 6] = [
-    Color32::from_rgb(240, 150, 40),
-    Color32::from_rgb(70, 160, 230),
-    Color32::from_rgb(110, 200, 90),
-    Color32::from_rgb(220, 90, 200),
-    Color32::from_rgb(230, 80, 100),
-    Color32::from_rgb(200, 200, 80),
-];
-
 /// The (train, validation) colours of run `i` of `runs` in a loss plot: one run keeps
 /// the single-run colours (as in the live loss plot); several get one colour each, train
 /// told from validation by its dashes.
 #[must_use]
 pub fn loss_colors(i: usize, runs: usize) -> (Color32, Color32) {
     if runs <= 1 {
-        (TRAIN_COLOR, VALIDATION_COLOR)
+        (theme::TRAIN_LOSS, theme::VALIDATION_LOSS)
     } else {
-        let c = RUN_COLORS[i % RUN_COLORS.len()];
+        let c = theme::RUNS[i % theme::RUNS.len()];
         (c, c)
     }
 }

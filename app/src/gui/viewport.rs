@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::{OrbitCamera, Projection};
 use super::document::Document;
 use super::driving::DriveJob;
+use super::theme;
 
 /// What the viewport shows (saved between runs).
 // Independent on/off toggles of a view, not a state machine in disguise.
@@ -105,7 +106,7 @@ pub fn viewport_ui(
         camera.target = [hips.x, 1.0, hips.z];
     }
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+    painter.rect_filled(rect, 0.0, theme::VIEWPORT_BACKGROUND);
     let proj = camera.projection(rect.left(), rect.top(), rect.width(), rect.height());
     draw_grid(&painter, &proj, Vec3::from(camera.target));
 
@@ -117,14 +118,7 @@ pub fn viewport_ui(
         && (source_frame + 1) * n <= doc.source_positions.len()
     {
         let ghost = &doc.source_positions[source_frame * n..(source_frame + 1) * n];
-        draw_skeleton(
-            &painter,
-            &proj,
-            skeleton,
-            ghost,
-            Color32::from_rgba_unmultiplied(160, 160, 160, 90),
-            1.5,
-        );
+        draw_skeleton(&painter, &proj, skeleton, ghost, theme::GHOST, 1.5);
     }
     let sides = doc.capture.roles.limb_sides(&skeleton.parents());
     draw_body(
@@ -142,7 +136,7 @@ pub fn viewport_ui(
             if contacts.planted[e].get(frame).copied().unwrap_or(false)
                 && let Some(p) = proj.project(positions[joint])
             {
-                painter.circle_filled(pos(p), 5.0, Color32::from_rgb(80, 220, 120));
+                painter.circle_filled(pos(p), 5.0, theme::PLANTED_FOOT);
             }
         }
     }
@@ -159,9 +153,9 @@ pub fn viewport_ui(
             }
             let f = f as usize;
             let color = if i < 0 {
-                Color32::from_rgb(120, 160, 255)
+                theme::TRAJECTORY_PAST
             } else {
-                Color32::from_rgb(255, 140, 90)
+                theme::TRAJECTORY_FUTURE
             };
             if let Some(lf) = doc.input.frames.get(f)
                 && let Some(p) = proj.project(lf.origin)
@@ -204,7 +198,7 @@ pub fn drive_viewport_ui(
     camera_input(ui, &response, rect, camera);
     let state = job.view();
     let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 0.0, Color32::from_gray(24));
+    painter.rect_filled(rect, 0.0, theme::VIEWPORT_BACKGROUND);
     if view.follow {
         camera.target = [state.local.origin.x, 1.0, state.local.origin.z];
     }
@@ -224,7 +218,7 @@ pub fn drive_viewport_ui(
                 if state.contacts[e]
                     && let Some(p) = state.positions.get(joint).and_then(|p| proj.project(*p))
                 {
-                    painter.circle_filled(pos(p), 5.0, Color32::from_rgb(80, 220, 120));
+                    painter.circle_filled(pos(p), 5.0, theme::PLANTED_FOOT);
                 }
             }
         }
@@ -250,10 +244,7 @@ pub fn drive_viewport_ui(
 }
 
 /// Colours of left and right punch targets.
-const PUNCH_COLORS: [Color32; 2] = [
-    Color32::from_rgb(90, 200, 255),
-    Color32::from_rgb(255, 90, 120),
-];
+const PUNCH_COLORS: [Color32; 2] = theme::PUNCH_TARGETS;
 
 fn draw_cross(painter: &egui::Painter, at: Pos2, color: Color32) {
     let s = 7.0;
@@ -272,7 +263,7 @@ fn draw_local_frame(painter: &egui::Painter, proj: &Projection, lf: &LocalFrame)
         proj.project(lf.origin),
         proj.project(lf.origin + lf.facing() * 0.5),
     ) {
-        let stroke = Stroke::new(2.0, Color32::from_rgb(255, 200, 60));
+        let stroke = Stroke::new(2.0, theme::LOCAL_FRAME);
         painter.circle_stroke(pos(a), 4.0, stroke);
         painter.arrow(pos(a), pos(b) - pos(a), stroke);
     }
@@ -283,7 +274,7 @@ fn draw_grid(painter: &egui::Painter, proj: &Projection, centre: Vec3) {
     let half = 10;
     let cx = (centre.x / step).round() * step;
     let cz = (centre.z / step).round() * step;
-    let stroke = Stroke::new(1.0, Color32::from_gray(55));
+    let stroke = Stroke::new(1.0, theme::FLOOR_GRID);
     for i in -half..=half {
         let o = i as f32 * step;
         let lines = [
@@ -351,12 +342,8 @@ fn draw_body(
     positions: &[Vec3],
     floor_y: f32,
 ) {
-    const TINTS: [Color32; 3] = [
-        Color32::from_rgb(215, 215, 222),
-        Color32::from_rgb(100, 170, 245),
-        Color32::from_rgb(245, 125, 110),
-    ];
-    let shadow = Color32::from_rgba_unmultiplied(0, 0, 0, 90);
+    const TINTS: [Color32; 3] = theme::BODY_TINTS;
+    let shadow = theme::SHADOW;
     let on_floor = |p: Vec3| Vec3::new(p.x, floor_y + 0.002, p.z);
     let mut bones: Vec<(f32, usize, usize)> = Vec::new();
     for (j, parent) in parents.iter().enumerate() {

@@ -86,8 +86,8 @@ impl RingsideApp {
                     .show(ui, |ui| {
                         for line in &lines {
                             let colour = match line.level {
-                                log::Level::Error => egui::Color32::from_rgb(235, 90, 90),
-                                log::Level::Warn => egui::Color32::from_rgb(230, 180, 60),
+                                log::Level::Error => super::super::theme::LOG_ERROR,
+                                log::Level::Warn => super::super::theme::LOG_WARNING,
                                 _ => ui.visuals().text_color(),
                             };
                             ui.colored_label(colour, line_text(line));

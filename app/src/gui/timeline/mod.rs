@@ -13,7 +13,7 @@ pub mod mapping;
 pub mod ticks;
 pub mod tracks;
 
-use egui::{Align2, Color32, FontId, Painter, Pos2, Rect, Sense, Stroke, Ui, vec2};
+use egui::{Align2, FontId, Painter, Pos2, Rect, Sense, Stroke, Ui, vec2};
 use ringside_core::annotate::{Label, Origin, Track};
 
 use self::dragging::{DragTarget, Preview};
@@ -107,7 +107,7 @@ impl Geometry {
             Align2::LEFT_CENTER,
             text,
             FontId::proportional(11.0),
-            Color32::from_gray(190),
+            super::theme::ROW_NAME,
         );
     }
 }
@@ -160,7 +160,7 @@ impl TimelinePanel {
             return out;
         };
         let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, Color32::from_gray(30));
+        painter.rect_filled(rect, 0.0, super::theme::TIMELINE_BACKGROUND);
         // Frames are drawn clipped to the strip: a label scrolled half out of view, or a
         // tick number near its left edge, never draws over the row names.
         let frames_painter = ui.painter_at(strip);
@@ -180,7 +180,7 @@ impl TimelinePanel {
         let px = view.frame_to_x(playhead as f64 + 0.5);
         frames_painter.line_segment(
             [Pos2::new(px, rect.top()), Pos2::new(px, rect.bottom())],
-            Stroke::new(1.5, Color32::from_rgb(255, 220, 80)),
+            Stroke::new(1.5, super::theme::PLAYHEAD),
         );
 
         self.input(ui, &response, &geometry, doc, &labels, &mut out);

@@ -56,14 +56,14 @@ pub fn paint(painter: &Painter, geometry: &Geometry, mapping: &TimelineMapping, 
         let x = mapping.frame_to_x(f as f64);
         painter.line_segment(
             [Pos2::new(x, r0.top()), Pos2::new(x, r0.bottom())],
-            Stroke::new(1.0, Color32::from_gray(80)),
+            Stroke::new(1.0, crate::gui::theme::TICK),
         );
         painter.text(
             Pos2::new(x + 2.0, r0.center().y),
             Align2::LEFT_CENTER,
             format!("{f}"),
             font(),
-            Color32::from_gray(160),
+            crate::gui::theme::TICK_TEXT,
         );
     }
 }

@@ -2,6 +2,7 @@
 //! manual ones solid, punch apexes marked, the selection framed) and a contact strip per
 //! foot effector.
 
+use crate::gui::theme;
 use egui::{Color32, CornerRadius, Painter, Pos2, Rect, Stroke};
 use ringside_core::annotate::{Label, Origin, Track};
 use ringside_core::cleanup::contacts::Span;
@@ -13,10 +14,10 @@ use super::mapping::TimelineMapping;
 #[must_use]
 pub fn track_color(track: Track) -> Color32 {
     match track {
-        Track::LeftPunch => Color32::from_rgb(70, 160, 230),
-        Track::RightPunch => Color32::from_rgb(230, 80, 100),
-        Track::LeftStep => Color32::from_rgb(90, 200, 140),
-        Track::RightStep => Color32::from_rgb(220, 170, 70),
+        Track::LeftPunch => theme::LEFT,
+        Track::RightPunch => theme::RIGHT,
+        Track::LeftStep => theme::LEFT_STEP,
+        Track::RightStep => theme::RIGHT_STEP,
     }
 }
 
@@ -85,7 +86,7 @@ pub fn paint_labels(
                     painter.rect_stroke(
                         body,
                         CornerRadius::same(2),
-                        Stroke::new(1.0, Color32::WHITE),
+                        Stroke::new(1.0, theme::LABEL_EDGE),
                         egui::StrokeKind::Inside,
                     );
                 }
@@ -94,14 +95,14 @@ pub fn paint_labels(
                 let ax = mapping.frame_to_x(l.apex as f64 + 0.5);
                 painter.line_segment(
                     [Pos2::new(ax, r.top()), Pos2::new(ax, r.bottom())],
-                    Stroke::new(2.0, Color32::WHITE),
+                    Stroke::new(2.0, theme::LABEL_EDGE),
                 );
             }
             if selected == Some(l.id) {
                 painter.rect_stroke(
                     body.expand(1.5),
                     CornerRadius::same(2),
-                    Stroke::new(2.0, Color32::YELLOW),
+                    Stroke::new(2.0, theme::SELECTION),
                     egui::StrokeKind::Outside,
                 );
             }
@@ -130,7 +131,7 @@ pub fn paint_contacts(
                         Pos2::new(x1, r.bottom() - 4.0),
                     ),
                     0.0,
-                    Color32::from_rgb(80, 170, 110),
+                    theme::CONTACT_SPAN,
                 );
             }
         }
