@@ -242,7 +242,6 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         .sources
         .iter()
         .any(|s| s.fingerprint.as_ref() == Some(&labelled.fingerprint));
-    // The recorded files are checked before the evaluation runs, not after it.
     let record_file = |forward: bool| {
         args.record.as_ref().map(|dir| {
             dir.join(if forward {
@@ -252,157 +251,197 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
             })
         })
     };
+    // The recorded files are checked before the evaluation runs, not after it.
     if let Some(dir) = &args.record {
-        std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
-        // The punch trials' files are numbered: a folder with an earlier run's would mix
-        // two runs, so it is refused.
-        let earlier = std::fs::read_dir(dir)
-            .with_context(|| format!("--record {}", dir.display()))?
-            .flatten()
-            .map(|e| e.file_name().to_string_lossy().into_owned())
-            .find(|n| n.starts_with("punch_") || n.starts_with("stepping_"));
-        if let Some(name) = earlier {
-            anyhow::bail!(
-                "--record {}: holds the recordings of an earlier run ({name}); choose another folder",
-                dir.display()
-            );
-        }
-        let files = [true, false].into_iter().filter_map(record_file);
-        for file in files.flat_map(|f| [ringside_core::io::take::take_path(&f), f]) {
-            super::outputs::check_writable(&file)?;
-            super::outputs::refuse_overwrite(
-                &file,
-                "--record",
-                &[
-                    ("the take", args.take.clone()),
-                    ("the model", args.model.clone()),
-                ],
-            )?;
-        }
+        check_record_folder(args, dir, &record_file)?;
     }
     let result = check.run(&model).context("evaluation")?;
-    if args.record.is_some() {
-        for s in &result.steps {
-            let Some(file) = record_file(s.direction > 0.0) else {
-                continue;
-            };
-            let (frames, steps, worst_m) = crate::motion_out::write_driven_take(
-                &file,
-                &labelled.clip.skeleton,
-                &labelled.capture.roles,
-                labelled.clip.frame_time_s,
-                &s.poses,
-                crate::motion_out::RequestLog::stepping_throughout(s.poses.len()),
-            )?;
-            eprintln!(
-                "ringside evaluate: wrote {} ({frames} frames, {steps} steps labelled in its take file; FK of its rotations is within {:.2} mm of the driven joints)",
-                file.display(),
-                worst_m * 1000.0
-            );
-        }
-        if let Some(dir) = &args.record {
-            record_punches(dir, &labelled, &result)?;
-        }
+    if let Some(dir) = &args.record {
+        write_recordings(dir, &labelled, &result, &record_file)?;
     }
-    let diverged = result.diverged_trials();
-    let non_finite = result.non_finite_figures();
     if args.json {
         println!("{}", serde_json::to_string_pretty(&result)?);
     } else {
-        println!(
-            "{} from frame {} of {name} ({}; threshold {:.0} cm)",
-            args.model.display(),
-            check.start_frame,
-            if seen {
-                "a take the model was trained on"
-            } else {
-                "a take the model never saw"
-            },
-            settings.p_threshold_m * 100.0
-        );
-        scores_line("dataset targets", &result.dataset_score);
-        scores_line("uniform targets", &result.grid_score);
-        for (what, trials) in result.target_protocols() {
-            let name = match what {
-                "volume" => "volume grid",
-                "random" => "volume random",
-                other => other,
-            };
-            scores_line(name, &trials.score);
-        }
-        if (settings.p_threshold_m - 0.15).abs() > 1e-6 {
-            // The thesis' code counted a hit within 15 cm: its figures beside ours.
-            let at_15 = |t: &[ringside_trainer::evaluate::PunchTrial]| HandScores::of(t, 0.15);
-            let mut parts = vec![format!(
-                "dataset {:.1} %",
-                at_15(&result.dataset_punches).all.accuracy_percent
-            )];
-            parts.push(format!(
-                "uniform {:.1} %",
-                at_15(&result.grid_punches).all.accuracy_percent
-            ));
-            for (what, trials) in result.target_protocols() {
-                let s = at_15(&trials.punches);
-                parts.push(format!(
-                    "{what} {:.1} % (left {:.1} %, right {:.1} %)",
-                    s.all.accuracy_percent, s.left.accuracy_percent, s.right.accuracy_percent
-                ));
-            }
-            println!(
-                "  PA at 15 cm (the thesis' threshold): {}",
-                parts.join(", ")
-            );
-        }
-        for s in &result.steps {
-            println!(
-                "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm ({:.3} cm before the foot lock), got {:.2} m of {:.2} m ({:.0} %)",
-                if s.direction > 0.0 {
-                    "forward"
-                } else {
-                    "backward"
-                },
-                settings.step_speed_m_s,
-                settings.step_frames,
-                s.spe_cm,
-                s.fse_cm,
-                s.network_fse_cm,
-                s.progress_m,
-                s.asked_m,
-                100.0 * s.progress_m / s.asked_m.max(1e-6)
-            );
-        }
-        if let Some(s) = &result.soak {
-            println!("  soak guard: {}", s.guard);
-            println!(
-                "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, pelvis {:.2}-{:.2} m (start {:.2} m), one expert above 0.99 for at most {:.1} s{}, {}",
-                s.frames as f64 / 3600.0,
-                s.commands,
-                s.worst_bone_error_m * 1000.0,
-                s.feet_on_floor_share * 100.0,
-                s.pelvis_height_m[0],
-                s.pelvis_height_m[1],
-                s.start_pelvis_height_m,
-                s.longest_pinned_expert_s,
-                s.pinned_expert
-                    .map_or(String::new(), |k| format!(" (expert {k})")),
-                s.settle_s.map_or(
-                    "did not settle into guard before the end".to_owned(),
-                    |t| format!(
-                        "back in guard {t:.2} s after the last command{}",
-                        if s.settled_mirrored {
-                            " (in the mirrored stance)"
-                        } else {
-                            ""
-                        }
-                    )
-                )
-            );
-        }
-        println!(
-            "  closed-loop score {:.1} (lower is better)",
-            result.closed_loop_score()
+        print_report(args, &name, check.start_frame, seen, &settings, &result);
+    }
+    Ok(exit_status(&result))
+}
+
+/// Refuses a `--record` folder that holds an earlier run's recordings, or whose files could
+/// not be written or would overwrite the take or the model.
+fn check_record_folder(
+    args: &EvaluateArgs,
+    dir: &std::path::Path,
+    record_file: &dyn Fn(bool) -> Option<std::path::PathBuf>,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("--record {}", dir.display()))?;
+    // The punch trials' files are numbered: a folder with an earlier run's would mix
+    // two runs, so it is refused.
+    let earlier = std::fs::read_dir(dir)
+        .with_context(|| format!("--record {}", dir.display()))?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .find(|n| n.starts_with("punch_") || n.starts_with("stepping_"));
+    if let Some(name) = earlier {
+        anyhow::bail!(
+            "--record {}: holds the recordings of an earlier run ({name}); choose another folder",
+            dir.display()
         );
     }
+    let files = [true, false].into_iter().filter_map(record_file);
+    for file in files.flat_map(|f| [ringside_core::io::take::take_path(&f), f]) {
+        super::outputs::check_writable(&file)?;
+        super::outputs::refuse_overwrite(
+            &file,
+            "--record",
+            &[
+                ("the take", args.take.clone()),
+                ("the model", args.model.clone()),
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+/// Writes the stepping trials as labelled takes (`stepping_forward.bvh`, ...) and every
+/// punch trial (`punch_dataset_001.bvh`, ...) into `dir`.
+fn write_recordings(
+    dir: &std::path::Path,
+    labelled: &super::LabelledTake,
+    result: &ringside_trainer::evaluate::Evaluation,
+    record_file: &dyn Fn(bool) -> Option<std::path::PathBuf>,
+) -> anyhow::Result<()> {
+    for s in &result.steps {
+        let Some(file) = record_file(s.direction > 0.0) else {
+            continue;
+        };
+        let (frames, steps, worst_m) = crate::motion_out::write_driven_take(
+            &file,
+            &labelled.clip.skeleton,
+            &labelled.capture.roles,
+            labelled.clip.frame_time_s,
+            &s.poses,
+            crate::motion_out::RequestLog::stepping_throughout(s.poses.len()),
+        )?;
+        eprintln!(
+            "ringside evaluate: wrote {} ({frames} frames, {steps} steps labelled in its take file; FK of its rotations is within {:.2} mm of the driven joints)",
+            file.display(),
+            worst_m * 1000.0
+        );
+    }
+    record_punches(dir, labelled, result)
+}
+
+/// The evaluation as text: the scores per protocol and hand, PA at the thesis' 15 cm, the
+/// stepping trials, the soak and the closed-loop score.
+fn print_report(
+    args: &EvaluateArgs,
+    name: &str,
+    start_frame: usize,
+    seen: bool,
+    settings: &EvalSettings,
+    result: &ringside_trainer::evaluate::Evaluation,
+) {
+    println!(
+        "{} from frame {} of {name} ({}; threshold {:.0} cm)",
+        args.model.display(),
+        start_frame,
+        if seen {
+            "a take the model was trained on"
+        } else {
+            "a take the model never saw"
+        },
+        settings.p_threshold_m * 100.0
+    );
+    scores_line("dataset targets", &result.dataset_score);
+    scores_line("uniform targets", &result.grid_score);
+    for (what, trials) in result.target_protocols() {
+        let name = match what {
+            "volume" => "volume grid",
+            "random" => "volume random",
+            other => other,
+        };
+        scores_line(name, &trials.score);
+    }
+    if (settings.p_threshold_m - 0.15).abs() > 1e-6 {
+        // The thesis' code counted a hit within 15 cm: its figures beside ours.
+        let at_15 = |t: &[ringside_trainer::evaluate::PunchTrial]| HandScores::of(t, 0.15);
+        let mut parts = vec![format!(
+            "dataset {:.1} %",
+            at_15(&result.dataset_punches).all.accuracy_percent
+        )];
+        parts.push(format!(
+            "uniform {:.1} %",
+            at_15(&result.grid_punches).all.accuracy_percent
+        ));
+        for (what, trials) in result.target_protocols() {
+            let s = at_15(&trials.punches);
+            parts.push(format!(
+                "{what} {:.1} % (left {:.1} %, right {:.1} %)",
+                s.all.accuracy_percent, s.left.accuracy_percent, s.right.accuracy_percent
+            ));
+        }
+        println!(
+            "  PA at 15 cm (the thesis' threshold): {}",
+            parts.join(", ")
+        );
+    }
+    for s in &result.steps {
+        println!(
+            "  stepping {:<8} {:.1} m/s for {} frames: SPE {:.2} cm, FSE {:.3} cm ({:.3} cm before the foot lock), got {:.2} m of {:.2} m ({:.0} %)",
+            if s.direction > 0.0 {
+                "forward"
+            } else {
+                "backward"
+            },
+            settings.step_speed_m_s,
+            settings.step_frames,
+            s.spe_cm,
+            s.fse_cm,
+            s.network_fse_cm,
+            s.progress_m,
+            s.asked_m,
+            100.0 * s.progress_m / s.asked_m.max(1e-6)
+        );
+    }
+    if let Some(s) = &result.soak {
+        println!("  soak guard: {}", s.guard);
+        println!(
+            "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, pelvis {:.2}-{:.2} m (start {:.2} m), one expert above 0.99 for at most {:.1} s{}, {}",
+            s.frames as f64 / 3600.0,
+            s.commands,
+            s.worst_bone_error_m * 1000.0,
+            s.feet_on_floor_share * 100.0,
+            s.pelvis_height_m[0],
+            s.pelvis_height_m[1],
+            s.start_pelvis_height_m,
+            s.longest_pinned_expert_s,
+            s.pinned_expert
+                .map_or(String::new(), |k| format!(" (expert {k})")),
+            s.settle_s.map_or(
+                "did not settle into guard before the end".to_owned(),
+                |t| format!(
+                    "back in guard {t:.2} s after the last command{}",
+                    if s.settled_mirrored {
+                        " (in the mirrored stance)"
+                    } else {
+                        ""
+                    }
+                )
+            )
+        );
+    }
+    println!(
+        "  closed-loop score {:.1} (lower is better)",
+        result.closed_loop_score()
+    );
+}
+
+/// Names every trial with a refusal and every non-finite figure on stderr; exit status 3
+/// when a refusal was not recovered within 30 frames or a figure is not finite, else 0.
+fn exit_status(result: &ringside_trainer::evaluate::Evaluation) -> ExitCode {
+    let diverged = result.diverged_trials();
+    let non_finite = result.non_finite_figures();
     let unrecovered = result.unrecovered_trials();
     for (trial, events) in &diverged {
         eprintln!(
@@ -418,8 +457,8 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         eprintln!("ringside evaluate: {figure} is not finite");
     }
     if unrecovered.is_empty() && non_finite.is_empty() {
-        Ok(ExitCode::SUCCESS)
+        ExitCode::SUCCESS
     } else {
-        Ok(ExitCode::from(3))
+        ExitCode::from(3)
     }
 }
