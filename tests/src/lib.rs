@@ -69,6 +69,44 @@ pub fn temp_folder(what: &str) -> PathBuf {
         .keep()
 }
 
+/// A synthesized take and the automatic labels of its clean clip at the default settings:
+/// the fixture the end-to-end tests build their datasets and models from.
+pub struct AnnotatedTake {
+    /// The take (clip with suit artifacts, clean clip, roles, truth).
+    pub synth: ringside_core::synth::SynthTake,
+    /// Foot contacts of the clean clip.
+    pub contacts: ringside_core::cleanup::contacts::ContactTrack,
+    /// Its punch and step labels.
+    pub labels: Vec<ringside_core::annotate::Label>,
+}
+
+/// `minutes` of synthesized sparring from `seed`, annotated at the default settings.
+///
+/// # Panics
+/// When synthesis or annotation fails (the defaults are valid).
+#[must_use]
+pub fn annotated_take(minutes: f64, seed: u64) -> AnnotatedTake {
+    use ringside_core::synth::{SynthParams, synthesize};
+    let synth = synthesize(&SynthParams {
+        minutes,
+        seed,
+        ..SynthParams::default()
+    })
+    .expect("the synthesizer's defaults are valid");
+    let (contacts, labels) = ringside_core::annotate::auto_annotate(
+        &synth.clean,
+        &synth.roles,
+        &ringside_core::cleanup::contacts::ContactParams::default(),
+        &ringside_core::annotate::AnnotationParams::default(),
+    )
+    .expect("the annotation defaults are valid");
+    AnnotatedTake {
+        synth,
+        contacts,
+        labels,
+    }
+}
+
 /// The repository root.
 #[must_use]
 pub fn repo_root() -> PathBuf {

@@ -5,13 +5,12 @@
 use std::sync::{Arc, OnceLock};
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationParams, Track, auto_annotate};
-use ringside_core::cleanup::contacts::{ContactParams, ContactTrack};
+use ringside_core::annotate::Track;
+use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::features::dataset::{
     Dataset, DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, mirror_pairs,
 };
 use ringside_core::features::{FrameSource, RowBuilder};
-use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
 use ringside_trainer::evaluate::{EvalSettings, TrialStart, evaluate, punch_score};
@@ -39,19 +38,11 @@ struct Fixture {
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        let synth = synthesize(&SynthParams {
-            minutes: 2.0,
-            seed: 11,
-            ..SynthParams::default()
-        })
-        .expect("synth");
-        let (contacts, labels) = auto_annotate(
-            &synth.clean,
-            &synth.roles,
-            &ContactParams::default(),
-            &AnnotationParams::default(),
-        )
-        .expect("labels");
+        let ringside_tests::AnnotatedTake {
+            synth,
+            contacts,
+            labels,
+        } = ringside_tests::annotated_take(2.0, 11);
         let take = RecordedTake::new(
             "synth",
             &synth.clean,

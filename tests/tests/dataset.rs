@@ -4,15 +4,15 @@
 use std::sync::OnceLock;
 
 use glam::Vec3;
-use ringside_core::annotate::{AnnotationParams, Label, auto_annotate};
-use ringside_core::cleanup::contacts::{ContactParams, ContactTrack};
+use ringside_core::annotate::Label;
+use ringside_core::cleanup::contacts::ContactTrack;
 use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, RecordedTake, build_dataset, layout_for, load_dataset, mirror_pairs,
     save_dataset,
 };
 use ringside_core::features::{FeatureLayout, FrameSource, RowBuilder};
 use ringside_core::kinematics::local_frame::LocalFrame;
-use ringside_core::synth::{SynthParams, SynthTake, synthesize};
+use ringside_core::synth::SynthTake;
 
 struct Fixture {
     take: SynthTake,
@@ -23,23 +23,11 @@ struct Fixture {
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
-        let take = synthesize(&SynthParams {
-            minutes: 1.0,
-            seed: 3,
-            ..SynthParams::default()
-        })
-        .expect("synth");
-        let (contacts, labels) = auto_annotate(
-            &take.clean,
-            &take.roles,
-            &ContactParams::default(),
-            &AnnotationParams::default(),
-        )
-        .expect("labels");
+        let a = ringside_tests::annotated_take(1.0, 3);
         Fixture {
-            take,
-            contacts,
-            labels,
+            take: a.synth,
+            contacts: a.contacts,
+            labels: a.labels,
         }
     })
 }

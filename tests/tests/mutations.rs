@@ -21,7 +21,6 @@ use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, LabelledClip, RecordedTake, dataset_from_takes, load_dataset,
     save_dataset, write_npy,
 };
-use ringside_core::synth::{SynthParams, synthesize};
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
 use ringside_trainer::model::Model;
 use ringside_trainer::train::{Flow, TrainConfig, TrainingData, train};
@@ -54,19 +53,11 @@ fn fixture() -> &'static Fixture {
         let dir = ringside_tests::temp_folder("mutations");
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
-        let synth = synthesize(&SynthParams {
-            minutes: 0.3,
-            seed: 77,
-            ..SynthParams::default()
-        })
-        .unwrap();
-        let (contacts, labels) = auto_annotate(
-            &synth.clean,
-            &synth.roles,
-            &ContactParams::default(),
-            &AnnotationParams::default(),
-        )
-        .unwrap();
+        let ringside_tests::AnnotatedTake {
+            synth,
+            contacts,
+            labels,
+        } = ringside_tests::annotated_take(0.3, 77);
         let labelled = LabelledClip {
             name: "synth",
             clip: &synth.clean,
