@@ -589,6 +589,93 @@ struct Best {
     stale: usize,
 }
 
+/// Drives each checked epoch, best score first, through the long soak and returns the
+/// first that passes with how many were tried (`None` when none passed).
+fn first_to_pass_the_soak(
+    config: &TrainConfig,
+    dataset: &Dataset,
+    check: &ClosedLoopCheck,
+    mut candidates: Vec<Best>,
+    on_event: &mut impl FnMut(&Event) -> Flow,
+) -> Result<Option<(Best, usize)>, TrainError> {
+    candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
+    let tried = candidates.len();
+    for c in candidates {
+        let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
+        let report = check.long_soak(&model, config.final_soak_frames)?;
+        let failures = report.failures();
+        let passed = failures.is_empty();
+        on_event(&Event::FinalSoak {
+            epoch: c.scores.epoch,
+            report,
+            failures,
+        });
+        if passed {
+            return Ok(Some((c, tried)));
+        }
+    }
+    Ok(None)
+}
+
+/// The weights the model keeps and why: the epoch the long soak kept (or the best check's
+/// when none passed), the best check's without a soak, else the last epoch's.
+fn kept_weights(
+    config: &TrainConfig,
+    soaked: Option<(Best, usize)>,
+    best: Option<Best>,
+    net: Mann<f32>,
+    epochs: usize,
+    last: (Option<f64>, Option<f64>),
+    history: &[EpochRecord],
+) -> (Mann<f32>, KeptModel) {
+    let minutes = config.final_soak_frames as f64 / 3600.0;
+    match (config.keep, soaked, best) {
+        (Keep::Best, Some((b, tried)), _) => {
+            let rule = if tried > 0 {
+                format!("best closed-loop score that passed the {minutes:.0}-minute soak")
+            } else {
+                format!(
+                    "best closed-loop score (no checked epoch passed the {minutes:.0}-minute soak)"
+                )
+            };
+            (
+                b.net,
+                KeptModel {
+                    epoch: b.scores.epoch,
+                    rule,
+                    score: Some(b.scores.score),
+                    losses: b.losses,
+                },
+            )
+        }
+        (Keep::Best, None, Some(b)) => (
+            b.net,
+            KeptModel {
+                epoch: b.scores.epoch,
+                rule: "best closed-loop score".to_owned(),
+                score: Some(b.scores.score),
+                losses: b.losses,
+            },
+        ),
+        (keep, _, best) => (
+            net,
+            KeptModel {
+                epoch: epochs,
+                rule: if keep == Keep::Last {
+                    "last epoch (--keep last)".to_owned()
+                } else {
+                    "last epoch (no closed-loop check ran)".to_owned()
+                },
+                score: best
+                    .filter(|b| b.scores.epoch == epochs)
+                    .map(|b| b.scores.score)
+                    .or_else(|| history.last().and_then(|r| r.closed_loop.map(|c| c.score))),
+                losses: last,
+            },
+        ),
+    }
+}
+
 /// Trains a network (from scratch, or continuing `resume`). With a closed-loop `check`,
 /// the protocols run every `config.closed_loop_every` epochs and after the last; with
 /// `config.keep == Keep::Best` the model keeps the weights of the best check, and
@@ -816,73 +903,12 @@ pub fn train_with(
     // The long soak: checked epochs best score first, the first that passes is kept.
     let mut soaked = None;
     if let (Keep::Best, Some(check), true) = (config.keep, check, config.final_soak_frames > 0) {
-        candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
-        let tried = candidates.len();
-        for c in candidates.drain(..) {
-            let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
-            let report = check.long_soak(&model, config.final_soak_frames)?;
-            let failures = report.failures();
-            let passed = failures.is_empty();
-            on_event(&Event::FinalSoak {
-                epoch: c.scores.epoch,
-                report,
-                failures,
-            });
-            if passed {
-                soaked = Some((c, tried));
-                break;
-            }
-        }
+        soaked = first_to_pass_the_soak(config, dataset, check, candidates, &mut on_event)?;
         if soaked.is_none() {
             soaked = best.take().map(|b| (b, 0));
         }
     }
-    let minutes = config.final_soak_frames as f64 / 3600.0;
-    let (kept_net, kept) = match (config.keep, soaked, best) {
-        (Keep::Best, Some((b, tried)), _) => {
-            let rule = if tried > 0 {
-                format!("best closed-loop score that passed the {minutes:.0}-minute soak")
-            } else {
-                format!(
-                    "best closed-loop score (no checked epoch passed the {minutes:.0}-minute soak)"
-                )
-            };
-            (
-                b.net,
-                KeptModel {
-                    epoch: b.scores.epoch,
-                    rule,
-                    score: Some(b.scores.score),
-                    losses: b.losses,
-                },
-            )
-        }
-        (Keep::Best, None, Some(b)) => (
-            b.net,
-            KeptModel {
-                epoch: b.scores.epoch,
-                rule: "best closed-loop score".to_owned(),
-                score: Some(b.scores.score),
-                losses: b.losses,
-            },
-        ),
-        (keep, _, best) => (
-            net,
-            KeptModel {
-                epoch: epochs,
-                rule: if keep == Keep::Last {
-                    "last epoch (--keep last)".to_owned()
-                } else {
-                    "last epoch (no closed-loop check ran)".to_owned()
-                },
-                score: best
-                    .filter(|b| b.scores.epoch == epochs)
-                    .map(|b| b.scores.score)
-                    .or_else(|| history.last().and_then(|r| r.closed_loop.map(|c| c.score))),
-                losses: last,
-            },
-        ),
-    };
+    let (kept_net, kept) = kept_weights(config, soaked, best, net, epochs, last, &history);
     let mut model = model_of(&kept_net, config, dataset, epochs, kept.losses);
     model.header.history = history;
     model.header.kept = Some(kept);
