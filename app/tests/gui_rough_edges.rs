@@ -323,3 +323,34 @@ fn the_side_panel_leaves_the_viewport_and_the_playback_bar_whole() {
         std::fs::remove_dir_all(path.parent().unwrap()).ok();
     }
 }
+
+/// A capture cut off part-way opens with what it holds, and the loader's warnings (the
+/// frames the header declares against the frames read, the dropped last row) reach the
+/// message bar and the log, each naming the file.
+#[test]
+fn a_cut_off_capture_warns_in_the_message_bar() {
+    let path = sample_copy("cut");
+    let text = std::fs::read_to_string(&path).expect("the sample");
+    std::fs::write(&path, &text[..text.len() / 2]).expect("cut in half");
+    let app = RingsideApp::new(Persisted::default(), Some(path.clone()), None);
+    let mut h = harness(app, [1100.0, 700.0]);
+    h.run_steps(3);
+    let frames = h.state().doc.as_ref().expect("it opens").frame_count();
+    let messages = h.state().messages.clone();
+    println!("{frames} frames; {messages:?}");
+    let name = path.display().to_string();
+    assert!(
+        messages
+            .iter()
+            .any(|m| m.contains(&name)
+                && m.contains("the header says 7200 frames but the file holds")),
+        "{messages:?}"
+    );
+    assert!(frames > 3000 && frames < 3700, "{frames}");
+    // The bar shows the newest message (the log window holds every one).
+    assert!(
+        h.query_by_label_contains("the last frame has 26 of 72 values")
+            .is_some()
+    );
+    std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
