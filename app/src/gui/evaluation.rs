@@ -315,6 +315,18 @@ pub fn evaluation_ui(
     doc: Option<&Document>,
     playhead: usize,
 ) -> Option<String> {
+    let mut message = settings_ui(ui, panel);
+    if let Some(m) = run_ui(ui, panel, model, doc, playhead) {
+        message = Some(m);
+    }
+    if let Some(o) = panel.outcome.as_ref() {
+        results_ui(ui, o);
+    }
+    message
+}
+
+/// The protocols' settings and the target file; a message when loading the file says one.
+fn settings_ui(ui: &mut Ui, panel: &mut EvaluationPanel) -> Option<String> {
     let mut message = None;
     ui.add_enabled_ui(!panel.running(), |ui| {
         // The ranges `ringside evaluate` takes, logarithmic where they span decades.
@@ -372,6 +384,18 @@ pub fn evaluation_ui(
             }
         });
     });
+    message
+}
+
+/// Progress and Stop while a run is under way, else the button that starts one.
+fn run_ui(
+    ui: &mut Ui,
+    panel: &mut EvaluationPanel,
+    model: Option<&PathBuf>,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Option<String> {
+    let mut message = None;
     ui.horizontal(|ui| {
         if panel.running() {
             let (d, t) = panel.progress;
@@ -396,9 +420,12 @@ pub fn evaluation_ui(
             }
         }
     });
-    let Some(o) = panel.outcome.as_ref() else {
-        return message;
-    };
+    message
+}
+
+/// The last run's figures: scores per protocol and hand, stepping, the soak, the targets
+/// by hit and miss, and the stepping paths.
+fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
     let e = &o.evaluation;
     ui.separator();
     ui.label(format!(
@@ -523,5 +550,4 @@ pub fn evaluation_ui(
                 plot.line(Line::new(format!("{name} driven"), PlotPoints::from(driven)).width(2.0));
             }
         });
-    message
 }
