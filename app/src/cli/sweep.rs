@@ -169,18 +169,15 @@ fn minutes_text(s: f64) -> String {
         format!("{:.0} min", s / 60.0)
     }
 }
-
-/// Runs `ringside sweep`.
-pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
-    let tables = args.tables()?;
-    let windows = args.windows(&tables)?;
+/// The training of every cell: the preset with `--epochs`, no checkpoints (a cell is short
+/// and its result is kept whole or not at all); the synthesized takes' lengths checked.
+fn cell_training(args: &SweepArgs) -> anyhow::Result<TrainConfig> {
     let mut training = TrainConfig::preset(&args.preset)
         .with_context(|| format!("--preset `{}`: expected thesis, mann or quick", args.preset))?;
     if args.epochs == 0 || args.epochs > 10_000 {
         anyhow::bail!("--epochs {}: expected 1 to 10000", args.epochs);
     }
     training.epochs = args.epochs;
-    // A cell is short and its result is kept whole or not at all.
     training.checkpoint_every = 0;
     training.checkpoint_path = None;
     if args.takes.is_empty() {
@@ -193,17 +190,48 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    super::outputs::check_writable(&args.out.join("sweep.json"))?;
-    let (train_paths, held_path) = if args.takes.is_empty() {
+    Ok(training)
+}
+
+/// The training takes and the held-out take: the ones given, or two synthesized into the
+/// output folder (seeds `--seed` and the next).
+fn sweep_takes(args: &SweepArgs) -> anyhow::Result<(Vec<PathBuf>, PathBuf)> {
+    if args.takes.is_empty() {
         let next = args.seed.checked_add(1).context("--seed: too large")?;
-        (
+        Ok((
             vec![synthesized(&args.out, args.minutes, args.seed)?],
             synthesized(&args.out, args.held_minutes, next)?,
-        )
+        ))
     } else {
         let held = args.held.clone().context("--takes needs --held TAKE")?;
-        (args.takes.clone(), held)
-    };
+        Ok((args.takes.clone(), held))
+    }
+}
+
+/// Each table with the rows finished so far, beside the thesis' best.
+fn print_tables(tables: &[Table], finished: &[CellResult]) {
+    for &t in tables {
+        println!(
+            "{} table ({} of {} rows):",
+            t.name(),
+            t.windows()
+                .iter()
+                .filter(|w| finished.iter().any(|c| c.window == w.effective()))
+                .count(),
+            t.windows().len()
+        );
+        print!("{}", table_text(t, finished));
+        println!("({})\n", t.thesis_best());
+    }
+}
+
+/// Runs `ringside sweep`.
+pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
+    let tables = args.tables()?;
+    let windows = args.windows(&tables)?;
+    let training = cell_training(args)?;
+    super::outputs::check_writable(&args.out.join("sweep.json"))?;
+    let (train_paths, held_path) = sweep_takes(args)?;
     let inputs: Vec<(&str, PathBuf)> = train_paths
         .iter()
         .chain([&held_path])
@@ -336,19 +364,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     }
     finished.sort_by_key(|c| c.window);
     println!();
-    for &t in &tables {
-        println!(
-            "{} table ({} of {} rows):",
-            t.name(),
-            t.windows()
-                .iter()
-                .filter(|w| finished.iter().any(|c| c.window == w.effective()))
-                .count(),
-            t.windows().len()
-        );
-        print!("{}", table_text(t, &finished));
-        println!("({})\n", t.thesis_best());
-    }
+    print_tables(&tables, &finished);
     for path in store.write_tables(&plan, &tables, &finished)? {
         println!("wrote {}", path.display());
     }
