@@ -3,6 +3,7 @@
 //! network); the window sends the stepping velocity and punch requests and reads back the
 //! latest pose and the experts' activations.
 
+use crate::gui::tab_output::TabOutput;
 use crate::motion_out::RequestLog;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -343,14 +344,14 @@ fn drive(
     Ok(())
 }
 
-/// The Drive tab. Returns a message for the status line, if any.
+/// The Drive tab; its message for the status line goes in the [`TabOutput`].
 pub fn drive_ui(
     ui: &mut Ui,
     job: &mut Option<DriveJob>,
     settings: &mut DriveSettings,
     doc: Option<&Document>,
     playhead: usize,
-) -> Option<String> {
+) -> TabOutput {
     let mut message = None;
     ui.heading("Drive");
     ui.add(egui::Slider::new(&mut settings.speed_m_s, 0.1..=2.5).text("step speed (m/s)"));
@@ -487,7 +488,7 @@ pub fn drive_ui(
         }
         alpha_plots(ui, &view.alpha);
     }
-    message
+    TabOutput::message(message)
 }
 
 fn start(

@@ -5,6 +5,7 @@
 //! goal paths against the driven root paths; the results are saved beside the model as
 //! JSON (`MODEL.eval-TAKE.json`).
 
+use super::tab_output::TabOutput;
 use std::path::{Path, PathBuf};
 
 use egui::{Color32, Ui};
@@ -307,14 +308,14 @@ fn target_plot(ui: &mut Ui, id: &str, trials: &[&PunchTrial], threshold: f32, to
         });
 }
 
-/// The tab. Returns a message for the status line, if any.
+/// The tab; its message for the status line goes in the [`TabOutput`].
 pub fn evaluation_ui(
     ui: &mut Ui,
     panel: &mut EvaluationPanel,
     model: Option<&PathBuf>,
     doc: Option<&Document>,
     playhead: usize,
-) -> Option<String> {
+) -> TabOutput {
     let mut message = settings_ui(ui, panel);
     if let Some(m) = run_ui(ui, panel, model, doc, playhead) {
         message = Some(m);
@@ -322,7 +323,7 @@ pub fn evaluation_ui(
     if let Some(o) = panel.outcome.as_ref() {
         results_ui(ui, o);
     }
-    message
+    TabOutput::message(message)
 }
 
 /// The protocols' settings and the target file; a message when loading the file says one.

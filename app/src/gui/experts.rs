@@ -13,6 +13,7 @@ use ringside_trainer::model::Model;
 use super::document::Document;
 use super::file_browser::Browse;
 use super::jobs::{BackgroundJob, Polled};
+use super::tab_output::TabOutput;
 use super::take_rows::TakeRows;
 use super::timeline::mapping::TimelineMapping;
 
@@ -121,16 +122,16 @@ fn run(model: &Path, rows: &TakeRows) -> Result<(GatingTrace, ClassMeans), Strin
     Ok((trace, means))
 }
 
-/// The Stats tab's section: the model, Run, the class table and Export. Returns a message
-/// and the file dialog to open, if any.
+/// The Stats tab's section: Run, the class table and Export; its message and the file
+/// dialog it asks for go in the [`TabOutput`].
 pub fn experts_ui(
     ui: &mut Ui,
     panel: &mut ExpertsPanel,
     model: Option<&PathBuf>,
     doc: &Document,
-    browse: &mut Option<Browse>,
-) -> Option<String> {
+) -> TabOutput {
     let mut message = None;
+    let mut browse = None;
     ui.heading("Expert activations");
     ui.horizontal(|ui| {
         let can_run = model.is_some() && !panel.running();
@@ -149,11 +150,15 @@ pub fn experts_ui(
             ui.spinner();
         }
         if panel.trace_for(doc).is_some() && ui.button("Export CSV...").clicked() {
-            *browse = Some(Browse::SaveCsv);
+            browse = Some(Browse::SaveCsv);
         }
     });
     let Some(r) = panel.trace_for(doc) else {
-        return message;
+        return TabOutput {
+            message,
+            browse,
+            ..TabOutput::default()
+        };
     };
     if r.revision != doc.revision {
         ui.weak("The labels changed since: the table is of the labels then (run again).");
@@ -183,7 +188,11 @@ pub fn experts_ui(
                 ui.end_row();
             }
         });
-    message
+    TabOutput {
+        message,
+        browse,
+        ..TabOutput::default()
+    }
 }
 
 /// Paints each expert's activation over the visible frames into `area` (0 at the bottom,

@@ -24,6 +24,7 @@ pub mod panels;
 pub mod playback;
 pub mod plots;
 pub mod screenshot;
+pub mod tab_output;
 pub mod take_rows;
 pub mod theme;
 pub mod timeline;

@@ -1,5 +1,5 @@
 //! Side panels: annotation thresholds, cleanup, statistics, and the selected label's
-//! inspector. Each returns commands; none edits the document directly.
+//! inspector. Each hands back a [`TabOutput`] of commands; none edits the document directly.
 
 use egui::{Slider, Ui};
 use egui_plot::{Bar, BarChart, Legend, Points};
@@ -8,10 +8,11 @@ use ringside_core::annotate::{AnnotationParams, Edit, Track, label_stats};
 use ringside_core::cleanup::{Anchor, CleanupParams, FrameRange};
 
 use super::document::{Command, Document};
+use super::tab_output::TabOutput;
 
 /// Sliders for every annotation and contact threshold; moving one re-runs annotation live.
 /// `asked_cleanup` holds the contact settings last asked for (they may still be computing).
-pub fn annotation_ui(ui: &mut Ui, doc: &Document, asked_cleanup: CleanupParams) -> Vec<Command> {
+pub fn annotation_ui(ui: &mut Ui, doc: &Document, asked_cleanup: CleanupParams) -> TabOutput {
     let mut out = Vec::new();
     let mut p = doc.take.annotation;
     let before = p;
@@ -145,7 +146,7 @@ pub fn annotation_ui(ui: &mut Ui, doc: &Document, asked_cleanup: CleanupParams) 
         out.push(Command::SetCleanup(c));
     }
     xsens_agreement_ui(ui, doc);
-    out
+    TabOutput::commands(out)
 }
 
 /// Per effector, how our contacts on the untouched capture agree with Xsens' own (MVNX).
@@ -172,7 +173,7 @@ pub fn cleanup_ui(
     playhead: usize,
     asked: CleanupParams,
     cleaning: bool,
-) -> Vec<Command> {
+) -> TabOutput {
     let mut out = Vec::new();
     let mut enabled = doc.take.cleanup_enabled;
     if ui.checkbox(&mut enabled, "Apply cleanup").changed() {
@@ -248,7 +249,7 @@ pub fn cleanup_ui(
         "Sliding {:.4} -> {:.4} m/s",
         r.before.sliding_m_s, r.after.sliding_m_s
     ));
-    out
+    TabOutput::commands(out)
 }
 
 /// Target scatter (top and side views) and duration histograms.
@@ -320,11 +321,11 @@ pub fn stats_ui(ui: &mut Ui, doc: &Document) {
 }
 
 /// The selected label's fields.
-pub fn inspector_ui(ui: &mut Ui, doc: &Document, selected: Option<u64>) -> Vec<Command> {
+pub fn inspector_ui(ui: &mut Ui, doc: &Document, selected: Option<u64>) -> TabOutput {
     let mut out = Vec::new();
     let Some(label) = selected.and_then(|id| doc.labels.get(id)) else {
         ui.label("No label selected. Click one on the timeline; double-click a track to add one.");
-        return out;
+        return TabOutput::commands(out);
     };
     let id = label.id;
     ui.label(format!("{:?} #{id} ({:?})", label.track, label.origin));
@@ -407,5 +408,5 @@ pub fn inspector_ui(ui: &mut Ui, doc: &Document, selected: Option<u64>) -> Vec<C
     if ui.button("Delete label").clicked() {
         out.push(Command::Edit(Edit::Delete(id)));
     }
-    out
+    TabOutput::commands(out)
 }

@@ -12,6 +12,7 @@ use super::super::experts::experts_ui;
 use super::super::file_browser::Browse;
 use super::super::jobs::{BackgroundJob, Polled};
 use super::super::panels;
+use super::super::tab_output::TabOutput;
 use super::super::training::training_ui;
 use super::{RingsideApp, Tab};
 
@@ -39,95 +40,79 @@ impl RingsideApp {
             }
         });
         ui.separator();
-        let mut commands = Vec::new();
-        let mut browse = None;
+        let mut out = TabOutput::default();
         if matches!(self.persisted.tab, Tab::Stats | Tab::Drive | Tab::Evaluate) {
-            current_model_ui(ui, self.persisted.drive.model.as_deref(), &mut browse);
+            current_model_ui(ui, self.persisted.drive.model.as_deref(), &mut out.browse);
             ui.separator();
         }
         let asked = self.asked_cleanup().unwrap_or_default();
         let cleaning = self.cleaning();
+        let (model, frame) = (self.persisted.drive.model.clone(), self.playback.frame);
         // Both ways, not shrunk to the content: a wide table or plot scrolls sideways
         // instead of widening the panel.
         egui::ScrollArea::both()
             .auto_shrink([false, false])
             .show(ui, |ui| {
-                match (self.persisted.tab, self.doc.as_ref()) {
-                    (Tab::Annotate, Some(doc)) => commands = panels::annotation_ui(ui, doc, asked),
-                    (Tab::Clean, Some(doc)) => {
-                        commands =
-                            panels::cleanup_ui(ui, doc, self.playback.frame, asked, cleaning);
-                    }
+                let tab = match (self.persisted.tab, self.doc.as_ref()) {
+                    (Tab::Annotate, Some(doc)) => panels::annotation_ui(ui, doc, asked),
+                    (Tab::Clean, Some(doc)) => panels::cleanup_ui(ui, doc, frame, asked, cleaning),
                     (Tab::Stats, Some(doc)) => {
                         panels::stats_ui(ui, doc);
                         ui.separator();
-                        if let Some(m) = experts_ui(
-                            ui,
-                            &mut self.experts,
-                            self.persisted.drive.model.as_ref(),
-                            doc,
-                            &mut browse,
-                        ) {
-                            self.messages.push(m);
-                        }
+                        experts_ui(ui, &mut self.experts, model.as_ref(), doc)
                     }
-                    (Tab::Takes, _) => self.takes_ui(ui),
+                    (Tab::Takes, _) => {
+                        self.takes_ui(ui);
+                        TabOutput::default()
+                    }
                     (Tab::Train, doc) => {
-                        if let Some(m) = training_ui(
-                            ui,
-                            &mut self.training,
-                            &mut self.persisted.train,
-                            doc,
-                            &mut browse,
-                        ) {
-                            self.messages.push(m);
-                        }
+                        training_ui(ui, &mut self.training, &mut self.persisted.train, doc)
                     }
                     (Tab::Drive, doc) => {
-                        if let Some(m) = drive_ui(
-                            ui,
-                            &mut self.driving,
-                            &mut self.persisted.drive,
-                            doc,
-                            self.playback.frame,
-                        ) {
-                            self.messages.push(m);
-                        }
+                        drive_ui(ui, &mut self.driving, &mut self.persisted.drive, doc, frame)
                     }
-                    (Tab::Evaluate, doc) => {
-                        if let Some(m) = super::super::evaluation::evaluation_ui(
-                            ui,
-                            &mut self.evaluation,
-                            self.persisted.drive.model.as_ref(),
-                            doc,
-                            self.playback.frame,
-                        ) {
-                            self.messages.push(m);
-                        }
-                    }
+                    (Tab::Evaluate, doc) => super::super::evaluation::evaluation_ui(
+                        ui,
+                        &mut self.evaluation,
+                        model.as_ref(),
+                        doc,
+                        frame,
+                    ),
                     (_, None) => {
                         ui.label("No take open.");
+                        TabOutput::default()
                     }
-                }
+                };
+                out = std::mem::take(&mut out).and(tab);
                 if !matches!(self.persisted.tab, Tab::Train | Tab::Drive | Tab::Evaluate)
                     && let Some(doc) = self.doc.as_ref()
                 {
                     ui.separator();
                     ui.heading("Selected label");
-                    commands.extend(panels::inspector_ui(ui, doc, self.selected));
+                    out =
+                        std::mem::take(&mut out).and(panels::inspector_ui(ui, doc, self.selected));
                 }
             });
+        self.apply_tab_output(out, ui);
+    }
+
+    /// Carries out what a tab handed back: its message, its commands (then the end of the
+    /// gesture that made them), the file dialog it asked for.
+    fn apply_tab_output(&mut self, out: TabOutput, ui: &Ui) {
+        if let Some(m) = out.message {
+            self.messages.push(m);
+        }
         // A settings change made without a drag (a click, a key, a typed value) or a drag
         // let go ends its gesture: the next change is an undo step of its own.
         let gesture_over = ui.input(|i| i.pointer.any_released())
-            || (!commands.is_empty() && ui.ctx().dragged_id().is_none());
-        for c in commands {
+            || (!out.commands.is_empty() && ui.ctx().dragged_id().is_none());
+        for c in out.commands {
             self.command(c);
         }
         if gesture_over {
             self.command(Command::EndGesture);
         }
-        if let Some(purpose) = browse {
+        if let Some(purpose) = out.browse {
             self.browse(purpose);
         }
     }

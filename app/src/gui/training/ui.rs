@@ -2,6 +2,7 @@
 //! loss, learning-rate, expert and closed-loop plots.
 
 use crate::gui::file_browser::Browse;
+use crate::gui::tab_output::TabOutput;
 use std::path::PathBuf;
 
 use egui::Ui;
@@ -16,17 +17,17 @@ use super::{
 use crate::gui::document::Document;
 use crate::gui::plots;
 
-/// The Train tab.
+/// The Train tab; its message and the file dialog it asks for go in the [`TabOutput`].
 pub fn training_ui(
     ui: &mut Ui,
     panel: &mut TrainingPanel,
     settings: &mut TrainSettings,
     doc: Option<&Document>,
-    browse: &mut Option<Browse>,
-) -> Option<String> {
+) -> TabOutput {
     let mut message = None;
+    let mut browse = None;
     let running = panel.running();
-    ui.add_enabled_ui(!running, |ui| settings_ui(ui, settings, doc, browse));
+    ui.add_enabled_ui(!running, |ui| settings_ui(ui, settings, doc, &mut browse));
     let out = settings
         .out
         .clone()
@@ -40,7 +41,7 @@ pub fn training_ui(
     });
     ui.add_enabled_ui(!running, |ui| {
         if ui.button("Save model as...").clicked() {
-            *browse = Some(Browse::SaveModel);
+            browse = Some(Browse::SaveModel);
         }
     });
     ui.horizontal(|ui| {
@@ -87,7 +88,11 @@ pub fn training_ui(
         panel.runs.refresh(dir, ui.ctx());
         super::runs::runs_ui(ui, &mut panel.runs);
     }
-    message
+    TabOutput {
+        message,
+        browse,
+        ..TabOutput::default()
+    }
 }
 
 /// The sweep launcher: values of lr, K and hidden, every combination queued as a run of the
