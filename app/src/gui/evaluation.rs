@@ -552,3 +552,9 @@ fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
             }
         });
 }
+
+impl super::jobs::PanelJob for EvaluationPanel {
+    fn poll_news(&mut self) -> Option<String> {
+        self.poll()
+    }
+}

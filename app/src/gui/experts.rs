@@ -224,3 +224,9 @@ pub fn paint_strip(painter: &Painter, area: Rect, mapping: &TimelineMapping, tra
         }
     }
 }
+
+impl super::jobs::PanelJob for ExpertsPanel {
+    fn poll_news(&mut self) -> Option<String> {
+        self.poll()
+    }
+}

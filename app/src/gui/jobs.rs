@@ -16,6 +16,13 @@ use ringside_core::cleanup::CleanupParams;
 
 use super::document::{Cleaned, Document};
 
+/// A panel that runs work in the background, polled the same way once a frame: it takes in
+/// what its worker sent and says what the user should hear.
+pub trait PanelJob {
+    /// Takes the worker's news; a message for the status line when there is one.
+    fn poll_news(&mut self) -> Option<String>;
+}
+
 /// What a job's worker sends through: each message wakes the UI.
 pub struct Outbox<M> {
     tx: Sender<M>,

@@ -23,7 +23,7 @@ use super::camera::OrbitCamera;
 use super::document::{Command, Document};
 use super::driving::{DriveJob, DriveSettings};
 use super::file_browser::{Browse, FileBrowser, Outcome};
-use super::jobs::{CleanupJob, LoadJob};
+use super::jobs::{CleanupJob, LoadJob, PanelJob};
 use super::playback::Playback;
 use super::timeline::TimelinePanel;
 use super::training::{TrainSettings, TrainingPanel};
@@ -405,11 +405,16 @@ impl RingsideApp {
     /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
     pub fn logic(&mut self, ctx: &egui::Context) {
         self.poll_cleanup();
-        if let Some(m) = self.experts.poll() {
-            self.messages.push(m);
+        let panels: [&mut dyn PanelJob; 3] =
+            [&mut self.experts, &mut self.evaluation, &mut self.training];
+        for panel in panels {
+            if let Some(m) = panel.poll_news() {
+                self.messages.push(m);
+            }
         }
-        if let Some(m) = self.evaluation.poll() {
-            self.messages.push(m);
+        // The model just trained is the one Stats, Drive and Evaluate use.
+        if let Some(path) = self.training.new_model.take() {
+            self.persisted.drive.model = Some(path);
         }
         if let Some(job) = self.loading.as_mut()
             && let Some(result) = job.poll()
@@ -445,22 +450,6 @@ impl RingsideApp {
         });
         if let Some(p) = dropped.into_iter().next() {
             self.open(p, Some(ctx));
-        }
-        if self.training.poll() {
-            match &self.training.outcome {
-                Some(Ok(f)) => {
-                    // The model just trained is the one Stats, Drive and Evaluate use.
-                    self.persisted.drive.model = Some(f.path.clone());
-                    self.messages.push(format!(
-                        "training {}: {} ({} epochs), now the current model",
-                        if f.stopped { "stopped" } else { "done" },
-                        f.path.display(),
-                        f.epochs
-                    ));
-                }
-                Some(Err(e)) => self.messages.push(format!("training failed: {e}")),
-                None => {}
-            }
         }
         self.shortcuts(ctx);
         self.advance_playback(ctx);

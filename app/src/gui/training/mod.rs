@@ -159,6 +159,8 @@ pub struct TrainingPanel {
     pub started: Option<Instant>,
     /// How the last run ended.
     pub outcome: Option<Result<Finished, String>>,
+    /// A model a run just wrote, for the app to make current (taken once).
+    pub new_model: Option<PathBuf>,
 }
 
 impl TrainingPanel {
@@ -366,4 +368,26 @@ pub fn final_soak_line(epoch: usize, failures: &[String]) -> String {
 /// `n` and the noun in its number: "1 run", "3 runs".
 fn plural(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
+}
+
+impl crate::gui::jobs::PanelJob for TrainingPanel {
+    /// A run that ended says how, and leaves the model it wrote in `new_model`.
+    fn poll_news(&mut self) -> Option<String> {
+        if !self.poll() {
+            return None;
+        }
+        match &self.outcome {
+            Some(Ok(f)) => {
+                self.new_model = Some(f.path.clone());
+                Some(format!(
+                    "training {}: {} ({} epochs), now the current model",
+                    if f.stopped { "stopped" } else { "done" },
+                    f.path.display(),
+                    f.epochs
+                ))
+            }
+            Some(Err(e)) => Some(format!("training failed: {e}")),
+            None => None,
+        }
+    }
 }
