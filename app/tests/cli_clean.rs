@@ -17,8 +17,6 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
         return;
     };
     let dir = ringside_tests::temp_folder("clean");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let out_path = dir.join("cleaned.bvh");
     let out = ringside()
         .args(["clean", "--json", "--out"])
@@ -116,8 +114,6 @@ fn cleaning_an_mvnx_reports_skating_and_agreement_with_xsens() {
 #[test]
 fn errors_name_the_file_at_fault_once() {
     let dir = ringside_tests::temp_folder("cli-errors");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let empty = dir.join("empty.bvh");
     std::fs::write(&empty, "").unwrap();
     let out = ringside()
@@ -169,12 +165,10 @@ fn errors_name_the_file_at_fault_once() {
 
 #[test]
 fn cleaning_a_cut_off_bvh_says_so_on_stderr() {
-    // Issue 33: `inspect` warned about a BVH whose header promises more frames than it
+    // Once `inspect` warned about a BVH whose header promises more frames than it
     // holds, `clean` of the same file said nothing and wrote a shorter take.
     let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
     let dir = ringside_tests::temp_folder("clean-cut");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(&sample).unwrap();
     let motion = text.find("MOTION").unwrap();
     // Keep the header and the first 421 frames of the 7200 it declares.

@@ -21,15 +21,8 @@ fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
 
 #[test]
 fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
-    let dir = ringside_tests::temp_folder("evaluate");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let take = dir.join("take.bvh");
-    std::fs::copy(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
-        &take,
-    )
-    .unwrap();
+    let take = ringside_tests::sample_copy("evaluate");
+    let dir = take.parent().expect("the copy's folder").to_path_buf();
     let model = dir.join("model.safetensors");
     let data = dir.join("ds");
 

@@ -9,8 +9,6 @@ fn ringside() -> Command {
 #[test]
 fn a_bad_file_is_reported_in_one_line_and_the_others_are_still_inspected() {
     let dir = ringside_tests::temp_folder("inspect");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.bvh");
     std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n}\n").unwrap();
     let mvnx = ringside_tests::mocap_file(
@@ -81,8 +79,6 @@ fn a_good_file_exits_zero_with_json() {
 #[test]
 fn inspect_says_why_each_role_was_taken() {
     let dir = ringside_tests::temp_folder("inspect-why");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let mut text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
     )

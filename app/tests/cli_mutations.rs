@@ -31,8 +31,6 @@ fn hash(path: &Path) -> u64 {
 #[test]
 fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
     let dir = ringside_tests::temp_folder("cli-mutations");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let take = dir.join("take.bvh");
     let take_file = dir.join("take.bvh.ringside.json");
     let out = dir.join("ds");
@@ -106,17 +104,10 @@ fn mutated_take_files_are_refused_by_name_and_nothing_read_changes() {
 
 #[test]
 fn annotate_refuses_labels_past_the_capture_and_train_refuses_zero_epochs() {
-    // Issue 33: `annotate` kept labels that `dataset` and `evaluate` refuse; `train
+    // Once `annotate` kept labels that `dataset` and `evaluate` refuse; `train
     // --epochs 0` wrote an untrained model and reported success.
-    let dir = ringside_tests::temp_folder("cli-past");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let take = dir.join("take.bvh");
-    std::fs::copy(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
-        &take,
-    )
-    .unwrap();
+    let take = ringside_tests::sample_copy("cli-past");
+    let dir = take.parent().expect("the copy's folder").to_path_buf();
     assert!(ringside(&["annotate"], &[&take]).status.success());
     let take_file = dir.join("take.bvh.ringside.json");
     let mut json: serde_json::Value =

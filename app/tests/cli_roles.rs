@@ -13,8 +13,6 @@ fn ringside() -> Command {
 /// and the folder they are in.
 fn renamed_sample(test: &str) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = ringside_tests::temp_folder(test);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
     let sample =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
     let out = ringside()

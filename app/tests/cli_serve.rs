@@ -88,15 +88,8 @@ fn punch(ws: &mut Client, hello: &serde_json::Value, hand: &str, target: [f32; 3
 
 #[test]
 fn the_controller_is_served_over_websocket() {
-    let dir = ringside_tests::temp_folder("serve");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let take = dir.join("take.bvh");
-    std::fs::copy(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh"),
-        &take,
-    )
-    .unwrap();
+    let take = ringside_tests::sample_copy("serve");
+    let dir = take.parent().expect("the copy's folder").to_path_buf();
     let model = dir.join("model.safetensors");
     let data = dir.join("ds");
     ringside(&["annotate"], &[&take]);

@@ -110,8 +110,6 @@ fn edit_undo_save_and_reopen() {
 #[test]
 fn a_bad_file_shows_its_error_and_the_app_keeps_working() {
     let dir = ringside_tests::temp_folder("gui-bad");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("broken.bvh");
     std::fs::write(&bad, "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0\n}\n").unwrap();
     let app = RingsideApp::new(Persisted::default(), Some(bad), None);

@@ -83,6 +83,12 @@ fn the_wheel_over_a_panel_plot_scrolls_the_panel_not_the_plot() {
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }
 
+/// The open take's cleanup blend (frames) and floor offset (metres).
+fn cleanup(h: &egui_kittest::Harness<'_, RingsideApp>) -> (usize, f32) {
+    let c = h.state().doc.as_ref().expect("a take is open").take.cleanup;
+    (c.blend_frames, c.floor_offset_m)
+}
+
 /// Blend moved, let go, then the floor offset moved: two undo steps. Undo once puts back
 /// the floor offset only; undo again the blend; redo twice brings each back in turn.
 #[test]
@@ -90,10 +96,6 @@ fn two_slider_gestures_are_two_undo_steps() {
     let (path, app) = opened("gestures", Tab::Clean);
     let mut h = harness(app, [1100.0, 900.0]);
     h.run_steps(3);
-    let cleanup = |h: &egui_kittest::Harness<'_, RingsideApp>| {
-        let c = h.state().doc.as_ref().unwrap().take.cleanup;
-        (c.blend_frames, c.floor_offset_m)
-    };
     let (blend0, floor0) = cleanup(&h);
     h.get_by_role_and_label(Role::Slider, "Blend")
         .set_value_accesskit(29.0);
@@ -128,10 +130,6 @@ fn two_slider_drags_with_the_pointer_are_two_undo_steps() {
     let (path, app) = opened("drags", Tab::Clean);
     let mut h = harness(app, [1100.0, 900.0]);
     h.run_steps(3);
-    let cleanup = |h: &egui_kittest::Harness<'_, RingsideApp>| {
-        let c = h.state().doc.as_ref().unwrap().take.cleanup;
-        (c.blend_frames, c.floor_offset_m)
-    };
     let (blend0, floor0) = cleanup(&h);
     let drag = |h: &mut egui_kittest::Harness<'_, RingsideApp>, slider: &str, dx: f32| {
         let r = h.get_by_role_and_label(Role::Slider, slider).rect();

@@ -113,6 +113,20 @@ pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// A private copy of the shipped sample take, `take.bvh` in a new folder of its own
+/// ([`temp_folder`] named after `what`): a test may write beside it (its take file, models)
+/// without touching the repository's copy.
+///
+/// # Panics
+/// When the sample cannot be copied.
+#[must_use]
+pub fn sample_copy(what: &str) -> PathBuf {
+    let path = temp_folder(what).join("take.bvh");
+    std::fs::copy(repo_root().join("sample_data/sparring_2min.bvh"), &path)
+        .expect("a copy of the sample take");
+    path
+}
+
 /// A global allocator that counts live heap bytes per thread and remembers the peak, so a
 /// test measures only its own allocations even when tests run in parallel. A test binary
 /// that bounds memory installs it:

@@ -333,7 +333,7 @@ fn any_sequence_of_edits_undoes_and_redoes_exactly() {
 
 #[test]
 fn undoing_a_re_annotation_never_loses_the_hand_edit_before_it() {
-    // Issue 20's sequence: a manual label at 200-230 (edit A), a slider move (re-annotation
+    // The sequence that once lost a hand edit: a manual label at 200-230 (edit A), a slider move (re-annotation
     // R), Ctrl+Z (R undone, A on top), the slider again. The second re-annotation used to
     // fold into A, undo it and drop it: the manual label was gone and not redoable.
     let f = fixture();

@@ -596,7 +596,6 @@ fn a_named_pipe_is_refused_with_its_path_rather_than_read_forever() {
     // `ringside inspect pipe.mvnx` once blocked forever on a FIFO. The load runs on a
     // thread so that a regression fails the test instead of hanging it.
     let dir = ringside_tests::temp_folder("fifo");
-    std::fs::create_dir_all(&dir).unwrap();
     let pipe = dir.join("pipe.mvnx");
     let made = std::process::Command::new("mkfifo").arg(&pipe).status();
     if !made.is_ok_and(|s| s.success()) {

@@ -161,7 +161,7 @@ fn cmu_walk_cleanup_halves_skating_without_knee_flips() {
         result.before.sliding_m_s,
         result.after.sliding_m_s
     );
-    // Issue 4 asks for at most half; measured 0.479 (0.1914 -> 0.0917 cm). Most of what
+    // The goal is at most half; measured 0.479 (0.1914 -> 0.0917 cm). Most of what
     // is left is toes moving low over the floor between contacts (toe-off, landing, turning
     // on the heel at the stop), which pinning planted feet must not freeze; the planted part
     // goes: sliding drops by four fifths (0.1124 -> 0.0224 m/s; where a leg cannot reach

@@ -504,8 +504,6 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
     assert!(best.header.history.iter().all(|r| r.closed_loop.is_some()));
     // The run record says the same, through a file.
     let dir = ringside_tests::temp_folder("keep");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let model_path = dir.join("m.safetensors");
     best.save(&model_path).unwrap();
     let record_path = RunRecord::of(&best.header)

@@ -414,7 +414,7 @@ type HeaderEdit = fn(&mut serde_json::Value);
 
 #[test]
 fn an_edited_dataset_header_is_refused_naming_the_file_and_field() {
-    // Issue 33's edits, each of which once trained or panicked on the closed-loop path:
+    // Edits each of which once trained or panicked on the closed-loop path:
     // a short normalization, a zero step, an effector outside the joints, a negative or
     // infinite spread, a garbled column name.
     let take = recorded(EdgeMode::Skip);

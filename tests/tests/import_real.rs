@@ -310,8 +310,6 @@ fn swapped_sample(test: &str) -> (PathBuf, PathBuf, PathBuf) {
         .replace("JOINT Right", "JOINT Left")
         .replace("JOINT Tmp", "JOINT Right");
     let dir = ringside_tests::temp_folder(test);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("swapped.bvh");
     std::fs::write(&path, swapped).expect("write the copy");
     (sample, dir, path)
@@ -354,8 +352,6 @@ fn renamed_real_captures_get_their_roles_from_the_hierarchy() {
         files.extend(real);
     }
     let dir = ringside_tests::temp_folder("renamed");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
     let spine = [
         JointRole::Spine,
         JointRole::Spine1,

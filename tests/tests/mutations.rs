@@ -51,8 +51,6 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let dir = ringside_tests::temp_folder("mutations");
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
         let ringside_tests::AnnotatedTake {
             synth,
             contacts,

@@ -1,8 +1,6 @@
 //! The take file: round trip, a save interrupted after the temp write, a newer schema, a
 //! changed capture; and real-data annotation of the boxing take.
 
-use std::path::PathBuf;
-
 use ringside_core::annotate::{
     AnnotationParams, Edit, LabelSet, Track, auto_annotate, label_stats,
 };
@@ -11,12 +9,6 @@ use ringside_core::io::atomic::write_atomic_with;
 use ringside_core::io::take::{Fingerprint, TakeError, TakeFile, load_take, save_take, take_path};
 use ringside_core::{LoadOptions, load_capture};
 use ringside_tests::mocap_file;
-
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = ringside_tests::temp_folder(name);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
-}
 
 fn sample_take() -> TakeFile {
     let bytes = b"pretend capture bytes";
@@ -50,7 +42,7 @@ fn sample_take() -> TakeFile {
 
 #[test]
 fn a_take_file_round_trips() {
-    let dir = temp_dir("roundtrip");
+    let dir = ringside_tests::temp_folder("roundtrip");
     let path = dir.join("a.bvh.ringside.json");
     let take = sample_take();
     save_take(&path, &take).unwrap();
@@ -64,7 +56,7 @@ fn a_take_file_round_trips() {
 /// frames later (the same motion), and one with cleanup off reads them unchanged.
 #[test]
 fn a_version_1_take_file_reads_its_labels_in_source_frames() {
-    let dir = temp_dir("schema1");
+    let dir = ringside_tests::temp_folder("schema1");
     let path = dir.join("a.bvh.ringside.json");
     let mut take = sample_take();
     take.cleanup.trim = Some(ringside_core::cleanup::FrameRange {
@@ -93,7 +85,7 @@ fn a_version_1_take_file_reads_its_labels_in_source_frames() {
 
 #[test]
 fn a_save_interrupted_after_the_temp_write_leaves_the_old_file() {
-    let dir = temp_dir("interrupted");
+    let dir = ringside_tests::temp_folder("interrupted");
     let path = dir.join("t.ringside.json");
     let old = sample_take();
     save_take(&path, &old).unwrap();
@@ -121,7 +113,7 @@ fn a_save_interrupted_after_the_temp_write_leaves_the_old_file() {
 
 #[test]
 fn a_newer_schema_is_refused_and_left_untouched() {
-    let dir = temp_dir("newer");
+    let dir = ringside_tests::temp_folder("newer");
     let path = dir.join("t.ringside.json");
     let mut value = serde_json::to_value(sample_take()).unwrap();
     value["schema_version"] = serde_json::json!(7);

@@ -37,12 +37,8 @@ pub fn plot_id(name: &str) -> egui::Id {
 /// the view to the data.
 #[must_use]
 pub fn panel_plot<'a>(id: &str) -> Plot<'a> {
-    Plot::new(id)
-        .id(plot_id(id))
-        .allow_scroll(false)
-        .allow_zoom(true)
-        .allow_drag(true)
-        .allow_double_click_reset(true)
+    // Zoom, drag and double-click reset are egui_plot's defaults; only the wheel goes.
+    Plot::new(id).id(plot_id(id)).allow_scroll(false)
 }
 
 /// One line per expert (`points(k)` gives expert `k`'s (x, activation) points).

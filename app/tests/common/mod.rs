@@ -8,13 +8,7 @@ use ringside_app::gui::app::RingsideApp;
 
 /// A private copy of the sample take (each test its own folder: tests run in parallel).
 pub fn sample_copy(test: &str) -> PathBuf {
-    let dir = ringside_tests::temp_folder(&format!("gui-{test}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("take.bvh");
-    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../sample_data/sparring_2min.bvh");
-    std::fs::copy(sample, &path).expect("copy sample");
-    path
+    ringside_tests::sample_copy(&format!("gui-{test}"))
 }
 
 /// The workstation in a window of `size` points.

@@ -144,7 +144,6 @@ pub fn detect_steps(
 ) -> Vec<Label> {
     let heel = 2 * foot.index();
     let spans = contacts.spans(heel);
-    let track = &input.heels[foot.index()];
     let mut out = Vec::new();
     for pair in spans.windows(2) {
         let lift = pair[0].end - 1;
@@ -153,16 +152,15 @@ pub fn detect_steps(
         if swing < params.min_duration_frames || swing > params.max_duration_frames {
             continue;
         }
-        let d = track[land] - track[lift];
-        let horizontal = Vec3::new(d.x, 0.0, d.z);
-        let pivot = params.pivot_angle_deg.to_radians();
+        let (direction, displacement) = step_motion(input, foot, lift, land, params);
         // A foot that turns in place (a pivot on the lead foot) barely moves its ankle.
+        let pivot = params.pivot_angle_deg.to_radians();
         let foot_turn = foot_yaw_change(input, foot, lift, land);
         let turned_in_place = foot_turn.is_some_and(|t| t.abs() > pivot);
-        if horizontal.length() < params.min_displacement_m && !turned_in_place {
+        let moved = glam::Vec2::from_array(displacement).length();
+        if moved < params.min_displacement_m && !turned_in_place {
             continue;
         }
-        let (direction, displacement) = step_motion(input, foot, lift, land, params);
         out.push(Label {
             step_direction: Some(direction),
             displacement_m: Some(displacement),
@@ -185,9 +183,7 @@ fn step_motion(
     let d = track[land] - track[lift];
     let horizontal = Vec3::new(d.x, 0.0, d.z);
     let pivot = params.pivot_angle_deg.to_radians();
-    let turn = (input.frames[land].yaw - input.frames[lift].yaw + std::f32::consts::PI)
-        .rem_euclid(std::f32::consts::TAU)
-        - std::f32::consts::PI;
+    let turn = wrapped(input.frames[land].yaw - input.frames[lift].yaw);
     let local = input.frames[lift].vector_to_local(horizontal);
     let direction = if turn.abs() > pivot || horizontal.length() < params.min_displacement_m {
         StepDirection::Pivot
@@ -250,7 +246,12 @@ fn foot_yaw_change(input: &AnnotationInput, foot: Side, lift: usize, land: usize
         (d.x.abs() + d.z.abs() > 1e-4).then(|| d.x.atan2(d.z))
     };
     let change = yaw(land)? - yaw(lift)?;
-    Some((change + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI)
+    Some(wrapped(change))
+}
+
+/// An angle brought into [-pi, pi), radians.
+fn wrapped(angle: f32) -> f32 {
+    (angle + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI
 }
 
 /// All auto labels of a clip (ids 0; the label set numbers them).

@@ -639,20 +639,17 @@ impl<'m> Controller<'m> {
             && let Some(last) = self.state.past.back()
         {
             let dt = self.state.frame_time_s as f32;
-            let mut share = vec![blend; pose.len()];
             let feet = self.builder.layout.effectors.feet;
-            for (e, &j) in feet.iter().enumerate() {
-                if let Some(s) = share.get_mut(j) {
-                    *s = s.max(contact_blend * out.contacts[e].clamp(0.0, 1.0));
-                }
-            }
-            for (((p, last), v), s) in pose
+            for (j, ((p, last), v)) in pose
                 .iter_mut()
                 .zip(&last.positions)
                 .zip(&velocities)
-                .zip(share)
+                .enumerate()
             {
-                *p = p.lerp(*last + *v * dt, s);
+                let share = feet.iter().position(|&f| f == j).map_or(blend, |e| {
+                    blend.max(contact_blend * out.contacts[e].clamp(0.0, 1.0))
+                });
+                *p = p.lerp(*last + *v * dt, share);
             }
         }
         for (j, bone) in self.bones.iter().enumerate() {

@@ -1,5 +1,5 @@
 //! Free driving (the soak): scripted random commands, steps in every direction at
-//! 0.3-1.0 m/s, punches at the take's targets, idle gaps, then two quiet seconds; and what a
+//! 0.3-1.0 m/s, punches at the take's targets, idle gaps, then up to five quiet seconds; and what a
 //! user would see go wrong: diverged frames, stretched bones, feet off the floor, the pelvis
 //! leaving its range, one expert taking over, and how long the boxer needs to settle.
 
@@ -57,8 +57,9 @@ pub struct SoakReport {
     /// The expert of that run.
     pub pinned_expert: Option<usize>,
     /// Seconds after the last command until the pose comes within 8 cm (mean over joints,
-    /// character-local) and stays there for [`SETTLE_HOLD_FRAMES`], of the guard pose (where the boxer rests after a long soak's first
-    /// two quiet seconds; the start pose in a short soak), or of its mirror image for a
+    /// character-local) of the guard pose and stays there for [`SETTLE_HOLD_FRAMES`] (the
+    /// guard: where the boxer rests after a long soak's first two quiet seconds; the start
+    /// pose in a short soak), or of its mirror image for a
     /// model trained on mirrored takes (which has learnt both stances); `None` when it does
     /// not settle before the end.
     pub settle_s: Option<f32>,
@@ -67,7 +68,7 @@ pub struct SoakReport {
     pub settled_mirrored: bool,
 }
 
-/// Issue 31's goals for a soak: the share of frames with a foot on the floor, at least.
+/// The goals of a soak: the share of frames with a foot on the floor, at least.
 pub const FEET_ON_FLOOR_GOAL: f64 = 0.95;
 /// ... the share of frames in recovery, at most (0.1 %).
 pub const RECOVERY_SHARE_GOAL: f64 = 0.001;
@@ -193,8 +194,8 @@ pub fn soak(
     let mut pinned: Option<(usize, usize)> = None;
     let mut longest = 0usize;
     let mut last_command = 0usize;
-    // Per frame: in a guard (its own or the mirrored one), and which.
-    let mut guarded: Vec<(bool, bool)> = Vec::with_capacity(frames);
+    // Per frame since the last command: in a guard (its own or the mirrored one), and which.
+    let mut guarded: Vec<(bool, bool)> = Vec::new();
     let mut segment_left = 0usize;
     let mut velocity = Vec3::ZERO;
     for f in 0..frames {
@@ -267,20 +268,23 @@ pub fn soak(
         let in_mirrored = mirrored_guard
             .as_ref()
             .is_some_and(|g| pose_distance(&now, g) <= SETTLED_M);
-        guarded.push((in_guard || in_mirrored, in_mirrored && !in_guard));
+        if f == last_command {
+            guarded.clear();
+        } else {
+            guarded.push((in_guard || in_mirrored, in_mirrored && !in_guard));
+        }
     }
     report.guard = c.guard_report;
     report.feet_on_floor_share = on_floor as f64 / frames.max(1) as f64;
     report.longest_pinned_expert_s = longest as f32 * dt;
     // Settled: the first frame after the last command from which the pose holds a guard for
     // SETTLE_HOLD_FRAMES (a boxer bounces in guard; later bounces do not undo the settle).
-    let after = (last_command + 1).min(guarded.len());
+    let hold = SETTLE_HOLD_FRAMES.min(guarded.len());
     let mut run = 0usize;
-    for (i, &(in_a_guard, mirrored)) in guarded.iter().enumerate().skip(after) {
+    for (i, &(in_a_guard, mirrored)) in guarded.iter().enumerate() {
         run = if in_a_guard { run + 1 } else { 0 };
-        if run == SETTLE_HOLD_FRAMES.min(frames - after) {
-            let from = i + 1 - run;
-            report.settle_s = Some((from - after) as f32 * dt);
+        if run == hold {
+            report.settle_s = Some((i + 1 - run) as f32 * dt);
             report.settled_mirrored = mirrored;
             break;
         }
