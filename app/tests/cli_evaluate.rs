@@ -19,6 +19,37 @@ fn ringside(args: &[&str], paths: &[&Path]) -> std::process::Output {
     out
 }
 
+/// `export onnx` writes the graph and its feature sheet, and refuses to replace the model or
+/// to read a file that is not one, naming the file.
+fn exports_onnx(model: &Path, take: &Path, dir: &Path) {
+    let onnx = dir.join("model.onnx");
+    let out = ringside(&["export", "onnx", "--out"], &[&onnx, model]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("opset 15"), "{text}");
+    let sheet: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("model.onnx.json")).expect("the sheet"))
+            .expect("the sheet is JSON");
+    let header = ringside_trainer::model::Model::load(model)
+        .expect("the model")
+        .header;
+    assert_eq!(
+        sheet["x_columns"].as_array().expect("columns").len(),
+        header.dims.x,
+        "{sheet}"
+    );
+    assert!(std::fs::metadata(&onnx).expect("the ONNX file").len() > 4 * header.dims.x as u64);
+    for (args, named) in [(vec![model, model], model), (vec![&onnx, take], take)] {
+        let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+            .args(["export", "onnx", "--out"])
+            .args(&args)
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(err.contains(&named.display().to_string()), "{err}");
+    }
+}
+
 #[test]
 fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let take = ringside_tests::sample_copy("evaluate");
@@ -89,6 +120,7 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
         &["train", "--preset", "quick", "--epochs", "1", "--out"],
         &[&model, &data],
     );
+    exports_onnx(&model, &take, &dir);
     let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
         .arg("evaluate")
         .arg(dir.join("missing.safetensors"))

@@ -277,3 +277,91 @@ pub mod mutate {
         out
     }
 }
+
+/// Running an exported ONNX model in ONNX Runtime beside Ringside's predictor, through
+/// `tests/python/onnx_parity.py`.
+pub mod onnx_check {
+    use std::path::{Path, PathBuf};
+
+    use ringside_trainer::model::Model;
+
+    /// The Python with `onnx` and `onnxruntime` (default `python3`).
+    pub const PYTHON_VAR: &str = "RINGSIDE_ONNX_PYTHON";
+    /// Set (to anything but `0`) where the ONNX check must run, as in CI.
+    pub const REQUIRE_VAR: &str = "RINGSIDE_REQUIRE_ONNX";
+
+    /// The Python to run the check with, or `None` (with a skip message) when none here
+    /// imports `onnx` and `onnxruntime`.
+    ///
+    /// # Panics
+    /// When there is none and [`REQUIRE_VAR`] is set.
+    #[must_use]
+    pub fn python(test: &str) -> Option<PathBuf> {
+        let python = PathBuf::from(std::env::var(PYTHON_VAR).unwrap_or_else(|_| "python3".into()));
+        let found = std::process::Command::new(&python)
+            .args(["-c", "import onnx, onnxruntime, numpy"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if found {
+            return Some(python);
+        }
+        let why = format!(
+            "{test}: {} does not import onnx, onnxruntime and numpy (set {PYTHON_VAR})",
+            python.display()
+        );
+        assert!(
+            std::env::var(REQUIRE_VAR).map_or(true, |v| v == "0"),
+            "{why}, and {REQUIRE_VAR} says the check must run"
+        );
+        eprintln!("skipping {why}");
+        None
+    }
+
+    /// Writes `model` as `folder/model.onnx`, the first `rows` rows of `x` and `g` (raw,
+    /// row-major) and the predictor's outputs for them as `.npy` beside it.
+    ///
+    /// # Panics
+    /// When a file cannot be written.
+    pub fn write_case(model: &Model, x: &[f32], g: &[f32], rows: usize, folder: &Path) {
+        use ringside_core::features::dataset::write_npy;
+        let d = model.network.dims;
+        let (x, g) = (&x[..rows * d.x], &g[..rows * d.g]);
+        let (y, alpha) = model.predictor().predict_rows(x, g);
+        ringside_trainer::export::onnx::write_onnx(model, &folder.join("model.onnx"))
+            .expect("the ONNX file is written");
+        for (name, data, cols) in [
+            ("x", x, d.x),
+            ("g", g, d.g),
+            ("y", y.as_slice(), d.y),
+            ("alpha", alpha.as_slice(), d.experts),
+        ] {
+            let mut file = std::io::BufWriter::new(
+                std::fs::File::create(folder.join(format!("{name}.npy"))).expect("created"),
+            );
+            write_npy(&mut file, data, rows, cols).expect("written");
+        }
+    }
+
+    /// Runs the check on a folder made by [`write_case`] with ONNX Runtime on `threads`
+    /// threads; its JSON report.
+    ///
+    /// # Panics
+    /// When the script fails (the ONNX checker refuses the file, ONNX Runtime cannot run it).
+    #[must_use]
+    pub fn run(python: &Path, folder: &Path, threads: usize) -> serde_json::Value {
+        let script = super::repo_root().join("tests/python/onnx_parity.py");
+        let out = std::process::Command::new(python)
+            .arg(&script)
+            .arg(folder)
+            .arg(threads.to_string())
+            .output()
+            .expect("python runs");
+        assert!(
+            out.status.success(),
+            "{} failed:\n{}",
+            script.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).expect("the script prints one JSON object")
+    }
+}

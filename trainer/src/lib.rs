@@ -13,6 +13,8 @@
 //! - [`protocols`]: a trial's start, the thesis' protocols (PA, PE, SPE, FSE), the soak,
 //!   the closed-loop check between epochs, expert activations over a take, the (w, fs) sweep.
 //! - [`train`]: the training loop, which checks its epochs through the protocols.
+//! - [`export`]: a model as an ONNX graph for game engines (beside [`model`], importing
+//!   only it and the network).
 //!
 //! Data flow: a dataset from `ringside_core` (X, G, Y matrices) is normalized and fed to
 //! [`train::train`], which runs [`network::Mann`] forward, then backward and one
@@ -22,6 +24,7 @@
 //! through [`predictor::Predictor::predict`], one frame at a time.
 
 pub mod control;
+pub mod export;
 pub mod model;
 pub mod nn;
 pub mod numerics;

@@ -5,6 +5,7 @@ pub mod clean;
 pub mod control_args;
 pub mod dataset;
 pub mod evaluate;
+pub mod export;
 pub mod gating;
 pub mod inspect;
 pub mod outputs;
@@ -91,6 +92,8 @@ pub enum Command {
     /// Serve the controller over WebSocket (JSON, one message per frame) for game engines
     /// and scripts; loopback only unless `--listen` says otherwise.
     Serve(serve::ServeArgs),
+    /// Hand a trained model to a game engine (ONNX).
+    Export(export::ExportArgs),
     /// Write a procedural sparring take (BVH, Xsens layout, 60 Hz) and its ground truth.
     Synth(synth::SynthArgs),
 }
@@ -108,6 +111,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Gating(args)) => gating::run(&args),
         Some(Command::Sweep(args)) => sweep::run(&args),
         Some(Command::Serve(args)) => serve::run(&args),
+        Some(Command::Export(args)) => export::run(&args),
         None => crate::gui::run(cli.file, cli.screenshot, cli.model, cli.tab, cli.window),
     }
 }

@@ -490,6 +490,27 @@ impl Predictor<'_> {
         }
     }
 
+    /// [`Self::predict`] for each row of `x` and `g` (raw, row-major, the model's widths):
+    /// the raw outputs and the expert weights, row-major.
+    pub fn predict_rows(&mut self, x: &[f32], g: &[f32]) -> (Vec<f32>, Vec<f32>) {
+        let d = self.model.network.dims;
+        let rows = (x.len() / d.x.max(1)).min(g.len() / d.g.max(1));
+        let (mut y, mut alpha) = (vec![0.0; rows * d.y], vec![0.0; rows * d.experts]);
+        for (r, (y, alpha)) in y
+            .chunks_exact_mut(d.y)
+            .zip(alpha.chunks_exact_mut(d.experts))
+            .enumerate()
+        {
+            self.predict(
+                &x[r * d.x..(r + 1) * d.x],
+                &g[r * d.g..(r + 1) * d.g],
+                y,
+                alpha,
+            );
+        }
+        (y, alpha)
+    }
+
     /// Predicts one frame from raw (unnormalized) `x` and `g`; writes the raw output into `y`
     /// and the expert weights into `alpha`.
     pub fn predict(&mut self, x: &[f32], g: &[f32], y: &mut [f32], alpha: &mut [f32]) {
