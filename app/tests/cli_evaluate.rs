@@ -50,6 +50,33 @@ fn exports_onnx(model: &Path, take: &Path, dir: &Path) {
     }
 }
 
+/// `export gltf` writes a GLB of the take with its take file's cleanup (or, with `--raw`,
+/// the capture as loaded) and refuses to replace the take.
+fn exports_gltf(take: &Path, dir: &Path) {
+    let glb = dir.join("take.glb");
+    let out = ringside(&["export", "gltf", "--out"], &[&glb, take]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("7200 frames at 60 Hz (with the take file's cleanup)"),
+        "{text}"
+    );
+    let bytes = std::fs::read(&glb).expect("the GLB");
+    assert_eq!(&bytes[..4], b"glTF");
+    assert_eq!(
+        u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+        bytes.len()
+    );
+    let out = ringside(&["export", "gltf", "--raw", "--out"], &[&glb, take]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("(the capture as loaded)"));
+    let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+        .args(["export", "gltf", "--out"])
+        .args([take, take])
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is the take"));
+}
+
 #[test]
 fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     let take = ringside_tests::sample_copy("evaluate");
@@ -121,6 +148,7 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
         &[&model, &data],
     );
     exports_onnx(&model, &take, &dir);
+    exports_gltf(&take, &dir);
     let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
         .arg("evaluate")
         .arg(dir.join("missing.safetensors"))

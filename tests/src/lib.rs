@@ -278,6 +278,41 @@ pub mod mutate {
     }
 }
 
+/// A program a test runs (named by the environment variable `var`, else `default`) when
+/// `program probe...` succeeds here; else `None` with a skip message.
+///
+/// # Panics
+/// When it does not run and `require_var` is set (to anything but `0`): CI must not pass
+/// by skipping.
+#[must_use]
+pub fn external_tool(
+    test: &str,
+    var: &str,
+    default: &str,
+    probe: &[&str],
+    require_var: &str,
+) -> Option<PathBuf> {
+    let program = PathBuf::from(std::env::var(var).unwrap_or_else(|_| default.into()));
+    let runs = std::process::Command::new(&program)
+        .args(probe)
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if runs {
+        return Some(program);
+    }
+    let why = format!(
+        "{test}: `{} {}` does not run here (set {var})",
+        program.display(),
+        probe.join(" ")
+    );
+    assert!(
+        std::env::var(require_var).map_or(true, |v| v == "0"),
+        "{why}, and {require_var} says it must"
+    );
+    eprintln!("skipping {why}");
+    None
+}
+
 /// Running an exported ONNX model in ONNX Runtime beside Ringside's predictor, through
 /// `tests/python/onnx_parity.py`.
 pub mod onnx_check {
@@ -297,24 +332,13 @@ pub mod onnx_check {
     /// When there is none and [`REQUIRE_VAR`] is set.
     #[must_use]
     pub fn python(test: &str) -> Option<PathBuf> {
-        let python = PathBuf::from(std::env::var(PYTHON_VAR).unwrap_or_else(|_| "python3".into()));
-        let found = std::process::Command::new(&python)
-            .args(["-c", "import onnx, onnxruntime, numpy"])
-            .output()
-            .is_ok_and(|o| o.status.success());
-        if found {
-            return Some(python);
-        }
-        let why = format!(
-            "{test}: {} does not import onnx, onnxruntime and numpy (set {PYTHON_VAR})",
-            python.display()
-        );
-        assert!(
-            std::env::var(REQUIRE_VAR).map_or(true, |v| v == "0"),
-            "{why}, and {REQUIRE_VAR} says the check must run"
-        );
-        eprintln!("skipping {why}");
-        None
+        super::external_tool(
+            test,
+            PYTHON_VAR,
+            "python3",
+            &["-c", "import onnx, onnxruntime, numpy"],
+            REQUIRE_VAR,
+        )
     }
 
     /// Writes `model` as `folder/model.onnx`, the first `rows` rows of `x` and `g` (raw,

@@ -1,7 +1,7 @@
 //! `ringside export`: a trained model handed to a game engine, as an ONNX graph with its
-//! feature sheet beside it.
+//! feature sheet beside it; a take (or a recording) as binary glTF.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context as _;
@@ -31,6 +31,19 @@ pub enum ExportFormat {
         #[arg(long)]
         out: PathBuf,
     },
+    /// A take as binary glTF (.glb): the skeleton as a skin, the motion as one animation
+    /// at the take's frame rate, in metres with +Y up. The take file's cleanup and trim
+    /// apply, as in every command; `--raw` writes the capture as loaded.
+    Gltf {
+        /// The take (BVH or MVNX, or a Drive or `evaluate --record` recording).
+        take: PathBuf,
+        /// The .glb file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// The capture as loaded (metres, Y up, 60 Hz), without the take file's cleanup.
+        #[arg(long)]
+        raw: bool,
+    },
 }
 
 /// Runs `ringside export`.
@@ -55,5 +68,38 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<ExitCode> {
             println!("{}: the feature layout (columns, frames)", sheet.display());
             Ok(ExitCode::SUCCESS)
         }
+        ExportFormat::Gltf { take, out, raw } => gltf(take, out, *raw),
     }
+}
+
+/// `ringside export gltf`.
+fn gltf(take: &Path, out: &Path, raw: bool) -> anyhow::Result<ExitCode> {
+    use ringside_core::io::take::{open_take, take_path, working_clip};
+    super::outputs::refuse_overwrite(out, "--out", &[("the take", take.to_path_buf())])?;
+    let opened = open_take(take, &ringside_core::LoadOptions::default())?;
+    for notice in &opened.notices {
+        eprintln!("warning: {}: {notice}", take.display());
+    }
+    let (clip, what) = if raw || !opened.existed {
+        (opened.capture.clip, "the capture as loaded")
+    } else {
+        let (clip, _) = working_clip(&opened.capture, &opened.take)
+            .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_path(take).display()))?;
+        (clip, "with the take file's cleanup")
+    };
+    let name = take
+        .file_stem()
+        .map_or_else(|| "take".to_owned(), |s| s.to_string_lossy().into_owned());
+    let bytes = ringside_core::io::gltf_write::clip_to_glb(&clip, &name);
+    ringside_core::io::atomic::write_atomic(out, &bytes)
+        .with_context(|| format!("{}: cannot write", out.display()))?;
+    println!(
+        "{}: {} joints, {} frames at {:.0} Hz ({what}), {} bytes",
+        out.display(),
+        clip.joint_count(),
+        clip.frame_count(),
+        clip.fps(),
+        bytes.len()
+    );
+    Ok(ExitCode::SUCCESS)
 }

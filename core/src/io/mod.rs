@@ -1,4 +1,4 @@
-//! Files in and out: BVH (read and write) and Xsens MVNX (read), loading a capture and
+//! Files in and out: BVH (read and write), Xsens MVNX (read), binary glTF (write), loading a capture and
 //! normalizing it (metres, Y up, 60 Hz), the take file kept beside every capture, and atomic
 //! writes.
 
@@ -7,6 +7,7 @@ pub mod bvh_read;
 pub mod bvh_write;
 pub mod capture;
 pub mod error;
+pub mod gltf_write;
 pub mod json;
 pub mod mvnx;
 pub mod normalize;
