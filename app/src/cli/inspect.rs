@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Arguments of `ringside inspect`.
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// Capture files (.bvh, .mvnx).
+    /// Capture files (.bvh, .mvnx, .glb, .gltf).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Print JSON instead of text.

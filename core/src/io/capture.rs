@@ -1,4 +1,4 @@
-//! Loading a capture file: read (BVH or MVNX), find joint roles, normalize to the canonical
+//! Loading a capture file: read (BVH, MVNX or glTF), find joint roles, normalize to the canonical
 //! clip, and report every decision taken on the way.
 
 use std::fs::File;
@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::bvh_read::parse_bvh;
 use crate::io::error::LoadError;
+use crate::io::gltf_read::read_gltf;
 use crate::io::mvnx::{XsensContacts, read_mvnx};
 use crate::io::normalize::{
     LengthUnit, NormalizeOptions, UnitDecision, bone_height, decide_unit_checked, detect_up_axis,
@@ -33,16 +34,19 @@ pub enum CaptureFormat {
     Bvh,
     /// Xsens MVNX XML.
     Mvnx,
+    /// glTF 2.0 skinned animation (`.glb`, or `.gltf` with its buffers beside it).
+    Gltf,
 }
 
 impl CaptureFormat {
-    /// Format from a file extension (`.bvh`, `.mvnx`, case-insensitive).
+    /// Format from a file extension (`.bvh`, `.mvnx`, `.glb`, `.gltf`, case-insensitive).
     #[must_use]
     pub fn from_path(path: &Path) -> Option<Self> {
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
         match ext.as_str() {
             "bvh" => Some(Self::Bvh),
             "mvnx" => Some(Self::Mvnx),
+            "glb" | "gltf" => Some(Self::Gltf),
             _ => None,
         }
     }
@@ -137,7 +141,36 @@ pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadE
             let file = File::open(path).map_err(io_err)?;
             load_mvnx_reader(path, BufReader::with_capacity(1 << 16, file), options)
         }
+        CaptureFormat::Gltf => {
+            let bytes = std::fs::read(path).map_err(io_err)?;
+            load_gltf_bytes(path, &bytes, options)
+        }
     }
+}
+
+/// Loads a glTF capture from bytes; `path` names it in messages, and its folder holds the
+/// buffers a `.gltf` points at.
+pub fn load_gltf_bytes(
+    path: &Path,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    let base = path.parent().unwrap_or_else(|| Path::new("."));
+    let (clip, warnings) = read_gltf(bytes, base).map_err(|source| LoadError::Gltf {
+        path: path.to_owned(),
+        source,
+    })?;
+    finish(
+        path,
+        CaptureFormat::Gltf,
+        clip,
+        None,
+        None,
+        None,
+        "Y up (glTF convention)".to_owned(),
+        warnings,
+        options,
+    )
 }
 
 /// Loads a capture already read into memory, by its extension (MVNX is parsed from the
@@ -150,6 +183,7 @@ pub fn load_bvh_or_mvnx(
     match CaptureFormat::from_path(path) {
         Some(CaptureFormat::Bvh) => load_bvh_bytes(path, bytes, options),
         Some(CaptureFormat::Mvnx) => load_mvnx_reader(path, bytes, options),
+        Some(CaptureFormat::Gltf) => load_gltf_bytes(path, bytes, options),
         None => Err(LoadError::UnknownFormat {
             path: path.to_owned(),
         }),
@@ -268,9 +302,9 @@ fn finish(
             joints: names.join(", "),
         });
     }
-    // BVH says Y is up, but Z-up exports exist: the motion says which way the head is.
+    // BVH and glTF say Y is up, but Z-up exports exist: the motion says which way the head is.
     let mut axes = axes;
-    if format == CaptureFormat::Bvh
+    if matches!(format, CaptureFormat::Bvh | CaptureFormat::Gltf)
         && let Some(up) = detect_up_axis(&clip, &roles)
         && up.up != glam::Vec3::Y
     {

@@ -223,8 +223,16 @@ pub enum LoadError {
         /// What is wrong.
         source: MvnxError,
     },
+    /// A glTF error.
+    #[error("{}: {source}", path.display())]
+    Gltf {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the part of the file.
+        source: crate::io::gltf_read::GltfError,
+    },
     /// The file extension is not one Ringside reads.
-    #[error("{}: unknown capture format (expected .bvh or .mvnx)", path.display())]
+    #[error("{}: unknown capture format (expected .bvh, .mvnx, .glb or .gltf)", path.display())]
     UnknownFormat {
         /// The file.
         path: PathBuf,

@@ -87,10 +87,8 @@ pub fn clip_to_glb(clip: &Clip, name: &str) -> Vec<u8> {
     // One node per joint (same index), then one per end site.
     let mut rest_world = vec![Vec3::ZERO; joints];
     for (j, joint) in clip.skeleton.joints.iter().enumerate() {
-        let translation = match joint.parent {
-            None => clip.root_positions.first().copied().unwrap_or(joint.offset),
-            Some(_) => joint.offset,
-        };
+        // The root's rest translation is its offset; its animation moves it.
+        let translation = joint.offset;
         rest_world[j] = joint.parent.map_or(Vec3::ZERO, |p| rest_world[p]) + translation;
         b.root.push(json::Node {
             name: Some(joint.name.clone()),

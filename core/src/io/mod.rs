@@ -1,12 +1,13 @@
-//! Files in and out: BVH (read and write), Xsens MVNX (read), binary glTF (write), loading a capture and
-//! normalizing it (metres, Y up, 60 Hz), the take file kept beside every capture, and atomic
-//! writes.
+//! Files in and out: BVH (read and write), Xsens MVNX (read), glTF (read, and binary glTF
+//! write), loading a capture and normalizing it (metres, Y up, 60 Hz), the take file kept
+//! beside every capture, and atomic writes.
 
 pub mod atomic;
 pub mod bvh_read;
 pub mod bvh_write;
 pub mod capture;
 pub mod error;
+pub mod gltf_read;
 pub mod gltf_write;
 pub mod json;
 pub mod mvnx;

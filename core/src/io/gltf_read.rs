@@ -1,0 +1,641 @@
+//! Reading skinned animation from glTF (`.glb`, or `.gltf` with its `.bin` files) as a
+//! clip: the first skin's joints become the skeleton (parents before children, rest offsets
+//! from the nodes, static nodes between joints and above the root folded in), the first
+//! animation is sampled at its own key rate (linear, step and cubic-spline keys), every
+//! joint is re-based on its rest orientation (the clip's unrotated pose is the file's rest
+//! pose), and leaf joints named `..._end` become end sites.
+
+use std::path::Path;
+
+use glam::{Quat, Vec3};
+use gltf::animation::Interpolation;
+use gltf::animation::util::ReadOutputs;
+
+use crate::rig::clip::Clip;
+use crate::rig::skeleton::{Channel, Joint, Skeleton};
+
+/// The most frames a glTF take may make (10 hours at 60 Hz): the key rate times the length
+/// could otherwise ask for any amount of memory.
+pub const MAX_FRAMES: usize = 2_160_000;
+
+/// Why a glTF file gives no clip; each names the part of the file (a JSON path).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum GltfError {
+    /// Not glTF, or glTF the reader refuses (the parser's message, with its JSON path).
+    #[error("not a valid glTF file: {0}")]
+    Parse(String),
+    /// A buffer the file points at cannot be had.
+    #[error("buffers[{index}]: {message}")]
+    Buffer {
+        /// The buffer.
+        index: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// No skin: nothing says which nodes are the skeleton.
+    #[error("no skin: Ringside reads skinned animation (a skin's joints are the skeleton)")]
+    NoSkin,
+    /// No animation.
+    #[error("no animation: the file holds a skeleton but no motion")]
+    NoAnimation,
+    /// Something in a named part of the file that the reader cannot take.
+    #[error("{field}: {message}")]
+    Field {
+        /// The part, as a JSON path (`skins[0].joints`, `nodes[3].scale`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn field(field: impl Into<String>, message: impl Into<String>) -> GltfError {
+    GltfError::Field {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+/// A node's local transform.
+#[derive(Clone, Copy, Debug)]
+struct Local {
+    translation: Vec3,
+    rotation: Quat,
+    scale: f32,
+}
+
+impl Local {
+    fn of(node: &gltf::Node<'_>) -> Result<Self, GltfError> {
+        let (t, r, s) = node.transform().decomposed();
+        let finite = t.iter().chain(&r).chain(&s).all(|v| v.is_finite());
+        if !finite || Quat::from_array(r).length() < 1e-6 {
+            return Err(field(
+                format!("nodes[{}]", node.index()),
+                format!(
+                    "`{}`: its transform is not finite (translation {t:?}, rotation {r:?}, scale {s:?})",
+                    node.name().unwrap_or("")
+                ),
+            ));
+        }
+        let scale = Vec3::from(s);
+        if (scale.max_element() - scale.min_element()).abs() > 1e-4 * scale.abs().max_element() {
+            return Err(field(
+                format!("nodes[{}].scale", node.index()),
+                format!(
+                    "non-uniform scale {s:?} on `{}`: a skeleton takes rotations and offsets only",
+                    node.name().unwrap_or("")
+                ),
+            ));
+        }
+        Ok(Self {
+            translation: Vec3::from(t),
+            rotation: Quat::from_array(r).normalize(),
+            scale: scale.x,
+        })
+    }
+
+    /// `self` then `child` (the child's transform expressed in `self`'s parent).
+    fn then(self, child: Self) -> Self {
+        Self {
+            translation: self.translation + self.rotation * (self.scale * child.translation),
+            rotation: (self.rotation * child.rotation).normalize(),
+            scale: self.scale * child.scale,
+        }
+    }
+
+    const IDENTITY: Self = Self {
+        translation: Vec3::ZERO,
+        rotation: Quat::IDENTITY,
+        scale: 1.0,
+    };
+}
+
+/// One animated property of one joint, keyed.
+struct Track {
+    times: Vec<f32>,
+    /// Per key: 3 (translation) or 4 (rotation) values; cubic splines hold in-tangent,
+    /// value and out-tangent per key.
+    values: Vec<f32>,
+    width: usize,
+    interpolation: Interpolation,
+}
+
+impl Track {
+    /// The value at `t` (clamped to the keys).
+    fn sample(&self, t: f32, out: &mut [f32]) {
+        let n = self.times.len();
+        let w = self.width;
+        let cubic = self.interpolation == Interpolation::CubicSpline;
+        let value = |k: usize, part: usize| {
+            let at = if cubic { (3 * k + part) * w } else { k * w };
+            &self.values[at..at + w]
+        };
+        let (k, u) = match self.times.partition_point(|&x| x <= t) {
+            0 => (0, 0.0),
+            i if i >= n => (n - 1, 0.0),
+            i => {
+                let (t0, t1) = (self.times[i - 1], self.times[i]);
+                (i - 1, if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 })
+            }
+        };
+        // Part 1 of a cubic-spline key is its value (0 and 2 its tangents).
+        let v0 = value(k, 1);
+        if u == 0.0 || self.interpolation == Interpolation::Step || k + 1 >= n {
+            out.copy_from_slice(v0);
+            return;
+        }
+        let v1 = value(k + 1, 1);
+        match self.interpolation {
+            Interpolation::CubicSpline => {
+                let dt = self.times[k + 1] - self.times[k];
+                let (b0, a1) = (value(k, 2), value(k + 1, 0));
+                let (u2, u3) = (u * u, u * u * u);
+                for i in 0..w {
+                    out[i] = (2.0 * u3 - 3.0 * u2 + 1.0) * v0[i]
+                        + (u3 - 2.0 * u2 + u) * dt * b0[i]
+                        + (-2.0 * u3 + 3.0 * u2) * v1[i]
+                        + (u3 - u2) * dt * a1[i];
+                }
+            }
+            _ if w == 4 => {
+                let q = Quat::from_slice(v0).slerp(Quat::from_slice(v1), u);
+                out.copy_from_slice(&q.to_array());
+            }
+            _ => {
+                for i in 0..w {
+                    out[i] = v0[i] + (v1[i] - v0[i]) * u;
+                }
+            }
+        }
+    }
+}
+
+/// Checks what the accessor reader takes on trust (it asserts sizes and adds offsets
+/// unchecked): one or more elements of `dims` made of one of `types`, not sparse, a stride
+/// that holds an element, all within its buffer view, the view within its buffer.
+fn check_accessor(
+    accessor: &gltf::Accessor<'_>,
+    path: &str,
+    dims: gltf::accessor::Dimensions,
+    types: &[gltf::accessor::DataType],
+    buffers: &[Vec<u8>],
+) -> Result<(), GltfError> {
+    let at = format!("{path} (accessors[{}])", accessor.index());
+    if accessor.dimensions() != dims || !types.contains(&accessor.data_type()) {
+        return Err(field(
+            at,
+            format!(
+                "{:?} of {:?}, expected {dims:?} of {types:?}",
+                accessor.dimensions(),
+                accessor.data_type()
+            ),
+        ));
+    }
+    if accessor.sparse().is_some() {
+        return Err(field(at, "sparse accessors are not read"));
+    }
+    let view = accessor
+        .view()
+        .ok_or_else(|| field(&at, "no buffer view"))?;
+    let data = buffers.get(view.buffer().index()).map_or(0, Vec::len);
+    if view
+        .offset()
+        .checked_add(view.length())
+        .is_none_or(|end| end > data)
+    {
+        return Err(field(
+            format!("bufferViews[{}]", view.index()),
+            format!(
+                "bytes {} + {} of a {data}-byte buffer",
+                view.offset(),
+                view.length()
+            ),
+        ));
+    }
+    let size = accessor.size();
+    let stride = view.stride().unwrap_or(size);
+    let end = (accessor.count().checked_sub(1))
+        .and_then(|n| n.checked_mul(stride))
+        .and_then(|n| n.checked_add(size))
+        .and_then(|n| n.checked_add(accessor.offset()));
+    match end {
+        _ if stride < size => Err(field(at, format!("stride {stride} < element size {size}"))),
+        None => Err(field(at, format!("{} elements", accessor.count()))),
+        Some(end) if end > view.length() => Err(field(
+            at,
+            format!("reaches byte {end} of a {}-byte buffer view", view.length()),
+        )),
+        Some(_) => Ok(()),
+    }
+}
+
+/// The file's buffers: the GLB's binary chunk, files beside a `.gltf`.
+fn buffers(
+    doc: &gltf::Document,
+    blob: Option<Vec<u8>>,
+    base: &Path,
+) -> Result<Vec<Vec<u8>>, GltfError> {
+    let mut blob = blob;
+    doc.buffers()
+        .map(|b| {
+            let data = match b.source() {
+                gltf::buffer::Source::Bin => blob.take().ok_or_else(|| GltfError::Buffer {
+                    index: b.index(),
+                    message: "the binary chunk is missing".into(),
+                })?,
+                gltf::buffer::Source::Uri(uri) if uri.starts_with("data:") => {
+                    return Err(GltfError::Buffer {
+                        index: b.index(),
+                        message:
+                            "an embedded data URI; save the file as .glb or with a separate .bin"
+                                .into(),
+                    });
+                }
+                gltf::buffer::Source::Uri(uri) => {
+                    let path = base.join(uri);
+                    crate::io::capture::regular_file(&path)
+                        .and_then(|()| std::fs::read(&path))
+                        .map_err(|e| GltfError::Buffer {
+                            index: b.index(),
+                            message: format!("{}: {e}", path.display()),
+                        })?
+                }
+            };
+            if data.len() < b.length() {
+                return Err(GltfError::Buffer {
+                    index: b.index(),
+                    message: format!("{} bytes, the file says {}", data.len(), b.length()),
+                });
+            }
+            Ok(data)
+        })
+        .collect()
+}
+
+/// Reads a glTF file (`bytes`; `base` is the folder its `.bin` files are in) as a clip,
+/// with notes of what was left out.
+pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfError> {
+    let gltf::Gltf {
+        document: doc,
+        blob,
+    } = gltf::Gltf::from_slice(bytes).map_err(|e| GltfError::Parse(e.to_string()))?;
+    let buffers = buffers(&doc, blob, base)?;
+    let mut warnings = Vec::new();
+    let nodes: Vec<gltf::Node<'_>> = doc.nodes().collect();
+    let mut node_parent = vec![None; nodes.len()];
+    for n in &nodes {
+        for c in n.children() {
+            node_parent[c.index()] = Some(n.index());
+        }
+    }
+    let skin = doc.skins().next().ok_or(GltfError::NoSkin)?;
+    if doc.skins().len() > 1 {
+        warnings.push(format!(
+            "{} skins; the first (`{}`) is the skeleton",
+            doc.skins().len(),
+            skin.name().unwrap_or("")
+        ));
+    }
+    let in_skin: Vec<bool> = {
+        let mut v = vec![false; nodes.len()];
+        for j in skin.joints() {
+            v[j.index()] = true;
+        }
+        v
+    };
+    // Each joint's parent joint: its nearest ancestor in the skin, and the static nodes
+    // between them folded into its local transform.
+    let mut joint_parent = vec![None; nodes.len()];
+    let mut above = vec![Local::IDENTITY; nodes.len()];
+    for j in skin.joints() {
+        let mut chain = Local::IDENTITY;
+        let mut at = node_parent[j.index()];
+        while let Some(p) = at {
+            if in_skin[p] {
+                joint_parent[j.index()] = Some(p);
+                break;
+            }
+            chain = Local::of(&nodes[p])?.then(chain);
+            at = node_parent[p];
+        }
+        above[j.index()] = chain;
+    }
+    let roots: Vec<usize> = skin
+        .joints()
+        .map(|j| j.index())
+        .filter(|&j| joint_parent[j].is_none())
+        .collect();
+    let root = match roots[..] {
+        [r] => r,
+        [] => {
+            return Err(field(
+                format!("skins[{}].joints", skin.index()),
+                "no joints",
+            ));
+        }
+        _ => {
+            return Err(field(
+                format!("skins[{}].joints", skin.index()),
+                format!("{} root joints; a skeleton has one", roots.len()),
+            ));
+        }
+    };
+    // Parents before children: depth first from the root.
+    let mut order = Vec::new();
+    let mut stack = vec![root];
+    while let Some(j) = stack.pop() {
+        order.push(j);
+        let mut kids: Vec<usize> = skin
+            .joints()
+            .map(|c| c.index())
+            .filter(|&c| joint_parent[c] == Some(j))
+            .collect();
+        kids.reverse();
+        stack.extend(kids);
+    }
+    // The animation's tracks on skin joints.
+    let animation = doc.animations().next().ok_or(GltfError::NoAnimation)?;
+    if doc.animations().len() > 1 {
+        warnings.push(format!(
+            "{} animations; the first (`{}`) is read",
+            doc.animations().len(),
+            animation.name().unwrap_or("")
+        ));
+    }
+    let mut translation: Vec<Option<Track>> = (0..nodes.len()).map(|_| None).collect();
+    let mut rotation: Vec<Option<Track>> = (0..nodes.len()).map(|_| None).collect();
+    let mut ignored = Vec::new();
+    for (c, channel) in animation.channels().enumerate() {
+        let path = format!("animations[{}].channels[{c}]", animation.index());
+        // The parser checks everything but a channel's target (its node and path would
+        // panic on a bad one).
+        let target = &doc.as_json().animations[animation.index()].channels[c].target;
+        if target.node.value() >= nodes.len() {
+            return Err(field(
+                format!("{path}.target.node"),
+                format!("node {} of {}", target.node.value(), nodes.len()),
+            ));
+        }
+        if !matches!(target.path, gltf::json::validation::Checked::Valid(_)) {
+            return Err(field(
+                format!("{path}.target.path"),
+                "not translation, rotation, scale or weights",
+            ));
+        }
+        let node = channel.target().node().index();
+        {
+            use gltf::accessor::{DataType as T, Dimensions as D};
+            let sampler = channel.sampler();
+            check_accessor(
+                &sampler.input(),
+                &format!("{path}.input"),
+                D::Scalar,
+                &[T::F32],
+                &buffers,
+            )?;
+            let (dims, types): (D, &[T]) = match channel.target().property() {
+                gltf::animation::Property::Translation | gltf::animation::Property::Scale => {
+                    (D::Vec3, &[T::F32])
+                }
+                gltf::animation::Property::Rotation => {
+                    (D::Vec4, &[T::F32, T::I8, T::U8, T::I16, T::U16])
+                }
+                gltf::animation::Property::MorphTargetWeights => continue,
+            };
+            check_accessor(
+                &sampler.output(),
+                &format!("{path}.output"),
+                dims,
+                types,
+                &buffers,
+            )?;
+        }
+        let reader = channel.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+        let times: Vec<f32> = reader
+            .read_inputs()
+            .ok_or_else(|| field(&path, "its sampler's input cannot be read"))?
+            .collect();
+        if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+            return Err(field(&path, "key times are not finite and increasing"));
+        }
+        let outputs = reader
+            .read_outputs()
+            .ok_or_else(|| field(&path, "its sampler's output cannot be read"))?;
+        let interpolation = channel.sampler().interpolation();
+        let (values, width, slot): (Vec<f32>, usize, &mut Vec<Option<Track>>) = match outputs {
+            ReadOutputs::Translations(v) => (v.flatten().collect(), 3, &mut translation),
+            ReadOutputs::Rotations(v) => (v.into_f32().flatten().collect(), 4, &mut rotation),
+            ReadOutputs::Scales(s) => {
+                if in_skin[node] && s.flatten().any(|v| (v - 1.0).abs() > 1e-3) {
+                    ignored.push(format!(
+                        "{path} (scale of `{}`)",
+                        nodes[node].name().unwrap_or("")
+                    ));
+                }
+                continue;
+            }
+            ReadOutputs::MorphTargetWeights(_) => continue,
+        };
+        if !in_skin[node] {
+            ignored.push(format!(
+                "{path} (node `{}`, not a joint)",
+                nodes[node].name().unwrap_or("")
+            ));
+            continue;
+        }
+        let per_key = if interpolation == Interpolation::CubicSpline {
+            3
+        } else {
+            1
+        };
+        if times.is_empty() || values.len() != times.len() * width * per_key {
+            return Err(field(
+                &path,
+                format!(
+                    "{} keys but {} values",
+                    times.len(),
+                    values.len() / width.max(1)
+                ),
+            ));
+        }
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(field(&path, "a key value is not a finite number"));
+        }
+        slot[node] = Some(Track {
+            times,
+            values,
+            width,
+            interpolation,
+        });
+    }
+    if !ignored.is_empty() {
+        warnings.push(format!("animation left out: {}", ignored.join(", ")));
+    }
+    // The key rate: the track with the most keys.
+    let keyed = translation.iter().chain(&rotation).flatten();
+    let (start, end) = keyed
+        .clone()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), t| {
+            (a.min(t.times[0]), b.max(t.times[t.times.len() - 1]))
+        });
+    let densest = keyed
+        .max_by_key(|t| t.times.len())
+        .ok_or(GltfError::NoAnimation)?;
+    let keys = densest.times.len();
+    if keys < 2 || end <= start {
+        return Err(field(
+            format!("animations[{}]", animation.index()),
+            "fewer than two keys: no motion to sample",
+        ));
+    }
+    let span = densest.times[keys - 1] - densest.times[0];
+    let mut fps = f64::from(keys as f32 - 1.0) / f64::from(span);
+    if (fps - fps.round()).abs() < 1e-3 * fps {
+        fps = fps.round();
+    }
+    let frames = (f64::from(end - start) * fps).round() as usize + 1;
+    if frames > MAX_FRAMES {
+        return Err(field(
+            format!("animations[{}]", animation.index()),
+            format!("{frames} frames at {fps:.1} Hz; at most {MAX_FRAMES} are read"),
+        ));
+    }
+    // End sites: leaf joints named `..._end` (the FBX exporters' leaf bones, Mixamo's
+    // `HeadTop_End`, Ringside's own); their rotation moves nothing and is dropped.
+    let is_end = |j: usize| {
+        let name = nodes[j].name().unwrap_or("").to_ascii_lowercase();
+        name.ends_with("_end")
+            && joint_parent[j].is_some()
+            && !order.iter().any(|&c| joint_parent[c] == Some(j))
+    };
+    let kept: Vec<usize> = order.iter().copied().filter(|&j| !is_end(j)).collect();
+    let index_of = |node: usize| kept.iter().position(|&k| k == node);
+    // Scale accumulated from the scene root down to each joint (offsets below it scale).
+    let mut scale_to = vec![1.0_f32; nodes.len()];
+    let mut joints = Vec::with_capacity(kept.len());
+    let mut rests = Vec::with_capacity(kept.len());
+    for &j in &kept {
+        let local = Local::of(&nodes[j])?;
+        let rest = above[j].then(local);
+        let parent_scale = joint_parent[j].map_or(1.0, |p| scale_to[p]);
+        scale_to[j] = parent_scale * rest.scale;
+        let channels = if joint_parent[j].is_none() {
+            vec![
+                Channel::Xposition,
+                Channel::Yposition,
+                Channel::Zposition,
+                Channel::Zrotation,
+                Channel::Xrotation,
+                Channel::Yrotation,
+            ]
+        } else {
+            vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
+        };
+        joints.push(Joint {
+            name: nodes[j]
+                .name()
+                .map_or_else(|| format!("node{j}"), str::to_owned),
+            parent: joint_parent[j].and_then(index_of),
+            offset: parent_scale * rest.translation,
+            channels,
+            end_site: None,
+        });
+        rests.push((local, parent_scale));
+    }
+    for &j in order.iter().filter(|&&j| is_end(j)) {
+        let Some(p) = joint_parent[j].and_then(index_of) else {
+            continue;
+        };
+        let rest = above[j].then(Local::of(&nodes[j])?);
+        joints[p].end_site = Some(scale_to[kept[p]] * rest.translation);
+    }
+    // A skeleton keeps its offsets: say so when a joint below the root moves its own.
+    let moving: Vec<String> = kept[1..]
+        .iter()
+        .enumerate()
+        .filter_map(|(i, &j)| {
+            let track = translation[j].as_ref()?;
+            let (rest, _) = rests[i + 1];
+            let step = if track.interpolation == Interpolation::CubicSpline {
+                3
+            } else {
+                1
+            };
+            let most = track
+                .values
+                .chunks_exact(3)
+                .skip(usize::from(step == 3))
+                .step_by(step)
+                .map(|v| (Vec3::from_slice(v) - rest.translation).length())
+                .fold(0.0_f32, f32::max);
+            (most > 1e-3 * rest.translation.length().max(1e-3)).then(|| {
+                format!(
+                    "`{}` (up to {most:.3} from its rest offset)",
+                    joints[i + 1].name
+                )
+            })
+        })
+        .collect();
+    if !moving.is_empty() {
+        warnings.push(format!(
+            "joints below the root translate in the file; their rest offsets are kept: {}",
+            moving.join(", ")
+        ));
+    }
+    // Sample every joint on every frame.
+    let n = kept.len();
+    let mut rotations = Vec::with_capacity(frames * n);
+    let mut root_positions = Vec::with_capacity(frames);
+    let mut v = [0.0_f32; 4];
+    for f in 0..frames {
+        let t = start + (f as f64 / fps) as f32;
+        for (i, &j) in kept.iter().enumerate() {
+            let (local, parent_scale) = rests[i];
+            let q = rotation[j].as_ref().map_or(local.rotation, |track| {
+                track.sample(t, &mut v);
+                Quat::from_array(v).normalize()
+            });
+            let p = translation[j].as_ref().map_or(local.translation, |track| {
+                track.sample(t, &mut v[..3]);
+                Vec3::from_slice(&v[..3])
+            });
+            let placed = above[j].then(Local {
+                translation: p,
+                rotation: q,
+                scale: local.scale,
+            });
+            rotations.push(placed.rotation);
+            if i == 0 {
+                root_positions.push(parent_scale * placed.translation);
+            }
+        }
+    }
+    // Re-base every joint on its rest orientation, so that the clip's rest pose (no
+    // rotation anywhere) is the file's rest pose: exporters such as Blender's give each
+    // node a rest rotation (its bone's roll) and key full local rotations. With `rest_j`
+    // the rest world rotation, offsets turn by the parent's and each local rotation q
+    // becomes `rest_parent * q * rest_j^-1`: every joint's position is unchanged.
+    let mut rest_world = vec![Quat::IDENTITY; n];
+    for (i, &j) in kept.iter().enumerate() {
+        let parent = joints[i].parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
+        rest_world[i] = (parent * above[j].then(rests[i].0).rotation).normalize();
+    }
+    for (i, joint) in joints.iter_mut().enumerate() {
+        let parent = joint.parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
+        joint.offset = parent * joint.offset;
+        joint.end_site = joint.end_site.map(|e| rest_world[i] * e);
+    }
+    for frame in rotations.chunks_exact_mut(n) {
+        for (i, q) in frame.iter_mut().enumerate() {
+            let parent = joints[i].parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
+            *q = (parent * *q * rest_world[i].inverse()).normalize();
+        }
+    }
+    let clip = Clip {
+        skeleton: Skeleton { joints },
+        frame_time_s: 1.0 / fps,
+        rotations,
+        root_positions,
+    };
+    Ok((clip, warnings))
+}
