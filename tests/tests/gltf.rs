@@ -320,7 +320,7 @@ fn a_broken_gltf_is_refused_naming_the_file_and_the_part() {
     refused(
         "stretched.gltf",
         &serde_json::to_vec(&stretched).expect("JSON"),
-        "nodes[3].scale",
+        "nodes[3]",
     );
     // Every byte of a small GLB flipped: refused with the file named, or opened, never a panic.
     let mut opened_or_refused = 0;

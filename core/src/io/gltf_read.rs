@@ -1,9 +1,6 @@
 //! Reading skinned animation from glTF (`.glb`, or `.gltf` with its `.bin` files) as a
-//! clip: the first skin's joints become the skeleton (parents before children, rest offsets
-//! from the nodes, static nodes between joints and above the root folded in), the first
-//! animation is sampled at its own key rate (linear, step and cubic-spline keys), every
-//! joint is re-based on its rest orientation (the clip's unrotated pose is the file's rest
-//! pose), and leaf joints named `..._end` become end sites.
+//! clip: the first skin's joints are the skeleton and the first animation (linear, step and
+//! cubic-spline keys) moves them; [`crate::io::node_skeleton`] makes the clip.
 
 use std::path::Path;
 
@@ -11,12 +8,8 @@ use glam::{Quat, Vec3};
 use gltf::animation::Interpolation;
 use gltf::animation::util::ReadOutputs;
 
+use crate::io::node_skeleton::{Local, NodeJoint, build_clip, key_rate};
 use crate::rig::clip::Clip;
-use crate::rig::skeleton::{Channel, Joint, Skeleton};
-
-/// The most frames a glTF take may make (10 hours at 60 Hz): the key rate times the length
-/// could otherwise ask for any amount of memory.
-pub const MAX_FRAMES: usize = 2_160_000;
 
 /// Why a glTF file gives no clip; each names the part of the file (a JSON path).
 #[derive(Debug, thiserror::Error)]
@@ -56,58 +49,15 @@ fn field(field: impl Into<String>, message: impl Into<String>) -> GltfError {
     }
 }
 
-/// A node's local transform.
-#[derive(Clone, Copy, Debug)]
-struct Local {
-    translation: Vec3,
-    rotation: Quat,
-    scale: f32,
-}
-
-impl Local {
-    fn of(node: &gltf::Node<'_>) -> Result<Self, GltfError> {
-        let (t, r, s) = node.transform().decomposed();
-        let finite = t.iter().chain(&r).chain(&s).all(|v| v.is_finite());
-        if !finite || Quat::from_array(r).length() < 1e-6 {
-            return Err(field(
-                format!("nodes[{}]", node.index()),
-                format!(
-                    "`{}`: its transform is not finite (translation {t:?}, rotation {r:?}, scale {s:?})",
-                    node.name().unwrap_or("")
-                ),
-            ));
-        }
-        let scale = Vec3::from(s);
-        if (scale.max_element() - scale.min_element()).abs() > 1e-4 * scale.abs().max_element() {
-            return Err(field(
-                format!("nodes[{}].scale", node.index()),
-                format!(
-                    "non-uniform scale {s:?} on `{}`: a skeleton takes rotations and offsets only",
-                    node.name().unwrap_or("")
-                ),
-            ));
-        }
-        Ok(Self {
-            translation: Vec3::from(t),
-            rotation: Quat::from_array(r).normalize(),
-            scale: scale.x,
-        })
-    }
-
-    /// `self` then `child` (the child's transform expressed in `self`'s parent).
-    fn then(self, child: Self) -> Self {
-        Self {
-            translation: self.translation + self.rotation * (self.scale * child.translation),
-            rotation: (self.rotation * child.rotation).normalize(),
-            scale: self.scale * child.scale,
-        }
-    }
-
-    const IDENTITY: Self = Self {
-        translation: Vec3::ZERO,
-        rotation: Quat::IDENTITY,
-        scale: 1.0,
-    };
+/// A node's local transform, or what is wrong with it, naming the node.
+fn local_of(node: &gltf::Node<'_>) -> Result<Local, GltfError> {
+    let (t, r, s) = node.transform().decomposed();
+    Local::checked(Vec3::from(t), Quat::from_array(r), Vec3::from(s)).map_err(|message| {
+        field(
+            format!("nodes[{}]", node.index()),
+            format!("`{}`: {message}", node.name().unwrap_or("")),
+        )
+    })
 }
 
 /// One animated property of one joint, keyed.
@@ -315,7 +265,7 @@ pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfE
                 joint_parent[j.index()] = Some(p);
                 break;
             }
-            chain = Local::of(&nodes[p])?.then(chain);
+            chain = local_of(&nodes[p])?.then(chain);
             at = node_parent[p];
         }
         above[j.index()] = chain;
@@ -471,171 +421,39 @@ pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfE
     if !ignored.is_empty() {
         warnings.push(format!("animation left out: {}", ignored.join(", ")));
     }
-    // The key rate: the track with the most keys.
-    let keyed = translation.iter().chain(&rotation).flatten();
-    let (start, end) = keyed
-        .clone()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), t| {
-            (a.min(t.times[0]), b.max(t.times[t.times.len() - 1]))
-        });
-    let densest = keyed
-        .max_by_key(|t| t.times.len())
-        .ok_or(GltfError::NoAnimation)?;
-    let keys = densest.times.len();
-    if keys < 2 || end <= start {
-        return Err(field(
-            format!("animations[{}]", animation.index()),
-            "fewer than two keys: no motion to sample",
-        ));
-    }
-    let span = densest.times[keys - 1] - densest.times[0];
-    let mut fps = f64::from(keys as f32 - 1.0) / f64::from(span);
-    if (fps - fps.round()).abs() < 1e-3 * fps {
-        fps = fps.round();
-    }
-    let frames = (f64::from(end - start) * fps).round() as usize + 1;
-    if frames > MAX_FRAMES {
-        return Err(field(
-            format!("animations[{}]", animation.index()),
-            format!("{frames} frames at {fps:.1} Hz; at most {MAX_FRAMES} are read"),
-        ));
-    }
-    // End sites: leaf joints named `..._end` (the FBX exporters' leaf bones, Mixamo's
-    // `HeadTop_End`, Ringside's own); their rotation moves nothing and is dropped.
-    let is_end = |j: usize| {
-        let name = nodes[j].name().unwrap_or("").to_ascii_lowercase();
-        name.ends_with("_end")
-            && joint_parent[j].is_some()
-            && !order.iter().any(|&c| joint_parent[c] == Some(j))
-    };
-    let kept: Vec<usize> = order.iter().copied().filter(|&j| !is_end(j)).collect();
-    let index_of = |node: usize| kept.iter().position(|&k| k == node);
-    // Scale accumulated from the scene root down to each joint (offsets below it scale).
-    let mut scale_to = vec![1.0_f32; nodes.len()];
-    let mut joints = Vec::with_capacity(kept.len());
-    let mut rests = Vec::with_capacity(kept.len());
-    for &j in &kept {
-        let local = Local::of(&nodes[j])?;
-        let rest = above[j].then(local);
-        let parent_scale = joint_parent[j].map_or(1.0, |p| scale_to[p]);
-        scale_to[j] = parent_scale * rest.scale;
-        let channels = if joint_parent[j].is_none() {
-            vec![
-                Channel::Xposition,
-                Channel::Yposition,
-                Channel::Zposition,
-                Channel::Zrotation,
-                Channel::Xrotation,
-                Channel::Yrotation,
-            ]
-        } else {
-            vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
-        };
-        joints.push(Joint {
+    let animation_field = format!("animations[{}]", animation.index());
+    let times = translation
+        .iter()
+        .chain(&rotation)
+        .flatten()
+        .map(|t| t.times.as_slice());
+    let (start, fps, frames) = key_rate(times).map_err(|m| field(&animation_field, m))?;
+    let mut at = vec![0; nodes.len()];
+    let mut joints = Vec::with_capacity(order.len());
+    for (i, &j) in order.iter().enumerate() {
+        at[j] = i;
+        joints.push(NodeJoint {
             name: nodes[j]
                 .name()
                 .map_or_else(|| format!("node{j}"), str::to_owned),
-            parent: joint_parent[j].and_then(index_of),
-            offset: parent_scale * rest.translation,
-            channels,
-            end_site: None,
+            parent: joint_parent[j].map(|p| at[p]),
+            above: above[j],
+            rest: local_of(&nodes[j])?,
         });
-        rests.push((local, parent_scale));
     }
-    for &j in order.iter().filter(|&&j| is_end(j)) {
-        let Some(p) = joint_parent[j].and_then(index_of) else {
-            continue;
-        };
-        let rest = above[j].then(Local::of(&nodes[j])?);
-        joints[p].end_site = Some(scale_to[kept[p]] * rest.translation);
-    }
-    // A skeleton keeps its offsets: say so when a joint below the root moves its own.
-    let moving: Vec<String> = kept[1..]
-        .iter()
-        .enumerate()
-        .filter_map(|(i, &j)| {
-            let track = translation[j].as_ref()?;
-            let (rest, _) = rests[i + 1];
-            let step = if track.interpolation == Interpolation::CubicSpline {
-                3
-            } else {
-                1
-            };
-            let most = track
-                .values
-                .chunks_exact(3)
-                .skip(usize::from(step == 3))
-                .step_by(step)
-                .map(|v| (Vec3::from_slice(v) - rest.translation).length())
-                .fold(0.0_f32, f32::max);
-            (most > 1e-3 * rest.translation.length().max(1e-3)).then(|| {
-                format!(
-                    "`{}` (up to {most:.3} from its rest offset)",
-                    joints[i + 1].name
-                )
-            })
-        })
-        .collect();
-    if !moving.is_empty() {
-        warnings.push(format!(
-            "joints below the root translate in the file; their rest offsets are kept: {}",
-            moving.join(", ")
-        ));
-    }
-    // Sample every joint on every frame.
-    let n = kept.len();
-    let mut rotations = Vec::with_capacity(frames * n);
-    let mut root_positions = Vec::with_capacity(frames);
     let mut v = [0.0_f32; 4];
-    for f in 0..frames {
-        let t = start + (f as f64 / fps) as f32;
-        for (i, &j) in kept.iter().enumerate() {
-            let (local, parent_scale) = rests[i];
-            let q = rotation[j].as_ref().map_or(local.rotation, |track| {
-                track.sample(t, &mut v);
-                Quat::from_array(v).normalize()
-            });
-            let p = translation[j].as_ref().map_or(local.translation, |track| {
-                track.sample(t, &mut v[..3]);
-                Vec3::from_slice(&v[..3])
-            });
-            let placed = above[j].then(Local {
-                translation: p,
-                rotation: q,
-                scale: local.scale,
-            });
-            rotations.push(placed.rotation);
-            if i == 0 {
-                root_positions.push(parent_scale * placed.translation);
-            }
-        }
-    }
-    // Re-base every joint on its rest orientation, so that the clip's rest pose (no
-    // rotation anywhere) is the file's rest pose: exporters such as Blender's give each
-    // node a rest rotation (its bone's roll) and key full local rotations. With `rest_j`
-    // the rest world rotation, offsets turn by the parent's and each local rotation q
-    // becomes `rest_parent * q * rest_j^-1`: every joint's position is unchanged.
-    let mut rest_world = vec![Quat::IDENTITY; n];
-    for (i, &j) in kept.iter().enumerate() {
-        let parent = joints[i].parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
-        rest_world[i] = (parent * above[j].then(rests[i].0).rotation).normalize();
-    }
-    for (i, joint) in joints.iter_mut().enumerate() {
-        let parent = joint.parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
-        joint.offset = parent * joint.offset;
-        joint.end_site = joint.end_site.map(|e| rest_world[i] * e);
-    }
-    for frame in rotations.chunks_exact_mut(n) {
-        for (i, q) in frame.iter_mut().enumerate() {
-            let parent = joints[i].parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
-            *q = (parent * *q * rest_world[i].inverse()).normalize();
-        }
-    }
-    let clip = Clip {
-        skeleton: Skeleton { joints },
-        frame_time_s: 1.0 / fps,
-        rotations,
-        root_positions,
-    };
+    let (clip, notes) = build_clip(&joints, start, fps, frames, |i, t| {
+        let j = order[i];
+        let p = translation[j].as_ref().map(|track| {
+            track.sample(t, &mut v[..3]);
+            Vec3::from_slice(&v[..3])
+        });
+        let q = rotation[j].as_ref().map(|track| {
+            track.sample(t, &mut v);
+            Quat::from_array(v)
+        });
+        (p, q)
+    });
+    warnings.extend(notes);
     Ok((clip, warnings))
 }

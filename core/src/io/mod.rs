@@ -11,5 +11,6 @@ pub mod gltf_read;
 pub mod gltf_write;
 pub mod json;
 pub mod mvnx;
+pub mod node_skeleton;
 pub mod normalize;
 pub mod take;
