@@ -74,8 +74,12 @@ impl log::Log for Tee {
 
 /// Installs the logger (once; a second call changes nothing).
 pub fn init() {
-    let inner =
-        env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).build();
+    // fbxcel warns of every quirk it tolerates (Blender's files give dozens); its errors
+    // still come through, and the reader's own warnings reach the import report.
+    let inner = env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("warn,fbxcel=error"),
+    )
+    .build();
     let level = inner.filter();
     if log::set_boxed_logger(Box::new(Tee(inner))).is_ok() {
         log::set_max_level(level);

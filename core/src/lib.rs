@@ -7,7 +7,7 @@
 //! ```
 //!
 //! [`rig`] is the data model (skeleton, joint roles, sides, clips; roles from name tables,
-//! normalized names or the hierarchy's shape). [`io`] reads BVH, MVNX or glTF
+//! normalized names or the hierarchy's shape). [`io`] reads BVH, MVNX, glTF or FBX
 //! into a clip in file units, finds roles and normalizes it ([`io::capture::load_capture`]:
 //! metres, Y up, 60 Hz) into a [`Capture`], keeps everything done to a capture in the take
 //! file beside it, and writes atomically. [`kinematics`] turns local rotations into world

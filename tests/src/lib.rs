@@ -389,3 +389,87 @@ pub mod onnx_check {
         serde_json::from_slice(&out.stdout).expect("the script prints one JSON object")
     }
 }
+
+/// Captures written by other tools: Blender (headless) converting the sample, and the
+/// checks that a broken file is refused naming it.
+pub mod scene_files {
+    use std::path::{Path, PathBuf};
+
+    use ringside_core::io::capture::{LoadOptions, load_capture};
+
+    /// The Blender to run (default `blender`).
+    pub const BLENDER_VAR: &str = "RINGSIDE_BLENDER";
+    /// Set where the Blender checks must run, as in CI.
+    pub const REQUIRE_BLENDER_VAR: &str = "RINGSIDE_REQUIRE_BLENDER";
+
+    /// Blender, or `None` (with a skip message) where it does not run.
+    ///
+    /// # Panics
+    /// When it does not run and [`REQUIRE_BLENDER_VAR`] is set.
+    #[must_use]
+    pub fn blender(test: &str) -> Option<PathBuf> {
+        super::external_tool(
+            test,
+            BLENDER_VAR,
+            "blender",
+            &["--version"],
+            REQUIRE_BLENDER_VAR,
+        )
+    }
+
+    /// The sample (its first `frames` frames, or all) converted by Blender
+    /// (`tests/python/blender_convert.py`) into `STEM.glb` and `STEM.fbx` in a new folder:
+    /// (the folder, STEM), or `None` where Blender does not run.
+    ///
+    /// # Panics
+    /// When Blender fails.
+    #[must_use]
+    pub fn sample_through_blender(test: &str, frames: Option<usize>) -> Option<(PathBuf, PathBuf)> {
+        let blender = blender(test)?;
+        let folder = super::temp_folder("from-blender");
+        let stem = folder.join("sample");
+        let out = std::process::Command::new(&blender)
+            .args(["--background", "--factory-startup", "--python"])
+            .arg(super::repo_root().join("tests/python/blender_convert.py"))
+            .arg("--")
+            .arg(super::repo_root().join("sample_data/sparring_2min.bvh"))
+            .arg(&stem)
+            .args(frames.map(|f| f.to_string()))
+            .output()
+            .expect("blender runs");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("CONVERTED"),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        Some((folder, stem))
+    }
+
+    /// Each role found with its joint's name (indices differ between formats).
+    #[must_use]
+    pub fn role_names(capture: &ringside_core::Capture) -> Vec<(ringside_core::JointRole, String)> {
+        capture
+            .roles
+            .found()
+            .map(|(role, j)| (role, capture.clip.skeleton.joints[j].name.clone()))
+            .collect()
+    }
+
+    /// Writes `bytes` as `folder/name` and asserts that loading it fails with a message
+    /// naming the file and saying `says`.
+    ///
+    /// # Panics
+    /// When it loads, or the message lacks either.
+    pub fn assert_refused(folder: &Path, name: &str, bytes: &[u8], says: &str) {
+        let path = folder.join(name);
+        std::fs::write(&path, bytes).expect("written");
+        let err = load_capture(&path, &LoadOptions::default())
+            .map(|_| ())
+            .expect_err("refused")
+            .to_string();
+        assert!(
+            err.contains(&path.display().to_string()) && err.contains(says),
+            "{name}: {err}"
+        );
+    }
+}

@@ -10,21 +10,7 @@ use ringside_core::io::capture::{LoadOptions, load_capture};
 use ringside_core::io::gltf_write::{END_SITE_SUFFIX, clip_to_glb};
 use ringside_core::kinematics::fk::world_positions;
 use ringside_core::rig::clip::Clip;
-
-/// The Blender to run (default `blender`).
-const BLENDER_VAR: &str = "RINGSIDE_BLENDER";
-/// Set where the Blender check must run.
-const REQUIRE_BLENDER_VAR: &str = "RINGSIDE_REQUIRE_BLENDER";
-
-fn blender(test: &str) -> Option<std::path::PathBuf> {
-    ringside_tests::external_tool(
-        test,
-        BLENDER_VAR,
-        "blender",
-        &["--version"],
-        REQUIRE_BLENDER_VAR,
-    )
-}
+use ringside_tests::scene_files;
 
 fn sample() -> ringside_core::Capture {
     load_capture(
@@ -155,7 +141,7 @@ fn largest_error(blender: &Path, clip: &Clip, what: &str) -> f64 {
 
 #[test]
 fn a_glb_take_imports_in_blender_with_every_joint_within_a_millimetre_on_every_frame() {
-    let Some(blender) = blender("a_glb_take_imports_in_blender") else {
+    let Some(blender) = scene_files::blender("a_glb_take_imports_in_blender") else {
         return;
     };
     // The shipped sample (two minutes), and a synthesized take with heavy suit artifacts
@@ -212,28 +198,18 @@ fn a_written_glb_reads_back_with_every_joint_in_place() {
 
 #[test]
 fn a_glb_blender_writes_from_the_sample_opens_as_the_sample() {
-    let Some(blender) = blender("a_glb_blender_writes_from_the_sample") else {
+    let Some((folder, stem)) =
+        scene_files::sample_through_blender("a_glb_blender_writes_from_the_sample", None)
+    else {
         return;
     };
-    let folder = ringside_tests::temp_folder("gltf-from-blender");
-    let stem = folder.join("sample");
-    let out = std::process::Command::new(&blender)
-        .args(["--background", "--factory-startup", "--python"])
-        .arg(ringside_tests::repo_root().join("tests/python/blender_convert.py"))
-        .arg("--")
-        .arg(ringside_tests::repo_root().join("sample_data/sparring_2min.bvh"))
-        .arg(&stem)
-        .output()
-        .expect("blender runs");
-    assert!(
-        String::from_utf8_lossy(&out.stdout).contains("CONVERTED"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let sample = sample();
     let glb = load_capture(&stem.with_extension("glb"), &LoadOptions::default())
         .expect("Blender's GLB loads");
-    assert_eq!(glb.roles, sample.roles);
+    assert_eq!(
+        scene_files::role_names(&glb),
+        scene_files::role_names(&sample)
+    );
     assert_eq!(glb.clip.frame_count(), sample.clip.frame_count());
     let height = (glb.report.unit, sample.report.unit);
     eprintln!(
@@ -243,7 +219,11 @@ fn a_glb_blender_writes_from_the_sample_opens_as_the_sample() {
         height.0.standing_height_m,
         height.1.standing_height_m
     );
-    assert_eq!(height.0.unit, height.1.unit);
+    // Blender imported the BVH's centimetres as metres: the GLB is in metres.
+    assert_eq!(
+        height.0.unit,
+        ringside_core::io::normalize::LengthUnit::Metre
+    );
     assert!((height.0.standing_height_m - height.1.standing_height_m).abs() < 0.01);
     let worst = largest_distance(&sample.clip, &glb.clip);
     eprintln!(
@@ -263,16 +243,7 @@ fn a_broken_gltf_is_refused_naming_the_file_and_the_part() {
     let good = clip_to_glb(&short, "short");
     let folder = ringside_tests::temp_folder("gltf-broken");
     let refused = |name: &str, bytes: &[u8], says: &str| {
-        let path = folder.join(name);
-        std::fs::write(&path, bytes).expect("written");
-        let err = load_capture(&path, &LoadOptions::default())
-            .map(|_| ())
-            .expect_err("refused")
-            .to_string();
-        assert!(
-            err.contains(&path.display().to_string()) && err.contains(says),
-            "{name}: {err}"
-        );
+        scene_files::assert_refused(&folder, name, bytes, says);
     };
     refused("cut.glb", &good[..good.len() / 2], "not a valid glTF file");
     refused("empty.glb", b"", "not a valid glTF file");

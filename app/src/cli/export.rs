@@ -35,7 +35,7 @@ pub enum ExportFormat {
     /// at the take's frame rate, in metres with +Y up. The take file's cleanup and trim
     /// apply, as in every command; `--raw` writes the capture as loaded.
     Gltf {
-        /// The take (BVH, MVNX or glTF, or a Drive or `evaluate --record` recording).
+        /// The take (BVH, MVNX, glTF or FBX, or a Drive or `evaluate --record` recording).
         take: PathBuf,
         /// The .glb file to write.
         #[arg(long)]

@@ -12,7 +12,7 @@ use serde::Serialize;
 /// Arguments of `ringside inspect`.
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// Capture files (.bvh, .mvnx, .glb, .gltf).
+    /// Capture files (.bvh, .mvnx, .glb, .gltf, .fbx).
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Print JSON instead of text.

@@ -130,7 +130,7 @@ impl UiCommand {
     #[must_use]
     pub fn tooltip(self) -> &'static str {
         match self {
-            Self::Open => "Open a BVH, MVNX or glTF capture",
+            Self::Open => "Open a BVH, MVNX, glTF or FBX capture",
             Self::OpenFolder => "List a folder's captures in the Takes tab",
             Self::Save => "Write the take file (labels, cleanup) beside the capture, atomically",
             Self::Undo => "Undo the last label edit",

@@ -39,7 +39,7 @@ impl Browse {
     /// File extensions listed (none: folders only).
     fn extensions(self) -> &'static [&'static str] {
         match self {
-            Self::OpenTake => &["bvh", "mvnx", "glb", "gltf"],
+            Self::OpenTake => &["bvh", "mvnx", "glb", "gltf", "fbx"],
             Self::SaveModel | Self::DriveModel => &["safetensors"],
             Self::SaveCsv => &["csv"],
             Self::OpenFolder | Self::TrainFolder => &[],

@@ -1,4 +1,4 @@
-//! Loading a capture file: read (BVH, MVNX or glTF), find joint roles, normalize to the canonical
+//! Loading a capture file: read (BVH, MVNX, glTF or FBX), find joint roles, normalize to the canonical
 //! clip, and report every decision taken on the way.
 
 use std::fs::File;
@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::io::bvh_read::parse_bvh;
 use crate::io::error::LoadError;
+use crate::io::fbx_read::read_fbx;
 use crate::io::gltf_read::read_gltf;
 use crate::io::mvnx::{XsensContacts, read_mvnx};
 use crate::io::normalize::{
@@ -36,10 +37,13 @@ pub enum CaptureFormat {
     Mvnx,
     /// glTF 2.0 skinned animation (`.glb`, or `.gltf` with its buffers beside it).
     Gltf,
+    /// Binary FBX 7.x skeletal animation.
+    Fbx,
 }
 
 impl CaptureFormat {
-    /// Format from a file extension (`.bvh`, `.mvnx`, `.glb`, `.gltf`, case-insensitive).
+    /// Format from a file extension (`.bvh`, `.mvnx`, `.glb`, `.gltf`, `.fbx`,
+    /// case-insensitive).
     #[must_use]
     pub fn from_path(path: &Path) -> Option<Self> {
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
@@ -47,6 +51,7 @@ impl CaptureFormat {
             "bvh" => Some(Self::Bvh),
             "mvnx" => Some(Self::Mvnx),
             "glb" | "gltf" => Some(Self::Gltf),
+            "fbx" => Some(Self::Fbx),
             _ => None,
         }
     }
@@ -145,7 +150,34 @@ pub fn load_capture(path: &Path, options: &LoadOptions) -> Result<Capture, LoadE
             let bytes = std::fs::read(path).map_err(io_err)?;
             load_gltf_bytes(path, &bytes, options)
         }
+        CaptureFormat::Fbx => {
+            let bytes = std::fs::read(path).map_err(io_err)?;
+            load_fbx_bytes(path, &bytes, options)
+        }
     }
+}
+
+/// Loads a binary FBX capture from bytes (`path` is used in messages only).
+pub fn load_fbx_bytes(
+    path: &Path,
+    bytes: &[u8],
+    options: &LoadOptions,
+) -> Result<Capture, LoadError> {
+    let (clip, warnings, axes) = read_fbx(bytes).map_err(|source| LoadError::Fbx {
+        path: path.to_owned(),
+        source,
+    })?;
+    finish(
+        path,
+        CaptureFormat::Fbx,
+        clip,
+        None,
+        None,
+        None,
+        axes,
+        warnings,
+        options,
+    )
 }
 
 /// Loads a glTF capture from bytes; `path` names it in messages, and its folder holds the
@@ -184,6 +216,7 @@ pub fn load_bvh_or_mvnx(
         Some(CaptureFormat::Bvh) => load_bvh_bytes(path, bytes, options),
         Some(CaptureFormat::Mvnx) => load_mvnx_reader(path, bytes, options),
         Some(CaptureFormat::Gltf) => load_gltf_bytes(path, bytes, options),
+        Some(CaptureFormat::Fbx) => load_fbx_bytes(path, bytes, options),
         None => Err(LoadError::UnknownFormat {
             path: path.to_owned(),
         }),
@@ -302,10 +335,12 @@ fn finish(
             joints: names.join(", "),
         });
     }
-    // BVH and glTF say Y is up, but Z-up exports exist: the motion says which way the head is.
+    // BVH, glTF and FBX (once its axes are applied) say Y is up, but Z-up exports exist: the motion says which way the head is.
     let mut axes = axes;
-    if matches!(format, CaptureFormat::Bvh | CaptureFormat::Gltf)
-        && let Some(up) = detect_up_axis(&clip, &roles)
+    if matches!(
+        format,
+        CaptureFormat::Bvh | CaptureFormat::Gltf | CaptureFormat::Fbx
+    ) && let Some(up) = detect_up_axis(&clip, &roles)
         && up.up != glam::Vec3::Y
     {
         rotate_clip(

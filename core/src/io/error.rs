@@ -231,8 +231,16 @@ pub enum LoadError {
         /// What is wrong, with the part of the file.
         source: crate::io::gltf_read::GltfError,
     },
+    /// An FBX error.
+    #[error("{}: {source}", path.display())]
+    Fbx {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the part of the file.
+        source: crate::io::fbx_read::FbxError,
+    },
     /// The file extension is not one Ringside reads.
-    #[error("{}: unknown capture format (expected .bvh, .mvnx, .glb or .gltf)", path.display())]
+    #[error("{}: unknown capture format (expected .bvh, .mvnx, .glb, .gltf or .fbx)", path.display())]
     UnknownFormat {
         /// The file.
         path: PathBuf,

@@ -432,13 +432,15 @@ pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfE
     let mut joints = Vec::with_capacity(order.len());
     for (i, &j) in order.iter().enumerate() {
         at[j] = i;
+        let rest = local_of(&nodes[j])?;
         joints.push(NodeJoint {
             name: nodes[j]
                 .name()
                 .map_or_else(|| format!("node{j}"), str::to_owned),
             parent: joint_parent[j].map(|p| at[p]),
             above: above[j],
-            rest: local_of(&nodes[j])?,
+            rest,
+            rest_orientation: above[j].then(rest).rotation,
         });
     }
     let mut v = [0.0_f32; 4];

@@ -1,5 +1,5 @@
 //! Files in and out: BVH (read and write), Xsens MVNX (read), glTF (read, and binary glTF
-//! write), loading a capture and normalizing it (metres, Y up, 60 Hz), the take file kept
+//! write), binary FBX (read), loading a capture and normalizing it (metres, Y up, 60 Hz), the take file kept
 //! beside every capture, and atomic writes.
 
 pub mod atomic;
@@ -7,6 +7,7 @@ pub mod bvh_read;
 pub mod bvh_write;
 pub mod capture;
 pub mod error;
+pub mod fbx_read;
 pub mod gltf_read;
 pub mod gltf_write;
 pub mod json;

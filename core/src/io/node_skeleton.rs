@@ -73,8 +73,12 @@ pub struct NodeJoint {
     pub parent: Option<usize>,
     /// The static nodes between the parent joint (or the scene root) and this one.
     pub above: Local,
-    /// Its own local transform at rest.
+    /// Its own local transform when nothing animates it.
     pub rest: Local,
+    /// Its rest orientation relative to its parent joint's (the root's: to the world),
+    /// which the clip's unrotated pose takes: `above` then `rest`'s rotation, or a bind
+    /// pose's where the file has one.
+    pub rest_orientation: Quat,
 }
 
 /// Whether joint `j` of `joints` is an end site: a leaf below another joint named
@@ -87,8 +91,9 @@ fn is_end_site(joints: &[NodeJoint], j: usize) -> bool {
 }
 
 /// The rate and length of keyed tracks: from the track with the most keys, the rate
-/// (snapped to a whole number of frames per second within 0.1 %), the first key time and
-/// the frames from the first key of any track to the last.
+/// (snapped to a whole number of frames per second within 10 ppm, which f32 key times
+/// miss by; a BVH's 0.016667 s frames stay 59.9988 Hz, as the BVH reader keeps them), the
+/// first key time and the frames from the first key of any track to the last.
 pub fn key_rate<'a>(
     times: impl Iterator<Item = &'a [f32]> + Clone,
 ) -> Result<(f32, f64, usize), String> {
@@ -105,7 +110,7 @@ pub fn key_rate<'a>(
     }
     let span = f64::from(densest[keys - 1] - densest[0]);
     let mut fps = (keys - 1) as f64 / span;
-    if (fps - fps.round()).abs() < 1e-3 * fps {
+    if (fps - fps.round()).abs() < 1e-5 * fps {
         fps = fps.round();
     }
     let frames = (f64::from(end - start) * fps).round() as usize + 1;
@@ -213,7 +218,7 @@ pub fn build_clip(
     let mut rest_world = vec![Quat::IDENTITY; n];
     for (i, &j) in kept.iter().enumerate() {
         let parent = out[i].parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
-        rest_world[i] = (parent * joints[j].above.then(joints[j].rest).rotation).normalize();
+        rest_world[i] = (parent * joints[j].rest_orientation).normalize();
     }
     for (i, joint) in out.iter_mut().enumerate() {
         let parent = joint.parent.map_or(Quat::IDENTITY, |p| rest_world[p]);
