@@ -41,6 +41,57 @@ fn rows(path: &Path) -> Vec<Vec<String>> {
 }
 
 #[test]
+fn cells_run_as_independent_jobs_in_one_folder_and_merge() {
+    let dir = ringside_tests::temp_folder("sweep-cells");
+    let windows = ["--epochs", "1", "--windows", "14:3,10:2"];
+    // The cells the flags choose, numbered for a scheduler; 14:3 samples as 12:3.
+    let list = sweep(&dir, &[&windows[..], &["--list-cells"]].concat());
+    assert!(list.status.success());
+    assert_eq!(String::from_utf8_lossy(&list.stdout), "0 12:3\n1 10:2\n");
+    let all = sweep(&dir, &["--list-cells"]);
+    let lines = String::from_utf8_lossy(&all.stdout).lines().count();
+    // The punch table's 18 rows and the stepping table's 8 sample 16 distinct windows.
+    assert_eq!(lines, 16);
+    let outside = sweep(&dir, &[&windows[..], &["--cell", "2"]].concat());
+    assert!(!outside.status.success());
+    assert!(String::from_utf8_lossy(&outside.stderr).contains("cells 0 to 1"));
+    // Both cells at once, as two jobs of an array sharing the folder.
+    let jobs: Vec<_> = ["0", "1"]
+        .iter()
+        .map(|n| {
+            Command::new(env!("CARGO_BIN_EXE_ringside"))
+                .arg("sweep")
+                .arg("--out")
+                .arg(&dir)
+                .args(TINY)
+                .args(windows)
+                .args(["--cell", n])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .expect("starts")
+        })
+        .collect();
+    for job in jobs {
+        let out = job.wait_with_output().expect("runs");
+        assert!(
+            out.status.success(),
+            "{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    assert!(dir.join("cells/w12_fs3.json").is_file() && dir.join("cells/w10_fs2.json").is_file());
+    // The whole sweep then trains nothing and writes both tables whole.
+    let merged = sweep(&dir, &windows);
+    let text = String::from_utf8_lossy(&merged.stdout);
+    assert!(text.contains("2 finished before, 0 to run"), "{text}");
+    assert_eq!(rows(&dir.join("punch_table.csv")).len(), 3);
+    assert_eq!(rows(&dir.join("stepping_table.csv")).len(), 1);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn a_sweep_fills_both_tables_and_resumes() {
     let dir = ringside_tests::temp_folder("sweep");
     let _ = std::fs::remove_dir_all(&dir);

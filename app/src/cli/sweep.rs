@@ -56,6 +56,15 @@ pub struct SweepArgs {
     /// Train on the takes as recorded only, without their left/right mirror images.
     #[arg(long)]
     pub no_mirror: bool,
+    /// Print the cells (index, w:fs) the other flags choose, one per line, and exit: what a
+    /// cluster scheduler (a Slurm array, Ray) needs to hand out `--cell N`.
+    #[arg(long, conflicts_with = "cell")]
+    pub list_cells: bool,
+    /// Run only cell N (0-based, as `--list-cells` numbers them). Runs of different cells
+    /// may share the sweep folder at once; each keeps its cell in `cells/`, and the tables
+    /// are written with every cell finished so far.
+    #[arg(long)]
+    pub cell: Option<usize>,
 }
 
 impl SweepArgs {
@@ -228,7 +237,22 @@ fn print_tables(tables: &[Table], finished: &[CellResult]) {
 /// Runs `ringside sweep`.
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let tables = args.tables()?;
-    let windows = args.windows(&tables)?;
+    let all_windows = args.windows(&tables)?;
+    if args.list_cells {
+        for (i, w) in all_windows.iter().enumerate() {
+            println!("{i} {}:{}", w.w, w.fs);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let windows = match args.cell {
+        None => all_windows.clone(),
+        Some(n) => vec![*all_windows.get(n).with_context(|| {
+            format!(
+                "--cell {n}: the chosen tables have cells 0 to {} (see --list-cells)",
+                all_windows.len().saturating_sub(1)
+            )
+        })?],
+    };
     let training = cell_training(args)?;
     super::outputs::check_writable(&args.out.join("sweep.json"))?;
     let (train_paths, held_path) = sweep_takes(args)?;
@@ -362,6 +386,15 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             break;
         }
     }
+    // The tables hold every cell finished so far, also those other runs sharing the
+    // folder finished (`--cell`).
+    for &w in &all_windows {
+        if !finished.iter().any(|c| c.window == w)
+            && let Some(c) = store.finished(w)?
+        {
+            finished.push(c);
+        }
+    }
     finished.sort_by_key(|c| c.window);
     println!();
     print_tables(&tables, &finished);
@@ -373,7 +406,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             "interrupted after {}: {} of {} cells finished and kept; rerun the same command to continue",
             minutes_text(started.elapsed().as_secs_f64()),
             finished.len(),
-            windows.len()
+            all_windows.len()
         );
         return Ok(ExitCode::from(130));
     }
