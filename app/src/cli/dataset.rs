@@ -13,7 +13,9 @@ use ringside_core::features::dataset::{
 /// Arguments of `ringside dataset`.
 #[derive(Debug, Args)]
 pub struct DatasetArgs {
-    /// Captures whose take files hold labels (`ringside annotate` makes them).
+    /// Captures whose take files hold labels (`ringside annotate` makes them); a folder
+    /// stands for every labelled capture in it, a `.txt` or `.list` file for the captures
+    /// it lists (one per line, relative to its folder; `#` starts a comment).
     #[arg(required = true)]
     pub takes: Vec<PathBuf>,
     /// Trajectory half-width, frames.
@@ -36,8 +38,90 @@ pub struct DatasetArgs {
     pub out: PathBuf,
 }
 
+/// The captures `arguments` name: themselves, a folder's labelled captures (sorted by
+/// name; captures without a take file are skipped with a note), a list file's lines. A
+/// capture named twice is refused (its rows would count twice).
+pub fn expand_takes(arguments: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    use ringside_core::io::take::take_path;
+    let mut out: Vec<PathBuf> = Vec::new();
+    for arg in arguments {
+        let ext = arg
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if arg.is_dir() {
+            let mut found = Vec::new();
+            let mut unlabelled = 0;
+            let entries = std::fs::read_dir(arg)
+                .map_err(|e| anyhow::anyhow!("{}: cannot list the folder: {e}", arg.display()))?;
+            for entry in entries {
+                let path = entry
+                    .map_err(|e| anyhow::anyhow!("{}: cannot list the folder: {e}", arg.display()))?
+                    .path();
+                if path.is_file() && ringside_core::CaptureFormat::from_path(&path).is_some() {
+                    if take_path(&path).is_file() {
+                        found.push(path);
+                    } else {
+                        unlabelled += 1;
+                    }
+                }
+            }
+            found.sort();
+            if unlabelled > 0 {
+                eprintln!(
+                    "note: {}: {unlabelled} captures without a take file left out (label them with `ringside annotate`)",
+                    arg.display()
+                );
+            }
+            if found.is_empty() {
+                anyhow::bail!(
+                    "{}: no labelled capture in the folder (a capture with its take file beside it)",
+                    arg.display()
+                );
+            }
+            out.extend(found);
+        } else if matches!(ext.as_deref(), Some("txt" | "list")) {
+            let text = super::read_text_file(arg)?;
+            let base = arg.parent().unwrap_or_else(|| std::path::Path::new("."));
+            let before = out.len();
+            for (n, line) in text.lines().enumerate() {
+                let line = line.split('#').next().unwrap_or("").trim();
+                if line.is_empty() {
+                    continue;
+                }
+                let path = base.join(line);
+                if !path.is_file() {
+                    anyhow::bail!(
+                        "{} line {}: `{line}` is not a file ({})",
+                        arg.display(),
+                        n + 1,
+                        path.display()
+                    );
+                }
+                out.push(path);
+            }
+            if out.len() == before {
+                anyhow::bail!("{}: the list names no capture", arg.display());
+            }
+        } else {
+            out.push(arg.clone());
+        }
+    }
+    for (i, a) in out.iter().enumerate() {
+        if let Some(b) = out[..i].iter().find(|b| super::outputs::same_file(a, b)) {
+            anyhow::bail!(
+                "{} is named twice (also as {}); its rows would count twice",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+    Ok(out)
+}
+
 /// Runs `ringside dataset`.
 pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
+    let take_paths = expand_takes(&args.takes)?;
     let params = DatasetParams {
         window_frames: args.w,
         step_frames: args.fs,
@@ -50,8 +134,7 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         validation_fraction: args.validation,
         ..DatasetParams::default()
     };
-    let inputs: Vec<(&str, PathBuf)> = args
-        .takes
+    let inputs: Vec<(&str, PathBuf)> = take_paths
         .iter()
         .flat_map(|t| {
             [
@@ -66,8 +149,7 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     {
         super::outputs::refuse_overwrite(&args.out.join(name), "--out", &inputs)?;
     }
-    let opened = args
-        .takes
+    let opened = take_paths
         .iter()
         .map(|path| super::open_labelled(path).map(|t| (path.display().to_string(), t)))
         .collect::<anyhow::Result<Vec<_>>>()?;
