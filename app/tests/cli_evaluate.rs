@@ -277,6 +277,30 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
             && l.origin == ringside_core::annotate::Origin::Requested
             && l.end < 300));
     }
+    // A recording exports as glTF like any take, and reads back as the same motion.
+    let glb = rec.join("stepping_forward.glb");
+    let out = ringside(
+        &["export", "gltf", "--out"],
+        &[&glb, &rec.join("stepping_forward.bvh")],
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("300 frames"));
+    let load = |p: &Path| {
+        ringside_core::load_capture(p, &ringside_core::LoadOptions::default())
+            .unwrap()
+            .clip
+    };
+    let (recorded, exported) = (load(&rec.join("stepping_forward.bvh")), load(&glb));
+    assert_eq!(exported.frame_count(), 300);
+    let (a, b) = (
+        ringside_core::kinematics::fk::world_positions(&recorded),
+        ringside_core::kinematics::fk::world_positions(&exported),
+    );
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| p.distance(*q))
+        .fold(0.0_f32, f32::max);
+    assert!(worst < 1e-4, "the exported recording is {worst} m off");
     // Every punch trial too, each a take holding its one requested punch.
     let grid_files = std::fs::read_dir(&rec)
         .unwrap()
