@@ -291,15 +291,7 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
     };
     let (recorded, exported) = (load(&rec.join("stepping_forward.bvh")), load(&glb));
     assert_eq!(exported.frame_count(), 300);
-    let (a, b) = (
-        ringside_core::kinematics::fk::world_positions(&recorded),
-        ringside_core::kinematics::fk::world_positions(&exported),
-    );
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(p, q)| p.distance(*q))
-        .fold(0.0_f32, f32::max);
+    let worst = ringside_tests::scene_files::largest_distance(&recorded, &exported);
     assert!(worst < 1e-4, "the exported recording is {worst} m off");
     // Every punch trial too, each a take holding its one requested punch.
     let grid_files = std::fs::read_dir(&rec)

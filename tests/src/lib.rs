@@ -396,6 +396,8 @@ pub mod scene_files {
     use std::path::{Path, PathBuf};
 
     use ringside_core::io::capture::{LoadOptions, load_capture};
+    use ringside_core::kinematics::fk::world_positions;
+    use ringside_core::rig::clip::Clip;
 
     /// The Blender to run (default `blender`).
     pub const BLENDER_VAR: &str = "RINGSIDE_BLENDER";
@@ -453,6 +455,35 @@ pub mod scene_files {
             .found()
             .map(|(role, j)| (role, capture.clip.skeleton.joints[j].name.clone()))
             .collect()
+    }
+
+    /// The largest distance between the joints of two clips of one skeleton over every frame,
+    /// metres (joints matched by name; `b` may have more).
+    ///
+    /// # Panics
+    /// When their frame counts differ or `b` lacks a joint of `a`.
+    #[must_use]
+    pub fn largest_distance(a: &Clip, b: &Clip) -> f64 {
+        assert_eq!(a.frame_count(), b.frame_count());
+        let (pa, pb) = (world_positions(a), world_positions(b));
+        let (na, nb) = (a.joint_count(), b.joint_count());
+        let index: Vec<usize> = a
+            .skeleton
+            .joints
+            .iter()
+            .map(|j| {
+                b.skeleton
+                    .index_of(&j.name)
+                    .unwrap_or_else(|| panic!("no joint {}", j.name))
+            })
+            .collect();
+        let mut worst = 0.0_f32;
+        for f in 0..a.frame_count() {
+            for (j, &k) in index.iter().enumerate() {
+                worst = worst.max(pa[f * na + j].distance(pb[f * nb + k]));
+            }
+        }
+        f64::from(worst)
     }
 
     /// Writes `bytes` as `folder/name` and asserts that loading it fails with a message

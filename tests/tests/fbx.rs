@@ -5,7 +5,6 @@
 use std::path::Path;
 
 use ringside_core::io::capture::{LoadOptions, load_capture};
-use ringside_core::kinematics::fk::world_positions;
 use ringside_tests::scene_files;
 
 /// A capture loaded at its own frame rate (no resampling), so that its frames are the
@@ -55,21 +54,15 @@ fn an_fbx_blender_writes_from_the_sample_opens_as_the_sample() {
     // every frame where the BVH puts it.
     let (a, b) = (at_own_rate(&bvh).clip, at_own_rate(&fbx_path).clip);
     assert_eq!(a.frame_count(), b.frame_count());
-    let (pa, pb) = (world_positions(&a), world_positions(&b));
-    let mut worst = 0.0_f32;
-    for (j, joint) in a.skeleton.joints.iter().enumerate() {
+    let worst = scene_files::largest_distance(&a, &b);
+    for joint in a.skeleton.joints.iter().filter(|j| j.parent.is_some()) {
         let k = b.skeleton.index_of(&joint.name).expect("the same joint");
-        for f in 0..a.frame_count() {
-            worst = worst.max(pa[f * a.joint_count() + j].distance(pb[f * b.joint_count() + k]));
-        }
         let (o, ob) = (joint.offset, b.skeleton.joints[k].offset);
-        if joint.parent.is_some() {
-            assert!(
-                o.distance(ob) < 1e-4,
-                "{}: offset {o} against {ob}",
-                joint.name
-            );
-        }
+        assert!(
+            o.distance(ob) < 1e-4,
+            "{}: offset {o} against {ob}",
+            joint.name
+        );
     }
     eprintln!(
         "FBX: largest joint distance {:.4} mm over {} frames",

@@ -20,31 +20,6 @@ fn sample() -> ringside_core::Capture {
     .expect("the sample loads")
 }
 
-/// The largest distance between the joints of two clips of one skeleton over every frame,
-/// metres (joints matched by name; `b` may have more).
-fn largest_distance(a: &Clip, b: &Clip) -> f64 {
-    assert_eq!(a.frame_count(), b.frame_count());
-    let (pa, pb) = (world_positions(a), world_positions(b));
-    let (na, nb) = (a.joint_count(), b.joint_count());
-    let index: Vec<usize> = a
-        .skeleton
-        .joints
-        .iter()
-        .map(|j| {
-            b.skeleton
-                .index_of(&j.name)
-                .unwrap_or_else(|| panic!("no joint {}", j.name))
-        })
-        .collect();
-    let mut worst = 0.0_f32;
-    for f in 0..a.frame_count() {
-        for (j, &k) in index.iter().enumerate() {
-            worst = worst.max(pa[f * na + j].distance(pb[f * nb + k]));
-        }
-    }
-    f64::from(worst)
-}
-
 /// Every bone head Blender imports from `glb`, per frame, in glTF's frame: (names, frames).
 fn blender_joints(blender: &Path, glb: &Path, fps: f64) -> (Vec<String>, Vec<Vec<[f64; 3]>>) {
     let script = ringside_tests::repo_root().join("tests/python/blender_glb_joints.py");
@@ -190,7 +165,7 @@ fn a_written_glb_reads_back_with_every_joint_in_place() {
     assert!(
         (back.report.unit.standing_height_m - sample.report.unit.standing_height_m).abs() < 1e-5
     );
-    let worst = largest_distance(&sample.clip, &back.clip);
+    let worst = scene_files::largest_distance(&sample.clip, &back.clip);
     eprintln!("round trip: largest joint distance {:.4} mm", worst * 1e3);
     assert!(worst < 1e-5, "{worst} m");
     std::fs::remove_dir_all(&folder).ok();
@@ -225,7 +200,7 @@ fn a_glb_blender_writes_from_the_sample_opens_as_the_sample() {
         ringside_core::io::normalize::LengthUnit::Metre
     );
     assert!((height.0.standing_height_m - height.1.standing_height_m).abs() < 0.01);
-    let worst = largest_distance(&sample.clip, &glb.clip);
+    let worst = scene_files::largest_distance(&sample.clip, &glb.clip);
     eprintln!(
         "Blender's GLB: largest joint distance {:.4} mm over {} frames",
         worst * 1e3,

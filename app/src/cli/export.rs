@@ -74,17 +74,17 @@ pub fn run(args: &ExportArgs) -> anyhow::Result<ExitCode> {
 
 /// `ringside export gltf`.
 fn gltf(take: &Path, out: &Path, raw: bool) -> anyhow::Result<ExitCode> {
-    use ringside_core::io::take::{open_take, take_path, working_clip};
     super::outputs::refuse_overwrite(out, "--out", &[("the take", take.to_path_buf())])?;
-    let opened = open_take(take, &ringside_core::LoadOptions::default())?;
-    for notice in &opened.notices {
-        eprintln!("warning: {}: {notice}", take.display());
-    }
+    let opened = ringside_core::io::take::open_take(take, &ringside_core::LoadOptions::default())?;
     let (clip, what) = if raw || !opened.existed {
+        for notice in &opened.notices {
+            eprintln!("warning: {}: {notice}", take.display());
+        }
         (opened.capture.clip, "the capture as loaded")
     } else {
-        let (clip, _) = working_clip(&opened.capture, &opened.take)
-            .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_path(take).display()))?;
+        // The checks every command that reads a take file makes (one made for another
+        // capture is refused).
+        let (clip, _) = super::checked_working_clip(take, &opened)?;
         (clip, "with the take file's cleanup")
     };
     let name = take

@@ -202,17 +202,16 @@ pub fn refuse_labels_past(
     Ok(())
 }
 
-/// Opens `path` with its take file; a capture without one is refused with the way out.
-pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
-    use anyhow::Context as _;
-    let opened = ringside_core::io::take::open_take(path, &ringside_core::LoadOptions::default())?;
-    if !opened.existed {
-        anyhow::bail!(
-            "{}: no take file ({}); label the take first with `ringside annotate`",
-            path.display(),
-            ringside_core::io::take::take_path(path).display()
-        );
-    }
+/// The clip the take file of `path` makes of its capture (cleanup and trim), with its
+/// contacts, after the take file's notices are printed; a take file made for another
+/// capture is refused.
+pub fn checked_working_clip(
+    path: &std::path::Path,
+    opened: &ringside_core::io::take::OpenedTake,
+) -> anyhow::Result<(
+    ringside_core::Clip,
+    ringside_core::cleanup::contacts::ContactTrack,
+)> {
     let take_file = ringside_core::io::take::take_path(path);
     if opened.take.capture.frames != opened.fingerprint.frames {
         anyhow::bail!(
@@ -226,8 +225,23 @@ pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
     for notice in &opened.notices {
         eprintln!("warning: {}: {notice}", path.display());
     }
-    let (clip, contacts) = ringside_core::io::take::working_clip(&opened.capture, &opened.take)
-        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_file.display()))?;
+    ringside_core::io::take::working_clip(&opened.capture, &opened.take)
+        .map_err(|e| anyhow::anyhow!("{}: cleanup: {e}", take_file.display()))
+}
+
+/// Opens `path` with its take file; a capture without one is refused with the way out.
+pub fn open_labelled(path: &std::path::Path) -> anyhow::Result<LabelledTake> {
+    use anyhow::Context as _;
+    let opened = ringside_core::io::take::open_take(path, &ringside_core::LoadOptions::default())?;
+    if !opened.existed {
+        anyhow::bail!(
+            "{}: no take file ({}); label the take first with `ringside annotate`",
+            path.display(),
+            ringside_core::io::take::take_path(path).display()
+        );
+    }
+    let take_file = ringside_core::io::take::take_path(path);
+    let (clip, contacts) = checked_working_clip(path, &opened)?;
     let frames = clip.frame_count();
     let working = opened.take.working_labels(frames);
     refuse_labels_past(&working.hidden, opened.fingerprint.frames)

@@ -126,13 +126,15 @@ struct Model {
 }
 
 impl Model {
+    /// The local rotation of Euler angles `r` (degrees): pre-rotation, `r` in the model's
+    /// order, inverse post-rotation.
+    fn rotation(&self, r: Vec3) -> Quat {
+        self.pre * euler(r, self.order) * self.post.inverse()
+    }
+
     /// The local transform with translation `t` and Euler angles `r` (degrees).
     fn local(&self, t: Vec3, r: Vec3) -> Result<Local, String> {
-        Local::checked(
-            t,
-            self.pre * euler(r, self.order) * self.post.inverse(),
-            self.scale,
-        )
+        Local::checked(t, self.rotation(r), self.scale)
     }
 
     /// The value of curve `kind` (0 translation, 1 rotation) at `t`, rest values where an
@@ -522,9 +524,7 @@ pub fn read_fbx(bytes: &[u8]) -> Result<(Clip, Vec<String>, String), FbxError> {
     let (start, fps, frames) = key_rate(times).map_err(|m| field("Objects/AnimationCurve", m))?;
     let (clip, notes) = build_clip(&joints, start, fps, frames, |j, t| {
         let m = &models[&order[j]];
-        let (p, r) = (m.animated(0, t), m.animated(1, t));
-        let q = r.map(|r| m.pre * euler(r, m.order) * m.post.inverse());
-        (p, q)
+        (m.animated(0, t), m.animated(1, t).map(|r| m.rotation(r)))
     });
     warnings.extend(notes);
     Ok((clip, warnings, axes))

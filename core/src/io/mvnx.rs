@@ -433,12 +433,7 @@ fn build(p: Parsed) -> Result<MvnxFile, MvnxError> {
                 })
                 .flatten()
                 .map(to_y_up);
-            let root = parent[s].is_none();
-            let mut channels = Vec::new();
-            if root {
-                channels.extend([Channel::Xposition, Channel::Yposition, Channel::Zposition]);
-            }
-            channels.extend([Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]);
+            let channels = Channel::xsens_layout(parent[s].is_none());
             Joint {
                 name: p.segments[s].label.clone(),
                 parent: parent[s].map(|q| new_index[q]),

@@ -146,23 +146,11 @@ pub fn build_clip(
         let rest = node.above.then(node.rest);
         let parent_scale = node.parent.map_or(1.0, |p| scale_to[p]);
         scale_to[j] = parent_scale * rest.scale;
-        let channels = if node.parent.is_none() {
-            vec![
-                Channel::Xposition,
-                Channel::Yposition,
-                Channel::Zposition,
-                Channel::Zrotation,
-                Channel::Xrotation,
-                Channel::Yrotation,
-            ]
-        } else {
-            vec![Channel::Zrotation, Channel::Xrotation, Channel::Yrotation]
-        };
         out.push(Joint {
             name: node.name.clone(),
             parent: node.parent.and_then(index_of),
             offset: parent_scale * rest.translation,
-            channels,
+            channels: Channel::xsens_layout(node.parent.is_none()),
             end_site: None,
         });
         parent_scales.push(parent_scale);

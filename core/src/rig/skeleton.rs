@@ -21,6 +21,19 @@ pub enum Channel {
 }
 
 impl Channel {
+    /// The Xsens layout of a joint's channels, for formats that key rotations rather than
+    /// name channels: the root's position, then `Zrotation Xrotation Yrotation`.
+    #[must_use]
+    pub fn xsens_layout(root: bool) -> Vec<Self> {
+        let position = [Self::Xposition, Self::Yposition, Self::Zposition];
+        let rotation = [Self::Zrotation, Self::Xrotation, Self::Yrotation];
+        if root {
+            position.into_iter().chain(rotation).collect()
+        } else {
+            rotation.to_vec()
+        }
+    }
+
     /// Parses a BVH channel name (`Xposition` ... `Zrotation`, case-insensitive).
     #[must_use]
     pub fn parse(name: &str) -> Option<Self> {

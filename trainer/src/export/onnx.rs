@@ -228,6 +228,11 @@ fn int_attribute(name: &str, i: i64) -> AttributeProto {
 /// The ONNX model of `model`.
 #[must_use]
 pub fn onnx_model(model: &Model) -> ModelProto {
+    onnx_model_with(model, &FeatureSheet::of(model))
+}
+
+/// The ONNX model of `model` carrying `sheet` as its metadata.
+fn onnx_model_with(model: &Model, sheet: &FeatureSheet) -> ModelProto {
     let d = model.network.dims;
     let p = &model.network.params;
     let ds = &model.header.dataset;
@@ -286,7 +291,6 @@ pub fn onnx_model(model: &Model) -> ModelProto {
     graph.node("Mul", &[&blend, "y.std"], &["y.scaled"], Vec::new());
     graph.node("Add", &["y.scaled", "y.mean"], &["y"], Vec::new());
 
-    let sheet = FeatureSheet::of(model);
     ModelProto {
         ir_version: IR_VERSION,
         opset_import: vec![OperatorSetIdProto {
@@ -319,7 +323,7 @@ pub fn onnx_model(model: &Model) -> ModelProto {
         }),
         metadata_props: vec![StringStringEntryProto {
             key: FEATURES_KEY.to_owned(),
-            value: serde_json::to_string(&sheet).unwrap_or_default(),
+            value: serde_json::to_string(sheet).unwrap_or_default(),
         }],
     }
 }
@@ -327,7 +331,8 @@ pub fn onnx_model(model: &Model) -> ModelProto {
 /// Writes `model` as ONNX to `out` and its feature sheet to `out` + `.json`, both
 /// atomically; returns the sheet's path.
 pub fn write_onnx(model: &Model, out: &Path) -> Result<std::path::PathBuf, ModelError> {
-    let bytes = onnx_model(model).encode_to_vec();
+    let sheet = FeatureSheet::of(model);
+    let bytes = onnx_model_with(model, &sheet).encode_to_vec();
     let io = |path: &Path| {
         let path = path.to_owned();
         move |source| ModelError::Io { path, source }
