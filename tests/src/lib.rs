@@ -347,7 +347,7 @@ pub mod onnx_check {
     /// # Panics
     /// When a file cannot be written.
     pub fn write_case(model: &Model, x: &[f32], g: &[f32], rows: usize, folder: &Path) {
-        use ringside_core::features::dataset::write_npy;
+        use ringside_core::io::npy::write_npy;
         let d = model.network.dims;
         let (x, g) = (&x[..rows * d.x], &g[..rows * d.g]);
         let (y, alpha) = model.predictor().predict_rows(x, g);

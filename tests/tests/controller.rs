@@ -62,7 +62,8 @@ fn fixture() -> &'static Fixture {
             epochs: 10,
             ..TrainConfig::quick()
         };
-        let model = train(&config, &dataset, &data, None, |_| Flow::Continue).expect("trained");
+        let model =
+            train(&config, &dataset.header, &data, None, |_| Flow::Continue).expect("trained");
         let targets = labels
             .iter()
             .filter(|l| l.track.is_punch())
@@ -475,7 +476,7 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
         ..TrainConfig::quick()
     };
     let mut seen = Vec::new();
-    let best = train_with(&config, &f.dataset, &data, None, Some(&check), |e| {
+    let best = train_with(&config, &f.dataset.header, &data, None, Some(&check), |e| {
         if let Event::ClosedLoop(s) = e {
             seen.push(*s);
         }
@@ -518,7 +519,10 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
         keep: Keep::Last,
         ..config
     };
-    let reference = train(&until_best, &f.dataset, &data, None, |_| Flow::Continue).unwrap();
+    let reference = train(&until_best, &f.dataset.header, &data, None, |_| {
+        Flow::Continue
+    })
+    .unwrap();
     assert_eq!(loaded.network.params, reference.network.params);
     std::fs::remove_dir_all(dir).ok();
 }

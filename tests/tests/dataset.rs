@@ -400,9 +400,9 @@ fn a_npy_shape_past_usize_is_refused_and_named() {
     // The writer puts down whatever shape it is told: 8 bytes of data under a huge one.
     let huge = usize::MAX / 2;
     let mut data = Vec::new();
-    ringside_core::features::dataset::write_npy(&mut data, &[1.0, 2.0], huge, 3).unwrap();
-    let err = ringside_core::features::dataset::read_npy(&mut data.as_slice())
-        .expect_err("a shape past memory");
+    ringside_core::io::npy::write_npy(&mut data, &[1.0, 2.0], huge, 3).unwrap();
+    let err =
+        ringside_core::io::npy::read_npy(&mut data.as_slice()).expect_err("a shape past memory");
     let message = err.to_string();
     println!("{message}");
     assert!(message.contains(&huge.to_string()), "{message}");

@@ -19,8 +19,9 @@ use ringside_core::cleanup::CleanupParams;
 use ringside_core::cleanup::contacts::ContactParams;
 use ringside_core::features::dataset::{
     DatasetParams, EdgeMode, LabelledClip, RecordedTake, dataset_from_takes, load_dataset,
-    save_dataset, write_npy,
+    save_dataset,
 };
+use ringside_core::io::npy::write_npy;
 use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
 use ringside_trainer::model::Model;
 use ringside_trainer::train::{Flow, TrainConfig, TrainingData, train};
@@ -67,7 +68,10 @@ fn fixture() -> &'static Fixture {
         let dataset = dataset_from_takes(&[labelled], &DatasetParams::default()).unwrap();
         save_dataset(&dir.join("good_dataset"), &dataset).unwrap();
         let data = TrainingData::from_dataset(&dataset).unwrap();
-        let model = train(&tiny_config(), &dataset, &data, None, |_| Flow::Continue).unwrap();
+        let model = train(&tiny_config(), &dataset.header, &data, None, |_| {
+            Flow::Continue
+        })
+        .unwrap();
         let model_path = dir.join("good.safetensors");
         model.save(&model_path).unwrap();
         Fixture {
@@ -252,8 +256,10 @@ fn mutated_dataset_folders_train_or_are_refused_by_name() {
         let dataset = load_dataset(&mutant).map_err(|e| e.to_string())?;
         let data = TrainingData::from_dataset(&dataset)
             .map_err(|e| format!("{}: {e}", mutant.display()))?;
-        train(&tiny_config(), &dataset, &data, None, |_| Flow::Continue)
-            .map_err(|e| format!("{}: {e}", mutant.display()))?;
+        train(&tiny_config(), &dataset.header, &data, None, |_| {
+            Flow::Continue
+        })
+        .map_err(|e| format!("{}: {e}", mutant.display()))?;
         Ok(())
     };
     train_on(

@@ -54,7 +54,8 @@ fn fixture() -> &'static Fixture {
             epochs: 3,
             ..TrainConfig::quick()
         };
-        let quick = train(&config, &dataset, &data, None, |_| Flow::Continue).expect("trained");
+        let quick =
+            train(&config, &dataset.header, &data, None, |_| Flow::Continue).expect("trained");
         let mut thesis = quick.clone();
         let mut rng = ringside_core::rng::Rng::new(5);
         thesis.network = Mann::init(

@@ -66,7 +66,7 @@ fn the_loss_goes_down_on_a_real_dataset() {
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
     let mut losses = Vec::new();
-    let model = train(&small(), d, &data, None, |e| {
+    let model = train(&small(), &d.header, &data, None, |e| {
         if let Event::Epoch {
             train_loss,
             validation_loss,
@@ -137,7 +137,10 @@ fn resumed_run_matches(moments: MomentPrecision) -> u64 {
         c
     };
     let mut straight = Vec::new();
-    let full = train(&small(), d, &data, None, |e| epochs(e, &mut straight)).unwrap();
+    let full = train(&small(), &d.header, &data, None, |e| {
+        epochs(e, &mut straight)
+    })
+    .unwrap();
     // Same run, checkpointing every 2 epochs and stopped after epoch 2.
     let config = TrainConfig {
         checkpoint_every: 2,
@@ -145,7 +148,7 @@ fn resumed_run_matches(moments: MomentPrecision) -> u64 {
         ..small()
     };
     let mut first = Vec::new();
-    let _ = train(&config, d, &data, None, |e| {
+    let _ = train(&config, &d.header, &data, None, |e| {
         let f = epochs(e, &mut first);
         if first.len() == 2 { Flow::Stop } else { f }
     })
@@ -155,7 +158,7 @@ fn resumed_run_matches(moments: MomentPrecision) -> u64 {
     assert_eq!(resumed_state.epochs_done, 2);
     assert_eq!(resumed_state.optimizer.moments.precision(), moments);
     let mut second = Vec::new();
-    let resumed = train(&small(), d, &data, Some(resumed_state), |e| {
+    let resumed = train(&small(), &d.header, &data, Some(resumed_state), |e| {
         epochs(e, &mut second)
     })
     .unwrap();
@@ -172,7 +175,7 @@ fn stop_keeps_a_usable_model_and_the_model_file_round_trips() {
     let d = dataset();
     let data = TrainingData::from_dataset(d).unwrap();
     let mut batches = 0;
-    let model = train(&small(), d, &data, None, |e| {
+    let model = train(&small(), &d.header, &data, None, |e| {
         if matches!(e, Event::Batch { .. }) {
             batches += 1;
         }
@@ -301,14 +304,14 @@ fn input_noise_is_seeded_and_checked() {
         input_noise_std: 0.1,
         ..small()
     };
-    let a = train(&noisy, d, &data, None, |_| Flow::Continue).unwrap();
-    let b = train(&noisy, d, &data, None, |_| Flow::Continue).unwrap();
+    let a = train(&noisy, &d.header, &data, None, |_| Flow::Continue).unwrap();
+    let b = train(&noisy, &d.header, &data, None, |_| Flow::Continue).unwrap();
     assert_eq!(a.network.params, b.network.params);
     let quiet = TrainConfig {
         input_noise_std: 0.0,
         ..noisy.clone()
     };
-    let c = train(&quiet, d, &data, None, |_| Flow::Continue).unwrap();
+    let c = train(&quiet, &d.header, &data, None, |_| Flow::Continue).unwrap();
     assert_ne!(a.network.params, c.network.params);
     for bad in [f32::NAN, -0.1, 11.0] {
         let e = train(
@@ -316,7 +319,7 @@ fn input_noise_is_seeded_and_checked() {
                 input_noise_std: bad,
                 ..noisy.clone()
             },
-            d,
+            &d.header,
             &data,
             None,
             |_| Flow::Continue,
@@ -342,7 +345,7 @@ fn a_model_header_that_cannot_be_right_is_refused_by_field() {
             epochs: 1,
             ..small()
         },
-        d,
+        &d.header,
         &data,
         None,
         |_| Flow::Continue,
@@ -382,4 +385,63 @@ fn a_model_header_that_cannot_be_right_is_refused_by_field() {
         e.contains("`dataset.x_columns[4]`:") && e.contains("`nonsense`"),
         "{e}"
     );
+}
+
+/// Rows read from the dataset's files batch by batch train to the same weights, bit for bit,
+/// as the dataset loaded whole (the same rows in the same order); a non-finite cell in a file
+/// stops the run naming the file, row and column.
+#[test]
+fn training_from_the_files_equals_training_in_memory() {
+    let d = dataset();
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    ringside_core::features::dataset::save_dataset(dir.path(), d).expect("saved");
+    let config = TrainConfig {
+        epochs: 2,
+        input_noise_std: 0.05,
+        keep_probability: 0.8,
+        ..small()
+    };
+    let in_memory = TrainingData::from_dataset(d).unwrap();
+    let a = train(&config, &d.header, &in_memory, None, |_| Flow::Continue).unwrap();
+    let (header, from_files) = TrainingData::open(dir.path()).expect("opened");
+    assert!(matches!(
+        from_files.train,
+        ringside_trainer::train::Rows::Disk(_)
+    ));
+    assert_eq!(header, d.header);
+    let b = train(&config, &header, &from_files, None, |_| Flow::Continue).unwrap();
+    assert_eq!(a.network.params, b.network.params);
+    assert_eq!(
+        a.header.final_validation_loss,
+        b.header.final_validation_loss
+    );
+    let losses = |m: &Model| -> Vec<(f64, Option<f64>)> {
+        m.header
+            .history
+            .iter()
+            .map(|r| (r.train_loss, r.validation_loss))
+            .collect()
+    };
+    assert_eq!(losses(&a), losses(&b));
+    assert_eq!(losses(&a).len(), 2);
+
+    // A NaN at row 5, column 7 of X_train.npy (header 128 bytes, f32 cells).
+    let path = dir.path().join("X_train.npy");
+    let mut bytes = std::fs::read(&path).unwrap();
+    let cols = d.header.x_columns.len();
+    let at = 128 + (5 * cols + 7) * 4;
+    bytes[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&path, &bytes).unwrap();
+    let (_, broken) = TrainingData::open(dir.path()).expect("the shapes still hold");
+    let e = train(&config, &header, &broken, None, |_| Flow::Continue)
+        .expect_err("refused")
+        .to_string();
+    assert!(e.contains("X_train.npy: row 5, column 7 is NaN"), "{e}");
+    // A file cut short is refused at open, naming it.
+    std::fs::write(&path, &bytes[..bytes.len() - 4]).unwrap();
+    let e = TrainingData::open(dir.path())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("X_train.npy") && e.contains("needs"), "{e}");
 }

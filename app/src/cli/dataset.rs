@@ -6,9 +6,7 @@ use std::process::ExitCode;
 
 use clap::Args;
 
-use ringside_core::features::dataset::{
-    DatasetParams, EdgeMode, LabelledClip, dataset_from_takes, save_dataset,
-};
+use ringside_core::features::dataset::{DatasetBuilder, DatasetFiles, DatasetParams, EdgeMode};
 
 /// Arguments of `ringside dataset`.
 #[derive(Debug, Args)]
@@ -149,18 +147,39 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     {
         super::outputs::refuse_overwrite(&args.out.join(name), "--out", &inputs)?;
     }
-    let opened = take_paths
-        .iter()
-        .map(|path| super::open_labelled(path).map(|t| (path.display().to_string(), t)))
-        .collect::<anyhow::Result<Vec<_>>>()?;
     super::outputs::check_writable(&args.out.join("header.json"))?;
-    let takes: Vec<LabelledClip<'_>> = opened.iter().map(|(name, t)| t.as_labelled(name)).collect();
-    let d = dataset_from_takes(&takes, &params)?;
-    save_dataset(&args.out, &d)?;
-    let h = &d.header;
+    // One take in memory at a time: its rows go to the folder's files as they are cut.
+    let started = std::time::Instant::now();
+    let mut builder: Option<DatasetBuilder<DatasetFiles>> = None;
+    for (i, path) in take_paths.iter().enumerate() {
+        let take = super::open_labelled(path)?;
+        let name = path.display().to_string();
+        let labelled = take.as_labelled(&name);
+        let b = match &mut builder {
+            Some(b) => b,
+            None => builder.insert(DatasetBuilder::for_skeleton_of(
+                &labelled,
+                &params,
+                |dims| DatasetFiles::create(&args.out, dims),
+            )?),
+        };
+        b.add(&labelled)?;
+        if take_paths.len() > 1 {
+            let (train, validation) = b.rows();
+            eprintln!(
+                "[{}/{}] {name}: {} rows so far ({:.1} s)",
+                i + 1,
+                take_paths.len(),
+                train + validation,
+                started.elapsed().as_secs_f64()
+            );
+        }
+    }
+    let builder = builder.ok_or_else(|| anyhow::anyhow!("a dataset needs at least one take"))?;
+    let h = DatasetFiles::finish(builder)?;
     println!(
         "{} takes{}: {} rows ({} train, {} validation); X {} columns, G {}, Y {}",
-        takes.len(),
+        take_paths.len(),
         if args.mirror {
             " (and their mirror images)"
         } else {

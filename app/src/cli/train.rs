@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::Context as _;
 use clap::Args;
-use ringside_core::features::dataset::load_dataset;
+use ringside_core::features::dataset::{DatasetHeader, load_dataset};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
 use ringside_trainer::model::RunRecord;
 use ringside_trainer::optimizer::MomentPrecision;
@@ -59,6 +59,52 @@ pub struct TrainArgs {
     /// memory traffic per step, the update still computed in f32).
     #[arg(long, default_value = "f32", value_parser = parse_moments)]
     pub moments: MomentPrecision,
+    /// Where the rows are read from: memory (the dataset loaded whole), disk (read from its
+    /// files batch by batch, memory independent of its size), or auto (disk above 2 GiB of
+    /// files). Both give the same numbers.
+    #[arg(long, default_value = "auto")]
+    pub rows: RowsFrom,
+}
+
+/// `--rows`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RowsFrom {
+    /// Memory up to 2 GiB of files, else disk.
+    Auto,
+    /// The dataset loaded whole.
+    Memory,
+    /// Read from the files batch by batch.
+    Disk,
+}
+
+/// Files above this size are read batch by batch under `--rows auto`.
+const IN_MEMORY_UP_TO_BYTES: u64 = 2 << 30;
+
+/// The dataset's header and rows, from memory or from its files.
+fn training_data(
+    dir: &std::path::Path,
+    from: RowsFrom,
+) -> anyhow::Result<(DatasetHeader, TrainingData, bool)> {
+    let on_disk = match from {
+        RowsFrom::Memory => false,
+        RowsFrom::Disk => true,
+        RowsFrom::Auto => {
+            let bytes: u64 = ringside_core::features::dataset::FILES
+                .iter()
+                .filter_map(|n| std::fs::metadata(dir.join(n)).ok())
+                .map(|m| m.len())
+                .sum();
+            bytes > IN_MEMORY_UP_TO_BYTES
+        }
+    };
+    if on_disk {
+        let (header, data) = TrainingData::open(dir)?;
+        Ok((header, data, true))
+    } else {
+        let dataset = load_dataset(dir)?;
+        let data = TrainingData::from_dataset(&dataset)?;
+        Ok((dataset.header, data, false))
+    }
 }
 
 /// `--moments`: f32 or bf16.
@@ -73,14 +119,13 @@ fn parse_moments(s: &str) -> Result<MomentPrecision, String> {
 /// The closed-loop check of a run: `--check`, else the dataset's first source when found.
 fn closed_loop_check(
     args: &TrainArgs,
-    dataset: &ringside_core::features::dataset::Dataset,
+    dataset: &DatasetHeader,
 ) -> anyhow::Result<Option<ClosedLoopCheck>> {
     if args.no_check {
         return Ok(None);
     }
     let found = args.check.clone().or_else(|| {
         dataset
-            .header
             .sources
             .first()
             .map(|s| PathBuf::from(&s.name))
@@ -93,7 +138,7 @@ fn closed_loop_check(
         return Ok(None);
     };
     let labelled = super::open_labelled(&path)?;
-    let h = &dataset.header;
+    let h = dataset;
     let source = h
         .sources
         .iter()
@@ -157,9 +202,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         super::outputs::refuse_overwrite(&path, what, &inputs)?;
     }
     super::outputs::check_writable(&args.out)?;
-    let dataset = load_dataset(&args.dataset)?;
-    let data = TrainingData::from_dataset(&dataset)?;
-    let check = closed_loop_check(args, &dataset)?;
+    let (header, data, on_disk) = training_data(&args.dataset, args.rows)?;
+    let check = closed_loop_check(args, &header)?;
     let resume = args
         .resume
         .as_ref()
@@ -170,12 +214,13 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
         .context("installing the Ctrl-C handler")?;
     println!(
-        "training on {} rows ({} validation): X {}, G {}, Y {}; {} experts, {} hidden, {} epochs",
-        dataset.header.train_rows,
-        dataset.header.validation_rows,
-        dataset.header.x_columns.len(),
-        dataset.header.g_columns.len(),
-        dataset.header.y_columns.len(),
+        "training on {} rows ({} validation{}): X {}, G {}, Y {}; {} experts, {} hidden, {} epochs",
+        header.train_rows,
+        header.validation_rows,
+        if on_disk { ", read from disk" } else { "" },
+        header.x_columns.len(),
+        header.g_columns.len(),
+        header.y_columns.len(),
         config.experts,
         config.hidden,
         config.epochs
@@ -183,7 +228,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     let total_epochs = config.epochs;
     let mut done_batches = 0usize;
-    let model = train_with(&config, &dataset, &data, resume, check.as_ref(), |event| {
+    let model = train_with(&config, &header, &data, resume, check.as_ref(), |event| {
         match event {
             Event::Batch {
                 epoch,

@@ -1,6 +1,6 @@
 //! Files in and out: BVH (read and write), Xsens MVNX (read), glTF (read, and binary glTF
 //! write), binary FBX (read), loading a capture and normalizing it (metres, Y up, 60 Hz), the take file kept
-//! beside every capture, and atomic writes.
+//! beside every capture, `.npy` matrices (whole or streamed), and atomic writes.
 
 pub mod atomic;
 pub mod bvh_read;
@@ -14,4 +14,5 @@ pub mod json;
 pub mod mvnx;
 pub mod node_skeleton;
 pub mod normalize;
+pub mod npy;
 pub mod take;

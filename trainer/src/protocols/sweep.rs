@@ -474,7 +474,7 @@ pub fn run_cell(
     let mut stopped = false;
     let model = train_with(
         &plan.training,
-        &dataset,
+        &dataset.header,
         &data,
         None,
         Some(&selection),

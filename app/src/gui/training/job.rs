@@ -136,29 +136,36 @@ fn run(
     let mut config = config.clone();
     config.checkpoint_path = Some(out.with_extension("ckpt"));
     let mut last_batch: Option<Instant> = None;
-    let model: Model = train_with(&config, &dataset, &data, None, check.as_ref(), |event| {
-        let send = match event {
-            Event::Batch { .. } => {
-                let due = last_batch.is_none_or(|t| t.elapsed() >= BATCH_MESSAGE_EVERY);
-                if due {
-                    last_batch = Some(Instant::now());
+    let model: Model = train_with(
+        &config,
+        &dataset.header,
+        &data,
+        None,
+        check.as_ref(),
+        |event| {
+            let send = match event {
+                Event::Batch { .. } => {
+                    let due = last_batch.is_none_or(|t| t.elapsed() >= BATCH_MESSAGE_EVERY);
+                    if due {
+                        last_batch = Some(Instant::now());
+                    }
+                    due
                 }
-                due
+                Event::Epoch { .. }
+                | Event::Checkpoint(_)
+                | Event::ClosedLoop(_)
+                | Event::FinalSoak { .. } => true,
+            };
+            if send {
+                outbox.send(Message::Event(event.clone()));
             }
-            Event::Epoch { .. }
-            | Event::Checkpoint(_)
-            | Event::ClosedLoop(_)
-            | Event::FinalSoak { .. } => true,
-        };
-        if send {
-            outbox.send(Message::Event(event.clone()));
-        }
-        if outbox.stop_requested() {
-            Flow::Stop
-        } else {
-            Flow::Continue
-        }
-    })
+            if outbox.stop_requested() {
+                Flow::Stop
+            } else {
+                Flow::Continue
+            }
+        },
+    )
     .map_err(|e| e.to_string())?;
     model
         .save(out)

@@ -2,18 +2,24 @@
 //! split by contiguous blocks, normalized, and stored as a folder of little-endian f32 `.npy`
 //! files with a JSON header that a Python user can read as they are.
 
-use std::io::{self, Read, Write};
-use std::path::{Path, PathBuf};
+mod build;
+mod files;
+
+pub use build::{
+    DatasetBuilder, InMemory, Moments, RowSink, Split, build_dataset, dataset_from_takes,
+};
+pub use files::{DatasetFiles, FILES, file_shapes, load_dataset, load_header, save_dataset};
+
+use std::io;
+use std::path::PathBuf;
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::annotate::{Label, punch_signals};
 use crate::cleanup::contacts::{ContactTrack, EFFECTORS};
-use crate::features::{
-    Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource, RowBuilder, RowScratch,
-};
-use crate::io::atomic::write_atomic;
+use crate::features::{Column, EffectorJoints, FeatureError, FeatureLayout, FrameSource};
+pub use crate::io::npy::NpyError;
 use crate::io::take::Fingerprint;
 use crate::kinematics::fk::world_positions;
 use crate::kinematics::local_frame::{LocalFrame, local_frames};
@@ -166,40 +172,6 @@ pub enum DatasetError {
     },
 }
 
-/// Why a `.npy` file could not be read.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum NpyError {
-    /// Reading failed or the file ended early.
-    #[error("{what}: {source}")]
-    Read {
-        /// What was being read.
-        what: &'static str,
-        /// What failed.
-        #[source]
-        source: io::Error,
-    },
-    /// Not a version 1 `.npy` file.
-    #[error("not a version 1 .npy file")]
-    NotNpy,
-    /// A header this reader does not take (`<f4`, C order, 2-D only).
-    #[error("unsupported .npy header {0}")]
-    Header(String),
-    /// The data is not as long as the shape needs.
-    #[error(
-        "shape ({rows}, {cols}) needs {} bytes of data, the file has {found}",
-        *rows as u128 * *cols as u128 * 4
-    )]
-    Truncated {
-        /// Rows.
-        rows: usize,
-        /// Columns.
-        cols: usize,
-        /// Bytes found.
-        found: usize,
-    },
-}
-
 /// What happens at a take's ends, where a window would leave the take.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -277,39 +249,6 @@ impl LabelledClip<'_> {
             edges,
         )
     }
-}
-
-/// The one way from labelled takes to a dataset (the command line and the workstation both
-/// come here): every take on the first take's skeleton, the layout and mirror pairs of that
-/// skeleton, rows as [`build_dataset`] cuts them.
-pub fn dataset_from_takes(
-    takes: &[LabelledClip<'_>],
-    params: &DatasetParams,
-) -> Result<Dataset, DatasetError> {
-    let first = takes.first().ok_or(DatasetError::NoTakes)?;
-    let first_names: Vec<&str> = first.clip.skeleton.names().collect();
-    let mut recorded = Vec::with_capacity(takes.len());
-    for t in takes {
-        let names: Vec<&str> = t.clip.skeleton.names().collect();
-        if names != first_names {
-            let joint = (0..=names.len().max(first_names.len()))
-                .find(|&j| names.get(j) != first_names.get(j))
-                .unwrap_or(0);
-            let at = |v: &[&str]| v.get(joint).copied().unwrap_or_default().to_owned();
-            return Err(DatasetError::SkeletonMismatch {
-                take: t.name.to_owned(),
-                joints: names.len(),
-                first_joints: first_names.len(),
-                joint,
-                name: at(&names),
-                first_name: at(&first_names),
-            });
-        }
-        recorded.push((t.recorded(params.edges)?, t.fingerprint.cloned()));
-    }
-    let layout = layout_for(first.clip, first.roles, params)?;
-    let pairs = mirror_pairs(first.clip, first.roles);
-    build_dataset(&layout, &recorded, Some(&pairs), params)
 }
 
 /// A labelled take ready for rows: world tracks per frame, mirrored or not.
@@ -555,35 +494,11 @@ impl Normalization {
         columns: &[Column],
         weights: &std::collections::BTreeMap<String, f32>,
     ) -> Self {
-        let n = (rows.len() / width.max(1)).max(1);
-        let mut mean = vec![0.0_f64; width];
-        for r in rows.chunks_exact(width) {
-            for (m, v) in mean.iter_mut().zip(r) {
-                *m += f64::from(*v);
-            }
+        let mut moments = Moments::new(width);
+        for r in rows.chunks_exact(width.max(1)) {
+            moments.push(r);
         }
-        for m in &mut mean {
-            *m /= n as f64;
-        }
-        let mut var = vec![0.0_f64; width];
-        for r in rows.chunks_exact(width) {
-            for ((s, v), m) in var.iter_mut().zip(r).zip(&mean) {
-                let d = f64::from(*v) - m;
-                *s += d * d;
-            }
-        }
-        let std = var
-            .iter()
-            .zip(columns)
-            .map(|(s, c)| {
-                let w = weights.get(&c.group).copied().unwrap_or(1.0).max(1e-6);
-                ((s / n as f64).sqrt() as f32).max(floor) / w
-            })
-            .collect();
-        Self {
-            mean: mean.into_iter().map(|m| m as f32).collect(),
-            std,
-        }
+        moments.normalization(floor, columns, weights)
     }
 }
 
@@ -717,337 +632,3 @@ pub struct Dataset {
 
 /// Version of the dataset format.
 pub const DATASET_VERSION: u32 = 1;
-
-/// Builds a dataset from recorded takes (all with the same layout).
-pub fn build_dataset(
-    layout: &FeatureLayout,
-    takes: &[(RecordedTake, Option<Fingerprint>)],
-    mirror_pairs: Option<&[usize]>,
-    params: &DatasetParams,
-) -> Result<Dataset, DatasetError> {
-    if !(0.0..0.9).contains(&params.validation_fraction) {
-        return Err(DatasetError::Param {
-            field: "validation_fraction",
-            value: params.validation_fraction.to_string(),
-            allowed: "[0, 0.9)",
-        });
-    }
-    let builder = RowBuilder::new(layout.clone());
-    let (dx, dg, dy) = builder.dims();
-    // Count rows first so the matrices are allocated once, exactly.
-    let copies = if params.mirror { 2 } else { 1 };
-    let gap = layout.reach().0 + layout.reach().1;
-    let mut plans = Vec::new();
-    let (mut n_train, mut n_val) = (0, 0);
-    for (take, _) in takes {
-        let range = take.row_frames(layout);
-        let len = range.len();
-        if len == 0 {
-            return Err(DatasetError::TooShort {
-                take: take.name.clone(),
-                window_frames: layout.window_frames,
-                needed: layout.reach().0 + layout.reach().1,
-            });
-        }
-        let val = ((len as f64) * params.validation_fraction).round() as usize;
-        let train_end = range.start + len - val;
-        let val_start = (train_end + if val > 0 { gap.min(val / 2) } else { 0 }).min(range.end);
-        plans.push((range.start..train_end, val_start..range.end));
-        n_train += (train_end - range.start) * copies;
-        n_val += (range.end - val_start) * copies;
-    }
-    let mut train = Matrices {
-        x: Vec::with_capacity(n_train * dx),
-        g: Vec::with_capacity(n_train * dg),
-        y: Vec::with_capacity(n_train * dy),
-    };
-    let mut validation = Matrices {
-        x: Vec::with_capacity(n_val * dx),
-        g: Vec::with_capacity(n_val * dg),
-        y: Vec::with_capacity(n_val * dy),
-    };
-    let (mut x, mut g, mut y) = (
-        Vec::with_capacity(dx),
-        Vec::with_capacity(dg),
-        Vec::with_capacity(dy),
-    );
-    let mut scratch = RowScratch::default();
-    let mut sources = Vec::new();
-    for ((take, fingerprint), (train_frames, val_frames)) in takes.iter().zip(&plans) {
-        let mirrored = match (params.mirror, mirror_pairs) {
-            (true, Some(pairs)) => Some(take.mirrored(pairs)),
-            (true, None) => return Err(DatasetError::NoMirrorPairs),
-            _ => None,
-        };
-        for src in std::iter::once(take).chain(mirrored.as_ref()) {
-            for (frames, out) in [
-                (train_frames.clone(), &mut train),
-                (val_frames.clone(), &mut validation),
-            ] {
-                for f in frames {
-                    builder.build_with(src, f, &mut x, &mut g, &mut y, &mut scratch);
-                    if let Some(bad) = x.iter().chain(&g).chain(&y).position(|v| !v.is_finite()) {
-                        return Err(DatasetError::NonFinite {
-                            take: src.name.clone(),
-                            frame: f,
-                            column: bad,
-                        });
-                    }
-                    out.x.extend_from_slice(&x);
-                    out.g.extend_from_slice(&g);
-                    out.y.extend_from_slice(&y);
-                }
-            }
-        }
-        sources.push(SourceTake {
-            name: take.name.clone(),
-            fingerprint: fingerprint.clone(),
-            train_rows: train_frames.len() * copies,
-            validation_rows: val_frames.len() * copies,
-        });
-    }
-    let x_columns = layout.x_columns();
-    let g_columns = layout.g_columns();
-    let y_columns = layout.y_columns();
-    let header = DatasetHeader {
-        version: DATASET_VERSION,
-        params: params.clone(),
-        layout: layout.clone(),
-        x_norm: Normalization::of(
-            &train.x,
-            dx,
-            params.std_floor,
-            &x_columns,
-            &params.group_weights,
-        ),
-        g_norm: Normalization::of(
-            &train.g,
-            dg,
-            params.std_floor,
-            &g_columns,
-            &params.group_weights,
-        ),
-        y_norm: Normalization::of(
-            &train.y,
-            dy,
-            params.std_floor,
-            &y_columns,
-            &params.group_weights,
-        ),
-        x_columns,
-        g_columns,
-        y_columns,
-        train_rows: n_train,
-        validation_rows: n_val,
-        sources,
-    };
-    Ok(Dataset {
-        header,
-        train,
-        validation,
-    })
-}
-
-/// Writes a `.npy` (version 1.0, little-endian f32, C order) of `rows` x `cols`.
-pub fn write_npy(w: &mut impl Write, data: &[f32], rows: usize, cols: usize) -> io::Result<()> {
-    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
-    let unpadded = 10 + dict.len() + 1;
-    let total = unpadded.div_ceil(64) * 64;
-    let header_len = total - 10;
-    w.write_all(b"\x93NUMPY\x01\x00")?;
-    w.write_all(
-        &u16::try_from(header_len)
-            .map_err(io::Error::other)?
-            .to_le_bytes(),
-    )?;
-    w.write_all(dict.as_bytes())?;
-    w.write_all(&vec![b' '; total - unpadded])?;
-    w.write_all(b"\n")?;
-    let mut bytes = Vec::with_capacity(data.len() * 4);
-    for v in data {
-        bytes.extend_from_slice(&v.to_le_bytes());
-    }
-    w.write_all(&bytes)
-}
-
-/// Reads a `.npy` written by [`write_npy`] (or numpy: `<f4`, C order, 2-D).
-pub fn read_npy(r: &mut impl Read) -> Result<(Vec<f32>, usize, usize), NpyError> {
-    let read = |what: &'static str| move |source| NpyError::Read { what, source };
-    let mut magic = [0u8; 10];
-    r.read_exact(&mut magic).map_err(read("the .npy magic"))?;
-    if &magic[..6] != b"\x93NUMPY" || magic[6] != 1 {
-        return Err(NpyError::NotNpy);
-    }
-    let len = usize::from(u16::from_le_bytes([magic[8], magic[9]]));
-    let mut header = vec![0u8; len];
-    r.read_exact(&mut header).map_err(read("the .npy header"))?;
-    let header = String::from_utf8_lossy(&header).into_owned();
-    if !header.contains("'descr': '<f4'") || !header.contains("'fortran_order': False") {
-        return Err(NpyError::Header(header));
-    }
-    let Some(shape) = header
-        .split("'shape': (")
-        .nth(1)
-        .and_then(|s| s.split(')').next())
-    else {
-        return Err(NpyError::Header(header));
-    };
-    let dims: Option<Vec<usize>> = shape
-        .split(',')
-        .filter(|s| !s.trim().is_empty())
-        .map(|s| s.trim().parse::<usize>().ok())
-        .collect();
-    let Some([rows, cols]) = dims.as_deref().and_then(|d| <[usize; 2]>::try_from(d).ok()) else {
-        return Err(NpyError::Header(header));
-    };
-    let mut bytes = Vec::new();
-    r.read_to_end(&mut bytes).map_err(read("the .npy data"))?;
-    if Some(bytes.len()) != rows.checked_mul(cols).and_then(|n| n.checked_mul(4)) {
-        return Err(NpyError::Truncated {
-            rows,
-            cols,
-            found: bytes.len(),
-        });
-    }
-    Ok((
-        bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect(),
-        rows,
-        cols,
-    ))
-}
-
-/// The matrix files of a dataset folder (beside `header.json`).
-pub const FILES: [&str; 6] = [
-    "X_train.npy",
-    "G_train.npy",
-    "Y_train.npy",
-    "X_val.npy",
-    "G_val.npy",
-    "Y_val.npy",
-];
-
-/// Writes a dataset folder (each file atomically).
-pub fn save_dataset(dir: &Path, d: &Dataset) -> Result<(), DatasetError> {
-    let io_at = |path: PathBuf| move |source| DatasetError::Io { path, source };
-    std::fs::create_dir_all(dir).map_err(io_at(dir.to_owned()))?;
-    let h = &d.header;
-    let (dx, dg, dy) = (h.x_columns.len(), h.g_columns.len(), h.y_columns.len());
-    let mats = [
-        (&d.train.x, h.train_rows, dx),
-        (&d.train.g, h.train_rows, dg),
-        (&d.train.y, h.train_rows, dy),
-        (&d.validation.x, h.validation_rows, dx),
-        (&d.validation.g, h.validation_rows, dg),
-        (&d.validation.y, h.validation_rows, dy),
-    ];
-    // Nothing the reader would refuse is written: every cell is checked before any file.
-    for (name, &(data, _, cols)) in FILES.iter().zip(&mats) {
-        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-            return Err(DatasetError::NonFiniteCell {
-                path: dir.join(name),
-                row: i / cols.max(1),
-                column: i % cols.max(1),
-                value: data[i],
-            });
-        }
-    }
-    for (name, (data, rows, cols)) in FILES.iter().zip(mats) {
-        let mut buf = Vec::with_capacity(data.len() * 4 + 128);
-        let path = dir.join(name);
-        write_npy(&mut buf, data, rows, cols).map_err(io_at(path.clone()))?;
-        write_atomic(&path, &buf).map_err(io_at(path.clone()))?;
-    }
-    let path = dir.join("header.json");
-    let json = serde_json::to_vec_pretty(h)
-        .map_err(std::io::Error::other)
-        .map_err(io_at(path.clone()))?;
-    write_atomic(&path, &json).map_err(io_at(path.clone()))
-}
-
-/// Reads a dataset folder, checking every shape against the header.
-pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
-    let path = |n: &str| -> PathBuf { dir.join(n) };
-    let text = std::fs::read_to_string(path("header.json")).map_err(|source| DatasetError::Io {
-        path: path("header.json"),
-        source,
-    })?;
-    let header: DatasetHeader =
-        crate::io::json::from_str(&text).map_err(|source| DatasetError::Header {
-            path: path("header.json"),
-            source,
-        })?;
-    if header.version > DATASET_VERSION {
-        return Err(DatasetError::Version {
-            path: dir.to_owned(),
-            found: header.version,
-        });
-    }
-    header
-        .validate()
-        .map_err(|(field, message)| DatasetError::HeaderField {
-            path: path("header.json"),
-            field,
-            message,
-        })?;
-    let (dx, dg, dy) = (
-        header.x_columns.len(),
-        header.g_columns.len(),
-        header.y_columns.len(),
-    );
-    let expect = [
-        (header.train_rows, dx),
-        (header.train_rows, dg),
-        (header.train_rows, dy),
-        (header.validation_rows, dx),
-        (header.validation_rows, dg),
-        (header.validation_rows, dy),
-    ];
-    let mut mats = Vec::new();
-    for (name, (rows, cols)) in FILES.iter().zip(expect) {
-        let mut f = std::fs::File::open(path(name)).map_err(|source| DatasetError::Io {
-            path: path(name),
-            source,
-        })?;
-        let (data, r, c) = read_npy(&mut f).map_err(|source| DatasetError::Npy {
-            path: path(name),
-            source,
-        })?;
-        if (r, c) != (rows, cols) {
-            return Err(DatasetError::Shape {
-                path: path(name),
-                found: (r, c),
-                expected: (rows, cols),
-            });
-        }
-        // The cause, not the symptom: a NaN here would surface as a NaN loss epochs later.
-        if let Some(i) = data.iter().position(|v| !v.is_finite()) {
-            return Err(DatasetError::NonFiniteCell {
-                path: path(name),
-                row: i / cols.max(1),
-                column: i % cols.max(1),
-                value: data[i],
-            });
-        }
-        mats.push(data);
-    }
-    let mut it = mats.into_iter();
-    let mut next = || it.next().unwrap_or_default();
-    let train = Matrices {
-        x: next(),
-        g: next(),
-        y: next(),
-    };
-    let validation = Matrices {
-        x: next(),
-        g: next(),
-        y: next(),
-    };
-    Ok(Dataset {
-        header,
-        train,
-        validation,
-    })
-}

@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use ndarray::{Array2, Axis};
-use ringside_core::features::dataset::{Dataset, Normalization};
+use ndarray::Array2;
+use ringside_core::features::dataset::{DatasetError, DatasetHeader};
 use ringside_core::rng::Rng;
 use safetensors::tensor::Dtype;
 use serde::{Deserialize, Serialize};
@@ -17,6 +17,10 @@ use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHea
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
 use crate::soak::SoakReport;
+
+mod rows;
+
+pub use rows::{DiskRows, Rows, TrainingData};
 
 /// Training settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -312,58 +316,12 @@ pub enum TrainError {
         /// What failed.
         message: String,
     },
+    /// The dataset's files could not be read.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
     /// The closed-loop check could not run.
     #[error("closed-loop check: {0}")]
     ClosedLoop(#[from] ControllerError),
-}
-
-/// Normalized training matrices.
-pub struct TrainingData {
-    /// Train X, G, Y.
-    pub train: [Array2<f32>; 3],
-    /// Validation X, G, Y.
-    pub validation: [Array2<f32>; 3],
-}
-
-fn normalize(
-    matrix: &'static str,
-    data: &[f32],
-    cols: usize,
-    n: &Normalization,
-) -> Result<Array2<f32>, TrainError> {
-    let rows = data.len() / cols.max(1);
-    let mut a =
-        Array2::from_shape_vec((rows, cols), data.to_vec()).map_err(|_| TrainError::Shape {
-            matrix,
-            len: data.len(),
-            columns: cols,
-        })?;
-    for mut row in a.rows_mut() {
-        for ((v, m), s) in row.iter_mut().zip(&n.mean).zip(&n.std) {
-            *v = (*v - m) / s;
-        }
-    }
-    Ok(a)
-}
-
-impl TrainingData {
-    /// Normalizes a dataset with its own statistics.
-    pub fn from_dataset(d: &Dataset) -> Result<Self, TrainError> {
-        let h = &d.header;
-        let (dx, dg, dy) = (h.x_columns.len(), h.g_columns.len(), h.y_columns.len());
-        Ok(Self {
-            train: [
-                normalize("train.x", &d.train.x, dx, &h.x_norm)?,
-                normalize("train.g", &d.train.g, dg, &h.g_norm)?,
-                normalize("train.y", &d.train.y, dy, &h.y_norm)?,
-            ],
-            validation: [
-                normalize("validation.x", &d.validation.x, dx, &h.x_norm)?,
-                normalize("validation.g", &d.validation.g, dg, &h.g_norm)?,
-                normalize("validation.y", &d.validation.y, dy, &h.y_norm)?,
-            ],
-        })
-    }
 }
 
 struct RngDrop<'a>(&'a mut Rng);
@@ -521,33 +479,32 @@ impl Checkpoint {
     }
 }
 
-fn rows(a: &Array2<f32>, idx: &[usize]) -> Array2<f32> {
-    a.select(Axis(0), idx)
-}
-
 /// Mean loss over `data` in batches (no dropout).
-fn evaluate(net: &Mann<f32>, data: &[Array2<f32>; 3], batch: usize) -> Option<f64> {
-    let n = data[0].nrows();
+fn evaluate(net: &Mann<f32>, data: &Rows, batch: usize) -> Result<Option<f64>, TrainError> {
+    let n = data.len();
     if n == 0 {
-        return None;
+        return Ok(None);
     }
     let mut cache = Cache::default();
     let mut grad = Array2::zeros((0, 0));
+    let mut scratch = Vec::new();
     let mut total = 0.0;
     for start in (0..n).step_by(batch.max(256)) {
         let end = (start + batch.max(256)).min(n);
-        let s = ndarray::s![start..end, ..];
-        net.forward(data[0].slice(s), data[1].slice(s), 1.0, None, &mut cache);
-        total += f64::from(mse(&cache.output, data[2].slice(s), &mut grad)) * (end - start) as f64;
+        let loss = data.with_range(start, end, &mut scratch, |[x, g, y]| {
+            net.forward(x, g, 1.0, None, &mut cache);
+            f64::from(mse(&cache.output, y, &mut grad))
+        })?;
+        total += loss * (end - start) as f64;
     }
-    Some(total / n as f64)
+    Ok(Some(total / n as f64))
 }
 
 /// Trains a network (from scratch, or continuing `resume`) without closed-loop checks: the
 /// last epoch's weights are kept.
 pub fn train(
     config: &TrainConfig,
-    dataset: &Dataset,
+    dataset: &DatasetHeader,
     data: &TrainingData,
     resume: Option<Checkpoint>,
     on_event: impl FnMut(&Event) -> Flow,
@@ -559,7 +516,7 @@ pub fn train(
 fn model_of(
     net: &Mann<f32>,
     config: &TrainConfig,
-    dataset: &Dataset,
+    dataset: &DatasetHeader,
     epochs: usize,
     losses: (Option<f64>, Option<f64>),
 ) -> Model {
@@ -567,7 +524,7 @@ fn model_of(
         header: ModelHeader {
             format_version: MODEL_FORMAT_VERSION,
             dims: net.dims,
-            dataset: dataset.header.clone(),
+            dataset: dataset.clone(),
             training: serde_json::to_value(config).unwrap_or_default(),
             final_train_loss: losses.0,
             final_validation_loss: losses.1,
@@ -593,7 +550,7 @@ struct Best {
 /// first that passes with how many were tried (`None` when none passed).
 fn first_to_pass_the_soak(
     config: &TrainConfig,
-    dataset: &Dataset,
+    dataset: &DatasetHeader,
     check: &ClosedLoopCheck,
     mut candidates: Vec<Best>,
     on_event: &mut impl FnMut(&Event) -> Flow,
@@ -684,7 +641,7 @@ fn kept_weights(
 #[allow(clippy::too_many_lines)]
 pub fn train_with(
     config: &TrainConfig,
-    dataset: &Dataset,
+    dataset: &DatasetHeader,
     data: &TrainingData,
     resume: Option<Checkpoint>,
     check: Option<&ClosedLoopCheck>,
@@ -692,14 +649,15 @@ pub fn train_with(
 ) -> Result<Model, TrainError> {
     let started = std::time::Instant::now();
     config.validate()?;
-    let n = data.train[0].nrows();
+    let n = data.train.len();
     if n == 0 {
         return Err(TrainError::NoRows);
     }
+    let [dx, dg, dy] = data.train.widths();
     let dims = Dims {
-        x: data.train[0].ncols(),
-        g: data.train[1].ncols(),
-        y: data.train[2].ncols(),
+        x: dx,
+        g: dg,
+        y: dy,
         hidden: config.hidden,
         gating_hidden: config.gating_hidden,
         experts: config.experts,
@@ -724,7 +682,8 @@ pub fn train_with(
         (net, opt, 0, rng)
     };
     let batches = n.div_ceil(config.batch_size);
-    let probe: Vec<usize> = (0..data.validation[0].nrows().min(config.probe_rows)).collect();
+    let probe: Vec<usize> = (0..data.validation.len().min(config.probe_rows)).collect();
+    let mut scratch = Vec::new();
     let mut cache = Cache::default();
     let mut d_out = Array2::zeros((0, 0));
     let mut order: Vec<usize> = (0..n).collect();
@@ -786,64 +745,58 @@ pub fn train_with(
         }
         let mut sum = 0.0;
         let mut stop = false;
-        for b in 0..batches {
-            let idx = &order[b * config.batch_size..((b + 1) * config.batch_size).min(n)];
-            let (mut x, mut g, y) = (
-                rows(&data.train[0], idx),
-                rows(&data.train[1], idx),
-                rows(&data.train[2], idx),
-            );
-            if config.input_noise_std > 0.0 {
-                // Noisy inputs teach the network to forgive its own fed-back errors.
-                let s = config.input_noise_std;
-                x.mapv_inplace(|v| v + s * rng.normal());
-                g.mapv_inplace(|v| v + s * rng.normal());
-            }
-            let mut drop = RngDrop(&mut rng);
-            let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
-                Some(&mut drop)
-            } else {
-                None
-            };
-            net.forward(
-                x.view(),
-                g.view(),
-                config.keep_probability,
-                dropout,
-                &mut cache,
-            );
-            let loss = f64::from(mse(&cache.output, y.view(), &mut d_out));
-            if !loss.is_finite() {
-                return Err(TrainError::NonFinite {
+        data.train
+            .for_each_batch(&order, config.batch_size, |b, [mut x, mut g, y]| {
+                if config.input_noise_std > 0.0 {
+                    // Noisy inputs teach the network to forgive its own fed-back errors.
+                    let s = config.input_noise_std;
+                    x.mapv_inplace(|v| v + s * rng.normal());
+                    g.mapv_inplace(|v| v + s * rng.normal());
+                }
+                let mut drop = RngDrop(&mut rng);
+                let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
+                    Some(&mut drop)
+                } else {
+                    None
+                };
+                net.forward(
+                    x.view(),
+                    g.view(),
+                    config.keep_probability,
+                    dropout,
+                    &mut cache,
+                );
+                let loss = f64::from(mse(&cache.output, y.view(), &mut d_out));
+                if !loss.is_finite() {
+                    return Err(TrainError::NonFinite {
+                        epoch,
+                        batch: b,
+                        loss,
+                    });
+                }
+                net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
+                sum += loss;
+                let flow = on_event(&Event::Batch {
                     epoch,
                     batch: b,
+                    batches,
                     loss,
                 });
-            }
-            net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
-            sum += loss;
-            if on_event(&Event::Batch {
-                epoch,
-                batch: b,
-                batches,
-                loss,
-            }) == Flow::Stop
-            {
-                stop = true;
-                break;
-            }
-        }
+                stop = flow == Flow::Stop;
+                Ok(if stop {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                })
+            })?;
         epochs = epoch + 1;
         let train_loss = sum / batches as f64;
-        let validation_loss = evaluate(&net, &data.validation, config.batch_size);
+        let validation_loss = evaluate(&net, &data.validation, config.batch_size)?;
         last = (Some(train_loss), validation_loss);
         let gating = if probe.is_empty() {
             Vec::new()
         } else {
-            let (x, g) = (
-                rows(&data.validation[0], &probe),
-                rows(&data.validation[1], &probe),
-            );
+            let [x, g, _] = data.validation.gather(&probe, &mut scratch)?;
             net.forward(x.view(), g.view(), 1.0, None, &mut cache);
             cache.alpha.rows().into_iter().map(|r| r.to_vec()).collect()
         };
