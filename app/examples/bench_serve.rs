@@ -1,8 +1,10 @@
-//! Load benchmark of `ringside serve`: one server in this process on a free loopback port,
-//! 1, 4 and 16 clients at once. Lock-step: each client ticks as fast as it can; the figures
-//! are the frames per second the server sustains over all clients and the latency from a
-//! tick to its pose (median and 99th percentile). Real time: the poses per second each
-//! client receives (60 is full rate).
+//! Load benchmark of `ringside serve`: a server in this process on a free loopback port,
+//! 1, 4, 16 and 64 clients at once (a fresh server for each count). Lock-step: each client
+//! ticks as fast as it can; the figures are the frames per second the server sustains over
+//! all clients and the latency from a tick to its pose (median and 99th percentile). Real
+//! time: the poses per second each client receives (60 is full rate) and how long the
+//! server's ticks took (every real-time client driven one frame in one batch and its pose
+//! handed to the socket; median and 99th percentile).
 //!
 //! Run: `cargo run --release -p ringside_app --example bench_serve -- MODEL [TAKE] [SECONDS]
 //! [bf16]` (TAKE: a labelled take on the model's skeleton, default the shipped sample with
@@ -42,7 +44,8 @@ fn lockstep_client(url: &str, seconds: f64) -> Vec<f64> {
     let mut ws = connect(url);
     ws.send(Message::text(r#"{"cmd":"mode","lockstep":true}"#))
         .expect("sends");
-    let _ = text(&mut ws);
+    // Real-time poses may come before the reply: the client starts in real time.
+    while !text(&mut ws).starts_with(r#"{"type":"mode""#) {}
     ws.send(Message::text(r#"{"cmd":"step","velocity":[0,0.5]}"#))
         .expect("sends");
     let end = Instant::now() + Duration::from_secs_f64(seconds);
@@ -92,24 +95,24 @@ fn main() -> anyhow::Result<()> {
         served.precision = ringside_trainer::predictor::Precision::Bf16;
     }
     let served = Arc::new(served);
-    let listener = TcpListener::bind("127.0.0.1:0")?;
-    let url = format!("ws://{}", listener.local_addr()?);
-    let stop = Arc::new(AtomicBool::new(false));
-    let server = {
-        let stop = stop.clone();
-        std::thread::Builder::new()
-            .name("bench-serve".to_owned())
-            .spawn(move || serve(&listener, &served, &stop, 64))?
-    };
     println!(
         "{} ({} cores)",
         ringside_trainer::gemm::machine(),
         std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
     );
     println!(
-        "clients | lock-step frames/s (all) | tick latency median / p99 | real time poses/s per client (min / mean)"
+        "clients | lock-step frames/s (all) | tick latency median / p99 | real time poses/s per client (min / mean) | server tick median / p99"
     );
-    for clients in [1, 4, 16] {
+    for clients in [1, 4, 16, 64] {
+        let listener = TcpListener::bind("127.0.0.1:0")?;
+        let url = format!("ws://{}", listener.local_addr()?);
+        let stop = Arc::new(AtomicBool::new(false));
+        let server = {
+            let (stop, served) = (stop.clone(), served.clone());
+            std::thread::Builder::new()
+                .name("bench-serve".to_owned())
+                .spawn(move || serve(&listener, &served, &stop, 128))?
+        };
         let lock: Vec<Vec<f64>> = std::thread::scope(|s| {
             let handles: Vec<_> = (0..clients)
                 .map(|_| s.spawn(|| lockstep_client(&url, seconds)))
@@ -131,19 +134,24 @@ fn main() -> anyhow::Result<()> {
                 .map(|h| h.join().expect("client"))
                 .collect()
         });
+        stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        let summary = server.join().expect("server thread")?;
+        let mut ticks: Vec<f64> = summary.tick_s.iter().map(|t| f64::from(*t)).collect();
+        ticks.sort_by(f64::total_cmp);
         let min = rates.iter().copied().fold(f64::INFINITY, f64::min);
         let mean = rates.iter().sum::<f64>() / rates.len() as f64;
         println!(
-            "{clients:>7} | {fps:>24.0} | {:>9.2} / {:>6.2} ms | {min:>5.1} / {mean:>5.1}",
+            "{clients:>7} | {fps:>24.0} | {:>9.2} / {:>6.2} ms | {min:>5.1} / {mean:>5.1} | {:>6.2} / {:>6.2} ms ({} ticks)",
             percentile(&all, 0.5) * 1000.0,
-            percentile(&all, 0.99) * 1000.0
+            percentile(&all, 0.99) * 1000.0,
+            percentile(&ticks, 0.5) * 1000.0,
+            percentile(&ticks, 0.99) * 1000.0,
+            ticks.len()
+        );
+        println!(
+            "        served {} clients, {} frames",
+            summary.clients, summary.frames
         );
     }
-    stop.store(true, std::sync::atomic::Ordering::SeqCst);
-    let summary = server.join().expect("server thread")?;
-    println!(
-        "served {} clients, {} frames",
-        summary.clients, summary.frames
-    );
     Ok(())
 }

@@ -154,13 +154,19 @@ fn the_controller_is_served_over_websocket() {
         "served {closest} m, evaluated {evaluated} m"
     );
 
-    // Client B: every bad message gets an error and the session goes on.
+    // Client B: every bad message gets an error and the session goes on. A tick outside
+    // lock-step first, then lock-step, so that no real-time pose comes between the replies.
     let (mut b, _) = connect(&url);
+    send(&mut b, r#"{"cmd": "tick"}"#);
+    let reply = receive(&mut b);
+    assert_eq!(reply["type"], "error", "a tick in real time: {reply}");
+    send(&mut b, r#"{"cmd": "mode", "lockstep": true}"#);
+    assert_eq!(receive(&mut b)["mode"], "lockstep");
     for bad in [
         "{oops",
         r#"{"cmd": "jump"}"#,
         r#"{"cmd": "step", "velocity": [1e39, 0]}"#,
-        r#"{"cmd": "tick"}"#,
+        r#"{"cmd": "tick", "frames": 0}"#,
         r#"{"cmd": "punch", "hand": "left", "target": [0, 1, 40]}"#,
         r#"{"cmd": "reset", "frame": 1000000000000}"#,
         r#"{"cmd": "settings", "settings": {"tau": -1}}"#,
@@ -184,8 +190,6 @@ fn the_controller_is_served_over_websocket() {
     assert_eq!(s["foot_lock"]["enabled"], false);
     assert_eq!(s["foot_lock"]["release_frames"], 8);
     assert_eq!(s["speed_feedback"], 1.0);
-    send(&mut b, r#"{"cmd": "mode", "lockstep": true}"#);
-    assert_eq!(receive(&mut b)["mode"], "lockstep");
     send(&mut b, r#"{"cmd": "tick", "frames": 3}"#);
     for f in 1..=3 {
         let pose = receive(&mut b);
@@ -253,4 +257,83 @@ fn the_controller_is_served_over_websocket() {
     assert!(rest.iter().any(|l| l.starts_with("stopped:")), "{rest:?}");
     let _: PathBuf = dir.clone();
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The stage drives every due session in one batched pass; each session's poses are bit for
+/// bit the ones it gets driven alone on its own predictor, whatever the others do (here five
+/// sessions: standing, stepping three ways, punching, one with its inputs clamped).
+#[test]
+fn sessions_driven_in_one_batch_get_the_poses_they_get_alone() {
+    use ringside_app::cli::serve::{BatchRows, Served, Session, step_sessions};
+    use ringside_trainer::batch_predictor::BatchPredictor;
+    let take = ringside_tests::sample_copy("serve-batch");
+    let dir = take.parent().expect("the copy's folder").to_path_buf();
+    let model = dir.join("model.safetensors");
+    let data = dir.join("ds");
+    ringside(&["annotate"], &[&take]);
+    ringside(&["dataset", "--out"], &[&data, &take]);
+    ringside(
+        &[
+            "train",
+            "--preset",
+            "quick",
+            "--epochs",
+            "1",
+            "--no-check",
+            "--out",
+        ],
+        &[&model, &data],
+    );
+    let served = Served::load(&model, &take, Some(300)).expect("served");
+    let commands: [&[&str]; 5] = [
+        &[],
+        &[r#"{"cmd": "step", "velocity": [0, 0.8]}"#],
+        &[r#"{"cmd": "step", "velocity": [-0.5, -0.3]}"#],
+        &[r#"{"cmd": "punch", "hand": "left", "target": [0.2, 1.5, 0.6]}"#],
+        &[
+            r#"{"cmd": "settings", "settings": {"input_clamp_std": 1.5}}"#,
+            r#"{"cmd": "step", "velocity": [0.4, 0]}"#,
+        ],
+    ];
+    let start = |i: usize| {
+        let (mut s, _) = Session::new(&served, served.start).expect("a session");
+        for c in commands[i] {
+            let (replies, frames) = s.handle(c);
+            assert_eq!(frames, 0);
+            assert!(
+                replies
+                    .iter()
+                    .all(|r| !matches!(r, ringside_app::cli::serve::ServerMessage::Error { .. })),
+                "{c}"
+            );
+        }
+        s
+    };
+    let mut alone: Vec<Session<'_>> = (0..5).map(start).collect();
+    let mut together: Vec<Session<'_>> = (0..5).map(start).collect();
+    let mut batch = BatchPredictor::new(&served.model, 2, served.precision);
+    let mut rows = BatchRows::default();
+    let json = |m: &ringside_app::cli::serve::ServerMessage| serde_json::to_string(m).unwrap();
+    let mut moved = [0.0_f32; 5];
+    for frame in 0..90 {
+        // Session 3 punches again halfway: inputs differ frame by frame across the batch.
+        if frame == 45 {
+            for s in [&mut alone[3], &mut together[3]] {
+                s.handle(r#"{"cmd": "punch", "hand": "right", "target": [-0.1, 1.3, 0.5]}"#);
+            }
+        }
+        let expected: Vec<String> = alone.iter_mut().map(|s| json(&s.step())).collect();
+        let mut all: Vec<&mut Session<'_>> = together.iter_mut().collect();
+        let got: Vec<String> = step_sessions(&mut all, &mut batch, &mut rows)
+            .iter()
+            .map(json)
+            .collect();
+        assert_eq!(got, expected, "frame {frame}");
+        for (m, pose) in moved.iter_mut().zip(&got) {
+            let v: serde_json::Value = serde_json::from_str(pose).unwrap();
+            *m = m.max(point(&v["root"]["position"]).length());
+        }
+    }
+    // The sessions did different things (so the batch mixed different rows).
+    assert!(moved[1] > 0.2 && moved[2] > 0.1, "{moved:?}");
 }

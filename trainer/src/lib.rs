@@ -33,7 +33,7 @@ pub mod train;
 
 // Every module keeps its short path (`ringside_trainer::controller`, `crate::gemm`).
 pub use control::{control_settings, control_state, controller, foot_lock, recovery};
-pub use nn::{network, optimizer, predictor};
+pub use nn::{batch_predictor, network, optimizer, predictor};
 pub use numerics::{bf16, gemm};
 pub use protocols::{closed_loop, evaluate, gating, soak, sweep, trial};
 

@@ -445,3 +445,71 @@ fn training_from_the_files_equals_training_in_memory() {
         .to_string();
     assert!(e.contains("X_train.npy") && e.contains("needs"), "{e}");
 }
+
+/// The batched predictor gives every row the bits the one-row predictor gives it, whatever
+/// the batch's size, its split over cores, the weights' precision and each row's clamp.
+#[test]
+fn a_batched_prediction_is_each_row_alone_bit_for_bit() {
+    use ringside_trainer::batch_predictor::BatchPredictor;
+    use ringside_trainer::predictor::Precision;
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).unwrap();
+    let model = train(
+        &TrainConfig {
+            epochs: 1,
+            ..small()
+        },
+        &d.header,
+        &data,
+        None,
+        |_| Flow::Continue,
+    )
+    .unwrap();
+    let dims = model.network.dims;
+    let rows = 11;
+    let x = &d.validation.x[..rows * dims.x];
+    let g = &d.validation.g[..rows * dims.g];
+    // Every third row clamped at 0.5 standard deviations: a setting each session has.
+    let clamps: Vec<Option<f32>> = (0..rows).map(|r| (r % 3 == 0).then_some(0.5)).collect();
+    for precision in [Precision::F32, Precision::Bf16] {
+        let mut alone = model.predictor_with(1, precision);
+        let mut expected_y = vec![0.0; rows * dims.y];
+        let mut expected_a = vec![0.0; rows * dims.experts];
+        for r in 0..rows {
+            alone.input_clamp = clamps[r];
+            alone.predict(
+                &x[r * dims.x..(r + 1) * dims.x],
+                &g[r * dims.g..(r + 1) * dims.g],
+                &mut expected_y[r * dims.y..(r + 1) * dims.y],
+                &mut expected_a[r * dims.experts..(r + 1) * dims.experts],
+            );
+        }
+        for threads in [1, 2, 3] {
+            let mut batch = BatchPredictor::new(&model, threads, precision);
+            for n in [1, 2, 5, rows] {
+                let mut y = vec![0.0; n * dims.y];
+                let mut a = vec![0.0; n * dims.experts];
+                batch.predict(
+                    &x[..n * dims.x],
+                    &g[..n * dims.g],
+                    &clamps[..n],
+                    &mut y,
+                    &mut a,
+                );
+                let same =
+                    |p: &[f32], q: &[f32]| p.iter().zip(q).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(
+                    same(&y, &expected_y[..n * dims.y])
+                        && same(&a, &expected_a[..n * dims.experts]),
+                    "{precision:?}, {threads} threads, {n} rows"
+                );
+            }
+        }
+        // The clamp matters, so the test would see it ignored.
+        alone.input_clamp = None;
+        let mut free = vec![0.0; dims.y];
+        let mut free_a = vec![0.0; dims.experts];
+        alone.predict(&x[..dims.x], &g[..dims.g], &mut free, &mut free_a);
+        assert_ne!(free, expected_y[..dims.y]);
+    }
+}

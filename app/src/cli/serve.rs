@@ -4,18 +4,21 @@
 //! targets in the character's frame, reset, lock-step mode and ticks) and receives poses
 //! (root, joint positions and local rotations, foot contacts, gating weights) at 60 Hz, or
 //! one per tick in lock-step mode. A bad message gets an error reply and the client stays;
-//! a client that vanishes ends only its own thread. The protocol is in docs/commands.md.
+//! a client that vanishes ends only its own session. The protocol is in docs/commands.md.
 //!
-//! Data flow: the listener accepts on loopback (another address only with `--listen`),
-//! one named thread per client runs [`Session`]; [`serve`] is the loop the command and
-//! the load benchmark (`app/examples/bench_serve.rs`) share.
+//! Data flow: the listener accepts on loopback (another address only with `--listen`) and
+//! hands each client, after its handshake, to the stage: one thread holding every
+//! [`Session`], which drives all the frames due at once (every real-time client on the
+//! 60 Hz clock, every lock-step client with a tick asked) as one batched pass of the network
+//! ([`step_sessions`]), each pose bit for bit the one the session would get alone; [`serve`]
+//! is the loop the command and the load benchmark (`app/examples/bench_serve.rs`) share.
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
@@ -27,6 +30,7 @@ use tungstenite::{Message, WebSocket};
 use ringside_core::Skeleton;
 use ringside_core::features::dataset::{EdgeMode, RecordedTake};
 use ringside_core::kinematics::from_positions::locals_from_positions;
+use ringside_trainer::batch_predictor::BatchPredictor;
 use ringside_trainer::controller::{ControlInput, ControlSettings, Controller, ControllerState};
 use ringside_trainer::model::Model;
 use ringside_trainer::predictor::Precision;
@@ -492,15 +496,26 @@ impl<'m> Session<'m> {
         }
     }
 
-    /// Drives one frame and returns its pose message.
+    /// Drives one frame on the session's own predictor and returns its pose message (the
+    /// server drives many sessions at once with [`step_sessions`]; the frame is the same).
     pub fn step(&mut self) -> ServerMessage {
+        let input = self.next_input();
+        self.controller.step(&input);
+        self.pose_message()
+    }
+
+    /// What the client asked for the next frame (a punch is passed on once).
+    fn next_input(&mut self) -> ControlInput {
         let local = self.controller.state.current;
         let [x, z] = self.velocity;
-        let input = ControlInput {
+        ControlInput {
             velocity: local.rotation() * Vec3::new(x, 0.0, z),
             punch: self.punch.take(),
-        };
-        self.controller.step(&input);
+        }
+    }
+
+    /// The pose message of the frame just driven.
+    fn pose_message(&mut self) -> ServerMessage {
         self.frame += 1;
         let pose = self.controller.pose();
         std::mem::swap(&mut self.previous, &mut self.rotations);
@@ -527,14 +542,106 @@ impl<'m> Session<'m> {
     }
 }
 
+/// The network's rows of one batch of sessions.
+#[derive(Default)]
+pub struct BatchRows {
+    x: Vec<f32>,
+    g: Vec<f32>,
+    clamps: Vec<Option<f32>>,
+    y: Vec<f32>,
+    alpha: Vec<f32>,
+}
+
+/// A session with its prediction (`y`, `alpha`), and the pose it gives.
+type Finishing<'s, 'm> = (&'s mut Session<'m>, &'s [f32], &'s [f32], Option<ServerMessage>);
+
+/// Runs `f` on every item, the items split in contiguous shares over the cores.
+fn on_cores<T: Send>(items: &mut [T], f: impl Fn(&mut T) + Sync) {
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    let per = items
+        .len()
+        .div_ceil(cores.min(items.len() / 4).max(1))
+        .max(1);
+    std::thread::scope(|scope| {
+        let mut shares = items.chunks_mut(per);
+        let first = shares.next();
+        for share in shares {
+            let f = &f;
+            scope.spawn(move || share.iter_mut().for_each(f));
+        }
+        if let Some(share) = first {
+            share.iter_mut().for_each(&f);
+        }
+    });
+}
+
+/// Drives one frame of every session in `sessions` with one batched pass of the network
+/// (all on `served`'s model) and returns their pose messages in order: each the message
+/// [`Session::step`] would have given, bit for bit. The sessions' own work before and after
+/// the network (features, the guard, the foot lock, the pose) is split over the cores.
+pub fn step_sessions(
+    sessions: &mut [&mut Session<'_>],
+    batch: &mut BatchPredictor<'_>,
+    rows: &mut BatchRows,
+) -> Vec<ServerMessage> {
+    let Some(first) = sessions.first() else {
+        return Vec::new();
+    };
+    let d = first.served.model.network.dims;
+    on_cores(sessions, |s| {
+        let input = s.next_input();
+        s.controller.prepare_step(&input);
+    });
+    rows.x.clear();
+    rows.g.clear();
+    rows.clamps.clear();
+    for s in sessions.iter() {
+        let (x, g, clamp) = s.controller.prepared();
+        rows.x.extend_from_slice(x);
+        rows.g.extend_from_slice(g);
+        rows.clamps.push(clamp);
+    }
+    let n = sessions.len();
+    rows.y.resize(n * d.y, 0.0);
+    rows.alpha.resize(n * d.experts, 0.0);
+    batch.predict(&rows.x, &rows.g, &rows.clamps, &mut rows.y, &mut rows.alpha);
+    let mut done: Vec<Finishing<'_, '_>> = sessions
+        .iter_mut()
+        .zip(rows.y.chunks_exact(d.y))
+        .zip(rows.alpha.chunks_exact(d.experts))
+        .map(|((s, y), a)| (&mut **s, y, a, None))
+        .collect();
+    on_cores(&mut done, |(s, y, a, pose)| {
+        s.controller.finish_step(y, a);
+        *pose = Some(s.pose_message());
+    });
+    done.into_iter()
+        .filter_map(|(_, _, _, pose)| pose)
+        .collect()
+}
+
 /// What a finished server reports.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ServeSummary {
     /// Clients served.
     pub clients: usize,
     /// Frames driven over all clients.
     pub frames: u64,
+    /// How long each real-time tick took, seconds (driving every real-time session one
+    /// frame and handing the poses to the sockets; the last [`TICKS_KEPT`] ticks).
+    pub tick_s: Vec<f32>,
 }
+
+/// Real-time ticks whose durations the summary keeps.
+pub const TICKS_KEPT: usize = 1 << 20;
+/// Lock-step rounds driven before the stage looks at its sockets and clock again.
+const LOCKSTEP_ROUNDS: usize = 8;
+/// A client whose socket takes nothing for this long is dropped.
+const STALLED: Duration = Duration::from_secs(5);
+/// How often an idle stage looks at its sockets.
+const POLL: Duration = Duration::from_millis(1);
+/// How often it looks while a lock-step client may be waiting for a pose.
+const LOCKSTEP_POLL: Duration = Duration::from_micros(100);
 
 fn send(ws: &mut WebSocket<TcpStream>, message: &ServerMessage) -> tungstenite::Result<()> {
     let text = serde_json::to_string(message).unwrap_or_else(|e| {
@@ -548,71 +655,226 @@ fn would_block(e: &tungstenite::Error) -> bool {
     matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut))
 }
 
-/// Serves one client until it leaves or `stop` is set; returns the frames driven.
-fn serve_client(stream: TcpStream, served: &Served, stop: &AtomicBool) -> anyhow::Result<u64> {
-    stream.set_nodelay(true)?;
-    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
-    stream.set_write_timeout(Some(Duration::from_secs(2)))?;
-    let mut ws = tungstenite::accept(stream).map_err(|e| anyhow::anyhow!("handshake: {e}"))?;
-    let (mut session, _) = Session::new(served, served.start)?;
-    send(&mut ws, &session.hello())?;
-    let tick = Duration::from_secs_f64(served.frame_time_s);
-    let mut next = Instant::now() + tick;
-    loop {
-        if stop.load(Ordering::SeqCst) {
-            let _ = ws.close(None);
-            let _ = ws.flush();
-            return Ok(session.frame);
-        }
-        // Wait for a message at most until the next real-time frame (lock-step: a while).
-        let wait = if session.lockstep() {
-            Duration::from_millis(100)
-        } else {
-            next.saturating_duration_since(Instant::now())
-                .max(Duration::from_micros(500))
-        };
-        ws.get_ref().set_read_timeout(Some(wait))?;
-        match ws.read() {
-            Ok(Message::Text(text)) => {
-                let (replies, frames) = session.handle(text.as_str());
-                for r in &replies {
-                    send(&mut ws, r)?;
-                }
-                for _ in 0..frames {
-                    let pose = session.step();
-                    send(&mut ws, &pose)?;
-                }
-            }
-            Ok(Message::Binary(_)) => send(
-                &mut ws,
-                &ServerMessage::Error {
-                    message: "binary messages are not understood: send JSON text".to_owned(),
-                },
-            )?,
-            Ok(Message::Close(_)) => return Ok(session.frame),
-            Ok(_) => {}
+/// A connected client on the stage: its socket (non-blocking) and session.
+struct Client<'m> {
+    peer: SocketAddr,
+    ws: WebSocket<TcpStream>,
+    session: Session<'m>,
+    /// Frames of lock-step ticks asked and not yet driven; the client's next messages wait
+    /// until they are, so that replies keep the order of the messages.
+    pending: u32,
+    /// Since when its socket has taken nothing, if it is stalled.
+    blocked_since: Option<Instant>,
+    /// Why it is leaving, once it is.
+    leaving: Option<String>,
+    /// Its first real-time frame is due one frame after it joined, as on its own clock.
+    first_due: Instant,
+}
+
+impl Client<'_> {
+    /// Queues a message; a socket that is full keeps it for the next flush.
+    fn send(&mut self, message: &ServerMessage) {
+        let text = serde_json::to_string(message).unwrap_or_else(|e| {
+            format!("{{\"type\":\"error\",\"message\":\"the reply could not be written: {e}\"}}")
+        });
+        match self.ws.write(Message::text(text)) {
+            Ok(()) => {}
             Err(e) if would_block(&e) => {}
-            Err(
-                tungstenite::Error::ConnectionClosed
-                | tungstenite::Error::AlreadyClosed
-                | tungstenite::Error::Protocol(_),
-            ) => return Ok(session.frame),
-            Err(e) => return Err(e.into()),
+            Err(e) => self.leave(format!("{e}")),
         }
-        if !session.lockstep() && Instant::now() >= next {
-            let pose = session.step();
-            send(&mut ws, &pose)?;
-            next += tick;
-            // Far behind (a stalled client): catch up by skipping, not by bursting.
-            if Instant::now() > next + tick * 5 {
-                next = Instant::now() + tick;
+    }
+
+    fn leave(&mut self, why: String) {
+        self.leaving.get_or_insert(why);
+    }
+
+    /// Reads the client's messages until it has none, or asks for frames.
+    fn read(&mut self) {
+        while self.pending == 0 && self.leaving.is_none() {
+            match self.ws.read() {
+                Ok(Message::Text(text)) => {
+                    let (replies, frames) = self.session.handle(text.as_str());
+                    for r in &replies {
+                        self.send(r);
+                    }
+                    self.pending = frames;
+                }
+                Ok(Message::Binary(_)) => self.send(&ServerMessage::Error {
+                    message: "binary messages are not understood: send JSON text".to_owned(),
+                }),
+                Ok(Message::Close(_)) => self.leave("closed".to_owned()),
+                Ok(_) => {}
+                Err(e) if would_block(&e) => return,
+                Err(e) => self.leave(format!("{e}")),
             }
+        }
+    }
+
+    /// Sends what is queued; marks a client whose socket stays full as stalled.
+    fn flush(&mut self, now: Instant) {
+        match self.ws.flush() {
+            Ok(()) => self.blocked_since = None,
+            Err(e) if would_block(&e) => {
+                let since = *self.blocked_since.get_or_insert(now);
+                if now.duration_since(since) > STALLED {
+                    self.leave(format!("stalled: its socket took nothing for {STALLED:?}"));
+                }
+            }
+            Err(e) => self.leave(format!("{e}")),
         }
     }
 }
 
-/// Accepts clients on `listener` until `stop` is set, each on its own named thread, at
-/// most `max_clients` at once.
+/// Drives one frame of the chosen clients in one batch and queues their poses.
+fn drive(
+    clients: &mut [Client<'_>],
+    chosen: impl Fn(&Client<'_>) -> bool,
+    batch: &mut BatchPredictor<'_>,
+    rows: &mut BatchRows,
+) -> usize {
+    let mut picked: Vec<&mut Client<'_>> = clients
+        .iter_mut()
+        .filter(|c| c.leaving.is_none() && chosen(c))
+        .collect();
+    let mut sessions: Vec<&mut Session<'_>> = picked.iter_mut().map(|c| &mut c.session).collect();
+    let poses = step_sessions(&mut sessions, batch, rows);
+    let mut sends: Vec<(&mut Client<'_>, &ServerMessage)> =
+        picked.into_iter().zip(&poses).collect();
+    on_cores(&mut sends, |(c, pose)| c.send(pose));
+    poses.len()
+}
+
+/// The stage: every client's session in one thread, their sockets non-blocking. Each turn
+/// it takes in new clients, reads what clients sent, drives the lock-step frames asked (one
+/// batch per round over every client with frames due) and, on the clock, one real-time
+/// frame of every real-time client in one batch, then flushes the sockets.
+fn stage(
+    served: &Served,
+    incoming: &std::sync::mpsc::Receiver<(WebSocket<TcpStream>, SocketAddr)>,
+    stop: &AtomicBool,
+    active: &AtomicUsize,
+) -> ServeSummary {
+    let mut summary = ServeSummary::default();
+    let threads = std::thread::available_parallelism().map_or(1, usize::from);
+    let mut batch = BatchPredictor::new(&served.model, threads, served.precision);
+    let mut rows = BatchRows::default();
+    let mut clients: Vec<Client<'_>> = Vec::new();
+    let tick = Duration::from_secs_f64(served.frame_time_s);
+    let mut next = Instant::now() + tick;
+    loop {
+        let stopping = stop.load(Ordering::SeqCst);
+        while let Ok((ws, peer)) = incoming.try_recv() {
+            if let Err(e) = ws.get_ref().set_nonblocking(true) {
+                log::info!("serve: client {peer} left: {e}");
+                active.fetch_sub(1, Ordering::SeqCst);
+                continue;
+            }
+            match Session::new(served, served.start) {
+                Ok((session, _)) => {
+                    let mut c = Client {
+                        peer,
+                        ws,
+                        session,
+                        pending: 0,
+                        blocked_since: None,
+                        leaving: None,
+                        first_due: Instant::now() + tick,
+                    };
+                    c.send(&c.session.hello());
+                    clients.push(c);
+                }
+                Err(e) => {
+                    log::warn!("serve: client {peer}: {e:#}");
+                    active.fetch_sub(1, Ordering::SeqCst);
+                }
+            }
+        }
+        if stopping {
+            for c in &mut clients {
+                let _ = c.ws.close(None);
+                let _ = c.ws.flush();
+                c.leave("the server stopped".to_owned());
+            }
+        }
+        for c in &mut clients {
+            c.read();
+        }
+        // Lock-step frames, in rounds, until the real-time clock is due.
+        for _ in 0..LOCKSTEP_ROUNDS {
+            if Instant::now() >= next && clients.iter().any(|c| !c.session.lockstep()) {
+                break;
+            }
+            let driven = drive(
+                &mut clients,
+                |c| c.session.lockstep() && c.pending > 0,
+                &mut batch,
+                &mut rows,
+            );
+            if driven == 0 {
+                break;
+            }
+            summary.frames += driven as u64;
+            for c in &mut clients {
+                if c.session.lockstep() && c.pending > 0 {
+                    c.pending -= 1;
+                }
+            }
+        }
+        let now = Instant::now();
+        if now >= next {
+            let driven = drive(
+                &mut clients,
+                |c| !c.session.lockstep() && now >= c.first_due,
+                &mut batch,
+                &mut rows,
+            );
+            summary.frames += driven as u64;
+            next += tick;
+            // Far behind (a stalled machine): catch up by skipping, not by bursting.
+            if Instant::now() > next + tick * 5 {
+                next = Instant::now() + tick;
+            }
+            if driven > 0 {
+                for c in &mut clients {
+                    c.flush(now);
+                }
+                if summary.tick_s.len() < TICKS_KEPT {
+                    summary.tick_s.push(now.elapsed().as_secs_f32());
+                }
+            }
+        }
+        let now = Instant::now();
+        for c in &mut clients {
+            c.flush(now);
+        }
+        clients.retain(|c| {
+            let Some(why) = &c.leaving else {
+                return true;
+            };
+            log::info!("serve: client {} left: {why}", c.peer);
+            summary.clients += 1;
+            active.fetch_sub(1, Ordering::SeqCst);
+            false
+        });
+        if stopping {
+            return summary;
+        }
+        if !clients.iter().any(|c| c.pending > 0) {
+            // A lock-step client waits for its tick's pose: look again soon.
+            let nap = if clients.iter().any(|c| c.session.lockstep()) {
+                LOCKSTEP_POLL
+            } else {
+                POLL
+            };
+            let until = next.saturating_duration_since(Instant::now());
+            std::thread::sleep(until.min(nap));
+        }
+    }
+}
+
+/// Accepts clients on `listener` until `stop` is set, at most `max_clients` at once: the
+/// handshake on a short-lived thread of its own, then the client joins the stage (one
+/// thread driving every session; see [`stage`]).
 pub fn serve(
     listener: &TcpListener,
     served: &Arc<Served>,
@@ -621,61 +883,78 @@ pub fn serve(
 ) -> anyhow::Result<ServeSummary> {
     listener.set_nonblocking(true)?;
     let active = Arc::new(AtomicUsize::new(0));
-    let summary = Arc::new(Mutex::new(ServeSummary::default()));
-    let mut threads = Vec::new();
-    let mut next_id = 0usize;
-    while !stop.load(Ordering::SeqCst) {
-        match listener.accept() {
-            Ok((stream, peer)) => {
-                stream.set_nonblocking(false)?;
-                next_id += 1;
-                if active.load(Ordering::SeqCst) >= max_clients {
-                    log::warn!("serve: {peer} refused, {max_clients} clients already");
-                    if let Ok(mut ws) = tungstenite::accept(stream) {
-                        let _ = send(
-                            &mut ws,
-                            &ServerMessage::Error {
-                                message: format!("the server is full ({max_clients} clients)"),
-                            },
-                        );
-                        let _ = ws.close(None);
-                        let _ = ws.flush();
+    let (to_stage, incoming) = std::sync::mpsc::channel();
+    std::thread::scope(|scope| {
+        let stage = std::thread::Builder::new()
+            .name("ringside-serve-stage".to_owned())
+            .spawn_scoped(scope, {
+                let active = active.clone();
+                move || stage(served, &incoming, stop, &active)
+            })?;
+        let mut next_id = 0usize;
+        let accepted: anyhow::Result<()> = loop {
+            if stop.load(Ordering::SeqCst) || stage.is_finished() {
+                break Ok(());
+            }
+            match listener.accept() {
+                Ok((stream, peer)) => {
+                    next_id += 1;
+                    if let Err(e) = stream.set_nonblocking(false) {
+                        log::info!("serve: {peer}: {e}");
+                        continue;
                     }
-                    continue;
-                }
-                active.fetch_add(1, Ordering::SeqCst);
-                let (served, stop, active, summary) = (
-                    served.clone(),
-                    stop.clone(),
-                    active.clone(),
-                    summary.clone(),
-                );
-                let handle = std::thread::Builder::new()
-                    .name(format!("ringside-serve-{next_id}"))
-                    .spawn(move || {
-                        let result = serve_client(stream, &served, &stop);
-                        let mut s = summary.lock().unwrap_or_else(PoisonError::into_inner);
-                        s.clients += 1;
-                        match result {
-                            Ok(frames) => s.frames += frames,
-                            Err(e) => log::info!("serve: client {peer} left: {e:#}"),
+                    if active.load(Ordering::SeqCst) >= max_clients {
+                        log::warn!("serve: {peer} refused, {max_clients} clients already");
+                        let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
+                        if let Ok(mut ws) = tungstenite::accept(stream) {
+                            let _ = send(
+                                &mut ws,
+                                &ServerMessage::Error {
+                                    message: format!("the server is full ({max_clients} clients)"),
+                                },
+                            );
+                            let _ = ws.close(None);
+                            let _ = ws.flush();
                         }
+                        continue;
+                    }
+                    active.fetch_add(1, Ordering::SeqCst);
+                    let (to_stage, joining) = (to_stage.clone(), active.clone());
+                    let handshake = std::thread::Builder::new()
+                        .name(format!("ringside-serve-handshake-{next_id}"))
+                        .spawn(move || {
+                            let joined = (|| -> anyhow::Result<()> {
+                                stream.set_nodelay(true)?;
+                                stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+                                stream.set_write_timeout(Some(Duration::from_secs(2)))?;
+                                let ws = tungstenite::accept(stream)
+                                    .map_err(|e| anyhow::anyhow!("handshake: {e}"))?;
+                                to_stage
+                                    .send((ws, peer))
+                                    .map_err(|_| anyhow::anyhow!("the server is stopping"))
+                            })();
+                            if let Err(e) = joined {
+                                log::info!("serve: client {peer} left: {e:#}");
+                                joining.fetch_sub(1, Ordering::SeqCst);
+                            }
+                        });
+                    if let Err(e) = handshake {
+                        log::warn!("serve: {peer}: no thread for the handshake: {e}");
                         active.fetch_sub(1, Ordering::SeqCst);
-                    })?;
-                threads.push(handle);
-                threads.retain(|t| !t.is_finished());
+                    }
+                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                Err(e) => break Err(e).context("accepting a client"),
             }
-            Err(e) if e.kind() == ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(20));
-            }
-            Err(e) => return Err(e).context("accepting a client"),
-        }
-    }
-    for t in threads {
-        let _ = t.join();
-    }
-    let s = *summary.lock().unwrap_or_else(PoisonError::into_inner);
-    Ok(s)
+        };
+        stop.store(true, Ordering::SeqCst);
+        let summary = stage
+            .join()
+            .map_err(|_| anyhow::anyhow!("the serve stage panicked"))?;
+        accepted.map(|()| summary)
+    })
 }
 
 /// Runs `ringside serve`.

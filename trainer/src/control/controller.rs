@@ -430,12 +430,48 @@ impl<'m> Controller<'m> {
     /// [`GuardSettings`]) never reaches the pose: the frame becomes the last pose moved on by
     /// its root velocity, and [`Self::guard_report`] counts it.
     pub fn step(&mut self, input: &ControlInput) {
-        self.apply_input(input);
-        self.state.inputs(&self.builder, &mut self.x, &mut self.g);
+        self.prepare(input);
         // The predictor normalizes the raw inputs and returns the raw outputs.
         self.predictor.input_clamp = self.settings.input_clamp_std;
         self.predictor
             .predict(&self.x, &self.g, &mut self.y, &mut self.alpha);
+        self.after_prediction();
+    }
+
+    /// The first half of [`Self::step`] for a caller that predicts many controllers' frames
+    /// in one batch ([`crate::batch_predictor::BatchPredictor`]): applies `input` and
+    /// returns the network's raw inputs for the next frame (`x`, `g`) and the input clamp
+    /// the settings ask for. [`Self::finish_step`] takes the prediction.
+    pub fn prepare_step(&mut self, input: &ControlInput) -> (&[f32], &[f32], Option<f32>) {
+        self.prepare(input);
+        (&self.x, &self.g, self.settings.input_clamp_std)
+    }
+
+    /// The second half of [`Self::step`]: the raw prediction `y` and expert weights `alpha`
+    /// for the inputs [`Self::prepare_step`] gave. With the batched predictor's output this
+    /// is the frame [`Self::step`] would have driven, bit for bit.
+    ///
+    /// # Panics
+    /// When `y` or `alpha` is not the network's width.
+    pub fn finish_step(&mut self, y: &[f32], alpha: &[f32]) {
+        self.y.copy_from_slice(y);
+        self.alpha.copy_from_slice(alpha);
+        self.after_prediction();
+    }
+
+    /// The inputs the last [`Self::prepare_step`] gave, and the clamp.
+    #[must_use]
+    pub fn prepared(&self) -> (&[f32], &[f32], Option<f32>) {
+        (&self.x, &self.g, self.settings.input_clamp_std)
+    }
+
+    fn prepare(&mut self, input: &ControlInput) {
+        self.apply_input(input);
+        self.state.inputs(&self.builder, &mut self.x, &mut self.g);
+    }
+
+    /// Everything of a frame after the network: decode, guard, feed back or recover, show.
+    fn after_prediction(&mut self) {
         self.builder.output.decode(&self.y, &mut self.out);
         match self.divergence() {
             None => {

@@ -133,7 +133,7 @@ impl Precision {
 }
 
 /// A weight element the product kernel reads.
-trait Weight: Copy + Send + Sync + 'static {
+pub(crate) trait Weight: Copy + Send + Sync + 'static {
     fn value(self) -> f32;
 }
 
@@ -168,17 +168,34 @@ impl Rows {
     }
 }
 
-/// `out = input . w` for a row-major `w` (`input.len()` x `out.len()`), eight rows at a time:
-/// eight streams from memory in flight and an eighth of the passes over `out`, compiled for
-/// the best vector unit found at run time. One row at a time streams at about 13 GB/s here,
-/// eight at about 21 GB/s (1.5 ms -> 0.98 ms per frame on one core).
+/// `out = input . w` for a row-major `w` (`input.len()` x `out.len()`): [`vec_mat_rows`]
+/// for one row.
 fn vec_mat<W: Weight>(input: &[f32], w: &[W], out: &mut [f32]) {
+    vec_mat_rows(input, input.len(), w, out, out.len());
+}
+
+/// `out_r = input_r . w` for every row `r` of `inputs` (rows of `n_in`) and `outs` (rows of
+/// `cols`), `w` row-major `n_in` x `cols`, eight weight rows at a time: eight streams from
+/// memory in flight and an eighth of the passes over each output, compiled for the best
+/// vector unit found at run time. One weight row at a time streams at about 13 GB/s here,
+/// eight at about 21 GB/s (1.5 ms -> 0.98 ms per frame on one core). Every input row meets
+/// each block of weights while it is in cache, and each output value is summed in the same
+/// order whatever the number of rows, so a row's result does not depend on its batch.
+pub(crate) fn vec_mat_rows<W: Weight>(
+    inputs: &[f32],
+    n_in: usize,
+    w: &[W],
+    outs: &mut [f32],
+    cols: usize,
+) {
     /// Rows streamed together.
     const R: usize = 8;
     struct VecMat<'a, W> {
-        input: &'a [f32],
+        inputs: &'a [f32],
+        n_in: usize,
         w: &'a [W],
-        out: &'a mut [f32],
+        outs: &'a mut [f32],
+        cols: usize,
     }
     impl<W: Weight> pulp::WithSimd for VecMat<'_, W> {
         type Output = ();
@@ -187,35 +204,52 @@ fn vec_mat<W: Weight>(input: &[f32], w: &[W], out: &mut [f32]) {
         #[allow(clippy::inline_always)]
         #[inline(always)]
         fn with_simd<S: pulp::Simd>(self, _simd: S) {
-            let Self { input, w, out } = self;
-            out.fill(0.0);
-            let cols = out.len();
-            let full = input.len() / R * R;
-            for (block, vs) in w[..full * cols]
-                .chunks_exact(R * cols)
-                .zip(input.chunks_exact(R))
-            {
+            let Self {
+                inputs,
+                n_in,
+                w,
+                outs,
+                cols,
+            } = self;
+            outs.fill(0.0);
+            if n_in == 0 || cols == 0 {
+                return;
+            }
+            let full = n_in / R * R;
+            for (b, block) in w[..full * cols].chunks_exact(R * cols).enumerate() {
                 let r: [&[W]; R] = std::array::from_fn(|q| &block[q * cols..(q + 1) * cols]);
-                for j in 0..cols {
-                    let mut acc = out[j];
-                    for q in 0..R {
-                        acc = vs[q].mul_add(r[q][j].value(), acc);
+                for (input, out) in inputs.chunks_exact(n_in).zip(outs.chunks_exact_mut(cols)) {
+                    let vs = &input[b * R..(b + 1) * R];
+                    for j in 0..cols {
+                        let mut acc = out[j];
+                        for q in 0..R {
+                            acc = vs[q].mul_add(r[q][j].value(), acc);
+                        }
+                        out[j] = acc;
                     }
-                    out[j] = acc;
                 }
             }
-            for (row, &v) in w[full * cols..].chunks_exact(cols).zip(&input[full..]) {
-                for (o, &a) in out.iter_mut().zip(row) {
-                    *o = v.mul_add(a.value(), *o);
+            for (k, row) in w[full * cols..].chunks_exact(cols).enumerate() {
+                for (input, out) in inputs.chunks_exact(n_in).zip(outs.chunks_exact_mut(cols)) {
+                    let v = input[full + k];
+                    for (o, &a) in out.iter_mut().zip(row) {
+                        *o = v.mul_add(a.value(), *o);
+                    }
                 }
             }
         }
     }
-    debug_assert_eq!(w.len(), input.len() * out.len());
-    crate::gemm::arch().dispatch(VecMat { input, w, out });
+    debug_assert_eq!(w.len(), n_in * cols);
+    crate::gemm::arch().dispatch(VecMat {
+        inputs,
+        n_in,
+        w,
+        outs,
+        cols,
+    });
 }
 
-fn elu(v: f32) -> f32 {
+pub(crate) fn elu(v: f32) -> f32 {
     if v > 0.0 { v } else { v.exp_m1() }
 }
 
@@ -458,36 +492,14 @@ impl Predictor<'_> {
     /// (what [`Self::predict`] computes first; a trace of the experts over a take needs
     /// nothing more, about a hundredth of the whole network's work).
     pub fn gate(&mut self, g: &[f32], alpha: &mut [f32]) {
-        let m = self.model;
-        let p = &m.network.params;
-        let ds = &m.header.dataset;
-        let clamp = self.input_clamp.unwrap_or(f32::INFINITY);
-        for (i, v) in self.gn.iter_mut().enumerate() {
-            *v = ((g[i] - ds.g_norm.mean[i]) / ds.g_norm.std[i]).clamp(-clamp, clamp);
-        }
-        let (a, b) = self.gh.split_at_mut(1);
-        vec_mat(&self.gn, p[param::V0].as_slice().unwrap_or(&[]), &mut a[0]);
-        for (v, c) in a[0].iter_mut().zip(p[param::C0].iter()) {
-            *v = elu(*v + c);
-        }
-        vec_mat(&a[0], p[param::V1].as_slice().unwrap_or(&[]), &mut b[0]);
-        for (v, c) in b[0].iter_mut().zip(p[param::C1].iter()) {
-            *v = elu(*v + c);
-        }
-        vec_mat(&b[0], p[param::V2].as_slice().unwrap_or(&[]), alpha);
-        let mut max = f32::NEG_INFINITY;
-        for (v, c) in alpha.iter_mut().zip(p[param::C2].iter()) {
-            *v += c;
-            max = max.max(*v);
-        }
-        let mut sum = 0.0;
-        for v in alpha.iter_mut() {
-            *v = (*v - max).exp();
-            sum += *v;
-        }
-        for v in alpha.iter_mut() {
-            *v /= sum;
-        }
+        gate_into(
+            self.model,
+            self.input_clamp,
+            g,
+            &mut self.gn,
+            &mut self.gh,
+            alpha,
+        );
     }
 
     /// [`Self::predict`] for each row of `x` and `g` (raw, row-major, the model's widths):
@@ -521,33 +533,13 @@ impl Predictor<'_> {
         let d = m.network.dims;
         let p = &m.network.params;
         let ds = &m.header.dataset;
-        let clamp = self.input_clamp.unwrap_or(f32::INFINITY);
-        for (i, v) in self.xn.iter_mut().enumerate() {
-            *v = ((x[i] - ds.x_norm.mean[i]) / ds.x_norm.std[i]).clamp(-clamp, clamp);
-        }
+        normalize_into(x, &ds.x_norm, self.input_clamp, &mut self.xn);
         // The workers start on the first expert layer while this thread runs the gating.
         for h in &mut self.helpers {
             h.post(0, &self.xn);
         }
         self.gate(g, alpha);
-        let k = d.experts;
-        let blend =
-            |stacked: &[f32], bias: &Array2<f32>, alpha: &[f32], out: &mut [f32], act: bool| {
-                let o = out.len();
-                out.fill(0.0);
-                for e in 0..k {
-                    let a = alpha[e];
-                    for j in 0..o {
-                        out[j] += a * (stacked[e * o + j] + bias[[e, j]]);
-                    }
-                }
-                if act {
-                    for v in out.iter_mut() {
-                        *v = elu(*v);
-                    }
-                }
-            };
-        let hk = k * d.hidden;
+        let hk = d.experts * d.hidden;
         let own = self.own_rows;
         let stacked = &mut self.stacked[..hk];
         expert_product(
@@ -573,7 +565,7 @@ impl Predictor<'_> {
             true,
         );
         blend(stacked, &p[param::B1], alpha, &mut h1[0], true);
-        let stacked = &mut self.stacked[..k * d.y];
+        let stacked = &mut self.stacked[..d.experts * d.y];
         expert_product(
             &mut self.helpers,
             2,
@@ -585,8 +577,86 @@ impl Predictor<'_> {
             true,
         );
         blend(stacked, &p[param::B2], alpha, y, false);
-        for (i, v) in y.iter_mut().enumerate() {
-            *v = *v * ds.y_norm.std[i] + ds.y_norm.mean[i];
+        denormalize(y, &ds.y_norm);
+    }
+}
+
+/// `out[i] = (raw[i] - mean[i]) / std[i]`, clamped to `clamp` either side when given.
+pub(crate) fn normalize_into(
+    raw: &[f32],
+    n: &ringside_core::features::dataset::Normalization,
+    clamp: Option<f32>,
+    out: &mut [f32],
+) {
+    let clamp = clamp.unwrap_or(f32::INFINITY);
+    for (i, v) in out.iter_mut().enumerate() {
+        *v = ((raw[i] - n.mean[i]) / n.std[i]).clamp(-clamp, clamp);
+    }
+}
+
+/// `y[i] = y[i] * std[i] + mean[i]`: a normalized output back to raw.
+pub(crate) fn denormalize(y: &mut [f32], n: &ringside_core::features::dataset::Normalization) {
+    for (i, v) in y.iter_mut().enumerate() {
+        *v = *v * n.std[i] + n.mean[i];
+    }
+}
+
+/// The gating network for the raw gating input `g`: the experts' blend weights into
+/// `alpha` (`gn` and `gh` are scratch of the gating widths).
+pub(crate) fn gate_into(
+    model: &Model,
+    clamp: Option<f32>,
+    g: &[f32],
+    gn: &mut [f32],
+    gh: &mut [Vec<f32>; 2],
+    alpha: &mut [f32],
+) {
+    let p = &model.network.params;
+    normalize_into(g, &model.header.dataset.g_norm, clamp, gn);
+    let (a, b) = gh.split_at_mut(1);
+    vec_mat(gn, p[param::V0].as_slice().unwrap_or(&[]), &mut a[0]);
+    for (v, c) in a[0].iter_mut().zip(p[param::C0].iter()) {
+        *v = elu(*v + c);
+    }
+    vec_mat(&a[0], p[param::V1].as_slice().unwrap_or(&[]), &mut b[0]);
+    for (v, c) in b[0].iter_mut().zip(p[param::C1].iter()) {
+        *v = elu(*v + c);
+    }
+    vec_mat(&b[0], p[param::V2].as_slice().unwrap_or(&[]), alpha);
+    let mut max = f32::NEG_INFINITY;
+    for (v, c) in alpha.iter_mut().zip(p[param::C2].iter()) {
+        *v += c;
+        max = max.max(*v);
+    }
+    let mut sum = 0.0;
+    for v in alpha.iter_mut() {
+        *v = (*v - max).exp();
+        sum += *v;
+    }
+    for v in alpha.iter_mut() {
+        *v /= sum;
+    }
+}
+
+/// One expert layer's blend: `out = sum_e alpha[e] (stacked[e] + bias[e])`, then ELU when
+/// `act` (`stacked` holds the K experts' products side by side).
+pub(crate) fn blend(
+    stacked: &[f32],
+    bias: &Array2<f32>,
+    alpha: &[f32],
+    out: &mut [f32],
+    act: bool,
+) {
+    let o = out.len();
+    out.fill(0.0);
+    for (e, a) in alpha.iter().enumerate() {
+        for j in 0..o {
+            out[j] += a * (stacked[e * o + j] + bias[[e, j]]);
+        }
+    }
+    if act {
+        for v in out.iter_mut() {
+            *v = elu(*v);
         }
     }
 }
