@@ -16,7 +16,8 @@
 //! foot skating. [`annotate`] labels punches and steps (auto and manual, undoable) and
 //! holds the punch target volume the synthesizer aims over and the evaluation punches at.
 //! [`features`] builds the thesis' X/G/Y rows (one builder for training and the live
-//! controller) and [`features::dataset`] cuts, splits, normalizes and stores them as `.npy`.
+//! controller) and [`features::dataset`] cuts, splits, normalizes and stores them as `.npy`,
+//! streaming one take at a time to the files.
 //! Beside the flow: [`synth`] makes procedural sparring takes with ground truth (the shipped
 //! sample data), [`rng`] is the deterministic random source it and the trainer share, and
 //! [`param_check`] is the one error every settings check returns.

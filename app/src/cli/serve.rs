@@ -553,7 +553,12 @@ pub struct BatchRows {
 }
 
 /// A session with its prediction (`y`, `alpha`), and the pose it gives.
-type Finishing<'s, 'm> = (&'s mut Session<'m>, &'s [f32], &'s [f32], Option<ServerMessage>);
+type Finishing<'s, 'm> = (
+    &'s mut Session<'m>,
+    &'s [f32],
+    &'s [f32],
+    Option<ServerMessage>,
+);
 
 /// Runs `f` on every item, the items split in contiguous shares over the cores.
 fn on_cores<T: Send>(items: &mut [T], f: impl Fn(&mut T) + Sync) {
@@ -642,6 +647,9 @@ const STALLED: Duration = Duration::from_secs(5);
 const POLL: Duration = Duration::from_millis(1);
 /// How often it looks while a lock-step client may be waiting for a pose.
 const LOCKSTEP_POLL: Duration = Duration::from_micros(100);
+/// For this long after it drove a lock-step frame, the stage only yields between looks
+/// (the client's next tick is a round trip away), then naps again.
+const LOCKSTEP_SPIN: Duration = Duration::from_millis(2);
 
 fn send(ws: &mut WebSocket<TcpStream>, message: &ServerMessage) -> tungstenite::Result<()> {
     let text = serde_json::to_string(message).unwrap_or_else(|e| {
@@ -761,6 +769,7 @@ fn stage(
     let mut clients: Vec<Client<'_>> = Vec::new();
     let tick = Duration::from_secs_f64(served.frame_time_s);
     let mut next = Instant::now() + tick;
+    let mut last_lockstep: Option<Instant> = None;
     loop {
         let stopping = stop.load(Ordering::SeqCst);
         while let Ok((ws, peer)) = incoming.try_recv() {
@@ -813,6 +822,7 @@ fn stage(
             if driven == 0 {
                 break;
             }
+            last_lockstep = Some(Instant::now());
             summary.frames += driven as u64;
             for c in &mut clients {
                 if c.session.lockstep() && c.pending > 0 {
@@ -860,14 +870,19 @@ fn stage(
             return summary;
         }
         if !clients.iter().any(|c| c.pending > 0) {
-            // A lock-step client waits for its tick's pose: look again soon.
-            let nap = if clients.iter().any(|c| c.session.lockstep()) {
-                LOCKSTEP_POLL
+            if last_lockstep.is_some_and(|t| t.elapsed() < LOCKSTEP_SPIN) {
+                // Lock-step clients are ticking: their next tick is a round trip away.
+                std::thread::yield_now();
             } else {
-                POLL
-            };
-            let until = next.saturating_duration_since(Instant::now());
-            std::thread::sleep(until.min(nap));
+                // A lock-step client waits for its tick's pose: look again soon.
+                let nap = if clients.iter().any(|c| c.session.lockstep()) {
+                    LOCKSTEP_POLL
+                } else {
+                    POLL
+                };
+                let until = next.saturating_duration_since(Instant::now());
+                std::thread::sleep(until.min(nap));
+            }
         }
     }
 }

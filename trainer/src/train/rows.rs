@@ -194,7 +194,7 @@ const READ_AHEAD: usize = 4;
 
 impl Rows {
     /// Calls `f` with each batch of `order` (`batch` rows each, the last one shorter) in
-    /// turn, its rows normalized, while a reader thread gathers the next [`READ_AHEAD`]
+    /// turn, its rows normalized, while a reader thread gathers the next few
     /// batches, so that reading from disk overlaps the arithmetic. `f` returns
     /// `ControlFlow::Break` to stop early; the batches do not depend on the reading.
     pub fn for_each_batch(
