@@ -147,6 +147,11 @@ fn an_error_midway_leaves_the_folder_as_it_was() {
         .map(|e| e.expect("entry").file_name())
         .collect();
     assert_eq!(names.len(), 7, "temporary files are removed: {names:?}");
+    // A folder made for a dataset that failed is removed again.
+    let fresh = dir.join("fresh");
+    let err = stream(&fresh, &[labelled(&a, "a.bvh"), cut], 2).unwrap_err();
+    assert!(err.starts_with("short.bvh"), "{err}");
+    assert!(!fresh.exists(), "{} is left behind", fresh.display());
 }
 
 #[test]

@@ -147,7 +147,6 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     {
         super::outputs::refuse_overwrite(&args.out.join(name), "--out", &inputs)?;
     }
-    super::outputs::check_writable(&args.out.join("header.json"))?;
     // One take in memory at a time: its rows go to the folder's files as they are cut.
     let started = std::time::Instant::now();
     let mut builder: Option<DatasetBuilder<DatasetFiles>> = None;
@@ -155,13 +154,17 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
         let take = super::open_labelled(path)?;
         let name = path.display().to_string();
         let labelled = take.as_labelled(&name);
-        let b = match &mut builder {
-            Some(b) => b,
-            None => builder.insert(DatasetBuilder::for_skeleton_of(
+        if builder.is_none() {
+            // Nothing is made on disk before the first take has opened; a folder made here
+            // goes again if the dataset fails.
+            builder = Some(DatasetBuilder::for_skeleton_of(
                 &labelled,
                 &params,
                 |dims| DatasetFiles::create(&args.out, dims),
-            )?),
+            )?);
+        }
+        let Some(b) = builder.as_mut() else {
+            anyhow::bail!("the dataset could not be started");
         };
         b.add(&labelled)?;
         if take_paths.len() > 1 {

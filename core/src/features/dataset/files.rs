@@ -32,11 +32,14 @@ fn io_at(path: PathBuf) -> impl FnOnce(std::io::Error) -> DatasetError {
 pub struct DatasetFiles {
     dir: PathBuf,
     streams: Vec<NpyStream>,
+    /// The folder was made here (and is removed again, if empty, when nothing is kept).
+    made_dir: bool,
 }
 
 impl DatasetFiles {
     /// Starts the folder `dir` (made if missing) for rows of `dx`, `dg` and `dy` columns.
     pub fn create(dir: &Path, (dx, dg, dy): (usize, usize, usize)) -> Result<Self, DatasetError> {
+        let made_dir = !dir.exists();
         std::fs::create_dir_all(dir).map_err(io_at(dir.to_owned()))?;
         let streams = FILES
             .iter()
@@ -49,6 +52,7 @@ impl DatasetFiles {
         Ok(Self {
             dir: dir.to_owned(),
             streams,
+            made_dir,
         })
     }
 
@@ -60,7 +64,7 @@ impl DatasetFiles {
         Ok(header)
     }
 
-    fn finish_with(self, header: &DatasetHeader) -> Result<(), DatasetError> {
+    fn finish_with(mut self, header: &DatasetHeader) -> Result<(), DatasetError> {
         let rows = [header.train_rows; 3]
             .into_iter()
             .chain([header.validation_rows; 3]);
@@ -82,7 +86,9 @@ impl DatasetFiles {
                 });
             }
         }
-        for stream in self.streams {
+        // From the first file moved into place, the folder is kept.
+        self.made_dir = false;
+        for stream in std::mem::take(&mut self.streams) {
             let path = stream.path().to_owned();
             stream.finish().map_err(io_at(path))?;
         }
@@ -91,6 +97,17 @@ impl DatasetFiles {
             .map_err(std::io::Error::other)
             .map_err(io_at(path.clone()))?;
         write_atomic(&path, &json).map_err(io_at(path))
+    }
+}
+
+impl Drop for DatasetFiles {
+    fn drop(&mut self) {
+        // The unfinished files go first (each removes its temporary file), then the folder
+        // if this made it and it is empty.
+        self.streams.clear();
+        if self.made_dir {
+            let _ = std::fs::remove_dir(&self.dir);
+        }
     }
 }
 
