@@ -320,11 +320,29 @@ pub struct Session<'m> {
     /// solver's continuity.
     rotations: Vec<Quat>,
     previous: Vec<Quat>,
+    /// The weights' precision of the session's own predictor ([`Session::step`]).
+    own_precision: Precision,
 }
 
 impl<'m> Session<'m> {
-    /// A controller at take frame `frame` (clamped to the frames the features allow).
+    /// A controller at take frame `frame` (clamped to the frames the features allow),
+    /// driven alone by [`Session::step`] or with others by [`step_sessions`].
     pub fn new(served: &'m Served, frame: usize) -> anyhow::Result<(Self, usize)> {
+        Self::with_own(served, frame, served.precision)
+    }
+
+    /// A session the server drives only through [`step_sessions`]: its own predictor keeps
+    /// the model's f32 weights unconverted (a bf16 copy per client would cost 8.7 MB and a
+    /// few milliseconds of the stage at every join at the thesis' sizes).
+    fn batched(served: &'m Served, frame: usize) -> anyhow::Result<(Self, usize)> {
+        Self::with_own(served, frame, Precision::F32)
+    }
+
+    fn with_own(
+        served: &'m Served,
+        frame: usize,
+        own_precision: Precision,
+    ) -> anyhow::Result<(Self, usize)> {
         let layout = &served.model.header.dataset.layout;
         let (state, used) = ControllerState::start_at(&served.take, layout, frame)?;
         let mut controller = Controller::with_precision(
@@ -332,7 +350,7 @@ impl<'m> Session<'m> {
             state,
             &served.skeleton.parents(),
             1,
-            served.precision,
+            own_precision,
         )?
         .with_recovery(served.recovery.clone());
         controller.settings = served.control;
@@ -346,6 +364,7 @@ impl<'m> Session<'m> {
                 frame: 0,
                 rotations: Vec::new(),
                 previous: Vec::new(),
+                own_precision,
             },
             used,
         ))
@@ -434,7 +453,11 @@ impl<'m> Session<'m> {
                         rows.end.saturating_sub(1)
                     ));
                 }
-                match Session::new(self.served, frame.unwrap_or(self.served.start)) {
+                match Session::with_own(
+                    self.served,
+                    frame.unwrap_or(self.served.start),
+                    self.own_precision,
+                ) {
                     Ok((fresh, used)) => {
                         let lockstep = self.lockstep;
                         let settings = self.controller.settings;
@@ -778,7 +801,7 @@ fn stage(
                 active.fetch_sub(1, Ordering::SeqCst);
                 continue;
             }
-            match Session::new(served, served.start) {
+            match Session::batched(served, served.start) {
                 Ok((session, _)) => {
                     let mut c = Client {
                         peer,
