@@ -150,34 +150,51 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<ExitCode> {
     // One take in memory at a time: its rows go to the folder's files as they are cut.
     let started = std::time::Instant::now();
     let mut builder: Option<DatasetBuilder<DatasetFiles>> = None;
-    for (i, path) in take_paths.iter().enumerate() {
-        let take = super::open_labelled(path)?;
-        let name = path.display().to_string();
-        let labelled = take.as_labelled(&name);
-        if builder.is_none() {
-            // Nothing is made on disk before the first take has opened; a folder made here
-            // goes again if the dataset fails.
-            builder = Some(DatasetBuilder::for_skeleton_of(
-                &labelled,
-                &params,
-                |dims| DatasetFiles::create(&args.out, dims),
-            )?);
+    // The next take is read and cleaned on a thread of its own while this one's rows are
+    // cut: two takes in memory at most.
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let (next, opened) = std::sync::mpsc::sync_channel(0);
+        scope.spawn(|| {
+            for path in &take_paths {
+                let take = super::open_labelled(path);
+                let failed = take.is_err();
+                // A closed channel means the cutting stopped at an error.
+                if next.send((path, take)).is_err() || failed {
+                    break;
+                }
+            }
+            drop(next);
+        });
+        for (i, (path, take)) in opened.iter().enumerate() {
+            let take = take?;
+            let name = path.display().to_string();
+            let labelled = take.as_labelled(&name);
+            if builder.is_none() {
+                // Nothing is made on disk before the first take has opened; a folder made
+                // here goes again if the dataset fails.
+                builder = Some(DatasetBuilder::for_skeleton_of(
+                    &labelled,
+                    &params,
+                    |dims| DatasetFiles::create(&args.out, dims),
+                )?);
+            }
+            let Some(b) = builder.as_mut() else {
+                anyhow::bail!("the dataset could not be started");
+            };
+            b.add(&labelled)?;
+            if take_paths.len() > 1 {
+                let (train, validation) = b.rows();
+                eprintln!(
+                    "[{}/{}] {name}: {} rows so far ({:.1} s)",
+                    i + 1,
+                    take_paths.len(),
+                    train + validation,
+                    started.elapsed().as_secs_f64()
+                );
+            }
         }
-        let Some(b) = builder.as_mut() else {
-            anyhow::bail!("the dataset could not be started");
-        };
-        b.add(&labelled)?;
-        if take_paths.len() > 1 {
-            let (train, validation) = b.rows();
-            eprintln!(
-                "[{}/{}] {name}: {} rows so far ({:.1} s)",
-                i + 1,
-                take_paths.len(),
-                train + validation,
-                started.elapsed().as_secs_f64()
-            );
-        }
-    }
+        Ok(())
+    })?;
     let builder = builder.ok_or_else(|| anyhow::anyhow!("a dataset needs at least one take"))?;
     let h = DatasetFiles::finish(builder)?;
     println!(
