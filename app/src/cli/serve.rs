@@ -66,7 +66,7 @@ pub struct ServeArgs {
     #[arg(long, value_name = "ADDR")]
     pub listen: Option<SocketAddr>,
     /// Most clients served at once; more are told so and closed.
-    #[arg(long, default_value_t = 32)]
+    #[arg(long, default_value_t = 64)]
     pub max_clients: usize,
     /// Run the network with bf16 expert weights: about half the time per frame, at a small
     /// error against f32 (see docs/benchmarks.md)
