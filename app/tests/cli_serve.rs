@@ -86,18 +86,25 @@ fn punch(ws: &mut Client, hello: &serde_json::Value, hand: &str, target: [f32; 3
     panic!("the punch never ended");
 }
 
-#[test]
-fn the_controller_is_served_over_websocket() {
-    let take = ringside_tests::sample_copy("serve");
-    let dir = take.parent().expect("the copy's folder").to_path_buf();
-    let model = dir.join("model.safetensors");
-    let data = dir.join("ds");
+/// A copy of the sample take, annotated, and a quick one-epoch model trained on it
+/// (`train_flags` added to `ringside train`).
+fn sample_model(what: &str, train_flags: &[&str]) -> (PathBuf, PathBuf) {
+    let take = ringside_tests::sample_copy(what);
+    let dir = take.parent().expect("the copy's folder");
+    let (model, data) = (dir.join("model.safetensors"), dir.join("ds"));
     ringside(&["annotate"], &[&take]);
     ringside(&["dataset", "--out"], &[&data, &take]);
-    ringside(
-        &["train", "--preset", "quick", "--epochs", "1", "--out"],
-        &[&model, &data],
-    );
+    let mut args = vec!["train", "--preset", "quick", "--epochs", "1"];
+    args.extend_from_slice(train_flags);
+    args.push("--out");
+    ringside(&args, &[&model, &data]);
+    (take, model)
+}
+
+#[test]
+fn the_controller_is_served_over_websocket() {
+    let (take, model) = sample_model("serve", &[]);
+    let dir = take.parent().expect("the copy's folder").to_path_buf();
     let out = ringside(
         &[
             "evaluate",
@@ -266,24 +273,7 @@ fn the_controller_is_served_over_websocket() {
 fn sessions_driven_in_one_batch_get_the_poses_they_get_alone() {
     use ringside_app::cli::serve::{BatchRows, Served, Session, step_sessions};
     use ringside_trainer::batch_predictor::BatchPredictor;
-    let take = ringside_tests::sample_copy("serve-batch");
-    let dir = take.parent().expect("the copy's folder").to_path_buf();
-    let model = dir.join("model.safetensors");
-    let data = dir.join("ds");
-    ringside(&["annotate"], &[&take]);
-    ringside(&["dataset", "--out"], &[&data, &take]);
-    ringside(
-        &[
-            "train",
-            "--preset",
-            "quick",
-            "--epochs",
-            "1",
-            "--no-check",
-            "--out",
-        ],
-        &[&model, &data],
-    );
+    let (take, model) = sample_model("serve-batch", &["--no-check"]);
     let served = Served::load(&model, &take, Some(300)).expect("served");
     let commands: [&[&str]; 5] = [
         &[],

@@ -61,6 +61,17 @@ fn small() -> TrainConfig {
     }
 }
 
+/// The small network after one epoch on [`dataset`].
+fn one_epoch_model() -> Model {
+    let d = dataset();
+    let data = TrainingData::from_dataset(d).expect("normalized");
+    let config = TrainConfig {
+        epochs: 1,
+        ..small()
+    };
+    train(&config, &d.header, &data, None, |_| Flow::Continue).expect("trained")
+}
+
 #[test]
 fn the_loss_goes_down_on_a_real_dataset() {
     let d = dataset();
@@ -338,19 +349,7 @@ fn input_noise_is_seeded_and_checked() {
 /// vectors of the wrong length, a zero spread).
 #[test]
 fn a_model_header_that_cannot_be_right_is_refused_by_field() {
-    let d = dataset();
-    let data = TrainingData::from_dataset(d).unwrap();
-    let model = train(
-        &TrainConfig {
-            epochs: 1,
-            ..small()
-        },
-        &d.header,
-        &data,
-        None,
-        |_| Flow::Continue,
-    )
-    .unwrap();
+    let model = one_epoch_model();
     let refused = |edit: &dyn Fn(&mut Model)| {
         let mut m = model.clone();
         edit(&mut m);
@@ -453,18 +452,7 @@ fn a_batched_prediction_is_each_row_alone_bit_for_bit() {
     use ringside_trainer::batch_predictor::BatchPredictor;
     use ringside_trainer::predictor::Precision;
     let d = dataset();
-    let data = TrainingData::from_dataset(d).unwrap();
-    let model = train(
-        &TrainConfig {
-            epochs: 1,
-            ..small()
-        },
-        &d.header,
-        &data,
-        None,
-        |_| Flow::Continue,
-    )
-    .unwrap();
+    let model = one_epoch_model();
     let dims = model.network.dims;
     let rows = 11;
     let x = &d.validation.x[..rows * dims.x];

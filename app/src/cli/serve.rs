@@ -674,11 +674,11 @@ const LOCKSTEP_POLL: Duration = Duration::from_micros(100);
 /// (the client's next tick is a round trip away), then naps again.
 const LOCKSTEP_SPIN: Duration = Duration::from_millis(2);
 
-fn send(ws: &mut WebSocket<TcpStream>, message: &ServerMessage) -> tungstenite::Result<()> {
-    let text = serde_json::to_string(message).unwrap_or_else(|e| {
+/// A message as the text frame sent (an error message if it cannot be written).
+fn to_text(message: &ServerMessage) -> Message {
+    Message::text(serde_json::to_string(message).unwrap_or_else(|e| {
         format!("{{\"type\":\"error\",\"message\":\"the reply could not be written: {e}\"}}")
-    });
-    ws.send(Message::text(text))
+    }))
 }
 
 /// True for the read errors that only mean "nothing yet".
@@ -705,10 +705,7 @@ struct Client<'m> {
 impl Client<'_> {
     /// Queues a message; a socket that is full keeps it for the next flush.
     fn send(&mut self, message: &ServerMessage) {
-        let text = serde_json::to_string(message).unwrap_or_else(|e| {
-            format!("{{\"type\":\"error\",\"message\":\"the reply could not be written: {e}\"}}")
-        });
-        match self.ws.write(Message::text(text)) {
+        match self.ws.write(to_text(message)) {
             Ok(()) => {}
             Err(e) if would_block(&e) => {}
             Err(e) => self.leave(format!("{e}")),
@@ -854,6 +851,7 @@ fn stage(
             }
         }
         let now = Instant::now();
+        let mut ticked = None;
         if now >= next {
             let driven = drive(
                 &mut clients,
@@ -867,18 +865,17 @@ fn stage(
             if Instant::now() > next + tick * 5 {
                 next = Instant::now() + tick;
             }
-            if driven > 0 {
-                for c in &mut clients {
-                    c.flush(now);
-                }
-                if summary.tick_s.len() < TICKS_KEPT {
-                    summary.tick_s.push(now.elapsed().as_secs_f32());
-                }
-            }
+            ticked = (driven > 0).then_some(now);
         }
         let now = Instant::now();
         for c in &mut clients {
             c.flush(now);
+        }
+        // A real-time tick lasts until its poses are handed to the sockets.
+        if let Some(started) = ticked
+            && summary.tick_s.len() < TICKS_KEPT
+        {
+            summary.tick_s.push(started.elapsed().as_secs_f32());
         }
         clients.retain(|c| {
             let Some(why) = &c.leaving else {
@@ -945,12 +942,9 @@ pub fn serve(
                         log::warn!("serve: {peer} refused, {max_clients} clients already");
                         let _ = stream.set_read_timeout(Some(Duration::from_secs(5)));
                         if let Ok(mut ws) = tungstenite::accept(stream) {
-                            let _ = send(
-                                &mut ws,
-                                &ServerMessage::Error {
-                                    message: format!("the server is full ({max_clients} clients)"),
-                                },
-                            );
+                            let _ = ws.send(to_text(&ServerMessage::Error {
+                                message: format!("the server is full ({max_clients} clients)"),
+                            }));
                             let _ = ws.close(None);
                             let _ = ws.flush();
                         }

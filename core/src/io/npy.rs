@@ -217,12 +217,8 @@ pub struct NpyRows {
 }
 
 impl NpyRows {
-    /// Opens `path`, checking the header and that the file holds all its rows.
-    pub fn open(path: &Path) -> Result<Self, NpyError> {
-        let mut file = File::open(path).map_err(|source| NpyError::Read {
-            what: "the .npy file",
-            source,
-        })?;
+    /// Reads `file`'s header and checks that the file holds all its rows.
+    pub fn new(mut file: File) -> Result<Self, NpyError> {
         let (rows, cols) = read_header(&mut file)?;
         let data_start = file.stream_position().map_err(|source| NpyError::Read {
             what: "the .npy header",

@@ -430,7 +430,7 @@ impl<'m> Controller<'m> {
     /// [`GuardSettings`]) never reaches the pose: the frame becomes the last pose moved on by
     /// its root velocity, and [`Self::guard_report`] counts it.
     pub fn step(&mut self, input: &ControlInput) {
-        self.prepare(input);
+        self.prepare_step(input);
         // The predictor normalizes the raw inputs and returns the raw outputs.
         self.predictor.input_clamp = self.settings.input_clamp_std;
         self.predictor
@@ -439,12 +439,12 @@ impl<'m> Controller<'m> {
     }
 
     /// The first half of [`Self::step`] for a caller that predicts many controllers' frames
-    /// in one batch ([`crate::batch_predictor::BatchPredictor`]): applies `input` and
-    /// returns the network's raw inputs for the next frame (`x`, `g`) and the input clamp
-    /// the settings ask for. [`Self::finish_step`] takes the prediction.
-    pub fn prepare_step(&mut self, input: &ControlInput) -> (&[f32], &[f32], Option<f32>) {
-        self.prepare(input);
-        (&self.x, &self.g, self.settings.input_clamp_std)
+    /// in one batch ([`crate::batch_predictor::BatchPredictor`]): applies `input` and works
+    /// out the network's inputs for the next frame, which [`Self::prepared`] gives.
+    /// [`Self::finish_step`] takes the prediction.
+    pub fn prepare_step(&mut self, input: &ControlInput) {
+        self.apply_input(input);
+        self.state.inputs(&self.builder, &mut self.x, &mut self.g);
     }
 
     /// The second half of [`Self::step`]: the raw prediction `y` and expert weights `alpha`
@@ -459,15 +459,11 @@ impl<'m> Controller<'m> {
         self.after_prediction();
     }
 
-    /// The inputs the last [`Self::prepare_step`] gave, and the clamp.
+    /// The network's raw inputs (`x`, `g`) [`Self::prepare_step`] worked out, and the input
+    /// clamp the settings ask for.
     #[must_use]
     pub fn prepared(&self) -> (&[f32], &[f32], Option<f32>) {
         (&self.x, &self.g, self.settings.input_clamp_std)
-    }
-
-    fn prepare(&mut self, input: &ControlInput) {
-        self.apply_input(input);
-        self.state.inputs(&self.builder, &mut self.x, &mut self.g);
     }
 
     /// Everything of a frame after the network: decode, guard, feed back or recover, show.

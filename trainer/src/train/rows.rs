@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use ndarray::{Array2, ArrayView2, Axis};
 use ringside_core::features::dataset::{
     Dataset, DatasetError, DatasetHeader, FILES, Normalization, file_shapes, load_header,
+    open_matrix,
 };
 use ringside_core::io::npy::NpyRows;
 
@@ -26,6 +27,9 @@ pub struct DiskRows {
     paths: [PathBuf; 3],
     norms: [Normalization; 3],
 }
+
+/// Batches read ahead of the one being trained on.
+const READ_AHEAD: usize = 4;
 
 /// Normalized training and validation rows.
 pub struct TrainingData {
@@ -84,22 +88,9 @@ impl TrainingData {
     /// file's shape against it; each row's cells are checked as the row is read.
     pub fn open(dir: &Path) -> Result<(DatasetHeader, Self), DatasetError> {
         let header = load_header(dir)?;
-        let shapes = file_shapes(&header);
         let mut files = Vec::with_capacity(6);
-        for (name, (rows, cols)) in FILES.iter().zip(shapes) {
-            let path = dir.join(name);
-            let f = NpyRows::open(&path).map_err(|source| DatasetError::Npy {
-                path: path.clone(),
-                source,
-            })?;
-            if (f.rows(), f.cols()) != (rows, cols) {
-                return Err(DatasetError::Shape {
-                    path,
-                    found: (f.rows(), f.cols()),
-                    expected: (rows, cols),
-                });
-            }
-            files.push((f, path));
+        for (name, shape) in FILES.iter().zip(file_shapes(&header)) {
+            files.push((open_matrix(dir, name, shape)?, dir.join(name)));
         }
         let norms = [
             header.x_norm.clone(),
@@ -187,12 +178,7 @@ impl Rows {
             }
         }
     }
-}
 
-/// Batches read ahead of the one being trained on.
-const READ_AHEAD: usize = 4;
-
-impl Rows {
     /// Calls `f` with each batch of `order` (`batch` rows each, the last one shorter) in
     /// turn, its rows normalized, while a reader thread gathers the next few
     /// batches, so that reading from disk overlaps the arithmetic. `f` returns

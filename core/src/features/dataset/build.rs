@@ -112,6 +112,18 @@ pub struct InMemory {
     pub validation: Matrices,
 }
 
+impl InMemory {
+    /// The dataset of these rows under `header`.
+    #[must_use]
+    pub fn into_dataset(self, header: DatasetHeader) -> Dataset {
+        Dataset {
+            header,
+            train: self.train,
+            validation: self.validation,
+        }
+    }
+}
+
 impl RowSink for InMemory {
     fn push(&mut self, split: Split, x: &[f32], g: &[f32], y: &[f32]) -> Result<(), DatasetError> {
         let out = match split {
@@ -134,6 +146,8 @@ struct Share {
     x: Vec<f32>,
     g: Vec<f32>,
     y: Vec<f32>,
+    /// One row's X, G and Y as the row builder writes them.
+    row: [Vec<f32>; 3],
     scratch: RowScratch,
     /// The first frame whose row is not finite, and its column.
     bad: Option<(usize, usize)>,
@@ -148,9 +162,8 @@ pub struct DatasetBuilder<S> {
     skeleton: Option<Vec<String>>,
     sink: S,
     moments: [Moments; 3],
+    /// Every take added, with the rows it gave.
     sources: Vec<SourceTake>,
-    train_rows: usize,
-    validation_rows: usize,
     threads: usize,
     shares: Vec<Share>,
 }
@@ -159,6 +172,15 @@ impl<S: RowSink> DatasetBuilder<S> {
     /// A builder for `layout` (`mirror_pairs` needed when `params.mirror`), writing to `sink`.
     pub fn new(
         layout: FeatureLayout,
+        mirror_pairs: Option<Vec<usize>>,
+        params: &DatasetParams,
+        sink: S,
+    ) -> Result<Self, DatasetError> {
+        Self::with_rows(RowBuilder::new(layout), mirror_pairs, params, sink)
+    }
+
+    fn with_rows(
+        rows: RowBuilder,
         mirror_pairs: Option<Vec<usize>>,
         params: &DatasetParams,
         sink: S,
@@ -173,7 +195,6 @@ impl<S: RowSink> DatasetBuilder<S> {
         if params.mirror && mirror_pairs.is_none() {
             return Err(DatasetError::NoMirrorPairs);
         }
-        let rows = RowBuilder::new(layout);
         let (dx, dg, dy) = rows.dims();
         Ok(Self {
             params: params.clone(),
@@ -183,8 +204,6 @@ impl<S: RowSink> DatasetBuilder<S> {
             sink,
             moments: [Moments::new(dx), Moments::new(dg), Moments::new(dy)],
             sources: Vec::new(),
-            train_rows: 0,
-            validation_rows: 0,
             threads: std::thread::available_parallelism().map_or(1, usize::from),
             shares: Vec::new(),
         })
@@ -199,10 +218,10 @@ impl<S: RowSink> DatasetBuilder<S> {
         params: &DatasetParams,
         sink: impl FnOnce((usize, usize, usize)) -> Result<S, DatasetError>,
     ) -> Result<Self, DatasetError> {
-        let layout = layout_for(first.clip, first.roles, params)?;
+        let rows = RowBuilder::new(layout_for(first.clip, first.roles, params)?);
         let pairs = mirror_pairs(first.clip, first.roles);
-        let sink = sink(RowBuilder::new(layout.clone()).dims())?;
-        let mut builder = Self::new(layout, Some(pairs), params, sink)?;
+        let sink = sink(rows.dims())?;
+        let mut builder = Self::with_rows(rows, Some(pairs), params, sink)?;
         builder.skeleton = Some(first.clip.skeleton.names().map(str::to_owned).collect());
         Ok(builder)
     }
@@ -218,13 +237,9 @@ impl<S: RowSink> DatasetBuilder<S> {
     /// Rows cut so far: (training, validation).
     #[must_use]
     pub fn rows(&self) -> (usize, usize) {
-        (self.train_rows, self.validation_rows)
-    }
-
-    /// The layout.
-    #[must_use]
-    pub fn layout(&self) -> &FeatureLayout {
-        &self.rows.layout
+        self.sources.iter().fold((0, 0), |(t, v), s| {
+            (t + s.train_rows, v + s.validation_rows)
+        })
     }
 
     /// Adds a labelled take after checking its skeleton against the first one's.
@@ -256,19 +271,16 @@ impl<S: RowSink> DatasetBuilder<S> {
         take: &RecordedTake,
         fingerprint: Option<Fingerprint>,
     ) -> Result<(), DatasetError> {
-        let (train_frames, val_frames) = self.plan(take)?;
-        let mirrored = match (self.params.mirror, &self.mirror_pairs) {
-            (true, Some(pairs)) => Some(take.mirrored(pairs)),
-            (true, None) => return Err(DatasetError::NoMirrorPairs),
-            _ => None,
-        };
+        let (train_frames, val_frames) = plan(&self.rows.layout, take, &self.params)?;
+        // `new` made sure there are pairs when the settings mirror.
+        let mirrored = (self.mirror_pairs.as_deref())
+            .filter(|_| self.params.mirror)
+            .map(|pairs| take.mirrored(pairs));
         let copies = if mirrored.is_some() { 2 } else { 1 };
         for src in std::iter::once(take).chain(mirrored.as_ref()) {
             self.cut(src, train_frames.clone(), Split::Train)?;
             self.cut(src, val_frames.clone(), Split::Validation)?;
         }
-        self.train_rows += train_frames.len() * copies;
-        self.validation_rows += val_frames.len() * copies;
         self.sources.push(SourceTake {
             name: take.name.clone(),
             fingerprint,
@@ -276,14 +288,6 @@ impl<S: RowSink> DatasetBuilder<S> {
             validation_rows: val_frames.len() * copies,
         });
         Ok(())
-    }
-
-    /// The training and validation frames of a take.
-    fn plan(
-        &self,
-        take: &RecordedTake,
-    ) -> Result<(std::ops::Range<usize>, std::ops::Range<usize>), DatasetError> {
-        plan(&self.rows.layout, take, &self.params)
     }
 
     /// Cuts the rows of `frames` in rounds of [`CHUNK_FRAMES`], each core a share of a
@@ -307,20 +311,16 @@ impl<S: RowSink> DatasetBuilder<S> {
                 share.g.clear();
                 share.y.clear();
                 share.bad = None;
-                let (mut x, mut g, mut y) = (
-                    Vec::with_capacity(dx),
-                    Vec::with_capacity(dg),
-                    Vec::with_capacity(dy),
-                );
+                let [x, g, y] = &mut share.row;
                 for f in range {
-                    rows.build_with(src, f, &mut x, &mut g, &mut y, &mut share.scratch);
-                    if let Some(c) = x.iter().chain(&g).chain(&y).position(|v| !v.is_finite()) {
+                    rows.build_with(src, f, x, g, y, &mut share.scratch);
+                    if let Some(c) = x.iter().chain(&*g).chain(&*y).position(|v| !v.is_finite()) {
                         share.bad = Some((f, c));
                         return;
                     }
-                    share.x.extend_from_slice(&x);
-                    share.g.extend_from_slice(&g);
-                    share.y.extend_from_slice(&y);
+                    share.x.extend_from_slice(x);
+                    share.g.extend_from_slice(g);
+                    share.y.extend_from_slice(y);
                 }
             };
             let (first, rest) = self.shares.split_at_mut(1);
@@ -367,6 +367,7 @@ impl<S: RowSink> DatasetBuilder<S> {
         let y_columns = layout.y_columns();
         let (floor, weights) = (self.params.std_floor, &self.params.group_weights);
         let [mx, mg, my] = &self.moments;
+        let (train_rows, validation_rows) = self.rows();
         let header = DatasetHeader {
             version: DATASET_VERSION,
             params: self.params.clone(),
@@ -377,8 +378,8 @@ impl<S: RowSink> DatasetBuilder<S> {
             x_columns,
             g_columns,
             y_columns,
-            train_rows: self.train_rows,
-            validation_rows: self.validation_rows,
+            train_rows,
+            validation_rows,
             sources: self.sources,
         };
         (header, self.sink)
@@ -424,7 +425,8 @@ pub fn build_dataset(
         n_train += train.len() * copies;
         n_val += val.len() * copies;
     }
-    let (dx, dg, dy) = RowBuilder::new(layout.clone()).dims();
+    let rows = RowBuilder::new(layout.clone());
+    let (dx, dg, dy) = rows.dims();
     let with = |n: usize| Matrices {
         x: Vec::with_capacity(n * dx),
         g: Vec::with_capacity(n * dg),
@@ -434,21 +436,13 @@ pub fn build_dataset(
         train: with(n_train),
         validation: with(n_val),
     };
-    let mut builder = DatasetBuilder::new(
-        layout.clone(),
-        mirror_pairs.map(<[usize]>::to_vec),
-        params,
-        sink,
-    )?;
+    let mut builder =
+        DatasetBuilder::with_rows(rows, mirror_pairs.map(<[usize]>::to_vec), params, sink)?;
     for (take, fingerprint) in takes {
         builder.add_recorded(take, fingerprint.clone())?;
     }
     let (header, rows) = builder.finish();
-    Ok(Dataset {
-        header,
-        train: rows.train,
-        validation: rows.validation,
-    })
+    Ok(rows.into_dataset(header))
 }
 
 /// A dataset in memory from labelled takes: every take on the first take's skeleton, the
@@ -463,9 +457,5 @@ pub fn dataset_from_takes(
         builder.add(take)?;
     }
     let (header, rows) = builder.finish();
-    Ok(Dataset {
-        header,
-        train: rows.train,
-        validation: rows.validation,
-    })
+    Ok(rows.into_dataset(header))
 }

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::io::atomic::write_atomic;
-use crate::io::npy::{NpyStream, read_npy};
+use crate::io::npy::{NpyRows, NpyStream};
 
 use super::{
     DATASET_VERSION, Dataset, DatasetBuilder, DatasetError, DatasetHeader, Matrices, RowSink, Split,
@@ -65,14 +65,11 @@ impl DatasetFiles {
     }
 
     fn finish_with(mut self, header: &DatasetHeader) -> Result<(), DatasetError> {
-        let rows = [header.train_rows; 3]
-            .into_iter()
-            .chain([header.validation_rows; 3]);
-        for (stream, rows) in self.streams.iter().zip(rows) {
+        for (i, (stream, (rows, _))) in self.streams.iter().zip(file_shapes(header)).enumerate() {
             if stream.rows() != rows {
                 return Err(DatasetError::HeaderField {
                     path: self.dir.join("header.json"),
-                    field: if rows == header.train_rows {
+                    field: if i < 3 {
                         "train_rows"
                     } else {
                         "validation_rows"
@@ -199,29 +196,47 @@ pub fn file_shapes(header: &DatasetHeader) -> [(usize, usize); 6] {
     [(t, dx), (t, dg), (t, dy), (v, dx), (v, dg), (v, dy)]
 }
 
+/// Opens matrix `name` of the folder `dir` for reading by rows, checking its header and that
+/// it has the `(rows, cols)` the dataset's header gives.
+pub fn open_matrix(
+    dir: &Path,
+    name: &str,
+    (rows, cols): (usize, usize),
+) -> Result<NpyRows, DatasetError> {
+    let path = dir.join(name);
+    let file = std::fs::File::open(&path).map_err(io_at(path.clone()))?;
+    let m = NpyRows::new(file).map_err(|source| DatasetError::Npy {
+        path: path.clone(),
+        source,
+    })?;
+    if (m.rows(), m.cols()) != (rows, cols) {
+        return Err(DatasetError::Shape {
+            path,
+            found: (m.rows(), m.cols()),
+            expected: (rows, cols),
+        });
+    }
+    Ok(m)
+}
+
 /// Reads a dataset folder, checking every shape against the header and every cell.
 pub fn load_dataset(dir: &Path) -> Result<Dataset, DatasetError> {
     let header = load_header(dir)?;
     let mut mats = Vec::new();
-    for (name, (rows, cols)) in FILES.iter().zip(file_shapes(&header)) {
-        let path = dir.join(name);
-        let file = std::fs::File::open(&path).map_err(io_at(path.clone()))?;
-        let (data, r, c) =
-            read_npy(&mut std::io::BufReader::new(file)).map_err(|source| DatasetError::Npy {
-                path: path.clone(),
+    let mut bytes = Vec::new();
+    for (name, shape) in FILES.iter().zip(file_shapes(&header)) {
+        let m = open_matrix(dir, name, shape)?;
+        let mut data = vec![0.0; shape.0 * shape.1];
+        m.read_rows(0, &mut data, &mut bytes)
+            .map_err(|source| DatasetError::Npy {
+                path: dir.join(name),
                 source,
             })?;
-        if (r, c) != (rows, cols) {
-            return Err(DatasetError::Shape {
-                path,
-                found: (r, c),
-                expected: (rows, cols),
-            });
-        }
+        let cols = shape.1;
         // The cause, not the symptom: a NaN here would surface as a NaN loss epochs later.
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
             return Err(DatasetError::NonFiniteCell {
-                path,
+                path: dir.join(name),
                 row: i / cols.max(1),
                 column: i % cols.max(1),
                 value: data[i],

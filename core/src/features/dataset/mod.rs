@@ -8,7 +8,9 @@ mod files;
 pub use build::{
     DatasetBuilder, InMemory, Moments, RowSink, Split, build_dataset, dataset_from_takes,
 };
-pub use files::{DatasetFiles, FILES, file_shapes, load_dataset, load_header, save_dataset};
+pub use files::{
+    DatasetFiles, FILES, file_shapes, load_dataset, load_header, open_matrix, save_dataset,
+};
 
 use std::io;
 use std::path::PathBuf;
