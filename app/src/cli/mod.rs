@@ -13,6 +13,7 @@ pub mod serve;
 pub mod sweep;
 pub mod synth;
 pub mod train;
+pub mod train_trace;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -19,6 +19,8 @@ use ringside_trainer::train::{
     Checkpoint, Event, Flow, Keep, TrainConfig, TrainingData, train_with,
 };
 
+use super::train_trace::Trace;
+
 /// Arguments of `ringside train`.
 #[derive(Debug, Args)]
 pub struct TrainArgs {
@@ -64,6 +66,13 @@ pub struct TrainArgs {
     /// files). Both give the same numbers.
     #[arg(long, default_value = "auto")]
     pub rows: RowsFrom,
+    /// Stop after this many batches (optimizer steps), keeping the weights reached.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub max_steps: Option<u64>,
+    /// Write the starting weights, every epoch's row order and every batch's loss into this
+    /// folder (the `PyTorch` trainer starts from them to be compared step by step).
+    #[arg(long)]
+    pub trace: Option<PathBuf>,
 }
 
 /// `--rows`.
@@ -228,7 +237,15 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     let total_epochs = config.epochs;
     let mut done_batches = 0usize;
+    let mut trace = args.trace.as_deref().map(Trace::create).transpose()?;
+    let mut trace_error = None;
     let model = train_with(&config, &header, &data, resume, check.as_ref(), |event| {
+        if let Some(t) = &mut trace
+            && trace_error.is_none()
+            && let Err(e) = t.record(event, &config, &header)
+        {
+            trace_error = Some(e);
+        }
         match event {
             Event::Batch {
                 epoch,
@@ -262,6 +279,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 );
             }
             Event::Checkpoint(p) => log::debug!("checkpoint {}", p.display()),
+            Event::Started(_) | Event::Shuffled { .. } => {}
             Event::ClosedLoop(scores) => {
                 println!("  after epoch {:>3}: {}", scores.epoch, scores.line());
             }
@@ -283,12 +301,19 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 );
             }
         }
-        if interrupted.load(Ordering::SeqCst) {
+        let out_of_steps = args.max_steps.is_some_and(|m| done_batches as u64 >= m);
+        if interrupted.load(Ordering::SeqCst) || out_of_steps || trace_error.is_some() {
             Flow::Stop
         } else {
             Flow::Continue
         }
     })?;
+    if let Some(e) = trace_error {
+        return Err(e);
+    }
+    if let Some(t) = trace {
+        println!("trace written to {}", t.finish(&config)?.display());
+    }
     model.save(&args.out)?;
     let record = RunRecord::of(&model.header).save_beside(&args.out)?;
     if let Some(kept) = &model.header.kept {
@@ -309,6 +334,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         );
         // The convention for a run ended by SIGINT.
         return Ok(ExitCode::from(130));
+    }
+    if let Some(steps) = args.max_steps.filter(|&m| done_batches as u64 >= m) {
+        println!("stopped after {steps} steps (--max-steps)");
     }
     println!(
         "wrote {} ({} epochs, {:.1} s)",

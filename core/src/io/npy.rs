@@ -51,7 +51,53 @@ pub const HEADER_BYTES: usize = 128;
 /// The header of a `rows` x `cols` little-endian f32 matrix, [`HEADER_BYTES`] long.
 #[must_use]
 pub fn npy_header(rows: usize, cols: usize) -> [u8; HEADER_BYTES] {
-    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+    typed_header(f32::DESCR, rows, cols)
+}
+
+/// An element type a `.npy` file written here can hold.
+pub trait NpyElement: Copy {
+    /// Its `NumPy` type string (`<f4`, `<f8`, `<i8`).
+    const DESCR: &'static str;
+    /// Its little-endian bytes appended to `out`.
+    fn put(self, out: &mut Vec<u8>);
+}
+
+impl NpyElement for f32 {
+    const DESCR: &'static str = "<f4";
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+impl NpyElement for f64 {
+    const DESCR: &'static str = "<f8";
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+impl NpyElement for i64 {
+    const DESCR: &'static str = "<i8";
+    fn put(self, out: &mut Vec<u8>) {
+        out.extend_from_slice(&self.to_le_bytes());
+    }
+}
+
+/// A whole `.npy` file of `rows` x `cols` values of any [`NpyElement`] (`data` row-major),
+/// for small matrices written at once (the reader here takes f32 only).
+#[must_use]
+pub fn npy_bytes<T: NpyElement>(data: &[T], rows: usize, cols: usize) -> Vec<u8> {
+    let mut out = Vec::with_capacity(HEADER_BYTES + size_of_val(data));
+    out.extend_from_slice(&typed_header(T::DESCR, rows, cols));
+    for &v in data {
+        v.put(&mut out);
+    }
+    out
+}
+
+fn typed_header(descr: &str, rows: usize, cols: usize) -> [u8; HEADER_BYTES] {
+    let dict =
+        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
     let mut out = [b' '; HEADER_BYTES];
     out[..6].copy_from_slice(b"\x93NUMPY");
     out[6] = 1;

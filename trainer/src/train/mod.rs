@@ -211,6 +211,18 @@ impl TrainConfig {
 /// What the run reports.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Event {
+    /// The run is about to take its first step from these weights (the initialization, or
+    /// the checkpoint resumed from): what another trainer needs to start from the same
+    /// point (`ringside train --trace`).
+    Started(Box<Mann<f32>>),
+    /// An epoch's rows were shuffled: the batches take them in this order, `batch_size` at
+    /// a time.
+    Shuffled {
+        /// Epoch (0-based).
+        epoch: usize,
+        /// Training row indices.
+        order: Vec<usize>,
+    },
     /// A batch finished.
     Batch {
         /// Epoch (0-based).
@@ -513,7 +525,8 @@ pub fn train(
 }
 
 /// The model of `net` after `epochs` epochs (its header from the dataset and config).
-fn model_of(
+#[must_use]
+pub fn model_of(
     net: &Mann<f32>,
     config: &TrainConfig,
     dataset: &DatasetHeader,
@@ -733,6 +746,7 @@ pub fn train_with(
             .is_some_and(|patience| best.as_ref().is_some_and(|b| b.stale >= patience)))
     };
     let mut checked_at = None;
+    on_event(&Event::Started(Box::new(net.clone())));
     'epochs: for epoch in start_epoch..config.epochs {
         // Fisher-Yates shuffle of the identity from the run's stream (so a resumed run, which
         // restores only the stream, shuffles alike).
@@ -743,7 +757,12 @@ pub fn train_with(
             let j = (rng.next_u64() % (i as u64 + 1)) as usize;
             order.swap(i, j);
         }
+        on_event(&Event::Shuffled {
+            epoch,
+            order: order.clone(),
+        });
         let mut sum = 0.0;
+        let mut done = 0usize;
         let mut stop = false;
         data.train
             .for_each_batch(&order, config.batch_size, |b, [mut x, mut g, y]| {
@@ -776,6 +795,7 @@ pub fn train_with(
                 }
                 net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
                 sum += loss;
+                done += 1;
                 let flow = on_event(&Event::Batch {
                     epoch,
                     batch: b,
@@ -790,7 +810,8 @@ pub fn train_with(
                 })
             })?;
         epochs = epoch + 1;
-        let train_loss = sum / batches as f64;
+        // The mean over the batches run (all of them unless the run was stopped inside).
+        let train_loss = sum / done.max(1) as f64;
         let validation_loss = evaluate(&net, &data.validation, config.batch_size)?;
         last = (Some(train_loss), validation_loss);
         let gating = if probe.is_empty() {

@@ -144,6 +144,8 @@ fn run(
         check.as_ref(),
         |event| {
             let send = match event {
+                // The window shows neither the weights nor the order.
+                Event::Started(_) | Event::Shuffled { .. } => false,
                 Event::Batch { .. } => {
                     let due = last_batch.is_none_or(|t| t.elapsed() >= BATCH_MESSAGE_EVERY);
                     if due {

@@ -269,7 +269,9 @@ impl TrainingPanel {
                     learning_rate,
                     experts: mean_activation(&gating),
                 }),
-                Polled::Message(Message::Event(Event::Checkpoint(_))) => {}
+                Polled::Message(Message::Event(
+                    Event::Checkpoint(_) | Event::Started(_) | Event::Shuffled { .. },
+                )) => {}
                 Polled::Message(Message::Event(Event::ClosedLoop(scores))) => {
                     self.closed_loop.push(scores);
                 }
