@@ -1,13 +1,11 @@
 """Adam with decoupled weight decay and cosine warm restarts (AdamWR), stepped per batch,
-exactly as Ringside's optimizer: the schedule multiplies both the learning rate and the
-weight decay; the decay is not multiplied by the learning rate (unlike `torch.optim.AdamW`);
-with `normalized` decay (the original MANN code's) it is
-`wd * sqrt(1 / (batches_per_epoch * period_epochs))`. Constants are rounded to float32 as
-Ringside rounds them, so the same gradients give the same update to rounding."""
+as Ringside's optimizer: the schedule multiplies both the learning rate and the weight
+decay, and a weight shrinks by the scheduled decay itself (not by the learning rate times
+it); with `normalized` decay (the original MANN code's) the decay is
+`wd * sqrt(1 / (batches_per_epoch * period_epochs))`."""
 
 import math
 
-import numpy as np
 import torch
 
 
@@ -28,7 +26,13 @@ def schedule(step, batches_per_epoch, restart_epochs):
 
 
 class AdamWR:
-    """The optimizer over `params` (Ringside's `AdamWConfig` fields as keywords)."""
+    """The optimizer over `params` (Ringside's `AdamWConfig` fields as keywords).
+
+    It is `torch.optim.AdamW` (fused where this build has it) with the learning rate and
+    the weight decay set before every step: AdamW shrinks a weight by `lr * weight_decay`,
+    so the decay Ringside applies, `wd * multiplier`, is `weight_decay = wd / learning_rate`
+    at the scheduled `lr = learning_rate * multiplier`; the Adam part is the same formula
+    (`lr / (1 - beta1^t) * m / (sqrt(v) / sqrt(1 - beta2^t) + eps)`)."""
 
     def __init__(
         self,
@@ -44,16 +48,20 @@ class AdamWR:
     ):
         if weight_decay_mode not in ("plain", "normalized"):
             raise ValueError(f"weight_decay_mode `{weight_decay_mode}`: expected plain or normalized")
-        self.params = list(params)
+        if not learning_rate > 0:
+            raise ValueError(f"learning_rate must be positive, got {learning_rate}")
         self.batches_per_epoch = batches_per_epoch
         self.learning_rate = learning_rate
         self.weight_decay = weight_decay
         self.normalized = weight_decay_mode == "normalized"
         self.restart_epochs = restart_epochs
-        self.beta1, self.beta2, self.epsilon = beta1, beta2, epsilon
         self.step_count = 0
-        self.m = [torch.zeros_like(p) for p in self.params]
-        self.v = [torch.zeros_like(p) for p in self.params]
+        params = list(params)
+        options = {"lr": learning_rate, "betas": (beta1, beta2), "eps": epsilon, "weight_decay": 0.0}
+        try:
+            self.inner = torch.optim.AdamW(params, fused=True, **options)
+        except (RuntimeError, TypeError, ValueError):
+            self.inner = torch.optim.AdamW(params, foreach=True, **options)
 
     def rates(self):
         """The learning rate and weight decay the next step uses."""
@@ -63,22 +71,17 @@ class AdamWR:
             wd *= math.sqrt(1.0 / (max(self.batches_per_epoch, 1) * period))
         return self.learning_rate * multiplier, wd * multiplier
 
-    @torch.no_grad()
     def step(self):
         """One step from the parameters' `.grad`; returns the learning rate used."""
         lr, wd = self.rates()
+        multiplier = lr / self.learning_rate
+        for group in self.inner.param_groups:
+            group["lr"] = lr
+            # lr * weight_decay = wd: both carry the multiplier, so their ratio does not.
+            group["weight_decay"] = wd / lr if multiplier > 0 else 0.0
+        self.inner.step()
         self.step_count += 1
-        t = self.step_count
-        f32 = np.float32
-        b1, b2 = f32(self.beta1), f32(self.beta2)
-        one_minus_b1, one_minus_b2 = float(f32(1.0) - b1), float(f32(1.0) - b2)
-        step_size = float(f32(lr / (1.0 - self.beta1**t)))
-        inv_bias2_sqrt = float(f32(1.0 / math.sqrt(1.0 - self.beta2**t)))
-        eps, decay = float(f32(self.epsilon)), float(f32(wd))
-        for p, m, v in zip(self.params, self.m, self.v):
-            g = p.grad
-            m.mul_(float(b1)).add_(g, alpha=one_minus_b1)
-            v.mul_(float(b2)).addcmul_(g, g, value=one_minus_b2)
-            update = (m * step_size) / (v.sqrt() * inv_bias2_sqrt + eps)
-            p.sub_(update + decay * p)
         return lr
+
+    def zero_grad(self):
+        self.inner.zero_grad(set_to_none=True)

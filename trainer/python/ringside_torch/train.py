@@ -142,6 +142,7 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
         )
     batch = config["batch_size"]
     batches = math.ceil(n / batch)
+    # Ringside's bf16 moments are a memory-traffic saving of its own kernels; here they are f32.
     opt_config = {k: v for k, v in config["optimizer"].items() if k != "moments"}
     optimizer = AdamWR(net.ordered(), batches, **opt_config)
     if orders is not None and (orders.ndim != 2 or orders.shape[1] != n):
@@ -150,10 +151,12 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
     shuffle = torch.Generator().manual_seed(config["seed"])
     losses, history = [], []
     steps = 0
+    training_s = 0.0
     last = (None, None)
     for epoch in range(epochs):
         order = orders[epoch] if orders is not None else torch.randperm(n, generator=shuffle).numpy()
         total = 0.0
+        epoch_start = time.perf_counter()
         for b in range(batches):
             rows = order[b * batch : (b + 1) * batch]
             x, g, y = (torch.from_numpy(a).to(world.device) for a in data.train.gather(world.share(rows)))
@@ -162,8 +165,7 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
             # DDP averages the processes' gradients; their sum is the global batch's.
             (local * world.size).backward()
             optimizer.step()
-            for p in net.parameters():
-                p.grad = None
+            optimizer.zero_grad()
             loss = world.sum(float(local.detach()))
             if not math.isfinite(loss):
                 raise FloatingPointError(f"the loss became {loss} at epoch {epoch}, batch {b}")
@@ -172,6 +174,7 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
             steps += 1
             if max_steps is not None and steps >= max_steps:
                 break
+        training_s += time.perf_counter() - epoch_start
         done = b + 1
         train_loss = total / batches if done == batches else total / done
         last = (train_loss, validation_loss(net, data.validation, batch, world.device))
@@ -190,6 +193,8 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
         if max_steps is not None and steps >= max_steps:
             break
     if world.rank == 0:
+        samples = sum(min(batch, n - (i % batches) * batch) for i in range(steps))
+        log(f"{steps} steps in {training_s:.1f} s: {samples / max(training_s, 1e-9):.0f} samples/s")
         save(out, net, data, config, history, last, world, time.time() - started)
     world.close()
     return losses
