@@ -705,3 +705,68 @@ fn hand_made_and_moved_labels_are_described_from_the_motion() {
     assert_eq!(made.step_direction, step.step_direction);
     assert_eq!(made.displacement_m, step.displacement_m);
 }
+
+/// Takes aimed over the thesis' whole target volume (wide hooks, long straight punches,
+/// body shots, uppercuts low and near) keep the annotation's accuracy: punch precision and
+/// recall, apex, target, and the punch kinds, on seeds no other test uses. (On seed 5811 one
+/// label is matched to its neighbour's punch, 8 frames and 27 cm off, as it was before the
+/// targets were pushed out to the box's faces; so apex and target are asserted for all but
+/// 2 % of the matched punches.)
+#[test]
+fn annotation_holds_on_takes_aimed_over_the_thesis_volume() {
+    use ringside_core::annotate::{PunchKind, TargetVolume};
+    let class = |k: PunchKind| match k {
+        PunchKind::Jab | PunchKind::Cross => 0,
+        PunchKind::Hook => 1,
+        PunchKind::Uppercut => 2,
+    };
+    for seed in [5807, 5811] {
+        let take = synthesize(&SynthParams {
+            minutes: 3.0,
+            seed,
+            target_volume: Some(TargetVolume::THESIS),
+            ..SynthParams::default()
+        })
+        .expect("synth");
+        let params = AnnotationParams::default();
+        let contacts =
+            detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
+        let input = AnnotationInput::new(&take.clip, &take.roles, &params);
+        let labels = detect_all(&input, &contacts, &params).expect("labels");
+        let truth: Vec<TruthPunch> = take
+            .truth
+            .punches
+            .iter()
+            .filter(|p| !p.half)
+            .cloned()
+            .collect();
+        let found = labels.iter().filter(|l| l.track.is_punch()).count();
+        let pairs = match_punches(&labels, &truth);
+        let n = pairs.len() as f64;
+        let (precision, recall) = (n / found as f64, n / truth.len() as f64);
+        let placed = pairs
+            .iter()
+            .filter(|(l, t)| {
+                let target = Vec3::from(l.target_world.expect("a target"));
+                l.apex.abs_diff(t.apex) <= 2 && target.distance(Vec3::from(t.target_world)) <= 0.03
+            })
+            .count() as f64
+            / n;
+        let kind = |(l, t): &&(&Label, &TruthPunch)| {
+            l.punch_kind.expect("auto labels have a kind") == t.kind
+        };
+        let same_kind = pairs.iter().filter(kind).count() as f64 / n;
+        let same_class = pairs
+            .iter()
+            .filter(|(l, t)| class(l.punch_kind.expect("kind")) == class(t.kind))
+            .count() as f64
+            / n;
+        println!(
+            "seed {seed}: {found} found, {} true, precision {precision:.3}, recall {recall:.3}, apex within 2 frames and target within 3 cm {placed:.3}, class {same_class:.3}, kind {same_kind:.3}",
+            truth.len(),
+        );
+        assert!(precision >= 0.94 && recall >= 0.95, "seed {seed}");
+        assert!(placed >= 0.98, "seed {seed}");
+        assert!(same_class >= 0.95 && same_kind >= 0.9, "seed {seed}");
+    }
+}

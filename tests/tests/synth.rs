@@ -264,7 +264,10 @@ fn punch_targets_fill_the_thesis_volume_per_hand() {
     // The thesis' real-data box per hand; the old synthesizer's targets filled
     // 22 x 48 x 17 cm of the left hand's 57 x 52 x 35, and still do by default. Aimed over
     // the box, each hand's targets span at least 75 % of it along every axis, none lies
-    // more than 5 cm outside it, and most grid points have a target near them.
+    // more than 5 cm outside it, and at least 50 of its 64 grid points have a target within
+    // 10 cm (about 44 while the aims were uniform in each punch kind's part of the box; a
+    // model trained on them missed twice as often at the grid points without one). What
+    // stays uncovered is out of a standing boxer's reach: the far, high and wide corners.
     use ringside_core::annotate::TargetVolume;
     let volume = TargetVolume::THESIS;
     let take = synthesize(&SynthParams {
@@ -306,6 +309,6 @@ fn punch_targets_fill_the_thesis_volume_per_hand() {
             .filter(|(_, g)| targets.iter().any(|t| t.distance(*g) < 0.10))
             .count();
         println!("{hand:?}: {near} of 64 grid points have a target within 10 cm");
-        assert!(near >= 40, "{hand:?}: {near}");
+        assert!(near >= 50, "{hand:?}: {near}");
     }
 }

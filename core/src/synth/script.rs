@@ -145,7 +145,7 @@ impl Planner<'_> {
             let body = self.rng.chance(0.3);
             let (outer, up, forward) = match kind {
                 PunchKind::Jab | PunchKind::Cross => (
-                    self.rng.range(0.0, 0.75),
+                    self.rng.range(0.0, 1.0),
                     if body {
                         self.rng.range(0.0, 0.4)
                     } else {
@@ -156,7 +156,7 @@ impl Planner<'_> {
                 PunchKind::Hook => (
                     self.rng.range(0.4, 1.0),
                     self.rng.range(0.1, 1.0),
-                    self.rng.range(0.0, 0.75),
+                    self.rng.range(0.0, 1.0),
                 ),
                 PunchKind::Uppercut => (
                     self.rng.range(0.0, 0.7),
@@ -164,6 +164,11 @@ impl Planner<'_> {
                     self.rng.range(0.0, 0.7),
                 ),
             };
+            // Drawn uniformly, a box's faces and corners get few targets (a corner's
+            // neighbourhood holds an eighth of what an inner point's does), so a model
+            // trained on them misses there; each fraction is pushed out towards the nearer
+            // face, the more the nearer it already is.
+            let (outer, up, forward) = (to_faces(outer), to_faces(up), to_faces(forward));
             let across = if hand == Side::Left {
                 outer
             } else {
@@ -388,4 +393,12 @@ pub fn plan(rng: &mut Rng, frames: usize, half_fraction: f32, wide: bool) -> Scr
     p.script.punches.sort_by_key(|q| q.start);
     p.script.swings.sort_by_key(|s| s.lift);
     p.script
+}
+
+/// A fraction of a box (0..=1) moved towards the nearer face: `0.5 +- 0.5 |2u - 1|^0.6`,
+/// so a uniform draw puts about a third of its mass in the outer fifth at each end
+/// (uniform: a fifth), and nothing leaves the box.
+fn to_faces(u: f32) -> f32 {
+    let c = 2.0 * u.clamp(0.0, 1.0) - 1.0;
+    0.5 + 0.5 * c.signum() * c.abs().powf(0.6)
 }
