@@ -12,7 +12,7 @@ import numpy as np
 import torch
 
 from ringside_torch import train as training
-from ringside_torch.dataset import DatasetError
+from ringside_torch.dataset import FILES, DatasetError
 from ringside_torch.model_file import ModelFileError
 
 
@@ -67,6 +67,15 @@ def main(argv=None):
     if args.threads:
         torch.set_num_threads(args.threads)
     config, start, orders = settings(args)
+    # Checked before the run, not after hours of it.
+    folder = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+        print(f"error: --out {args.out}: the folder {folder} does not exist or is not writable", file=sys.stderr)
+        return 1
+    inputs = [os.path.join(args.dataset, f) for f in ("header.json", *FILES["train"], *FILES["validation"])]
+    if any(os.path.exists(f) and os.path.samefile(f, args.out) for f in inputs if os.path.exists(args.out)):
+        print(f"error: --out {args.out} is a file of the dataset it reads; choose another file", file=sys.stderr)
+        return 1
     try:
         losses = training.train(
             args.dataset, args.out, config, start=start, orders=orders, max_steps=args.max_steps, device=args.device
