@@ -25,12 +25,7 @@ fn ringside(args: &[&str], dir: &Path) -> Output {
         .current_dir(dir)
         .output()
         .expect("ringside runs");
-    assert!(
-        out.status.success(),
-        "ringside {args:?}: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out, &format!("ringside {args:?}"));
     out
 }
 

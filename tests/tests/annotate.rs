@@ -38,6 +38,16 @@ fn fixture() -> &'static Fixture {
     })
 }
 
+/// The class of a punch kind: straight (jab, cross), hook, uppercut.
+fn kind_class(k: ringside_core::annotate::PunchKind) -> usize {
+    use ringside_core::annotate::PunchKind;
+    match k {
+        PunchKind::Jab | PunchKind::Cross => 0,
+        PunchKind::Hook => 1,
+        PunchKind::Uppercut => 2,
+    }
+}
+
 /// Greedy one-to-one matching by `IoU` >= 0.5 on the same track; returns (label, truth) pairs.
 fn match_punches<'a>(
     labels: &'a [Label],
@@ -84,12 +94,16 @@ fn match_steps<'a>(
 
 /// A fresh synthesized take (with suit artifacts) and its auto labels at default settings.
 fn annotated(seed: u64, minutes: f64) -> (SynthTake, Vec<Label>) {
-    let take = synthesize(&SynthParams {
+    annotated_with(&SynthParams {
         minutes,
         seed,
         ..SynthParams::default()
     })
-    .expect("synth");
+}
+
+/// A take synthesized with `synth` and its auto labels at default settings.
+fn annotated_with(synth: &SynthParams) -> (SynthTake, Vec<Label>) {
+    let take = synthesize(synth).expect("synth");
     let params = AnnotationParams::default();
     let contacts =
         detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
@@ -460,11 +474,6 @@ fn label_signals_rise_to_one_at_the_apex() {
 #[test]
 fn punch_kinds_match_the_truth_on_unseen_takes() {
     use ringside_core::annotate::PunchKind;
-    let class = |k: PunchKind| match k {
-        PunchKind::Jab | PunchKind::Cross => 0,
-        PunchKind::Hook => 1,
-        PunchKind::Uppercut => 2,
-    };
     for seed in [3141, 2718] {
         let (take, labels) = annotated(seed, 3.0);
         let pairs = match_punches(&labels, &take.truth.punches);
@@ -476,7 +485,7 @@ fn punch_kinds_match_the_truth_on_unseen_takes() {
         let (mut same_class, mut same_kind) = (0, 0);
         for (l, t) in &pairs {
             let ours = l.punch_kind.expect("kind");
-            same_class += usize::from(class(ours) == class(t.kind));
+            same_class += usize::from(kind_class(ours) == kind_class(t.kind));
             same_kind += usize::from(ours == t.kind);
         }
         let n = pairs.len() as f64;
@@ -714,25 +723,14 @@ fn hand_made_and_moved_labels_are_described_from_the_motion() {
 /// 2 % of the matched punches.)
 #[test]
 fn annotation_holds_on_takes_aimed_over_the_thesis_volume() {
-    use ringside_core::annotate::{PunchKind, TargetVolume};
-    let class = |k: PunchKind| match k {
-        PunchKind::Jab | PunchKind::Cross => 0,
-        PunchKind::Hook => 1,
-        PunchKind::Uppercut => 2,
-    };
+    use ringside_core::annotate::TargetVolume;
     for seed in [5807, 5811] {
-        let take = synthesize(&SynthParams {
+        let (take, labels) = annotated_with(&SynthParams {
             minutes: 3.0,
             seed,
             target_volume: Some(TargetVolume::THESIS),
             ..SynthParams::default()
-        })
-        .expect("synth");
-        let params = AnnotationParams::default();
-        let contacts =
-            detect_contacts(&take.clip, &take.roles, &ContactParams::default()).expect("contacts");
-        let input = AnnotationInput::new(&take.clip, &take.roles, &params);
-        let labels = detect_all(&input, &contacts, &params).expect("labels");
+        });
         let truth: Vec<TruthPunch> = take
             .truth
             .punches
@@ -758,7 +756,7 @@ fn annotation_holds_on_takes_aimed_over_the_thesis_volume() {
         let same_kind = pairs.iter().filter(kind).count() as f64 / n;
         let same_class = pairs
             .iter()
-            .filter(|(l, t)| class(l.punch_kind.expect("kind")) == class(t.kind))
+            .filter(|(l, t)| kind_class(l.punch_kind.expect("kind")) == kind_class(t.kind))
             .count() as f64
             / n;
         println!(

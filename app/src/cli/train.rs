@@ -239,6 +239,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     let mut done_batches = 0usize;
     let mut trace = args.trace.as_deref().map(Trace::create).transpose()?;
     let mut trace_error = None;
+    let mut out_of_steps = false;
     let model = train_with(&config, &header, &data, resume, check.as_ref(), |event| {
         if let Some(t) = &mut trace
             && trace_error.is_none()
@@ -301,7 +302,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 );
             }
         }
-        let out_of_steps = args.max_steps.is_some_and(|m| done_batches as u64 >= m);
+        out_of_steps = args.max_steps.is_some_and(|m| done_batches as u64 >= m);
         if interrupted.load(Ordering::SeqCst) || out_of_steps || trace_error.is_some() {
             Flow::Stop
         } else {
@@ -335,8 +336,8 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         // The convention for a run ended by SIGINT.
         return Ok(ExitCode::from(130));
     }
-    if let Some(steps) = args.max_steps.filter(|&m| done_batches as u64 >= m) {
-        println!("stopped after {steps} steps (--max-steps)");
+    if out_of_steps {
+        println!("stopped after {done_batches} steps (--max-steps)");
     }
     println!(
         "wrote {} ({} epochs, {:.1} s)",

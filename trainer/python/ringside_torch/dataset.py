@@ -28,16 +28,9 @@ class Split:
         return self.matrices[0].shape[0]
 
     def gather(self, rows):
-        """The normalized X, G, Y of `rows` (an index array), float32, in that order."""
+        """The normalized X, G, Y of `rows` (an index array or a slice), float32."""
         return tuple(
             (np.asarray(m[rows], dtype=np.float32) - mean) / std
-            for m, (mean, std) in zip(self.matrices, self.norms)
-        )
-
-    def range(self, start, end):
-        """The normalized X, G, Y of rows `start..end`."""
-        return tuple(
-            (np.asarray(m[start:end], dtype=np.float32) - mean) / std
             for m, (mean, std) in zip(self.matrices, self.norms)
         )
 

@@ -100,7 +100,7 @@ def validation_loss(net, split, batch, device):
     net.eval()
     for start in range(0, n, step):
         end = min(start + step, n)
-        x, g, y = (torch.from_numpy(a).to(device) for a in split.range(start, end))
+        x, g, y = (torch.from_numpy(a).to(device) for a in split.gather(slice(start, end)))
         out, _ = net(x, g)
         total += float(torch.mean((out - y) ** 2)) * (end - start)
     net.train()
@@ -150,7 +150,7 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
     epochs = config["epochs"] if orders is None else min(config["epochs"], orders.shape[0])
     shuffle = torch.Generator().manual_seed(config["seed"])
     losses, history = [], []
-    steps = 0
+    steps = samples = 0
     training_s = 0.0
     last = (None, None)
     for epoch in range(epochs):
@@ -172,6 +172,7 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
             losses.append(loss)
             total += loss
             steps += 1
+            samples += len(rows)
             if max_steps is not None and steps >= max_steps:
                 break
         training_s += time.perf_counter() - epoch_start
@@ -193,7 +194,6 @@ def train(dataset, out, config, start=None, orders=None, max_steps=None, device=
         if max_steps is not None and steps >= max_steps:
             break
     if world.rank == 0:
-        samples = sum(min(batch, n - (i % batches) * batch) for i in range(steps))
         log(f"{steps} steps in {training_s:.1f} s: {samples / max(training_s, 1e-9):.0f} samples/s")
         save(out, net, data, config, history, last, world, time.time() - started)
     world.close()
