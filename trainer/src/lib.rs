@@ -36,7 +36,7 @@ pub mod train;
 
 // Every module keeps its short path (`ringside_trainer::controller`, `crate::gemm`).
 pub use control::{control_settings, control_state, controller, foot_lock, recovery};
-pub use nn::{batch_predictor, network, optimizer, predictor};
+pub use nn::{batch_predictor, layers, network, optimizer, predictor};
 pub use numerics::{bf16, gemm};
 pub use protocols::{closed_loop, evaluate, gating, soak, sweep, trial};
 

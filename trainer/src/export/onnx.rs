@@ -17,7 +17,6 @@ use super::onnx_proto::{
     TypeProto, ValueInfoProto,
 };
 use crate::model::{Model, ModelError};
-use crate::network::param;
 
 /// The operator set the graph uses: every Sentis backend and ONNX Runtime run it.
 pub const OPSET: i64 = 15;
@@ -165,12 +164,8 @@ impl Graph {
     /// Layer `l` of the motion network: every expert's `Gemm` weighted by its `alpha`
     /// column, summed; the output's name.
     fn expert_layer(&mut self, model: &Model, l: usize, input: &str, alphas: &[String]) -> String {
-        let (w, b) = [
-            (param::W0, param::B0),
-            (param::W1, param::B1),
-            (param::W2, param::B2),
-        ][l];
-        let (w, b) = (&model.network.params[w], &model.network.params[b]);
+        let layer = model.network.layers().experts[l];
+        let (w, b) = (layer.weight, layer.bias);
         let out_width = b.ncols();
         let mut weighted = Vec::with_capacity(alphas.len());
         for (e, alpha) in alphas.iter().enumerate() {
@@ -234,23 +229,20 @@ pub fn onnx_model(model: &Model) -> ModelProto {
 /// The ONNX model of `model` carrying `sheet` as its metadata.
 fn onnx_model_with(model: &Model, sheet: &FeatureSheet) -> ModelProto {
     let d = model.network.dims;
-    let p = &model.network.params;
     let ds = &model.header.dataset;
     let mut graph = Graph::default();
     graph.normalize("x", &ds.x_norm.mean, &ds.x_norm.std, "x.normalized");
     graph.normalize("g", &ds.g_norm.mean, &ds.g_norm.std, "g.normalized");
     // The gating network.
+    let [g0, g1, g2] = model.network.layers().gating;
     let mut input = "g.normalized".to_owned();
-    for (l, (w, b)) in [(param::V0, param::C0), (param::V1, param::C1)]
-        .into_iter()
-        .enumerate()
-    {
+    for (l, layer) in [g0, g1].iter().enumerate() {
         let (pre, out) = (format!("gating.{l}.pre"), format!("gating.{l}.out"));
         graph.dense(
             &format!("gating.{l}"),
             &input,
-            &p[w],
-            &p[b].row(0).to_vec(),
+            layer.weight,
+            &layer.bias.row(0).to_vec(),
             &pre,
         );
         graph.node("Elu", &[&pre], &[&out], Vec::new());
@@ -259,8 +251,8 @@ fn onnx_model_with(model: &Model, sheet: &FeatureSheet) -> ModelProto {
     graph.dense(
         "gating.2",
         &input,
-        &p[param::V2],
-        &p[param::C2].row(0).to_vec(),
+        g2.weight,
+        &g2.bias.row(0).to_vec(),
         "gating.2.logits",
     );
     graph.node(

@@ -6,8 +6,7 @@
 
 use crate::bf16::Bf16;
 use crate::model::Model;
-use crate::network::param;
-use crate::predictor::{Precision, blend, denormalize, gate_into, normalize_into, vec_mat_rows};
+use crate::predictor::{Precision, denormalize, gate_into, normalize_into, vec_mat_rows};
 
 /// Rows below this go on one core: a thread's start costs more than it saves.
 const ROWS_PER_THREAD: usize = 2;
@@ -37,11 +36,11 @@ impl<'a> BatchPredictor<'a> {
     #[must_use]
     pub fn new(model: &'a Model, threads: usize, precision: Precision) -> Self {
         let reduced = (precision == Precision::Bf16).then(|| {
-            [param::W0, param::W1, param::W2].map(|l| {
-                model.network.params[l]
-                    .as_slice()
-                    .map_or_else(Vec::new, |s| s.iter().map(|&v| Bf16::of(v)).collect())
-            })
+            model
+                .network
+                .layers()
+                .experts
+                .map(|l| l.weight_slice().iter().map(|&v| Bf16::of(v)).collect())
         });
         Self {
             model,
@@ -119,7 +118,6 @@ fn forward_rows(
     alpha: &mut [f32],
 ) {
     let d = model.network.dims;
-    let p = &model.network.params;
     let ds = &model.header.dataset;
     let rows = clamps.len();
     let k = d.experts;
@@ -148,39 +146,30 @@ fn forward_rows(
             &mut alpha[r * k..(r + 1) * k],
         );
     }
+    let layers = model.network.layers().experts;
     let product =
         |layer: usize, input: &[f32], n_in: usize, out: &mut [f32], cols: usize| match reduced {
             Some(r) => vec_mat_rows(input, n_in, &r[layer], out, cols),
-            None => vec_mat_rows(
-                input,
-                n_in,
-                p[[param::W0, param::W1, param::W2][layer]]
-                    .as_slice()
-                    .unwrap_or(&[]),
-                out,
-                cols,
-            ),
+            None => vec_mat_rows(input, n_in, layers[layer].weight_slice(), out, cols),
         };
-    let blend_rows = |stacked: &[f32], bias: usize, out: &mut [f32], n_out: usize, act: bool| {
+    let finish_rows = |layer: usize, stacked: &[f32], out: &mut [f32], n_out: usize| {
+        let cols = k * n_out;
         for (r, out) in out.chunks_exact_mut(n_out).enumerate() {
-            let cols = k * n_out;
-            blend(
+            layers[layer].finish(
                 &stacked[r * cols..(r + 1) * cols],
-                &p[bias],
                 &alpha[r * k..(r + 1) * k],
                 out,
-                act,
             );
         }
     };
     let (hk, yk) = (k * d.hidden, k * d.y);
     let [h0, h1] = &mut s.h;
     product(0, &s.xn, d.x, &mut s.stacked[..rows * hk], hk);
-    blend_rows(&s.stacked, param::B0, h0, d.hidden, true);
+    finish_rows(0, &s.stacked, h0, d.hidden);
     product(1, h0, d.hidden, &mut s.stacked[..rows * hk], hk);
-    blend_rows(&s.stacked, param::B1, h1, d.hidden, true);
+    finish_rows(1, &s.stacked, h1, d.hidden);
     product(2, h1, d.hidden, &mut s.stacked[..rows * yk], yk);
-    blend_rows(&s.stacked, param::B2, y, d.y, false);
+    finish_rows(2, &s.stacked, y, d.y);
     for out in y.chunks_exact_mut(d.y) {
         denormalize(out, &ds.y_norm);
     }

@@ -9,6 +9,8 @@
 use ndarray::linalg::general_mat_mul;
 use ndarray::{Array2, ArrayView2, ArrayViewMut2, Axis, Zip};
 
+use crate::nn::layers::{Experts, elu};
+
 /// The float types the network runs in.
 pub trait Real:
     num_traits::Float
@@ -271,10 +273,6 @@ pub fn shapes(d: &Dims) -> [(usize, usize); 12] {
     ]
 }
 
-fn elu<F: Real>(v: F) -> F {
-    if v > F::zero() { v } else { v.exp() - F::one() }
-}
-
 /// What one layer's forward pass keeps for its backward pass.
 #[derive(Clone, Debug, Default)]
 struct LayerCache<F: Real> {
@@ -321,35 +319,40 @@ fn matmul<F: Real>(a: ArrayView2<'_, F>, b: ArrayView2<'_, F>, out: &mut Array2<
     }
 }
 
-fn add_bias<F: Real>(m: &mut Array2<F>, bias: &Array2<F>) {
-    for mut row in m.rows_mut() {
-        row += &bias.row(0);
+/// Calls `f` with each row of `m` (a product [`matmul`] made, so in standard layout).
+fn each_row<F: Real>(m: &mut Array2<F>, mut f: impl FnMut(usize, &mut [F])) {
+    let cols = m.ncols().max(1);
+    let Some(values) = m.as_slice_mut() else {
+        unreachable!("products are in standard layout");
+    };
+    for (r, row) in values.chunks_exact_mut(cols).enumerate() {
+        f(r, row);
     }
 }
 
-/// out[b, o] = `sum_k` alpha[b, k] (stacked[b, k*O + o] + bias[k, o]).
-fn blend<F: Real>(stacked: &Array2<F>, bias: &Array2<F>, alpha: &Array2<F>, out: &mut Array2<F>) {
-    let (k, o) = bias.dim();
-    let b = stacked.nrows();
+/// Every row's blend of an expert layer (before its activation) into `out`.
+fn blend_rows<F: Real>(
+    layer: &Experts<'_, F>,
+    stacked: &Array2<F>,
+    alpha: &Array2<F>,
+    out: &mut Array2<F>,
+) {
+    let (b, o) = (stacked.nrows(), layer.bias.ncols());
     if out.dim() != (b, o) {
         *out = Array2::zeros((b, o));
     }
-    let (stacked, bias) = (stacked.as_standard_layout(), bias.as_standard_layout());
-    let (Some(stacked), Some(bias), Some(out)) =
-        (stacked.as_slice(), bias.as_slice(), out.as_slice_mut())
-    else {
+    let (stacked, alpha) = (stacked.as_standard_layout(), alpha.as_standard_layout());
+    let (Some(stacked), Some(alpha)) = (stacked.as_slice(), alpha.as_slice()) else {
         unreachable!("standard-layout arrays have slices");
     };
-    for (r, (dst, s)) in out
-        .chunks_exact_mut(o)
-        .zip(stacked.chunks_exact(k * o))
-        .enumerate()
-    {
-        dst.fill(F::zero());
-        for (e, (src, bias)) in s.chunks_exact(o).zip(bias.chunks_exact(o)).enumerate() {
-            F::blend_into(alpha[[r, e]], dst, src, bias);
-        }
-    }
+    let k = layer.bias.nrows();
+    each_row(out, |r, row| {
+        layer.blend(
+            &stacked[r * k * o..(r + 1) * k * o],
+            &alpha[r * k..(r + 1) * k],
+            row,
+        );
+    });
 }
 
 impl<F: Real> Mann<F> {
@@ -420,6 +423,8 @@ impl<F: Real> Mann<F> {
     }
 
     /// Forward pass of a batch; with `rng`, dropout keeps each input with probability `keep`.
+    /// Each hidden layer's ELU is taken inside the next layer's dropout (one pass), and its
+    /// input before the ELU is kept for the backward pass.
     pub fn forward(
         &self,
         x: ArrayView2<'_, F>,
@@ -428,8 +433,7 @@ impl<F: Real> Mann<F> {
         mut rng: Option<&mut dyn DropoutRng>,
         c: &mut Cache<F>,
     ) {
-        use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
-        let p = &self.params;
+        let layers = self.layers();
         // Gating network.
         Self::dropout(
             g,
@@ -439,33 +443,31 @@ impl<F: Real> Mann<F> {
             &mut c.gating[0].mask,
             &mut c.gating[0].input,
         );
-        for (layer, (w, b)) in [(V0, C0), (V1, C1)].into_iter().enumerate() {
+        for (l, layer) in layers.gating[..2].iter().enumerate() {
             matmul(
-                c.gating[layer].input.view(),
-                p[w].view(),
-                &mut c.gating[layer].pre,
+                c.gating[l].input.view(),
+                layer.weight.view(),
+                &mut c.gating[l].pre,
             );
-            add_bias(&mut c.gating[layer].pre, &p[b]);
-            let pre = std::mem::take(&mut c.gating[layer].pre);
+            each_row(&mut c.gating[l].pre, |_, row| layer.add_bias(row));
+            let pre = std::mem::take(&mut c.gating[l].pre);
             Self::dropout(
                 pre.view(),
                 elu,
                 keep,
                 &mut rng,
-                &mut c.gating[layer + 1].mask,
-                &mut c.gating[layer + 1].input,
+                &mut c.gating[l + 1].mask,
+                &mut c.gating[l + 1].input,
             );
-            c.gating[layer].pre = pre;
+            c.gating[l].pre = pre;
         }
         let mut logits = Array2::zeros((0, 0));
-        matmul(c.gating[2].input.view(), p[V2].view(), &mut logits);
-        add_bias(&mut logits, &p[C2]);
-        for mut row in logits.rows_mut() {
-            let m = row.iter().copied().fold(F::neg_infinity(), F::max);
-            row.mapv_inplace(|v| (v - m).exp());
-            let s: F = row.iter().copied().sum();
-            row.mapv_inplace(|v| v / s);
-        }
+        matmul(
+            c.gating[2].input.view(),
+            layers.gating[2].weight.view(),
+            &mut logits,
+        );
+        each_row(&mut logits, |_, row| layers.gating[2].finish(row));
         c.alpha = logits;
         // Motion prediction network.
         Self::dropout(
@@ -476,23 +478,25 @@ impl<F: Real> Mann<F> {
             &mut c.experts[0].mask,
             &mut c.experts[0].input,
         );
-        for (layer, (w, b)) in [(W0, B0), (W1, B1)].into_iter().enumerate() {
-            Self::expert_product(c, layer, &p[w]);
-            let mut pre = std::mem::take(&mut c.experts[layer].pre);
-            blend(&c.stacked[layer], &p[b], &c.alpha, &mut pre);
+        for (l, layer) in layers.experts[..2].iter().enumerate() {
+            Self::expert_product(c, l, layer.weight);
+            let mut pre = std::mem::take(&mut c.experts[l].pre);
+            blend_rows(layer, &c.stacked[l], &c.alpha, &mut pre);
             Self::dropout(
                 pre.view(),
                 elu,
                 keep,
                 &mut rng,
-                &mut c.experts[layer + 1].mask,
-                &mut c.experts[layer + 1].input,
+                &mut c.experts[l + 1].mask,
+                &mut c.experts[l + 1].input,
             );
-            c.experts[layer].pre = pre;
+            c.experts[l].pre = pre;
         }
-        Self::expert_product(c, 2, &p[W2]);
+        let last = &layers.experts[2];
+        Self::expert_product(c, 2, last.weight);
         let mut out = std::mem::take(&mut c.output);
-        blend(&c.stacked[2], &p[B2], &c.alpha, &mut out);
+        blend_rows(last, &c.stacked[2], &c.alpha, &mut out);
+        each_row(&mut out, |_, row| last.activation.apply(row));
         c.output = out;
     }
 

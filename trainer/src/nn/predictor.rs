@@ -16,10 +16,6 @@ use ndarray::Array2;
 
 use crate::bf16::Bf16;
 use crate::model::Model;
-use crate::network::param;
-
-/// The expert weight tensors, in layer order.
-const EXPERT_LAYERS: [usize; 3] = [param::W0, param::W1, param::W2];
 
 /// How long an idle worker spins for the next layer before it sleeps. Layers of one frame
 /// come a few hundred microseconds apart; frames of a 60 Hz controller 16.7 ms apart, so the
@@ -66,13 +62,13 @@ impl Model {
         let own_rows = std::array::from_fn(|i| {
             helpers
                 .first()
-                .map_or(self.network.params[EXPERT_LAYERS[i]].nrows(), |h| {
+                .map_or(self.network.layers().experts[i].weight.nrows(), |h| {
                     h.rows[i].0
                 })
         });
         let reduced = (precision == Precision::Bf16).then(|| {
             std::array::from_fn(|i| {
-                let w = &self.network.params[EXPERT_LAYERS[i]];
+                let w = &self.network.layers().experts[i].weight;
                 let own = own_rows[i] * w.ncols();
                 w.as_slice().map_or_else(Vec::new, |s| {
                     s[..own].iter().map(|&v| Bf16::of(v)).collect()
@@ -249,10 +245,6 @@ pub(crate) fn vec_mat_rows<W: Weight>(
     });
 }
 
-pub(crate) fn elu(v: f32) -> f32 {
-    if v > 0.0 { v } else { v.exp_m1() }
-}
-
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(PoisonError::into_inner)
 }
@@ -297,12 +289,12 @@ impl Helper {
                 (n * i / parts / 8 * 8).min(n)
             }
         };
-        let rows = EXPERT_LAYERS.map(|l| {
-            let n = model.network.params[l].nrows();
+        let rows = model.network.layers().experts.map(|l| {
+            let n = l.weight.nrows();
             (bound(n, part), bound(n, part + 1))
         });
         let weights: [(Rows, usize); 3] = std::array::from_fn(|i| {
-            let w = &model.network.params[EXPERT_LAYERS[i]];
+            let w = &model.network.layers().experts[i].weight;
             let cols = w.ncols();
             let (lo, hi) = rows[i];
             let part = w.as_slice().map_or(&[][..], |s| &s[lo * cols..hi * cols]);
@@ -531,7 +523,6 @@ impl Predictor<'_> {
         }
         let m = self.model;
         let d = m.network.dims;
-        let p = &m.network.params;
         let ds = &m.header.dataset;
         normalize_into(x, &ds.x_norm, self.input_clamp, &mut self.xn);
         // The workers start on the first expert layer while this thread runs the gating.
@@ -541,42 +532,43 @@ impl Predictor<'_> {
         self.gate(g, alpha);
         let hk = d.experts * d.hidden;
         let own = self.own_rows;
+        let [e0, e1, e2] = m.network.layers().experts;
         let stacked = &mut self.stacked[..hk];
         expert_product(
             &mut self.helpers,
             0,
             own[0],
-            &p[param::W0],
+            e0.weight,
             self.reduced.as_ref().map(|r| r[0].as_slice()),
             &self.xn,
             stacked,
             false,
         );
-        blend(stacked, &p[param::B0], alpha, &mut self.h[0], true);
+        e0.finish(stacked, alpha, &mut self.h[0]);
         let (h0, h1) = self.h.split_at_mut(1);
         expert_product(
             &mut self.helpers,
             1,
             own[1],
-            &p[param::W1],
+            e1.weight,
             self.reduced.as_ref().map(|r| r[1].as_slice()),
             &h0[0],
             stacked,
             true,
         );
-        blend(stacked, &p[param::B1], alpha, &mut h1[0], true);
+        e1.finish(stacked, alpha, &mut h1[0]);
         let stacked = &mut self.stacked[..d.experts * d.y];
         expert_product(
             &mut self.helpers,
             2,
             own[2],
-            &p[param::W2],
+            e2.weight,
             self.reduced.as_ref().map(|r| r[2].as_slice()),
             &h1[0],
             stacked,
             true,
         );
-        blend(stacked, &p[param::B2], alpha, y, false);
+        e2.finish(stacked, alpha, y);
         denormalize(y, &ds.y_norm);
     }
 }
@@ -611,52 +603,13 @@ pub(crate) fn gate_into(
     gh: &mut [Vec<f32>; 2],
     alpha: &mut [f32],
 ) {
-    let p = &model.network.params;
+    let [l0, l1, l2] = model.network.layers().gating;
     normalize_into(g, &model.header.dataset.g_norm, clamp, gn);
     let (a, b) = gh.split_at_mut(1);
-    vec_mat(gn, p[param::V0].as_slice().unwrap_or(&[]), &mut a[0]);
-    for (v, c) in a[0].iter_mut().zip(p[param::C0].iter()) {
-        *v = elu(*v + c);
-    }
-    vec_mat(&a[0], p[param::V1].as_slice().unwrap_or(&[]), &mut b[0]);
-    for (v, c) in b[0].iter_mut().zip(p[param::C1].iter()) {
-        *v = elu(*v + c);
-    }
-    vec_mat(&b[0], p[param::V2].as_slice().unwrap_or(&[]), alpha);
-    let mut max = f32::NEG_INFINITY;
-    for (v, c) in alpha.iter_mut().zip(p[param::C2].iter()) {
-        *v += c;
-        max = max.max(*v);
-    }
-    let mut sum = 0.0;
-    for v in alpha.iter_mut() {
-        *v = (*v - max).exp();
-        sum += *v;
-    }
-    for v in alpha.iter_mut() {
-        *v /= sum;
-    }
-}
-
-/// One expert layer's blend: `out = sum_e alpha[e] (stacked[e] + bias[e])`, then ELU when
-/// `act` (`stacked` holds the K experts' products side by side).
-pub(crate) fn blend(
-    stacked: &[f32],
-    bias: &Array2<f32>,
-    alpha: &[f32],
-    out: &mut [f32],
-    act: bool,
-) {
-    let o = out.len();
-    out.fill(0.0);
-    for (e, a) in alpha.iter().enumerate() {
-        for j in 0..o {
-            out[j] += a * (stacked[e * o + j] + bias[[e, j]]);
-        }
-    }
-    if act {
-        for v in out.iter_mut() {
-            *v = elu(*v);
-        }
-    }
+    vec_mat(gn, l0.weight_slice(), &mut a[0]);
+    l0.finish(&mut a[0]);
+    vec_mat(&a[0], l1.weight_slice(), &mut b[0]);
+    l1.finish(&mut b[0]);
+    vec_mat(&b[0], l2.weight_slice(), alpha);
+    l2.finish(alpha);
 }
