@@ -9,7 +9,7 @@ use ringside_core::rig::name_roles::mirror_partners;
 use ringside_core::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{ControlInput, ControllerError, GuardReport};
+use crate::controller::{ControlInput, Controller, ControllerError, GuardReport};
 use crate::model::Model;
 use crate::trial::{EvalSettings, TrialStart, controller};
 
@@ -196,33 +196,20 @@ pub fn soak(
     let mut last_command = 0usize;
     // Per frame since the last command: in a guard (its own or the mirrored one), and which.
     let mut guarded: Vec<(bool, bool)> = Vec::new();
-    let mut segment_left = 0usize;
-    let mut velocity = Vec3::ZERO;
+    let mut script = Script {
+        rng: &mut rng,
+        targets,
+        segment_left: 0,
+        velocity: Vec3::ZERO,
+    };
     for f in 0..frames {
         let mut input = ControlInput::default();
         if f >= lead_in && f < active {
-            if segment_left == 0 {
-                segment_left = rng.int(20, 90);
-                let roll = rng.unit();
-                velocity = Vec3::ZERO;
-                if roll < 0.45 {
-                    let angle = rng.range(0.0, std::f32::consts::TAU);
-                    velocity = Vec3::new(angle.cos(), 0.0, angle.sin()) * rng.range(0.3, 1.0);
-                    report.commands += 1;
-                    last_command = f;
-                } else if roll < 0.8 && !targets.is_empty() {
-                    let (hand, target) = targets[rng.int(0, targets.len() - 1)];
-                    let jitter = Vec3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), 0.0);
-                    input.punch = Some((hand, c.state.current.point_to_world(target + jitter)));
-                    report.commands += 1;
-                    last_command = f;
-                }
-            }
-            segment_left -= 1;
-            if velocity != Vec3::ZERO {
+            let (scripted, commanded) = script.input(&c, &mut report.commands);
+            input = scripted;
+            if commanded {
                 last_command = f;
             }
-            input.velocity = velocity;
         }
         c.step(&input);
         let pose = c.pose();
@@ -245,18 +232,7 @@ pub fn soak(
             report.pelvis_height_m[0].min(pelvis),
             report.pelvis_height_m[1].max(pelvis),
         ];
-        let top = c
-            .alpha
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .filter(|(_, a)| **a > 0.99)
-            .map(|(k, _)| k);
-        pinned = match (pinned, top) {
-            (Some((k, run)), Some(t)) if k == t => Some((k, run + 1)),
-            (_, Some(t)) => Some((t, 1)),
-            (_, None) => None,
-        };
+        pinned = pinned_run(pinned, &c.alpha);
         if let Some((k, run)) = pinned
             && run > longest
         {
@@ -277,17 +253,81 @@ pub fn soak(
     report.guard = c.guard_report;
     report.feet_on_floor_share = on_floor as f64 / frames.max(1) as f64;
     report.longest_pinned_expert_s = longest as f32 * dt;
-    // Settled: the first frame after the last command from which the pose holds a guard for
-    // SETTLE_HOLD_FRAMES (a boxer bounces in guard; later bounces do not undo the settle).
+    if let Some((frame, mirrored)) = settled_at(&guarded) {
+        report.settle_s = Some(frame as f32 * dt);
+        report.settled_mirrored = mirrored;
+    }
+    Ok(report)
+}
+
+/// The soak's scripted commands: segments of 20-90 frames, each a step in a random direction
+/// at 0.3-1.0 m/s (45 %), a punch at one of the take's targets jittered by up to 5 cm
+/// (35 %, when there are targets) or nothing.
+struct Script<'a> {
+    rng: &'a mut Rng,
+    targets: &'a [(usize, Vec3)],
+    segment_left: usize,
+    velocity: Vec3,
+}
+
+impl Script<'_> {
+    /// One active frame's input, and whether it commands anything (a new command, or a step
+    /// still asked); each new command is counted into `commands`.
+    fn input(&mut self, c: &Controller<'_>, commands: &mut usize) -> (ControlInput, bool) {
+        let mut input = ControlInput::default();
+        let mut commanded = false;
+        if self.segment_left == 0 {
+            let rng = &mut *self.rng;
+            self.segment_left = rng.int(20, 90);
+            let roll = rng.unit();
+            self.velocity = Vec3::ZERO;
+            if roll < 0.45 {
+                let angle = rng.range(0.0, std::f32::consts::TAU);
+                self.velocity = Vec3::new(angle.cos(), 0.0, angle.sin()) * rng.range(0.3, 1.0);
+                *commands += 1;
+                commanded = true;
+            } else if roll < 0.8 && !self.targets.is_empty() {
+                let (hand, target) = self.targets[rng.int(0, self.targets.len() - 1)];
+                let jitter = Vec3::new(rng.range(-0.05, 0.05), rng.range(-0.05, 0.05), 0.0);
+                input.punch = Some((hand, c.state.current.point_to_world(target + jitter)));
+                *commands += 1;
+                commanded = true;
+            }
+        }
+        self.segment_left -= 1;
+        input.velocity = self.velocity;
+        (input, commanded || self.velocity != Vec3::ZERO)
+    }
+}
+
+/// The expert holding more than 99 % of the blend this frame and for how many frames in a
+/// row, from the last frame's run `pinned` and this frame's blend weights `alpha`.
+fn pinned_run(pinned: Option<(usize, usize)>, alpha: &[f32]) -> Option<(usize, usize)> {
+    let top = alpha
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .filter(|(_, a)| **a > 0.99)
+        .map(|(k, _)| k);
+    match (pinned, top) {
+        (Some((k, run)), Some(t)) if k == t => Some((k, run + 1)),
+        (_, Some(t)) => Some((t, 1)),
+        (_, None) => None,
+    }
+}
+
+/// Settled: the first frame after the last command (an index into `guarded`, each frame's
+/// in-a-guard and in-the-mirrored-one) from which the pose holds a guard for
+/// [`SETTLE_HOLD_FRAMES`] (a boxer bounces in guard; later bounces do not undo the settle),
+/// and whether that guard was the mirrored one.
+fn settled_at(guarded: &[(bool, bool)]) -> Option<(usize, bool)> {
     let hold = SETTLE_HOLD_FRAMES.min(guarded.len());
     let mut run = 0usize;
     for (i, &(in_a_guard, mirrored)) in guarded.iter().enumerate() {
         run = if in_a_guard { run + 1 } else { 0 };
         if run == hold {
-            report.settle_s = Some((i + 1 - run) as f32 * dt);
-            report.settled_mirrored = mirrored;
-            break;
+            return Some((i + 1 - run, mirrored));
         }
     }
-    Ok(report)
+    None
 }
