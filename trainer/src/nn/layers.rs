@@ -158,7 +158,11 @@ impl<F: Real> Mann<F> {
             activation,
         };
         Layers {
-            gating: [dense(V0, C0, Elu), dense(V1, C1, Elu), dense(V2, C2, Softmax)],
+            gating: [
+                dense(V0, C0, Elu),
+                dense(V1, C1, Elu),
+                dense(V2, C2, Softmax),
+            ],
             experts: [
                 experts(W0, B0, Elu),
                 experts(W1, B1, Elu),
