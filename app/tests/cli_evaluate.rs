@@ -192,6 +192,47 @@ fn a_trained_model_is_evaluated_by_the_thesis_protocols() {
         "{text}"
     );
 
+    // A model carrying its own controller settings drives with them, as the flags would,
+    // and the flags still go over them.
+    let mut own = ringside_trainer::model::Model::load(&model).unwrap();
+    own.header.control = Some(serde_json::json!({"velocity_blend": 0.7, "speed_feedback": 1.5}));
+    let own_path = dir.join("own.safetensors");
+    own.save(&own_path).unwrap();
+    let quick = ["evaluate", "--json", "--grid", "1", "--max-punches", "4"];
+    let run = |extra: &[&str], m: &Path| {
+        let out = Command::new(env!("CARGO_BIN_EXE_ringside"))
+            .args(quick)
+            .args(extra)
+            .arg(m)
+            .arg(&take)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        out
+    };
+    let with_own = run(&[], &own_path);
+    assert!(
+        String::from_utf8_lossy(&with_own.stderr).contains("carries its own controller settings"),
+        "{}",
+        String::from_utf8_lossy(&with_own.stderr)
+    );
+    let flagged = run(
+        &["--velocity-blend", "0.7", "--speed-feedback", "1.5"],
+        &model,
+    );
+    assert_eq!(with_own.stdout, flagged.stdout);
+    let plain = run(&[], &model).stdout;
+    assert_ne!(with_own.stdout, plain, "the settings change the drive");
+    let back = run(
+        &["--velocity-blend", "0.5", "--speed-feedback", "1"],
+        &own_path,
+    );
+    assert_eq!(back.stdout, plain);
+
     // A model whose weights make it diverge: every trial hits the guard, no figure is NaN,
     // the exit code is 3 and the trials are named.
     let mut wild = ringside_trainer::model::Model::load(&model).unwrap();

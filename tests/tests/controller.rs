@@ -527,6 +527,81 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
     std::fs::remove_dir_all(dir).ok();
 }
 
+/// With the long soak on, the kept weights are driven once more with the stronger pose
+/// update and speed correction; the model carries them as its own settings only when the
+/// check scores better with them and they pass the soak, and they survive a save.
+#[test]
+fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
+    use ringside_trainer::control_settings::ControlSettings;
+    let f = fixture();
+    let take = ringside_core::features::dataset::LabelledClip {
+        name: "synth",
+        clip: &f.synth.clean,
+        roles: &f.synth.roles,
+        contacts: &f.contacts,
+        labels: &f.labels,
+        fingerprint: None,
+    };
+    let check = ClosedLoopCheck::from_take(
+        &take,
+        &f.dataset.header.layout,
+        CheckPart::HeldOut { fraction: 0.1 },
+        between_epochs(),
+    )
+    .expect("check");
+    let data = TrainingData::from_dataset(&f.dataset).expect("normalized");
+    let config = TrainConfig {
+        epochs: 3,
+        closed_loop_every: 1,
+        keep: Keep::Best,
+        final_soak_frames: 1200,
+        ..TrainConfig::quick()
+    };
+    let mut tried = Vec::new();
+    let model = train_with(&config, &f.dataset.header, &data, None, Some(&check), |e| {
+        if let Event::ControlTried(t) = e {
+            tried.push(t.clone());
+        }
+        Flow::Continue
+    })
+    .expect("trained");
+    assert_eq!(
+        tried.len(),
+        1,
+        "one candidate besides the check's own settings"
+    );
+    let t = &tried[0];
+    println!("{}", t.line());
+    assert!((t.settings.velocity_blend - 0.7).abs() < 1e-6);
+    assert!((t.settings.speed_feedback - 1.5).abs() < 1e-6);
+    assert_eq!(
+        Some(t.base_score),
+        model.header.kept.as_ref().and_then(|k| k.score)
+    );
+    // Soaked only when it scored better; chosen only when the soak passed too.
+    assert_eq!(t.failures.is_some(), t.scores.score < t.base_score);
+    assert_eq!(t.chosen, t.failures.as_ref().is_some_and(Vec::is_empty));
+    let own = ControlSettings::of_model(&model).expect("its own settings");
+    if t.chosen {
+        assert_eq!(model.header.control, Some(t.settings.differences()));
+        assert_eq!(own, t.settings);
+    } else {
+        assert_eq!(model.header.control, None);
+        assert_eq!(own, ControlSettings::default());
+    }
+    let dir = ringside_tests::temp_folder("own-control");
+    let path = dir.join("m.safetensors");
+    model.save(&path).unwrap();
+    let loaded = ringside_trainer::model::Model::load(&path).unwrap();
+    assert_eq!(loaded.header.control, model.header.control);
+    // A header whose settings are out of range is refused, naming the field.
+    let mut odd = loaded;
+    odd.header.control = Some(serde_json::json!({"velocity_blend": 3.0}));
+    let e = ControlSettings::of_model(&odd).unwrap_err().to_string();
+    assert!(e.contains("control.velocity_blend"), "{e}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
 #[test]
 fn a_controller_whose_predictions_go_bad_for_a_few_frames_recovers_within_30_frames() {
     // The model's weights are blown up for 6 frames (every prediction refused), then

@@ -222,5 +222,6 @@ fn fake_header(d: Dims) -> ringside_trainer::model::ModelHeader {
         history: Vec::new(),
         kept: None,
         wall_time_s: None,
+        control: None,
     }
 }

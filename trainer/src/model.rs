@@ -41,6 +41,10 @@ pub struct ModelHeader {
     /// Wall time of the run, seconds.
     #[serde(default)]
     pub wall_time_s: Option<f64>,
+    /// Controller settings the run chose for these weights, as a JSON object of the fields
+    /// that differ from the defaults (read by the control layer; `None`: the defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<serde_json::Value>,
 }
 
 /// One epoch of a training run.
@@ -88,6 +92,9 @@ pub struct RunRecord {
     pub kept: Option<KeptModel>,
     /// Wall time, seconds.
     pub wall_time_s: Option<f64>,
+    /// Controller settings the run chose (`None`: the defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<serde_json::Value>,
 }
 
 impl RunRecord {
@@ -102,6 +109,7 @@ impl RunRecord {
             history: h.history.clone(),
             kept: h.kept.clone(),
             wall_time_s: h.wall_time_s,
+            control: h.control.clone(),
         }
     }
 

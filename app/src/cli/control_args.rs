@@ -41,16 +41,18 @@ pub struct ControlArgs {
 }
 
 impl ControlArgs {
-    /// The settings file (or the defaults) with the flags applied, checked; the error names
-    /// the file or flag and the field.
-    pub fn settings(&self) -> anyhow::Result<ControlSettings> {
+    /// `base` (the model's own settings, or the defaults) with the settings file's fields
+    /// and then the flags over it, checked; the error names the file or flag and the field.
+    pub fn settings_over(&self, base: ControlSettings) -> anyhow::Result<ControlSettings> {
         let mut s = match &self.settings {
             Some(path) => {
                 let text = super::read_text_file(path)?;
-                serde_json::from_str::<ControlSettings>(&text)
-                    .with_context(|| format!("--settings {}", path.display()))?
+                let context = || format!("--settings {}", path.display());
+                let fields: serde_json::Value =
+                    serde_json::from_str(&text).with_context(context)?;
+                base.overridden_by(&fields).with_context(context)?
             }
-            None => ControlSettings::default(),
+            None => base,
         };
         if let Some(path) = &self.settings {
             s.validate()

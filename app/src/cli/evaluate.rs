@@ -12,6 +12,7 @@ use anyhow::Context as _;
 use clap::Args;
 
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck};
+use ringside_trainer::control_settings::ControlSettings;
 use ringside_trainer::evaluate::{EvalSettings, HandScores, PunchScore};
 use ringside_trainer::model::Model;
 
@@ -165,7 +166,8 @@ fn scores_line(what: &str, s: &HandScores) {
 
 /// Runs `ringside evaluate`.
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
-    let control = args.control.settings()?;
+    // The flags are checked before the model loads, then put over the model's own settings.
+    let control = args.control.settings_over(ControlSettings::default())?;
     // The soak in minutes is checked before it becomes frames (an infinite one would not).
     let soak = *EvalSettings::SOAK_MINUTES.start()..=*EvalSettings::SOAK_MINUTES.end();
     if !(args.soak.is_finite() && soak.contains(&(args.soak as f32))) {
@@ -209,8 +211,17 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("{} on {}", args.model.display(), args.take.display()))?;
     let layout = &model.header.dataset.layout;
     let name = args.take.display().to_string();
+    let own =
+        ControlSettings::of_model(&model).with_context(|| format!("{}", args.model.display()))?;
+    if let Some(chosen) = &model.header.control {
+        eprintln!(
+            "ringside evaluate: {} carries its own controller settings {chosen} (flags and --settings go over them)",
+            args.model.display()
+        );
+    }
     let settings = EvalSettings {
         target_set,
+        control: args.control.settings_over(own)?,
         ..settings
     };
     let check = ClosedLoopCheck::from_take(

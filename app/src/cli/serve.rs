@@ -129,11 +129,12 @@ impl Served {
                 .file_name()
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
             recovery: RecoveryPoses::from_take(&recorded, layout).map(Arc::new),
-            model: m,
             take: recorded,
             start,
             precision: Precision::F32,
-            control: ControlSettings::default(),
+            control: ControlSettings::of_model(&m)
+                .with_context(|| format!("{}", model.display()))?,
+            model: m,
         })
     }
 }
@@ -283,23 +284,6 @@ pub enum ServerMessage {
         /// What was wrong.
         message: String,
     },
-}
-
-/// Writes every field of `change` over `base`, objects field by field.
-fn merge_json(base: &mut serde_json::Value, change: serde_json::Value) {
-    match (base, change) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(c)) => {
-            for (k, v) in c {
-                match b.get_mut(&k) {
-                    Some(slot) if slot.is_object() && v.is_object() => merge_json(slot, v),
-                    _ => {
-                        b.insert(k, v);
-                    }
-                }
-            }
-        }
-        (b, c) => *b = c,
-    }
 }
 
 fn mode_name(lockstep: bool) -> &'static str {
@@ -470,21 +454,17 @@ impl<'m> Session<'m> {
                 }
             }
             ClientCommand::Settings { settings } => {
-                let mut current = match serde_json::to_value(self.controller.settings) {
-                    Ok(v) => v,
-                    Err(e) => return error(format!("settings: {e}")),
-                };
-                if let Some(change) = settings {
-                    if !change.is_object() {
+                let parsed = match settings {
+                    Some(change) if !change.is_object() => {
                         return error(
                             "settings: expected an object of ControlSettings fields".to_owned(),
                         );
                     }
-                    merge_json(&mut current, change);
-                }
-                let parsed: ControlSettings = match serde_json::from_value(current) {
-                    Ok(s) => s,
-                    Err(e) => return error(format!("settings: {e}")),
+                    Some(change) => match self.controller.settings.overridden_by(&change) {
+                        Ok(s) => s,
+                        Err(e) => return error(format!("settings: {e}")),
+                    },
+                    None => self.controller.settings,
                 };
                 if let Err(e) = parsed.validate() {
                     return error(format!("settings: {e}"));
@@ -996,7 +976,7 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<ExitCode> {
     if args.bf16 {
         served.precision = Precision::Bf16;
     }
-    served.control = args.control.settings()?;
+    served.control = args.control.settings_over(served.control)?;
     let served = Arc::new(served);
     let addr = args
         .listen

@@ -301,6 +301,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                     }
                 );
             }
+            Event::ControlTried(trial) => println!("  {}", trial.line()),
         }
         out_of_steps = args.max_steps.is_some_and(|m| done_batches as u64 >= m);
         if interrupted.load(Ordering::SeqCst) || out_of_steps || trace_error.is_some() {

@@ -50,6 +50,10 @@ pub struct DriveSettings {
     pub control: ControlSettings,
     /// Run the network with bf16 expert weights (faster, approximate; from the next start).
     pub bf16_weights: bool,
+    /// The model whose own controller settings (chosen by its training) the controls took
+    /// the first time it was driven; they are taken once per model, then the controls are
+    /// the user's.
+    pub adopted_model: Option<PathBuf>,
 }
 
 impl Default for DriveSettings {
@@ -61,6 +65,7 @@ impl Default for DriveSettings {
             target_distance_m: 0.55,
             control: ControlSettings::default(),
             bf16_weights: false,
+            adopted_model: None,
         }
     }
 }
@@ -116,6 +121,8 @@ pub struct DriveView {
     pub error: Option<String>,
     /// Frames recorded so far while recording.
     pub recorded: Option<usize>,
+    /// The controller settings the model's training chose for it, if any.
+    pub model_control: Option<ControlSettings>,
 }
 
 #[derive(Default)]
@@ -275,6 +282,14 @@ fn drive(
     model
         .fits_skeleton(&take.clip.skeleton)
         .map_err(|e| format!("{}: {e}", path.display()))?;
+    let own = model
+        .header
+        .control
+        .is_some()
+        .then(|| ControlSettings::of_model(&model))
+        .transpose()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    lock(shared).view.model_control = own;
     let layout = &model.header.dataset.layout;
     let recorded = take
         .as_labelled()
@@ -397,16 +412,28 @@ pub fn drive_ui(
             .on_hover_text(
                 "the network's expert weights rounded to bfloat16: about half the time per frame, a small error against f32",
             );
-        if ui.button("Defaults").clicked() {
-            // The model and the Drive section's choices stay.
-            *settings = DriveSettings {
-                model: settings.model.take(),
-                speed_m_s: settings.speed_m_s,
-                target_height_m: settings.target_height_m,
-                target_distance_m: settings.target_distance_m,
-                ..DriveSettings::default()
-            };
-        }
+        ui.horizontal(|ui| {
+            if ui.button("Defaults").clicked() {
+                // The model and the Drive section's choices stay.
+                *settings = DriveSettings {
+                    model: settings.model.take(),
+                    speed_m_s: settings.speed_m_s,
+                    target_height_m: settings.target_height_m,
+                    target_distance_m: settings.target_distance_m,
+                    adopted_model: settings.adopted_model.take(),
+                    ..DriveSettings::default()
+                };
+            }
+            let own = job.as_ref().and_then(|j| j.view().model_control);
+            if let Some(own) = own
+                && ui
+                    .button("The model's own")
+                    .on_hover_text("the settings the model's training chose for it")
+                    .clicked()
+            {
+                settings.control = own;
+            }
+        });
         if *settings != before
             && let Some(j) = job.as_ref()
         {
@@ -465,6 +492,18 @@ pub fn drive_ui(
     );
     if let Some(j) = job.as_ref() {
         let view = j.view();
+        if let Some(own) = view.model_control
+            && settings.adopted_model != settings.model
+        {
+            // A model driven for the first time brings the settings its training chose.
+            settings.control = own;
+            settings.adopted_model.clone_from(&settings.model);
+            j.set_control(settings.control());
+            message = Some(format!(
+                "driving with the model's own controller settings (velocity blend {}, speed feedback {}); Defaults in Feet and stepping gives the usual ones",
+                own.velocity_blend, own.speed_feedback
+            ));
+        }
         if let Some(failure) = j.failure() {
             ui.colored_label(ui.visuals().error_fg_color, failure);
         }

@@ -97,6 +97,12 @@ fn run(
     let m = Model::load(model).map_err(|e| format!("{}: {e}", model.display()))?;
     m.fits_skeleton(&rows.clip.skeleton)
         .map_err(|e| format!("{}: {e}", model.display()))?;
+    // The controller as the model's training chose it, as `ringside evaluate` drives it.
+    let settings = EvalSettings {
+        control: ringside_trainer::control_settings::ControlSettings::of_model(&m)
+            .map_err(|e| format!("{}: {e}", model.display()))?,
+        ..settings
+    };
     let check = ClosedLoopCheck::from_take(
         &rows.as_labelled(),
         &m.header.dataset.layout,

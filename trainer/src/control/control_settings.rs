@@ -87,6 +87,81 @@ impl ControlSettings {
     }
 }
 
+/// Why a model's own controller settings (its header's `control`) cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelControlError {
+    /// Not an object of `ControlSettings` fields.
+    #[error("model header field control: {0}")]
+    Format(#[from] serde_json::Error),
+    /// A field out of its range.
+    #[error("model header field control.{0}")]
+    Range(#[from] ringside_core::ParamError),
+}
+
+impl ControlSettings {
+    /// These settings with the fields of `overrides` (a JSON object of any subset of the
+    /// fields, `foot_lock`'s included) put over them; an unknown field is refused. Not
+    /// checked: call [`Self::validate`].
+    pub fn overridden_by(&self, overrides: &serde_json::Value) -> Result<Self, serde_json::Error> {
+        fn merge(base: &mut serde_json::Value, over: &serde_json::Value) {
+            match (base, over) {
+                (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
+                    for (k, v) in o {
+                        match b.get_mut(k) {
+                            Some(slot) => merge(slot, v),
+                            None => {
+                                b.insert(k.clone(), v.clone());
+                            }
+                        }
+                    }
+                }
+                (slot, v) => *slot = v.clone(),
+            }
+        }
+        if !overrides.is_object() {
+            return serde_json::from_value(overrides.clone());
+        }
+        let mut merged = serde_json::to_value(self)?;
+        merge(&mut merged, overrides);
+        serde_json::from_value(merged)
+    }
+
+    /// The fields that differ from the defaults, as a JSON object (what a model header
+    /// keeps, so that a later change of a default still reaches the fields a run left).
+    #[must_use]
+    pub fn differences(&self) -> serde_json::Value {
+        fn diff(a: &serde_json::Value, d: &serde_json::Value) -> Option<serde_json::Value> {
+            match (a, d) {
+                (serde_json::Value::Object(a), serde_json::Value::Object(d)) => {
+                    let out: serde_json::Map<_, _> = a
+                        .iter()
+                        .filter_map(|(k, v)| match d.get(k) {
+                            Some(dv) => diff(v, dv).map(|x| (k.clone(), x)),
+                            None => Some((k.clone(), v.clone())),
+                        })
+                        .collect();
+                    (!out.is_empty()).then_some(serde_json::Value::Object(out))
+                }
+                (a, d) => (a != d).then(|| a.clone()),
+            }
+        }
+        let to = |s: &Self| serde_json::to_value(s).unwrap_or_default();
+        diff(&to(self), &to(&Self::default()))
+            .unwrap_or_else(|| serde_json::Value::Object(serde_json::Map::new()))
+    }
+
+    /// The settings a model's training run chose for it (its header's `control` over the
+    /// defaults), else the defaults; checked.
+    pub fn of_model(model: &crate::model::Model) -> Result<Self, ModelControlError> {
+        let Some(chosen) = &model.header.control else {
+            return Ok(Self::default());
+        };
+        let s = Self::default().overridden_by(chosen)?;
+        s.validate()?;
+        Ok(s)
+    }
+}
+
 impl Default for ControlSettings {
     fn default() -> Self {
         Self {
@@ -100,5 +175,50 @@ impl Default for ControlSettings {
             velocity_blend: 0.5,
             contact_blend: 0.0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ControlSettings;
+
+    #[test]
+    fn fields_go_over_a_base_and_only_differences_are_kept() {
+        let chosen = ControlSettings {
+            velocity_blend: 0.7,
+            speed_feedback: 1.5,
+            ..ControlSettings::default()
+        };
+        // What a model header keeps: the two fields that differ, nothing else.
+        let kept = chosen.differences();
+        assert_eq!(
+            kept,
+            serde_json::json!({"velocity_blend": 0.7_f32, "speed_feedback": 1.5})
+        );
+        assert_eq!(
+            ControlSettings::default().overridden_by(&kept).unwrap(),
+            chosen
+        );
+        assert_eq!(
+            ControlSettings::default().differences(),
+            serde_json::json!({})
+        );
+        // A settings file over the model's own: foot_lock field by field, the rest kept.
+        let over = chosen
+            .overridden_by(&serde_json::json!({"tau": 0.3, "foot_lock": {"enabled": false}}))
+            .unwrap();
+        assert!((over.tau - 0.3).abs() < 1e-6);
+        assert!(!over.foot_lock.enabled);
+        assert_eq!(
+            over.foot_lock.release_frames,
+            ControlSettings::default().foot_lock.release_frames
+        );
+        assert!((over.velocity_blend - 0.7).abs() < 1e-6);
+        // Unknown fields and non-objects are refused, naming what is wrong.
+        let unknown = chosen
+            .overridden_by(&serde_json::json!({"velocity_blnd": 0.2}))
+            .unwrap_err();
+        assert!(unknown.to_string().contains("velocity_blnd"), "{unknown}");
+        assert!(chosen.overridden_by(&serde_json::json!(3)).is_err());
     }
 }

@@ -12,6 +12,7 @@ use ringside_core::features::FeatureLayout;
 use ringside_core::features::dataset::{DatasetError, EdgeMode, LabelledClip};
 use serde::{Deserialize, Serialize};
 
+use crate::control_settings::ControlSettings;
 use crate::controller::{ControllerError, ControllerState};
 use std::sync::Arc;
 
@@ -165,6 +166,14 @@ impl ClosedLoopCheck {
             &self.settings,
             progress,
         )
+    }
+
+    /// The same check driving the controller with `control`.
+    #[must_use]
+    pub fn with_control(&self, control: ControlSettings) -> Self {
+        let mut check = self.clone();
+        check.settings.control = control;
+        check
     }
 
     /// Drives `frames` frames of the soak alone (its seed and commands as the check's).

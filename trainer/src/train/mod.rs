@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::bf16::Bf16;
 use crate::closed_loop::{ClosedLoopCheck, ClosedLoopScores};
+use crate::control_settings::ControlSettings;
 use crate::controller::ControllerError;
 use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
@@ -260,6 +261,45 @@ pub enum Event {
         /// The goals it missed (empty: kept).
         failures: Vec<String>,
     },
+    /// The kept weights were driven with other controller settings than the check's.
+    ControlTried(ControlTrial),
+}
+
+/// The kept weights driven with other controller settings than the check's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControlTrial {
+    /// The settings tried.
+    pub settings: ControlSettings,
+    /// The check's figures with them.
+    pub scores: ClosedLoopScores,
+    /// The check's score with its own settings.
+    pub base_score: f64,
+    /// The goals the long soak missed with them (`None`: not soaked, as the score was no
+    /// better).
+    pub failures: Option<Vec<String>>,
+    /// They became the model's own settings.
+    pub chosen: bool,
+}
+
+impl ControlTrial {
+    /// One line for a terminal or the Train tab.
+    #[must_use]
+    pub fn line(&self) -> String {
+        let verdict = match (&self.failures, self.chosen) {
+            (_, true) => "passed the long soak: saved as the model's own settings".to_owned(),
+            (Some(f), false) => {
+                format!("failed the long soak: {}; the defaults stay", f.join("; "))
+            }
+            (None, false) => "no better: the defaults stay".to_owned(),
+        };
+        format!(
+            "controller with velocity blend {} and speed feedback {}: score {:.1} against {:.1}; {verdict}",
+            self.settings.velocity_blend,
+            self.settings.speed_feedback,
+            self.scores.score,
+            self.base_score
+        )
+    }
 }
 
 /// The callback's answer.
@@ -545,6 +585,7 @@ pub fn model_of(
             history: Vec::new(),
             kept: None,
             wall_time_s: None,
+            control: None,
         },
         network: net.clone(),
     }
@@ -582,6 +623,59 @@ fn first_to_pass_the_soak(
         });
         if passed {
             return Ok(Some((c, tried)));
+        }
+    }
+    Ok(None)
+}
+
+/// The controller settings a run tries on its kept weights after the check's own: each
+/// joint's new position 70 % its last one moved on by the predicted velocity, with a speed
+/// correction of 1.5, over `base` (on four thesis-preset models from two unseen takes each,
+/// stepping 90-105 % of the way and the network's own feet at 0.30-0.64 cm, against 84-108 %
+/// and 0.39-0.96 cm with the defaults; docs/benchmarks.md, "A stronger velocity blend and
+/// speed correction"). They are no default because a weak model drifts with them.
+#[must_use]
+pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
+    vec![ControlSettings {
+        velocity_blend: 0.7,
+        speed_feedback: 1.5,
+        ..*base
+    }]
+}
+
+/// Drives the kept weights with each of [`control_candidates`] through the check, and the
+/// long soak where the score beats `base_score` (the check's with its own settings): the
+/// first that does better and passes the soak becomes the model's own settings (the fields
+/// that differ from the defaults, for its header).
+fn choose_control(
+    config: &TrainConfig,
+    check: &ClosedLoopCheck,
+    model: &Model,
+    base_score: f64,
+    on_event: &mut impl FnMut(&Event) -> Flow,
+) -> Result<Option<serde_json::Value>, TrainError> {
+    let epoch = model
+        .header
+        .kept
+        .as_ref()
+        .map_or(model.header.epochs, |k| k.epoch);
+    for settings in control_candidates(&check.settings.control) {
+        let trial = check.with_control(settings);
+        let scores = trial.scores(model, epoch)?;
+        let failures = (scores.score < base_score)
+            .then(|| trial.long_soak(model, config.final_soak_frames))
+            .transpose()?
+            .map(|r| r.failures());
+        let chosen = failures.as_ref().is_some_and(Vec::is_empty);
+        on_event(&Event::ControlTried(ControlTrial {
+            settings,
+            scores,
+            base_score,
+            failures,
+            chosen,
+        }));
+        if chosen {
+            return Ok(Some(settings.differences()));
         }
     }
     Ok(None)
@@ -885,7 +979,14 @@ pub fn train_with(
     let (kept_net, kept) = kept_weights(config, soaked, best, net, epochs, last, &history);
     let mut model = model_of(&kept_net, config, dataset, epochs, kept.losses);
     model.header.history = history;
+    let base_score = kept.score;
     model.header.kept = Some(kept);
+    // The kept weights with other controller settings, where the long soak ran.
+    if let (Keep::Best, Some(check), true, Some(base)) =
+        (config.keep, check, config.final_soak_frames > 0, base_score)
+    {
+        model.header.control = choose_control(config, check, &model, base, &mut on_event)?;
+    }
     model.header.wall_time_s = Some(started.elapsed().as_secs_f64());
     Ok(model)
 }

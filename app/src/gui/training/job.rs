@@ -156,7 +156,8 @@ fn run(
                 Event::Epoch { .. }
                 | Event::Checkpoint(_)
                 | Event::ClosedLoop(_)
-                | Event::FinalSoak { .. } => true,
+                | Event::FinalSoak { .. }
+                | Event::ControlTried(_) => true,
             };
             if send {
                 outbox.send(Message::Event(event.clone()));

@@ -278,6 +278,9 @@ impl TrainingPanel {
                 Polled::Message(Message::Event(Event::FinalSoak {
                     epoch, failures, ..
                 })) => self.final_soaks.push(final_soak_line(epoch, &failures)),
+                Polled::Message(Message::Event(Event::ControlTried(trial))) => {
+                    self.final_soaks.push(trial.line());
+                }
                 Polled::Message(Message::Done(result)) => {
                     // Batch messages are thinned out: a finished run shows its last batch.
                     if let (Ok(f), Some((_, _, batches, loss))) = (&result, self.batch)
