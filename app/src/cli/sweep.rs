@@ -234,6 +234,79 @@ fn print_tables(tables: &[Table], finished: &[CellResult]) {
     }
 }
 
+/// The training takes and the held-out take, opened. Refuses a table that would replace
+/// a file the sweep reads, and a held-out take that is also a training take.
+fn sweep_inputs(args: &SweepArgs, tables: &[Table]) -> anyhow::Result<(Vec<SweepTake>, SweepTake)> {
+    let (train_paths, held_path) = sweep_takes(args)?;
+    let inputs: Vec<(&str, PathBuf)> = train_paths
+        .iter()
+        .chain([&held_path])
+        .flat_map(|t| {
+            [
+                ("a capture the sweep reads", t.clone()),
+                (
+                    "a take file the sweep reads",
+                    ringside_core::io::take::take_path(t),
+                ),
+            ]
+        })
+        .collect();
+    for t in tables {
+        super::outputs::refuse_overwrite(
+            &args.out.join(format!("{}_table.csv", t.name())),
+            "the sweep's table",
+            &inputs,
+        )?;
+    }
+    let opened: Vec<SweepTake> = train_paths
+        .iter()
+        .map(|p| open(p))
+        .collect::<anyhow::Result<_>>()?;
+    let held = open(&held_path)?;
+    if opened
+        .iter()
+        .any(|t| t.take.fingerprint == held.take.fingerprint)
+    {
+        anyhow::bail!(
+            "--held {}: it is also a training take; the protocols must run on a take the models never saw",
+            held_path.display()
+        );
+    }
+    Ok((opened, held))
+}
+
+/// Where a cell's training stands, for its progress line: the cell's and the sweep's ETA
+/// (the cells after it at the mean of those run so far, or at this one's estimate).
+struct CellProgress<'a> {
+    cell_start: Instant,
+    batches_done: usize,
+    epochs: usize,
+    cells_after: usize,
+    run_seconds: &'a [f64],
+}
+
+impl CellProgress<'_> {
+    fn print(&self, label: &str, epoch: usize, batch: usize, batches: usize, loss: f64) {
+        let epochs = self.epochs;
+        let per = self.cell_start.elapsed().as_secs_f64() / self.batches_done as f64;
+        let cell_left = per * ((epochs - epoch) * batches - batch) as f64;
+        let cell_total = self.cell_start.elapsed().as_secs_f64() + cell_left;
+        let mean = if self.run_seconds.is_empty() {
+            cell_total
+        } else {
+            self.run_seconds.iter().sum::<f64>() / self.run_seconds.len() as f64
+        };
+        let sweep_left = cell_left + mean * self.cells_after as f64;
+        print!(
+            "\r{label}: epoch {}/{epochs} batch {batch}/{batches} loss {loss:.4}; cell ETA {}, sweep ETA {}   ",
+            epoch + 1,
+            minutes_text(cell_left),
+            minutes_text(sweep_left)
+        );
+        let _ = std::io::stdout().flush();
+    }
+}
+
 /// Runs `ringside sweep`.
 pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     let tables = args.tables()?;
@@ -255,41 +328,7 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     };
     let training = cell_training(args)?;
     super::outputs::check_writable(&args.out.join("sweep.json"))?;
-    let (train_paths, held_path) = sweep_takes(args)?;
-    let inputs: Vec<(&str, PathBuf)> = train_paths
-        .iter()
-        .chain([&held_path])
-        .flat_map(|t| {
-            [
-                ("a capture the sweep reads", t.clone()),
-                (
-                    "a take file the sweep reads",
-                    ringside_core::io::take::take_path(t),
-                ),
-            ]
-        })
-        .collect();
-    for t in &tables {
-        super::outputs::refuse_overwrite(
-            &args.out.join(format!("{}_table.csv", t.name())),
-            "the sweep's table",
-            &inputs,
-        )?;
-    }
-    let opened: Vec<SweepTake> = train_paths
-        .iter()
-        .map(|p| open(p))
-        .collect::<anyhow::Result<_>>()?;
-    let held = open(&held_path)?;
-    if opened
-        .iter()
-        .any(|t| t.take.fingerprint == held.take.fingerprint)
-    {
-        anyhow::bail!(
-            "--held {}: it is also a training take; the protocols must run on a take the models never saw",
-            held_path.display()
-        );
-    }
+    let (opened, held) = sweep_inputs(args, &tables)?;
     let plan = SweepPlan {
         training,
         dataset: DatasetParams {
@@ -351,22 +390,14 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<ExitCode> {
             {
                 batches_done += 1;
                 if batch % 50 == 0 {
-                    let per = cell_start.elapsed().as_secs_f64() / batches_done as f64;
-                    let cell_left = per * ((epochs - epoch) * batches - batch) as f64;
-                    let cell_total = cell_start.elapsed().as_secs_f64() + cell_left;
-                    let mean = if run_seconds.is_empty() {
-                        cell_total
-                    } else {
-                        run_seconds.iter().sum::<f64>() / run_seconds.len() as f64
+                    let progress = CellProgress {
+                        cell_start,
+                        batches_done,
+                        epochs,
+                        cells_after: todo.len() - i - 1,
+                        run_seconds: &run_seconds,
                     };
-                    let sweep_left = cell_left + mean * (todo.len() - i - 1) as f64;
-                    print!(
-                        "\r{label}: epoch {}/{epochs} batch {batch}/{batches} loss {loss:.4}; cell ETA {}, sweep ETA {}   ",
-                        epoch + 1,
-                        minutes_text(cell_left),
-                        minutes_text(sweep_left)
-                    );
-                    let _ = std::io::stdout().flush();
+                    progress.print(&label, *epoch, *batch, *batches, *loss);
                 }
             }
             if interrupted.load(Ordering::SeqCst) {

@@ -3,7 +3,7 @@
 //! kept; Ctrl-C saves a checkpoint and the model so far. A run record goes beside the model.
 
 use std::io::Write as _;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -182,8 +182,8 @@ fn closed_loop_check(
     Ok(Some(check))
 }
 
-/// Runs `ringside train`.
-pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
+/// The preset with the flags over it, checkpointing beside `--out`.
+fn train_config(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let mut config = TrainConfig::preset(&args.preset)
         .with_context(|| format!("--preset `{}`: expected thesis, mann or quick", args.preset))?;
     if let Some(e) = args.epochs {
@@ -194,9 +194,13 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
     config.early_stop_checks = args.early_stop;
     config.input_noise_std = args.noise;
     config.optimizer.moments = args.moments;
-    let checkpoint = args.out.with_extension("ckpt");
-    config.checkpoint_path = Some(checkpoint.clone());
-    // Nothing the run writes may replace the dataset it reads.
+    config.checkpoint_path = Some(args.out.with_extension("ckpt"));
+    Ok(config)
+}
+
+/// Refuses a run whose model, checkpoint or run record would replace a file it reads (the
+/// dataset's, the `--check` take), or whose `--out` folder cannot be written.
+fn check_outputs(args: &TrainArgs, checkpoint: &Path) -> anyhow::Result<()> {
     let inputs: Vec<(&str, PathBuf)> = ringside_core::features::dataset::FILES
         .iter()
         .chain(&["header.json"])
@@ -205,48 +209,24 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         .collect();
     for (what, path) in [
         ("--out", args.out.clone()),
-        ("the checkpoint", checkpoint.clone()),
+        ("the checkpoint", checkpoint.to_owned()),
         ("the run record", RunRecord::path_for(&args.out)),
     ] {
         super::outputs::refuse_overwrite(&path, what, &inputs)?;
     }
-    super::outputs::check_writable(&args.out)?;
-    let (header, data, on_disk) = training_data(&args.dataset, args.rows)?;
-    let check = closed_loop_check(args, &header)?;
-    let resume = args
-        .resume
-        .as_ref()
-        .map(|p| Checkpoint::load(p))
-        .transpose()?;
-    let interrupted = Arc::new(AtomicBool::new(false));
-    let flag = interrupted.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
-        .context("installing the Ctrl-C handler")?;
-    println!(
-        "training on {} rows ({} validation{}): X {}, G {}, Y {}; {} experts, {} hidden, {} epochs",
-        header.train_rows,
-        header.validation_rows,
-        if on_disk { ", read from disk" } else { "" },
-        header.x_columns.len(),
-        header.g_columns.len(),
-        header.y_columns.len(),
-        config.experts,
-        config.hidden,
-        config.epochs
-    );
-    let start = Instant::now();
-    let total_epochs = config.epochs;
-    let mut done_batches = 0usize;
-    let mut trace = args.trace.as_deref().map(Trace::create).transpose()?;
-    let mut trace_error = None;
-    let mut out_of_steps = false;
-    let model = train_with(&config, &header, &data, resume, check.as_ref(), |event| {
-        if let Some(t) = &mut trace
-            && trace_error.is_none()
-            && let Err(e) = t.record(event, &config, &header)
-        {
-            trace_error = Some(e);
-        }
+    super::outputs::check_writable(&args.out)
+}
+
+/// What the terminal shows of a run: a progress line per 20 batches with its ETA, a line
+/// per epoch, check, soak and controller trial.
+struct Printer {
+    start: Instant,
+    total_epochs: usize,
+    done_batches: usize,
+}
+
+impl Printer {
+    fn print(&mut self, event: &Event) {
         match event {
             Event::Batch {
                 epoch,
@@ -254,9 +234,10 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
                 batches,
                 loss,
             } => {
-                done_batches += 1;
+                self.done_batches += 1;
                 if batch % 20 == 0 {
-                    let per = start.elapsed().as_secs_f64() / done_batches as f64;
+                    let total_epochs = self.total_epochs;
+                    let per = self.start.elapsed().as_secs_f64() / self.done_batches as f64;
                     let left = (total_epochs - epoch) * batches - batch;
                     print!(
                         "\repoch {:>3}/{total_epochs} batch {batch:>5}/{batches} loss {loss:.4} ETA {:.0} s   ",
@@ -303,6 +284,55 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
             }
             Event::ControlTried(trial) => println!("  {}", trial.line()),
         }
+    }
+}
+
+/// Runs `ringside train`.
+pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
+    let config = train_config(args)?;
+    let checkpoint = args.out.with_extension("ckpt");
+    check_outputs(args, &checkpoint)?;
+    let (header, data, on_disk) = training_data(&args.dataset, args.rows)?;
+    let check = closed_loop_check(args, &header)?;
+    let resume = args
+        .resume
+        .as_ref()
+        .map(|p| Checkpoint::load(p))
+        .transpose()?;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst))
+        .context("installing the Ctrl-C handler")?;
+    println!(
+        "training on {} rows ({} validation{}): X {}, G {}, Y {}; {} experts, {} hidden, {} epochs",
+        header.train_rows,
+        header.validation_rows,
+        if on_disk { ", read from disk" } else { "" },
+        header.x_columns.len(),
+        header.g_columns.len(),
+        header.y_columns.len(),
+        config.experts,
+        config.hidden,
+        config.epochs
+    );
+    let start = Instant::now();
+    let mut printer = Printer {
+        start,
+        total_epochs: config.epochs,
+        done_batches: 0,
+    };
+    let mut trace = args.trace.as_deref().map(Trace::create).transpose()?;
+    let mut trace_error = None;
+    let mut out_of_steps = false;
+    let model = train_with(&config, &header, &data, resume, check.as_ref(), |event| {
+        if let Some(t) = &mut trace
+            && trace_error.is_none()
+            && let Err(e) = t.record(event, &config, &header)
+        {
+            trace_error = Some(e);
+        }
+        printer.print(event);
+        let done_batches = printer.done_batches;
         out_of_steps = args.max_steps.is_some_and(|m| done_batches as u64 >= m);
         if interrupted.load(Ordering::SeqCst) || out_of_steps || trace_error.is_some() {
             Flow::Stop
@@ -338,7 +368,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(130));
     }
     if out_of_steps {
-        println!("stopped after {done_batches} steps (--max-steps)");
+        println!("stopped after {} steps (--max-steps)", printer.done_batches);
     }
     println!(
         "wrote {} ({} epochs, {:.1} s)",

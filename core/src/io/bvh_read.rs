@@ -256,244 +256,303 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
             found: short(text),
         });
     }
+    let skeleton = Hierarchy::default().parse(&mut lines)?;
+    let (line, declared_frames, frame_time_s) = motion_header(&mut lines)?;
+    let cc = skeleton.channel_count();
+    if cc == 0 {
+        return Err(BvhError::NoChannels { line });
+    }
+    let (motion, warnings) = motion_rows(&mut lines, cc, declared_frames)?;
+    Ok(BvhFile {
+        skeleton,
+        frame_time_s,
+        declared_frames,
+        motion,
+        warnings,
+    })
+}
 
-    let mut joints: Vec<Joint> = Vec::new();
-    let mut stack: Vec<Node> = Vec::new();
-    let mut pending: Option<Node> = None;
-    let mut has_offset: Vec<bool> = Vec::new();
-    let mut end_site_offset_seen = false;
-    loop {
-        let (line, text) = lines.next_text("`}` closing the hierarchy")?;
-        let mut words = text.split_ascii_whitespace();
-        let keyword = words.next().unwrap_or_default();
-        let upper = keyword.to_ascii_uppercase();
-        match upper.as_str() {
-            "ROOT" | "JOINT" => {
-                if pending.is_some() {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "`{`",
-                        found: short(text),
-                    });
-                }
-                let parent = match (upper.as_str(), stack.last()) {
-                    ("ROOT", None) if joints.is_empty() => None,
-                    ("ROOT", _) => {
-                        return Err(BvhError::Unsupported {
-                            line,
-                            what: "a second ROOT (one skeleton per file)".to_owned(),
-                        });
-                    }
-                    (_, Some(Node::Joint(p))) => Some(*p),
-                    (_, Some(Node::EndSite(_))) => {
-                        return Err(BvhError::Expected {
-                            line,
-                            expected: "`OFFSET` or `}` inside End Site",
-                            found: short(text),
-                        });
-                    }
-                    (_, None) => {
-                        return Err(BvhError::Expected {
-                            line,
-                            expected: "ROOT before any JOINT",
-                            found: short(text),
-                        });
-                    }
-                };
-                let rest: Vec<&str> = words.collect();
-                let mut name = rest.join(" ");
-                if name.ends_with('{') {
-                    // `JOINT Name {` on one line.
-                    name.pop();
-                    name.truncate(name.trim_end().len());
-                    pending = None;
-                    stack.push(Node::Joint(joints.len()));
-                } else {
-                    pending = Some(Node::Joint(joints.len()));
-                }
-                if name.is_empty() {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "a joint name",
-                        found: short(text),
-                    });
-                }
-                joints.push(Joint {
-                    name,
-                    parent,
-                    offset: Vec3::ZERO,
-                    channels: Vec::new(),
-                    end_site: None,
-                });
-                has_offset.push(false);
-            }
-            "END" => {
-                let Some(Node::Joint(p)) = stack.last().copied() else {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "End Site inside a joint",
-                        found: short(text),
-                    });
-                };
-                if pending.is_some() {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "`{`",
-                        found: short(text),
-                    });
-                }
-                if text.ends_with('{') {
-                    stack.push(Node::EndSite(p));
-                } else {
-                    pending = Some(Node::EndSite(p));
-                }
-                end_site_offset_seen = false;
-            }
-            "{" => match pending.take() {
-                Some(node) => stack.push(node),
-                None => {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "ROOT, JOINT, End Site, OFFSET, CHANNELS or `}`",
-                        found: short(text),
-                    });
-                }
-            },
-            "}" => {
-                if pending.is_some() {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "`{`",
-                        found: short(text),
-                    });
-                }
-                match stack.pop() {
-                    Some(Node::Joint(j)) => {
-                        if !has_offset[j] {
-                            return Err(BvhError::MissingOffset {
-                                line,
-                                joint: joints[j].name.clone(),
-                            });
-                        }
-                    }
-                    Some(Node::EndSite(j)) => {
-                        if !end_site_offset_seen {
-                            return Err(BvhError::MissingOffset {
-                                line,
-                                joint: format!("End Site of {}", joints[j].name),
-                            });
-                        }
-                    }
+/// The hierarchy as it is read: the joints so far, the open blocks, a joint or End Site
+/// named but not yet opened with `{`, and which OFFSETs were given.
+#[derive(Default)]
+struct Hierarchy {
+    joints: Vec<Joint>,
+    stack: Vec<Node>,
+    pending: Option<Node>,
+    has_offset: Vec<bool>,
+    end_site_offset_seen: bool,
+}
+
+impl Hierarchy {
+    /// Reads the lines after `HIERARCHY` up to the `}` that closes the root.
+    fn parse(mut self, lines: &mut Lines<'_>) -> Result<Skeleton, BvhError> {
+        loop {
+            let (line, text) = lines.next_text("`}` closing the hierarchy")?;
+            let mut words = text.split_ascii_whitespace();
+            let keyword = words.next().unwrap_or_default();
+            let upper = keyword.to_ascii_uppercase();
+            match upper.as_str() {
+                "ROOT" | "JOINT" => self.joint(line, text, upper == "ROOT", words)?,
+                "END" => self.end_site(line, text)?,
+                "{" => match self.pending.take() {
+                    Some(node) => self.stack.push(node),
                     None => {
                         return Err(BvhError::Expected {
                             line,
-                            expected: "ROOT",
+                            expected: "ROOT, JOINT, End Site, OFFSET, CHANNELS or `}`",
                             found: short(text),
                         });
                     }
-                }
-                if stack.is_empty() {
-                    break;
-                }
-            }
-            "OFFSET" => {
-                let values: Vec<&str> = words.collect();
-                if values.len() != 3 {
-                    return Err(BvhError::Expected {
-                        line,
-                        expected: "OFFSET with 3 numbers",
-                        found: short(text),
-                    });
-                }
-                let mut v = Vec3::ZERO;
-                for (k, tok) in values.iter().enumerate() {
-                    let x = parse_header_number(line, tok, "OFFSET value")? as f32;
-                    // Finite as f64 but beyond f32 (1e39) would become infinite.
-                    if !x.is_finite() {
-                        return Err(BvhError::BadNumber {
-                            line,
-                            what: "OFFSET value (beyond 3.4e38)",
-                            token: short(tok),
-                        });
-                    }
-                    v[k] = x;
-                }
-                match stack.last() {
-                    Some(Node::Joint(j)) => {
-                        joints[*j].offset = v;
-                        has_offset[*j] = true;
-                    }
-                    Some(Node::EndSite(j)) => {
-                        joints[*j].end_site = Some(v);
-                        end_site_offset_seen = true;
-                    }
-                    None => {
-                        return Err(BvhError::Expected {
-                            line,
-                            expected: "OFFSET inside a joint",
-                            found: short(text),
+                },
+                "}" => {
+                    self.close(line, text)?;
+                    if self.stack.is_empty() {
+                        return Ok(Skeleton {
+                            joints: self.joints,
                         });
                     }
                 }
-            }
-            "CHANNELS" => {
-                let Some(Node::Joint(j)) = stack.last().copied() else {
+                "OFFSET" => self.offset(line, text, words)?,
+                "CHANNELS" => self.channels(line, text, words)?,
+                "MOTION" => {
                     return Err(BvhError::Expected {
                         line,
-                        expected: "CHANNELS inside a joint (not an End Site)",
+                        expected: "`}` closing the hierarchy before MOTION",
                         found: short(text),
                     });
-                };
-                let count_token = words.next().unwrap_or_default();
-                let declared: usize = count_token.parse().map_err(|_| BvhError::BadNumber {
+                }
+                _ => {
+                    return Err(BvhError::Expected {
+                        line,
+                        expected: "ROOT, JOINT, End Site, OFFSET, CHANNELS, `{` or `}`",
+                        found: short(text),
+                    });
+                }
+            }
+        }
+    }
+
+    /// `ROOT name` or `JOINT name`, with or without its `{` on the same line.
+    fn joint<'t>(
+        &mut self,
+        line: usize,
+        text: &str,
+        root: bool,
+        words: impl Iterator<Item = &'t str>,
+    ) -> Result<(), BvhError> {
+        if self.pending.is_some() {
+            return Err(BvhError::Expected {
+                line,
+                expected: "`{`",
+                found: short(text),
+            });
+        }
+        let parent = match (root, self.stack.last()) {
+            (true, None) if self.joints.is_empty() => None,
+            (true, _) => {
+                return Err(BvhError::Unsupported {
                     line,
-                    what: "channel count",
-                    token: short(count_token),
-                })?;
-                let mut channels = Vec::new();
-                for name in words {
-                    let c = Channel::parse(name).ok_or_else(|| BvhError::UnknownChannel {
-                        line,
-                        joint: joints[j].name.clone(),
-                        channel: short(name),
-                    })?;
-                    if channels.contains(&c) {
-                        return Err(BvhError::DuplicateChannel {
-                            line,
-                            joint: joints[j].name.clone(),
-                            channel: c.name(),
-                        });
-                    }
-                    channels.push(c);
-                }
-                if channels.len() != declared {
-                    return Err(BvhError::ChannelCount {
-                        line,
-                        joint: joints[j].name.clone(),
-                        declared,
-                        listed: channels.len(),
-                    });
-                }
-                joints[j].channels = channels;
+                    what: "a second ROOT (one skeleton per file)".to_owned(),
+                });
             }
-            "MOTION" => {
+            (false, Some(Node::Joint(p))) => Some(*p),
+            (false, Some(Node::EndSite(_))) => {
                 return Err(BvhError::Expected {
                     line,
-                    expected: "`}` closing the hierarchy before MOTION",
+                    expected: "`OFFSET` or `}` inside End Site",
                     found: short(text),
                 });
             }
-            _ => {
+            (false, None) => {
                 return Err(BvhError::Expected {
                     line,
-                    expected: "ROOT, JOINT, End Site, OFFSET, CHANNELS, `{` or `}`",
+                    expected: "ROOT before any JOINT",
+                    found: short(text),
+                });
+            }
+        };
+        let rest: Vec<&str> = words.collect();
+        let mut name = rest.join(" ");
+        if name.ends_with('{') {
+            // `JOINT Name {` on one line.
+            name.pop();
+            name.truncate(name.trim_end().len());
+            self.pending = None;
+            self.stack.push(Node::Joint(self.joints.len()));
+        } else {
+            self.pending = Some(Node::Joint(self.joints.len()));
+        }
+        if name.is_empty() {
+            return Err(BvhError::Expected {
+                line,
+                expected: "a joint name",
+                found: short(text),
+            });
+        }
+        self.joints.push(Joint {
+            name,
+            parent,
+            offset: Vec3::ZERO,
+            channels: Vec::new(),
+            end_site: None,
+        });
+        self.has_offset.push(false);
+        Ok(())
+    }
+
+    /// `End Site`, with or without its `{` on the same line.
+    fn end_site(&mut self, line: usize, text: &str) -> Result<(), BvhError> {
+        let Some(Node::Joint(p)) = self.stack.last().copied() else {
+            return Err(BvhError::Expected {
+                line,
+                expected: "End Site inside a joint",
+                found: short(text),
+            });
+        };
+        if self.pending.is_some() {
+            return Err(BvhError::Expected {
+                line,
+                expected: "`{`",
+                found: short(text),
+            });
+        }
+        if text.ends_with('{') {
+            self.stack.push(Node::EndSite(p));
+        } else {
+            self.pending = Some(Node::EndSite(p));
+        }
+        self.end_site_offset_seen = false;
+        Ok(())
+    }
+
+    /// `}`: closes the innermost block, which must have had its OFFSET.
+    fn close(&mut self, line: usize, text: &str) -> Result<(), BvhError> {
+        if self.pending.is_some() {
+            return Err(BvhError::Expected {
+                line,
+                expected: "`{`",
+                found: short(text),
+            });
+        }
+        match self.stack.pop() {
+            Some(Node::Joint(j)) if !self.has_offset[j] => Err(BvhError::MissingOffset {
+                line,
+                joint: self.joints[j].name.clone(),
+            }),
+            Some(Node::EndSite(j)) if !self.end_site_offset_seen => Err(BvhError::MissingOffset {
+                line,
+                joint: format!("End Site of {}", self.joints[j].name),
+            }),
+            Some(_) => Ok(()),
+            None => Err(BvhError::Expected {
+                line,
+                expected: "ROOT",
+                found: short(text),
+            }),
+        }
+    }
+
+    /// `OFFSET x y z` of the innermost joint or End Site.
+    fn offset<'t>(
+        &mut self,
+        line: usize,
+        text: &str,
+        words: impl Iterator<Item = &'t str>,
+    ) -> Result<(), BvhError> {
+        let values: Vec<&str> = words.collect();
+        if values.len() != 3 {
+            return Err(BvhError::Expected {
+                line,
+                expected: "OFFSET with 3 numbers",
+                found: short(text),
+            });
+        }
+        let mut v = Vec3::ZERO;
+        for (k, tok) in values.iter().enumerate() {
+            let x = parse_header_number(line, tok, "OFFSET value")? as f32;
+            // Finite as f64 but beyond f32 (1e39) would become infinite.
+            if !x.is_finite() {
+                return Err(BvhError::BadNumber {
+                    line,
+                    what: "OFFSET value (beyond 3.4e38)",
+                    token: short(tok),
+                });
+            }
+            v[k] = x;
+        }
+        match self.stack.last() {
+            Some(Node::Joint(j)) => {
+                self.joints[*j].offset = v;
+                self.has_offset[*j] = true;
+            }
+            Some(Node::EndSite(j)) => {
+                self.joints[*j].end_site = Some(v);
+                self.end_site_offset_seen = true;
+            }
+            None => {
+                return Err(BvhError::Expected {
+                    line,
+                    expected: "OFFSET inside a joint",
                     found: short(text),
                 });
             }
         }
+        Ok(())
     }
-    let skeleton = Skeleton { joints };
 
+    /// `CHANNELS n name...` of the innermost joint.
+    fn channels<'t>(
+        &mut self,
+        line: usize,
+        text: &str,
+        mut words: impl Iterator<Item = &'t str>,
+    ) -> Result<(), BvhError> {
+        let Some(Node::Joint(j)) = self.stack.last().copied() else {
+            return Err(BvhError::Expected {
+                line,
+                expected: "CHANNELS inside a joint (not an End Site)",
+                found: short(text),
+            });
+        };
+        let joint = &mut self.joints[j];
+        let count_token = words.next().unwrap_or_default();
+        let declared: usize = count_token.parse().map_err(|_| BvhError::BadNumber {
+            line,
+            what: "channel count",
+            token: short(count_token),
+        })?;
+        let mut channels = Vec::new();
+        for name in words {
+            let c = Channel::parse(name).ok_or_else(|| BvhError::UnknownChannel {
+                line,
+                joint: joint.name.clone(),
+                channel: short(name),
+            })?;
+            if channels.contains(&c) {
+                return Err(BvhError::DuplicateChannel {
+                    line,
+                    joint: joint.name.clone(),
+                    channel: c.name(),
+                });
+            }
+            channels.push(c);
+        }
+        if channels.len() != declared {
+            return Err(BvhError::ChannelCount {
+                line,
+                joint: joint.name.clone(),
+                declared,
+                listed: channels.len(),
+            });
+        }
+        joint.channels = channels;
+        Ok(())
+    }
+}
+
+/// `MOTION`, `Frames: N` and `Frame Time: s`: the line of the last, the declared frame
+/// count and the frame time.
+fn motion_header(lines: &mut Lines<'_>) -> Result<(usize, usize, f64), BvhError> {
     let (line, text) = lines.next_text("MOTION")?;
     if !text.eq_ignore_ascii_case("MOTION") {
         return Err(BvhError::Expected {
@@ -537,12 +596,17 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
             });
         }
     };
+    Ok((line, declared_frames, frame_time_s))
+}
 
-    let cc = skeleton.channel_count();
-    if cc == 0 {
-        return Err(BvhError::NoChannels { line });
-    }
-    let remaining = bytes.len() - lines.pos.min(bytes.len());
+/// The motion rows of `cc` channels each, and the warnings about them: a short last row
+/// (a cut file) is dropped, and a frame count other than the header's is loaded as found.
+fn motion_rows(
+    lines: &mut Lines<'_>,
+    cc: usize,
+    declared_frames: usize,
+) -> Result<(Vec<f32>, Vec<String>), BvhError> {
+    let remaining = lines.bytes.len() - lines.pos.min(lines.bytes.len());
     // Never trust the header for the allocation: every value takes at least two bytes.
     let capacity = declared_frames.saturating_mul(cc).min(remaining / 2 + cc);
     let mut motion: Vec<f32> = Vec::with_capacity(capacity);
@@ -555,7 +619,7 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
             continue;
         }
         // A short or long row: salvageable only as the last line of a truncated file.
-        let rest_is_empty = bytes_after(&lines).iter().all(u8::is_ascii_whitespace);
+        let rest_is_empty = bytes_after(lines).iter().all(u8::is_ascii_whitespace);
         if rest_is_empty && found < cc {
             motion.truncate(row_start);
             warnings.push(format!(
@@ -586,13 +650,7 @@ pub fn parse_bvh(bytes: &[u8]) -> Result<BvhFile, BvhError> {
         );
     }
     motion.shrink_to_fit();
-    Ok(BvhFile {
-        skeleton,
-        frame_time_s,
-        declared_frames,
-        motion,
-        warnings,
-    })
+    Ok((motion, warnings))
 }
 
 fn bytes_after<'a>(lines: &Lines<'a>) -> &'a [u8] {

@@ -248,54 +248,68 @@ struct TorsoFrame {
     heading: f32,
 }
 
-/// Generates a take.
-pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
-    params.validate()?;
-    let frames = (params.minutes * 60.0 * FPS).round() as usize;
-    if frames < 120 {
-        return Err(ParamError::new(
-            "minutes",
-            params.minutes,
-            format!("at least 2 s of take (gives {frames} frames)"),
-        ));
+/// The boxer's body as the synthesizer poses it: its skeleton, the joints it moves, the
+/// planned feet and headings, and the proportions every pose is scaled by.
+struct Body<'a> {
+    skeleton: &'a Skeleton,
+    joints: &'a Joints,
+    feet: &'a [Vec<FootState>; 2],
+    heading: &'a [f32],
+    height_m: f32,
+    /// Ankle above the floor when the foot is flat.
+    ankle_height: f32,
+    /// Hips above the floor in guard.
+    hips_height: f32,
+    /// Shoulder to wrist.
+    arm_length: f32,
+    breath_phase: f32,
+}
+
+impl<'a> Body<'a> {
+    fn new(
+        skeleton: &'a Skeleton,
+        joints: &'a Joints,
+        feet: &'a [Vec<FootState>; 2],
+        heading: &'a [f32],
+        height_m: f32,
+        breath_phase: f32,
+    ) -> Self {
+        let leg_drop = {
+            let l = &joints.leg[0];
+            let toe = &skeleton.joints[l[3]];
+            -(skeleton.joints[l[0]].offset.y
+                + skeleton.joints[l[1]].offset.y
+                + skeleton.joints[l[2]].offset.y
+                + toe.offset.y
+                + toe.end_site.map_or(0.0, |e| e.y))
+        };
+        let ankle_height = -(skeleton.joints[joints.leg[0][3]].offset.y
+            + skeleton.joints[joints.leg[0][3]]
+                .end_site
+                .map_or(0.0, |e| e.y));
+        Self {
+            skeleton,
+            joints,
+            feet,
+            heading,
+            height_m,
+            ankle_height,
+            hips_height: 0.93 * leg_drop,
+            arm_length: skeleton.joints[joints.arm[0][1]].offset.length()
+                + skeleton.joints[joints.arm[0][2]].offset.length(),
+            breath_phase,
+        }
     }
-    let mut rng = Rng::new(params.seed);
-    let skeleton = body::xsens_skeleton(params.height_m);
-    let roles = body::xsens_roles();
-    let joints = Joints::new(&roles);
-    let mut script = script::plan(
-        &mut rng,
-        frames,
-        params.artifacts.half_punch_fraction,
-        params.target_volume.is_some(),
-    );
-    let feet = foot_states(&script, frames);
-    let heading = headings(&script, frames);
 
-    // Body proportions.
-    let leg_drop = {
-        let l = &joints.leg[0];
-        let toe = &skeleton.joints[l[3]];
-        -(skeleton.joints[l[0]].offset.y
-            + skeleton.joints[l[1]].offset.y
-            + skeleton.joints[l[2]].offset.y
-            + toe.offset.y
-            + toe.end_site.map_or(0.0, |e| e.y))
-    };
-    let ankle_height = -(skeleton.joints[joints.leg[0][3]].offset.y
-        + skeleton.joints[joints.leg[0][3]]
-            .end_site
-            .map_or(0.0, |e| e.y));
-    let hips_height = 0.93 * leg_drop;
-    let arm_length = skeleton.joints[joints.arm[0][1]].offset.length()
-        + skeleton.joints[joints.arm[0][2]].offset.length();
-    let breath_phase = rng.range(0.0, 2.0 * PI);
-
-    let torso_frames = |punches: &[PunchPlan]| -> Vec<TorsoFrame> {
-        (0..frames)
+    /// Every frame's torso for the planned `punches`: the hips between the feet (towards
+    /// the planted one during a swing), breathing and sway, the punches' twist, bend and
+    /// sink, and the hips lowered where a wide stance would over-stretch a leg.
+    fn torso_frames(&self, punches: &[PunchPlan]) -> Vec<TorsoFrame> {
+        let (joints, skeleton) = (self.joints, self.skeleton);
+        (0..self.heading.len())
             .map(|f| {
                 let t = f as f32 / FPS as f32;
-                let [l, r] = [feet[0][f], feet[1][f]];
+                let [l, r] = [self.feet[0][f], self.feet[1][f]];
                 let mut xz = (l.xz + r.xz) * 0.5;
                 let mut dip = 0.0;
                 for (me, other) in [(l, r), (r, l)] {
@@ -318,7 +332,7 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                         -p.hand.sign() * amp * punch_bump(p, f)
                     })
                     .sum();
-                let sway = 0.02 * (t * 0.7 + breath_phase).sin();
+                let sway = 0.02 * (t * 0.7 + self.breath_phase).sin();
                 let (bend, sink) = punches.iter().filter(|p| f > p.start && f < p.end).fold(
                     (Vec3::ZERO, 0.0),
                     |(b, s), p| {
@@ -328,10 +342,12 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                 );
                 let mut root = Vec3::new(
                     xz.x + sway,
-                    hips_height + 0.004 * (2.0 * PI * 0.25 * t + breath_phase).sin() - dip - sink,
+                    self.hips_height + 0.004 * (2.0 * PI * 0.25 * t + self.breath_phase).sin()
+                        - dip
+                        - sink,
                     xz.y,
                 );
-                let hips_yaw = heading[f] - 0.45;
+                let hips_yaw = self.heading[f] - 0.45;
                 // Lower the hips where a wide stance would over-stretch a leg (98 % of its length).
                 let hips_rot = Quat::from_rotation_y(hips_yaw + 0.4 * twist)
                     * Quat::from_rotation_x(HIPS_LEAN);
@@ -341,7 +357,7 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                         * (skeleton.joints[low].offset.length()
                             + skeleton.joints[ankle].offset.length());
                     let hip = root + hips_rot * skeleton.joints[up].offset;
-                    let target = Vec3::new(foot.xz.x, ankle_height + foot.lift_m, foot.xz.y);
+                    let target = Vec3::new(foot.xz.x, self.ankle_height + foot.lift_m, foot.xz.y);
                     let horizontal = Vec2::new(hip.x - target.x, hip.z - target.z).length();
                     let max_drop = (reach * reach - horizontal * horizontal).max(0.0).sqrt();
                     let excess = (hip.y - target.y) - max_drop;
@@ -354,19 +370,16 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                     hips_yaw,
                     twist,
                     bend,
-                    heading: heading[f],
+                    heading: self.heading[f],
                 }
             })
             .collect()
-    };
-    let mut torso = torso_frames(&script.punches);
+    }
 
-    let mut poser = Poser {
-        skeleton: &skeleton,
-        rot: vec![Quat::IDENTITY; skeleton.len()],
-        pos: vec![Vec3::ZERO; skeleton.len()],
-    };
-    let pose_torso = |poser: &mut Poser<'_>, tf: &TorsoFrame, jitter: &mut dyn FnMut() -> Quat| {
+    /// Poses the hips, spine, neck, head and collars of `tf` and places the shoulders;
+    /// `jitter` gives each joint's noise (identity for the clean take).
+    fn pose_torso(&self, poser: &mut Poser<'_>, tf: &TorsoFrame, jitter: &mut dyn FnMut() -> Quat) {
+        let (joints, skeleton) = (self.joints, self.skeleton);
         poser.pos[joints.hips] = tf.root;
         let lean = HIPS_LEAN;
         poser.place(
@@ -399,32 +412,48 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
             let p = skeleton.joints[a].parent.unwrap_or(0);
             poser.pos[a] = poser.pos[p] + poser.rot[p] * skeleton.joints[a].offset;
         }
-    };
-    let guard = |poser: &Poser<'_>, side: Side| {
-        let chest = poser.rot[joints.spine[3]];
+    }
+
+    /// Where `side`'s wrist rests in guard, in front of the posed chest.
+    fn guard(&self, poser: &Poser<'_>, side: Side) -> Vec3 {
+        let chest = poser.rot[self.joints.spine[3]];
         let lead = side == Side::Left;
-        poser.pos[joints.neck]
+        poser.pos[self.joints.neck]
             + chest
                 * Vec3::new(
                     side.sign() * 0.10,
                     if lead { 0.07 } else { 0.05 },
                     if lead { 0.26 } else { 0.20 },
                 )
-                * (params.height_m / 1.78)
-    };
+                * (self.height_m / 1.78)
+    }
 
-    // Pass 1: where every punch aims, in the character-local frame of its apex (the
-    // shoulders'); a target beyond the arm's reach makes the upper body bend towards it (up
-    // to 0.8 rad over the spine) and a low one makes the hips sink, then the torso is posed
-    // again.
-    let mut no_jitter = || Quat::IDENTITY;
-    if let Some(volume) = params.target_volume {
-        let aims: Vec<Vec3> = script
-            .punches
+    /// The shoulder of `side` with the torso of `tf` posed, without noise.
+    fn shoulder_at(&self, poser: &mut Poser<'_>, tf: &TorsoFrame, side: Side) -> Vec3 {
+        self.pose_torso(poser, tf, &mut || Quat::IDENTITY);
+        poser.pos[self.joints.arm[side.index()][0]]
+    }
+
+    /// Aims every punch over `volume` (in the character-local frame of its apex, the
+    /// shoulders'): a target beyond the arm's reach makes the upper body bend towards it
+    /// (up to 0.8 rad over the spine) and a low one makes the hips sink, the torso posed
+    /// again each round; then each target is brought within reach of its shoulder at the
+    /// apex: up to 97 % of the arm, and at least 85 % for a straight punch (which ends near
+    /// full extension; the lead hand's guard is already at about 60 %, so a shorter one is
+    /// no punch to the detector or to a boxer) and 72 % for a hook or uppercut.
+    fn aim_over_volume(
+        &self,
+        poser: &mut Poser<'_>,
+        punches: &mut [PunchPlan],
+        torso: &mut Vec<TorsoFrame>,
+        volume: &crate::annotate::target_volume::TargetVolume,
+    ) {
+        let joints = self.joints;
+        let aims: Vec<Vec3> = punches
             .iter()
             .map(|p| {
-                pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
-                let lf = shoulders_frame(&poser, &joints);
+                self.pose_torso(poser, &torso[p.apex], &mut || Quat::IDENTITY);
+                let lf = shoulders_frame(poser, joints);
                 let local = volume.hand(p.hand.index()).grown(0.03).at(p.aim);
                 lf.point_to_world(local)
             })
@@ -432,56 +461,181 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
         let spine_m = (poser.pos[joints.neck] - poser.pos[joints.hips]).length();
         // Four rounds: each poses the bent torso and bends further by what is still missing.
         for _ in 0..4 {
-            for (p, aim) in script.punches.iter_mut().zip(&aims) {
-                pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
-                let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+            for (p, aim) in punches.iter_mut().zip(&aims) {
+                let shoulder = self.shoulder_at(poser, &torso[p.apex], p.hand);
                 let to = *aim - shoulder;
-                let excess = to.length() - 0.9 * arm_length;
+                let excess = to.length() - 0.9 * self.arm_length;
                 let flat = Vec3::new(to.x, 0.0, to.z).normalize_or_zero();
                 let bend = p.bend + flat * (excess / spine_m).max(0.0);
                 p.bend = bend.clamp_length_max(0.8);
                 p.sink_m = (p.sink_m + (shoulder.y - 0.25 - aim.y).max(0.0) * 0.5).min(0.1);
             }
-            torso = torso_frames(&script.punches);
+            *torso = self.torso_frames(punches);
         }
-        // Pass 2: each target within reach of its shoulder at the apex: up to 97 % of the arm,
-        // and at least 85 % for a straight punch (which ends near full extension; the lead
-        // hand's guard is already at about 60 %, so a shorter one is no punch to the detector or
-        // to a boxer) and 72 % for a hook or uppercut.
-        for (p, aim) in script.punches.iter_mut().zip(&aims) {
-            pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
-            let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+        for (p, aim) in punches.iter_mut().zip(&aims) {
+            let shoulder = self.shoulder_at(poser, &torso[p.apex], p.hand);
             let to = *aim - shoulder;
             let least = match p.kind {
                 PunchKind::Jab | PunchKind::Cross if !p.half => 0.85,
                 _ => 0.72,
             };
-            let reach = to.length().clamp(least * arm_length, 0.97 * arm_length);
+            let reach = to
+                .length()
+                .clamp(least * self.arm_length, 0.97 * self.arm_length);
             p.target = shoulder + to.normalize_or(Vec3::Z) * reach;
-            pose_torso(&mut poser, &torso[p.start], &mut no_jitter);
-            p.from = guard(&poser, p.hand);
+            self.pose_torso(poser, &torso[p.start], &mut || Quat::IDENTITY);
+            p.from = self.guard(poser, p.hand);
         }
-    } else {
-        // Narrow aiming (the first synthesizer's): every target within reach of its shoulder
-        // at the apex, at the planned height, offset and extension.
-        for p in &mut script.punches {
-            pose_torso(&mut poser, &torso[p.apex], &mut no_jitter);
-            let shoulder = poser.pos[joints.arm[p.hand.index()][0]];
+    }
+
+    /// Narrow aiming (the first synthesizer's): every target within reach of its shoulder
+    /// at the apex, at the planned height, offset and extension.
+    fn aim_narrow(&self, poser: &mut Poser<'_>, punches: &mut [PunchPlan], torso: &[TorsoFrame]) {
+        for p in punches {
+            let shoulder = self.shoulder_at(poser, &torso[p.apex], p.hand);
             let h = torso[p.apex].heading;
             let origin = Vec3::new(torso[p.apex].root.x, 0.0, torso[p.apex].root.z);
             let desired_xz = script::heading_to_world(Vec2::new(p.lateral_m, 0.6), h);
             let desired = origin
                 + Vec3::new(
                     desired_xz.x,
-                    p.height_fraction * params.height_m,
+                    p.height_fraction * self.height_m,
                     desired_xz.y,
                 );
             let dir = (desired - shoulder).normalize_or(Vec3::Z);
-            p.target = shoulder + dir * p.extension * arm_length;
+            p.target = shoulder + dir * p.extension * self.arm_length;
         }
     }
 
-    // Pass 3: full poses, clean and with artifacts.
+    /// Poses `side`'s arm at frame `f` of the posed torso `tf`: in guard, or on the way
+    /// out to or back from a punch's target (`wide`: out from where the guard was when the
+    /// punch started).
+    #[allow(clippy::too_many_arguments)]
+    fn pose_arm(
+        &self,
+        poser: &mut Poser<'_>,
+        punches: &[PunchPlan],
+        tf: &TorsoFrame,
+        f: usize,
+        side: Side,
+        wide: bool,
+        jitter: &mut dyn FnMut() -> Quat,
+    ) {
+        let joints = self.joints;
+        let i = side.index();
+        let mut wrist = self.guard(poser, side);
+        let chest = poser.rot[joints.spine[3]];
+        let mut pole = chest * Vec3::new(side.sign() * 0.5, -1.0, -0.3);
+        for p in punches
+            .iter()
+            .filter(|p| p.hand == side && f > p.start && f < p.end)
+        {
+            let out = f <= p.apex;
+            let s = if out {
+                min_jerk((f - p.start) as f32 / (p.apex - p.start) as f32)
+            } else {
+                1.0 - min_jerk((f - p.apex) as f32 / (p.end - p.apex) as f32)
+            };
+            let arc = (PI * s).sin();
+            let heading_rot = Quat::from_rotation_y(tf.heading);
+            let offset = match p.kind {
+                PunchKind::Hook => heading_rot * Vec3::new(side.sign() * 0.18, 0.04, -0.05),
+                PunchKind::Uppercut => heading_rot * Vec3::new(0.0, -0.15, -0.02),
+                _ => Vec3::ZERO,
+            };
+            // Over a wide volume, out from where the guard was when the punch started
+            // (a torso that bends or sinks on the way does not curve the path), back
+            // to where it is now; narrow punches follow the guard both ways.
+            let from = if out && wide { p.from } else { wrist };
+            wrist = from.lerp(p.target, s) + offset * arc * if out { 1.0 } else { 0.5 };
+            if p.kind == PunchKind::Hook {
+                pole = pole.lerp(chest * Vec3::new(side.sign(), -0.2, 0.0), punch_bump(p, f));
+            }
+        }
+        poser.two_bone(
+            joints.arm[i][..3].try_into().unwrap_or([0, 0, 0]),
+            wrist,
+            pole,
+            Vec3::NEG_Y,
+        );
+        let hand = joints.arm[i][2];
+        poser.rot[hand] = poser.rot[joints.arm[i][1]] * jitter();
+    }
+
+    /// Poses `side`'s leg at frame `f` onto its planned foot, moved by `slide` (the foot
+    /// slide artifact; none for the clean take).
+    fn pose_leg(
+        &self,
+        poser: &mut Poser<'_>,
+        f: usize,
+        side: Side,
+        slide: Option<Vec2>,
+        jitter: &mut dyn FnMut() -> Quat,
+    ) {
+        let (joints, skeleton) = (self.joints, self.skeleton);
+        let i = side.index();
+        let state = self.feet[i][f];
+        let mut xz = state.xz;
+        if let Some(s) = slide {
+            xz += s;
+        }
+        let ankle = Vec3::new(xz.x, self.ankle_height + state.lift_m, xz.y);
+        let foot_rot = Quat::from_rotation_y(state.yaw);
+        let knee_dir = foot_rot * Vec3::new(side.sign() * 0.15, 0.0, 1.0);
+        let [up, low, foot, toe] = joints.leg[i];
+        let hip = up;
+        let parent = skeleton.joints[hip].parent.unwrap_or(0);
+        poser.pos[hip] = poser.pos[parent] + poser.rot[parent] * skeleton.joints[hip].offset;
+        poser.two_bone([up, low, foot], ankle, knee_dir, Vec3::Z);
+        poser.rot[foot] = foot_rot * jitter();
+        poser.place(toe, poser.rot[foot]);
+    }
+}
+
+/// Generates a take.
+pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
+    params.validate()?;
+    let frames = (params.minutes * 60.0 * FPS).round() as usize;
+    if frames < 120 {
+        return Err(ParamError::new(
+            "minutes",
+            params.minutes,
+            format!("at least 2 s of take (gives {frames} frames)"),
+        ));
+    }
+    let mut rng = Rng::new(params.seed);
+    let skeleton = body::xsens_skeleton(params.height_m);
+    let roles = body::xsens_roles();
+    let joints = Joints::new(&roles);
+    let mut script = script::plan(
+        &mut rng,
+        frames,
+        params.artifacts.half_punch_fraction,
+        params.target_volume.is_some(),
+    );
+    let feet = foot_states(&script, frames);
+    let heading = headings(&script, frames);
+    let body = Body::new(
+        &skeleton,
+        &joints,
+        &feet,
+        &heading,
+        params.height_m,
+        rng.range(0.0, 2.0 * PI),
+    );
+    let mut torso = body.torso_frames(&script.punches);
+    let mut poser = Poser {
+        skeleton: &skeleton,
+        rot: vec![Quat::IDENTITY; skeleton.len()],
+        pos: vec![Vec3::ZERO; skeleton.len()],
+    };
+    // Where every punch aims.
+    match &params.target_volume {
+        Some(volume) => body.aim_over_volume(&mut poser, &mut script.punches, &mut torso, volume),
+        None => body.aim_narrow(&mut poser, &mut script.punches, &torso),
+    }
+
+    // Full poses, clean and with artifacts.
     let wide = params.target_volume.is_some();
     let art = params.artifacts;
     let slide: Vec<Vec2> = script
@@ -512,69 +666,15 @@ pub fn synthesize(params: &SynthParams) -> Result<SynthTake, ParamError> {
                 Quat::IDENTITY
             }
         };
-        for f in 0..frames {
-            let tf = &torso[f];
-            pose_torso(&mut poser, tf, &mut jitter);
+        for (f, tf) in torso.iter().enumerate() {
+            body.pose_torso(&mut poser, tf, &mut jitter);
             for side in Side::BOTH {
-                let i = side.index();
-                let mut wrist = guard(&poser, side);
-                let chest = poser.rot[joints.spine[3]];
-                let mut pole = chest * Vec3::new(side.sign() * 0.5, -1.0, -0.3);
-                for p in script
-                    .punches
-                    .iter()
-                    .filter(|p| p.hand == side && f > p.start && f < p.end)
-                {
-                    let out = f <= p.apex;
-                    let s = if out {
-                        min_jerk((f - p.start) as f32 / (p.apex - p.start) as f32)
-                    } else {
-                        1.0 - min_jerk((f - p.apex) as f32 / (p.end - p.apex) as f32)
-                    };
-                    let arc = (PI * s).sin();
-                    let heading_rot = Quat::from_rotation_y(tf.heading);
-                    let offset = match p.kind {
-                        PunchKind::Hook => heading_rot * Vec3::new(side.sign() * 0.18, 0.04, -0.05),
-                        PunchKind::Uppercut => heading_rot * Vec3::new(0.0, -0.15, -0.02),
-                        _ => Vec3::ZERO,
-                    };
-                    // Over a wide volume, out from where the guard was when the punch started
-                    // (a torso that bends or sinks on the way does not curve the path), back
-                    // to where it is now; narrow punches follow the guard both ways.
-                    let from = if out && wide { p.from } else { wrist };
-                    wrist = from.lerp(p.target, s) + offset * arc * if out { 1.0 } else { 0.5 };
-                    if p.kind == PunchKind::Hook {
-                        pole =
-                            pole.lerp(chest * Vec3::new(side.sign(), -0.2, 0.0), punch_bump(p, f));
-                    }
-                }
-                poser.two_bone(
-                    joints.arm[i][..3].try_into().unwrap_or([0, 0, 0]),
-                    wrist,
-                    pole,
-                    Vec3::NEG_Y,
-                );
-                let hand = joints.arm[i][2];
-                poser.rot[hand] = poser.rot[joints.arm[i][1]] * jitter();
+                body.pose_arm(&mut poser, &script.punches, tf, f, side, wide, &mut jitter);
             }
             for side in Side::BOTH {
-                let i = side.index();
-                let state = feet[i][f];
-                let mut xz = state.xz;
-                if with_artifacts && art.foot_slide_m > 0.0 {
-                    xz += slides[i][f];
-                }
-                let ankle = Vec3::new(xz.x, ankle_height + state.lift_m, xz.y);
-                let foot_rot = Quat::from_rotation_y(state.yaw);
-                let knee_dir = foot_rot * Vec3::new(side.sign() * 0.15, 0.0, 1.0);
-                let [up, low, foot, toe] = joints.leg[i];
-                let hip = up;
-                let parent = skeleton.joints[hip].parent.unwrap_or(0);
-                poser.pos[hip] =
-                    poser.pos[parent] + poser.rot[parent] * skeleton.joints[hip].offset;
-                poser.two_bone([up, low, foot], ankle, knee_dir, Vec3::Z);
-                poser.rot[foot] = foot_rot * jitter();
-                poser.place(toe, poser.rot[foot]);
+                let slide =
+                    (with_artifacts && art.foot_slide_m > 0.0).then(|| slides[side.index()][f]);
+                body.pose_leg(&mut poser, f, side, slide, &mut jitter);
             }
             poser.locals(&mut rotations);
             let mut root = tf.root;

@@ -499,22 +499,24 @@ pub fn evaluate(
     )
 }
 
-/// [`evaluate`], calling `progress(done, total)` after every trial.
-pub fn evaluate_with_progress(
-    model: &Model,
-    trial_start: &TrialStart<'_>,
-    dataset_targets: &[(usize, Vec3)],
-    contacts: &ContactTrack,
-    settings: &EvalSettings,
-    progress: &mut dyn FnMut(usize, usize),
-) -> Result<Evaluation, ControllerError> {
-    let layout = &model.header.dataset.layout;
-    let hands = layout.effectors.hands;
-    let start = trial_start.state;
-    let lf = start.current;
-    let punch = |&(hand, local): &(usize, Vec3)| -> Result<PunchTrial, ControllerError> {
-        let mut c = controller(model, trial_start, settings)?;
-        let target = lf.point_to_world(local);
+/// What every trial of an evaluation starts from and is driven with.
+struct Trials<'a> {
+    model: &'a Model,
+    trial_start: &'a TrialStart<'a>,
+    contacts: &'a ContactTrack,
+    settings: &'a EvalSettings,
+}
+
+impl Trials<'_> {
+    /// One punch by `hand` at the character-local `local`, from the start state, until it
+    /// ends.
+    fn punch(&self, (hand, local): (usize, Vec3)) -> Result<PunchTrial, ControllerError> {
+        let (model, settings) = (self.model, self.settings);
+        let layout = &model.header.dataset.layout;
+        let hands = layout.effectors.hands;
+        let start = self.trial_start.state;
+        let mut c = controller(model, self.trial_start, settings)?;
+        let target = start.current.point_to_world(local);
         c.step(&ControlInput {
             velocity: Vec3::ZERO,
             punch: Some((hand, target)),
@@ -547,12 +549,76 @@ pub fn evaluate_with_progress(
             frames,
             guard_events: c.guard_report.events,
             recovered: c.guard_report.recovered(),
-            fse_cm: feet.fse_cm(contacts, start.frame_time_s).0,
+            fse_cm: feet.fse_cm(self.contacts, start.frame_time_s).0,
             closest_frame,
             target_world: target.to_array(),
             poses,
         })
+    }
+
+    /// Stepping forward (`direction` 1) or backward (-1) at the asked speed for
+    /// `settings.step_frames` frames from the start state.
+    fn step(&self, direction: f32) -> Result<StepTrial, ControllerError> {
+        let (model, settings) = (self.model, self.settings);
+        let layout = &model.header.dataset.layout;
+        let start = self.trial_start.state;
+        let lf = start.current;
+        let mut c = controller(model, self.trial_start, settings)?;
+        let velocity = lf.facing() * (settings.step_speed_m_s * direction);
+        let dt = start.frame_time_s as f32;
+        let mut goal = Vec::with_capacity(settings.step_frames);
+        let mut actual = Vec::with_capacity(settings.step_frames);
+        let mut feet = FeetTrack::new();
+        let mut poses = Vec::new();
+        for f in 0..settings.step_frames {
+            c.step(&ControlInput {
+                velocity,
+                punch: None,
+            });
+            let pose = c.pose();
+            if settings.keep_poses {
+                poses.push(pose.positions.clone());
+            }
+            goal.push(lf.origin + velocity * (dt * (f + 1) as f32));
+            actual.push(pose.local.origin);
+            feet.push(&c, &layout.effectors.feet);
+        }
+        let end = actual.last().copied().unwrap_or(lf.origin);
+        let (fse_cm, network_fse_cm) = feet.fse_cm(self.contacts, start.frame_time_s);
+        Ok(StepTrial {
+            direction,
+            spe_cm: stepping_path_error(&goal, &actual),
+            fse_cm,
+            network_fse_cm,
+            progress_m: (end - lf.origin).dot(lf.facing() * direction),
+            asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
+            guard_events: c.guard_report.events,
+            recovered: c.guard_report.recovered(),
+            poses,
+            path_m: actual.iter().map(|p| [p.x, p.z]).collect(),
+            from_m: [lf.origin.x, lf.origin.z],
+            velocity_m_s: [velocity.x, velocity.z],
+            frame_time_s: start.frame_time_s,
+        })
+    }
+}
+
+/// [`evaluate`], calling `progress(done, total)` after every trial.
+pub fn evaluate_with_progress(
+    model: &Model,
+    trial_start: &TrialStart<'_>,
+    dataset_targets: &[(usize, Vec3)],
+    contacts: &ContactTrack,
+    settings: &EvalSettings,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Evaluation, ControllerError> {
+    let driven = Trials {
+        model,
+        trial_start,
+        contacts,
+        settings,
     };
+    let punch = |t: &(usize, Vec3)| driven.punch(*t);
     let chosen: Vec<(usize, Vec3)> = match settings.max_dataset_punches {
         Some(m) if m < dataset_targets.len() => (0..m)
             .map(|i| dataset_targets[i * dataset_targets.len() / m])
@@ -606,43 +672,7 @@ pub fn evaluate_with_progress(
     let target_set = protocol(set_targets)?;
     let mut steps = Vec::new();
     for direction in [1.0_f32, -1.0] {
-        let mut c = controller(model, trial_start, settings)?;
-        let velocity = lf.facing() * (settings.step_speed_m_s * direction);
-        let dt = start.frame_time_s as f32;
-        let mut goal = Vec::with_capacity(settings.step_frames);
-        let mut actual = Vec::with_capacity(settings.step_frames);
-        let mut feet = FeetTrack::new();
-        let mut poses = Vec::new();
-        for f in 0..settings.step_frames {
-            c.step(&ControlInput {
-                velocity,
-                punch: None,
-            });
-            let pose = c.pose();
-            if settings.keep_poses {
-                poses.push(pose.positions.clone());
-            }
-            goal.push(lf.origin + velocity * (dt * (f + 1) as f32));
-            actual.push(pose.local.origin);
-            feet.push(&c, &layout.effectors.feet);
-        }
-        let end = actual.last().copied().unwrap_or(lf.origin);
-        let (fse_cm, network_fse_cm) = feet.fse_cm(contacts, start.frame_time_s);
-        steps.push(StepTrial {
-            direction,
-            spe_cm: stepping_path_error(&goal, &actual),
-            fse_cm,
-            network_fse_cm,
-            progress_m: (end - lf.origin).dot(lf.facing() * direction),
-            asked_m: settings.step_speed_m_s * dt * settings.step_frames as f32,
-            guard_events: c.guard_report.events,
-            recovered: c.guard_report.recovered(),
-            poses,
-            path_m: actual.iter().map(|p| [p.x, p.z]).collect(),
-            from_m: [lf.origin.x, lf.origin.z],
-            velocity_m_s: [velocity.x, velocity.z],
-            frame_time_s: start.frame_time_s,
-        });
+        steps.push(driven.step(direction)?);
         done += 1;
         progress(done, total);
     }

@@ -740,12 +740,201 @@ fn kept_weights(
     }
 }
 
+/// What a run carries from batch to batch: the weights, the optimizer, the random stream
+/// (shuffles, dropout, input noise) and the forward and backward passes' scratch.
+struct Stepper {
+    net: Mann<f32>,
+    opt: AdamW,
+    rng: Rng,
+    cache: Cache<f32>,
+    d_out: Array2<f32>,
+}
+
+impl Stepper {
+    /// A fresh network from `config.seed`, or the checkpoint `resume` (which must have
+    /// `dims`); with the epochs already done.
+    fn start(
+        config: &TrainConfig,
+        dims: Dims,
+        resume: Option<Checkpoint>,
+    ) -> Result<(Self, usize), TrainError> {
+        let (net, opt, epochs_done, rng) = if let Some(c) = resume {
+            if c.network.dims != dims {
+                return Err(TrainError::Resume {
+                    checkpoint: c.network.dims,
+                    wanted: dims,
+                });
+            }
+            (
+                c.network,
+                c.optimizer,
+                c.epochs_done,
+                Rng::from_state(c.rng_state),
+            )
+        } else {
+            let mut rng = Rng::new(config.seed);
+            let net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
+            let opt = AdamW::new(config.optimizer, &net.params);
+            (net, opt, 0, rng)
+        };
+        let stepper = Self {
+            net,
+            opt,
+            rng,
+            cache: Cache::default(),
+            d_out: Array2::zeros((0, 0)),
+        };
+        Ok((stepper, epochs_done))
+    }
+
+    /// Fisher-Yates shuffle of the identity from the run's stream (so a resumed run, which
+    /// restores only the stream, shuffles alike).
+    fn shuffle(&mut self, order: &mut [usize]) {
+        for (i, o) in order.iter_mut().enumerate() {
+            *o = i;
+        }
+        for i in (1..order.len()).rev() {
+            let j = (self.rng.next_u64() % (i as u64 + 1)) as usize;
+            order.swap(i, j);
+        }
+    }
+
+    /// One epoch's batches in `order`: forward, MSE, backward and step, an event per
+    /// batch. Returns the sum of the batch losses, the batches run and whether the callback
+    /// asked to stop.
+    fn epoch(
+        &mut self,
+        config: &TrainConfig,
+        data: &TrainingData,
+        order: &[usize],
+        epoch: usize,
+        on_event: &mut dyn FnMut(&Event) -> Flow,
+    ) -> Result<(f64, usize, bool), TrainError> {
+        let batches = data.train.len().div_ceil(config.batch_size);
+        let mut sum = 0.0;
+        let mut done = 0usize;
+        let mut stop = false;
+        let Self {
+            net,
+            opt,
+            rng,
+            cache,
+            d_out,
+        } = self;
+        data.train
+            .for_each_batch(order, config.batch_size, |b, [mut x, mut g, y]| {
+                if config.input_noise_std > 0.0 {
+                    // Noisy inputs teach the network to forgive its own fed-back errors.
+                    let s = config.input_noise_std;
+                    x.mapv_inplace(|v| v + s * rng.normal());
+                    g.mapv_inplace(|v| v + s * rng.normal());
+                }
+                let mut drop = RngDrop(rng);
+                let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
+                    Some(&mut drop)
+                } else {
+                    None
+                };
+                net.forward(x.view(), g.view(), config.keep_probability, dropout, cache);
+                let loss = f64::from(mse(&cache.output, y.view(), d_out));
+                if !loss.is_finite() {
+                    return Err(TrainError::NonFinite {
+                        epoch,
+                        batch: b,
+                        loss,
+                    });
+                }
+                net.backward_and_step(cache, d_out, opt, batches);
+                sum += loss;
+                done += 1;
+                let flow = on_event(&Event::Batch {
+                    epoch,
+                    batch: b,
+                    batches,
+                    loss,
+                });
+                stop = flow == Flow::Stop;
+                Ok(if stop {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                })
+            })?;
+        Ok((sum, done, stop))
+    }
+
+    /// Writes where the run stands to `path` as having done `epochs_done` epochs.
+    fn checkpoint(
+        &self,
+        path: &Path,
+        epochs_done: usize,
+        on_event: &mut dyn FnMut(&Event) -> Flow,
+    ) -> Result<(), TrainError> {
+        Checkpoint {
+            network: self.net.clone(),
+            optimizer: self.opt.clone(),
+            epochs_done,
+            rng_state: self.rng.state(),
+        }
+        .save(path)?;
+        on_event(&Event::Checkpoint(path.to_owned()));
+        Ok(())
+    }
+}
+
+/// The checked epochs of a run: the best so far and, for the long soak, every one.
+struct Selection<'c> {
+    check: Option<&'c ClosedLoopCheck>,
+    config: &'c TrainConfig,
+    dataset: &'c DatasetHeader,
+    best: Option<Best>,
+    candidates: Vec<Best>,
+}
+
+impl Selection<'_> {
+    /// Runs the check on `net` after `epochs` epochs and records it in `history`; true
+    /// when the run should stop early.
+    fn check(
+        &mut self,
+        net: &Mann<f32>,
+        epochs: usize,
+        losses: (Option<f64>, Option<f64>),
+        history: &mut [EpochRecord],
+        on_event: &mut dyn FnMut(&Event) -> Flow,
+    ) -> Result<bool, TrainError> {
+        let (config, dataset) = (self.config, self.dataset);
+        let Some(check) = self.check else {
+            return Ok(false);
+        };
+        let scores = check.scores(&model_of(net, config, dataset, epochs, losses), epochs)?;
+        if let Some(record) = history.last_mut().filter(|r| r.epoch == epochs) {
+            record.closed_loop = Some(scores);
+        }
+        on_event(&Event::ClosedLoop(scores));
+        let found = || Best {
+            net: net.clone(),
+            scores,
+            losses,
+            stale: 0,
+        };
+        if config.keep == Keep::Best && config.final_soak_frames > 0 {
+            self.candidates.push(found());
+        }
+        match &mut self.best {
+            Some(b) if scores.score >= b.scores.score => b.stale += 1,
+            _ => self.best = Some(found()),
+        }
+        Ok(config
+            .early_stop_checks
+            .is_some_and(|patience| self.best.as_ref().is_some_and(|b| b.stale >= patience)))
+    }
+}
+
 /// Trains a network (from scratch, or continuing `resume`). With a closed-loop `check`,
 /// the protocols run every `config.closed_loop_every` epochs and after the last; with
 /// `config.keep == Keep::Best` the model keeps the weights of the best check, and
 /// `config.early_stop_checks` ends the run when the score stops improving. The model's
 /// header records every epoch and which was kept.
-#[allow(clippy::too_many_lines)]
 pub fn train_with(
     config: &TrainConfig,
     dataset: &DatasetHeader,
@@ -769,153 +958,49 @@ pub fn train_with(
         gating_hidden: config.gating_hidden,
         experts: config.experts,
     };
-    let (mut net, mut opt, start_epoch, mut rng) = if let Some(c) = resume {
-        if c.network.dims != dims {
-            return Err(TrainError::Resume {
-                checkpoint: c.network.dims,
-                wanted: dims,
-            });
-        }
-        (
-            c.network,
-            c.optimizer,
-            c.epochs_done,
-            Rng::from_state(c.rng_state),
-        )
-    } else {
-        let mut rng = Rng::new(config.seed);
-        let net = Mann::<f32>::init(dims, || f64::from(rng.unit()));
-        let opt = AdamW::new(config.optimizer, &net.params);
-        (net, opt, 0, rng)
-    };
+    let (mut run, start_epoch) = Stepper::start(config, dims, resume)?;
     let batches = n.div_ceil(config.batch_size);
     let probe: Vec<usize> = (0..data.validation.len().min(config.probe_rows)).collect();
     let mut scratch = Vec::new();
-    let mut cache = Cache::default();
-    let mut d_out = Array2::zeros((0, 0));
     let mut order: Vec<usize> = (0..n).collect();
     let mut last = (None, None);
     let mut epochs = start_epoch;
     let mut history: Vec<EpochRecord> = Vec::new();
-    let mut best: Option<Best> = None;
-    // Every checked epoch, for the long soak at the end.
-    let mut candidates: Vec<Best> = Vec::new();
-    // Runs the check on the weights after `epochs` epochs; true when the run should stop
-    // early.
-    let mut closed_loop = |net: &Mann<f32>,
-                           epochs: usize,
-                           losses: (Option<f64>, Option<f64>),
-                           history: &mut Vec<EpochRecord>,
-                           on_event: &mut dyn FnMut(&Event) -> Flow|
-     -> Result<bool, TrainError> {
-        let Some(check) = check else {
-            return Ok(false);
-        };
-        let scores = check.scores(&model_of(net, config, dataset, epochs, losses), epochs)?;
-        if let Some(record) = history.last_mut().filter(|r| r.epoch == epochs) {
-            record.closed_loop = Some(scores);
-        }
-        on_event(&Event::ClosedLoop(scores));
-        if config.keep == Keep::Best && config.final_soak_frames > 0 {
-            candidates.push(Best {
-                net: net.clone(),
-                scores,
-                losses,
-                stale: 0,
-            });
-        }
-        match &mut best {
-            Some(b) if scores.score >= b.scores.score => b.stale += 1,
-            _ => {
-                best = Some(Best {
-                    net: net.clone(),
-                    scores,
-                    losses,
-                    stale: 0,
-                });
-            }
-        }
-        Ok(config
-            .early_stop_checks
-            .is_some_and(|patience| best.as_ref().is_some_and(|b| b.stale >= patience)))
+    let mut selection = Selection {
+        check,
+        config,
+        dataset,
+        best: None,
+        candidates: Vec::new(),
     };
     let mut checked_at = None;
-    on_event(&Event::Started(Box::new(net.clone())));
-    'epochs: for epoch in start_epoch..config.epochs {
-        // Fisher-Yates shuffle of the identity from the run's stream (so a resumed run, which
-        // restores only the stream, shuffles alike).
-        for (i, o) in order.iter_mut().enumerate() {
-            *o = i;
-        }
-        for i in (1..n).rev() {
-            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
-            order.swap(i, j);
-        }
+    on_event(&Event::Started(Box::new(run.net.clone())));
+    for epoch in start_epoch..config.epochs {
+        run.shuffle(&mut order);
         on_event(&Event::Shuffled {
             epoch,
             order: order.clone(),
         });
-        let mut sum = 0.0;
-        let mut done = 0usize;
-        let mut stop = false;
-        data.train
-            .for_each_batch(&order, config.batch_size, |b, [mut x, mut g, y]| {
-                if config.input_noise_std > 0.0 {
-                    // Noisy inputs teach the network to forgive its own fed-back errors.
-                    let s = config.input_noise_std;
-                    x.mapv_inplace(|v| v + s * rng.normal());
-                    g.mapv_inplace(|v| v + s * rng.normal());
-                }
-                let mut drop = RngDrop(&mut rng);
-                let dropout: Option<&mut dyn DropoutRng> = if config.keep_probability < 1.0 {
-                    Some(&mut drop)
-                } else {
-                    None
-                };
-                net.forward(
-                    x.view(),
-                    g.view(),
-                    config.keep_probability,
-                    dropout,
-                    &mut cache,
-                );
-                let loss = f64::from(mse(&cache.output, y.view(), &mut d_out));
-                if !loss.is_finite() {
-                    return Err(TrainError::NonFinite {
-                        epoch,
-                        batch: b,
-                        loss,
-                    });
-                }
-                net.backward_and_step(&mut cache, &d_out, &mut opt, batches);
-                sum += loss;
-                done += 1;
-                let flow = on_event(&Event::Batch {
-                    epoch,
-                    batch: b,
-                    batches,
-                    loss,
-                });
-                stop = flow == Flow::Stop;
-                Ok(if stop {
-                    std::ops::ControlFlow::Break(())
-                } else {
-                    std::ops::ControlFlow::Continue(())
-                })
-            })?;
+        let (sum, done, stop) = run.epoch(config, data, &order, epoch, &mut on_event)?;
         epochs = epoch + 1;
         // The mean over the batches run (all of them unless the run was stopped inside).
         let train_loss = sum / done.max(1) as f64;
-        let validation_loss = evaluate(&net, &data.validation, config.batch_size)?;
+        let validation_loss = evaluate(&run.net, &data.validation, config.batch_size)?;
         last = (Some(train_loss), validation_loss);
         let gating = if probe.is_empty() {
             Vec::new()
         } else {
             let [x, g, _] = data.validation.gather(&probe, &mut scratch)?;
-            net.forward(x.view(), g.view(), 1.0, None, &mut cache);
-            cache.alpha.rows().into_iter().map(|r| r.to_vec()).collect()
+            run.net
+                .forward(x.view(), g.view(), 1.0, None, &mut run.cache);
+            run.cache
+                .alpha
+                .rows()
+                .into_iter()
+                .map(|r| r.to_vec())
+                .collect()
         };
-        let learning_rate = opt.rates(batches).0;
+        let learning_rate = run.opt.rates(batches).0;
         let flow = on_event(&Event::Epoch {
             epoch,
             train_loss,
@@ -932,46 +1017,52 @@ pub fn train_with(
         });
         let mut converged = false;
         if !stop && config.closed_loop_every > 0 && (epoch + 1) % config.closed_loop_every == 0 {
-            converged = closed_loop(&net, epoch + 1, last, &mut history, &mut on_event)?;
+            converged = selection.check(&run.net, epoch + 1, last, &mut history, &mut on_event)?;
             checked_at = Some(epoch + 1);
         }
         if let (Some(path), true) = (
             &config.checkpoint_path,
             config.checkpoint_every > 0 && (epoch + 1) % config.checkpoint_every == 0,
         ) {
-            Checkpoint {
-                network: net.clone(),
-                optimizer: opt.clone(),
-                epochs_done: epoch + 1,
-                rng_state: rng.state(),
-            }
-            .save(path)?;
-            on_event(&Event::Checkpoint(path.clone()));
+            run.checkpoint(path, epoch + 1, &mut on_event)?;
         }
         if stop || flow == Flow::Stop || converged {
             // Keep where the run stood: a stop inside an epoch resumes at that epoch's start
             // with the weights reached so far.
             if let Some(path) = &config.checkpoint_path {
-                let epochs_done = if stop { epoch } else { epoch + 1 };
-                Checkpoint {
-                    network: net.clone(),
-                    optimizer: opt.clone(),
-                    epochs_done,
-                    rng_state: rng.state(),
-                }
-                .save(path)?;
-                on_event(&Event::Checkpoint(path.clone()));
+                run.checkpoint(path, if stop { epoch } else { epoch + 1 }, &mut on_event)?;
             }
-            break 'epochs;
+            break;
         }
     }
     if checked_at != Some(epochs) && epochs > start_epoch {
-        closed_loop(&net, epochs, last, &mut history, &mut on_event)?;
+        selection.check(&run.net, epochs, last, &mut history, &mut on_event)?;
     }
-    // The long soak: checked epochs best score first, the first that passes is kept.
+    let mut model = finish(selection, run.net, (epochs, last), history, &mut on_event)?;
+    model.header.wall_time_s = Some(started.elapsed().as_secs_f64());
+    Ok(model)
+}
+
+/// The model a run ends with: the long soak over its checked epochs (best score first, the
+/// first that passes is kept), the kept weights and why, and the controller settings they
+/// take; `last` are the last epoch's number and losses.
+fn finish(
+    selection: Selection<'_>,
+    net: Mann<f32>,
+    (epochs, last): (usize, (Option<f64>, Option<f64>)),
+    history: Vec<EpochRecord>,
+    on_event: &mut impl FnMut(&Event) -> Flow,
+) -> Result<Model, TrainError> {
+    let Selection {
+        check,
+        config,
+        dataset,
+        mut best,
+        candidates,
+    } = selection;
     let mut soaked = None;
     if let (Keep::Best, Some(check), true) = (config.keep, check, config.final_soak_frames > 0) {
-        soaked = first_to_pass_the_soak(config, dataset, check, candidates, &mut on_event)?;
+        soaked = first_to_pass_the_soak(config, dataset, check, candidates, on_event)?;
         if soaked.is_none() {
             soaked = best.take().map(|b| (b, 0));
         }
@@ -985,8 +1076,7 @@ pub fn train_with(
     if let (Keep::Best, Some(check), true, Some(base)) =
         (config.keep, check, config.final_soak_frames > 0, base_score)
     {
-        model.header.control = choose_control(config, check, &model, base, &mut on_event)?;
+        model.header.control = choose_control(config, check, &model, base, on_event)?;
     }
-    model.header.wall_time_s = Some(started.elapsed().as_secs_f64());
     Ok(model)
 }
