@@ -367,7 +367,6 @@ pub fn drive_ui(
     doc: Option<&Document>,
     playhead: usize,
 ) -> TabOutput {
-    let mut message = None;
     ui.heading("Drive");
     ui.add(egui::Slider::new(&mut settings.speed_m_s, 0.1..=2.5).text("step speed (m/s)"));
     ui.add(egui::Slider::new(&mut settings.target_height_m, 0.8..=2.0).text("target height (m)"));
@@ -375,6 +374,19 @@ pub fn drive_ui(
         egui::Slider::new(&mut settings.target_distance_m, 0.2..=1.0)
             .text("key target distance (m)"),
     );
+    control_section(ui, job.as_ref(), settings);
+    let mut message = run_buttons(ui, job, settings, doc, playhead);
+    ui.label(
+        "W/A/S/D step (as seen from the camera); J and K punch left and right straight \
+         ahead; in the viewport, click to punch there (left button left hand, right button \
+         right hand).",
+    );
+    message = status(ui, job.as_ref(), settings).or(message);
+    TabOutput::message(message)
+}
+
+/// The "Feet and stepping" section: the controller settings, sent to a running drive as they change.
+fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSettings) {
     ui.collapsing("Feet and stepping", |ui| {
         let before = settings.clone();
         let c = &mut settings.control;
@@ -424,7 +436,7 @@ pub fn drive_ui(
                     ..DriveSettings::default()
                 };
             }
-            let own = job.as_ref().and_then(|j| j.view().model_control);
+            let own = job.and_then(|j| j.view().model_control);
             if let Some(own) = own
                 && ui
                     .button("The model's own")
@@ -435,11 +447,22 @@ pub fn drive_ui(
             }
         });
         if *settings != before
-            && let Some(j) = job.as_ref()
+            && let Some(j) = job
         {
             j.set_control(settings.control());
         }
     });
+}
+
+/// Drive and Stop, Record and Stop recording; the message a stop leaves.
+fn run_buttons(
+    ui: &mut Ui,
+    job: &mut Option<DriveJob>,
+    settings: &DriveSettings,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Option<String> {
+    let mut message = None;
     let running = job.as_ref().is_some_and(DriveJob::running);
     ui.horizontal(|ui| {
         if running {
@@ -485,12 +508,13 @@ pub fn drive_ui(
             }
         }
     });
-    ui.label(
-        "W/A/S/D step (as seen from the camera); J and K punch left and right straight \
-         ahead; in the viewport, click to punch there (left button left hand, right button \
-         right hand).",
-    );
-    if let Some(j) = job.as_ref() {
+    message
+}
+
+/// The running drive's state: its failure or divergences, its speed, the experts' plots; it adopts a newly driven model's own settings (the message says so).
+fn status(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSettings) -> Option<String> {
+    let mut message = None;
+    if let Some(j) = job {
         let view = j.view();
         if let Some(own) = view.model_control
             && settings.adopted_model != settings.model
@@ -527,7 +551,7 @@ pub fn drive_ui(
         }
         alpha_plots(ui, &view.alpha);
     }
-    TabOutput::message(message)
+    message
 }
 
 fn start(

@@ -426,159 +426,67 @@ impl LabelSet {
     }
 
     fn patch_for(&mut self, edit: Edit) -> Result<(Patch, Option<u64>), EditError> {
-        let one = |old: &Label, new: Label| Patch {
-            removed: vec![old.clone()],
-            inserted: vec![new],
-        };
-        Ok(match edit {
+        match edit {
             Edit::Add(mut label) => {
                 check_range(label.start, label.end, label.apex)?;
                 label.id = self.fresh_id();
                 let id = label.id;
-                (
+                Ok((
                     Patch {
                         removed: vec![],
                         inserted: vec![label],
                     },
                     Some(id),
-                )
+                ))
             }
-            Edit::Delete(id) => (
+            Edit::Delete(id) => Ok((
                 Patch {
                     removed: vec![self.find(id)?.clone()],
                     inserted: vec![],
                 },
                 None,
-            ),
-            Edit::SetRange { id, start, end } => {
-                let old = self.find(id)?;
+            )),
+            Edit::SetRange { id, start, end } => self.correct(id, |old, corrected| {
                 let apex = old.apex.clamp(start.min(end), end.max(start));
                 check_range(start, end, apex)?;
-                (
-                    one(
-                        old,
-                        Label {
-                            start,
-                            end,
-                            apex,
-                            ..Self::corrected(old)
-                        },
-                    ),
-                    Some(id),
-                )
-            }
-            Edit::SetApex { id, apex } => {
-                let old = self.find(id)?;
+                Ok(Label {
+                    start,
+                    end,
+                    apex,
+                    ..corrected
+                })
+            }),
+            Edit::SetApex { id, apex } => self.correct(id, |old, corrected| {
                 check_range(old.start, old.end, apex)?;
-                (
-                    one(
-                        old,
-                        Label {
-                            apex,
-                            ..Self::corrected(old)
-                        },
-                    ),
-                    Some(id),
-                )
-            }
-            Edit::SetTarget { id, local, world } => {
-                let old = self.find(id)?;
+                Ok(Label { apex, ..corrected })
+            }),
+            Edit::SetTarget { id, local, world } => self.correct(id, |_, corrected| {
                 if !local.iter().chain(&world).all(|v| v.is_finite()) {
                     return Err(EditError::NonFiniteTarget);
                 }
-                (
-                    one(
-                        old,
-                        Label {
-                            target_local: Some(local),
-                            target_world: Some(world),
-                            ..Self::corrected(old)
-                        },
-                    ),
-                    Some(id),
-                )
-            }
-            Edit::SetPunchKind { id, kind } => {
-                let old = self.find(id)?;
-                (
-                    one(
-                        old,
-                        Label {
-                            punch_kind: kind,
-                            ..Self::corrected(old)
-                        },
-                    ),
-                    Some(id),
-                )
-            }
-            Edit::SetTrack { id, track } => {
-                let old = self.find(id)?;
+                Ok(Label {
+                    target_local: Some(local),
+                    target_world: Some(world),
+                    ..corrected
+                })
+            }),
+            Edit::SetPunchKind { id, kind } => self.correct(id, |_, corrected| {
+                Ok(Label {
+                    punch_kind: kind,
+                    ..corrected
+                })
+            }),
+            Edit::SetTrack { id, track } => self.correct(id, |old, corrected| {
                 if old.track.is_punch() != track.is_punch() {
                     return Err(EditError::TrackKind {
                         from: old.track,
                         to: track,
                     });
                 }
-                (
-                    one(
-                        old,
-                        Label {
-                            track,
-                            ..Self::corrected(old)
-                        },
-                    ),
-                    Some(id),
-                )
-            }
-            Edit::Split { id, at } => {
-                let old = self.find(id)?.clone();
-                if at <= old.start || at > old.end {
-                    return Err(EditError::OutOfRange {
-                        what: "split frame",
-                        value: at,
-                        start: old.start + 1,
-                        end: old.end,
-                    });
-                }
-                let first = Label {
-                    end: at - 1,
-                    apex: old.apex.min(at - 1),
-                    ..Self::corrected(&old)
-                };
-                let second_id = self.fresh_id();
-                let second = Label {
-                    id: second_id,
-                    start: at,
-                    apex: old.apex.max(at),
-                    ..Self::corrected(&old)
-                };
-                (
-                    Patch {
-                        removed: vec![old],
-                        inserted: vec![first, second],
-                    },
-                    Some(id),
-                )
-            }
-            Edit::Merge { first, second } => {
-                let a = self.find(first)?.clone();
-                let b = self.find(second)?.clone();
-                if a.track != b.track || first == second {
-                    return Err(EditError::Merge);
-                }
-                let merged = Label {
-                    start: a.start.min(b.start),
-                    end: a.end.max(b.end),
-                    ..Self::corrected(&a)
-                };
-                (
-                    Patch {
-                        removed: vec![a, b],
-                        inserted: vec![merged],
-                    },
-                    Some(first),
-                )
-            }
+                Ok(Label { track, ..corrected })
+            }),
+            Edit::Split { id, at } => self.split(id, at),
+            Edit::Merge { first, second } => self.merge(first, second),
             Edit::ReplaceAuto(new) => {
                 let removed: Vec<Label> = self
                     .labels
@@ -593,26 +501,104 @@ impl LabelSet {
                     .cloned()
                     .collect();
                 let inserted = self.fresh_auto(new, &manual, &removed);
-                (Patch { removed, inserted }, None)
+                Ok((Patch { removed, inserted }, None))
             }
-            Edit::Rebase { manual, auto } => {
-                let removed = self.labels.clone();
-                let mut seen = std::collections::HashSet::new();
-                let mut kept = Vec::new();
-                for mut l in manual {
-                    check_range(l.start, l.end, l.apex)?;
-                    if l.id == 0 || !seen.insert(l.id) {
-                        l.id = self.fresh_id();
-                        seen.insert(l.id);
-                    }
-                    self.next_id = self.next_id.max(l.id + 1);
-                    kept.push(l);
-                }
-                let mut inserted = self.fresh_auto(auto, &kept, &[]);
-                inserted.extend(kept);
-                (Patch { removed, inserted }, None)
+            Edit::Rebase { manual, auto } => self.rebase(manual, auto),
+        }
+    }
+
+    /// The patch replacing label `id` with what `change` makes of it (given the label and
+    /// its corrected copy).
+    fn correct(
+        &self,
+        id: u64,
+        change: impl FnOnce(&Label, Label) -> Result<Label, EditError>,
+    ) -> Result<(Patch, Option<u64>), EditError> {
+        let old = self.find(id)?;
+        let new = change(old, Self::corrected(old))?;
+        Ok((
+            Patch {
+                removed: vec![old.clone()],
+                inserted: vec![new],
+            },
+            Some(id),
+        ))
+    }
+
+    /// Label `id` cut in two before frame `at`; the second part gets a fresh id.
+    fn split(&mut self, id: u64, at: usize) -> Result<(Patch, Option<u64>), EditError> {
+        let old = self.find(id)?.clone();
+        if at <= old.start || at > old.end {
+            return Err(EditError::OutOfRange {
+                what: "split frame",
+                value: at,
+                start: old.start + 1,
+                end: old.end,
+            });
+        }
+        let first = Label {
+            end: at - 1,
+            apex: old.apex.min(at - 1),
+            ..Self::corrected(&old)
+        };
+        let second = Label {
+            id: self.fresh_id(),
+            start: at,
+            apex: old.apex.max(at),
+            ..Self::corrected(&old)
+        };
+        Ok((
+            Patch {
+                removed: vec![old],
+                inserted: vec![first, second],
+            },
+            Some(id),
+        ))
+    }
+
+    /// Two labels of one track as one, spanning both, with the first's id and fields.
+    fn merge(&self, first: u64, second: u64) -> Result<(Patch, Option<u64>), EditError> {
+        let a = self.find(first)?.clone();
+        let b = self.find(second)?.clone();
+        if a.track != b.track || first == second {
+            return Err(EditError::Merge);
+        }
+        let merged = Label {
+            start: a.start.min(b.start),
+            end: a.end.max(b.end),
+            ..Self::corrected(&a)
+        };
+        Ok((
+            Patch {
+                removed: vec![a, b],
+                inserted: vec![merged],
+            },
+            Some(first),
+        ))
+    }
+
+    /// Every label replaced by `manual` (checked; missing or repeated ids made fresh) and
+    /// `auto` beside them.
+    fn rebase(
+        &mut self,
+        manual: Vec<Label>,
+        auto: Vec<Label>,
+    ) -> Result<(Patch, Option<u64>), EditError> {
+        let removed = self.labels.clone();
+        let mut seen = std::collections::HashSet::new();
+        let mut kept = Vec::new();
+        for mut l in manual {
+            check_range(l.start, l.end, l.apex)?;
+            if l.id == 0 || !seen.insert(l.id) {
+                l.id = self.fresh_id();
+                seen.insert(l.id);
             }
-        })
+            self.next_id = self.next_id.max(l.id + 1);
+            kept.push(l);
+        }
+        let mut inserted = self.fresh_auto(auto, &kept, &[]);
+        inserted.extend(kept);
+        Ok((Patch { removed, inserted }, None))
     }
 
     /// New auto labels beside `manual` (those overlapping a manual label on its track

@@ -277,6 +277,109 @@ pub fn clean(
     })
 }
 
+/// The horizontal part of `v`.
+fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, 0.0, v.z)
+}
+
+/// One leg of the source clip, as pinning sees it: its joints, its bone lengths and the
+/// source's transforms (the legs do not move each other, so one FK serves both feet).
+struct Leg<'a> {
+    positions: &'a [Vec3],
+    rotations: &'a [Quat],
+    /// Joints per frame.
+    n: usize,
+    up: usize,
+    low: usize,
+    foot: usize,
+    toe: Option<usize>,
+    /// Thigh and shin lengths.
+    l1: f32,
+    l2: f32,
+    parent_of_up: Option<usize>,
+}
+
+impl Leg<'_> {
+    /// Joint `j`'s source position at frame `f`.
+    fn at(&self, f: usize, j: usize) -> Vec3 {
+        self.positions[f * self.n + j]
+    }
+
+    /// The world rotation of the joint above the hip at frame `f`.
+    fn above_hip(&self, f: usize) -> Quat {
+        self.parent_of_up
+            .map_or(Quat::IDENTITY, |p| self.rotations[f * self.n + p])
+    }
+
+    /// The leg's new local rotations (hip, knee, ankle) at frame `f` with the ankle moved
+    /// by `heel_shift` and the toe by `toe_shift` (weights `wh` and `wt`), and how far the
+    /// ankle and the toe moved horizontally.
+    fn solve(
+        &self,
+        f: usize,
+        heel_shift: Vec3,
+        toe_shift: Vec3,
+        wh: f32,
+        wt: f32,
+    ) -> ([Quat; 3], Vec3, Vec3) {
+        let (l1, l2, n) = (self.l1, self.l2, self.n);
+        let hip = self.at(f, self.up);
+        let knee = self.at(f, self.low);
+        let ankle = self.at(f, self.foot);
+        // Horizontal positions pinned; heights are the source's. Where the heel is free
+        // the toe's correction moves the whole foot (a foot resting on its toe keeps
+        // its orientation); where both are pinned the foot turns towards the toe.
+        let target = within_reach(
+            hip,
+            ankle,
+            ankle + heel_shift + toe_shift * (1.0 - wh),
+            REACH * (l1 + l2),
+        );
+        // Keep the knee in the plane the original knee gives; a nearly straight leg
+        // bends towards the toes so the plane never flips.
+        let axis = (ankle - hip).normalize_or_zero();
+        let bend = (knee - hip) - axis * (knee - hip).dot(axis);
+        let pole = if bend.length() > 0.01 * (l1 + l2) {
+            bend
+        } else {
+            self.toe.map_or(Vec3::Z, |t| self.at(f, t) - ankle)
+        };
+        let solved = two_bone_ik(hip, target, l1, l2, pole);
+        let rot_up =
+            aim(knee - hip, pole, solved.mid - hip, pole) * self.rotations[f * n + self.up];
+        let rot_low = aim(ankle - knee, pole, solved.end - solved.mid, pole)
+            * self.rotations[f * n + self.low];
+        let mut rot_foot = self.rotations[f * n + self.foot];
+        let mut toe_moved = horizontal(solved.end - ankle);
+        if let Some(t) = self.toe
+            && wt > 0.0
+            && wh > 0.0
+        {
+            let toe_now = self.at(f, t) - ankle + solved.end;
+            // The toe goes to its pinned horizontal position at the height the foot's
+            // length allows (toward it, level, if it is out of reach).
+            let mut want = self.at(f, t) + toe_shift;
+            let length = (toe_now - solved.end).length();
+            let reach = horizontal(want - solved.end).length();
+            let below = if toe_now.y <= solved.end.y { -1.0 } else { 1.0 };
+            want.y = solved.end.y + below * (length * length - reach * reach).max(0.0).sqrt();
+            let turn = Quat::from_rotation_arc(
+                (toe_now - solved.end).normalize_or(Vec3::Z),
+                (want - solved.end).normalize_or(Vec3::Z),
+            );
+            rot_foot = turn * rot_foot;
+            toe_moved = horizontal(solved.end + turn * (toe_now - solved.end) - self.at(f, t));
+        }
+        let parent = self.above_hip(f);
+        let locals = [
+            (parent.inverse() * rot_up).normalize(),
+            (rot_up.inverse() * rot_low).normalize(),
+            (rot_low.inverse() * rot_foot).normalize(),
+        ];
+        (locals, horizontal(solved.end - ankle), toe_moved)
+    }
+}
+
 /// Pins each foot during its contact spans (see [`CleanupParams`]); returns the new clip and
 /// the per-frame pinning weight of each foot.
 fn pin_feet(
@@ -291,8 +394,7 @@ fn pin_feet(
     let mut pin_weights = [vec![0.0; frames], vec![0.0; frames]];
     let (_, mut tracks) = effector_tracks_of(source_positions, clip.joint_count(), roles);
     let rest = contacts.rest_height_m.clone();
-    // Source transforms (the legs do not move each other, so one FK serves both feet):
-    // anchors and the corrections blend zones carry come from here.
+    // Source transforms: anchors and the corrections blend zones carry come from here.
     let n = clip.joint_count();
     for side in Side::BOTH {
         let heel = 2 * side.index();
@@ -300,6 +402,18 @@ fn pin_feet(
         let [up, low, foot, toe_joint] = side.leg().map(|r| roles.get(r));
         let (Some(up), Some(low), Some(foot)) = (up, low, foot) else {
             continue;
+        };
+        let leg = Leg {
+            positions: source_positions,
+            rotations: source_rotations,
+            n,
+            up,
+            low,
+            foot,
+            toe: toe_joint,
+            l1: clip.skeleton.joints[low].offset.length(),
+            l2: clip.skeleton.joints[foot].offset.length(),
+            parent_of_up: clip.skeleton.joints[up].parent,
         };
         let has_toe = toe_joint.is_some() && contacts.joints[toe] != contacts.joints[heel];
         let heel_spans = contacts.spans(heel);
@@ -315,80 +429,17 @@ fn pin_feet(
         // dissolve their correction while the foot is up.
         let clearance: Vec<f32> = (0..frames)
             .map(|f| {
-                let heel_up = source_positions[f * n + foot].y - rest[heel];
-                toe_joint.map_or(heel_up, |t| {
-                    heel_up.min(source_positions[f * n + t].y - rest[toe])
-                })
+                let heel_up = leg.at(f, foot).y - rest[heel];
+                toe_joint.map_or(heel_up, |t| heel_up.min(leg.at(f, t).y - rest[toe]))
             })
             .collect();
         let heel_w = weights(&clearance, &heel_spans, params.blend_frames);
         let toe_w = weights(&clearance, &toe_spans, params.blend_frames);
-        let at = |f: usize, j: usize| source_positions[f * n + j];
-        let horizontal = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-        let l1 = clip.skeleton.joints[low].offset.length();
-        let l2 = clip.skeleton.joints[foot].offset.length();
-        let parent_of_up = clip.skeleton.joints[up].parent;
         // What a span frame asks for: the horizontal move onto its anchor.
-        let heel_wanted = |f: usize| horizontal(heel_anchor[heel_w[f].span] - at(f, foot));
+        let heel_wanted = |f: usize| horizontal(heel_anchor[heel_w[f].span] - leg.at(f, foot));
         let toe_wanted = |f: usize| match (toe_joint, toe_anchor.as_ref()) {
-            (Some(t), Some(anchor)) => horizontal(anchor[toe_w[f].span] - at(f, t)),
+            (Some(t), Some(anchor)) => horizontal(anchor[toe_w[f].span] - leg.at(f, t)),
             _ => Vec3::ZERO,
-        };
-        let solve = |f: usize, heel_shift: Vec3, toe_shift: Vec3, wh: f32, wt: f32| {
-            let hip = at(f, up);
-            let knee = at(f, low);
-            let ankle = at(f, foot);
-            // Horizontal positions pinned; heights are the source's. Where the heel is free
-            // the toe's correction moves the whole foot (a foot resting on its toe keeps
-            // its orientation); where both are pinned the foot turns towards the toe.
-            let target = within_reach(
-                hip,
-                ankle,
-                ankle + heel_shift + toe_shift * (1.0 - wh),
-                REACH * (l1 + l2),
-            );
-            // Keep the knee in the plane the original knee gives; a nearly straight leg
-            // bends towards the toes so the plane never flips.
-            let axis = (ankle - hip).normalize_or_zero();
-            let bend = (knee - hip) - axis * (knee - hip).dot(axis);
-            let pole = if bend.length() > 0.01 * (l1 + l2) {
-                bend
-            } else {
-                toe_joint.map_or(Vec3::Z, |t| at(f, t) - ankle)
-            };
-            let solved = two_bone_ik(hip, target, l1, l2, pole);
-            let rot_up =
-                aim(knee - hip, pole, solved.mid - hip, pole) * source_rotations[f * n + up];
-            let rot_low = aim(ankle - knee, pole, solved.end - solved.mid, pole)
-                * source_rotations[f * n + low];
-            let mut rot_foot = source_rotations[f * n + foot];
-            let mut toe_moved = horizontal(solved.end - ankle);
-            if let Some(t) = toe_joint
-                && wt > 0.0
-                && wh > 0.0
-            {
-                let toe_now = at(f, t) - ankle + solved.end;
-                // The toe goes to its pinned horizontal position at the height the foot's
-                // length allows (toward it, level, if it is out of reach).
-                let mut want = at(f, t) + toe_shift;
-                let length = (toe_now - solved.end).length();
-                let reach = horizontal(want - solved.end).length();
-                let below = if toe_now.y <= solved.end.y { -1.0 } else { 1.0 };
-                want.y = solved.end.y + below * (length * length - reach * reach).max(0.0).sqrt();
-                let turn = Quat::from_rotation_arc(
-                    (toe_now - solved.end).normalize_or(Vec3::Z),
-                    (want - solved.end).normalize_or(Vec3::Z),
-                );
-                rot_foot = turn * rot_foot;
-                toe_moved = horizontal(solved.end + turn * (toe_now - solved.end) - at(f, t));
-            }
-            let parent = parent_of_up.map_or(Quat::IDENTITY, |p| source_rotations[f * n + p]);
-            let locals = [
-                (parent.inverse() * rot_up).normalize(),
-                (rot_up.inverse() * rot_low).normalize(),
-                (rot_low.inverse() * rot_foot).normalize(),
-            ];
-            (locals, horizontal(solved.end - ankle), toe_moved)
         };
         // Span frames first: what each achieved (less than asked where the leg cannot reach)
         // is the correction its blend zone carries, so the foot never jumps at a span edge
@@ -411,7 +462,7 @@ fn pin_feet(
                 Vec3::ZERO
             };
             let (locals, ankle_moved, toe_moved) =
-                solve(f, heel_shift, toe_shift, hp.weight, tp.weight);
+                leg.solve(f, heel_shift, toe_shift, hp.weight, tp.weight);
             achieved[f] = (ankle_moved, toe_moved);
             first[f] = Some((heel_shift, toe_shift, locals));
         }
@@ -438,14 +489,13 @@ fn pin_feet(
             };
             let [rot_up, rot_low, rot_foot] = match first[f] {
                 Some((h, t, locals)) if h == heel_shift && t == toe_shift => locals,
-                _ => solve(f, heel_shift, toe_shift, wh, wt).0,
+                _ => leg.solve(f, heel_shift, toe_shift, wh, wt).0,
             };
             // The effectors where forward kinematics of the new rotations puts them (the
             // toe rides on the foot: the joints between keep their rotations).
-            let parent = parent_of_up.map_or(Quat::IDENTITY, |p| source_rotations[f * n + p]);
-            let world_up = parent * rot_up;
+            let world_up = leg.above_hip(f) * rot_up;
             let world_low = world_up * rot_low;
-            let ankle = at(f, up)
+            let ankle = leg.at(f, up)
                 + world_up * clip.skeleton.joints[low].offset
                 + world_low * clip.skeleton.joints[foot].offset;
             let world_foot = world_low * rot_foot;
@@ -454,7 +504,7 @@ fn pin_feet(
                     tracks[e][f] = ankle;
                 } else if Some(j) == toe_joint {
                     let in_foot =
-                        source_rotations[f * n + foot].inverse() * (at(f, j) - at(f, foot));
+                        source_rotations[f * n + foot].inverse() * (leg.at(f, j) - leg.at(f, foot));
                     tracks[e][f] = ankle + world_foot * in_foot;
                 }
             }

@@ -209,6 +209,354 @@ fn up_axis(root: NodeHandle<'_>) -> (Quat, String) {
     }
 }
 
+/// The scene's objects by id: the models in file order, the curve nodes and curves, the
+/// animation stacks and layers, and the bind pose.
+#[derive(Default)]
+struct Objects {
+    models: HashMap<i64, Model>,
+    /// Model ids in file order: a joint's children are listed in it.
+    model_order: Vec<i64>,
+    curve_nodes: HashMap<i64, String>,
+    curves: HashMap<i64, Curve>,
+    stacks: Vec<i64>,
+    layers: Vec<i64>,
+    /// The bind pose: each model's world rotation at rest.
+    bind: HashMap<i64, Quat>,
+}
+
+impl Objects {
+    /// Reads the `Objects` node; warnings for what a model has that is left out.
+    fn read(objects: NodeHandle<'_>, warnings: &mut Vec<String>) -> Result<Self, FbxError> {
+        let mut out = Self::default();
+        for node in objects.children() {
+            let Some(id) = node.attributes().first().and_then(AttributeValue::get_i64) else {
+                continue;
+            };
+            match node.name() {
+                "Model" => {
+                    out.model_order.push(id);
+                    out.models.insert(id, model_of(node, warnings));
+                }
+                "AnimationCurveNode" => {
+                    out.curve_nodes.insert(id, object_name(node));
+                }
+                "AnimationCurve" => {
+                    out.curves.insert(id, curve_of(node, id)?);
+                }
+                "Pose"
+                    if node
+                        .attributes()
+                        .get(2)
+                        .and_then(AttributeValue::get_string)
+                        == Some("BindPose") =>
+                {
+                    out.read_bind_pose(node);
+                }
+                "AnimationStack" => out.stacks.push(id),
+                "AnimationLayer" => out.layers.push(id),
+                _ => {}
+            }
+        }
+        Ok(out)
+    }
+
+    /// Each pose node's world rotation, where its matrix is whole and finite.
+    fn read_bind_pose(&mut self, node: NodeHandle<'_>) {
+        for pose in node.children_by_name("PoseNode") {
+            let model = pose
+                .first_child_by_name("Node")
+                .and_then(|n| n.attributes().first().and_then(AttributeValue::get_i64));
+            let matrix = pose
+                .first_child_by_name("Matrix")
+                .and_then(|m| m.attributes().first().and_then(AttributeValue::get_arr_f64));
+            if let (Some(model), Some(m)) = (model, matrix)
+                && m.len() == 16
+                && m.iter().all(|v| v.is_finite())
+            {
+                let cols: [f32; 16] = std::array::from_fn(|i| m[i] as f32);
+                let (_, rotation, _) =
+                    glam::Mat4::from_cols_array(&cols).to_scale_rotation_translation();
+                if rotation.is_finite() {
+                    self.bind.insert(model, rotation.normalize());
+                }
+            }
+        }
+    }
+
+    /// Reads the `Connections`: returns each model's parent (a model, or the scene, 0), and
+    /// hands each curve of the first stack's first layer (files with no stack: every curve)
+    /// to the axis of the model property it moves.
+    fn connect(&mut self, root: NodeHandle<'_>, warnings: &mut Vec<String>) -> HashMap<i64, i64> {
+        let mut parent: HashMap<i64, i64> = HashMap::new();
+        let mut layer_of_stack: HashMap<i64, i64> = HashMap::new();
+        let mut node_layer: HashMap<i64, i64> = HashMap::new();
+        let mut node_target: HashMap<i64, (i64, usize)> = HashMap::new();
+        let mut curve_target: Vec<(i64, i64, usize)> = Vec::new();
+        let connections = root.first_child_by_name("Connections");
+        for c in connections.iter().flat_map(|c| c.children_by_name("C")) {
+            let a = c.attributes();
+            let (Some(kind), Some(child), Some(to)) = (
+                a.first().and_then(AttributeValue::get_string),
+                a.get(1).and_then(AttributeValue::get_i64),
+                a.get(2).and_then(AttributeValue::get_i64),
+            ) else {
+                continue;
+            };
+            let property = a.get(3).and_then(AttributeValue::get_string).unwrap_or("");
+            let model = |id: i64| self.models.contains_key(&id);
+            match kind {
+                // A model's parent is a model or the scene (0); skin clusters also take
+                // the bones as children, which is not the hierarchy.
+                "OO" if model(child) && (to == 0 || model(to)) => {
+                    parent.insert(child, to);
+                }
+                "OO" if self.layers.contains(&child) && self.stacks.contains(&to) => {
+                    layer_of_stack.entry(to).or_insert(child);
+                }
+                "OO" if self.curve_nodes.contains_key(&child) => {
+                    node_layer.insert(child, to);
+                }
+                "OP" if self.curve_nodes.contains_key(&child) && model(to) => {
+                    let kind = match property {
+                        "Lcl Translation" => 0,
+                        "Lcl Rotation" => 1,
+                        _ => continue,
+                    };
+                    node_target.insert(child, (to, kind));
+                }
+                "OP" if self.curves.contains_key(&child) => {
+                    let axis = match property {
+                        "d|X" => 0,
+                        "d|Y" => 1,
+                        "d|Z" => 2,
+                        _ => continue,
+                    };
+                    curve_target.push((child, to, axis));
+                }
+                _ => {}
+            }
+        }
+        let layer = self
+            .stacks
+            .first()
+            .and_then(|s| layer_of_stack.get(s))
+            .copied();
+        if self.stacks.len() > 1 {
+            warnings.push(format!(
+                "{} animation stacks; the first is read",
+                self.stacks.len()
+            ));
+        }
+        for (curve, curve_node, axis) in curve_target {
+            let Some(&(model, kind)) = node_target.get(&curve_node) else {
+                continue;
+            };
+            if layer.is_some() && node_layer.get(&curve_node) != layer.as_ref() {
+                continue;
+            }
+            if let (Some(m), Some(c)) = (self.models.get_mut(&model), self.curves.remove(&curve)) {
+                m.curves[kind][axis] = Some(c);
+            }
+        }
+        parent
+    }
+}
+
+/// A `Model` object: its rest transform parts (a warning for pivots a limb node has, which
+/// are left out); its curves come with the connections.
+fn model_of(node: NodeHandle<'_>, warnings: &mut Vec<String>) -> Model {
+    let kind = node
+        .attributes()
+        .get(2)
+        .and_then(AttributeValue::get_string)
+        .unwrap_or("");
+    let p = properties(node);
+    let pivots = [
+        "RotationOffset",
+        "RotationPivot",
+        "ScalingOffset",
+        "ScalingPivot",
+    ]
+    .into_iter()
+    .filter(|n| vec3(&p, n, Vec3::ZERO).length() > 1e-6)
+    .collect::<Vec<_>>();
+    let name = object_name(node);
+    if !pivots.is_empty() && kind == "LimbNode" {
+        warnings.push(format!(
+            "Model `{name}`: {} left out (Ringside's joints rotate about their origin)",
+            pivots.join(", ")
+        ));
+    }
+    Model {
+        name,
+        is_limb: kind == "LimbNode",
+        translation: vec3(&p, "Lcl Translation", Vec3::ZERO),
+        rotation_deg: vec3(&p, "Lcl Rotation", Vec3::ZERO),
+        scale: vec3(&p, "Lcl Scaling", Vec3::ONE),
+        order: p
+            .get("RotationOrder")
+            .and_then(|v| v.first())
+            .map_or(0, |&o| o as i64),
+        pre: euler(vec3(&p, "PreRotation", Vec3::ZERO), 0),
+        post: euler(vec3(&p, "PostRotation", Vec3::ZERO), 0),
+        curves: Default::default(),
+    }
+}
+
+/// An `AnimationCurve` object: its key times (seconds) and values, checked.
+fn curve_of(node: NodeHandle<'_>, id: i64) -> Result<Curve, FbxError> {
+    let times = node
+        .first_child_by_name("KeyTime")
+        .and_then(|k| k.attributes().first().and_then(AttributeValue::get_arr_i64));
+    let values = node.first_child_by_name("KeyValueFloat").and_then(|k| {
+        let a = k.attributes().first()?;
+        a.get_arr_f32().map(<[f32]>::to_vec).or_else(|| {
+            a.get_arr_f64()
+                .map(|v| v.iter().map(|&x| x as f32).collect())
+        })
+    });
+    let what = format!("Objects/AnimationCurve {id}");
+    let (Some(times), Some(values)) = (times, values) else {
+        return Err(field(what, "no KeyTime or KeyValueFloat array"));
+    };
+    let times: Vec<f32> = times
+        .iter()
+        .map(|&t| (t as f64 / TICKS_PER_SECOND) as f32)
+        .collect();
+    if times.is_empty() || times.len() != values.len() {
+        return Err(field(
+            what,
+            format!("{} key times, {} values", times.len(), values.len()),
+        ));
+    }
+    if values.iter().any(|v| !v.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+        return Err(field(
+            what,
+            "key values not finite or key times not increasing",
+        ));
+    }
+    Ok((times, values))
+}
+
+/// The connected scene: the objects and each model's parent.
+struct Scene {
+    objects: Objects,
+    parent: HashMap<i64, i64>,
+}
+
+impl Scene {
+    /// A model's parent where that is a limb node.
+    fn limb_parent(&self, id: i64) -> Option<i64> {
+        self.parent
+            .get(&id)
+            .copied()
+            .filter(|p| self.objects.models.get(p).is_some_and(|m| m.is_limb))
+    }
+
+    /// The skeleton: the largest tree of limb nodes, depth first with children in file
+    /// order (as BVH lists its joints); a warning when there are others.
+    fn skeleton(&self, warnings: &mut Vec<String>) -> Result<Vec<i64>, FbxError> {
+        let models = &self.objects.models;
+        let ids: Vec<i64> = self
+            .objects
+            .model_order
+            .iter()
+            .copied()
+            .filter(|id| models[id].is_limb)
+            .collect();
+        let roots: Vec<i64> = ids
+            .iter()
+            .copied()
+            .filter(|&id| self.limb_parent(id).is_none())
+            .collect();
+        let tree_of = |root: i64| {
+            let mut order = Vec::new();
+            let mut stack = vec![root];
+            while let Some(p) = stack.pop() {
+                order.push(p);
+                stack.extend(
+                    ids.iter()
+                        .rev()
+                        .copied()
+                        .filter(|&c| self.limb_parent(c) == Some(p)),
+                );
+            }
+            order
+        };
+        let order = roots
+            .iter()
+            .map(|&r| tree_of(r))
+            .max_by_key(Vec::len)
+            .ok_or(FbxError::NoSkeleton)?;
+        if roots.len() > 1 {
+            warnings.push(format!(
+                "{} skeletons of limb nodes; the largest (`{}`, {} joints) is read",
+                roots.len(),
+                models[&order[0]].name,
+                order.len()
+            ));
+        }
+        Ok(order)
+    }
+
+    /// A model's rest transform.
+    fn model_local(&self, id: i64) -> Result<Local, FbxError> {
+        let m = &self.objects.models[&id];
+        m.local(m.translation, m.rotation_deg)
+            .map_err(|e| field(format!("Objects/Model `{}`", m.name), e))
+    }
+
+    /// The joints of the skeleton `order`: the static nodes above its root and the file's
+    /// up axis `up` go into the root's `above`.
+    fn joints(&self, order: &[i64], up: Quat) -> Result<Vec<NodeJoint>, FbxError> {
+        let models = &self.objects.models;
+        let bind = &self.objects.bind;
+        let mut above = Local::IDENTITY;
+        let mut at = self.parent.get(&order[0]).copied();
+        while let Some(id) = at.filter(|id| models.contains_key(id)) {
+            above = self.model_local(id)?.then(above);
+            at = self.parent.get(&id).copied();
+        }
+        let above_root = Local {
+            translation: up * above.translation,
+            rotation: up * above.rotation,
+            scale: above.scale,
+        };
+        let index: HashMap<i64, usize> = order.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        // Rest orientations from the bind pose when it holds every joint (the models' own
+        // values are often the pose at the frame the file was saved on).
+        // Exporters leave the leaf `..._end` bones out of it; their orientation is not used.
+        let bound = order
+            .iter()
+            .filter(|id| !models[id].name.to_ascii_lowercase().ends_with("_end"))
+            .all(|id| bind.contains_key(id));
+        order
+            .iter()
+            .map(|&id| {
+                let parent = self.limb_parent(id);
+                let above = if parent.is_none() {
+                    above_root
+                } else {
+                    Local::IDENTITY
+                };
+                let rest = self.model_local(id)?;
+                let rest_orientation = match (bound, bind.get(&id), parent) {
+                    (true, Some(&own), None) => up * own,
+                    (true, Some(&own), Some(p)) => bind.get(&p).map_or(own, |b| b.inverse() * own),
+                    _ => above.then(rest).rotation,
+                };
+                Ok(NodeJoint {
+                    name: models[&id].name.clone(),
+                    parent: parent.and_then(|p| index.get(&p).copied()),
+                    above,
+                    rest,
+                    rest_orientation,
+                })
+            })
+            .collect()
+    }
+}
+
 /// Reads a binary FBX file as a clip, with notes of what was left out, and the axes line
 /// of the import report.
 pub fn read_fbx(bytes: &[u8]) -> Result<(Clip, Vec<String>, String), FbxError> {
@@ -224,296 +572,13 @@ pub fn read_fbx(bytes: &[u8]) -> Result<(Clip, Vec<String>, String), FbxError> {
     let objects = root
         .first_child_by_name("Objects")
         .ok_or_else(|| field("Objects", "missing"))?;
-    // Models, curve nodes and curves by id.
-    let mut models: HashMap<i64, Model> = HashMap::new();
-    // Model ids in file order: a joint's children are listed in it.
-    let mut model_order: Vec<i64> = Vec::new();
-    let mut curve_nodes: HashMap<i64, String> = HashMap::new();
-    let mut curves: HashMap<i64, Curve> = HashMap::new();
-    let mut stacks = Vec::new();
-    let mut layers = Vec::new();
-    // The bind pose: each model's world rotation at rest.
-    let mut bind: HashMap<i64, Quat> = HashMap::new();
-    for node in objects.children() {
-        let Some(id) = node.attributes().first().and_then(AttributeValue::get_i64) else {
-            continue;
-        };
-        match node.name() {
-            "Model" => {
-                let kind = node
-                    .attributes()
-                    .get(2)
-                    .and_then(AttributeValue::get_string)
-                    .unwrap_or("");
-                let p = properties(node);
-                let pre = euler(vec3(&p, "PreRotation", Vec3::ZERO), 0);
-                let post = euler(vec3(&p, "PostRotation", Vec3::ZERO), 0);
-                let pivots = [
-                    "RotationOffset",
-                    "RotationPivot",
-                    "ScalingOffset",
-                    "ScalingPivot",
-                ]
-                .into_iter()
-                .filter(|n| vec3(&p, n, Vec3::ZERO).length() > 1e-6)
-                .collect::<Vec<_>>();
-                let name = object_name(node);
-                if !pivots.is_empty() && kind == "LimbNode" {
-                    warnings.push(format!(
-                        "Model `{name}`: {} left out (Ringside's joints rotate about their origin)",
-                        pivots.join(", ")
-                    ));
-                }
-                model_order.push(id);
-                models.insert(
-                    id,
-                    Model {
-                        name,
-                        is_limb: kind == "LimbNode",
-                        translation: vec3(&p, "Lcl Translation", Vec3::ZERO),
-                        rotation_deg: vec3(&p, "Lcl Rotation", Vec3::ZERO),
-                        scale: vec3(&p, "Lcl Scaling", Vec3::ONE),
-                        order: p
-                            .get("RotationOrder")
-                            .and_then(|v| v.first())
-                            .map_or(0, |&o| o as i64),
-                        pre,
-                        post,
-                        curves: Default::default(),
-                    },
-                );
-            }
-            "AnimationCurveNode" => {
-                curve_nodes.insert(id, object_name(node));
-            }
-            "AnimationCurve" => {
-                let times = node
-                    .first_child_by_name("KeyTime")
-                    .and_then(|k| k.attributes().first().and_then(AttributeValue::get_arr_i64));
-                let values = node.first_child_by_name("KeyValueFloat").and_then(|k| {
-                    let a = k.attributes().first()?;
-                    a.get_arr_f32().map(<[f32]>::to_vec).or_else(|| {
-                        a.get_arr_f64()
-                            .map(|v| v.iter().map(|&x| x as f32).collect())
-                    })
-                });
-                let what = format!("Objects/AnimationCurve {id}");
-                let (Some(times), Some(values)) = (times, values) else {
-                    return Err(field(what, "no KeyTime or KeyValueFloat array"));
-                };
-                let times: Vec<f32> = times
-                    .iter()
-                    .map(|&t| (t as f64 / TICKS_PER_SECOND) as f32)
-                    .collect();
-                if times.is_empty() || times.len() != values.len() {
-                    return Err(field(
-                        what,
-                        format!("{} key times, {} values", times.len(), values.len()),
-                    ));
-                }
-                if values.iter().any(|v| !v.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
-                    return Err(field(
-                        what,
-                        "key values not finite or key times not increasing",
-                    ));
-                }
-                curves.insert(id, (times, values));
-            }
-            "Pose"
-                if node
-                    .attributes()
-                    .get(2)
-                    .and_then(AttributeValue::get_string)
-                    == Some("BindPose") =>
-            {
-                for pose in node.children_by_name("PoseNode") {
-                    let model = pose
-                        .first_child_by_name("Node")
-                        .and_then(|n| n.attributes().first().and_then(AttributeValue::get_i64));
-                    let matrix = pose
-                        .first_child_by_name("Matrix")
-                        .and_then(|m| m.attributes().first().and_then(AttributeValue::get_arr_f64));
-                    if let (Some(model), Some(m)) = (model, matrix)
-                        && m.len() == 16
-                        && m.iter().all(|v| v.is_finite())
-                    {
-                        let cols: [f32; 16] = std::array::from_fn(|i| m[i] as f32);
-                        let (_, rotation, _) =
-                            glam::Mat4::from_cols_array(&cols).to_scale_rotation_translation();
-                        if rotation.is_finite() {
-                            bind.insert(model, rotation.normalize());
-                        }
-                    }
-                }
-            }
-            "AnimationStack" => stacks.push(id),
-            "AnimationLayer" => layers.push(id),
-            _ => {}
-        }
-    }
-    // Connections: the model tree, and curves to curve nodes to model properties.
-    let mut parent: HashMap<i64, i64> = HashMap::new();
-    let mut layer_of_stack: HashMap<i64, i64> = HashMap::new();
-    let mut node_layer: HashMap<i64, i64> = HashMap::new();
-    let mut node_target: HashMap<i64, (i64, usize)> = HashMap::new();
-    let mut curve_target: Vec<(i64, i64, usize)> = Vec::new();
-    if let Some(connections) = root.first_child_by_name("Connections") {
-        for c in connections.children_by_name("C") {
-            let a = c.attributes();
-            let (Some(kind), Some(child), Some(to)) = (
-                a.first().and_then(AttributeValue::get_string),
-                a.get(1).and_then(AttributeValue::get_i64),
-                a.get(2).and_then(AttributeValue::get_i64),
-            ) else {
-                continue;
-            };
-            let property = a.get(3).and_then(AttributeValue::get_string).unwrap_or("");
-            match kind {
-                // A model's parent is a model or the scene (0); skin clusters also take
-                // the bones as children, which is not the hierarchy.
-                "OO" if models.contains_key(&child) && (to == 0 || models.contains_key(&to)) => {
-                    parent.insert(child, to);
-                }
-                "OO" if layers.contains(&child) && stacks.contains(&to) => {
-                    layer_of_stack.entry(to).or_insert(child);
-                }
-                "OO" if curve_nodes.contains_key(&child) => {
-                    node_layer.insert(child, to);
-                }
-                "OP" if curve_nodes.contains_key(&child) && models.contains_key(&to) => {
-                    let kind = match property {
-                        "Lcl Translation" => 0,
-                        "Lcl Rotation" => 1,
-                        _ => continue,
-                    };
-                    node_target.insert(child, (to, kind));
-                }
-                "OP" if curves.contains_key(&child) => {
-                    let axis = match property {
-                        "d|X" => 0,
-                        "d|Y" => 1,
-                        "d|Z" => 2,
-                        _ => continue,
-                    };
-                    curve_target.push((child, to, axis));
-                }
-                _ => {}
-            }
-        }
-    }
-    // The first stack's first layer (files with no stack: every curve).
-    let layer = stacks.first().and_then(|s| layer_of_stack.get(s)).copied();
-    if stacks.len() > 1 {
-        warnings.push(format!(
-            "{} animation stacks; the first is read",
-            stacks.len()
-        ));
-    }
-    for (curve, curve_node, axis) in curve_target {
-        let Some(&(model, kind)) = node_target.get(&curve_node) else {
-            continue;
-        };
-        if layer.is_some() && node_layer.get(&curve_node) != layer.as_ref() {
-            continue;
-        }
-        if let (Some(m), Some(c)) = (models.get_mut(&model), curves.remove(&curve)) {
-            m.curves[kind][axis] = Some(c);
-        }
-    }
-    // The skeleton: the largest tree of limb nodes.
-    let limb_parent = |id: i64| {
-        parent
-            .get(&id)
-            .copied()
-            .filter(|p| models.get(p).is_some_and(|m| m.is_limb))
-    };
-    let ids: Vec<i64> = model_order
-        .iter()
-        .copied()
-        .filter(|id| models[id].is_limb)
-        .collect();
-    let roots: Vec<i64> = ids
-        .iter()
-        .copied()
-        .filter(|&id| limb_parent(id).is_none())
-        .collect();
-    // Depth first, children in file order (as BVH lists its joints).
-    let tree_of = |root: i64| {
-        let mut order = Vec::new();
-        let mut stack = vec![root];
-        while let Some(p) = stack.pop() {
-            order.push(p);
-            stack.extend(
-                ids.iter()
-                    .rev()
-                    .copied()
-                    .filter(|&c| limb_parent(c) == Some(p)),
-            );
-        }
-        order
-    };
-    let order = roots
-        .iter()
-        .map(|&r| tree_of(r))
-        .max_by_key(Vec::len)
-        .ok_or(FbxError::NoSkeleton)?;
-    if roots.len() > 1 {
-        warnings.push(format!(
-            "{} skeletons of limb nodes; the largest (`{}`, {} joints) is read",
-            roots.len(),
-            models[&order[0]].name,
-            order.len()
-        ));
-    }
-    // Static nodes above the root, and the file's up axis.
+    let mut objects = Objects::read(objects, &mut warnings)?;
+    let parent = objects.connect(root, &mut warnings);
+    let scene = Scene { objects, parent };
+    let order = scene.skeleton(&mut warnings)?;
     let (up, axes) = up_axis(root);
-    let model_local = |id: i64| -> Result<Local, FbxError> {
-        let m = &models[&id];
-        m.local(m.translation, m.rotation_deg)
-            .map_err(|e| field(format!("Objects/Model `{}`", m.name), e))
-    };
-    let mut above = Local::IDENTITY;
-    let mut at = parent.get(&order[0]).copied();
-    while let Some(id) = at.filter(|id| models.contains_key(id)) {
-        above = model_local(id)?.then(above);
-        at = parent.get(&id).copied();
-    }
-    let above_root = Local {
-        translation: up * above.translation,
-        rotation: up * above.rotation,
-        scale: above.scale,
-    };
-    let index: HashMap<i64, usize> = order.iter().enumerate().map(|(i, &id)| (id, i)).collect();
-    // Rest orientations from the bind pose when it holds every joint (the models' own
-    // values are often the pose at the frame the file was saved on).
-    // Exporters leave the leaf `..._end` bones out of it; their orientation is not used.
-    let bound = order
-        .iter()
-        .filter(|id| !models[id].name.to_ascii_lowercase().ends_with("_end"))
-        .all(|id| bind.contains_key(id));
-    let joints = order
-        .iter()
-        .map(|&id| {
-            let above = if limb_parent(id).is_none() {
-                above_root
-            } else {
-                Local::IDENTITY
-            };
-            let rest = model_local(id)?;
-            let rest_orientation = match (bound, bind.get(&id), limb_parent(id)) {
-                (true, Some(&own), None) => up * own,
-                (true, Some(&own), Some(p)) => bind.get(&p).map_or(own, |b| b.inverse() * own),
-                _ => above.then(rest).rotation,
-            };
-            Ok(NodeJoint {
-                name: models[&id].name.clone(),
-                parent: limb_parent(id).and_then(|p| index.get(&p).copied()),
-                above,
-                rest,
-                rest_orientation,
-            })
-        })
-        .collect::<Result<Vec<_>, FbxError>>()?;
+    let joints = scene.joints(&order, up)?;
+    let models = &scene.objects.models;
     let times = order
         .iter()
         .flat_map(|id| models[id].curves.iter().flatten().flatten())

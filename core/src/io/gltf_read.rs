@@ -222,6 +222,269 @@ fn buffers(
         .collect()
 }
 
+/// The skeleton of the first skin: its joints parents before children (depth first from
+/// the one root), each joint's parent joint, and the static nodes between them folded
+/// into `above`.
+struct SkinTree {
+    order: Vec<usize>,
+    /// Per node: the parent joint, for the skin's joints.
+    joint_parent: Vec<Option<usize>>,
+    /// Per node: the static nodes between a joint and its parent joint (or the scene).
+    above: Vec<Local>,
+    /// Per node: whether it is one of the skin's joints.
+    in_skin: Vec<bool>,
+}
+
+impl SkinTree {
+    fn read(
+        doc: &gltf::Document,
+        nodes: &[gltf::Node<'_>],
+        warnings: &mut Vec<String>,
+    ) -> Result<Self, GltfError> {
+        let mut node_parent = vec![None; nodes.len()];
+        for n in nodes {
+            for c in n.children() {
+                node_parent[c.index()] = Some(n.index());
+            }
+        }
+        let skin = doc.skins().next().ok_or(GltfError::NoSkin)?;
+        if doc.skins().len() > 1 {
+            warnings.push(format!(
+                "{} skins; the first (`{}`) is the skeleton",
+                doc.skins().len(),
+                skin.name().unwrap_or("")
+            ));
+        }
+        let mut in_skin = vec![false; nodes.len()];
+        for j in skin.joints() {
+            in_skin[j.index()] = true;
+        }
+        let mut joint_parent = vec![None; nodes.len()];
+        let mut above = vec![Local::IDENTITY; nodes.len()];
+        for j in skin.joints() {
+            let mut chain = Local::IDENTITY;
+            let mut at = node_parent[j.index()];
+            while let Some(p) = at {
+                if in_skin[p] {
+                    joint_parent[j.index()] = Some(p);
+                    break;
+                }
+                chain = local_of(&nodes[p])?.then(chain);
+                at = node_parent[p];
+            }
+            above[j.index()] = chain;
+        }
+        let roots: Vec<usize> = skin
+            .joints()
+            .map(|j| j.index())
+            .filter(|&j| joint_parent[j].is_none())
+            .collect();
+        let joints_field = format!("skins[{}].joints", skin.index());
+        let root = match roots[..] {
+            [r] => r,
+            [] => return Err(field(joints_field, "no joints")),
+            _ => {
+                return Err(field(
+                    joints_field,
+                    format!("{} root joints; a skeleton has one", roots.len()),
+                ));
+            }
+        };
+        let mut order = Vec::new();
+        let mut stack = vec![root];
+        while let Some(j) = stack.pop() {
+            order.push(j);
+            let mut kids: Vec<usize> = skin
+                .joints()
+                .map(|c| c.index())
+                .filter(|&c| joint_parent[c] == Some(j))
+                .collect();
+            kids.reverse();
+            stack.extend(kids);
+        }
+        Ok(Self {
+            order,
+            joint_parent,
+            above,
+            in_skin,
+        })
+    }
+
+    /// The joints in `order`, named after their nodes (`node{i}` where a node has no name).
+    fn joints(&self, nodes: &[gltf::Node<'_>]) -> Result<Vec<NodeJoint>, GltfError> {
+        let mut at = vec![0; nodes.len()];
+        let mut joints = Vec::with_capacity(self.order.len());
+        for (i, &j) in self.order.iter().enumerate() {
+            at[j] = i;
+            let rest = local_of(&nodes[j])?;
+            joints.push(NodeJoint {
+                name: nodes[j]
+                    .name()
+                    .map_or_else(|| format!("node{j}"), str::to_owned),
+                parent: self.joint_parent[j].map(|p| at[p]),
+                above: self.above[j],
+                rest,
+                rest_orientation: self.above[j].then(rest).rotation,
+            });
+        }
+        Ok(joints)
+    }
+}
+
+/// The tracks of one animation, per node: translation and rotation.
+struct Tracks {
+    translation: Vec<Option<Track>>,
+    rotation: Vec<Option<Track>>,
+}
+
+/// What one channel gives.
+enum ChannelRead {
+    Translation(usize, Track),
+    Rotation(usize, Track),
+    /// Left out, with why (a note), or nothing to say (morph weights, unit scales).
+    Left(Option<String>),
+}
+
+impl Tracks {
+    /// Reads every channel of `animation` (checked before the accessor reader sees it);
+    /// a warning names the channels left out.
+    fn read(
+        doc: &gltf::Document,
+        animation: &gltf::Animation<'_>,
+        nodes: &[gltf::Node<'_>],
+        in_skin: &[bool],
+        buffers: &[Vec<u8>],
+        warnings: &mut Vec<String>,
+    ) -> Result<Self, GltfError> {
+        let mut out = Self {
+            translation: (0..nodes.len()).map(|_| None).collect(),
+            rotation: (0..nodes.len()).map(|_| None).collect(),
+        };
+        let mut ignored = Vec::new();
+        for (c, channel) in animation.channels().enumerate() {
+            match read_channel(doc, animation, c, &channel, nodes, in_skin, buffers)? {
+                ChannelRead::Translation(node, track) => out.translation[node] = Some(track),
+                ChannelRead::Rotation(node, track) => out.rotation[node] = Some(track),
+                ChannelRead::Left(note) => ignored.extend(note),
+            }
+        }
+        if !ignored.is_empty() {
+            warnings.push(format!("animation left out: {}", ignored.join(", ")));
+        }
+        Ok(out)
+    }
+}
+
+/// Channel `c` of `animation`: its target checked (the parser checks everything but a
+/// channel's target, and its node and path would panic on a bad one), its accessors
+/// checked, its keys read and checked.
+fn read_channel(
+    doc: &gltf::Document,
+    animation: &gltf::Animation<'_>,
+    c: usize,
+    channel: &gltf::animation::Channel<'_>,
+    nodes: &[gltf::Node<'_>],
+    in_skin: &[bool],
+    buffers: &[Vec<u8>],
+) -> Result<ChannelRead, GltfError> {
+    use gltf::accessor::{DataType as T, Dimensions as D};
+    let path = format!("animations[{}].channels[{c}]", animation.index());
+    let target = &doc.as_json().animations[animation.index()].channels[c].target;
+    if target.node.value() >= nodes.len() {
+        return Err(field(
+            format!("{path}.target.node"),
+            format!("node {} of {}", target.node.value(), nodes.len()),
+        ));
+    }
+    if !matches!(target.path, gltf::json::validation::Checked::Valid(_)) {
+        return Err(field(
+            format!("{path}.target.path"),
+            "not translation, rotation, scale or weights",
+        ));
+    }
+    let node = channel.target().node().index();
+    let sampler = channel.sampler();
+    check_accessor(
+        &sampler.input(),
+        &format!("{path}.input"),
+        D::Scalar,
+        &[T::F32],
+        buffers,
+    )?;
+    let (dims, types): (D, &[T]) = match channel.target().property() {
+        gltf::animation::Property::Translation | gltf::animation::Property::Scale => {
+            (D::Vec3, &[T::F32])
+        }
+        gltf::animation::Property::Rotation => (D::Vec4, &[T::F32, T::I8, T::U8, T::I16, T::U16]),
+        gltf::animation::Property::MorphTargetWeights => return Ok(ChannelRead::Left(None)),
+    };
+    check_accessor(
+        &sampler.output(),
+        &format!("{path}.output"),
+        dims,
+        types,
+        buffers,
+    )?;
+    let reader = channel.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
+    let times: Vec<f32> = reader
+        .read_inputs()
+        .ok_or_else(|| field(&path, "its sampler's input cannot be read"))?
+        .collect();
+    if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
+        return Err(field(&path, "key times are not finite and increasing"));
+    }
+    let outputs = reader
+        .read_outputs()
+        .ok_or_else(|| field(&path, "its sampler's output cannot be read"))?;
+    let interpolation = sampler.interpolation();
+    let name = nodes[node].name().unwrap_or("");
+    let (values, width): (Vec<f32>, usize) = match outputs {
+        ReadOutputs::Translations(v) => (v.flatten().collect(), 3),
+        ReadOutputs::Rotations(v) => (v.into_f32().flatten().collect(), 4),
+        ReadOutputs::Scales(s) => {
+            let scaled = in_skin[node] && s.flatten().any(|v| (v - 1.0).abs() > 1e-3);
+            return Ok(ChannelRead::Left(
+                scaled.then(|| format!("{path} (scale of `{name}`)")),
+            ));
+        }
+        ReadOutputs::MorphTargetWeights(_) => return Ok(ChannelRead::Left(None)),
+    };
+    if !in_skin[node] {
+        return Ok(ChannelRead::Left(Some(format!(
+            "{path} (node `{name}`, not a joint)"
+        ))));
+    }
+    let per_key = if interpolation == Interpolation::CubicSpline {
+        3
+    } else {
+        1
+    };
+    if times.is_empty() || values.len() != times.len() * width * per_key {
+        return Err(field(
+            &path,
+            format!(
+                "{} keys but {} values",
+                times.len(),
+                values.len() / width.max(1)
+            ),
+        ));
+    }
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(field(&path, "a key value is not a finite number"));
+    }
+    let track = Track {
+        times,
+        values,
+        width,
+        interpolation,
+    };
+    Ok(if width == 3 {
+        ChannelRead::Translation(node, track)
+    } else {
+        ChannelRead::Rotation(node, track)
+    })
+}
+
 /// Reads a glTF file (`bytes`; `base` is the folder its `.bin` files are in) as a clip,
 /// with notes of what was left out.
 pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfError> {
@@ -232,78 +495,7 @@ pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfE
     let buffers = buffers(&doc, blob, base)?;
     let mut warnings = Vec::new();
     let nodes: Vec<gltf::Node<'_>> = doc.nodes().collect();
-    let mut node_parent = vec![None; nodes.len()];
-    for n in &nodes {
-        for c in n.children() {
-            node_parent[c.index()] = Some(n.index());
-        }
-    }
-    let skin = doc.skins().next().ok_or(GltfError::NoSkin)?;
-    if doc.skins().len() > 1 {
-        warnings.push(format!(
-            "{} skins; the first (`{}`) is the skeleton",
-            doc.skins().len(),
-            skin.name().unwrap_or("")
-        ));
-    }
-    let in_skin: Vec<bool> = {
-        let mut v = vec![false; nodes.len()];
-        for j in skin.joints() {
-            v[j.index()] = true;
-        }
-        v
-    };
-    // Each joint's parent joint: its nearest ancestor in the skin, and the static nodes
-    // between them folded into its local transform.
-    let mut joint_parent = vec![None; nodes.len()];
-    let mut above = vec![Local::IDENTITY; nodes.len()];
-    for j in skin.joints() {
-        let mut chain = Local::IDENTITY;
-        let mut at = node_parent[j.index()];
-        while let Some(p) = at {
-            if in_skin[p] {
-                joint_parent[j.index()] = Some(p);
-                break;
-            }
-            chain = local_of(&nodes[p])?.then(chain);
-            at = node_parent[p];
-        }
-        above[j.index()] = chain;
-    }
-    let roots: Vec<usize> = skin
-        .joints()
-        .map(|j| j.index())
-        .filter(|&j| joint_parent[j].is_none())
-        .collect();
-    let root = match roots[..] {
-        [r] => r,
-        [] => {
-            return Err(field(
-                format!("skins[{}].joints", skin.index()),
-                "no joints",
-            ));
-        }
-        _ => {
-            return Err(field(
-                format!("skins[{}].joints", skin.index()),
-                format!("{} root joints; a skeleton has one", roots.len()),
-            ));
-        }
-    };
-    // Parents before children: depth first from the root.
-    let mut order = Vec::new();
-    let mut stack = vec![root];
-    while let Some(j) = stack.pop() {
-        order.push(j);
-        let mut kids: Vec<usize> = skin
-            .joints()
-            .map(|c| c.index())
-            .filter(|&c| joint_parent[c] == Some(j))
-            .collect();
-        kids.reverse();
-        stack.extend(kids);
-    }
-    // The animation's tracks on skin joints.
+    let tree = SkinTree::read(&doc, &nodes, &mut warnings)?;
     let animation = doc.animations().next().ok_or(GltfError::NoAnimation)?;
     if doc.animations().len() > 1 {
         warnings.push(format!(
@@ -312,145 +504,31 @@ pub fn read_gltf(bytes: &[u8], base: &Path) -> Result<(Clip, Vec<String>), GltfE
             animation.name().unwrap_or("")
         ));
     }
-    let mut translation: Vec<Option<Track>> = (0..nodes.len()).map(|_| None).collect();
-    let mut rotation: Vec<Option<Track>> = (0..nodes.len()).map(|_| None).collect();
-    let mut ignored = Vec::new();
-    for (c, channel) in animation.channels().enumerate() {
-        let path = format!("animations[{}].channels[{c}]", animation.index());
-        // The parser checks everything but a channel's target (its node and path would
-        // panic on a bad one).
-        let target = &doc.as_json().animations[animation.index()].channels[c].target;
-        if target.node.value() >= nodes.len() {
-            return Err(field(
-                format!("{path}.target.node"),
-                format!("node {} of {}", target.node.value(), nodes.len()),
-            ));
-        }
-        if !matches!(target.path, gltf::json::validation::Checked::Valid(_)) {
-            return Err(field(
-                format!("{path}.target.path"),
-                "not translation, rotation, scale or weights",
-            ));
-        }
-        let node = channel.target().node().index();
-        {
-            use gltf::accessor::{DataType as T, Dimensions as D};
-            let sampler = channel.sampler();
-            check_accessor(
-                &sampler.input(),
-                &format!("{path}.input"),
-                D::Scalar,
-                &[T::F32],
-                &buffers,
-            )?;
-            let (dims, types): (D, &[T]) = match channel.target().property() {
-                gltf::animation::Property::Translation | gltf::animation::Property::Scale => {
-                    (D::Vec3, &[T::F32])
-                }
-                gltf::animation::Property::Rotation => {
-                    (D::Vec4, &[T::F32, T::I8, T::U8, T::I16, T::U16])
-                }
-                gltf::animation::Property::MorphTargetWeights => continue,
-            };
-            check_accessor(
-                &sampler.output(),
-                &format!("{path}.output"),
-                dims,
-                types,
-                &buffers,
-            )?;
-        }
-        let reader = channel.reader(|b| buffers.get(b.index()).map(Vec::as_slice));
-        let times: Vec<f32> = reader
-            .read_inputs()
-            .ok_or_else(|| field(&path, "its sampler's input cannot be read"))?
-            .collect();
-        if times.iter().any(|t| !t.is_finite()) || times.windows(2).any(|w| w[1] < w[0]) {
-            return Err(field(&path, "key times are not finite and increasing"));
-        }
-        let outputs = reader
-            .read_outputs()
-            .ok_or_else(|| field(&path, "its sampler's output cannot be read"))?;
-        let interpolation = channel.sampler().interpolation();
-        let (values, width, slot): (Vec<f32>, usize, &mut Vec<Option<Track>>) = match outputs {
-            ReadOutputs::Translations(v) => (v.flatten().collect(), 3, &mut translation),
-            ReadOutputs::Rotations(v) => (v.into_f32().flatten().collect(), 4, &mut rotation),
-            ReadOutputs::Scales(s) => {
-                if in_skin[node] && s.flatten().any(|v| (v - 1.0).abs() > 1e-3) {
-                    ignored.push(format!(
-                        "{path} (scale of `{}`)",
-                        nodes[node].name().unwrap_or("")
-                    ));
-                }
-                continue;
-            }
-            ReadOutputs::MorphTargetWeights(_) => continue,
-        };
-        if !in_skin[node] {
-            ignored.push(format!(
-                "{path} (node `{}`, not a joint)",
-                nodes[node].name().unwrap_or("")
-            ));
-            continue;
-        }
-        let per_key = if interpolation == Interpolation::CubicSpline {
-            3
-        } else {
-            1
-        };
-        if times.is_empty() || values.len() != times.len() * width * per_key {
-            return Err(field(
-                &path,
-                format!(
-                    "{} keys but {} values",
-                    times.len(),
-                    values.len() / width.max(1)
-                ),
-            ));
-        }
-        if values.iter().any(|v| !v.is_finite()) {
-            return Err(field(&path, "a key value is not a finite number"));
-        }
-        slot[node] = Some(Track {
-            times,
-            values,
-            width,
-            interpolation,
-        });
-    }
-    if !ignored.is_empty() {
-        warnings.push(format!("animation left out: {}", ignored.join(", ")));
-    }
+    let tracks = Tracks::read(
+        &doc,
+        &animation,
+        &nodes,
+        &tree.in_skin,
+        &buffers,
+        &mut warnings,
+    )?;
     let animation_field = format!("animations[{}]", animation.index());
-    let times = translation
+    let times = tracks
+        .translation
         .iter()
-        .chain(&rotation)
+        .chain(&tracks.rotation)
         .flatten()
         .map(|t| t.times.as_slice());
     let (start, fps, frames) = key_rate(times).map_err(|m| field(&animation_field, m))?;
-    let mut at = vec![0; nodes.len()];
-    let mut joints = Vec::with_capacity(order.len());
-    for (i, &j) in order.iter().enumerate() {
-        at[j] = i;
-        let rest = local_of(&nodes[j])?;
-        joints.push(NodeJoint {
-            name: nodes[j]
-                .name()
-                .map_or_else(|| format!("node{j}"), str::to_owned),
-            parent: joint_parent[j].map(|p| at[p]),
-            above: above[j],
-            rest,
-            rest_orientation: above[j].then(rest).rotation,
-        });
-    }
+    let joints = tree.joints(&nodes)?;
     let mut v = [0.0_f32; 4];
     let (clip, notes) = build_clip(&joints, start, fps, frames, |i, t| {
-        let j = order[i];
-        let p = translation[j].as_ref().map(|track| {
+        let j = tree.order[i];
+        let p = tracks.translation[j].as_ref().map(|track| {
             track.sample(t, &mut v[..3]);
             Vec3::from_slice(&v[..3])
         });
-        let q = rotation[j].as_ref().map(|track| {
+        let q = tracks.rotation[j].as_ref().map(|track| {
             track.sample(t, &mut v);
             Quat::from_array(v)
         });

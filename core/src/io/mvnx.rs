@@ -115,28 +115,185 @@ fn numbers(text: &[u8], out: &mut Vec<f32>) -> Result<(), String> {
     Ok(())
 }
 
+/// The reader's state between events: the text being collected and what it belongs to
+/// (the frame, the segment point, the joint).
+struct Reading {
+    p: Parsed,
+    collect: Collect,
+    text: Vec<u8>,
+    in_normal_frame: bool,
+    frame_index: usize,
+    /// Whether the frame had its orientation, position and footContacts.
+    frame_has: [bool; 3],
+    current_point: Option<String>,
+    current_joint: (String, String),
+    scratch: Vec<f32>,
+}
+
+impl Reading {
+    fn new() -> Self {
+        Self {
+            p: Parsed::default(),
+            collect: Collect::None,
+            text: Vec::new(),
+            in_normal_frame: false,
+            frame_index: 0,
+            frame_has: [false; 3],
+            current_point: None,
+            current_joint: (String::new(), String::new()),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// An opening tag: what to collect inside it.
+    fn start(&mut self, e: &BytesStart<'_>) -> Result<(), MvnxError> {
+        self.text.clear();
+        self.collect = Collect::None;
+        match e.name().as_ref() {
+            "subject" => {
+                if let Some(rate) = attr(e, "frameRate") {
+                    let v: f64 = rate.trim().parse().map_err(|_| {
+                        MvnxError::Invalid(format!(
+                            "<subject frameRate=\"{rate}\"> is not a number"
+                        ))
+                    })?;
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(MvnxError::Invalid(format!(
+                            "<subject frameRate=\"{rate}\"> must be positive"
+                        )));
+                    }
+                    self.p.frame_rate = Some(v);
+                }
+            }
+            "segment" => self.p.segments.push(Segment {
+                label: attr(e, "label").unwrap_or_default(),
+                points: Vec::new(),
+            }),
+            "point" => self.current_point = attr(e, "label"),
+            "pos_b" => self.collect = Collect::PosB,
+            "joint" => self.current_joint = (String::new(), String::new()),
+            "connector1" => self.collect = Collect::Connector1,
+            "connector2" => self.collect = Collect::Connector2,
+            "frame" => {
+                self.in_normal_frame = attr(e, "type").as_deref() == Some("normal");
+                self.frame_index = attr(e, "index")
+                    .and_then(|s| s.trim().parse().ok())
+                    .unwrap_or(self.p.frames);
+                self.frame_has = [false; 3];
+            }
+            "orientation" if self.in_normal_frame => self.collect = Collect::Orientation,
+            "position" if self.in_normal_frame => self.collect = Collect::Position,
+            "footContacts" if self.in_normal_frame => self.collect = Collect::FootContacts,
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// A closing tag: the collected text goes where it belongs.
+    fn end(&mut self, name: &str) -> Result<(), MvnxError> {
+        let done = self.collect;
+        self.collect = Collect::None;
+        let frame = self.frame_index;
+        let p = &mut self.p;
+        match (name, done) {
+            ("pos_b", Collect::PosB) => {
+                self.scratch.clear();
+                numbers(&self.text, &mut self.scratch)
+                    .map_err(|m| MvnxError::Invalid(format!("<pos_b> of a segment point {m}")))?;
+                if let ([x, y, z], Some(seg), Some(label)) = (
+                    self.scratch.as_slice(),
+                    p.segments.last_mut(),
+                    self.current_point.take(),
+                ) {
+                    seg.points.push((label, Vec3::new(*x, *y, *z)));
+                }
+            }
+            ("connector1", Collect::Connector1) => {
+                String::from_utf8_lossy(&self.text)
+                    .trim()
+                    .clone_into(&mut self.current_joint.0);
+            }
+            ("connector2", Collect::Connector2) => {
+                String::from_utf8_lossy(&self.text)
+                    .trim()
+                    .clone_into(&mut self.current_joint.1);
+            }
+            ("joint", _)
+                if !self.current_joint.0.is_empty() && !self.current_joint.1.is_empty() =>
+            {
+                p.joints.push(std::mem::take(&mut self.current_joint));
+            }
+            ("orientation", Collect::Orientation) => {
+                let expect = p.segments.len() * 4;
+                frame_values(
+                    &self.text,
+                    &mut p.orientations,
+                    expect,
+                    frame,
+                    "orientation",
+                )?;
+                self.frame_has[0] = true;
+            }
+            ("position", Collect::Position) => {
+                let expect = p.segments.len() * 3;
+                frame_values(&self.text, &mut p.positions, expect, frame, "position")?;
+                self.frame_has[1] = true;
+            }
+            ("footContacts", Collect::FootContacts) => {
+                self.scratch.clear();
+                numbers(&self.text, &mut self.scratch).map_err(|message| MvnxError::BadFrame {
+                    frame,
+                    element: "footContacts",
+                    message,
+                })?;
+                if let Some(v) = self.scratch.iter().find(|v| **v != 0.0 && **v != 1.0) {
+                    return Err(MvnxError::BadFrame {
+                        frame,
+                        element: "footContacts",
+                        message: format!("has {v}, expected 0 or 1 for each contact"),
+                    });
+                }
+                p.contacts.extend(self.scratch.iter().map(|v| *v > 0.5));
+                self.frame_has[2] = true;
+            }
+            ("frame", _) if self.in_normal_frame => {
+                if !self.frame_has[0] || !self.frame_has[1] {
+                    let element = if self.frame_has[0] {
+                        "position"
+                    } else {
+                        "orientation"
+                    };
+                    return Err(MvnxError::BadFrame {
+                        frame,
+                        element,
+                        message: "is missing".to_owned(),
+                    });
+                }
+                if !self.frame_has[2] {
+                    p.frames_without_contacts += 1;
+                }
+                p.frames += 1;
+                self.in_normal_frame = false;
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
 /// Reads an MVNX document from any buffered reader.
 pub fn read_mvnx<R: BufRead>(source: R) -> Result<MvnxFile, MvnxError> {
     let mut reader = Reader::from_reader(source);
     let mut buf = Vec::new();
     let mut depth = 0usize;
-    let mut p = Parsed::default();
-    let mut collect = Collect::None;
-    let mut text = Vec::<u8>::new();
-    let mut in_normal_frame = false;
-    let mut frame_index = 0usize;
-    let mut frame_has = [false; 3];
-    let mut current_point: Option<String> = None;
-    let mut current_joint: (String, String) = (String::new(), String::new());
-    let mut scratch = Vec::<f32>::new();
-    let xml_err = |reader: &Reader<R>, e: &dyn std::fmt::Display| MvnxError::Xml {
-        position: reader.buffer_position(),
-        message: e.to_string(),
-    };
+    let mut r = Reading::new();
     loop {
         let event = reader
             .read_event_into(&mut buf)
-            .map_err(|e| xml_err(&reader, &e))?;
+            .map_err(|e| MvnxError::Xml {
+                position: reader.buffer_position(),
+                message: e.to_string(),
+            })?;
         match event {
             Event::Start(e) => {
                 depth += 1;
@@ -146,166 +303,47 @@ pub fn read_mvnx<R: BufRead>(source: R) -> Result<MvnxFile, MvnxError> {
                         limit: MAX_DEPTH,
                     });
                 }
-                text.clear();
-                collect = Collect::None;
-                match e.name().as_ref() {
-                    "subject" => {
-                        if let Some(rate) = attr(&e, "frameRate") {
-                            let v: f64 = rate.trim().parse().map_err(|_| {
-                                MvnxError::Invalid(format!(
-                                    "<subject frameRate=\"{rate}\"> is not a number"
-                                ))
-                            })?;
-                            if !(v.is_finite() && v > 0.0) {
-                                return Err(MvnxError::Invalid(format!(
-                                    "<subject frameRate=\"{rate}\"> must be positive"
-                                )));
-                            }
-                            p.frame_rate = Some(v);
-                        }
-                    }
-                    "segment" => p.segments.push(Segment {
-                        label: attr(&e, "label").unwrap_or_default(),
-                        points: Vec::new(),
-                    }),
-                    "point" => current_point = attr(&e, "label"),
-                    "pos_b" => collect = Collect::PosB,
-                    "joint" => current_joint = (String::new(), String::new()),
-                    "connector1" => collect = Collect::Connector1,
-                    "connector2" => collect = Collect::Connector2,
-                    "frame" => {
-                        in_normal_frame = attr(&e, "type").as_deref() == Some("normal");
-                        frame_index = attr(&e, "index")
-                            .and_then(|s| s.trim().parse().ok())
-                            .unwrap_or(p.frames);
-                        frame_has = [false; 3];
-                    }
-                    "orientation" if in_normal_frame => collect = Collect::Orientation,
-                    "position" if in_normal_frame => collect = Collect::Position,
-                    "footContacts" if in_normal_frame => collect = Collect::FootContacts,
-                    _ => {}
-                }
+                r.start(&e)?;
             }
             Event::Empty(e) if e.name().as_ref() == "contactDefinition" => {
                 let index = attr(&e, "index").and_then(|s| s.trim().parse().ok());
                 if let (Some(i), Some(label)) = (index, attr(&e, "label")) {
-                    p.contact_labels.push((i, label));
+                    r.p.contact_labels.push((i, label));
                 }
             }
-            Event::Text(t) if collect != Collect::None => {
-                text.extend_from_slice(t.as_bytes());
+            Event::Text(t) if r.collect != Collect::None => {
+                r.text.extend_from_slice(t.as_bytes());
             }
             Event::End(e) => {
                 depth = depth.saturating_sub(1);
-                let name = e.name();
-                let done = collect;
-                collect = Collect::None;
-                match (name.as_ref(), done) {
-                    ("pos_b", Collect::PosB) => {
-                        scratch.clear();
-                        numbers(&text, &mut scratch).map_err(|m| {
-                            MvnxError::Invalid(format!("<pos_b> of a segment point {m}"))
-                        })?;
-                        if let ([x, y, z], Some(seg), Some(label)) = (
-                            scratch.as_slice(),
-                            p.segments.last_mut(),
-                            current_point.take(),
-                        ) {
-                            seg.points.push((label, Vec3::new(*x, *y, *z)));
-                        }
-                    }
-                    ("connector1", Collect::Connector1) => {
-                        String::from_utf8_lossy(&text)
-                            .trim()
-                            .clone_into(&mut current_joint.0);
-                    }
-                    ("connector2", Collect::Connector2) => {
-                        String::from_utf8_lossy(&text)
-                            .trim()
-                            .clone_into(&mut current_joint.1);
-                    }
-                    ("joint", _) if !current_joint.0.is_empty() && !current_joint.1.is_empty() => {
-                        p.joints.push(std::mem::take(&mut current_joint));
-                    }
-                    ("orientation", Collect::Orientation) => {
-                        let expect = p.segments.len() * 4;
-                        let before = p.orientations.len();
-                        numbers(&text, &mut p.orientations).map_err(|message| {
-                            MvnxError::BadFrame {
-                                frame: frame_index,
-                                element: "orientation",
-                                message,
-                            }
-                        })?;
-                        check_len(
-                            p.orientations.len() - before,
-                            expect,
-                            frame_index,
-                            "orientation",
-                        )?;
-                        frame_has[0] = true;
-                    }
-                    ("position", Collect::Position) => {
-                        let expect = p.segments.len() * 3;
-                        let before = p.positions.len();
-                        numbers(&text, &mut p.positions).map_err(|message| {
-                            MvnxError::BadFrame {
-                                frame: frame_index,
-                                element: "position",
-                                message,
-                            }
-                        })?;
-                        check_len(p.positions.len() - before, expect, frame_index, "position")?;
-                        frame_has[1] = true;
-                    }
-                    ("footContacts", Collect::FootContacts) => {
-                        scratch.clear();
-                        numbers(&text, &mut scratch).map_err(|message| MvnxError::BadFrame {
-                            frame: frame_index,
-                            element: "footContacts",
-                            message,
-                        })?;
-                        if let Some(v) = scratch.iter().find(|v| **v != 0.0 && **v != 1.0) {
-                            return Err(MvnxError::BadFrame {
-                                frame: frame_index,
-                                element: "footContacts",
-                                message: format!("has {v}, expected 0 or 1 for each contact"),
-                            });
-                        }
-                        p.contacts.extend(scratch.iter().map(|v| *v > 0.5));
-                        frame_has[2] = true;
-                    }
-                    ("frame", _) if in_normal_frame => {
-                        if !frame_has[0] || !frame_has[1] {
-                            let element = if frame_has[0] {
-                                "position"
-                            } else {
-                                "orientation"
-                            };
-                            return Err(MvnxError::BadFrame {
-                                frame: frame_index,
-                                element,
-                                message: "is missing".to_owned(),
-                            });
-                        }
-                        if !frame_has[2] {
-                            p.frames_without_contacts += 1;
-                        }
-                        p.frames += 1;
-                        in_normal_frame = false;
-                    }
-                    _ => {}
-                }
+                r.end(e.name().as_ref())?;
             }
             Event::Eof => {
-                p.cut = depth > 0;
+                r.p.cut = depth > 0;
                 break;
             }
             _ => {}
         }
         buf.clear();
     }
-    build(p)
+    build(r.p)
+}
+
+/// One frame's values of `element` appended to `out`: finite numbers, `expected` of them.
+fn frame_values(
+    text: &[u8],
+    out: &mut Vec<f32>,
+    expected: usize,
+    frame: usize,
+    element: &'static str,
+) -> Result<(), MvnxError> {
+    let before = out.len();
+    numbers(text, out).map_err(|message| MvnxError::BadFrame {
+        frame,
+        element,
+        message,
+    })?;
+    check_len(out.len() - before, expected, frame, element)
 }
 
 fn check_len(
@@ -330,6 +368,190 @@ fn to_y_up(v: Vec3) -> Vec3 {
     Vec3::new(v.y, v.z, v.x)
 }
 
+/// The segment tree: each segment's parent and its offset (the child's connector in the
+/// parent's rest-aligned frame), the one root, and the segments parents first (breadth
+/// first from the root).
+struct Tree {
+    parent: Vec<Option<usize>>,
+    offset: Vec<Vec3>,
+    root: usize,
+    order: Vec<usize>,
+}
+
+impl Tree {
+    /// The tree the `<joint>` connectors make: one parent per segment, one root, no cycle.
+    fn of(p: &Parsed) -> Result<Self, MvnxError> {
+        let nseg = p.segments.len();
+        let index: HashMap<&str, usize> = p
+            .segments
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.label.as_str(), i))
+            .collect();
+        let point = |seg: usize, label: &str| {
+            p.segments[seg]
+                .points
+                .iter()
+                .find(|(l, _)| l == label)
+                .map(|(_, v)| *v)
+        };
+        let split = |c: &str| -> Result<(usize, String), MvnxError> {
+            let (seg, pt) = c.split_once('/').ok_or_else(|| {
+                MvnxError::Invalid(format!("joint connector `{c}` is not `Segment/point`"))
+            })?;
+            let s = *index.get(seg).ok_or_else(|| {
+                MvnxError::Invalid(format!("joint connector `{c}` names an unknown segment"))
+            })?;
+            Ok((s, pt.to_owned()))
+        };
+        let mut parent: Vec<Option<usize>> = vec![None; nseg];
+        let mut offset = vec![Vec3::ZERO; nseg];
+        for (c1, c2) in &p.joints {
+            let (ps, pp) = split(c1)?;
+            let (cs, cp) = split(c2)?;
+            if parent[cs].is_some() || cs == ps {
+                return Err(MvnxError::Invalid(format!(
+                    "segment `{}` is connected to more than one parent",
+                    p.segments[cs].label
+                )));
+            }
+            let at_parent = point(ps, &pp).ok_or_else(|| {
+                MvnxError::Invalid(format!(
+                    "segment `{}` has no point `{pp}`",
+                    p.segments[ps].label
+                ))
+            })?;
+            let at_child = point(cs, &cp).unwrap_or(Vec3::ZERO);
+            parent[cs] = Some(ps);
+            offset[cs] = at_parent - at_child;
+        }
+        let roots: Vec<usize> = (0..nseg).filter(|&s| parent[s].is_none()).collect();
+        if roots.len() != 1 {
+            return Err(MvnxError::Invalid(format!(
+                "expected one root segment, found {} ({})",
+                roots.len(),
+                roots
+                    .iter()
+                    .map(|&s| p.segments[s].label.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        let mut order = vec![roots[0]];
+        let mut k = 0;
+        while k < order.len() {
+            let s = order[k];
+            order.extend((0..nseg).filter(|&c| parent[c] == Some(s)));
+            k += 1;
+        }
+        if order.len() != nseg {
+            return Err(MvnxError::Invalid(
+                "the segment hierarchy has a cycle".to_owned(),
+            ));
+        }
+        Ok(Self {
+            parent,
+            offset,
+            root: roots[0],
+            order,
+        })
+    }
+
+    /// The segments as joints, in `order`, in Ringside's axes.
+    fn joints(&self, p: &Parsed) -> Vec<Joint> {
+        let nseg = p.segments.len();
+        let mut new_index = vec![0usize; nseg];
+        for (i, &s) in self.order.iter().enumerate() {
+            new_index[s] = i;
+        }
+        let has_child: Vec<bool> = (0..nseg).map(|s| self.parent.contains(&Some(s))).collect();
+        self.order
+            .iter()
+            .map(|&s| {
+                // Leaf segments get an end site at their farthest point (top of head, toe tip).
+                let end_site = (!has_child[s])
+                    .then(|| {
+                        p.segments[s]
+                            .points
+                            .iter()
+                            .map(|(_, v)| *v)
+                            .max_by(|a, b| a.length().total_cmp(&b.length()))
+                    })
+                    .flatten()
+                    .map(to_y_up);
+                Joint {
+                    name: p.segments[s].label.clone(),
+                    parent: self.parent[s].map(|q| new_index[q]),
+                    offset: to_y_up(self.offset[s]),
+                    channels: Channel::xsens_layout(self.parent[s].is_none()),
+                    end_site,
+                }
+            })
+            .collect()
+    }
+
+    /// Each frame's local rotations (in `order`) from the segments' global orientations,
+    /// and the root's position, in Ringside's axes.
+    fn motion(&self, p: &Parsed) -> (Vec<Quat>, Vec<Vec3>) {
+        let nseg = p.segments.len();
+        let axes = Mat3::from_cols(Vec3::Z, Vec3::X, Vec3::Y);
+        let axes_q = Quat::from_mat3(&axes);
+        let axes_inv = axes_q.inverse();
+        let mut rotations = Vec::with_capacity(p.frames * nseg);
+        let mut root_positions = Vec::with_capacity(p.frames);
+        let mut global = vec![Quat::IDENTITY; nseg];
+        for f in 0..p.frames {
+            let o = &p.orientations[f * nseg * 4..(f + 1) * nseg * 4];
+            for s in 0..nseg {
+                let q = Quat::from_xyzw(o[s * 4 + 1], o[s * 4 + 2], o[s * 4 + 3], o[s * 4]);
+                global[s] = (axes_q * q.normalize() * axes_inv).normalize();
+            }
+            for &s in &self.order {
+                let local = match self.parent[s] {
+                    None => global[s],
+                    Some(ps) => global[ps].inverse() * global[s],
+                };
+                rotations.push(local);
+            }
+            let r = self.root * 3 + f * nseg * 3;
+            let pos = &p.positions[r..r + 3];
+            root_positions.push(to_y_up(Vec3::new(pos[0], pos[1], pos[2])));
+        }
+        (rotations, root_positions)
+    }
+}
+
+/// Xsens' foot contacts, where every frame has them and the labels match their count
+/// (else a warning says why they were ignored).
+fn contacts_of(p: Parsed, warnings: &mut Vec<String>) -> Option<XsensContacts> {
+    if p.contacts.is_empty() {
+        return None;
+    }
+    let mut labels: Vec<(usize, String)> = p.contact_labels;
+    labels.sort();
+    let width = p.contacts.len() / p.frames;
+    let mut names: Vec<String> = labels.into_iter().map(|(_, l)| l).collect();
+    if (!names.is_empty() && names.len() != width)
+        || p.frames_without_contacts > 0
+        || !p.contacts.len().is_multiple_of(p.frames)
+    {
+        warnings.push(format!(
+            "footContacts are incomplete ({} frames without them, {} labels for {} values per frame); they were ignored",
+            p.frames_without_contacts,
+            names.len(),
+            width
+        ));
+        return None;
+    }
+    if names.is_empty() {
+        names = (0..width).map(|i| format!("contact{i}")).collect();
+    }
+    Some(XsensContacts {
+        labels: names,
+        flags: p.contacts,
+    })
+}
+
 fn build(p: Parsed) -> Result<MvnxFile, MvnxError> {
     let frame_rate = p.frame_rate.ok_or_else(|| MvnxError::Missing {
         what: "<subject frameRate>".to_owned(),
@@ -344,129 +566,9 @@ fn build(p: Parsed) -> Result<MvnxFile, MvnxError> {
             what: "normal <frame> elements".to_owned(),
         });
     }
-    let nseg = p.segments.len();
-    let index: HashMap<&str, usize> = p
-        .segments
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.label.as_str(), i))
-        .collect();
-    let point = |seg: usize, label: &str| {
-        p.segments[seg]
-            .points
-            .iter()
-            .find(|(l, _)| l == label)
-            .map(|(_, v)| *v)
-    };
-    // Parent of each segment and the child's offset in the parent's (rest-aligned) frame.
-    let mut parent: Vec<Option<usize>> = vec![None; nseg];
-    let mut offset = vec![Vec3::ZERO; nseg];
-    for (c1, c2) in &p.joints {
-        let split = |c: &str| -> Result<(usize, String), MvnxError> {
-            let (seg, pt) = c.split_once('/').ok_or_else(|| {
-                MvnxError::Invalid(format!("joint connector `{c}` is not `Segment/point`"))
-            })?;
-            let s = *index.get(seg).ok_or_else(|| {
-                MvnxError::Invalid(format!("joint connector `{c}` names an unknown segment"))
-            })?;
-            Ok((s, pt.to_owned()))
-        };
-        let (ps, pp) = split(c1)?;
-        let (cs, cp) = split(c2)?;
-        if parent[cs].is_some() || cs == ps {
-            return Err(MvnxError::Invalid(format!(
-                "segment `{}` is connected to more than one parent",
-                p.segments[cs].label
-            )));
-        }
-        let at_parent = point(ps, &pp).ok_or_else(|| {
-            MvnxError::Invalid(format!(
-                "segment `{}` has no point `{pp}`",
-                p.segments[ps].label
-            ))
-        })?;
-        let at_child = point(cs, &cp).unwrap_or(Vec3::ZERO);
-        parent[cs] = Some(ps);
-        offset[cs] = at_parent - at_child;
-    }
-    let roots: Vec<usize> = (0..nseg).filter(|&s| parent[s].is_none()).collect();
-    if roots.len() != 1 {
-        return Err(MvnxError::Invalid(format!(
-            "expected one root segment, found {} ({})",
-            roots.len(),
-            roots
-                .iter()
-                .map(|&s| p.segments[s].label.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
-    // Parent-before-child order by breadth-first walk from the root.
-    let mut order = vec![roots[0]];
-    let mut k = 0;
-    while k < order.len() {
-        let s = order[k];
-        order.extend((0..nseg).filter(|&c| parent[c] == Some(s)));
-        k += 1;
-    }
-    if order.len() != nseg {
-        return Err(MvnxError::Invalid(
-            "the segment hierarchy has a cycle".to_owned(),
-        ));
-    }
-    let mut new_index = vec![0usize; nseg];
-    for (i, &s) in order.iter().enumerate() {
-        new_index[s] = i;
-    }
-    let has_child: Vec<bool> = (0..nseg).map(|s| parent.contains(&Some(s))).collect();
-    let joints: Vec<Joint> = order
-        .iter()
-        .map(|&s| {
-            // Leaf segments get an end site at their farthest point (top of head, toe tip).
-            let end_site = (!has_child[s])
-                .then(|| {
-                    p.segments[s]
-                        .points
-                        .iter()
-                        .map(|(_, v)| *v)
-                        .max_by(|a, b| a.length().total_cmp(&b.length()))
-                })
-                .flatten()
-                .map(to_y_up);
-            let channels = Channel::xsens_layout(parent[s].is_none());
-            Joint {
-                name: p.segments[s].label.clone(),
-                parent: parent[s].map(|q| new_index[q]),
-                offset: to_y_up(offset[s]),
-                channels,
-                end_site,
-            }
-        })
-        .collect();
-
-    let axes = Mat3::from_cols(Vec3::Z, Vec3::X, Vec3::Y);
-    let axes_q = Quat::from_mat3(&axes);
-    let axes_inv = axes_q.inverse();
-    let mut rotations = Vec::with_capacity(p.frames * nseg);
-    let mut root_positions = Vec::with_capacity(p.frames);
-    let mut global = vec![Quat::IDENTITY; nseg];
-    for f in 0..p.frames {
-        let o = &p.orientations[f * nseg * 4..(f + 1) * nseg * 4];
-        for s in 0..nseg {
-            let q = Quat::from_xyzw(o[s * 4 + 1], o[s * 4 + 2], o[s * 4 + 3], o[s * 4]);
-            global[s] = (axes_q * q.normalize() * axes_inv).normalize();
-        }
-        for &s in &order {
-            let local = match parent[s] {
-                None => global[s],
-                Some(ps) => global[ps].inverse() * global[s],
-            };
-            rotations.push(local);
-        }
-        let r = roots[0] * 3 + f * nseg * 3;
-        let pos = &p.positions[r..r + 3];
-        root_positions.push(to_y_up(Vec3::new(pos[0], pos[1], pos[2])));
-    }
+    let tree = Tree::of(&p)?;
+    let joints = tree.joints(&p);
+    let (rotations, root_positions) = tree.motion(&p);
     let mut warnings = Vec::new();
     if p.cut {
         // Elements still open at the end: the file was cut (a copy that stopped early).
@@ -475,34 +577,7 @@ fn build(p: Parsed) -> Result<MvnxFile, MvnxError> {
             p.frames
         ));
     }
-    let contacts = if p.contacts.is_empty() {
-        None
-    } else {
-        let mut labels: Vec<(usize, String)> = p.contact_labels;
-        labels.sort();
-        let width = p.contacts.len() / p.frames;
-        let mut names: Vec<String> = labels.into_iter().map(|(_, l)| l).collect();
-        if (!names.is_empty() && names.len() != width)
-            || p.frames_without_contacts > 0
-            || !p.contacts.len().is_multiple_of(p.frames)
-        {
-            warnings.push(format!(
-                "footContacts are incomplete ({} frames without them, {} labels for {} values per frame); they were ignored",
-                p.frames_without_contacts,
-                names.len(),
-                width
-            ));
-            None
-        } else {
-            if names.is_empty() {
-                names = (0..width).map(|i| format!("contact{i}")).collect();
-            }
-            Some(XsensContacts {
-                labels: names,
-                flags: p.contacts,
-            })
-        }
-    };
+    let contacts = contacts_of(p, &mut warnings);
     let clip = Clip {
         skeleton: Skeleton { joints },
         frame_time_s: 1.0 / frame_rate,

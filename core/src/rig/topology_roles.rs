@@ -13,6 +13,7 @@ use glam::Vec3;
 
 use super::clip::Clip;
 use super::roles::{JointRole, RoleTable};
+use super::skeleton::Joint;
 
 /// The map name of a role table read from the hierarchy.
 pub const TOPOLOGY_MAP: &str = "topology (the hierarchy's shape)";
@@ -26,6 +27,137 @@ struct LimbPair {
     reach: f32,
 }
 
+/// The hierarchy as this reader sees it: each joint's children, the shape id of its
+/// sub-hierarchy, the furthest reach below it along bone lengths (with and without End
+/// Sites) and its number of joints.
+struct Tree<'a> {
+    joints: &'a [Joint],
+    children: Vec<Vec<usize>>,
+    shape: Vec<usize>,
+    reach: Vec<f32>,
+    /// The reach through joints only (no End Site at the tip).
+    joint_reach: Vec<f32>,
+    size: Vec<usize>,
+}
+
+impl<'a> Tree<'a> {
+    fn of(joints: &'a [Joint]) -> Self {
+        let n = joints.len();
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for (j, joint) in joints.iter().enumerate() {
+            if let Some(p) = joint.parent {
+                children[p].push(j);
+            }
+        }
+        // Children before parents: joints are parents first.
+        let mut shape = vec![0usize; n];
+        let mut shapes: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
+        let mut reach = vec![0.0_f32; n];
+        let mut joint_reach = vec![0.0_f32; n];
+        let mut size = vec![1usize; n];
+        for j in (0..n).rev() {
+            let mut key: Vec<usize> = children[j].iter().map(|&c| shape[c]).collect();
+            key.sort_unstable();
+            let next = shapes.len();
+            shape[j] = *shapes.entry(key).or_insert(next);
+            let end = joints[j].end_site.map_or(0.0, Vec3::length);
+            reach[j] = children[j]
+                .iter()
+                .map(|&c| joints[c].offset.length() + reach[c])
+                .fold(end, f32::max);
+            joint_reach[j] = children[j]
+                .iter()
+                .map(|&c| joints[c].offset.length() + joint_reach[c])
+                .fold(0.0, f32::max);
+            size[j] += children[j].iter().map(|&c| size[c]).sum::<usize>();
+        }
+        Self {
+            joints,
+            children,
+            shape,
+            reach,
+            joint_reach,
+            size,
+        }
+    }
+
+    /// The pairs of limbs: exactly two children of one shape, of at least two joints each
+    /// (five equal fingers are not limbs).
+    fn pairs(&self) -> Vec<LimbPair> {
+        let mut pairs: Vec<LimbPair> = Vec::new();
+        for (j, kids) in self.children.iter().enumerate() {
+            let mut by_shape: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+            for &c in kids {
+                by_shape.entry(self.shape[c]).or_default().push(c);
+            }
+            for group in by_shape.values() {
+                if let [a, b] = group[..]
+                    && self.size[a] >= 2
+                {
+                    pairs.push(LimbPair {
+                        at: j,
+                        limbs: [a, b],
+                        reach: self.down_from(a),
+                    });
+                }
+            }
+        }
+        pairs
+    }
+
+    /// The length from joint `c`'s parent to the furthest tip through `c`.
+    fn down_from(&self, c: usize) -> f32 {
+        self.joints[c].offset.length() + self.reach[c]
+    }
+
+    /// Whether joint `j` is `top` or below it.
+    fn inside(&self, j: usize, top: usize) -> bool {
+        let mut at = Some(j);
+        while let Some(k) = at {
+            if k == top {
+                return true;
+            }
+            at = self.joints[k].parent;
+        }
+        false
+    }
+
+    /// A limb's main chain from `top`: the longest way down.
+    fn chain(&self, top: usize) -> Vec<usize> {
+        let mut chain = vec![top];
+        let mut at = top;
+        while let Some(&next) = self.children[at]
+            .iter()
+            .max_by(|&&a, &&b| self.down_from(a).total_cmp(&self.down_from(b)))
+        {
+            chain.push(next);
+            at = next;
+        }
+        chain
+    }
+
+    /// The length of the bone below `chain[i]` (its End Site where it is the last).
+    fn bone(&self, chain: &[usize], i: usize) -> f32 {
+        chain.get(i + 1).map_or_else(
+            || self.joints[chain[i]].end_site.map_or(0.0, Vec3::length),
+            |&c| self.joints[c].offset.length(),
+        )
+    }
+
+    /// Where along `chain` the upper and lower limb start: two consecutive bones, long,
+    /// with few joints left below them (a hand or a foot): CMU's collarbone outgrows its
+    /// forearm, but the forearm and the hand's joints are left below that pair.
+    fn longest_two(&self, chain: &[usize]) -> usize {
+        let score = |i: usize| {
+            let below = chain.get(i + 2).map_or(0.0, |&j| self.joint_reach[j]);
+            self.bone(chain, i) + self.bone(chain, i + 1) - below
+        };
+        (0..chain.len().saturating_sub(1))
+            .max_by(|&a, &b| score(a).total_cmp(&score(b)))
+            .unwrap_or(0)
+    }
+}
+
 /// Roles read from the hierarchy and the motion, with notes on what decided the sides;
 /// `None` when the hierarchy has not two pairs of identical limbs (or they are not arms
 /// and legs in a shape this reads).
@@ -33,87 +165,28 @@ struct LimbPair {
 pub fn roles_from_topology(clip: &Clip) -> Option<(RoleTable, Vec<String>)> {
     use JointRole as R;
     let joints = &clip.skeleton.joints;
-    let n = joints.len();
-    let mut children: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for (j, joint) in joints.iter().enumerate() {
-        if let Some(p) = joint.parent {
-            children[p].push(j);
-        }
-    }
-    // Sub-hierarchy shape ids (children before parents: joints are parents first) and the
-    // furthest reach below each joint along bone lengths.
-    let mut shape = vec![0usize; n];
-    let mut shapes: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
-    let mut reach = vec![0.0_f32; n];
-    // The same through joints only (no End Site at the tip).
-    let mut joint_reach = vec![0.0_f32; n];
-    let mut size = vec![1usize; n];
-    for j in (0..n).rev() {
-        let mut key: Vec<usize> = children[j].iter().map(|&c| shape[c]).collect();
-        key.sort_unstable();
-        let next = shapes.len();
-        shape[j] = *shapes.entry(key).or_insert(next);
-        let end = joints[j].end_site.map_or(0.0, Vec3::length);
-        reach[j] = children[j]
-            .iter()
-            .map(|&c| joints[c].offset.length() + reach[c])
-            .fold(end, f32::max);
-        joint_reach[j] = children[j]
-            .iter()
-            .map(|&c| joints[c].offset.length() + joint_reach[c])
-            .fold(0.0, f32::max);
-        size[j] += children[j].iter().map(|&c| size[c]).sum::<usize>();
-    }
-    // Pairs: exactly two children of one shape, of at least two joints each (five equal
-    // fingers are not limbs).
-    let mut pairs: Vec<LimbPair> = Vec::new();
-    for (j, kids) in children.iter().enumerate() {
-        let mut by_shape: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-        for &c in kids {
-            by_shape.entry(shape[c]).or_default().push(c);
-        }
-        for group in by_shape.values() {
-            if let [a, b] = group[..]
-                && size[a] >= 2
-            {
-                pairs.push(LimbPair {
-                    at: j,
-                    limbs: [a, b],
-                    reach: joints[a].offset.length() + reach[a],
-                });
-            }
-        }
-    }
-    let inside = |j: usize, top: usize| {
-        let mut at = Some(j);
-        while let Some(k) = at {
-            if k == top {
-                return true;
-            }
-            at = joints[k].parent;
-        }
-        false
-    };
+    let tree = Tree::of(joints);
     // The two longest pairs of which neither lies inside the other's limbs.
+    let mut pairs = tree.pairs();
     pairs.sort_by(|a, b| b.reach.total_cmp(&a.reach));
     let first = *pairs.first()?;
     let second = *pairs
         .iter()
         .skip(1)
-        .find(|p| !first.limbs.iter().any(|&l| inside(p.at, l)))?;
+        .find(|p| !first.limbs.iter().any(|&l| tree.inside(p.at, l)))?;
     // Legs: the pair whose joint the other's hangs below (the spine rises from the hips);
     // else the longer limbs.
-    let (legs, arms) = if inside(first.at, second.at) && first.at != second.at {
+    let (legs, arms) = if tree.inside(first.at, second.at) && first.at != second.at {
         (second, first)
     } else {
         (first, second)
     };
-    if !inside(arms.at, legs.at) && inside(legs.at, arms.at) {
+    if !tree.inside(arms.at, legs.at) && tree.inside(legs.at, arms.at) {
         return None;
     }
     // Hips: the legs' joint, or where the legs' and the arms' paths meet.
     let mut hips = legs.at;
-    while !inside(arms.at, hips) {
+    while !tree.inside(arms.at, hips) {
         hips = joints[hips].parent?;
     }
     let mut roles: BTreeMap<JointRole, usize> = BTreeMap::new();
@@ -133,59 +206,28 @@ pub fn roles_from_topology(clip: &Clip) -> Option<(RoleTable, Vec<String>)> {
     }
     // Head: from the arms' joint, the longest other chain; the head is where it ends or
     // branches (a face), the neck its first joint when that is not the head.
-    let neck = children[arms.at]
+    let neck = tree.children[arms.at]
         .iter()
         .copied()
         .filter(|c| !arms.limbs.contains(c) && !legs.limbs.contains(c))
-        .max_by(|&a, &b| {
-            (joints[a].offset.length() + reach[a])
-                .total_cmp(&(joints[b].offset.length() + reach[b]))
-        })?;
+        .max_by(|&a, &b| tree.down_from(a).total_cmp(&tree.down_from(b)))?;
     let mut head = neck;
-    while let [only] = children[head][..] {
+    while let [only] = tree.children[head][..] {
         head = only;
     }
     roles.insert(R::Head, head);
     if head != neck {
         roles.insert(R::Neck, neck);
     }
-    // Along a limb: the main chain (the longest way down).
-    let chain = |top: usize| {
-        let mut chain = vec![top];
-        let mut at = top;
-        while let Some(&next) = children[at].iter().max_by(|&&a, &&b| {
-            (joints[a].offset.length() + reach[a])
-                .total_cmp(&(joints[b].offset.length() + reach[b]))
-        }) {
-            chain.push(next);
-            at = next;
-        }
-        chain
-    };
-    let bone = |chain: &[usize], i: usize| -> f32 {
-        chain.get(i + 1).map_or_else(
-            || joints[chain[i]].end_site.map_or(0.0, Vec3::length),
-            |&c| joints[c].offset.length(),
-        )
-    };
-    // The upper and lower limb: two consecutive bones, long, with few joints left below
-    // them (a hand or a foot): CMU's collarbone outgrows its forearm, but the forearm and
-    // the hand's joints are left below that pair.
-    let longest_two = |chain: &[usize]| {
-        let score = |i: usize| {
-            let below = chain.get(i + 2).map_or(0.0, |&j| joint_reach[j]);
-            bone(chain, i) + bone(chain, i + 1) - below
-        };
-        (0..chain.len().saturating_sub(1))
-            .max_by(|&a, &b| score(a).total_cmp(&score(b)))
-            .unwrap_or(0)
-    };
-    let (left_legs, left_arms, notes) = sides(clip, &legs, &arms, &chain, &longest_two);
+    let (left_legs, left_arms, notes) =
+        sides(clip, &legs, &arms, &|top| tree.chain(top), &|chain| {
+            tree.longest_two(chain)
+        });
     for (k, &limb) in legs.limbs.iter().enumerate() {
         let left = k == left_legs;
         let sided = |r: JointRole| if left { r } else { r.mirrored() };
-        let c = chain(limb);
-        let i = longest_two(&c);
+        let c = tree.chain(limb);
+        let i = tree.longest_two(&c);
         let leg = [R::LeftUpperLeg, R::LeftLowerLeg, R::LeftFoot, R::LeftToe];
         for (role, &j) in leg.iter().zip(&c[i..]) {
             roles.insert(sided(*role), j);
@@ -194,8 +236,8 @@ pub fn roles_from_topology(clip: &Clip) -> Option<(RoleTable, Vec<String>)> {
     for (k, &limb) in arms.limbs.iter().enumerate() {
         let left = k == left_arms;
         let sided = |r: JointRole| if left { r } else { r.mirrored() };
-        let c = chain(limb);
-        let i = longest_two(&c);
+        let c = tree.chain(limb);
+        let i = tree.longest_two(&c);
         if i > 0 {
             roles.insert(sided(R::LeftShoulder), c[i - 1]);
         }
