@@ -229,8 +229,8 @@ mod tests {
         let poses: Vec<Vec<glam::Vec3>> = (0..120)
             .map(|f| all[f * joints..(f + 1) * joints].to_vec())
             .collect();
-        let dir = std::env::temp_dir().join(format!("ringside-reimport-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path();
         let path = dir.join("take.drive-001.bvh");
         let (frames, _, worst_m) = write_driven_take(
             &path,
@@ -264,18 +264,16 @@ mod tests {
             worst_back * 1000.0
         );
         assert!(worst_back < 1e-3, "{worst_back} m");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn recordings_are_numbered_and_never_replace_a_file() {
-        let dir = std::env::temp_dir().join(format!("ringside-rec-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).expect("temp dir");
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let dir = tmp.path();
         let take = dir.join("take.bvh");
         let first = next_recording_path(&take);
         assert_eq!(first, dir.join("take.drive-001.bvh"));
         std::fs::write(&first, "x").expect("write");
         assert_eq!(next_recording_path(&take), dir.join("take.drive-002.bvh"));
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

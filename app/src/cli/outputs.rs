@@ -63,7 +63,8 @@ mod tests {
 
     #[test]
     fn the_same_file_under_another_name_is_refused() {
-        let dir = std::env::temp_dir().join(format!("ringside-outputs-{}", std::process::id()));
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
         std::fs::create_dir_all(dir.join("sub")).unwrap();
         let input = dir.join("take.bvh");
         std::fs::write(&input, b"HIERARCHY").unwrap();
@@ -87,6 +88,5 @@ mod tests {
         // Writable checks make the folder; a file in the way of a folder is refused.
         assert!(check_writable(&dir.join("made").join("m.safetensors")).is_ok());
         assert!(check_writable(&other.join("m.safetensors")).is_err());
-        std::fs::remove_dir_all(dir).ok();
     }
 }

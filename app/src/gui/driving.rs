@@ -3,7 +3,7 @@
 //! network); the window sends the stepping velocity and punch requests and reads back the
 //! latest pose and the experts' activations.
 
-use crate::gui::tab_output::TabOutput;
+use crate::gui::tab_output::{Action, TabOutput};
 use crate::motion_out::RequestLog;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -362,10 +362,9 @@ fn drive(
 /// The Drive tab; its message for the status line goes in the [`TabOutput`].
 pub fn drive_ui(
     ui: &mut Ui,
-    job: &mut Option<DriveJob>,
+    job: Option<&DriveJob>,
     settings: &mut DriveSettings,
     doc: Option<&Document>,
-    playhead: usize,
 ) -> TabOutput {
     ui.heading("Drive");
     ui.add(egui::Slider::new(&mut settings.speed_m_s, 0.1..=2.5).text("step speed (m/s)"));
@@ -374,15 +373,18 @@ pub fn drive_ui(
         egui::Slider::new(&mut settings.target_distance_m, 0.2..=1.0)
             .text("key target distance (m)"),
     );
-    control_section(ui, job.as_ref(), settings);
-    let mut message = run_buttons(ui, job, settings, doc, playhead);
+    control_section(ui, job, settings);
+    let action = run_buttons(ui, job, doc);
     ui.label(
         "W/A/S/D step (as seen from the camera); J and K punch left and right straight \
          ahead; in the viewport, click to punch there (left button left hand, right button \
          right hand).",
     );
-    message = status(ui, job.as_ref(), settings).or(message);
-    TabOutput::message(message)
+    TabOutput {
+        message: status(ui, job, settings),
+        action,
+        ..TabOutput::default()
+    }
 }
 
 /// The "Feet and stepping" section: the controller settings, sent to a running drive as they change.
@@ -454,32 +456,19 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
     });
 }
 
-/// Drive and Stop, Record and Stop recording; the message a stop leaves.
-fn run_buttons(
-    ui: &mut Ui,
-    job: &mut Option<DriveJob>,
-    settings: &DriveSettings,
-    doc: Option<&Document>,
-    playhead: usize,
-) -> Option<String> {
-    let mut message = None;
-    let running = job.as_ref().is_some_and(DriveJob::running);
+/// Drive and Stop, Record and Stop recording: the action asked for.
+fn run_buttons(ui: &mut Ui, job: Option<&DriveJob>, doc: Option<&Document>) -> Option<Action> {
+    let mut action = None;
+    let running = job.is_some_and(DriveJob::running);
     ui.horizontal(|ui| {
         if running {
             if ui.button("Stop driving").clicked() {
-                // A recording under way is written before the session ends.
-                if let (Some(j), Some(d)) = (job.as_ref(), doc)
-                    && j.view().recorded.is_some()
-                {
-                    message =
-                        Some(j.stop_recording(&crate::motion_out::next_recording_path(&d.path)));
-                }
-                *job = None;
+                action = Some(Action::StopDriving);
             }
         } else if ui.button("Drive from the playhead").clicked() {
-            message = start(ui.ctx(), job, settings, doc, playhead).err();
+            action = Some(Action::StartDriving);
         }
-        if let (Some(j), true) = (job.as_ref(), running) {
+        if let (Some(j), true) = (job, running) {
             match (j.view().recorded, doc) {
                 (None, _) => {
                     if ui
@@ -489,26 +478,64 @@ fn run_buttons(
                         )
                         .clicked()
                     {
-                        j.start_recording();
+                        action = Some(Action::StartRecording);
                     }
                 }
-                (Some(frames), Some(d)) => {
+                (Some(frames), Some(_)) => {
                     let label = if frames >= MAX_RECORDED_FRAMES {
                         format!("Stop recording ({frames} frames, the most kept)")
                     } else {
                         format!("Stop recording ({frames} frames)")
                     };
                     if ui.button(label).clicked() {
-                        message = Some(
-                            j.stop_recording(&crate::motion_out::next_recording_path(&d.path)),
-                        );
+                        action = Some(Action::StopRecording);
                     }
                 }
                 (Some(_), None) => {}
             }
         }
     });
-    message
+    action
+}
+
+/// Carries out a Drive action (the app's one place for actions calls it): start from the
+/// playhead, stop (a recording under way is written first), start or stop recording
+/// beside the take; the message for the status line.
+pub fn drive_act(
+    action: &Action,
+    ctx: &egui::Context,
+    job: &mut Option<DriveJob>,
+    settings: &DriveSettings,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Option<String> {
+    let record_path = |d: &Document| crate::motion_out::next_recording_path(&d.path);
+    match action {
+        Action::StartDriving => start(ctx, job, settings, doc, playhead).err(),
+        Action::StopDriving => {
+            let message = match (job.as_ref(), doc) {
+                (Some(j), Some(d)) if j.view().recorded.is_some() => {
+                    Some(j.stop_recording(&record_path(d)))
+                }
+                _ => None,
+            };
+            *job = None;
+            message
+        }
+        Action::StartRecording => {
+            if let Some(j) = job.as_ref() {
+                j.start_recording();
+            }
+            None
+        }
+        Action::StopRecording => match (job.as_ref(), doc) {
+            (Some(j), Some(d)) if j.view().recorded.is_some() => {
+                Some(j.stop_recording(&record_path(d)))
+            }
+            _ => None,
+        },
+        _ => None,
+    }
 }
 
 /// The running drive's state: its failure or divergences, its speed, the experts' plots; it adopts a newly driven model's own settings (the message says so).

@@ -5,7 +5,7 @@
 //! goal paths against the driven root paths; the results are saved beside the model as
 //! JSON (`MODEL.eval-TAKE.json`).
 
-use super::tab_output::TabOutput;
+use super::tab_output::{Action, TabOutput};
 use std::path::{Path, PathBuf};
 
 use egui::{Color32, Ui};
@@ -320,16 +320,17 @@ pub fn evaluation_ui(
     panel: &mut EvaluationPanel,
     model: Option<&PathBuf>,
     doc: Option<&Document>,
-    playhead: usize,
 ) -> TabOutput {
-    let mut message = settings_ui(ui, panel);
-    if let Some(m) = run_ui(ui, panel, model, doc, playhead) {
-        message = Some(m);
-    }
+    let message = settings_ui(ui, panel);
+    let action = run_ui(ui, panel, model, doc);
     if let Some(o) = panel.outcome.as_ref() {
         results_ui(ui, o);
     }
-    TabOutput::message(message)
+    TabOutput {
+        message,
+        action,
+        ..TabOutput::default()
+    }
 }
 
 /// The protocols' settings and the target file; a message when loading the file says one.
@@ -394,15 +395,15 @@ fn settings_ui(ui: &mut Ui, panel: &mut EvaluationPanel) -> Option<String> {
     message
 }
 
-/// Progress and Stop while a run is under way, else the button that starts one.
+/// Progress and Stop while a run is under way, else the button that starts one: the
+/// action asked for.
 fn run_ui(
     ui: &mut Ui,
-    panel: &mut EvaluationPanel,
+    panel: &EvaluationPanel,
     model: Option<&PathBuf>,
     doc: Option<&Document>,
-    playhead: usize,
-) -> Option<String> {
-    let mut message = None;
+) -> Option<Action> {
+    let mut action = None;
     ui.horizontal(|ui| {
         if panel.running() {
             let (d, t) = panel.progress;
@@ -413,21 +414,47 @@ fn run_ui(
                     .desired_width(200.0),
             );
             if ui.button("Stop").clicked() {
-                panel.stop();
+                action = Some(Action::StopEvaluation);
             }
-        } else if let (Some(m), Some(doc)) = (model, doc)
+        } else if model.is_some()
+            && doc.is_some()
             && ui
                 .button("Evaluate from the playhead")
                 .on_hover_text("Punches at the take's targets and a uniform grid per hand, stepping forward and back, as `ringside evaluate`")
                 .clicked()
         {
-            let ctx = ui.ctx().clone();
-            if let Err(e) = panel.start(m.clone(), doc, playhead, move || ctx.request_repaint()) {
-                message = Some(e);
-            }
+            action = Some(Action::StartEvaluation);
         }
     });
-    message
+    action
+}
+
+/// Carries out an Evaluate action (the app's one place for actions calls it): start the
+/// protocols for `model` on `doc` from `playhead`, or stop them; a message when starting
+/// fails.
+pub fn evaluation_act(
+    action: &Action,
+    ctx: &egui::Context,
+    panel: &mut EvaluationPanel,
+    model: Option<&PathBuf>,
+    doc: Option<&Document>,
+    playhead: usize,
+) -> Option<String> {
+    match (action, model, doc) {
+        (Action::StartEvaluation, Some(m), Some(doc)) => {
+            let ctx = ctx.clone();
+            panel
+                .start(m.clone(), doc, playhead, move || ctx.request_repaint())
+                .err()
+        }
+        (Action::StartEvaluation, None, _) => Some("choose a model to evaluate".to_owned()),
+        (Action::StartEvaluation, _, None) => Some("open a take to evaluate from".to_owned()),
+        (Action::StopEvaluation, ..) => {
+            panel.stop();
+            None
+        }
+        _ => None,
+    }
 }
 
 /// The last run's figures: scores per protocol and hand, stepping, the soak, the targets

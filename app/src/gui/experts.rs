@@ -13,7 +13,7 @@ use ringside_trainer::model::Model;
 use super::document::Document;
 use super::file_browser::Browse;
 use super::jobs::{BackgroundJob, Polled};
-use super::tab_output::TabOutput;
+use super::tab_output::{Action, TabOutput};
 use super::take_rows::TakeRows;
 use super::timeline::mapping::TimelineMapping;
 
@@ -122,15 +122,15 @@ fn run(model: &Path, rows: &TakeRows) -> Result<(GatingTrace, ClassMeans), Strin
     Ok((trace, means))
 }
 
-/// The Stats tab's section: Run, the class table and Export; its message and the file
+/// The Stats tab's section: Run, the class table and Export; its action and the file
 /// dialog it asks for go in the [`TabOutput`].
 pub fn experts_ui(
     ui: &mut Ui,
-    panel: &mut ExpertsPanel,
+    panel: &ExpertsPanel,
     model: Option<&PathBuf>,
     doc: &Document,
 ) -> TabOutput {
-    let mut message = None;
+    let mut action = None;
     let mut browse = None;
     ui.heading("Expert activations");
     ui.horizontal(|ui| {
@@ -139,12 +139,8 @@ pub fn experts_ui(
             .add_enabled(can_run, egui::Button::new("Run over this take"))
             .on_hover_text("The model on the take's own rows, no feedback; the strip under the timeline shows each expert")
             .clicked()
-            && let Some(m) = model
         {
-            let ctx = ui.ctx().clone();
-            if let Err(e) = panel.start(m.clone(), doc, move || ctx.request_repaint()) {
-                message = Some(e);
-            }
+            action = Some(Action::RunExperts);
         }
         if panel.running() {
             ui.spinner();
@@ -155,8 +151,8 @@ pub fn experts_ui(
     });
     let Some(r) = panel.trace_for(doc) else {
         return TabOutput {
-            message,
             browse,
+            action,
             ..TabOutput::default()
         };
     };
@@ -189,10 +185,27 @@ pub fn experts_ui(
             }
         });
     TabOutput {
-        message,
         browse,
+        action,
         ..TabOutput::default()
     }
+}
+
+/// Carries out the Stats tab's action (the app's one place for actions calls it): run
+/// `model`'s gating over `doc`; a message when it cannot start.
+pub fn experts_act(
+    ctx: &egui::Context,
+    panel: &mut ExpertsPanel,
+    model: Option<&PathBuf>,
+    doc: Option<&Document>,
+) -> Option<String> {
+    let (Some(m), Some(doc)) = (model, doc) else {
+        return Some("choose a model and open a take first".to_owned());
+    };
+    let ctx = ctx.clone();
+    panel
+        .start(m.clone(), doc, move || ctx.request_repaint())
+        .err()
 }
 
 /// Paints each expert's activation over the visible frames into `area` (0 at the bottom,

@@ -347,8 +347,8 @@ mod tests {
     /// Folders first, then only the wanted files (any case), hidden entries left out.
     #[test]
     fn a_folder_lists_its_folders_then_the_wanted_files() {
-        let dir = std::env::temp_dir().join(format!("ringside-browse-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
         for d in ["b_sub", "a_sub", ".hidden"] {
             std::fs::create_dir_all(dir.join(d)).unwrap();
         }
@@ -356,7 +356,7 @@ mod tests {
             std::fs::write(dir.join(f), b"").unwrap();
         }
         let names = |exts: &[&str]| -> Vec<String> {
-            list(&dir, exts)
+            list(dir, exts)
                 .unwrap()
                 .iter()
                 .map(|e| e.path.file_name().unwrap().to_string_lossy().into_owned())
@@ -375,6 +375,5 @@ mod tests {
         assert_eq!(b.choice(), Some(dir.join("new.safetensors")));
         let missing = list(&dir.join("nope"), &[]).unwrap_err();
         assert!(missing.contains("nope"), "{missing}");
-        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -16,6 +16,7 @@ use crate::io::normalize::{
     LengthUnit, NormalizeOptions, UnitDecision, bone_height, decide_unit_checked, detect_up_axis,
     nearest_source_frame, resample, rest_height, rotate_clip, scale_clip,
 };
+use crate::io::regular_file::regular_file;
 use crate::rig::clip::Clip;
 use crate::rig::role_detection::detect_roles;
 use crate::rig::roles::{RoleMap, RoleTable, wrists_from_end_sites};
@@ -106,25 +107,6 @@ pub struct Capture {
     pub xsens_contacts: Option<XsensContacts>,
     /// What the import decided.
     pub report: ImportReport,
-}
-
-/// Refuses to read what is not a regular file: a named pipe would block the reader forever,
-/// a device would stream without end, a folder cannot be read.
-pub fn regular_file(path: &Path) -> std::io::Result<()> {
-    let meta = std::fs::metadata(path)?;
-    if meta.is_file() {
-        Ok(())
-    } else {
-        let kind = if meta.is_dir() {
-            "a folder"
-        } else {
-            "a named pipe, socket or device"
-        };
-        Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!("not a regular file ({kind})"),
-        ))
-    }
 }
 
 /// Loads and normalizes a capture file.

@@ -203,7 +203,7 @@ fn buffers(
                 }
                 gltf::buffer::Source::Uri(uri) => {
                     let path = base.join(uri);
-                    crate::io::capture::regular_file(&path)
+                    crate::io::regular_file::regular_file(&path)
                         .and_then(|()| std::fs::read(&path))
                         .map_err(|e| GltfError::Buffer {
                             index: b.index(),

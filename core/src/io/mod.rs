@@ -15,4 +15,5 @@ pub mod mvnx;
 pub mod node_skeleton;
 pub mod normalize;
 pub mod npy;
+pub mod regular_file;
 pub mod take;

@@ -282,7 +282,7 @@ pub fn take_path(capture: &Path) -> PathBuf {
 
 /// Reads a take file; a newer schema is refused without touching the file.
 pub fn load_take(path: &Path) -> Result<TakeFile, TakeError> {
-    let text = crate::io::capture::regular_file(path)
+    let text = crate::io::regular_file::regular_file(path)
         .and_then(|()| std::fs::read_to_string(path))
         .map_err(|source| TakeError::Io {
             path: path.to_owned(),
@@ -374,7 +374,7 @@ pub enum OpenError {
 /// (a `--roles` given now) is used and stored in the take; without one, the take file's
 /// stored map is used.
 pub fn open_take(path: &Path, options: &crate::LoadOptions) -> Result<OpenedTake, OpenError> {
-    let bytes = crate::io::capture::regular_file(path)
+    let bytes = crate::io::regular_file::regular_file(path)
         .and_then(|()| std::fs::read(path))
         .map_err(|source| crate::LoadError::Io {
             path: path.to_owned(),

@@ -1,8 +1,15 @@
-//! What the user's keys and the command table do: menu and shortcut commands, the drive
-//! keys (W/A/S/D, J/K), and advancing playback.
+//! What the user's keys, the command table and the tabs' actions do: menu and shortcut
+//! commands, the starts and stops of the workers (training, driving, evaluation, the
+//! experts' run), the drive keys (W/A/S/D, J/K), and advancing playback.
 
 use super::super::file_browser::Browse;
 use egui::Key;
+
+use super::super::driving::drive_act;
+use super::super::evaluation::evaluation_act;
+use super::super::experts::experts_act;
+use super::super::tab_output::Action;
+use super::super::training::training_act;
 
 use super::super::camera::OrbitCamera;
 use super::super::commands::UiCommand;
@@ -11,6 +18,42 @@ use super::super::timeline::label_to_add;
 use super::RingsideApp;
 
 impl RingsideApp {
+    /// Starts or stops a worker, as a tab asked, with the open take, the current model
+    /// and the playhead: the one place where the workstation's workers start and stop.
+    pub(super) fn act(&mut self, action: Action, ctx: &egui::Context) {
+        let doc = self.doc.as_ref();
+        let model = self.persisted.drive.model.clone();
+        let frame = self.playback.frame;
+        let message = match action {
+            Action::StartTraining | Action::StartSweep(_) | Action::StopTraining => {
+                training_act(action, ctx, &mut self.training, &self.persisted.train, doc)
+            }
+            Action::StartDriving
+            | Action::StopDriving
+            | Action::StartRecording
+            | Action::StopRecording => drive_act(
+                &action,
+                ctx,
+                &mut self.driving,
+                &self.persisted.drive,
+                doc,
+                frame,
+            ),
+            Action::StartEvaluation | Action::StopEvaluation => evaluation_act(
+                &action,
+                ctx,
+                &mut self.evaluation,
+                model.as_ref(),
+                doc,
+                frame,
+            ),
+            Action::RunExperts => experts_act(ctx, &mut self.experts, model.as_ref(), doc),
+        };
+        if let Some(m) = message {
+            self.messages.push(m);
+        }
+    }
+
     /// (start, id) of every label, by start.
     fn label_starts(&self) -> Vec<(usize, u64)> {
         let mut v: Vec<(usize, u64)> = self

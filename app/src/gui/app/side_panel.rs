@@ -59,7 +59,7 @@ impl RingsideApp {
                     (Tab::Stats, Some(doc)) => {
                         panels::stats_ui(ui, doc);
                         ui.separator();
-                        experts_ui(ui, &mut self.experts, model.as_ref(), doc)
+                        experts_ui(ui, &self.experts, model.as_ref(), doc)
                     }
                     (Tab::Takes, _) => {
                         self.takes_ui(ui);
@@ -69,14 +69,13 @@ impl RingsideApp {
                         training_ui(ui, &mut self.training, &mut self.persisted.train, doc)
                     }
                     (Tab::Drive, doc) => {
-                        drive_ui(ui, &mut self.driving, &mut self.persisted.drive, doc, frame)
+                        drive_ui(ui, self.driving.as_ref(), &mut self.persisted.drive, doc)
                     }
                     (Tab::Evaluate, doc) => super::super::evaluation::evaluation_ui(
                         ui,
                         &mut self.evaluation,
                         model.as_ref(),
                         doc,
-                        frame,
                     ),
                     (_, None) => {
                         ui.label("No take open.");
@@ -97,7 +96,7 @@ impl RingsideApp {
     }
 
     /// Carries out what a tab handed back: its message, its commands (then the end of the
-    /// gesture that made them), the file dialog it asked for.
+    /// gesture that made them), the worker it starts or stops, the file dialog it asked for.
     fn apply_tab_output(&mut self, out: TabOutput, ui: &Ui) {
         if let Some(m) = out.message {
             self.messages.push(m);
@@ -111,6 +110,9 @@ impl RingsideApp {
         }
         if gesture_over {
             self.command(Command::EndGesture);
+        }
+        if let Some(action) = out.action {
+            self.act(action, ui.ctx());
         }
         if let Some(purpose) = out.browse {
             self.browse(purpose);

@@ -355,7 +355,7 @@ pub fn default_model_path(settings: &TrainSettings, doc: Option<&Document>) -> O
 
 use job::Message;
 pub use job::{Finished, TrainInput, TrainJob};
-pub use ui::training_ui;
+pub use ui::{training_act, training_ui};
 
 /// One line on a long soak at the end of a run.
 #[must_use]

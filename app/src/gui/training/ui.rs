@@ -2,7 +2,7 @@
 //! loss, learning-rate, expert and closed-loop plots.
 
 use crate::gui::file_browser::Browse;
-use crate::gui::tab_output::TabOutput;
+use crate::gui::tab_output::{Action, TabOutput};
 use std::path::PathBuf;
 
 use egui::Ui;
@@ -17,14 +17,14 @@ use super::{
 use crate::gui::document::Document;
 use crate::gui::plots;
 
-/// The Train tab; its message and the file dialog it asks for go in the [`TabOutput`].
+/// The Train tab; the file dialog and the start or stop it asks for go in the
+/// [`TabOutput`].
 pub fn training_ui(
     ui: &mut Ui,
     panel: &mut TrainingPanel,
     settings: &mut TrainSettings,
     doc: Option<&Document>,
 ) -> TabOutput {
-    let mut message = None;
     let mut browse = None;
     let running = panel.running();
     ui.add_enabled_ui(!running, |ui| settings_ui(ui, settings, doc, &mut browse));
@@ -44,6 +44,7 @@ pub fn training_ui(
             browse = Some(Browse::SaveModel);
         }
     });
+    let mut action = None;
     ui.horizontal(|ui| {
         if running {
             let stopping = panel.job.as_ref().is_some_and(TrainJob::stopping);
@@ -54,15 +55,10 @@ pub fn training_ui(
                 )
                 .clicked()
             {
-                panel.stop_queue();
+                action = Some(Action::StopTraining);
             }
         } else if ui.button("Start training").clicked() {
-            panel.queue = None;
-            // The status line says the new run started (not the last one's "done").
-            message = Some(match start(ui.ctx(), panel, settings, doc, out.clone()) {
-                Ok(()) => format!("training started ({} epochs)", settings.epochs),
-                Err(e) => e,
-            });
+            action = Some(Action::StartTraining);
         }
     });
     if let Some(q) = &panel.queue {
@@ -76,8 +72,8 @@ pub fn training_ui(
     progress_ui(ui, panel);
     plots_ui(ui, panel);
     ui.separator();
-    if let Some(m) = sweep_ui(ui, panel, settings, doc, out.as_deref()) {
-        message = Some(m);
+    if let Some(a) = sweep_ui(ui, panel, settings, out.as_deref()) {
+        action = Some(a);
     }
     if let Some(dir) = out.as_deref().and_then(std::path::Path::parent) {
         let dir = if dir.as_os_str().is_empty() {
@@ -89,8 +85,8 @@ pub fn training_ui(
         super::runs::runs_ui(ui, &mut panel.runs);
     }
     TabOutput {
-        message,
         browse,
+        action,
         ..TabOutput::default()
     }
 }
@@ -101,10 +97,9 @@ fn sweep_ui(
     ui: &mut Ui,
     panel: &mut TrainingPanel,
     settings: &TrainSettings,
-    doc: Option<&Document>,
     out: Option<&std::path::Path>,
-) -> Option<String> {
-    let mut message = None;
+) -> Option<Action> {
+    let mut action = None;
     egui::CollapsingHeader::new("Sweep: queue runs over lr, K and hidden").show(ui, |ui| {
         if panel.sweep_text.iter().all(String::is_empty) {
             panel.sweep_text = [
@@ -150,44 +145,17 @@ fn sweep_ui(
                     .add_enabled(!panel.running(), egui::Button::new(text))
                     .clicked()
                 {
-                    let input = match settings.source {
-                        SourceKind::OpenTake => doc
-                            .map(|d| TrainInput::from_document(d, settings))
-                            .ok_or_else(|| "no take is open".to_owned()),
-                        SourceKind::Folder => settings
-                            .folder
-                            .clone()
-                            .map(TrainInput::Folder)
-                            .ok_or_else(|| "choose a dataset folder first".to_owned()),
-                    };
-                    let ctx = ui.ctx().clone();
-                    let count = runs.len();
-                    message = Some(
-                        match input.and_then(|input| {
-                            panel.start_queue(input, runs, move || ctx.request_repaint())
-                        }) {
-                            Ok(()) => {
-                                format!("sweep started: {}", super::plural(count, "run", "runs"))
-                            }
-                            Err(e) => e,
-                        },
-                    );
+                    action = Some(Action::StartSweep(runs));
                 }
             }
         }
     });
-    message
+    action
 }
 
-fn start(
-    ctx: &egui::Context,
-    panel: &mut TrainingPanel,
-    settings: &TrainSettings,
-    doc: Option<&Document>,
-    out: Option<PathBuf>,
-) -> Result<(), String> {
-    let config = settings.config()?;
-    let input = match settings.source {
+/// What a run trains on: the open take or the dataset folder chosen.
+fn input_of(settings: &TrainSettings, doc: Option<&Document>) -> Result<TrainInput, String> {
+    Ok(match settings.source {
         SourceKind::OpenTake => TrainInput::from_document(doc.ok_or("no take is open")?, settings),
         SourceKind::Folder => TrainInput::Folder(
             settings
@@ -195,10 +163,55 @@ fn start(
                 .clone()
                 .ok_or("choose a dataset folder first")?,
         ),
-    };
-    let out = out.ok_or("choose where the model goes")?;
+    })
+}
+
+/// Carries out a Train action (the app's one place for actions calls it): start a run or a
+/// sweep's queue, or stop; the message for the status line (a start says so, not the last
+/// run's "done").
+pub fn training_act(
+    action: Action,
+    ctx: &egui::Context,
+    panel: &mut TrainingPanel,
+    settings: &TrainSettings,
+    doc: Option<&Document>,
+) -> Option<String> {
     let ctx = ctx.clone();
-    panel.start(input, config, out, move || ctx.request_repaint())
+    let wake = move || ctx.request_repaint();
+    match action {
+        Action::StartTraining => {
+            panel.queue = None;
+            let started = (|| {
+                let config = settings.config()?;
+                let input = input_of(settings, doc)?;
+                let out = settings
+                    .out
+                    .clone()
+                    .or_else(|| default_model_path(settings, doc))
+                    .ok_or("choose where the model goes")?;
+                panel.start(input, config, out, wake)
+            })();
+            Some(match started {
+                Ok(()) => format!("training started ({} epochs)", settings.epochs),
+                Err(e) => e,
+            })
+        }
+        Action::StartSweep(runs) => {
+            let count = runs.len();
+            Some(
+                match input_of(settings, doc).and_then(|input| panel.start_queue(input, runs, wake))
+                {
+                    Ok(()) => format!("sweep started: {}", super::plural(count, "run", "runs")),
+                    Err(e) => e,
+                },
+            )
+        }
+        Action::StopTraining => {
+            panel.stop_queue();
+            None
+        }
+        _ => None,
+    }
 }
 
 fn settings_ui(
