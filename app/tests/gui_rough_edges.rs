@@ -2,7 +2,8 @@
 //! `egui_kittest`: the wheel over a side-panel plot scrolls the panel, two slider gestures
 //! are two undo steps, a moved or hand-made punch gets its target and kind from the motion,
 //! an undone delete selects its label again, undo back to the saved state clears the
-//! unsaved mark, and the side panel never takes more than half the window.
+//! unsaved mark, the side panel never takes more than half the window, and the Takes tab
+//! lists a folder and opens what is clicked.
 
 mod common;
 
@@ -351,4 +352,47 @@ fn a_cut_off_capture_warns_in_the_message_bar() {
             .is_some()
     );
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
+}
+
+/// The Takes tab lists the open folder's captures, sorted, the one with a take file marked
+/// "(labelled)", and a click opens one: two captures in a folder, the second opened.
+#[test]
+fn the_takes_tab_lists_the_folder_and_a_click_opens_a_capture() {
+    let first = sample_copy("takes");
+    let dir = first.parent().expect("a folder").to_owned();
+    let second = dir.join("second_take.bvh");
+    std::fs::copy(&first, &second).expect("copy");
+    std::fs::write(ringside_core::io::take::take_path(&first), "{}").expect("a take file");
+    let persisted = Persisted {
+        tab: Tab::Takes,
+        folder: Some(dir),
+        ..Persisted::default()
+    };
+    let mut h = harness(RingsideApp::new(persisted, None, None), [1100.0, 800.0]);
+    let first_name = format!(
+        "{}  (labelled)",
+        first.file_name().unwrap().to_string_lossy()
+    );
+    let deadline = std::time::Instant::now() + std::time::Duration::from_mins(1);
+    // The folder is read on a worker: frames run until its listing shows.
+    while h.query_by_label("second_take.bvh").is_none() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{:?}",
+            h.state().messages
+        );
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(h.query_by_label(&first_name).is_some(), "the labelled mark");
+    h.get_by_label("second_take.bvh").click();
+    while h.state().doc.as_ref().is_none_or(|d| d.path != second) {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "{:?}",
+            h.state().messages
+        );
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
 }

@@ -14,6 +14,8 @@ use super::file_browser::Browse;
 /// current model and the playhead.
 #[derive(Debug)]
 pub enum Action {
+    /// Open a capture (loading it on a worker).
+    Open(PathBuf),
     /// Train with the Train tab's settings into the model file it shows.
     StartTraining,
     /// Train these runs one after another (the sweep launcher's plan).

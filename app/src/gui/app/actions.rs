@@ -21,6 +21,10 @@ impl RingsideApp {
     /// Starts or stops a worker, as a tab asked, with the open take, the current model
     /// and the playhead: the one place where the workstation's workers start and stop.
     pub(super) fn act(&mut self, action: Action, ctx: &egui::Context) {
+        if let Action::Open(path) = action {
+            self.open(path, Some(ctx));
+            return;
+        }
         let doc = self.doc.as_ref();
         let model = self.persisted.drive.model.clone();
         let frame = self.playback.frame;
@@ -48,6 +52,7 @@ impl RingsideApp {
                 frame,
             ),
             Action::RunExperts => experts_act(ctx, &mut self.experts, model.as_ref(), doc),
+            Action::Open(_) => None,
         };
         if let Some(m) = message {
             self.messages.push(m);

@@ -108,9 +108,7 @@ pub struct RingsideApp {
     /// The timeline's view and drag state.
     pub timeline: TimelinePanel,
     /// The Takes tab's folder listing.
-    takes_listing: Option<side_panel::TakesListing>,
-    /// The Takes tab's folder being read.
-    takes_scan: Option<super::jobs::BackgroundJob<side_panel::TakesListing>>,
+    takes: super::takes::TakesPanel,
     /// Commands waiting, in order, for the cleanup the first one needs.
     pending: VecDeque<Command>,
     /// The open take's cleanup worker.
@@ -147,8 +145,7 @@ impl RingsideApp {
             training: TrainingPanel::default(),
             driving: None,
             timeline: TimelinePanel::default(),
-            takes_listing: None,
-            takes_scan: None,
+            takes: super::takes::TakesPanel::default(),
             pending: VecDeque::new(),
             cleanup: None,
             ctx: ctx.cloned(),
@@ -405,8 +402,18 @@ impl RingsideApp {
     /// Per-frame work that is not drawing: finished jobs, autosave, playback, shortcuts.
     pub fn logic(&mut self, ctx: &egui::Context) {
         self.poll_cleanup();
-        let panels: [&mut dyn PanelJob; 3] =
-            [&mut self.experts, &mut self.evaluation, &mut self.training];
+        if self.persisted.tab == Tab::Takes
+            && let Some(folder) = self.persisted.folder.as_deref()
+            && let Some(m) = self.takes.refresh(folder, ctx)
+        {
+            self.messages.push(m);
+        }
+        let panels: [&mut dyn PanelJob; 4] = [
+            &mut self.experts,
+            &mut self.evaluation,
+            &mut self.training,
+            &mut self.takes,
+        ];
         for panel in panels {
             if let Some(m) = panel.poll_news() {
                 self.messages.push(m);
