@@ -5,9 +5,19 @@
 /// The error and every cause the text so far does not already contain, joined by `: `.
 #[must_use]
 pub fn error_text(error: &anyhow::Error) -> String {
+    joined(error.chain().map(ToString::to_string))
+}
+
+/// [`error_text`] for a standard error and its `source()` chain.
+#[must_use]
+pub fn chain_text(error: &(dyn std::error::Error + 'static)) -> String {
+    joined(std::iter::successors(Some(error), |e| e.source()).map(ToString::to_string))
+}
+
+/// The causes' texts, each one the text so far does not already contain, joined by `: `.
+fn joined(causes: impl Iterator<Item = String>) -> String {
     let mut out = String::new();
-    for cause in error.chain() {
-        let text = cause.to_string();
+    for text in causes {
         if out.is_empty() {
             out = text;
         } else if !out.contains(&text) {
@@ -20,7 +30,7 @@ pub fn error_text(error: &anyhow::Error) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::error_text;
+    use super::{chain_text, error_text};
 
     use std::fmt;
 
@@ -64,5 +74,10 @@ mod tests {
         );
         let plain = anyhow::anyhow!("no frames").context("cleanup");
         assert_eq!(error_text(&plain), "cleanup: no frames");
+        // The same for a standard error's own chain.
+        assert_eq!(
+            chain_text(&Outer { source: Inner }),
+            "empty.bvh: line 0: the file ends here"
+        );
     }
 }

@@ -396,3 +396,56 @@ fn the_takes_tab_lists_the_folder_and_a_click_opens_a_capture() {
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
+
+/// The Evaluate tab's target file goes through the app's one action path: Load reads it
+/// (a file that does not parse says which file and which entry, and keeps the targets
+/// loaded before), Clear forgets them.
+#[test]
+fn the_evaluate_tab_loads_a_target_file_and_says_what_is_wrong_with_a_bad_one() {
+    let take = sample_copy("targets");
+    let dir = take.parent().expect("a folder").to_owned();
+    let good = dir.join("targets.json");
+    std::fs::write(
+        &good,
+        r#"{"left": [[0.1, 1.4, 0.5]], "right": [[-0.1, 1.3, 0.6], [0, 1.5, 0.6]]}"#,
+    )
+    .expect("write");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"left": [[0.1, 1.4]]}"#).expect("write");
+    let persisted = Persisted {
+        tab: Tab::Evaluate,
+        ..Persisted::default()
+    };
+    let mut h = harness(
+        RingsideApp::new(persisted, Some(take), None),
+        [1400.0, 1000.0],
+    );
+    h.run_steps(2);
+    let load = |h: &mut egui_kittest::Harness<'_, RingsideApp>, path: &std::path::Path| {
+        h.state_mut().evaluation.targets_path = path.display().to_string();
+        h.run_steps(1);
+        h.get_by_label("Load").click_accesskit();
+        h.run_steps(2);
+        h.state().messages.last().cloned().unwrap_or_default()
+    };
+    let said = load(&mut h, &good);
+    assert!(
+        said.ends_with("1 left and 2 right targets loaded"),
+        "{said}"
+    );
+    assert_eq!(h.state().evaluation.target_set.len(), 3);
+    let said = load(&mut h, &bad);
+    assert!(
+        said.starts_with(&bad.display().to_string()) && said.contains("left[0]"),
+        "{said}"
+    );
+    assert_eq!(
+        h.state().evaluation.target_set.len(),
+        3,
+        "the targets before are kept"
+    );
+    h.get_by_label("Clear").click_accesskit();
+    h.run_steps(2);
+    assert!(h.state().evaluation.target_set.is_empty());
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -50,7 +50,13 @@ fn the_open_take_trains_into_a_model_with_its_curves() {
         .unwrap();
     assert!(panel.running());
     wait(&mut panel);
-    let finished = panel.outcome.clone().unwrap().expect("training succeeded");
+    let finished = panel
+        .outcome
+        .as_ref()
+        .unwrap()
+        .as_ref()
+        .expect("training succeeded")
+        .clone();
     assert_eq!(finished.path, out);
     assert_eq!(finished.epochs, 2);
     assert!(!finished.stopped);
@@ -113,7 +119,15 @@ fn the_train_tab_starts_shows_progress_and_stops() {
     assert!(h.state().training.running());
     run_until_done(&mut h);
     let out = path.with_extension("model.safetensors");
-    let outcome = h.state().training.outcome.clone().unwrap().unwrap();
+    let outcome = h
+        .state()
+        .training
+        .outcome
+        .as_ref()
+        .unwrap()
+        .as_ref()
+        .unwrap()
+        .clone();
     assert_eq!(outcome.path, out);
     assert_eq!(model_epochs(&out), 1);
     assert!(
@@ -146,7 +160,15 @@ fn the_train_tab_starts_shows_progress_and_stops() {
     assert!(h.state().training.running());
     h.get_by_label("Stop (keeps the model so far)").click();
     run_until_done(&mut h);
-    let outcome = h.state().training.outcome.clone().unwrap().unwrap();
+    let outcome = h
+        .state()
+        .training
+        .outcome
+        .as_ref()
+        .unwrap()
+        .as_ref()
+        .unwrap()
+        .clone();
     assert!(outcome.stopped);
     assert!(model_epochs(&out) < 200);
     assert!(h.query_by_label_contains("the model so far").is_some());

@@ -675,3 +675,54 @@ fn a_controller_whose_predictions_go_bad_for_a_few_frames_recovers_within_30_fra
     assert_eq!(coasting.guard_report.restarts, 0);
     assert_eq!(coasting.guard_report.frames_in_recovery(), 40);
 }
+
+/// The pelvis hold keeps a soak's pelvis within the heights of the take the controller
+/// restarts from: with a margin of 0 the pelvis never goes above the take's highest or
+/// below its lowest (1e-4 m for rounding); the same soak without the hold leaves that
+/// range, so the hold had something to hold.
+#[test]
+fn the_pelvis_hold_keeps_a_soak_within_the_takes_heights() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let start = f.take.row_frames(layout).start + 200;
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let recovery = RecoveryPoses::from_take(&f.take, layout).map(Arc::new);
+    let [lo, hi] = recovery
+        .as_ref()
+        .and_then(|r| r.pelvis_range())
+        .expect("the take's pelvis heights");
+    assert!(lo > 0.5 && hi < 1.2 && lo < hi, "{lo}-{hi}");
+    let soak = |margin: Option<f32>| {
+        let settings = EvalSettings {
+            soak_frames: 3600,
+            soak_seed: 7,
+            control: ringside_trainer::control_settings::ControlSettings {
+                pelvis_margin_m: margin,
+                ..Default::default()
+            },
+            ..EvalSettings::default()
+        };
+        ringside_trainer::soak::soak(
+            &f.model,
+            &TrialStart {
+                state: &state,
+                parents: &f.parents,
+                recovery: recovery.as_ref(),
+            },
+            &f.targets,
+            &f.contacts,
+            &settings,
+        )
+        .expect("soak")
+    };
+    let free = soak(None).pelvis_height_m;
+    assert!(
+        free[0] < lo - 1e-4 || free[1] > hi + 1e-4,
+        "the soak without the hold stays within {lo}-{hi}: {free:?}"
+    );
+    let held = soak(Some(0.0)).pelvis_height_m;
+    assert!(
+        held[0] >= lo - 1e-4 && held[1] <= hi + 1e-4,
+        "held {held:?}, the take's {lo}-{hi}"
+    );
+}

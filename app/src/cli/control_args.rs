@@ -13,7 +13,7 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `velocity_blend`, `contact_blend`, `foot_lock` {`enabled`,
+    /// `speed_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `foot_lock` {`enabled`,
     /// `release_frames`, `max_slip_m`, `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
@@ -38,6 +38,10 @@ pub struct ControlArgs {
     /// (0 to 1).
     #[arg(long)]
     pub contact_blend: Option<f32>,
+    /// Hold the pelvis within M metres of the heights of the take the controller starts
+    /// from (the whole pose moved up or down); off by default.
+    #[arg(long, value_name = "M")]
+    pub pelvis_margin: Option<f32>,
 }
 
 impl ControlArgs {
@@ -76,6 +80,9 @@ impl ControlArgs {
         if let Some(b) = self.contact_blend {
             s.contact_blend = b;
         }
+        if self.pelvis_margin.is_some() {
+            s.pelvis_margin_m = self.pelvis_margin;
+        }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
@@ -83,6 +90,7 @@ impl ControlArgs {
                 "input_clamp_std" => "--clamp",
                 "velocity_blend" => "--velocity-blend",
                 "contact_blend" => "--contact-blend",
+                "pelvis_margin_m" => "--pelvis-margin",
                 _ => "--settings",
             };
             anyhow::anyhow!("{flag}: {e}")

@@ -429,8 +429,15 @@ fn print_report(
             s.longest_pinned_expert_s,
             s.pinned_expert
                 .map_or(String::new(), |k| format!(" (expert {k})")),
-            s.settle_s.map_or(
-                "did not settle into guard before the end".to_owned(),
+            s.settle_s.map_or_else(
+                || format!(
+                    "did not settle into guard before the end{}",
+                    s.closest_to_guard.map_or(String::new(), |(d, t)| format!(
+                        " (closest {:.1} cm, {t:.2} s after the last command; in guard within {:.0} cm)",
+                        d * 100.0,
+                        ringside_trainer::soak::SETTLED_M * 100.0
+                    ))
+                ),
                 |t| format!(
                     "back in guard {t:.2} s after the last command{}",
                     if s.settled_mirrored {

@@ -23,6 +23,7 @@ use ringside_trainer::recovery::RecoveryPoses;
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
+use super::error::GuiError;
 use super::jobs::{BackgroundJob, Outbox};
 use super::plots;
 use super::take_rows::TakeRows;
@@ -183,7 +184,7 @@ impl DriveJob {
         let s = shared.clone();
         let job = BackgroundJob::spawn("ringside-drive", wake, move |outbox| {
             if let Err(e) = drive(&model, &take, start, precision, &s, outbox) {
-                lock(&s).view.error = Some(e);
+                lock(&s).view.error = Some(e.text());
             }
         })?;
         Ok(Self {
@@ -277,30 +278,30 @@ fn drive(
     precision: Precision,
     shared: &Mutex<Shared>,
     outbox: &Outbox<()>,
-) -> Result<(), String> {
-    let model = Model::load(path).map_err(|e| e.to_string())?;
+) -> Result<(), GuiError> {
+    let model = Model::load(path).map_err(|e| GuiError::Failed(e.into()))?;
     model
         .fits_skeleton(&take.clip.skeleton)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| GuiError::file(path, e))?;
     let own = model
         .header
         .control
         .is_some()
         .then(|| ControlSettings::of_model(&model))
         .transpose()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| GuiError::file(path, e))?;
     lock(shared).view.model_control = own;
     let layout = &model.header.dataset.layout;
     let recorded = take
         .as_labelled()
         .recorded(EdgeMode::Skip)
-        .map_err(|e| e.to_string())?;
-    let (state, _) =
-        ControllerState::start_at(&recorded, layout, start).map_err(|e| e.to_string())?;
+        .map_err(|e| GuiError::Failed(e.into()))?;
+    let (state, _) = ControllerState::start_at(&recorded, layout, start)
+        .map_err(|e| GuiError::Failed(e.into()))?;
     let recovery = RecoveryPoses::from_take(&recorded, layout).map(Arc::new);
     let mut controller =
         Controller::with_precision(&model, state, &take.clip.skeleton.parents(), 2, precision)
-            .map_err(|e| e.to_string())?
+            .map_err(|e| GuiError::Failed(e.into()))?
             .with_recovery(recovery);
     let tick = Duration::from_secs_f64(take.clip.frame_time_s);
     let mut next = Instant::now();
@@ -422,6 +423,14 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
             ui.add_enabled(clamp, egui::Slider::new(&mut k, 1.0..=20.0).suffix(" std"));
             c.input_clamp_std = clamp.then_some(k);
         });
+        let mut hold = c.pelvis_margin_m.is_some();
+        ui.horizontal(|ui| {
+            ui.checkbox(&mut hold, "hold the pelvis within")
+                .on_hover_text("the pelvis kept within this margin of the heights of the take driven from (the whole pose moved up or down)");
+            let mut m = c.pelvis_margin_m.unwrap_or(0.02);
+            ui.add_enabled(hold, egui::Slider::new(&mut m, 0.0..=0.2).suffix(" m"));
+            c.pelvis_margin_m = hold.then_some(m);
+        });
         ui.checkbox(&mut settings.bf16_weights, "bf16 weights (from the next start)")
             .on_hover_text(
                 "the network's expert weights rounded to bfloat16: about half the time per frame, a small error against f32",
@@ -511,7 +520,9 @@ pub fn drive_act(
 ) -> Option<String> {
     let record_path = |d: &Document| crate::motion_out::next_recording_path(&d.path);
     match action {
-        Action::StartDriving => start(ctx, job, settings, doc, playhead).err(),
+        Action::StartDriving => start(ctx, job, settings, doc, playhead)
+            .err()
+            .map(|e| e.text()),
         Action::StopDriving => {
             let message = match (job.as_ref(), doc) {
                 (Some(j), Some(d)) if j.view().recorded.is_some() => {
@@ -587,12 +598,11 @@ fn start(
     settings: &DriveSettings,
     doc: Option<&Document>,
     playhead: usize,
-) -> Result<(), String> {
-    let doc = doc.ok_or("open a take to start from")?;
-    let model = settings
-        .model
-        .clone()
-        .ok_or("choose a model (or train one in the Train tab)")?;
+) -> Result<(), GuiError> {
+    let doc = doc.ok_or(GuiError::Missing("open a take to start from"))?;
+    let model = settings.model.clone().ok_or(GuiError::Missing(
+        "choose a model (or train one in the Train tab)",
+    ))?;
     let take = TakeRows::of_document(
         doc,
         ringside_core::features::dataset::DatasetParams::default(),
@@ -611,7 +621,7 @@ fn start(
                 ctx.request_repaint();
             },
         )
-        .map_err(|e| format!("cannot start driving: {e}"))?,
+        .map_err(|e| GuiError::spawn("driving", e))?,
     );
     Ok(())
 }

@@ -15,13 +15,14 @@ use ringside_trainer::evaluate::{EvalSettings, Evaluation, PunchScore, PunchTria
 use ringside_trainer::model::Model;
 
 use super::document::Document;
+use super::error::{BoxError, GuiError};
 use super::jobs::{BackgroundJob, Polled};
 use super::take_rows::TakeRows;
 
 /// What the worker sends.
 enum EvalMessage {
     Progress(usize, usize),
-    Done(Box<Result<EvalOutcome, String>>),
+    Done(Box<Result<EvalOutcome, GuiError>>),
 }
 
 /// A finished evaluation.
@@ -35,7 +36,7 @@ pub struct EvalOutcome {
     /// What the protocols measured.
     pub evaluation: Evaluation,
     /// Where the JSON went, or why it did not.
-    pub saved: Result<PathBuf, String>,
+    pub saved: Result<PathBuf, GuiError>,
 }
 
 /// The tab's settings, run and result.
@@ -93,14 +94,14 @@ fn run(
     start: usize,
     settings: EvalSettings,
     progress: &mut dyn FnMut(usize, usize),
-) -> Result<EvalOutcome, String> {
-    let m = Model::load(model).map_err(|e| format!("{}: {e}", model.display()))?;
+) -> Result<EvalOutcome, GuiError> {
+    let m = Model::load(model).map_err(|e| GuiError::file(model, e))?;
     m.fits_skeleton(&rows.clip.skeleton)
-        .map_err(|e| format!("{}: {e}", model.display()))?;
+        .map_err(|e| GuiError::file(model, e))?;
     // The controller as the model's training chose it, as `ringside evaluate` drives it.
     let settings = EvalSettings {
         control: ringside_trainer::control_settings::ControlSettings::of_model(&m)
-            .map_err(|e| format!("{}: {e}", model.display()))?,
+            .map_err(|e| GuiError::file(model, e))?,
         ..settings
     };
     let check = ClosedLoopCheck::from_take(
@@ -109,19 +110,19 @@ fn run(
         CheckPart::Whole { start },
         settings,
     )
-    .map_err(|e| format!("{}: {e}", rows.name))?;
+    .map_err(|e| GuiError::step(rows.name.clone(), e))?;
     let evaluation = check
         .run_with_progress(&m, progress)
-        .map_err(|e| format!("evaluation: {e}"))?;
+        .map_err(|e| GuiError::step("evaluation", e))?;
     let take = PathBuf::from(&rows.name);
     let path = results_path(model, &take);
     let saved = serde_json::to_vec_pretty(&evaluation)
-        .map_err(|e| e.to_string())
+        .map_err(BoxError::from)
         .and_then(|json| {
-            ringside_core::io::atomic::write_atomic(&path, &json).map_err(|e| e.to_string())
+            ringside_core::io::atomic::write_atomic(&path, &json).map_err(BoxError::from)
         })
         .map(|()| path.clone())
-        .map_err(|e| format!("{}: not saved: {e}", path.display()));
+        .map_err(|e| GuiError::file(&path, GuiError::step("not saved", e)));
     Ok(EvalOutcome {
         model: model.to_owned(),
         take,
@@ -139,7 +140,7 @@ impl EvaluationPanel {
         doc: &Document,
         start: usize,
         wake: impl Fn() + Send + 'static,
-    ) -> Result<(), String> {
+    ) -> Result<(), GuiError> {
         let rows = TakeRows::of_document(
             doc,
             ringside_core::features::dataset::DatasetParams::default(),
@@ -155,13 +156,13 @@ impl EvaluationPanel {
         };
         settings
             .validate()
-            .map_err(|e| format!("not evaluated: {e}"))?;
+            .map_err(|e| GuiError::step("not evaluated", e))?;
         let job = BackgroundJob::spawn("ringside-evaluate", wake, move |out| {
             let mut progress = |d, t| out.send(EvalMessage::Progress(d, t));
             let result = run(&model, &rows, start, settings, &mut progress);
             out.send(EvalMessage::Done(Box::new(result)));
         })
-        .map_err(|e| format!("cannot start the evaluation: {e}"))?;
+        .map_err(|e| GuiError::spawn("the evaluation", e))?;
         self.progress = (0, 0);
         self.job = Some(job);
         Ok(())
@@ -169,23 +170,10 @@ impl EvaluationPanel {
 
     /// Loads the target file at [`Self::targets_path`] (a list for the hand its name gives,
     /// or `{"left": [...], "right": [...]}`); returns what happened, for the status line.
+    /// A file that does not read keeps the targets loaded before.
     pub fn load_targets(&mut self) -> String {
-        use ringside_core::annotate::target_volume::{hand_from_name, parse_target_set};
         let path = Path::new(self.targets_path.trim());
-        let hand = path
-            .file_name()
-            .and_then(|n| hand_from_name(&n.to_string_lossy()));
-        let read = std::fs::metadata(path)
-            .map_err(|e| e.to_string())
-            .and_then(|m| {
-                if m.is_file() {
-                    std::fs::read_to_string(path).map_err(|e| e.to_string())
-                } else {
-                    Err("not a regular file".to_owned())
-                }
-            })
-            .and_then(|text| parse_target_set(&text, hand).map_err(|e| e.to_string()));
-        match read {
+        match read_targets(path) {
             Ok(targets) => {
                 let left = targets.iter().filter(|t| t.0 == 0).count();
                 self.target_set = targets;
@@ -195,7 +183,7 @@ impl EvaluationPanel {
                     self.target_set.len() - left
                 )
             }
-            Err(e) => format!("{}: {e}", path.display()),
+            Err(e) => e.text(),
         }
     }
 
@@ -218,11 +206,11 @@ impl EvaluationPanel {
                         Ok(o) => {
                             message = Some(match &o.saved {
                                 Ok(p) => format!("evaluation saved to {}", p.display()),
-                                Err(e) => e.clone(),
+                                Err(e) => e.text(),
                             });
                             self.outcome = Some(o);
                         }
-                        Err(e) => message = Some(e),
+                        Err(e) => message = Some(e.text()),
                     }
                 }
                 Polled::Finished => {
@@ -240,6 +228,24 @@ impl EvaluationPanel {
             job.detach();
         }
     }
+}
+
+/// The targets of the file at `path` (a list for the hand its name gives, or an object with
+/// `left` and `right`).
+fn read_targets(path: &Path) -> Result<Vec<(usize, glam::Vec3)>, GuiError> {
+    use ringside_core::annotate::target_volume::{hand_from_name, parse_target_set};
+    let hand = path
+        .file_name()
+        .and_then(|n| hand_from_name(&n.to_string_lossy()));
+    let file = |e: BoxError| GuiError::file(path, e);
+    if !std::fs::metadata(path)
+        .map_err(|e| file(e.into()))?
+        .is_file()
+    {
+        return Err(file("not a regular file".into()));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| file(e.into()))?;
+    parse_target_set(&text, hand).map_err(|e| file(e.into()))
 }
 
 fn score_row(ui: &mut Ui, name: &str, s: &PunchScore) {
@@ -314,28 +320,28 @@ fn target_plot(ui: &mut Ui, id: &str, trials: &[&PunchTrial], threshold: f32, to
         });
 }
 
-/// The tab; its message for the status line goes in the [`TabOutput`].
+/// The tab; what it asks for (a run, a stop, loading or clearing the targets) goes in the
+/// [`TabOutput`].
 pub fn evaluation_ui(
     ui: &mut Ui,
     panel: &mut EvaluationPanel,
     model: Option<&PathBuf>,
     doc: Option<&Document>,
 ) -> TabOutput {
-    let message = settings_ui(ui, panel);
-    let action = run_ui(ui, panel, model, doc);
+    let targets = settings_ui(ui, panel);
+    let action = run_ui(ui, panel, model, doc).or(targets);
     if let Some(o) = panel.outcome.as_ref() {
         results_ui(ui, o);
     }
     TabOutput {
-        message,
         action,
         ..TabOutput::default()
     }
 }
 
-/// The protocols' settings and the target file; a message when loading the file says one.
-fn settings_ui(ui: &mut Ui, panel: &mut EvaluationPanel) -> Option<String> {
-    let mut message = None;
+/// The protocols' settings and the target file; Load or Clear of the file's targets.
+fn settings_ui(ui: &mut Ui, panel: &mut EvaluationPanel) -> Option<Action> {
+    let mut action = None;
     ui.add_enabled_ui(!panel.running(), |ui| {
         // The ranges `ringside evaluate` takes, logarithmic where they span decades.
         ui.add(
@@ -382,17 +388,17 @@ fn settings_ui(ui: &mut Ui, panel: &mut EvaluationPanel) -> Option<String> {
                 "A JSON list of character-local [x, y, z] in metres (the hand from the file's name, ..._left.json) or {\"left\": [...], \"right\": [...]}",
             );
             if ui.button("Load").clicked() {
-                message = Some(panel.load_targets());
+                action = Some(Action::LoadTargets);
             }
             if !panel.target_set.is_empty() {
                 ui.label(format!("{} targets", panel.target_set.len()));
                 if ui.button("Clear").clicked() {
-                    panel.target_set.clear();
+                    action = Some(Action::ClearTargets);
                 }
             }
         });
     });
-    message
+    action
 }
 
 /// Progress and Stop while a run is under way, else the button that starts one: the
@@ -446,11 +452,17 @@ pub fn evaluation_act(
             panel
                 .start(m.clone(), doc, playhead, move || ctx.request_repaint())
                 .err()
+                .map(|e| e.text())
         }
         (Action::StartEvaluation, None, _) => Some("choose a model to evaluate".to_owned()),
         (Action::StartEvaluation, _, None) => Some("open a take to evaluate from".to_owned()),
         (Action::StopEvaluation, ..) => {
             panel.stop();
+            None
+        }
+        (Action::LoadTargets, ..) => Some(panel.load_targets()),
+        (Action::ClearTargets, ..) => {
+            panel.target_set.clear();
             None
         }
         _ => None,

@@ -11,6 +11,7 @@ use ringside_trainer::gating::{CLASSES, ClassMeans, GatingTrace, class_means, ga
 use ringside_trainer::model::Model;
 
 use super::document::Document;
+use super::error::GuiError;
 use super::file_browser::Browse;
 use super::jobs::{BackgroundJob, Polled};
 use super::tab_output::{Action, TabOutput};
@@ -42,7 +43,7 @@ pub struct ExpertTrace {
     pub means: ClassMeans,
 }
 
-type RunResult = Result<ExpertTrace, String>;
+type RunResult = Result<ExpertTrace, GuiError>;
 
 /// The Stats tab's expert section and the timeline strip's data.
 #[derive(Default)]
@@ -59,7 +60,7 @@ impl ExpertsPanel {
         model: PathBuf,
         doc: &Document,
         wake: impl Fn() + Send + 'static,
-    ) -> Result<(), String> {
+    ) -> Result<(), GuiError> {
         let rows = TakeRows::of_document(
             doc,
             ringside_core::features::dataset::DatasetParams::default(),
@@ -75,7 +76,7 @@ impl ExpertsPanel {
                 means,
             }));
         })
-        .map_err(|e| format!("cannot start the expert run: {e}"))?;
+        .map_err(|e| GuiError::spawn("the expert run", e))?;
         self.job = Some(job);
         Ok(())
     }
@@ -95,7 +96,7 @@ impl ExpertsPanel {
                 self.result = Some(r);
                 None
             }
-            Polled::Message(Err(e)) => Some(e),
+            Polled::Message(Err(e)) => Some(e.text()),
             Polled::Finished => Some(job.ended_text("the expert run")),
         };
         self.job = None;
@@ -112,12 +113,12 @@ impl ExpertsPanel {
     }
 }
 
-fn run(model: &Path, rows: &TakeRows) -> Result<(GatingTrace, ClassMeans), String> {
-    let m = Model::load(model).map_err(|e| format!("{}: {e}", model.display()))?;
+fn run(model: &Path, rows: &TakeRows) -> Result<(GatingTrace, ClassMeans), GuiError> {
+    let m = Model::load(model).map_err(|e| GuiError::file(model, e))?;
     m.fits_skeleton(&rows.clip.skeleton)
-        .map_err(|e| format!("{}: {e}", model.display()))?;
+        .map_err(|e| GuiError::file(model, e))?;
     let take = rows.as_labelled();
-    let trace = gating_over_take(&m, &take).map_err(|e| format!("{}: {e}", rows.name))?;
+    let trace = gating_over_take(&m, &take).map_err(|e| GuiError::step(rows.name.clone(), e))?;
     let means = class_means(&trace, take.labels);
     Ok((trace, means))
 }
@@ -206,6 +207,7 @@ pub fn experts_act(
     panel
         .start(m.clone(), doc, move || ctx.request_repaint())
         .err()
+        .map(|e| e.text())
 }
 
 /// Paints each expert's activation over the visible frames into `area` (0 at the bottom,

@@ -15,6 +15,7 @@ use ringside_core::Capture;
 use ringside_core::cleanup::CleanupParams;
 
 use super::document::{Cleaned, Document};
+use super::error::GuiError;
 
 /// A panel that runs work in the background, polled the same way once a frame: it takes in
 /// what its worker sent and says what the user should hear.
@@ -182,7 +183,7 @@ impl<M> Drop for BackgroundJob<M> {
 pub struct LoadJob {
     /// The file.
     pub path: PathBuf,
-    job: BackgroundJob<Result<Document, String>>,
+    job: BackgroundJob<Result<Document, GuiError>>,
 }
 
 impl LoadJob {
@@ -190,7 +191,7 @@ impl LoadJob {
     pub fn start(path: PathBuf, on_done: impl Fn() + Send + 'static) -> std::io::Result<Self> {
         let p = path.clone();
         let job = BackgroundJob::spawn("ringside-load", on_done, move |out| {
-            out.send(Document::load(&p).map_err(|e| crate::error_text::error_text(&e)));
+            out.send(Document::load(&p).map_err(GuiError::of));
         })?;
         Ok(Self { path, job })
     }
@@ -201,21 +202,20 @@ impl LoadJob {
     }
 
     /// The result once ready.
-    pub fn poll(&mut self) -> Option<Result<Document, String>> {
+    pub fn poll(&mut self) -> Option<Result<Document, GuiError>> {
         match self.job.poll() {
             Polled::Message(r) => Some(r),
             Polled::Empty => None,
-            Polled::Finished => Some(Err(format!(
-                "{}: {}",
-                self.path.display(),
-                self.job.ended_text("the loader")
+            Polled::Finished => Some(Err(GuiError::file(
+                &self.path,
+                self.job.ended_text("the loader"),
             ))),
         }
     }
 }
 
 /// A cleanup answered: the parameters asked and the result (or what went wrong).
-pub type CleanupAnswer = (CleanupParams, Result<Arc<Cleaned>, String>);
+pub type CleanupAnswer = (CleanupParams, Result<Arc<Cleaned>, GuiError>);
 
 /// The latest cleanup request and a bell the worker waits on.
 type RequestSlot = Arc<(Mutex<Option<CleanupParams>>, Condvar)>;
@@ -250,7 +250,7 @@ impl CleanupJob {
                 if let Some(params) = next {
                     let result = Cleaned::compute(&capture, &params)
                         .map(Arc::new)
-                        .map_err(|e| crate::error_text::error_text(&e));
+                        .map_err(GuiError::of);
                     out.send((params, result));
                 }
             }
@@ -291,7 +291,7 @@ impl CleanupJob {
                 Polled::Empty => break,
                 Polled::Finished => {
                     let params = self.asked.take().unwrap_or_default();
-                    answers.push((params, Err(job.ended_text("cleanup"))));
+                    answers.push((params, Err(GuiError::Ended(job.ended_text("cleanup")))));
                     self.job = None;
                     break;
                 }

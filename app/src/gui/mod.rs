@@ -16,6 +16,7 @@ pub mod camera;
 pub mod commands;
 pub mod document;
 pub mod driving;
+pub mod error;
 pub mod evaluation;
 pub mod experts;
 pub mod file_browser;

@@ -34,6 +34,10 @@ pub enum Action {
     StartEvaluation,
     /// Stop the evaluation under way.
     StopEvaluation,
+    /// Read the Evaluate tab's target file into its targets.
+    LoadTargets,
+    /// Forget the targets read from a file.
+    ClearTargets,
     /// Run the current model's gating network over the open take.
     RunExperts,
 }

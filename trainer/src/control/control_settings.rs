@@ -52,6 +52,10 @@ pub struct ControlSettings {
     /// prediction (the larger of this and `velocity_blend` applies). 0: at 1.0 the same
     /// models' soaks refused up to 62 frames and one model's stepping fell to 79-84 %.
     pub contact_blend: f32,
+    /// Hold the pelvis within this many metres of the heights of the recorded take the
+    /// controller restarts from (the whole pose moved up or down, fed back so); `None`:
+    /// no hold.
+    pub pelvis_margin_m: Option<f32>,
 }
 
 impl ControlSettings {
@@ -79,6 +83,9 @@ impl ControlSettings {
         within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
+        if let Some(m) = self.pelvis_margin_m {
+            within("pelvis_margin_m", m, 0.0, 1.0)?;
+        }
         let l = &self.foot_lock;
         count_within("foot_lock.release_frames", l.release_frames, 1, 60)?;
         within("foot_lock.max_slip_m", l.max_slip_m, 0.02, 1.0)?;
@@ -174,6 +181,7 @@ impl Default for ControlSettings {
             speed_feedback: 1.0,
             velocity_blend: 0.5,
             contact_blend: 0.0,
+            pelvis_margin_m: None,
         }
     }
 }

@@ -235,6 +235,9 @@ pub struct Controller<'m> {
     pub guard_report: GuardReport,
     /// Recorded states to restart from when a prediction is refused (none: coast only).
     recovery: Option<Arc<RecoveryPoses>>,
+    /// The recorded take's lowest and highest pelvis height (see
+    /// [`ControlSettings::pelvis_margin_m`]).
+    pelvis_range: Option<[f32; 2]>,
     /// After a restart, the offset of each joint from where the pose was shown, and the
     /// frames left to fade it out.
     blend: Option<(Vec<Vec3>, usize)>,
@@ -331,6 +334,7 @@ impl<'m> Controller<'m> {
             guard: GuardSettings::default(),
             guard_report: GuardReport::default(),
             recovery: None,
+            pelvis_range: None,
             blend: None,
             threads,
             precision,
@@ -361,6 +365,7 @@ impl<'m> Controller<'m> {
     /// (see [`crate::recovery`]); `None` only coasts.
     #[must_use]
     pub fn with_recovery(mut self, recovery: Option<Arc<RecoveryPoses>>) -> Self {
+        self.pelvis_range = recovery.as_ref().and_then(|r| r.pelvis_range());
         self.recovery = recovery;
         self
     }
@@ -688,6 +693,16 @@ impl<'m> Controller<'m> {
             if let Some((parent, length)) = *bone {
                 let dir = (pose[j] - pose[parent]).normalize_or(Vec3::Y);
                 pose[j] = pose[parent] + dir * length;
+            }
+        }
+        if let (Some(margin), Some([lo, hi])) = (self.settings.pelvis_margin_m, self.pelvis_range)
+            && let Some(pelvis) = pose.first().map(|p| p.y)
+        {
+            let held = pelvis.clamp(lo - margin, hi + margin);
+            if held != pelvis {
+                for p in &mut pose {
+                    p.y += held - pelvis;
+                }
             }
         }
         let planted = out.contacts.map(|c| c > 0.5);

@@ -60,6 +60,18 @@ impl RecoveryPoses {
         Some(Self { states, keys })
     }
 
+    /// The lowest and highest pelvis (root joint) height of its states, metres.
+    #[must_use]
+    pub fn pelvis_range(&self) -> Option<[f32; 2]> {
+        let heights = self
+            .states
+            .iter()
+            .filter_map(|s| s.past.back()?.positions.first().map(|p| p.y));
+        heights.fold(None, |r, y| {
+            Some(r.map_or([y, y], |[lo, hi]: [f32; 2]| [lo.min(y), hi.max(y)]))
+        })
+    }
+
     /// How many states it holds.
     #[must_use]
     pub fn len(&self) -> usize {

@@ -29,7 +29,7 @@ pub fn quiet_tail(frames: usize) -> usize {
 }
 
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
-const SETTLED_M: f32 = 0.08;
+pub const SETTLED_M: f32 = 0.08;
 
 /// Frames a pose must stay in a guard to count as back in it (0.5 s at 60 Hz).
 pub const SETTLE_HOLD_FRAMES: usize = 30;
@@ -66,6 +66,11 @@ pub struct SoakReport {
     /// The pose it settled into was the guard pose's mirror image (the other stance).
     #[serde(default)]
     pub settled_mirrored: bool,
+    /// The closest the pose came to a guard after the last command (mean joint distance,
+    /// metres, as for `settle_s`) and when, seconds after it: how far a boxer that never
+    /// settles stayed from it.
+    #[serde(default)]
+    pub closest_to_guard: Option<(f32, f32)>,
 }
 
 /// The goals of a soak: the share of frames with a foot on the floor, at least.
@@ -111,7 +116,15 @@ impl SoakReport {
             Some(t) => out.push(format!(
                 "back in guard after {t:.2} s (at most {SETTLE_GOAL_S} s)"
             )),
-            None => out.push("never back in guard after the last command".to_owned()),
+            None => out.push(format!(
+                "never back in guard after the last command{}",
+                self.closest_to_guard
+                    .map_or(String::new(), |(d, _)| format!(
+                        " (closest {:.1} cm, in guard within {:.0})",
+                        d * 100.0,
+                        SETTLED_M * 100.0
+                    ))
+            )),
         }
         out
     }
@@ -189,6 +202,7 @@ pub fn soak(
         pinned_expert: None,
         settle_s: None,
         settled_mirrored: false,
+        closest_to_guard: None,
     };
     let mut on_floor = 0usize;
     let mut pinned: Option<(usize, usize)> = None;
@@ -240,14 +254,20 @@ pub fn soak(
             report.pinned_expert = Some(k);
         }
         let now = local(pose);
-        let in_guard = pose_distance(&now, &guard_pose) <= SETTLED_M;
-        let in_mirrored = mirrored_guard
+        let to_guard = pose_distance(&now, &guard_pose);
+        let to_mirrored = mirrored_guard
             .as_ref()
-            .is_some_and(|g| pose_distance(&now, g) <= SETTLED_M);
+            .map_or(f32::INFINITY, |g| pose_distance(&now, g));
+        let (in_guard, in_mirrored) = (to_guard <= SETTLED_M, to_mirrored <= SETTLED_M);
         if f == last_command {
             guarded.clear();
+            report.closest_to_guard = None;
         } else {
             guarded.push((in_guard || in_mirrored, in_mirrored && !in_guard));
+            let closest = to_guard.min(to_mirrored);
+            if report.closest_to_guard.is_none_or(|(d, _)| closest < d) {
+                report.closest_to_guard = Some((closest, guarded.len() as f32 * dt));
+            }
         }
     }
     report.guard = c.guard_report;

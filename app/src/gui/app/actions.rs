@@ -43,7 +43,10 @@ impl RingsideApp {
                 doc,
                 frame,
             ),
-            Action::StartEvaluation | Action::StopEvaluation => evaluation_act(
+            Action::StartEvaluation
+            | Action::StopEvaluation
+            | Action::LoadTargets
+            | Action::ClearTargets => evaluation_act(
                 &action,
                 ctx,
                 &mut self.evaluation,
@@ -170,7 +173,7 @@ impl RingsideApp {
                     Ok(label) => {
                         self.command(Command::Edit(ringside_core::annotate::Edit::Add(label)));
                     }
-                    Err(e) => self.messages.push(e),
+                    Err(e) => self.messages.push(e.text()),
                 }
             }
             UiCommand::ResetCamera => self.persisted.camera = OrbitCamera::default(),

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use super::camera::OrbitCamera;
 use super::document::{Command, Document};
 use super::driving::{DriveJob, DriveSettings};
+use super::error::GuiError;
 use super::file_browser::{Browse, FileBrowser, Outcome};
 use super::jobs::{CleanupJob, LoadJob, PanelJob};
 use super::playback::Playback;
@@ -186,12 +187,12 @@ impl RingsideApp {
                     .push(format!("{}: cannot start loading: {e}", path.display())),
             }
         } else {
-            let result = Document::load(&path).map_err(|e| crate::error_text::error_text(&e));
+            let result = Document::load(&path).map_err(GuiError::of);
             self.finish_load(path, result);
         }
     }
 
-    fn finish_load(&mut self, path: PathBuf, result: Result<Document, String>) {
+    fn finish_load(&mut self, path: PathBuf, result: Result<Document, GuiError>) {
         match result {
             Ok(doc) => {
                 self.messages.extend(
@@ -211,7 +212,7 @@ impl RingsideApp {
                 self.cleanup = None;
                 self.doc = Some(doc);
             }
-            Err(e) => self.messages.push(e),
+            Err(e) => self.messages.push(e.text()),
         }
     }
 
@@ -279,7 +280,7 @@ impl RingsideApp {
                     }
                 }
                 Err(e) => {
-                    self.messages.push(e);
+                    self.messages.push(e.text());
                     // The command that needed it cannot run: drop it, keep the rest.
                     let needed = self
                         .doc

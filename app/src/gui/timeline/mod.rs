@@ -204,11 +204,15 @@ pub fn new_label(track: Track, frame: usize, gap: (usize, usize)) -> Label {
 }
 
 /// The manual label a click at `frame` on `track` adds, or why none fits.
-pub fn label_to_add(doc: &Document, track: Track, frame: usize) -> Result<Label, String> {
+pub fn label_to_add(
+    doc: &Document,
+    track: Track,
+    frame: usize,
+) -> Result<Label, super::error::GuiError> {
     doc.labels
         .gap_at(track, frame, doc.frame_count())
         .map(|gap| new_label(track, frame, gap))
-        .ok_or_else(|| format!("a {track:?} label already covers frame {frame}"))
+        .ok_or(super::error::GuiError::LabelCovered { track, frame })
 }
 
 #[cfg(test)]

@@ -12,6 +12,7 @@ use ringside_trainer::train::{Event, Flow, TrainConfig, TrainingData, train_with
 
 use super::TrainSettings;
 use crate::gui::document::Document;
+use crate::gui::error::GuiError;
 use crate::gui::jobs::{BackgroundJob, Outbox};
 use crate::gui::take_rows::TakeRows;
 
@@ -41,12 +42,16 @@ impl TrainInput {
 
     /// The training set, and the closed-loop check on the take's held-out end (none for a
     /// dataset folder, whose takes are not at hand).
-    fn dataset(self) -> Result<(Dataset, Option<ClosedLoopCheck>), String> {
+    fn dataset(self) -> Result<(Dataset, Option<ClosedLoopCheck>), GuiError> {
         match self {
-            Self::Folder(dir) => Ok((load_dataset(&dir).map_err(|e| e.to_string())?, None)),
+            Self::Folder(dir) => Ok((
+                load_dataset(&dir).map_err(|e| GuiError::file(&dir, e))?,
+                None,
+            )),
             Self::Take(t) => {
                 let take = t.as_labelled();
-                let dataset = dataset_from_takes(&[take], &t.params).map_err(|e| e.to_string())?;
+                let dataset = dataset_from_takes(&[take], &t.params)
+                    .map_err(|e| GuiError::step("the training set", e))?;
                 let check = ClosedLoopCheck::from_take(
                     &take,
                     &dataset.header.layout,
@@ -55,7 +60,7 @@ impl TrainInput {
                     },
                     between_epochs(),
                 )
-                .map_err(|e| format!("closed-loop check: {e}"))?;
+                .map_err(|e| GuiError::step("closed-loop check", e))?;
                 Ok((dataset, Some(check)))
             }
         }
@@ -82,7 +87,7 @@ pub(super) enum Message {
     /// A trainer event.
     Event(Event),
     /// The run ended.
-    Done(Result<Finished, String>),
+    Done(Result<Finished, GuiError>),
 }
 
 /// A training run on its own thread. Dropping it asks it to stop and waits for the model
@@ -126,13 +131,13 @@ fn run(
     config: &TrainConfig,
     out: &Path,
     outbox: &Outbox<Message>,
-) -> Result<Finished, String> {
+) -> Result<Finished, GuiError> {
     let (dataset, check) = input.dataset()?;
     outbox.send(Message::Rows(
         dataset.header.train_rows,
         dataset.header.validation_rows,
     ));
-    let data = TrainingData::from_dataset(&dataset).map_err(|e| e.to_string())?;
+    let data = TrainingData::from_dataset(&dataset).map_err(|e| GuiError::Failed(e.into()))?;
     let mut config = config.clone();
     config.checkpoint_path = Some(out.with_extension("ckpt"));
     let mut last_batch: Option<Instant> = None;
@@ -169,13 +174,13 @@ fn run(
             }
         },
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(|e| GuiError::Failed(e.into()))?;
     model
         .save(out)
-        .map_err(|e| format!("the model could not be written: {e}"))?;
+        .map_err(|e| GuiError::step("the model could not be written", e))?;
     RunRecord::of(&model.header)
         .save_beside(out)
-        .map_err(|e| format!("the run record could not be written: {e}"))?;
+        .map_err(|e| GuiError::step("the run record could not be written", e))?;
     Ok(Finished {
         path: out.to_path_buf(),
         epochs: model.header.epochs,

@@ -24,6 +24,7 @@ use ringside_trainer::train::{Event, TrainConfig};
 use serde::{Deserialize, Serialize};
 
 use super::document::Document;
+use super::error::GuiError;
 use super::jobs::Polled;
 
 /// Where the training rows come from.
@@ -62,9 +63,9 @@ pub struct TrainSettings {
 
 impl TrainSettings {
     /// The training settings these choose: the preset, with the epochs and moments set here.
-    pub fn config(&self) -> Result<TrainConfig, String> {
+    pub fn config(&self) -> Result<TrainConfig, GuiError> {
         let mut c = TrainConfig::preset(&self.preset)
-            .ok_or_else(|| format!("unknown preset `{}`", self.preset))?;
+            .ok_or_else(|| GuiError::UnknownPreset(self.preset.clone()))?;
         c.epochs = self.epochs.max(1);
         c.optimizer.moments = if self.bf16_moments {
             MomentPrecision::Bf16
@@ -158,7 +159,7 @@ pub struct TrainingPanel {
     /// When the run started.
     pub started: Option<Instant>,
     /// How the last run ended.
-    pub outcome: Option<Result<Finished, String>>,
+    pub outcome: Option<Result<Finished, GuiError>>,
     /// A model a run just wrote, for the app to make current (taken once).
     pub new_model: Option<PathBuf>,
 }
@@ -177,14 +178,14 @@ impl TrainingPanel {
         config: TrainConfig,
         out: PathBuf,
         wake: impl Fn() + Send + 'static,
-    ) -> Result<(), String> {
+    ) -> Result<(), GuiError> {
         if self.running() {
             return Ok(());
         }
-        config.validate().map_err(|e| e.to_string())?;
+        config.validate().map_err(|e| GuiError::Failed(e.into()))?;
         let epochs = config.epochs;
         let job = TrainJob::start(input, config, out, wake)
-            .map_err(|e| format!("cannot start training: {e}"))?;
+            .map_err(|e| GuiError::spawn("training", e))?;
         *self = Self {
             job: Some(job),
             total_epochs: epochs,
@@ -205,7 +206,7 @@ impl TrainingPanel {
         input: TrainInput,
         runs: Vec<(TrainConfig, PathBuf)>,
         wake: impl Fn() + Send + Sync + 'static,
-    ) -> Result<(), String> {
+    ) -> Result<(), GuiError> {
         if self.running() || runs.is_empty() {
             return Ok(());
         }
@@ -220,7 +221,7 @@ impl TrainingPanel {
     }
 
     /// Starts the queue's next run; ends the queue when none is left.
-    fn start_next(&mut self) -> Result<(), String> {
+    fn start_next(&mut self) -> Result<(), GuiError> {
         let Some(q) = self.queue.as_mut() else {
             return Ok(());
         };
@@ -308,7 +309,9 @@ impl TrainingPanel {
                 }
                 Polled::Empty => return false,
                 Polled::Finished => {
-                    self.outcome = Some(Err(job.job.ended_text("the training thread")));
+                    self.outcome = Some(Err(GuiError::Ended(
+                        job.job.ended_text("the training thread"),
+                    )));
                     self.job = None;
                     return true;
                 }
@@ -391,7 +394,7 @@ impl crate::gui::jobs::PanelJob for TrainingPanel {
                     f.epochs
                 ))
             }
-            Some(Err(e)) => Some(format!("training failed: {e}")),
+            Some(Err(e)) => Some(format!("training failed: {}", e.text())),
             None => None,
         }
     }

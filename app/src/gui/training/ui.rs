@@ -1,6 +1,7 @@
 //! The Train tab's widgets: source and settings, start and stop, progress with ETA, and the
 //! loss, learning-rate, expert and closed-loop plots.
 
+use crate::gui::error::GuiError;
 use crate::gui::file_browser::Browse;
 use crate::gui::tab_output::{Action, TabOutput};
 use std::path::PathBuf;
@@ -121,7 +122,7 @@ fn sweep_ui(
             ui.end_row();
         });
         let planned = (|| -> Result<Vec<(TrainConfig, PathBuf)>, String> {
-            let base = settings.config()?;
+            let base = settings.config().map_err(|e| e.text())?;
             let out = out.ok_or("choose where the models go")?;
             super::runs::sweep_runs(
                 &base,
@@ -154,14 +155,16 @@ fn sweep_ui(
 }
 
 /// What a run trains on: the open take or the dataset folder chosen.
-fn input_of(settings: &TrainSettings, doc: Option<&Document>) -> Result<TrainInput, String> {
+fn input_of(settings: &TrainSettings, doc: Option<&Document>) -> Result<TrainInput, GuiError> {
     Ok(match settings.source {
-        SourceKind::OpenTake => TrainInput::from_document(doc.ok_or("no take is open")?, settings),
+        SourceKind::OpenTake => {
+            TrainInput::from_document(doc.ok_or(GuiError::Missing("no take is open"))?, settings)
+        }
         SourceKind::Folder => TrainInput::Folder(
             settings
                 .folder
                 .clone()
-                .ok_or("choose a dataset folder first")?,
+                .ok_or(GuiError::Missing("choose a dataset folder first"))?,
         ),
     })
 }
@@ -188,12 +191,12 @@ pub fn training_act(
                     .out
                     .clone()
                     .or_else(|| default_model_path(settings, doc))
-                    .ok_or("choose where the model goes")?;
+                    .ok_or(GuiError::Missing("choose where the model goes"))?;
                 panel.start(input, config, out, wake)
             })();
             Some(match started {
                 Ok(()) => format!("training started ({} epochs)", settings.epochs),
-                Err(e) => e,
+                Err(e) => e.text(),
             })
         }
         Action::StartSweep(runs) => {
@@ -202,7 +205,7 @@ pub fn training_act(
                 match input_of(settings, doc).and_then(|input| panel.start_queue(input, runs, wake))
                 {
                     Ok(()) => format!("sweep started: {}", super::plural(count, "run", "runs")),
-                    Err(e) => e,
+                    Err(e) => e.text(),
                 },
             )
         }
@@ -351,7 +354,7 @@ fn progress_ui(ui: &mut Ui, panel: &TrainingPanel) {
             }
         }
         Some(Err(e)) => {
-            ui.colored_label(ui.visuals().error_fg_color, e);
+            ui.colored_label(ui.visuals().error_fg_color, e.text());
         }
         None => {}
     }
