@@ -6,8 +6,10 @@ use std::process::ExitCode;
 use clap::Args;
 use ringside_core::io::normalize::LengthUnit;
 use ringside_core::rig::roles::JointRole;
-use ringside_core::{Capture, load_capture};
+use ringside_core::{Capture, LoadError, load_capture};
 use serde::Serialize;
+
+use crate::error_text::chain_text;
 
 /// Arguments of `ringside inspect`.
 #[derive(Debug, Args)]
@@ -97,14 +99,11 @@ fn roles_why(c: &Capture) -> Vec<(String, String, String)> {
 pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
     let mut options = super::load_options(args.roles.as_deref())?;
     options.normalize.unit = args.unit;
-    let results: Vec<(PathBuf, Result<Capture, String>)> = args
+    let results: Vec<(PathBuf, Result<Capture, LoadError>)> = args
         .files
         .iter()
         .map(|f| {
-            (
-                f.clone(),
-                load_capture(f, &options).map_err(|e| e.to_string()),
-            )
+(f.clone(), load_capture(f, &options))
         })
         .collect();
     let all_ok = results.iter().all(|(_, r)| r.is_ok());
@@ -126,7 +125,7 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
                 Ok(capture) => print_text(capture),
                 // Refusals go to stderr like every command's; the report of the files that
                 // loaded stays on stdout.
-                Err(message) => eprintln!("error: {message}"),
+                Err(message) => eprintln!("error: {}", chain_text(message)),
             }
         }
     }
@@ -137,12 +136,12 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn report<'a>(path: &std::path::Path, result: &'a Result<Capture, String>) -> FileReport<'a> {
+fn report<'a>(path: &std::path::Path, result: &'a Result<Capture, LoadError>) -> FileReport<'a> {
     match result {
         Err(message) => FileReport {
             file: path.display().to_string(),
             ok: false,
-            error: Some(message.clone()),
+            error: Some(chain_text(message)),
             joints: None,
             root: None,
             role_map: None,

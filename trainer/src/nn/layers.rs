@@ -2,14 +2,14 @@
 //! dense layer, a layer of K experts blended per row by the gating weights, the ELU and the
 //! softmax.
 //!
-//! A layer is a view of its tensors in [`Mann::params`] (which stays one flat list, the
+//! A layer is a view of its tensors in [`Mann::params`](crate::network::Mann::params) (which stays one flat list, the
 //! optimizer's and the model file's order). Each layer's row arithmetic (bias, blend,
 //! activation) is written here once; callers differ only in how they form the product
 //! `x W` (batched GEMMs in training, weight rows streamed over threads in the predictors).
 
 use ndarray::Array2;
 
-use crate::network::{Mann, Real, param};
+use crate::numerics::real::Real;
 
 /// What follows a layer's affine part.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -138,38 +138,6 @@ pub struct Layers<'a, F: Real> {
     pub gating: [Dense<'a, F>; 3],
     /// Motion input to the output.
     pub experts: [Experts<'a, F>; 3],
-}
-
-impl<F: Real> Mann<F> {
-    /// The network's layers (views of [`Self::params`]).
-    #[must_use]
-    pub fn layers(&self) -> Layers<'_, F> {
-        use Activation::{Elu, Identity, Softmax};
-        use param::{B0, B1, B2, C0, C1, C2, V0, V1, V2, W0, W1, W2};
-        let p = &self.params;
-        let dense = |w: usize, b: usize, activation| Dense {
-            weight: &p[w],
-            bias: &p[b],
-            activation,
-        };
-        let experts = |w: usize, b: usize, activation| Experts {
-            weight: &p[w],
-            bias: &p[b],
-            activation,
-        };
-        Layers {
-            gating: [
-                dense(V0, C0, Elu),
-                dense(V1, C1, Elu),
-                dense(V2, C2, Softmax),
-            ],
-            experts: [
-                experts(W0, B0, Elu),
-                experts(W1, B1, Elu),
-                experts(W2, B2, Identity),
-            ],
-        }
-    }
 }
 
 #[cfg(test)]

@@ -3,3 +3,4 @@
 
 pub mod bf16;
 pub mod gemm;
+pub mod real;
