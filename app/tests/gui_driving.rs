@@ -248,6 +248,8 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     h.state_mut().persisted.tab = Tab::Evaluate;
     h.state_mut().evaluation.grid = 2;
     h.state_mut().evaluation.max_punches = 4;
+    // A 6-second soak (360 frames), whose verdict the tab shows as the report gives it.
+    h.state_mut().evaluation.soak_minutes = 0.1;
     h.run_steps(2);
     h.get_by_label("Evaluate from the playhead").click();
     let start = Instant::now();
@@ -282,5 +284,14 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
             < 1e-9
     );
     h.get_by_label("left hand");
+    let soak = e.soak.as_ref().expect("the soak ran");
+    assert_eq!(soak.frames, 360);
+    let failures = soak.failures();
+    let verdict = if failures.is_empty() {
+        "the soak meets its goals".to_owned()
+    } else {
+        format!("the soak misses: {}", failures.join("; "))
+    };
+    h.get_by_label(&verdict);
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

@@ -102,9 +102,7 @@ pub fn run(args: &InspectArgs) -> anyhow::Result<ExitCode> {
     let results: Vec<(PathBuf, Result<Capture, LoadError>)> = args
         .files
         .iter()
-        .map(|f| {
-(f.clone(), load_capture(f, &options))
-        })
+        .map(|f| (f.clone(), load_capture(f, &options)))
         .collect();
     let all_ok = results.iter().all(|(_, r)| r.is_ok());
     // Loader warnings also go to stderr (the report below repeats them), so a script that

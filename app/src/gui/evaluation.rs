@@ -542,6 +542,25 @@ fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
             s.worst_bone_error_m * 1000.0,
             s.guard.events
         ));
+        ui.label(format!(
+            "pelvis {:.2}-{:.2} m (start {:.2} m); {}",
+            s.pelvis_height_m[0],
+            s.pelvis_height_m[1],
+            s.start_pelvis_height_m,
+            s.settle_s.map_or_else(
+                || "not back in guard before the end".to_owned(),
+                |t| format!("back in guard {t:.2} s after the last command")
+            )
+        ));
+        let failures = s.failures();
+        if failures.is_empty() {
+            ui.colored_label(super::theme::HIT, "the soak meets its goals");
+        } else {
+            ui.colored_label(
+                super::theme::MISS,
+                format!("the soak misses: {}", failures.join("; ")),
+            );
+        }
     }
     ui.separator();
     ui.label("Uniform targets (character frame at the start; metres): top view x-z, side view z-y");
