@@ -445,6 +445,22 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
     if let Some(t) = s.settle_s {
         assert!((0.0..=2.0).contains(&t), "{t}");
     }
+    // The closest approach to guard comes after the last command, within the soak's 20
+    // seconds; the three joints farthest from the guard there are named, farthest first,
+    // and the farthest is at least the mean over all joints.
+    let (closest, after) = s
+        .closest_to_guard
+        .expect("quiet frames after the last command");
+    assert!(after > 0.0 && after <= 20.0, "{after}");
+    assert!(closest >= 0.0 && closest.is_finite());
+    let far = &s.farthest_from_guard;
+    assert_eq!(far.len(), ringside_trainer::soak::FARTHEST_JOINTS);
+    assert!(
+        far.iter()
+            .all(|(name, _)| layout.joint_names.contains(name))
+    );
+    assert!(far.windows(2).all(|w| w[0].1 >= w[1].1), "{far:?}");
+    assert!(far[0].1 >= closest - 1e-6, "{far:?} against {closest}");
 }
 
 /// Training with a closed-loop check every epoch keeps the weights of the best check: the

@@ -212,7 +212,7 @@ impl ClosedLoopScores {
             step_progress: e.step_mean(|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
             diverged_trials: e.diverged_trials().len(),
             fallen_apart_trials: e.fallen_apart_trials(),
-            feet_on_floor: e.soak.map_or(1.0, |s| s.feet_on_floor_share),
+            feet_on_floor: e.soak.as_ref().map_or(1.0, |s| s.feet_on_floor_share),
         }
     }
 

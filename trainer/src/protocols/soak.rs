@@ -35,7 +35,7 @@ pub const SETTLED_M: f32 = 0.08;
 pub const SETTLE_HOLD_FRAMES: usize = 30;
 
 /// What a soak measured.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SoakReport {
     /// Frames driven.
     pub frames: usize,
@@ -71,7 +71,14 @@ pub struct SoakReport {
     /// settles stayed from it.
     #[serde(default)]
     pub closest_to_guard: Option<(f32, f32)>,
+    /// At that closest pose, the [`FARTHEST_JOINTS`] joints farthest from the guard, by name,
+    /// with their distances (metres, character-local): what kept the boxer out of it.
+    #[serde(default)]
+    pub farthest_from_guard: Vec<(String, f32)>,
 }
+
+/// How many joints [`SoakReport::farthest_from_guard`] names.
+pub const FARTHEST_JOINTS: usize = 3;
 
 /// The goals of a soak: the share of frames with a foot on the floor, at least.
 pub const FEET_ON_FLOOR_GOAL: f64 = 0.95;
@@ -81,6 +88,16 @@ pub const RECOVERY_SHARE_GOAL: f64 = 0.001;
 pub const SETTLE_GOAL_S: f32 = 2.0;
 
 impl SoakReport {
+    /// The joints farthest from the guard at its closest, as text (`LeftHand 21 cm, ...`).
+    #[must_use]
+    pub fn farthest_text(&self) -> String {
+        self.farthest_from_guard
+            .iter()
+            .map(|(name, d)| format!("{name} {:.0} cm", d * 100.0))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
     /// The goals this soak missed, each as a sentence (empty: it passed): every refusal
     /// recovered within [`crate::controller::RECOVERY_LIMIT_FRAMES`], at most 0.1 % of
     /// frames in recovery, a foot on the floor in at least 95 % of frames, back in guard
@@ -120,9 +137,10 @@ impl SoakReport {
                 "never back in guard after the last command{}",
                 self.closest_to_guard
                     .map_or(String::new(), |(d, _)| format!(
-                        " (closest {:.1} cm, in guard within {:.0})",
+                        " (closest {:.1} cm, in guard within {:.0}; {})",
                         d * 100.0,
-                        SETTLED_M * 100.0
+                        SETTLED_M * 100.0,
+                        self.farthest_text()
                     ))
             )),
         }
@@ -131,6 +149,29 @@ impl SoakReport {
 }
 
 /// Mean distance between two poses in their own local frames, metres.
+/// The [`FARTHEST_JOINTS`] joints of `pose` farthest from `guard`, farthest first.
+fn farthest(pose: &[Vec3], guard: &[Vec3], names: &[String]) -> Vec<(String, f32)> {
+    let mut off: Vec<(usize, f32)> = pose
+        .iter()
+        .zip(guard)
+        .map(|(p, q)| (*p - *q).length())
+        .enumerate()
+        .collect();
+    off.sort_by(|a, b| b.1.total_cmp(&a.1));
+    off.iter()
+        .take(FARTHEST_JOINTS)
+        .map(|&(j, d)| {
+            (
+                names
+                    .get(j)
+                    .cloned()
+                    .unwrap_or_else(|| format!("joint {j}")),
+                d,
+            )
+        })
+        .collect()
+}
+
 fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
     a.iter()
         .zip(b)
@@ -203,6 +244,7 @@ pub fn soak(
         settle_s: None,
         settled_mirrored: false,
         closest_to_guard: None,
+        farthest_from_guard: Vec::new(),
     };
     let mut on_floor = 0usize;
     let mut pinned: Option<(usize, usize)> = None;
@@ -267,6 +309,11 @@ pub fn soak(
             let closest = to_guard.min(to_mirrored);
             if report.closest_to_guard.is_none_or(|(d, _)| closest < d) {
                 report.closest_to_guard = Some((closest, guarded.len() as f32 * dt));
+                let guard = match &mirrored_guard {
+                    Some(g) if to_mirrored < to_guard => g,
+                    _ => &guard_pose,
+                };
+                report.farthest_from_guard = farthest(&now, guard, &layout.joint_names);
             }
         }
     }
