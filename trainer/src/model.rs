@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use ndarray::Array2;
-use ringside_core::features::dataset::{DatasetHeader, Normalization};
+use ringside_core::features::dataset::{DatasetHeader, HeaderFieldError, Normalization};
 use safetensors::tensor::{Dtype, TensorView};
 use serde::{Deserialize, Serialize};
 
@@ -325,7 +325,7 @@ impl Model {
                 header.format_version
             )));
         }
-        check_header(&header).map_err(|(field, message)| ModelError::Field {
+        check_header(&header).map_err(|HeaderFieldError { field, message }| ModelError::Field {
             path: path.clone(),
             field,
             message,
@@ -416,7 +416,7 @@ pub const MAX_HIDDEN: usize = 1 << 16;
 /// Checks the header's own fields against each other: the layout is valid and gives the
 /// dims' widths, the normalization vectors are as long as the columns and their spreads
 /// positive, the dims are not zero. Returns the field and what is wrong.
-fn check_header(h: &ModelHeader) -> Result<(), (String, String)> {
+fn check_header(h: &ModelHeader) -> Result<(), HeaderFieldError> {
     let d = &h.dims;
     let ds = &h.dataset;
     // Bounds far above any network Ringside trains, so that no shape product overflows
@@ -425,8 +425,8 @@ fn check_header(h: &ModelHeader) -> Result<(), (String, String)> {
         || !(1..=MAX_HIDDEN).contains(&d.hidden)
         || !(1..=MAX_HIDDEN).contains(&d.gating_hidden)
     {
-        return Err((
-            "dims".to_owned(),
+        return Err(HeaderFieldError::new(
+            "dims",
             format!(
                 "hidden {}, gating_hidden {} and experts {} must be 1 to {MAX_HIDDEN} units and 1 to {MAX_EXPERTS} experts",
                 d.hidden, d.gating_hidden, d.experts
@@ -434,11 +434,11 @@ fn check_header(h: &ModelHeader) -> Result<(), (String, String)> {
         ));
     }
     ds.validate()
-        .map_err(|(field, message)| (format!("dataset.{field}"), message))?;
+        .map_err(|e| HeaderFieldError::new(format!("dataset.{}", e.field), e.message))?;
     let widths = [ds.x_columns.len(), ds.g_columns.len(), ds.y_columns.len()];
     if widths != [d.x, d.g, d.y] {
-        return Err((
-            "dims".to_owned(),
+        return Err(HeaderFieldError::new(
+            "dims",
             format!(
                 "x {}, g {}, y {} disagree with its columns ({}, {}, {})",
                 d.x, d.g, d.y, widths[0], widths[1], widths[2]

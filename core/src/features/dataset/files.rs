@@ -176,11 +176,13 @@ pub fn load_header(dir: &Path) -> Result<DatasetHeader, DatasetError> {
     }
     header
         .validate()
-        .map_err(|(field, message)| DatasetError::HeaderField {
-            path,
-            field,
-            message,
-        })?;
+        .map_err(
+            |super::HeaderFieldError { field, message }| DatasetError::HeaderField {
+                path,
+                field,
+                message,
+            },
+        )?;
     Ok(header)
 }
 

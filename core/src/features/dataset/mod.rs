@@ -546,28 +546,50 @@ pub struct DatasetHeader {
     pub sources: Vec<SourceTake>,
 }
 
+/// A header field that disagrees with the rest of the header (a dataset's or a model's):
+/// the field's path (`x_norm[3]`, `dataset.layout`) and what is wrong with it.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{field}: {message}")]
+pub struct HeaderFieldError {
+    /// The field, with its place in the header.
+    pub field: String,
+    /// What is wrong with it.
+    pub message: String,
+}
+
+impl HeaderFieldError {
+    /// `field` is wrong as `message` says.
+    #[must_use]
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
 impl DatasetHeader {
     /// Checks the header as a whole before anything reads by it: the layout (window, step,
     /// effectors), the columns against the ones the layout gives (names and groups, so a
     /// renamed or garbled column is caught), and each normalization's length and values
     /// (finite means, finite positive spreads). Returns the field and what is wrong.
-    pub fn validate(&self) -> Result<(), (String, String)> {
+    pub fn validate(&self) -> Result<(), HeaderFieldError> {
         self.layout
             .validate()
-            .map_err(|e| ("layout".to_owned(), e.to_string()))?;
+            .map_err(|e| HeaderFieldError::new("layout", e.to_string()))?;
         for (field, found, wanted) in [
             ("x_columns", &self.x_columns, self.layout.x_columns()),
             ("g_columns", &self.g_columns, self.layout.g_columns()),
             ("y_columns", &self.y_columns, self.layout.y_columns()),
         ] {
             if found.len() != wanted.len() {
-                return Err((
-                    field.to_owned(),
+                return Err(HeaderFieldError::new(
+                    field,
                     format!("{} columns, the layout gives {}", found.len(), wanted.len()),
                 ));
             }
             if let Some(i) = found.iter().zip(&wanted).position(|(a, b)| a != b) {
-                return Err((
+                return Err(HeaderFieldError::new(
                     format!("{field}[{i}]"),
                     format!(
                         "`{}` (group `{}`), the layout gives `{}` (group `{}`) there",
@@ -582,8 +604,8 @@ impl DatasetHeader {
             ("y_norm", &self.y_norm, self.y_columns.len()),
         ] {
             if n.mean.len() != width || n.std.len() != width {
-                return Err((
-                    field.to_owned(),
+                return Err(HeaderFieldError::new(
+                    field,
                     format!(
                         "mean has {} and std {} values, the columns are {width}",
                         n.mean.len(),
@@ -597,7 +619,7 @@ impl DatasetHeader {
                 .zip(&n.std)
                 .position(|(m, s)| !(m.is_finite() && s.is_finite() && *s > 0.0))
             {
-                return Err((
+                return Err(HeaderFieldError::new(
                     format!("{field}[{i}]"),
                     format!(
                         "mean {} and std {}: the std must be positive and both finite",
