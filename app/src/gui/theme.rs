@@ -61,6 +61,8 @@ pub const BODY_TINTS: [Color32; 3] = [
     Color32::from_rgb(100, 170, 245),
     Color32::from_rgb(245, 125, 110),
 ];
+/// What a limb's core is lightened towards (35 % of the way), over its tint.
+pub const LIMB_HIGHLIGHT: Color32 = Color32::WHITE;
 /// The body's shadow on the floor.
 pub const SHADOW: Color32 = Color32::from_rgba_unmultiplied_const(0, 0, 0, 90);
 

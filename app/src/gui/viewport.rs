@@ -371,7 +371,7 @@ fn draw_body(
             .clamp(1.5, 40.0);
         let tint = TINTS[usize::from(sides.get(b).copied().unwrap_or(0)).min(2)];
         let rim = tint.gamma_multiply(0.45);
-        let core = tint.lerp_to_gamma(Color32::WHITE, 0.35);
+        let core = tint.lerp_to_gamma(theme::LIMB_HIGHLIGHT, 0.35);
         for (p, w, c) in [
             (sa, r + 1.0, rim),
             (sb, r + 1.0, rim),

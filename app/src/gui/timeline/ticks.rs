@@ -1,7 +1,7 @@
 //! The scrubber row's frame ticks: a spacing that keeps their numbers apart at any zoom
 //! (from the widest number's measured width), and their painting.
 
-use egui::{Align2, Color32, FontId, Painter, Pos2, Stroke};
+use egui::{Align2, FontId, Painter, Pos2, Stroke};
 
 use super::Geometry;
 use super::mapping::TimelineMapping;
@@ -48,7 +48,7 @@ pub fn paint(painter: &Painter, geometry: &Geometry, mapping: &TimelineMapping, 
     // The widest number the take can show: its last frame.
     let number_px = f64::from(
         painter
-            .layout_no_wrap(format!("{frames}"), font(), Color32::WHITE)
+            .layout_no_wrap(format!("{frames}"), font(), crate::gui::theme::TICK_TEXT)
             .size()
             .x,
     );
