@@ -14,9 +14,8 @@ use ringside_app::gui::app::{Persisted, RingsideApp};
 use ringside_core::synth::{SynthParams, synthesize, write_take};
 
 fn main() {
-    let dir = std::env::temp_dir().join(format!("ringside-bench-ui-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    let path = dir.join("ten_minutes.bvh");
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = dir.path().join("ten_minutes.bvh");
     let take = synthesize(&SynthParams {
         minutes: 10.0,
         seed: 7,
@@ -85,5 +84,4 @@ fn main() {
         "re-annotation on a slider move: {:.1} ms each",
         t.elapsed().as_secs_f64() * 1000.0 / 20.0
     );
-    std::fs::remove_dir_all(dir).ok();
 }

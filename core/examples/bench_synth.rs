@@ -15,16 +15,15 @@ fn main() {
     };
     let mut times = Vec::new();
     let mut bytes = 0;
+    let file = tempfile::NamedTempFile::new().expect("a temporary file");
     for _ in 0..3 {
         let t = Instant::now();
         let take = synthesize(&params).expect("synth");
         let generated = t.elapsed().as_secs_f64();
         let text = xsens_bvh(&take.clip);
-        let dir = std::env::temp_dir().join("ringside-bench-synth.bvh");
-        std::fs::write(&dir, &text).expect("write");
+        std::fs::write(file.path(), &text).expect("write");
         let total = t.elapsed().as_secs_f64();
         bytes = text.len();
-        let _ = std::fs::remove_file(&dir);
         times.push((generated, total));
     }
     times.sort_by(|a, b| a.1.total_cmp(&b.1));
