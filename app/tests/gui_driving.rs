@@ -7,7 +7,7 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-use common::{harness, sample_copy};
+use common::{harness, run_until, sample_copy};
 use egui_kittest::kittest::Queryable;
 use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
 use ringside_app::gui::training::{TrainInput, TrainSettings, TrainingPanel};
@@ -205,16 +205,9 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     let timeline_before = h.state().timeline.rect.expect("drawn").height();
     // Through accesskit: the button may sit below the fold of the side panel.
     h.get_by_label("Run over this take").click_accesskit();
-    let start = Instant::now();
-    while h.state().experts.result.is_none() {
-        assert!(
-            start.elapsed() < Duration::from_mins(1),
-            "{:?}",
-            h.state().messages
-        );
-        h.run_steps(1);
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    run_until(&mut h, Duration::from_mins(1), |h| {
+        h.state().experts.result.is_some()
+    });
     h.run_steps(2);
     let frames = h.state().doc.as_ref().unwrap().frame_count();
     let r = h.state().experts.result.as_ref().unwrap();
@@ -252,16 +245,9 @@ fn a_trained_model_drives_the_boxer_from_the_drive_tab() {
     h.state_mut().evaluation.soak_minutes = 0.1;
     h.run_steps(2);
     h.get_by_label("Evaluate from the playhead").click();
-    let start = Instant::now();
-    while h.state().evaluation.outcome.is_none() {
-        assert!(
-            start.elapsed() < Duration::from_mins(2),
-            "{:?}",
-            h.state().messages
-        );
-        h.run_steps(1);
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    run_until(&mut h, Duration::from_mins(2), |h| {
+        h.state().evaluation.outcome.is_some()
+    });
     h.run_steps(3);
     let o = h.state().evaluation.outcome.as_ref().unwrap();
     let e = &o.evaluation;

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{harness, sample_copy};
+use common::{harness, run_until, sample_copy};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
@@ -546,16 +546,9 @@ fn the_in_window_file_dialog_opens_a_take() {
     h.get_by_label("other.bvh").click();
     h.run_steps(2);
     h.get_by_label("Open").click();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_mins(1);
-    while h.state().doc.as_ref().map(|d| d.path.clone()) != Some(other.clone()) {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "{:?}",
-            h.state().messages
-        );
-        h.run_steps(1);
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    run_until(&mut h, std::time::Duration::from_mins(1), |h| {
+        h.state().doc.as_ref().is_some_and(|d| d.path == other)
+    });
     assert!(h.state().browser.is_none(), "the dialog closed");
     std::fs::remove_dir_all(path.parent().unwrap()).ok();
 }

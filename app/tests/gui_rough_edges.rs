@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{harness, sample_copy};
+use common::{harness, run_until, sample_copy};
 use egui::accesskit::Role;
 use egui_kittest::kittest::Queryable;
 use ringside_app::gui::app::{Persisted, RingsideApp, Tab};
@@ -373,28 +373,16 @@ fn the_takes_tab_lists_the_folder_and_a_click_opens_a_capture() {
         "{}  (labelled)",
         first.file_name().unwrap().to_string_lossy()
     );
-    let deadline = std::time::Instant::now() + std::time::Duration::from_mins(1);
+    let minute = std::time::Duration::from_mins(1);
     // The folder is read on a worker: frames run until its listing shows.
-    while h.query_by_label("second_take.bvh").is_none() {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "{:?}",
-            h.state().messages
-        );
-        h.run_steps(1);
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    run_until(&mut h, minute, |h| {
+        h.query_by_label("second_take.bvh").is_some()
+    });
     assert!(h.query_by_label(&first_name).is_some(), "the labelled mark");
     h.get_by_label("second_take.bvh").click();
-    while h.state().doc.as_ref().is_none_or(|d| d.path != second) {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "{:?}",
-            h.state().messages
-        );
-        h.run_steps(1);
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    run_until(&mut h, minute, |h| {
+        h.state().doc.as_ref().is_some_and(|d| d.path == second)
+    });
 }
 
 /// The Evaluate tab's target file goes through the app's one action path: Load reads it

@@ -7,7 +7,7 @@ mod common;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::{harness, sample_copy};
+use common::{harness, run_until, sample_copy};
 use egui::accesskit::Role;
 use egui_kittest::Harness;
 use egui_kittest::kittest::{NodeT, Queryable};
@@ -84,16 +84,14 @@ fn the_open_take_trains_into_a_model_with_its_curves() {
 
 /// Runs frames until training ends, as the window would while the user waits.
 fn run_until_done(h: &mut Harness<'_, RingsideApp>) {
-    let start = Instant::now();
-    while h.state().training.running() {
-        assert!(
-            start.elapsed() < Duration::from_mins(5),
-            "training did not end"
-        );
-        h.run_steps(1);
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    run_until(h, Duration::from_mins(5), |h| !h.state().training.running());
     h.run_steps(2);
+}
+
+/// The finished run's outcome (the test fails if the run failed).
+fn finished(h: &Harness<'_, RingsideApp>) -> ringside_app::gui::training::Finished {
+    let outcome = h.state().training.outcome.as_ref().expect("an outcome");
+    outcome.as_ref().expect("the run succeeded").clone()
 }
 
 fn model_epochs(path: &Path) -> usize {
@@ -119,15 +117,7 @@ fn the_train_tab_starts_shows_progress_and_stops() {
     assert!(h.state().training.running());
     run_until_done(&mut h);
     let out = path.with_extension("model.safetensors");
-    let outcome = h
-        .state()
-        .training
-        .outcome
-        .as_ref()
-        .unwrap()
-        .as_ref()
-        .unwrap()
-        .clone();
+    let outcome = finished(&h);
     assert_eq!(outcome.path, out);
     assert_eq!(model_epochs(&out), 1);
     assert!(
@@ -160,15 +150,7 @@ fn the_train_tab_starts_shows_progress_and_stops() {
     assert!(h.state().training.running());
     h.get_by_label("Stop (keeps the model so far)").click();
     run_until_done(&mut h);
-    let outcome = h
-        .state()
-        .training
-        .outcome
-        .as_ref()
-        .unwrap()
-        .as_ref()
-        .unwrap()
-        .clone();
+    let outcome = finished(&h);
     assert!(outcome.stopped);
     assert!(model_epochs(&out) < 200);
     assert!(h.query_by_label_contains("the model so far").is_some());

@@ -432,12 +432,8 @@ fn print_report(
             s.settle_s.map_or_else(
                 || format!(
                     "did not settle into guard before the end{}",
-                    s.closest_to_guard.map_or(String::new(), |(d, t)| format!(
-                        " (closest {:.1} cm, {t:.2} s after the last command, farthest there {}; in guard within {:.0} cm)",
-                        d * 100.0,
-                        s.farthest_text(),
-                        ringside_trainer::soak::SETTLED_M * 100.0
-                    ))
+                    s.closest_text()
+                        .map_or(String::new(), |t| format!(" ({t})"))
                 ),
                 |t| format!(
                     "back in guard {t:.2} s after the last command{}",

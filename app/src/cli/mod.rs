@@ -152,22 +152,12 @@ impl LabelledTake {
 }
 
 /// Reads a small text file (a params, role map or target file): anything that is not a
-/// regular file (a folder, a named pipe, a device) is refused with its path rather than
-/// read, and files over 64 MB are refused before they are read.
+/// regular file (a folder, a named pipe, a device) or holds over 64 MB is refused with its
+/// path before it is read (see [`ringside_core::io::regular_file::read_small_text`]).
 pub fn read_text_file(path: &std::path::Path) -> anyhow::Result<String> {
     use anyhow::Context as _;
-    let meta = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
-    if !meta.is_file() {
-        anyhow::bail!("{}: not a regular file", path.display());
-    }
-    if meta.len() > 64 << 20 {
-        anyhow::bail!(
-            "{}: {} bytes, more than a settings file holds (64 MB)",
-            path.display(),
-            meta.len()
-        );
-    }
-    std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))
+    ringside_core::io::regular_file::read_small_text(path)
+        .with_context(|| path.display().to_string())
 }
 
 /// Load options with the role map of `--roles FILE`, if given (a JSON object of joint name

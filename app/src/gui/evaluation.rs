@@ -237,15 +237,9 @@ fn read_targets(path: &Path) -> Result<Vec<(usize, glam::Vec3)>, GuiError> {
     let hand = path
         .file_name()
         .and_then(|n| hand_from_name(&n.to_string_lossy()));
-    let file = |e: BoxError| GuiError::file(path, e);
-    if !std::fs::metadata(path)
-        .map_err(|e| file(e.into()))?
-        .is_file()
-    {
-        return Err(file("not a regular file".into()));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| file(e.into()))?;
-    parse_target_set(&text, hand).map_err(|e| file(e.into()))
+    let text = ringside_core::io::regular_file::read_small_text(path)
+        .map_err(|e| GuiError::file(path, e))?;
+    parse_target_set(&text, hand).map_err(|e| GuiError::file(path, e))
 }
 
 fn score_row(ui: &mut Ui, name: &str, s: &PunchScore) {

@@ -29,7 +29,7 @@ pub fn quiet_tail(frames: usize) -> usize {
 }
 
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
-pub const SETTLED_M: f32 = 0.08;
+const SETTLED_M: f32 = 0.08;
 
 /// Frames a pose must stay in a guard to count as back in it (0.5 s at 60 Hz).
 pub const SETTLE_HOLD_FRAMES: usize = 30;
@@ -88,14 +88,24 @@ pub const RECOVERY_SHARE_GOAL: f64 = 0.001;
 pub const SETTLE_GOAL_S: f32 = 2.0;
 
 impl SoakReport {
-    /// The joints farthest from the guard at its closest, as text (`LeftHand 21 cm, ...`).
+    /// How close the pose came to a guard after the last command, when, and the joints
+    /// farthest from it there, as text (`closest 5.7 cm, 4.17 s after the last command,
+    /// farthest there RightToe 28 cm, ...; in guard within 8 cm`); `None` before any
+    /// frame after the last command.
     #[must_use]
-    pub fn farthest_text(&self) -> String {
-        self.farthest_from_guard
+    pub fn closest_text(&self) -> Option<String> {
+        let (d, t) = self.closest_to_guard?;
+        let farthest: Vec<String> = self
+            .farthest_from_guard
             .iter()
             .map(|(name, d)| format!("{name} {:.0} cm", d * 100.0))
-            .collect::<Vec<_>>()
-            .join(", ")
+            .collect();
+        Some(format!(
+            "closest {:.1} cm, {t:.2} s after the last command, farthest there {}; in guard within {:.0} cm",
+            d * 100.0,
+            farthest.join(", "),
+            SETTLED_M * 100.0
+        ))
     }
 
     /// The goals this soak missed, each as a sentence (empty: it passed): every refusal
@@ -135,20 +145,14 @@ impl SoakReport {
             )),
             None => out.push(format!(
                 "never back in guard after the last command{}",
-                self.closest_to_guard
-                    .map_or(String::new(), |(d, _)| format!(
-                        " (closest {:.1} cm, in guard within {:.0}; {})",
-                        d * 100.0,
-                        SETTLED_M * 100.0,
-                        self.farthest_text()
-                    ))
+                self.closest_text()
+                    .map_or(String::new(), |t| format!(" ({t})"))
             )),
         }
         out
     }
 }
 
-/// Mean distance between two poses in their own local frames, metres.
 /// The [`FARTHEST_JOINTS`] joints of `pose` farthest from `guard`, farthest first.
 fn farthest(pose: &[Vec3], guard: &[Vec3], names: &[String]) -> Vec<(String, f32)> {
     let mut off: Vec<(usize, f32)> = pose
@@ -172,6 +176,7 @@ fn farthest(pose: &[Vec3], guard: &[Vec3], names: &[String]) -> Vec<(String, f32
         .collect()
 }
 
+/// Mean distance between two poses in their own local frames, metres.
 fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
     a.iter()
         .zip(b)
