@@ -543,9 +543,10 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-/// With the long soak on, the kept weights are driven once more with the stronger pose
-/// update and speed correction; the model carries them as its own settings only when the
-/// check scores better with them and they pass the soak, and they survive a save.
+/// With the long soak on, the kept weights are driven once more with each candidate (the full
+/// punch pull, the stronger pose update and speed correction, both), reported best score
+/// first; the model carries the first that scores better than the check's own settings and
+/// passes the soak as its own settings, only that one, and they survive a save.
 #[test]
 fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
     use ringside_trainer::control_settings::ControlSettings;
@@ -581,24 +582,44 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
         Flow::Continue
     })
     .expect("trained");
+    let candidates = ringside_trainer::train::control_candidates(&ControlSettings::default());
     assert_eq!(
         tried.len(),
-        1,
-        "one candidate besides the check's own settings"
+        3,
+        "three candidates besides the check's own settings"
     );
-    let t = &tried[0];
-    println!("{}", t.line());
-    assert!((t.settings.velocity_blend - 0.7).abs() < 1e-6);
-    assert!((t.settings.speed_feedback - 1.5).abs() < 1e-6);
-    assert_eq!(
-        Some(t.base_score),
-        model.header.kept.as_ref().and_then(|k| k.score)
+    for t in &tried {
+        println!("{}", t.line());
+        assert!(candidates.contains(&t.settings), "{:?}", t.settings);
+        assert_eq!(
+            Some(t.base_score),
+            model.header.kept.as_ref().and_then(|k| k.score)
+        );
+    }
+    assert!((candidates[0].punch_strength - 4.0).abs() < 1e-6);
+    assert!((candidates[1].velocity_blend - 0.7).abs() < 1e-6);
+    assert!((candidates[1].speed_feedback - 1.5).abs() < 1e-6);
+    // Best score first.
+    assert!(
+        tried
+            .windows(2)
+            .all(|w| w[0].scores.score <= w[1].scores.score)
     );
-    // Soaked only when it scored better; chosen only when the soak passed too.
-    assert_eq!(t.failures.is_some(), t.scores.score < t.base_score);
-    assert_eq!(t.chosen, t.failures.as_ref().is_some_and(Vec::is_empty));
+    // Soaked only when it scored better and none before it passed; chosen only when the
+    // soak passed too; at most one chosen.
+    let mut passed_before = false;
+    for t in &tried {
+        assert_eq!(
+            t.failures.is_some(),
+            t.scores.score < t.base_score && !passed_before
+        );
+        assert_eq!(t.chosen, t.failures.as_ref().is_some_and(Vec::is_empty));
+        passed_before |= t.chosen;
+    }
+    let chosen: Vec<_> = tried.iter().filter(|t| t.chosen).collect();
+    assert!(chosen.len() <= 1);
     let own = ControlSettings::of_model(&model).expect("its own settings");
-    if t.chosen {
+    if let Some(t) = chosen.first() {
         assert_eq!(model.header.control, Some(t.settings.differences()));
         assert_eq!(own, t.settings);
     } else {

@@ -84,7 +84,13 @@ impl DriveSettings {
         };
         let mut out = *c;
         out.tau = fit(c.tau, 0.01, 10.0, d.tau);
-        out.punch_strength = fit(c.punch_strength, 0.0, 2.0, d.punch_strength);
+        let strength = ControlSettings::PUNCH_STRENGTH;
+        out.punch_strength = fit(
+            c.punch_strength,
+            *strength.start(),
+            *strength.end(),
+            d.punch_strength,
+        );
         out.punch_frames = c.punch_frames.clamp(1, 600);
         out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
@@ -562,8 +568,8 @@ fn status(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSettings) -> 
             settings.adopted_model.clone_from(&settings.model);
             j.set_control(settings.control());
             message = Some(format!(
-                "driving with the model's own controller settings (velocity blend {}, speed feedback {}); Defaults in Feet and stepping gives the usual ones",
-                own.velocity_blend, own.speed_feedback
+                "driving with the model's own controller settings ({}); Defaults in Feet and stepping gives the usual ones",
+                own.differences_text()
             ));
         }
         if let Some(failure) = j.failure() {

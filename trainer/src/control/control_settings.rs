@@ -17,7 +17,10 @@ pub struct ControlSettings {
     /// 83-90 % of the asked distance instead of 74-88 %, SPE 13-23 cm instead of 16-34 cm,
     /// docs/benchmarks.md "Stepping blend").
     pub tau: f32,
-    /// How strongly a punch pulls the future wrist samples towards its target (0.5).
+    /// How strongly a punch pulls the future wrist samples towards its target: sample `i`
+    /// of `K` moves `min(1, strength i / K)` of the way (0.5; at 4, with the thesis' window
+    /// of 5 future samples, every one after now is at the target, which training tries,
+    /// [`crate::train::control_candidates`]).
     pub punch_strength: f32,
     /// Frames after which a punch ends even when the target was not reached (45).
     pub punch_frames: usize,
@@ -59,6 +62,10 @@ pub struct ControlSettings {
 }
 
 impl ControlSettings {
+    /// The punch strengths allowed (at 1 only the far future sample reaches the target; at
+    /// 16 all but the first sixteenth of the window).
+    pub const PUNCH_STRENGTH: std::ops::RangeInclusive<f32> = 0.0..=16.0;
+
     /// Checks every field; the error names it, its value and what it allows.
     pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
         use ringside_core::param_check::{count_within, within};
@@ -69,7 +76,12 @@ impl ControlSettings {
                 "in (0, 10]",
             ));
         }
-        within("punch_strength", self.punch_strength, 0.0, 2.0)?;
+        within(
+            "punch_strength",
+            self.punch_strength,
+            *Self::PUNCH_STRENGTH.start(),
+            *Self::PUNCH_STRENGTH.end(),
+        )?;
         count_within("punch_frames", self.punch_frames, 1, 600)?;
         count_within(
             "min_punch_frames",
@@ -157,6 +169,33 @@ impl ControlSettings {
             .unwrap_or_else(|| serde_json::Value::Object(serde_json::Map::new()))
     }
 
+    /// [`Self::differences`] in words, `punch strength 4, velocity blend 0.7` (`the
+    /// defaults` when none differ).
+    #[must_use]
+    pub fn differences_text(&self) -> String {
+        fn walk(prefix: &str, v: &serde_json::Value, out: &mut Vec<String>) {
+            match v {
+                serde_json::Value::Object(m) => {
+                    for (k, v) in m {
+                        walk(&format!("{prefix}{} ", k.replace('_', " ")), v, out);
+                    }
+                }
+                // Each number as the f32 it is (0.7, not 0.699999988079071).
+                serde_json::Value::Number(n) => {
+                    out.push(format!("{prefix}{}", n.as_f64().unwrap_or(f64::NAN) as f32));
+                }
+                v => out.push(format!("{prefix}{v}")),
+            }
+        }
+        let mut out = Vec::new();
+        walk("", &self.differences(), &mut out);
+        if out.is_empty() {
+            "the defaults".to_owned()
+        } else {
+            out.join(", ")
+        }
+    }
+
     /// The settings a model's training run chose for it (its header's `control` over the
     /// defaults), else the defaults; checked.
     pub fn of_model(model: &crate::model::Model) -> Result<Self, ModelControlError> {
@@ -228,5 +267,25 @@ mod tests {
             .unwrap_err();
         assert!(unknown.to_string().contains("velocity_blnd"), "{unknown}");
         assert!(chosen.overridden_by(&serde_json::json!(3)).is_err());
+    }
+
+    #[test]
+    fn differences_read_as_words() {
+        let chosen = ControlSettings {
+            punch_strength: 4.0,
+            velocity_blend: 0.7,
+            ..ControlSettings::default()
+        };
+        let mut lock_off = ControlSettings::default();
+        lock_off.foot_lock.enabled = false;
+        assert_eq!(
+            chosen.differences_text(),
+            "punch strength 4, velocity blend 0.7"
+        );
+        assert_eq!(lock_off.differences_text(), "foot lock enabled false");
+        assert_eq!(
+            ControlSettings::default().differences_text(),
+            "the defaults"
+        );
     }
 }

@@ -275,7 +275,7 @@ pub struct ControlTrial {
     /// The check's score with its own settings.
     pub base_score: f64,
     /// The goals the long soak missed with them (`None`: not soaked, as the score was no
-    /// better).
+    /// better or better settings had passed already).
     pub failures: Option<Vec<String>>,
     /// They became the model's own settings.
     pub chosen: bool,
@@ -288,14 +288,16 @@ impl ControlTrial {
         let verdict = match (&self.failures, self.chosen) {
             (_, true) => "passed the long soak: saved as the model's own settings".to_owned(),
             (Some(f), false) => {
-                format!("failed the long soak: {}; the defaults stay", f.join("; "))
+                format!("failed the long soak: {}", f.join("; "))
             }
-            (None, false) => "no better: the defaults stay".to_owned(),
+            (None, false) if self.scores.score < self.base_score => {
+                "not soaked: better settings passed already".to_owned()
+            }
+            (None, false) => "no better".to_owned(),
         };
         format!(
-            "controller with velocity blend {} and speed feedback {}: score {:.1} against {:.1}; {verdict}",
-            self.settings.velocity_blend,
-            self.settings.speed_feedback,
+            "controller with {}: score {:.1} against {:.1}; {verdict}",
+            self.settings.differences_text(),
             self.scores.score,
             self.base_score
         )
@@ -628,24 +630,37 @@ fn first_to_pass_the_soak(
     Ok(None)
 }
 
-/// The controller settings a run tries on its kept weights after the check's own: each
-/// joint's new position 70 % its last one moved on by the predicted velocity, with a speed
-/// correction of 1.5, over `base` (on four thesis-preset models from two unseen takes each,
-/// stepping 90-105 % of the way and the network's own feet at 0.30-0.64 cm, against 84-108 %
-/// and 0.39-0.96 cm with the defaults; docs/benchmarks.md, "A stronger velocity blend and
-/// speed correction"). They are no default because a weak model drifts with them.
+/// The controller settings a run tries on its kept weights after the check's own, over
+/// `base`:
+/// - every future wrist sample of a punch at its target (`punch_strength` 4; on two
+///   thesis-preset models from three unseen takes, the thesis' 128 targets within 10 cm
+///   rose from 71-79 % to 88-94 %, the right hand from 56-73 % to 81-97 %; docs/benchmarks.md
+///   "Punch strength"). No default, because a weak model can stop stepping under it (the
+///   tests' 3-epoch model, and its feet in a soak), and stepping while punching loses up to
+///   29 points of the way on one of those two models;
+/// - each joint's new position 70 % its last one moved on by the predicted velocity, with a
+///   speed correction of 1.5 (on four thesis-preset models from two unseen takes each,
+///   stepping 90-105 % of the way and the network's own feet at 0.30-0.64 cm, against
+///   84-108 % and 0.39-0.96 cm with the defaults; docs/benchmarks.md, "A stronger velocity
+///   blend and speed correction"). No default because a weak model drifts with them;
+/// - both.
 #[must_use]
 pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
-    vec![ControlSettings {
+    let full_pull = ControlSettings {
+        punch_strength: 4.0,
+        ..*base
+    };
+    let blend = |s: ControlSettings| ControlSettings {
         velocity_blend: 0.7,
         speed_feedback: 1.5,
-        ..*base
-    }]
+        ..s
+    };
+    vec![full_pull, blend(*base), blend(full_pull)]
 }
 
-/// Drives the kept weights with each of [`control_candidates`] through the check, and the
-/// long soak where the score beats `base_score` (the check's with its own settings): the
-/// first that does better and passes the soak becomes the model's own settings (the fields
+/// Drives the kept weights with each of [`control_candidates`] through the check; then,
+/// best score first, those that beat `base_score` (the check's with its own settings)
+/// through the long soak: the first to pass becomes the model's own settings (the fields
 /// that differ from the defaults, for its header).
 fn choose_control(
     config: &TrainConfig,
@@ -659,26 +674,34 @@ fn choose_control(
         .kept
         .as_ref()
         .map_or(model.header.epochs, |k| k.epoch);
-    for settings in control_candidates(&check.settings.control) {
-        let trial = check.with_control(settings);
-        let scores = trial.scores(model, epoch)?;
-        let failures = (scores.score < base_score)
-            .then(|| trial.long_soak(model, config.final_soak_frames))
+    let mut tried = control_candidates(&check.settings.control)
+        .into_iter()
+        .map(|settings| Ok((settings, check.with_control(settings).scores(model, epoch)?)))
+        .collect::<Result<Vec<_>, TrainError>>()?;
+    tried.sort_by(|a, b| a.1.score.total_cmp(&b.1.score));
+    let mut chosen = None;
+    for (settings, scores) in tried {
+        let failures = (chosen.is_none() && scores.score < base_score)
+            .then(|| {
+                check
+                    .with_control(settings)
+                    .long_soak(model, config.final_soak_frames)
+            })
             .transpose()?
             .map(|r| r.failures());
-        let chosen = failures.as_ref().is_some_and(Vec::is_empty);
+        let passed = failures.as_ref().is_some_and(Vec::is_empty);
         on_event(&Event::ControlTried(ControlTrial {
             settings,
             scores,
             base_score,
             failures,
-            chosen,
+            chosen: passed,
         }));
-        if chosen {
-            return Ok(Some(settings.differences()));
+        if passed {
+            chosen = Some(settings.differences());
         }
     }
-    Ok(None)
+    Ok(chosen)
 }
 
 /// The weights the model keeps and why: the epoch the long soak kept (or the best check's
