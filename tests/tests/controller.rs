@@ -546,7 +546,8 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
 /// With the long soak on, the kept weights are driven once more with each candidate (the full
 /// punch pull, the stronger pose update and speed correction, both), reported best score
 /// first; the model carries the first that scores better than the check's own settings and
-/// passes the soak as its own settings, only that one, and they survive a save.
+/// misses no soak goal the kept weights met as its own settings, only that one, and they
+/// survive a save.
 #[test]
 fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
     use ringside_trainer::control_settings::ControlSettings;
@@ -574,14 +575,26 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
         final_soak_frames: 1200,
         ..TrainConfig::quick()
     };
-    let mut tried = Vec::new();
+    let (mut tried, mut soaked) = (Vec::new(), Vec::new());
     let model = train_with(&config, &f.dataset.header, &data, None, Some(&check), |e| {
-        if let Event::ControlTried(t) = e {
-            tried.push(t.clone());
+        match e {
+            Event::ControlTried(t) => tried.push(t.clone()),
+            Event::FinalSoak { epoch, report, .. } => soaked.push((*epoch, report.missed())),
+            _ => {}
         }
         Flow::Continue
     })
     .expect("trained");
+    // The goals the kept weights' own soak missed (none when an epoch passed).
+    let kept_epoch = model.header.kept.as_ref().expect("kept").epoch;
+    let kept_missed: Vec<_> = soaked
+        .iter()
+        .find(|(e, _)| *e == kept_epoch)
+        .expect("the kept epoch was soaked")
+        .1
+        .iter()
+        .map(|(g, _)| *g)
+        .collect();
     let candidates = ringside_trainer::train::control_candidates(&ControlSettings::default());
     assert_eq!(
         tried.len(),
@@ -605,15 +618,20 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
             .windows(2)
             .all(|w| w[0].scores.score <= w[1].scores.score)
     );
-    // Soaked only when it scored better and none before it passed; chosen only when the
-    // soak passed too; at most one chosen.
+    // Soaked only when it scored better and none before it passed; chosen only when its
+    // soak missed no goal the kept weights' own soak met; at most one chosen.
     let mut passed_before = false;
     for t in &tried {
         assert_eq!(
             t.failures.is_some(),
             t.scores.score < t.base_score && !passed_before
         );
-        assert_eq!(t.chosen, t.failures.as_ref().is_some_and(Vec::is_empty));
+        assert_eq!(
+            t.chosen,
+            t.failures
+                .as_ref()
+                .is_some_and(|f| f.iter().all(|(g, _)| kept_missed.contains(g)))
+        );
         passed_before |= t.chosen;
     }
     let chosen: Vec<_> = tried.iter().filter(|t| t.chosen).collect();

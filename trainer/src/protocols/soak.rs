@@ -114,43 +114,75 @@ impl SoakReport {
     /// within 2 s of the last command.
     #[must_use]
     pub fn failures(&self) -> Vec<String> {
+        self.missed().into_iter().map(|(_, text)| text).collect()
+    }
+
+    /// [`Self::failures`] with the goal each one misses.
+    #[must_use]
+    pub fn missed(&self) -> Vec<(SoakGoal, String)> {
         let mut out = Vec::new();
         let g = &self.guard;
         if !g.recovered() {
-            out.push(format!(
-                "a refusal took {} frames to recover (at most {})",
-                g.worst_recovery_frames(),
-                crate::controller::RECOVERY_LIMIT_FRAMES
+            out.push((
+                SoakGoal::Recovery,
+                format!(
+                    "a refusal took {} frames to recover (at most {})",
+                    g.worst_recovery_frames(),
+                    crate::controller::RECOVERY_LIMIT_FRAMES
+                ),
             ));
         }
         let share = g.frames_in_recovery() as f64 / self.frames.max(1) as f64;
         if share > RECOVERY_SHARE_GOAL {
-            out.push(format!(
-                "{:.2} % of frames in recovery (at most {:.1} %)",
-                share * 100.0,
-                RECOVERY_SHARE_GOAL * 100.0
+            out.push((
+                SoakGoal::RecoveryShare,
+                format!(
+                    "{:.2} % of frames in recovery (at most {:.1} %)",
+                    share * 100.0,
+                    RECOVERY_SHARE_GOAL * 100.0
+                ),
             ));
         }
         if self.feet_on_floor_share < FEET_ON_FLOOR_GOAL {
-            out.push(format!(
-                "a foot on the floor in {:.1} % of frames (at least {:.0} %)",
-                self.feet_on_floor_share * 100.0,
-                FEET_ON_FLOOR_GOAL * 100.0
+            out.push((
+                SoakGoal::FeetOnFloor,
+                format!(
+                    "a foot on the floor in {:.1} % of frames (at least {:.0} %)",
+                    self.feet_on_floor_share * 100.0,
+                    FEET_ON_FLOOR_GOAL * 100.0
+                ),
             ));
         }
         match self.settle_s {
             Some(t) if t <= SETTLE_GOAL_S => {}
-            Some(t) => out.push(format!(
-                "back in guard after {t:.2} s (at most {SETTLE_GOAL_S} s)"
+            Some(t) => out.push((
+                SoakGoal::BackInGuard,
+                format!("back in guard after {t:.2} s (at most {SETTLE_GOAL_S} s)"),
             )),
-            None => out.push(format!(
-                "never back in guard after the last command{}",
-                self.closest_text()
-                    .map_or(String::new(), |t| format!(" ({t})"))
+            None => out.push((
+                SoakGoal::BackInGuard,
+                format!(
+                    "never back in guard after the last command{}",
+                    self.closest_text()
+                        .map_or(String::new(), |t| format!(" ({t})"))
+                ),
             )),
         }
         out
     }
+}
+
+/// The goals of a long soak ([`SoakReport::missed`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SoakGoal {
+    /// Every refusal recovered within the recovery limit.
+    Recovery,
+    /// At most 0.1 % of frames in recovery.
+    RecoveryShare,
+    /// A foot on the floor in at least 95 % of frames.
+    FeetOnFloor,
+    /// Back in guard within 2 s of the last command.
+    BackInGuard,
 }
 
 /// The [`FARTHEST_JOINTS`] joints of `pose` farthest from `guard`, farthest first.

@@ -17,7 +17,7 @@ use crate::controller::ControllerError;
 use crate::model::{EpochRecord, KeptModel, MODEL_FORMAT_VERSION, Model, ModelHeader};
 use crate::network::{Cache, Dims, DropoutRng, Mann, mse};
 use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
-use crate::soak::SoakReport;
+use crate::soak::{SoakGoal, SoakReport};
 
 mod rows;
 
@@ -274,9 +274,9 @@ pub struct ControlTrial {
     pub scores: ClosedLoopScores,
     /// The check's score with its own settings.
     pub base_score: f64,
-    /// The goals the long soak missed with them (`None`: not soaked, as the score was no
-    /// better or better settings had passed already).
-    pub failures: Option<Vec<String>>,
+    /// The goals the long soak missed with them, each with its sentence (`None`: not
+    /// soaked, as the score was no better or better settings had passed already).
+    pub failures: Option<Vec<(SoakGoal, String)>>,
     /// They became the model's own settings.
     pub chosen: bool,
 }
@@ -285,10 +285,20 @@ impl ControlTrial {
     /// One line for a terminal or the Train tab.
     #[must_use]
     pub fn line(&self) -> String {
+        let texts = |f: &[(SoakGoal, String)]| {
+            f.iter()
+                .map(|(_, text)| text.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
+        };
         let verdict = match (&self.failures, self.chosen) {
+            (Some(f), true) if !f.is_empty() => format!(
+                "missed in the long soak only what the check's own settings missed too ({}): saved as the model's own settings",
+                texts(f)
+            ),
             (_, true) => "passed the long soak: saved as the model's own settings".to_owned(),
             (Some(f), false) => {
-                format!("failed the long soak: {}", f.join("; "))
+                format!("failed the long soak: {}", texts(f))
             }
             (None, false) if self.scores.score < self.base_score => {
                 "not soaked: better settings passed already".to_owned()
@@ -603,20 +613,24 @@ struct Best {
 }
 
 /// Drives each checked epoch, best score first, through the long soak and returns the
-/// first that passes with how many were tried (`None` when none passed).
+/// first that passes with how many were tried (`None` when none passed), and the goals the
+/// best-scoring epoch's soak missed (none when there was nothing to soak).
 fn first_to_pass_the_soak(
     config: &TrainConfig,
     dataset: &DatasetHeader,
     check: &ClosedLoopCheck,
     mut candidates: Vec<Best>,
     on_event: &mut impl FnMut(&Event) -> Flow,
-) -> Result<Option<(Best, usize)>, TrainError> {
+) -> Result<(Option<(Best, usize)>, Vec<SoakGoal>), TrainError> {
     candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
     let tried = candidates.len();
+    let mut best_missed = None;
     for c in candidates {
         let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
         let report = check.long_soak(&model, config.final_soak_frames)?;
-        let failures = report.failures();
+        let missed = report.missed();
+        best_missed.get_or_insert_with(|| missed.iter().map(|(g, _)| *g).collect());
+        let failures: Vec<String> = missed.into_iter().map(|(_, text)| text).collect();
         let passed = failures.is_empty();
         on_event(&Event::FinalSoak {
             epoch: c.scores.epoch,
@@ -624,10 +638,10 @@ fn first_to_pass_the_soak(
             failures,
         });
         if passed {
-            return Ok(Some((c, tried)));
+            return Ok((Some((c, tried)), Vec::new()));
         }
     }
-    Ok(None)
+    Ok((None, best_missed.unwrap_or_default()))
 }
 
 /// The controller settings a run tries on its kept weights after the check's own, over
@@ -661,12 +675,14 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
 /// Drives the kept weights with each of [`control_candidates`] through the check; then,
 /// best score first, those that beat `base_score` (the check's with its own settings)
 /// through the long soak: the first to pass becomes the model's own settings (the fields
-/// that differ from the defaults, for its header).
+/// that differ from the defaults, for its header). Where the kept weights missed soak goals
+/// with the check's settings (`kept_missed`: no epoch passed), passing means missing no
+/// other goal: a candidate is held to what the weights it runs met, not to more.
 fn choose_control(
     config: &TrainConfig,
     check: &ClosedLoopCheck,
     model: &Model,
-    base_score: f64,
+    (base_score, kept_missed): (f64, &[SoakGoal]),
     on_event: &mut impl FnMut(&Event) -> Flow,
 ) -> Result<Option<serde_json::Value>, TrainError> {
     let epoch = model
@@ -681,20 +697,22 @@ fn choose_control(
     tried.sort_by(|a, b| a.1.score.total_cmp(&b.1.score));
     let mut chosen = None;
     for (settings, scores) in tried {
-        let failures = (chosen.is_none() && scores.score < base_score)
+        let missed = (chosen.is_none() && scores.score < base_score)
             .then(|| {
                 check
                     .with_control(settings)
                     .long_soak(model, config.final_soak_frames)
             })
             .transpose()?
-            .map(|r| r.failures());
-        let passed = failures.as_ref().is_some_and(Vec::is_empty);
+            .map(|r| r.missed());
+        let passed = missed
+            .as_ref()
+            .is_some_and(|m| m.iter().all(|(g, _)| kept_missed.contains(g)));
         on_event(&Event::ControlTried(ControlTrial {
             settings,
             scores,
             base_score,
-            failures,
+            failures: missed,
             chosen: passed,
         }));
         if passed {
@@ -1084,8 +1102,11 @@ fn finish(
         candidates,
     } = selection;
     let mut soaked = None;
+    // The soak goals the kept weights missed with the check's settings.
+    let mut kept_missed = Vec::new();
     if let (Keep::Best, Some(check), true) = (config.keep, check, config.final_soak_frames > 0) {
-        soaked = first_to_pass_the_soak(config, dataset, check, candidates, on_event)?;
+        (soaked, kept_missed) =
+            first_to_pass_the_soak(config, dataset, check, candidates, on_event)?;
         if soaked.is_none() {
             soaked = best.take().map(|b| (b, 0));
         }
@@ -1099,7 +1120,8 @@ fn finish(
     if let (Keep::Best, Some(check), true, Some(base)) =
         (config.keep, check, config.final_soak_frames > 0, base_score)
     {
-        model.header.control = choose_control(config, check, &model, base, on_event)?;
+        model.header.control =
+            choose_control(config, check, &model, (base, &kept_missed), on_event)?;
     }
     Ok(model)
 }
