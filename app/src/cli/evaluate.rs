@@ -213,10 +213,11 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<ExitCode> {
     let name = args.take.display().to_string();
     let own =
         ControlSettings::of_model(&model).with_context(|| format!("{}", args.model.display()))?;
-    if let Some(chosen) = &model.header.control {
+    if model.header.control.is_some() {
         eprintln!(
-            "ringside evaluate: {} carries its own controller settings {chosen} (flags and --settings go over them)",
-            args.model.display()
+            "ringside evaluate: {} carries its own controller settings ({}; flags and --settings go over them)",
+            args.model.display(),
+            own.differences_text()
         );
     }
     let settings = EvalSettings {

@@ -612,16 +612,24 @@ struct Best {
     stale: usize,
 }
 
-/// Drives each checked epoch, best score first, through the long soak and returns the
-/// first that passes with how many were tried (`None` when none passed), and the goals the
-/// best-scoring epoch's soak missed (none when there was nothing to soak).
+/// What the long soaks of the checked epochs found.
+struct Soaked {
+    /// The first epoch to pass, best score first, with how many were tried (`None` when
+    /// none passed).
+    passed: Option<(Best, usize)>,
+    /// The goals the best-scoring epoch's soak missed (none when one passed or there was
+    /// nothing to soak).
+    best_missed: Vec<SoakGoal>,
+}
+
+/// Drives each checked epoch, best score first, through the long soak until one passes.
 fn first_to_pass_the_soak(
     config: &TrainConfig,
     dataset: &DatasetHeader,
     check: &ClosedLoopCheck,
     mut candidates: Vec<Best>,
     on_event: &mut impl FnMut(&Event) -> Flow,
-) -> Result<(Option<(Best, usize)>, Vec<SoakGoal>), TrainError> {
+) -> Result<Soaked, TrainError> {
     candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
     let tried = candidates.len();
     let mut best_missed = None;
@@ -638,10 +646,16 @@ fn first_to_pass_the_soak(
             failures,
         });
         if passed {
-            return Ok((Some((c, tried)), Vec::new()));
+            return Ok(Soaked {
+                passed: Some((c, tried)),
+                best_missed: Vec::new(),
+            });
         }
     }
-    Ok((None, best_missed.unwrap_or_default()))
+    Ok(Soaked {
+        passed: None,
+        best_missed: best_missed.unwrap_or_default(),
+    })
 }
 
 /// The controller settings a run tries on its kept weights after the check's own, over
@@ -1105,8 +1119,8 @@ fn finish(
     // The soak goals the kept weights missed with the check's settings.
     let mut kept_missed = Vec::new();
     if let (Keep::Best, Some(check), true) = (config.keep, check, config.final_soak_frames > 0) {
-        (soaked, kept_missed) =
-            first_to_pass_the_soak(config, dataset, check, candidates, on_event)?;
+        let found = first_to_pass_the_soak(config, dataset, check, candidates, on_event)?;
+        (soaked, kept_missed) = (found.passed, found.best_missed);
         if soaked.is_none() {
             soaked = best.take().map(|b| (b, 0));
         }
