@@ -3,7 +3,8 @@
 //! evaluate` and its wrist's closest approach matches the evaluation's to 0.1 mm; a second
 //! client's garbage (malformed JSON, an unknown command, an infinite velocity, a tick
 //! outside lock-step) gets error replies while it stays connected, then it vanishes
-//! without closing and the first keeps being served; a real-time client gets 60 Hz poses;
+//! without closing and the first keeps being served; a lock-step step in world coordinates
+//! walks `evaluate`'s forward stepping path to 0.1 mm; a real-time client gets 60 Hz poses;
 //! the Python example (when the `websockets` package is there; CI installs it) prints its
 //! closest approach; Ctrl-C stops the server cleanly.
 
@@ -208,6 +209,44 @@ fn the_controller_is_served_over_websocket() {
     send(&mut a, r#"{"cmd": "tick"}"#);
     let pose = receive(&mut a);
     assert_eq!(pose["frame"].as_u64(), Some(frames + 1));
+
+    // Client D, lock-step: a step in world coordinates at the evaluation's forward stepping
+    // velocity walks the evaluation's path, frame for frame (its direction fixed as
+    // evaluate's is; a step in the character's frame turns with the boxer).
+    let forward = eval["steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["direction"].as_f64() == Some(1.0))
+        .expect("a forward stepping trial");
+    let [vx, vz] = [0, 1].map(|i| forward["velocity_m_s"][i].as_f64().unwrap());
+    let path = forward["path_m"].as_array().unwrap();
+    let (mut d, _) = connect(&url);
+    send(&mut d, r#"{"cmd": "mode", "lockstep": true}"#);
+    assert_eq!(receive(&mut d)["mode"], "lockstep");
+    send(
+        &mut d,
+        &format!(r#"{{"cmd": "step", "velocity": [{vx}, {vz}], "space": "world"}}"#),
+    );
+    send(
+        &mut d,
+        &format!(r#"{{"cmd": "tick", "frames": {}}}"#, path.len()),
+    );
+    let mut worst = 0.0_f64;
+    for p in path {
+        let pose = receive(&mut d);
+        let root = &pose["root"]["position"];
+        let (x, z) = (root[0].as_f64().unwrap(), root[2].as_f64().unwrap());
+        let (ex, ez) = (p[0].as_f64().unwrap(), p[1].as_f64().unwrap());
+        worst = worst.max((x - ex).hypot(z - ez));
+    }
+    println!(
+        "world step: {} frames, farthest from the evaluation's path {:.4} mm",
+        path.len(),
+        worst * 1000.0
+    );
+    assert!(worst < 1e-4, "{worst} m");
+    drop(d);
 
     // Client C, real time: poses arrive at about 60 Hz.
     let (mut c, _) = connect(&url);

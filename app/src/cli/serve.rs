@@ -149,7 +149,7 @@ pub enum Hand {
     Right,
 }
 
-/// Where a punch target is given.
+/// Where a punch target or a step velocity is given.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Space {
@@ -165,10 +165,14 @@ pub enum Space {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ClientCommand {
-    /// Step at this velocity `[x, z]` in the character's frame, m/s (`[0, 0]` stands).
+    /// Step at this velocity `[x, z]`, m/s (`[0, 0]` stands): in the character's frame, turning
+    /// with it (the default), or in world coordinates, a fixed direction.
     Step {
-        /// Sideways (+x: the character's left) and forward (+z) speed.
+        /// Sideways (+x: the character's left) and forward (+z) speed, or world x and z.
         velocity: [f32; 2],
+        /// The velocity's space (default: the character's frame).
+        #[serde(default)]
+        space: Space,
     },
     /// Punch with `hand` at `target`.
     Punch {
@@ -294,8 +298,10 @@ fn mode_name(lockstep: bool) -> &'static str {
 pub struct Session<'m> {
     served: &'m Served,
     controller: Controller<'m>,
-    /// Step velocity in the character's frame (x, z), m/s.
+    /// Step velocity (x, z), m/s, in `velocity_space`.
     velocity: [f32; 2],
+    /// The step velocity's space.
+    velocity_space: Space,
     /// A punch asked and not yet passed on (hand, world target).
     punch: Option<(usize, Vec3)>,
     lockstep: bool,
@@ -343,6 +349,7 @@ impl<'m> Session<'m> {
                 served,
                 controller,
                 velocity: [0.0; 2],
+                velocity_space: Space::Character,
                 punch: None,
                 lockstep: false,
                 frame: 0,
@@ -386,14 +393,14 @@ impl<'m> Session<'m> {
             Err(e) => return error(format!("not a command: {e}")),
         };
         match command {
-            ClientCommand::Step { velocity } => {
+            ClientCommand::Step { velocity, space } => {
                 let speed = velocity[0].hypot(velocity[1]);
                 if !(speed.is_finite() && speed <= MAX_SPEED_M_S) {
                     return error(format!(
                         "step velocity {velocity:?}: expected finite m/s up to {MAX_SPEED_M_S} in magnitude"
                     ));
                 }
-                self.velocity = velocity;
+                (self.velocity, self.velocity_space) = (velocity, space);
                 (Vec::new(), 0)
             }
             ClientCommand::Punch {
@@ -511,8 +518,12 @@ impl<'m> Session<'m> {
     fn next_input(&mut self) -> ControlInput {
         let local = self.controller.state.current;
         let [x, z] = self.velocity;
+        let velocity = Vec3::new(x, 0.0, z);
         ControlInput {
-            velocity: local.rotation() * Vec3::new(x, 0.0, z),
+            velocity: match self.velocity_space {
+                Space::Character => local.rotation() * velocity,
+                Space::World => velocity,
+            },
             punch: self.punch.take(),
         }
     }
@@ -1018,7 +1029,18 @@ mod tests {
         assert_eq!(
             c,
             ClientCommand::Step {
-                velocity: [0.0, 0.5]
+                velocity: [0.0, 0.5],
+                space: Space::Character,
+            }
+        );
+        let c: ClientCommand =
+            serde_json::from_str(r#"{"cmd": "step", "velocity": [0.3, -0.4], "space": "world"}"#)
+                .expect("a world step");
+        assert_eq!(
+            c,
+            ClientCommand::Step {
+                velocity: [0.3, -0.4],
+                space: Space::World,
             }
         );
         let c: ClientCommand =
