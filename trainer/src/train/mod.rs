@@ -706,17 +706,17 @@ fn choose_control(
         .map_or(model.header.epochs, |k| k.epoch);
     let mut tried = control_candidates(&check.settings.control)
         .into_iter()
-        .map(|settings| Ok((settings, check.with_control(settings).scores(model, epoch)?)))
+        .map(|settings| {
+            let trial = check.with_control(settings);
+            let scores = trial.scores(model, epoch)?;
+            Ok((settings, trial, scores))
+        })
         .collect::<Result<Vec<_>, TrainError>>()?;
-    tried.sort_by(|a, b| a.1.score.total_cmp(&b.1.score));
+    tried.sort_by(|a, b| a.2.score.total_cmp(&b.2.score));
     let mut chosen = None;
-    for (settings, scores) in tried {
+    for (settings, trial, scores) in tried {
         let missed = (chosen.is_none() && scores.score < base_score)
-            .then(|| {
-                check
-                    .with_control(settings)
-                    .long_soak(model, config.final_soak_frames)
-            })
+            .then(|| trial.long_soak(model, config.final_soak_frames))
             .transpose()?
             .map(|r| r.missed());
         let passed = missed
