@@ -641,58 +641,68 @@ pub fn evaluate_with_progress(
         + extra_targets
         + 2
         + usize::from(settings.soak_frames > 0);
-    let mut done = 0;
-    let mut trials = |targets: &[(usize, Vec3)], done: &mut usize| {
-        targets
-            .iter()
-            .map(|t| {
-                let trial = punch(t);
-                *done += 1;
-                progress(*done, total);
-                trial
-            })
-            .collect::<Result<Vec<_>, _>>()
-    };
-    let dataset_punches = trials(&chosen, &mut done)?;
-    let grid_punches = trials(&grid_targets, &mut done)?;
-    let threshold = settings.p_threshold_m;
-    let mut protocol = |targets: Option<Vec<(usize, Vec3)>>| {
-        targets
-            .map(|t| {
-                let punches = trials(&t, &mut done)?;
-                Ok::<_, ControllerError>(TargetTrials {
-                    score: HandScores::of(&punches, threshold),
-                    punches,
+    // The soak drives one controller for minutes: on a second core it runs beside the
+    // trials (each protocol is independent of the others; the figures are the same).
+    let beside = settings.soak_frames > 0
+        && std::thread::available_parallelism().map_or(1, std::num::NonZero::get) > 1;
+    let run_soak = || soak(model, trial_start, dataset_targets, contacts, settings);
+    std::thread::scope(|scope| {
+        let soak_thread = beside.then(|| scope.spawn(run_soak));
+        let mut done = 0;
+        let mut trials = |targets: &[(usize, Vec3)], done: &mut usize| {
+            targets
+                .iter()
+                .map(|t| {
+                    let trial = punch(t);
+                    *done += 1;
+                    progress(*done, total);
+                    trial
                 })
-            })
-            .transpose()
-    };
-    let volume = protocol(volume_targets)?;
-    let random = protocol(random_targets)?;
-    let target_set = protocol(set_targets)?;
-    let mut steps = Vec::new();
-    for direction in [1.0_f32, -1.0] {
-        steps.push(driven.step(direction)?);
-        done += 1;
-        progress(done, total);
-    }
-    let soak = (settings.soak_frames > 0)
-        .then(|| soak(model, trial_start, dataset_targets, contacts, settings))
-        .transpose()?;
-    if soak.is_some() {
-        progress(total, total);
-    }
-    Ok(Evaluation {
-        dataset_score: HandScores::of(&dataset_punches, threshold),
-        dataset_punches,
-        grid_score: HandScores::of(&grid_punches, threshold),
-        grid_punches,
-        volume,
-        random,
-        target_set,
-        steps,
-        soak,
-        threshold_m: threshold,
+                .collect::<Result<Vec<_>, _>>()
+        };
+        let dataset_punches = trials(&chosen, &mut done)?;
+        let grid_punches = trials(&grid_targets, &mut done)?;
+        let threshold = settings.p_threshold_m;
+        let mut protocol = |targets: Option<Vec<(usize, Vec3)>>| {
+            targets
+                .map(|t| {
+                    let punches = trials(&t, &mut done)?;
+                    Ok::<_, ControllerError>(TargetTrials {
+                        score: HandScores::of(&punches, threshold),
+                        punches,
+                    })
+                })
+                .transpose()
+        };
+        let volume = protocol(volume_targets)?;
+        let random = protocol(random_targets)?;
+        let target_set = protocol(set_targets)?;
+        let mut steps = Vec::new();
+        for direction in [1.0_f32, -1.0] {
+            steps.push(driven.step(direction)?);
+            done += 1;
+            progress(done, total);
+        }
+        let soak = match soak_thread {
+            // A soak that panicked panics here, as it would have run in turn.
+            Some(t) => Some(t.join().unwrap_or_else(|e| std::panic::resume_unwind(e))?),
+            None => (settings.soak_frames > 0).then(run_soak).transpose()?,
+        };
+        if soak.is_some() {
+            progress(total, total);
+        }
+        Ok(Evaluation {
+            dataset_score: HandScores::of(&dataset_punches, threshold),
+            dataset_punches,
+            grid_score: HandScores::of(&grid_punches, threshold),
+            grid_punches,
+            volume,
+            random,
+            target_set,
+            steps,
+            soak,
+            threshold_m: threshold,
+        })
     })
 }
 

@@ -20,6 +20,7 @@ use crate::optimizer::{AdamW, AdamWConfig, Moments, WeightDecayMode};
 use crate::soak::{SoakGoal, SoakReport};
 
 mod rows;
+mod side_by_side;
 
 pub use rows::{DiskRows, Rows, TrainingData};
 
@@ -622,7 +623,8 @@ struct Soaked {
     best_missed: Vec<SoakGoal>,
 }
 
-/// Drives each checked epoch, best score first, through the long soak until one passes.
+/// Drives each checked epoch, best score first, through the long soak until one passes
+/// (as many at once as training had cores: the same answer and events as one by one).
 fn first_to_pass_the_soak(
     config: &TrainConfig,
     dataset: &DatasetHeader,
@@ -633,28 +635,46 @@ fn first_to_pass_the_soak(
     candidates.sort_by(|a, b| a.scores.score.total_cmp(&b.scores.score));
     let tried = candidates.len();
     let mut best_missed = None;
-    for c in candidates {
-        let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
-        let report = check.long_soak(&model, config.final_soak_frames)?;
-        let missed = report.missed();
-        best_missed.get_or_insert_with(|| missed.iter().map(|(g, _)| *g).collect());
-        let failures: Vec<String> = missed.into_iter().map(|(_, text)| text).collect();
-        let passed = failures.is_empty();
-        on_event(&Event::FinalSoak {
-            epoch: c.scores.epoch,
-            report,
-            failures,
-        });
-        if passed {
-            return Ok(Soaked {
-                passed: Some((c, tried)),
-                best_missed: Vec::new(),
+    let mut outcome = Ok(None);
+    side_by_side::in_order(
+        candidates,
+        crate::gemm::threads(),
+        |c| {
+            let model = model_of(&c.net, config, dataset, c.scores.epoch, c.losses);
+            check.long_soak(&model, config.final_soak_frames)
+        },
+        |c, report| {
+            let report = match report {
+                Ok(r) => r,
+                Err(e) => {
+                    outcome = Err(e);
+                    return true;
+                }
+            };
+            let missed = report.missed();
+            best_missed.get_or_insert_with(|| missed.iter().map(|(g, _)| *g).collect());
+            let failures: Vec<String> = missed.into_iter().map(|(_, text)| text).collect();
+            let passed = failures.is_empty();
+            on_event(&Event::FinalSoak {
+                epoch: c.scores.epoch,
+                report,
+                failures,
             });
-        }
-    }
-    Ok(Soaked {
-        passed: None,
-        best_missed: best_missed.unwrap_or_default(),
+            if passed {
+                outcome = Ok(Some(c));
+            }
+            passed
+        },
+    );
+    Ok(match outcome? {
+        Some(c) => Soaked {
+            passed: Some((c, tried)),
+            best_missed: Vec::new(),
+        },
+        None => Soaked {
+            passed: None,
+            best_missed: best_missed.unwrap_or_default(),
+        },
     })
 }
 
@@ -686,6 +706,9 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
     vec![full_pull, blend(*base), blend(full_pull)]
 }
 
+/// What a candidate's long soak missed (`None`: not soaked).
+type Missed = Option<Vec<(SoakGoal, String)>>;
+
 /// Drives the kept weights with each of [`control_candidates`] through the check; then,
 /// best score first, those that beat `base_score` (the check's with its own settings)
 /// through the long soak: the first to pass becomes the model's own settings (the fields
@@ -704,36 +727,80 @@ fn choose_control(
         .kept
         .as_ref()
         .map_or(model.header.epochs, |k| k.epoch);
-    let mut tried = control_candidates(&check.settings.control)
-        .into_iter()
-        .map(|settings| {
+    // Scored side by side, then soaked side by side: the first to pass in score order is
+    // chosen, as one by one.
+    let threads = crate::gemm::threads();
+    let mut scored = Vec::new();
+    let mut failed = None;
+    side_by_side::in_order(
+        control_candidates(&check.settings.control),
+        threads,
+        |&settings| {
             let trial = check.with_control(settings);
-            let scores = trial.scores(model, epoch)?;
-            Ok((settings, trial, scores))
-        })
-        .collect::<Result<Vec<_>, TrainError>>()?;
-    tried.sort_by(|a, b| a.2.score.total_cmp(&b.2.score));
-    let mut chosen = None;
-    for (settings, trial, scores) in tried {
-        let missed = (chosen.is_none() && scores.score < base_score)
-            .then(|| trial.long_soak(model, config.final_soak_frames))
-            .transpose()?
-            .map(|r| r.missed());
-        let passed = missed
-            .as_ref()
-            .is_some_and(|m| m.iter().all(|(g, _)| kept_missed.contains(g)));
-        on_event(&Event::ControlTried(ControlTrial {
-            settings,
-            scores,
-            base_score,
-            failures: missed,
-            chosen: passed,
-        }));
-        if passed {
-            chosen = Some(settings.differences());
-        }
+            let scores = trial.scores(model, epoch);
+            (trial, scores)
+        },
+        |settings, (trial, scores)| match scores {
+            Ok(scores) => {
+                scored.push((settings, trial, scores));
+                false
+            }
+            Err(e) => {
+                failed = Some(e);
+                true
+            }
+        },
+    );
+    if let Some(e) = failed {
+        return Err(e.into());
     }
-    Ok(chosen)
+    scored.sort_by(|a, b| a.2.score.total_cmp(&b.2.score));
+    // The soak of each candidate that beats the check, best first, up to the first to pass;
+    // each candidate's event as soon as its outcome is known.
+    let mut chosen_at = None;
+    let mut reported = 0;
+    let mut report_until = |end: usize, missed: &mut [Missed], chosen_at: Option<usize>| {
+        for (i, (settings, _, scores)) in scored.iter().enumerate().take(end).skip(reported) {
+            on_event(&Event::ControlTried(ControlTrial {
+                settings: *settings,
+                scores: *scores,
+                base_score,
+                failures: missed[i].take(),
+                chosen: chosen_at == Some(i),
+            }));
+        }
+        reported = reported.max(end);
+    };
+    let mut missed: Vec<Missed> = vec![None; scored.len()];
+    let better: Vec<usize> = (0..scored.len())
+        .filter(|&i| scored[i].2.score < base_score)
+        .collect();
+    side_by_side::in_order(
+        better,
+        threads,
+        |&i| scored[i].1.long_soak(model, config.final_soak_frames),
+        |i, report| match report {
+            Ok(report) => {
+                let m = report.missed();
+                let passed = m.iter().all(|(g, _)| kept_missed.contains(g));
+                missed[i] = Some(m);
+                if passed {
+                    chosen_at = Some(i);
+                }
+                report_until(i + 1, &mut missed, chosen_at);
+                passed
+            }
+            Err(e) => {
+                failed = Some(e);
+                true
+            }
+        },
+    );
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    report_until(scored.len(), &mut missed, chosen_at);
+    Ok(chosen_at.map(|i| scored[i].0.differences()))
 }
 
 /// The weights the model keeps and why: the epoch the long soak kept (or the best check's
