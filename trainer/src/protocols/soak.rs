@@ -31,6 +31,11 @@ pub fn quiet_tail(frames: usize) -> usize {
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
 const SETTLED_M: f32 = 0.08;
 
+/// The last frames of a long soak's quiet lead-in (1 s at 60 Hz) whose poses are its guard:
+/// a boxer asked nothing does not freeze (hands and feet keep moving, 10-26 cm at the wrists
+/// on a thesis-preset model), so the guard is that resting motion, not one frame of it.
+pub const GUARD_FRAMES: usize = 60;
+
 /// Frames a pose must stay in a guard to count as back in it (0.5 s at 60 Hz).
 pub const SETTLE_HOLD_FRAMES: usize = 30;
 
@@ -57,13 +62,14 @@ pub struct SoakReport {
     /// The expert of that run.
     pub pinned_expert: Option<usize>,
     /// Seconds after the last command until the pose comes within 8 cm (mean over joints,
-    /// character-local) of the guard pose and stays there for [`SETTLE_HOLD_FRAMES`] (the
-    /// guard: where the boxer rests after a long soak's first two quiet seconds; the start
-    /// pose in a short soak), or of its mirror image for a
+    /// character-local) of a guard pose and stays there for [`SETTLE_HOLD_FRAMES`] (the
+    /// guard: the poses of the last [`GUARD_FRAMES`] of a long soak's first two quiet
+    /// seconds, how the boxer rests when asked nothing; the start pose in a short soak), or
+    /// of their mirror images for a
     /// model trained on mirrored takes (which has learnt both stances); `None` when it does
     /// not settle before the end.
     pub settle_s: Option<f32>,
-    /// The pose it settled into was the guard pose's mirror image (the other stance).
+    /// The pose it settled into was a guard pose's mirror image (the other stance).
     #[serde(default)]
     pub settled_mirrored: bool,
     /// The closest the pose came to a guard after the last command (mean joint distance,
@@ -208,6 +214,42 @@ fn farthest(pose: &[Vec3], guard: &[Vec3], names: &[String]) -> Vec<(String, f32
         .collect()
 }
 
+/// The poses that count as the boxer's guard, character-local, and their mirror images.
+struct Guard {
+    poses: Vec<Vec<Vec3>>,
+    mirrored: Vec<Vec<Vec3>>,
+}
+
+impl Guard {
+    fn new(pose: Vec<Vec3>, mirrored: Option<Vec<Vec3>>) -> Self {
+        let mut g = Self {
+            poses: Vec::new(),
+            mirrored: Vec::new(),
+        };
+        g.push(pose, mirrored);
+        g
+    }
+
+    fn push(&mut self, pose: Vec<Vec3>, mirrored: Option<Vec<Vec3>>) {
+        self.poses.push(pose);
+        self.mirrored.extend(mirrored);
+    }
+
+    /// The distance from `pose` to the nearest guard pose (of the mirrored ones when
+    /// `mirrored`), and that pose; infinite and `None` when there is none.
+    fn nearest(&self, pose: &[Vec3], mirrored: bool) -> (f32, Option<&[Vec3]>) {
+        let set = if mirrored {
+            &self.mirrored
+        } else {
+            &self.poses
+        };
+        set.iter()
+            .map(|g| (pose_distance(pose, g), g.as_slice()))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map_or((f32::INFINITY, None), |(d, g)| (d, Some(g)))
+    }
+}
+
 /// Mean distance between two poses in their own local frames, metres.
 fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
     a.iter()
@@ -219,7 +261,7 @@ fn pose_distance(a: &[Vec3], b: &[Vec3]) -> f32 {
 
 /// Drives `settings.soak_frames` frames of scripted random commands (seeded by
 /// `settings.soak_seed`) from `trial_start` (the first [`QUIET_FRAMES`] and the last
-/// [`quiet_tail`] ask nothing; the first set the guard pose). `targets` are
+/// [`quiet_tail`] ask nothing; the first set the guard poses). `targets` are
 /// the take's punch targets (hand, character-local); `contacts` gives the feet's resting
 /// heights.
 pub fn soak(
@@ -259,9 +301,9 @@ pub fn soak(
                 .collect()
         })
     };
-    let mut guard_pose = local(&first);
-    // A model trained on mirrored takes knows both stances: either is a guard.
-    let mut mirrored_guard = mirror_of(&guard_pose);
+    // The guard poses, and for a model trained on mirrored takes (which knows both
+    // stances) their mirror images: the start pose until the lead-in's last second.
+    let mut guard = Guard::new(local(&first), mirror_of(&local(&first)));
     let rest: Vec<Option<f32>> = parents
         .iter()
         .enumerate()
@@ -306,9 +348,14 @@ pub fn soak(
         }
         c.step(&input);
         let pose = c.pose();
-        if f + 1 == lead_in {
-            guard_pose = local(pose);
-            mirrored_guard = mirror_of(&guard_pose);
+        if lead_in > 0 && f + GUARD_FRAMES >= lead_in && f < lead_in {
+            let now = local(pose);
+            let mirrored = mirror_of(&now);
+            if f + GUARD_FRAMES == lead_in {
+                guard = Guard::new(now, mirrored);
+            } else {
+                guard.push(now, mirrored);
+            }
         }
         for (j, r) in rest.iter().enumerate() {
             if let (Some(r), Some(p)) = (r, parents[j]) {
@@ -333,10 +380,8 @@ pub fn soak(
             report.pinned_expert = Some(k);
         }
         let now = local(pose);
-        let to_guard = pose_distance(&now, &guard_pose);
-        let to_mirrored = mirrored_guard
-            .as_ref()
-            .map_or(f32::INFINITY, |g| pose_distance(&now, g));
+        let (to_guard, nearest) = guard.nearest(&now, false);
+        let (to_mirrored, nearest_mirrored) = guard.nearest(&now, true);
         let (in_guard, in_mirrored) = (to_guard <= SETTLED_M, to_mirrored <= SETTLED_M);
         if f == last_command {
             guarded.clear();
@@ -346,11 +391,11 @@ pub fn soak(
             let closest = to_guard.min(to_mirrored);
             if report.closest_to_guard.is_none_or(|(d, _)| closest < d) {
                 report.closest_to_guard = Some((closest, guarded.len() as f32 * dt));
-                let guard = match &mirrored_guard {
+                let nearest = match nearest_mirrored {
                     Some(g) if to_mirrored < to_guard => g,
-                    _ => &guard_pose,
+                    _ => nearest.unwrap_or(&now),
                 };
-                report.farthest_from_guard = farthest(&now, guard, &layout.joint_names);
+                report.farthest_from_guard = farthest(&now, nearest, &layout.joint_names);
             }
         }
     }
@@ -434,4 +479,39 @@ fn settled_at(guarded: &[(bool, bool)]) -> Option<(usize, bool)> {
         }
     }
     None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pose(x: f32) -> Vec<Vec3> {
+        vec![Vec3::new(x, 1.0, 0.0), Vec3::new(x, 0.0, 0.0)]
+    }
+
+    #[test]
+    fn the_guard_is_the_nearest_of_its_poses_in_either_stance() {
+        let mut g = Guard::new(pose(0.0), Some(pose(1.0)));
+        g.push(pose(0.2), Some(pose(1.2)));
+        // 0.15 m from the first own-stance pose, 0.05 m from the second: the second.
+        let (d, nearest) = g.nearest(&pose(0.25), false);
+        assert!((d - 0.05).abs() < 1e-6, "{d}");
+        assert_eq!(nearest, Some(pose(0.2).as_slice()));
+        let (d, nearest) = g.nearest(&pose(0.95), true);
+        assert!((d - 0.05).abs() < 1e-6, "{d}");
+        assert_eq!(nearest, Some(pose(1.0).as_slice()));
+        // A model without mirrored takes has no mirrored guard.
+        let alone = Guard::new(pose(0.0), None);
+        assert_eq!(alone.nearest(&pose(0.0), true), (f32::INFINITY, None));
+    }
+
+    #[test]
+    fn settling_needs_the_hold_in_a_row() {
+        let mut run = vec![(true, false); SETTLE_HOLD_FRAMES - 1];
+        run.push((false, false));
+        run.extend(vec![(true, true); SETTLE_HOLD_FRAMES]);
+        // The first run falls one frame short; the second (mirrored) starts at its index.
+        assert_eq!(settled_at(&run), Some((SETTLE_HOLD_FRAMES, true)));
+        assert_eq!(settled_at(&run[..SETTLE_HOLD_FRAMES]), None);
+    }
 }
