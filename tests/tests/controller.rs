@@ -770,14 +770,35 @@ fn the_pelvis_hold_keeps_a_soak_within_the_takes_heights() {
         )
         .expect("soak")
     };
-    let free = soak(None).pelvis_height_m;
+    let free_soak = soak(None);
+    let free = free_soak.pelvis_height_m;
     assert!(
         free[0] < lo - 1e-4 || free[1] > hi + 1e-4,
         "the soak without the hold stays within {lo}-{hi}: {free:?}"
     );
-    let held = soak(Some(0.0)).pelvis_height_m;
+    // Without the hold the network's pelvis is the one shown (a restart's fade aside: 2 cm).
+    let own = free_soak
+        .network_pelvis_height_m
+        .expect("the network's pelvis");
+    assert!(
+        (own[0] - free[0]).abs() < 0.02 && (own[1] - free[1]).abs() < 0.02,
+        "{own:?} {free:?}"
+    );
+    // The hold is the default.
+    let held_soak =
+        soak(ringside_trainer::control_settings::ControlSettings::default().pelvis_margin_m);
+    let held = held_soak.pelvis_height_m;
     assert!(
         held[0] >= lo - 1e-4 && held[1] <= hi + 1e-4,
         "held {held:?}, the take's {lo}-{hi}"
     );
+    // The network's own pelvis is still reported, and the shown one lies within it (1 mm).
+    let own = held_soak
+        .network_pelvis_height_m
+        .expect("the network's pelvis");
+    assert!(
+        own[0] <= held[0] + 1e-3 && own[1] >= held[1] - 1e-3,
+        "the network's {own:?}, shown {held:?}"
+    );
+    println!("pelvis: free {free:?}, held {held:?}, the network's while held {own:?}");
 }

@@ -39,9 +39,12 @@ pub struct ControlArgs {
     #[arg(long)]
     pub contact_blend: Option<f32>,
     /// Hold the pelvis within M metres of the heights of the take the controller starts
-    /// from (the whole pose moved up or down); off by default.
-    #[arg(long, value_name = "M")]
+    /// from (the whole pose moved up or down; default 0).
+    #[arg(long, value_name = "M", conflicts_with = "no_pelvis_hold")]
     pub pelvis_margin: Option<f32>,
+    /// Let the pelvis go where the network puts it (no pelvis hold).
+    #[arg(long)]
+    pub no_pelvis_hold: bool,
 }
 
 impl ControlArgs {
@@ -82,6 +85,9 @@ impl ControlArgs {
         }
         if self.pelvis_margin.is_some() {
             s.pelvis_margin_m = self.pelvis_margin;
+        }
+        if self.no_pelvis_hold {
+            s.pelvis_margin_m = None;
         }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {

@@ -419,14 +419,12 @@ fn print_report(
     if let Some(s) = &result.soak {
         println!("  soak guard: {}", s.guard);
         println!(
-            "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, pelvis {:.2}-{:.2} m (start {:.2} m), one expert above 0.99 for at most {:.1} s{}, {}",
+            "  soak {:.1} min, {} commands: worst bone error {:.2} mm, a foot on the floor in {:.1} % of frames, {}, one expert above 0.99 for at most {:.1} s{}, {}",
             s.frames as f64 / 3600.0,
             s.commands,
             s.worst_bone_error_m * 1000.0,
             s.feet_on_floor_share * 100.0,
-            s.pelvis_height_m[0],
-            s.pelvis_height_m[1],
-            s.start_pelvis_height_m,
+            s.pelvis_text(),
             s.longest_pinned_expert_s,
             s.pinned_expert
                 .map_or(String::new(), |k| format!(" (expert {k})")),

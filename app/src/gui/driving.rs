@@ -433,7 +433,7 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
         ui.horizontal(|ui| {
             ui.checkbox(&mut hold, "hold the pelvis within")
                 .on_hover_text("the pelvis kept within this margin of the heights of the take driven from (the whole pose moved up or down)");
-            let mut m = c.pelvis_margin_m.unwrap_or(0.02);
+            let mut m = c.pelvis_margin_m.unwrap_or(0.0);
             ui.add_enabled(hold, egui::Slider::new(&mut m, 0.0..=0.2).suffix(" m"));
             c.pelvis_margin_m = hold.then_some(m);
         });

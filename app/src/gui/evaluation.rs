@@ -537,10 +537,8 @@ fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
             s.guard.events
         ));
         ui.label(format!(
-            "pelvis {:.2}-{:.2} m (start {:.2} m); {}",
-            s.pelvis_height_m[0],
-            s.pelvis_height_m[1],
-            s.start_pelvis_height_m,
+            "{}; {}",
+            s.pelvis_text(),
             s.settle_s.map_or_else(
                 || "not back in guard before the end".to_owned(),
                 |t| format!("back in guard {t:.2} s after the last command")

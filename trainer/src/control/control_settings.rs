@@ -57,7 +57,11 @@ pub struct ControlSettings {
     pub contact_blend: f32,
     /// Hold the pelvis within this many metres of the heights of the recorded take the
     /// controller restarts from (the whole pose moved up or down, fed back so); `None`:
-    /// no hold.
+    /// no hold. 0: on three thesis-preset models from two unseen takes each, the 10-minute
+    /// soaks' pelvis stayed within 0.87-0.90 m (the takes' own heights) instead of hopping
+    /// to 0.94-1.01 m, no punch figure moved, and stepping moved by -8 to +12 points of the
+    /// way (docs/benchmarks.md, "Soaks side by side, and the guard as a resting motion");
+    /// the soak reports the network's own pelvis beside it.
     pub pelvis_margin_m: Option<f32>,
 }
 
@@ -220,7 +224,7 @@ impl Default for ControlSettings {
             speed_feedback: 1.0,
             velocity_blend: 0.5,
             contact_blend: 0.0,
-            pelvis_margin_m: None,
+            pelvis_margin_m: Some(0.0),
         }
     }
 }

@@ -238,6 +238,8 @@ pub struct Controller<'m> {
     /// The recorded take's lowest and highest pelvis height (see
     /// [`ControlSettings::pelvis_margin_m`]).
     pelvis_range: Option<[f32; 2]>,
+    /// The last frame's pelvis height as the network put it, before the pelvis hold, metres.
+    network_pelvis_m: Option<f32>,
     /// After a restart, the offset of each joint from where the pose was shown, and the
     /// frames left to fade it out.
     blend: Option<(Vec<Vec3>, usize)>,
@@ -335,6 +337,7 @@ impl<'m> Controller<'m> {
             guard_report: GuardReport::default(),
             recovery: None,
             pelvis_range: None,
+            network_pelvis_m: None,
             blend: None,
             threads,
             precision,
@@ -394,6 +397,13 @@ impl<'m> Controller<'m> {
     #[must_use]
     pub fn pose(&self) -> &PastFrame {
         &self.shown
+    }
+
+    /// The last predicted frame's pelvis height before the pelvis hold (see
+    /// [`ControlSettings::pelvis_margin_m`]), metres; `None` before the first prediction.
+    #[must_use]
+    pub fn network_pelvis_height(&self) -> Option<f32> {
+        self.network_pelvis_m
     }
 
     /// Makes the newest frame of history the pose shown, its planted feet held in place.
@@ -695,8 +705,9 @@ impl<'m> Controller<'m> {
                 pose[j] = pose[parent] + dir * length;
             }
         }
+        self.network_pelvis_m = pose.first().map(|p| p.y);
         if let (Some(margin), Some([lo, hi])) = (self.settings.pelvis_margin_m, self.pelvis_range)
-            && let Some(pelvis) = pose.first().map(|p| p.y)
+            && let Some(pelvis) = self.network_pelvis_m
         {
             let held = pelvis.clamp(lo - margin, hi + margin);
             if held != pelvis {

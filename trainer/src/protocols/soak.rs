@@ -56,6 +56,10 @@ pub struct SoakReport {
     pub pelvis_height_m: [f32; 2],
     /// The pelvis height of the start pose, metres.
     pub start_pelvis_height_m: f32,
+    /// Lowest and highest pelvis height as the network predicted it, before the
+    /// controller's pelvis hold, metres (the same as `pelvis_height_m` without the hold).
+    #[serde(default)]
+    pub network_pelvis_height_m: Option<[f32; 2]>,
     /// Longest run of frames in which one expert's activation stayed above 0.99, seconds,
     /// and that expert.
     pub longest_pinned_expert_s: f32,
@@ -94,6 +98,23 @@ pub const RECOVERY_SHARE_GOAL: f64 = 0.001;
 pub const SETTLE_GOAL_S: f32 = 2.0;
 
 impl SoakReport {
+    /// The pelvis heights as text: `pelvis 0.87-0.90 m (the network's 0.86-0.97 m; start
+    /// 0.89 m)`, the network's where the pelvis hold moved it.
+    #[must_use]
+    pub fn pelvis_text(&self) -> String {
+        let [lo, hi] = self.pelvis_height_m;
+        let own = match self.network_pelvis_height_m {
+            Some([a, b]) if (a - lo).abs() >= 0.005 || (b - hi).abs() >= 0.005 => {
+                format!("the network's {a:.2}-{b:.2} m; ")
+            }
+            _ => String::new(),
+        };
+        format!(
+            "pelvis {lo:.2}-{hi:.2} m ({own}start {:.2} m)",
+            self.start_pelvis_height_m
+        )
+    }
+
     /// How close the pose came to a guard after the last command, when, and the joints
     /// farthest from it there, as text (`closest 5.7 cm, 4.17 s after the last command,
     /// farthest there RightToe 28 cm, ...; in guard within 8 cm`); `None` before any
@@ -318,6 +339,7 @@ pub fn soak(
         feet_on_floor_share: 0.0,
         pelvis_height_m: [f32::INFINITY, f32::NEG_INFINITY],
         start_pelvis_height_m: first.positions[0].y,
+        network_pelvis_height_m: None,
         longest_pinned_expert_s: 0.0,
         pinned_expert: None,
         settle_s: None,
@@ -372,6 +394,10 @@ pub fn soak(
             report.pelvis_height_m[0].min(pelvis),
             report.pelvis_height_m[1].max(pelvis),
         ];
+        if let Some(own) = c.network_pelvis_height() {
+            let [lo, hi] = report.network_pelvis_height_m.unwrap_or([own, own]);
+            report.network_pelvis_height_m = Some([lo.min(own), hi.max(own)]);
+        }
         pinned = pinned_run(pinned, &c.alpha);
         if let Some((k, run)) = pinned
             && run > longest
