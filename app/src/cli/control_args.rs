@@ -13,7 +13,7 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `foot_lock` {`enabled`,
+    /// `speed_feedback`, `path_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `foot_lock` {`enabled`,
     /// `release_frames`, `max_slip_m`, `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
@@ -27,6 +27,10 @@ pub struct ControlArgs {
     /// Gain of the stepping speed correction (default 1; 0: none; see docs/benchmarks.md, "Speed correction").
     #[arg(long)]
     pub speed_feedback: Option<f32>,
+    /// Gain of the speed correction's path term: also make up the root's lag behind the
+    /// path asked since the request began (0 to 4; default 0; training tries 1).
+    #[arg(long)]
+    pub path_feedback: Option<f32>,
     /// Let planted feet follow the network (the controller holds them in place by default).
     #[arg(long)]
     pub no_foot_lock: bool,
@@ -74,6 +78,9 @@ impl ControlArgs {
         if let Some(k) = self.speed_feedback {
             s.speed_feedback = k;
         }
+        if let Some(k) = self.path_feedback {
+            s.path_feedback = k;
+        }
         if self.no_foot_lock {
             s.foot_lock.enabled = false;
         }
@@ -93,6 +100,7 @@ impl ControlArgs {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
                 "speed_feedback" => "--speed-feedback",
+                "path_feedback" => "--path-feedback",
                 "input_clamp_std" => "--clamp",
                 "velocity_blend" => "--velocity-blend",
                 "contact_blend" => "--contact-blend",

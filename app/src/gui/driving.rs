@@ -95,6 +95,7 @@ impl DriveSettings {
         out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
         out.speed_feedback = fit(c.speed_feedback, 0.0, 5.0, d.speed_feedback);
+        out.path_feedback = fit(c.path_feedback, 0.0, 4.0, d.path_feedback);
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
         out.contact_blend = fit(c.contact_blend, 0.0, 1.0, d.contact_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);
@@ -417,6 +418,8 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
         });
         ui.add(egui::Slider::new(&mut c.speed_feedback, 0.0..=2.0).text("stepping speed correction"))
             .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
+        ui.add(egui::Slider::new(&mut c.path_feedback, 0.0..=2.0).text("stepping path correction"))
+            .on_hover_text("how much of the root's lag behind the path asked since the request began is asked again, times the speed correction (0: none; training tries 1)");
         ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
             .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))

@@ -34,12 +34,25 @@ pub struct ControlSettings {
     pub foot_lock: FootLockSettings,
     /// Gain of the speed correction: while stepping is asked, the request blended into the
     /// trajectory is the asked velocity plus this much of the shortfall of the root's
-    /// velocity over the last half second (at most 1.5 times the asked speed; 0: none).
+    /// velocity over the last half second (at most 1.5 times the asked speed, twice with
+    /// [`Self::path_feedback`]; 0: none; see [`crate::controller::speed_corrected`]).
     /// 1.0: with the floor-aware foot lock, on 4 models and 1-3 unseen takes each,
     /// stepping at 0.5 m/s went 91-103 % of the way (88-102 % at 0.5), SPE fell on every
     /// pair, FSE stayed within 0.05 cm and the 10-minute soaks kept their figures (docs/benchmarks.md
     /// "Speed correction").
     pub speed_feedback: f32,
+    /// Gain of the path term of the speed correction: while a request holds, the request
+    /// blended in also makes up `path_feedback x speed_feedback` of the root's lag behind
+    /// the path asked since the request began, per half second (see
+    /// [`crate::controller::StepPath`]). It brings a network that steps at a share `g` of
+    /// what it is asked to the asked way where the speed term alone leaves it at
+    /// `(1 + k) g / (1 + k g)` (79 % for g = 0.63, k = 1.5). 0 by default: it asks a weak
+    /// network for more than it can step (a quick-preset model's feet off the floor in a
+    /// quarter of a soak's frames); training tries it (at 1) with the stronger pose update
+    /// ([`crate::train::control_candidates`]). On seed 7575 from two unseen takes it
+    /// stepped backward 98 % of the way instead of 81-89 %, SPE 1.5-3.5 cm instead of
+    /// 6.5-21.2 (docs/benchmarks.md, "The speed correction's path term").
+    pub path_feedback: f32,
     /// Share of each joint's new position taken from its last position moved on by the
     /// predicted velocity, the rest from the predicted position (MANN's pose update,
     /// `lerp(predicted, last + v dt, 0.5)`; 0: the predicted position alone). Fed back to
@@ -97,6 +110,7 @@ impl ControlSettings {
             within("input_clamp_std", k, 0.1, 1000.0)?;
         }
         within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
+        within("path_feedback", self.path_feedback, 0.0, 4.0)?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
         if let Some(m) = self.pelvis_margin_m {
@@ -222,6 +236,7 @@ impl Default for ControlSettings {
             input_clamp_std: None,
             foot_lock: FootLockSettings::default(),
             speed_feedback: 1.0,
+            path_feedback: 0.0,
             velocity_blend: 0.5,
             contact_blend: 0.0,
             pelvis_margin_m: Some(0.0),

@@ -246,6 +246,9 @@ pub struct Controller<'m> {
     /// Cores and weight precision the predictor runs with.
     threads: usize,
     precision: Precision,
+    /// How far the root lags behind the path asked since stepping began (the speed
+    /// correction's memory).
+    step_path: StepPath,
 }
 
 /// Frames over which the shown pose fades from where it was to a restarted state.
@@ -341,6 +344,7 @@ impl<'m> Controller<'m> {
             blend: None,
             threads,
             precision,
+            step_path: StepPath::default(),
         })
     }
 
@@ -631,22 +635,33 @@ impl<'m> Controller<'m> {
         }
     }
 
-    /// The asked velocity corrected by the root's shortfall over the last half second (see
-    /// [`ControlSettings::speed_feedback`]); standing (nothing asked) is never corrected.
-    fn corrected_velocity(&self, asked: Vec3) -> Vec3 {
+    /// The asked velocity corrected by the root's shortfall over the last half second and
+    /// its lag behind the path asked since stepping began (see
+    /// [`ControlSettings::speed_feedback`]); standing (nothing asked) is never corrected
+    /// and forgets the path.
+    fn corrected_velocity(&mut self, asked: Vec3) -> Vec3 {
         let wanted = Vec3::new(asked.x, 0.0, asked.z);
         let k = self.settings.speed_feedback;
         let past = &self.state.past;
         let n = ((0.5 / self.state.frame_time_s) as usize).clamp(1, past.len().saturating_sub(1));
         if k <= 0.0 || wanted.length() < 1e-3 || past.len() < 2 {
+            self.step_path = StepPath::default();
             return asked;
         }
         let (Some(now), Some(then)) = (past.back(), past.get(past.len() - 1 - n)) else {
             return asked;
         };
+        let dt = self.state.frame_time_s as f32;
         let moved = now.local.origin - then.local.origin;
-        let actual = moved / (n as f32 * self.state.frame_time_s as f32);
-        speed_corrected(wanted, actual, k)
+        let actual = moved / (n as f32 * dt);
+        let path_gain = self.settings.path_feedback;
+        let lag = if path_gain > 0.0 {
+            self.step_path
+                .lag(self.state.frame, now.local.origin, wanted, dt)
+        } else {
+            Vec3::ZERO
+        };
+        speed_corrected(wanted, actual, lag * path_gain, k)
     }
 
     /// Turns the prediction into the next frame of history and the next future.
@@ -770,20 +785,60 @@ pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32
     }
 }
 
-/// The velocity to ask of the trajectory when `wanted` (horizontal) is asked and the root
-/// moved at `actual`: `wanted + k (wanted - actual)` on the floor, at most 1.5 times as fast
-/// as `wanted`.
-#[must_use]
-pub fn speed_corrected(wanted: Vec3, actual: Vec3, k: f32) -> Vec3 {
-    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-    let (wanted, actual) = (flat(wanted), flat(actual));
-    let corrected = wanted + (wanted - actual) * k;
-    let limit = 1.5 * wanted.length();
-    if corrected.length() > limit {
-        corrected.normalize_or_zero() * limit
-    } else {
-        corrected
+/// The most the root may lag behind the asked path before the path is pulled after it,
+/// metres (a second of stepping at 0.5 m/s: a root held up by a wall or a punch is not
+/// chased across the room afterwards).
+pub const MAX_STEP_LAG_M: f32 = 0.5;
+
+/// Seconds over which the speed correction asks to make up the root's lag behind the asked
+/// path, at gain 1.
+pub const STEP_LAG_TIME_S: f32 = 0.5;
+
+/// Where the root would stand had it stepped exactly as asked since the request began: the
+/// speed correction's memory of the asked path, so it makes up the way lost while the
+/// boxer gets going and a network that steps slower than asked, not only the last half
+/// second's shortfall.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepPath {
+    /// The frame the point is for, the point (world, on the floor) and the velocity it
+    /// moves on at.
+    reference: Option<(usize, Vec3, Vec3)>,
+}
+
+impl StepPath {
+    /// How far the path asked so far is ahead of `root` at `frame` (horizontal, at most
+    /// [`MAX_STEP_LAG_M`]); then the path moves on by `wanted` for `dt` seconds. The path
+    /// starts at `root` when it was not kept for `frame` (stepping just began, or the state
+    /// was replaced) or when `wanted` is a new request (more than a tenth of its speed,
+    /// or 2 cm/s, from the last one): a new request is not asked to make up an old one's
+    /// way.
+    pub fn lag(&mut self, frame: usize, root: Vec3, wanted: Vec3, dt: f32) -> Vec3 {
+        let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+        let (root, wanted) = (flat(root), flat(wanted));
+        let reference = match self.reference {
+            Some((f, p, v)) if f == frame && (wanted - v).length() <= 0.02 + 0.1 * v.length() => p,
+            _ => root,
+        };
+        let lag = (reference - root).clamp_length_max(MAX_STEP_LAG_M);
+        self.reference = Some((frame + 1, root + lag + wanted * dt, wanted));
+        lag
     }
+}
+
+/// The velocity to ask of the trajectory when `wanted` (horizontal) is asked, the root
+/// moved at `actual` and lags `lag` behind the asked path (see [`StepPath`]; zero without
+/// the path term): `wanted + k (wanted - actual) + k lag / STEP_LAG_TIME_S` on the floor,
+/// at most 1.5 times as fast as `wanted` without a lag, twice with one. The first term
+/// alone leaves a network that steps at a share `g` of what it is asked at
+/// `(1 + k) g / (1 + k g)` of the way (79 % for g = 0.63, k = 1.5); the lag term,
+/// integrating that shortfall, brings it to the asked velocity.
+#[must_use]
+pub fn speed_corrected(wanted: Vec3, actual: Vec3, lag: Vec3, k: f32) -> Vec3 {
+    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+    let (wanted, actual, lag) = (flat(wanted), flat(actual), flat(lag));
+    let corrected = wanted + (wanted - actual) * k + lag * (k / STEP_LAG_TIME_S);
+    let limit = if lag == Vec3::ZERO { 1.5 } else { 2.0 };
+    corrected.clamp_length_max(limit * wanted.length())
 }
 
 /// Pulls `hand`'s future wrist samples towards a punch target: sample `i` of `K` moves
@@ -800,7 +855,7 @@ pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, streng
 mod tests {
     use glam::Vec3;
 
-    use super::{FutureSample, blend_steps, pull_wrist, speed_corrected};
+    use super::{FutureSample, StepPath, blend_steps, pull_wrist, speed_corrected};
 
     fn standing(samples: usize) -> Vec<FutureSample> {
         vec![
@@ -837,18 +892,91 @@ mod tests {
 
     /// A punch pulls the far samples of its hand all the way (strength 1) and leaves the
     /// other hand and now alone.
-    /// A root 0.1 m/s short of a 0.5 m/s request asks 0.55 m/s at gain 0.5; a root that
-    /// stands asks at most 1.5 times the request; a root ahead asks less.
+    /// A root 0.1 m/s short of a 0.5 m/s request asks 0.55 m/s at gain 0.5, and 0.1 m
+    /// behind the path 0.1 m/s more; a root that stands asks at most twice the request; a
+    /// root ahead asks less.
     #[test]
     fn the_speed_correction_makes_up_half_the_shortfall() {
         let asked = Vec3::new(0.0, 0.0, 0.5);
-        let v = speed_corrected(asked, Vec3::new(0.0, 0.3, 0.4), 0.5);
+        let v = speed_corrected(asked, Vec3::new(0.0, 0.3, 0.4), Vec3::ZERO, 0.5);
         assert!((v - Vec3::new(0.0, 0.0, 0.55)).length() < 1e-6, "{v}");
-        let v = speed_corrected(asked, Vec3::ZERO, 2.0);
+        let v = speed_corrected(
+            asked,
+            Vec3::new(0.0, 0.3, 0.4),
+            Vec3::new(0.0, 0.0, 0.1),
+            0.5,
+        );
+        assert!((v - Vec3::new(0.0, 0.0, 0.65)).length() < 1e-6, "{v}");
+        let v = speed_corrected(asked, Vec3::ZERO, Vec3::ZERO, 2.0);
         assert!((v.length() - 0.75).abs() < 1e-6, "{v}");
-        let v = speed_corrected(asked, Vec3::new(0.0, 0.0, 0.7), 0.5);
+        let v = speed_corrected(asked, Vec3::ZERO, Vec3::new(0.0, 0.0, 0.5), 2.0);
+        assert!((v.length() - 1.0).abs() < 1e-6, "{v}");
+        let v = speed_corrected(asked, Vec3::new(0.0, 0.0, 0.7), Vec3::ZERO, 0.5);
         assert!((v.z - 0.4).abs() < 1e-6, "{v}");
-        assert_eq!(speed_corrected(asked, asked, 0.0), asked);
+        assert_eq!(speed_corrected(asked, asked, Vec3::Z, 0.0), asked);
+    }
+
+    /// A stand-in for a network that steps at `gain` of the asked velocity, reaching it
+    /// with a 0.3 s time constant, driven for 5 s at 0.5 m/s (the evaluation's stepping
+    /// trial) with the correction at 1.5: the share of the asked way it covers, without
+    /// and with the lag term.
+    fn share_of_the_way(gain: f32, with_lag: bool) -> f32 {
+        let (dt, wanted, k) = (1.0 / 60.0, Vec3::new(0.0, 0.0, 0.5), 1.5);
+        let (mut root, mut velocity) = (Vec3::ZERO, Vec3::ZERO);
+        let mut history = vec![root];
+        let mut path = StepPath::default();
+        for frame in 0..300 {
+            let n = 30.min(history.len() - 1);
+            let actual = if n == 0 {
+                Vec3::ZERO
+            } else {
+                (root - history[history.len() - 1 - n]) / (n as f32 * dt)
+            };
+            let lag = path.lag(frame, root, wanted, dt);
+            let asked = speed_corrected(wanted, actual, if with_lag { lag } else { Vec3::ZERO }, k);
+            velocity += (asked * gain - velocity) * (dt / 0.3);
+            root += velocity * dt;
+            history.push(root);
+        }
+        root.z / (0.5 * 300.0 * dt)
+    }
+
+    /// A network that steps at 63 % of what it is asked (seed 7575 backward) covers 79 %
+    /// of the way with the velocity term alone and 96 % with the lag term; one that steps
+    /// at 120 % covers 107 % and 101 %; one that steps as asked 100 % either way (within
+    /// 1.5 points, the time it takes to get going).
+    #[test]
+    fn the_lag_term_brings_a_slow_network_to_the_asked_way() {
+        for (gain, without, with) in [(0.63, 0.79, 0.96), (1.2, 1.07, 1.01), (1.0, 0.99, 1.0)] {
+            let (a, b) = (share_of_the_way(gain, false), share_of_the_way(gain, true));
+            assert!(
+                (a - without).abs() < 0.015,
+                "gain {gain}: {a} without the lag term"
+            );
+            assert!((b - with).abs() < 0.015, "gain {gain}: {b} with it");
+        }
+    }
+
+    /// The path starts where the root stands, runs ahead at the asked velocity, is pulled
+    /// after a root held back to within 0.5 m, and starts again when a frame is skipped or
+    /// a new request comes (a 5 % change of speed is the same request, 20 % a new one).
+    #[test]
+    fn the_step_path_runs_ahead_of_a_root_that_stands() {
+        let mut path = StepPath::default();
+        let root = Vec3::new(1.0, 0.9, 2.0);
+        let wanted = Vec3::new(0.6, 0.0, 0.0);
+        assert_eq!(path.lag(10, root, wanted, 0.5), Vec3::ZERO);
+        let lag = path.lag(11, root, wanted, 0.5);
+        assert!((lag - Vec3::new(0.3, 0.0, 0.0)).length() < 1e-6, "{lag}");
+        let lag = path.lag(12, root, wanted * 1.05, 0.5);
+        assert!((lag - Vec3::new(0.5, 0.0, 0.0)).length() < 1e-6, "{lag}");
+        assert_eq!(path.lag(20, root, wanted, 0.5), Vec3::ZERO);
+        assert!(path.lag(21, root, wanted, 0.5).length() > 0.29);
+        assert_eq!(path.lag(22, root, wanted * 1.2, 0.5), Vec3::ZERO);
+        assert_eq!(
+            path.lag(23, root, Vec3::new(0.0, 0.0, 0.6), 0.5),
+            Vec3::ZERO
+        );
     }
 
     #[test]

@@ -691,7 +691,12 @@ fn first_to_pass_the_soak(
 ///   stepping 90-105 % of the way and the network's own feet at 0.30-0.64 cm, against
 ///   84-108 % and 0.39-0.96 cm with the defaults; docs/benchmarks.md, "A stronger velocity
 ///   blend and speed correction"). No default because a weak model drifts with them;
-/// - both.
+/// - both;
+/// - each of those two with the speed correction's path term at 1 (it makes up the root's
+///   lag behind the asked path: seed 7575, whose network steps backward at about 63 % of
+///   what it is asked, went 98 % of the way instead of 81-89 % from two unseen takes;
+///   docs/benchmarks.md, "The speed correction's path term"). No default: the tests'
+///   quick-preset model, asked for more than it can step, lifts its feet.
 #[must_use]
 pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
     let full_pull = ControlSettings {
@@ -703,7 +708,17 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
         speed_feedback: 1.5,
         ..s
     };
-    vec![full_pull, blend(*base), blend(full_pull)]
+    let path = |s: ControlSettings| ControlSettings {
+        path_feedback: 1.0,
+        ..s
+    };
+    vec![
+        full_pull,
+        blend(*base),
+        blend(full_pull),
+        path(blend(*base)),
+        path(blend(full_pull)),
+    ]
 }
 
 /// What a candidate's long soak missed (`None`: not soaked).
