@@ -613,7 +613,7 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
     assert!((candidates[1].velocity_blend - 0.7).abs() < 1e-6);
     assert!((candidates[1].speed_feedback - 1.5).abs() < 1e-6);
     assert_eq!(candidates[1].path_feedback, 0.0);
-    assert!((candidates[4].path_feedback - 1.0).abs() < 1e-6);
+    assert!((candidates[4].path_feedback - 0.5).abs() < 1e-6);
     assert!((candidates[4].punch_strength - 4.0).abs() < 1e-6);
     // Best score first.
     assert!(

@@ -28,7 +28,7 @@ pub struct ControlArgs {
     #[arg(long)]
     pub speed_feedback: Option<f32>,
     /// Gain of the speed correction's path term: also make up the root's lag behind the
-    /// path asked since the request began (0 to 4; default 0; training tries 1).
+    /// path asked since the request began (0 to 4; default 0; training tries 0.5).
     #[arg(long)]
     pub path_feedback: Option<f32>,
     /// Let planted feet follow the network (the controller holds them in place by default).

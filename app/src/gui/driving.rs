@@ -419,7 +419,7 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
         ui.add(egui::Slider::new(&mut c.speed_feedback, 0.0..=2.0).text("stepping speed correction"))
             .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
         ui.add(egui::Slider::new(&mut c.path_feedback, 0.0..=2.0).text("stepping path correction"))
-            .on_hover_text("how much of the root's lag behind the path asked since the request began is asked again, times the speed correction (0: none; training tries 1)");
+            .on_hover_text("how much of the root's lag behind the path asked since the request began is asked again, times the speed correction (0: none; training tries 0.5)");
         ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
             .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))

@@ -48,10 +48,11 @@ pub struct ControlSettings {
     /// what it is asked to the asked way where the speed term alone leaves it at
     /// `(1 + k) g / (1 + k g)` (79 % for g = 0.63, k = 1.5). 0 by default: it asks a weak
     /// network for more than it can step (a quick-preset model's feet off the floor in a
-    /// quarter of a soak's frames); training tries it (at 1) with the stronger pose update
-    /// ([`crate::train::control_candidates`]). On seed 7575 from two unseen takes it
-    /// stepped backward 98 % of the way instead of 81-89 %, SPE 1.5-3.5 cm instead of
-    /// 6.5-21.2 (docs/benchmarks.md, "The speed correction's path term").
+    /// quarter of a soak's frames); training tries it (at 0.5) with the stronger pose
+    /// update ([`crate::train::control_candidates`]). On seed 7575 from two unseen takes,
+    /// at 0.5 it stepped backward 94 % of the way instead of 81-89 %, SPE 6.7-10.6 cm
+    /// instead of 10.9-21.2 (at 1: 98 %, 2.9-4.5 cm; docs/benchmarks.md, "The speed
+    /// correction's path term").
     pub path_feedback: f32,
     /// Share of each joint's new position taken from its last position moved on by the
     /// predicted velocity, the rest from the predicted position (MANN's pose update,

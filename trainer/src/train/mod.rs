@@ -692,11 +692,13 @@ fn first_to_pass_the_soak(
 ///   84-108 % and 0.39-0.96 cm with the defaults; docs/benchmarks.md, "A stronger velocity
 ///   blend and speed correction"). No default because a weak model drifts with them;
 /// - both;
-/// - each of those two with the speed correction's path term at 1 (it makes up the root's
-///   lag behind the asked path: seed 7575, whose network steps backward at about 63 % of
-///   what it is asked, went 98 % of the way instead of 81-89 % from two unseen takes;
-///   docs/benchmarks.md, "The speed correction's path term"). No default: the tests'
-///   quick-preset model, asked for more than it can step, lifts its feet.
+/// - each of those two with the speed correction's path term at 0.5 (it makes up the
+///   root's lag behind the asked path: seed 7575, whose network steps backward at about
+///   63 % of what it is asked, went 94 % of the way instead of 81-89 % from two unseen
+///   takes; at 1, 98 %, but seed 7676's network feet skated 0.78-0.80 cm stepping forward
+///   instead of 0.55-0.61; docs/benchmarks.md, "The speed correction's path term"). No
+///   default: the tests' quick-preset model, asked for more than it can step, lifts its
+///   feet.
 #[must_use]
 pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
     let full_pull = ControlSettings {
@@ -709,7 +711,7 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
         ..s
     };
     let path = |s: ControlSettings| ControlSettings {
-        path_feedback: 1.0,
+        path_feedback: 0.5,
         ..s
     };
     vec![
