@@ -94,8 +94,17 @@ impl DriveSettings {
         out.punch_frames = c.punch_frames.clamp(1, 600);
         out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
-        out.speed_feedback = fit(c.speed_feedback, 0.0, 5.0, d.speed_feedback);
-        out.path_feedback = fit(c.path_feedback, 0.0, 4.0, d.path_feedback);
+        let (speed, path) = (
+            ControlSettings::SPEED_FEEDBACK,
+            ControlSettings::PATH_FEEDBACK,
+        );
+        out.speed_feedback = fit(
+            c.speed_feedback,
+            *speed.start(),
+            *speed.end(),
+            d.speed_feedback,
+        );
+        out.path_feedback = fit(c.path_feedback, *path.start(), *path.end(), d.path_feedback);
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
         out.contact_blend = fit(c.contact_blend, 0.0, 1.0, d.contact_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);

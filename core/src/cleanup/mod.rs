@@ -17,6 +17,7 @@ use crate::cleanup::contacts::{
 };
 use crate::cleanup::metrics::{FSE_HEIGHT_CM, FootSkating, foot_skating_on_tracks};
 use crate::kinematics::ik::{aim, two_bone_ik};
+use crate::kinematics::local_frame::horizontal;
 use crate::param_check::{MAX_WINDOW_FRAMES, ParamError, count_within, within};
 use crate::rig::clip::Clip;
 use crate::rig::roles::RoleTable;
@@ -275,11 +276,6 @@ pub fn clean(
         pin_weights,
         rounds,
     })
-}
-
-/// The horizontal part of `v`.
-fn horizontal(v: Vec3) -> Vec3 {
-    Vec3::new(v.x, 0.0, v.z)
 }
 
 /// One leg of the source clip, as pinning sees it: its joints, its bone lengths and the

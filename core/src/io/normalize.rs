@@ -5,6 +5,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use crate::kinematics::fk::rest_pose;
+use crate::kinematics::local_frame::horizontal;
 use crate::rig::clip::Clip;
 use crate::rig::roles::{JointRole, RoleTable};
 
@@ -405,7 +406,6 @@ pub fn root_translation_scale(clip: &Clip, roles: &RoleTable) -> Option<f64> {
     let mut pose = crate::kinematics::fk::Pose::default();
     let mut next = crate::kinematics::fk::Pose::default();
     let (mut cross, mut travel, mut slide, mut path) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
-    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
     for f in (0..frames - 1).step_by(step) {
         if step == 1 && f > 0 {
             // Consecutive pairs: this frame was the last pair's second.
@@ -420,8 +420,8 @@ pub fn root_translation_scale(clip: &Clip, roles: &RoleTable) -> Option<f64> {
         } else {
             feet[1]
         };
-        let dr = flat(clip.root_positions[f + 1] - clip.root_positions[f]);
-        let dq = flat(
+        let dr = horizontal(clip.root_positions[f + 1] - clip.root_positions[f]);
+        let dq = horizontal(
             (next.world_positions[standing] - clip.root_positions[f + 1])
                 - (p[standing] - clip.root_positions[f]),
         );

@@ -53,6 +53,12 @@ impl LocalFrame {
     }
 }
 
+/// The horizontal part of `v` (on the floor: `y` zeroed).
+#[must_use]
+pub fn horizontal(v: Vec3) -> Vec3 {
+    Vec3::new(v.x, 0.0, v.z)
+}
+
 /// Yaw of a horizontal facing vector (0 for +Z).
 #[must_use]
 pub fn yaw_of(facing: Vec3) -> f32 {

@@ -83,6 +83,10 @@ impl ControlSettings {
     /// The punch strengths allowed (at 1 only the far future sample reaches the target; at
     /// 16 all but the first sixteenth of the window).
     pub const PUNCH_STRENGTH: std::ops::RangeInclusive<f32> = 0.0..=16.0;
+    /// The speed correction's gains allowed ([`Self::speed_feedback`]).
+    pub const SPEED_FEEDBACK: std::ops::RangeInclusive<f32> = 0.0..=5.0;
+    /// Its path term's gains allowed ([`Self::path_feedback`]).
+    pub const PATH_FEEDBACK: std::ops::RangeInclusive<f32> = 0.0..=4.0;
 
     /// Checks every field; the error names it, its value and what it allows.
     pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
@@ -110,8 +114,19 @@ impl ControlSettings {
         if let Some(k) = self.input_clamp_std {
             within("input_clamp_std", k, 0.1, 1000.0)?;
         }
-        within("speed_feedback", self.speed_feedback, 0.0, 5.0)?;
-        within("path_feedback", self.path_feedback, 0.0, 4.0)?;
+        let (speed, path) = (Self::SPEED_FEEDBACK, Self::PATH_FEEDBACK);
+        within(
+            "speed_feedback",
+            self.speed_feedback,
+            *speed.start(),
+            *speed.end(),
+        )?;
+        within(
+            "path_feedback",
+            self.path_feedback,
+            *path.start(),
+            *path.end(),
+        )?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
         if let Some(m) = self.pelvis_margin_m {

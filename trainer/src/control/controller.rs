@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 use ringside_core::features::{FeatureLayout, OutputFrame, RowBuilder};
-use ringside_core::kinematics::local_frame::LocalFrame;
+use ringside_core::kinematics::local_frame::{LocalFrame, horizontal};
 
 use crate::foot_lock::{FootLock, Leg};
 use crate::model::Model;
@@ -590,7 +590,7 @@ impl<'m> Controller<'m> {
             .expect("the controller keeps its history")
             .clone();
         let v = last.root_velocity;
-        let shift = Vec3::new(v.x, 0.0, v.z) * s.frame_time_s as f32;
+        let shift = horizontal(v) * s.frame_time_s as f32;
         let frame = PastFrame {
             local: s.current,
             positions: last.positions.iter().map(|&p| p + shift).collect(),
@@ -640,7 +640,7 @@ impl<'m> Controller<'m> {
     /// [`ControlSettings::speed_feedback`]); standing (nothing asked) is never corrected
     /// and forgets the path.
     fn corrected_velocity(&mut self, asked: Vec3) -> Vec3 {
-        let wanted = Vec3::new(asked.x, 0.0, asked.z);
+        let wanted = horizontal(asked);
         let k = self.settings.speed_feedback;
         let past = &self.state.past;
         let n = ((0.5 / self.state.frame_time_s) as usize).clamp(1, past.len().saturating_sub(1));
@@ -684,7 +684,7 @@ impl<'m> Controller<'m> {
                 FutureSample {
                     root: next.point_to_world(flat(s.root)),
                     root_velocity: next.rotation() * flat(s.root_velocity),
-                    facing: Vec3::new(facing.x, 0.0, facing.z).normalize_or(next.facing()),
+                    facing: horizontal(facing).normalize_or(next.facing()),
                     wrists: s.wrists.map(|w| next.point_to_world(w)),
                     wrist_velocities: s.wrist_velocities.map(|v| next.rotation() * v),
                 }
@@ -773,7 +773,7 @@ impl<'m> Controller<'m> {
 /// (`s_i = (i / K)^tau`), and its velocity blends likewise. Sample 0 (now) is kept.
 pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32, tau: f32) {
     let k = future.len().saturating_sub(1).max(1) as f32;
-    let wanted = Vec3::new(velocity.x, 0.0, velocity.z);
+    let wanted = horizontal(velocity);
     let mut previous_old = future.first().map_or(Vec3::ZERO, |s| s.root);
     for i in 1..future.len() {
         let blend = (i as f32 / k).powf(tau);
@@ -813,8 +813,7 @@ impl StepPath {
     /// or 2 cm/s, from the last one): a new request is not asked to make up an old one's
     /// way.
     pub fn lag(&mut self, frame: usize, root: Vec3, wanted: Vec3, dt: f32) -> Vec3 {
-        let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-        let (root, wanted) = (flat(root), flat(wanted));
+        let (root, wanted) = (horizontal(root), horizontal(wanted));
         let reference = match self.reference {
             Some((f, p, v)) if f == frame && (wanted - v).length() <= 0.02 + 0.1 * v.length() => p,
             _ => root,
@@ -834,8 +833,7 @@ impl StepPath {
 /// integrating that shortfall, brings it to the asked velocity.
 #[must_use]
 pub fn speed_corrected(wanted: Vec3, actual: Vec3, lag: Vec3, k: f32) -> Vec3 {
-    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-    let (wanted, actual, lag) = (flat(wanted), flat(actual), flat(lag));
+    let (wanted, actual, lag) = (horizontal(wanted), horizontal(actual), horizontal(lag));
     let corrected = wanted + (wanted - actual) * k + lag * (k / STEP_LAG_TIME_S);
     let limit = if lag == Vec3::ZERO { 1.5 } else { 2.0 };
     corrected.clamp_length_max(limit * wanted.length())
