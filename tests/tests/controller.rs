@@ -445,6 +445,8 @@ fn a_short_soak_of_the_quick_model_keeps_its_invariants() {
     if let Some(t) = s.settle_s {
         assert!((0.0..=2.0).contains(&t), "{t}");
     }
+    // A 20-second soak has no settle break: one settle, at the end.
+    assert_eq!(s.settles_s, vec![s.settle_s]);
     // The closest approach to guard comes after the last command, within the soak's 20
     // seconds; the three joints farthest from the guard there are named, farthest first,
     // and the farthest is at least the mean over all joints.
@@ -544,8 +546,9 @@ fn keep_best_keeps_the_best_closed_loop_epoch() {
 }
 
 /// With the long soak on, the kept weights are driven once more with each candidate (the full
-/// punch pull, the stronger pose update and speed correction, both), reported best score
-/// first; the model carries the first that scores better than the check's own settings and
+/// punch pull, the stronger pose update and speed correction, both, with the path term),
+/// reported fewest missed stepping goals first, then best score; the model carries the first
+/// that beats the check's own settings so and
 /// misses no soak goal the kept weights met as its own settings, only that one, and they
 /// survive a save.
 #[test]
@@ -598,16 +601,20 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
     let candidates = ringside_trainer::train::control_candidates(&ControlSettings::default());
     assert_eq!(
         tried.len(),
-        5,
-        "five candidates besides the check's own settings"
+        7,
+        "seven candidates besides the check's own settings"
     );
     for t in &tried {
         println!("{}", t.line());
         assert!(candidates.contains(&t.settings), "{:?}", t.settings);
         assert_eq!(
-            Some(t.base_score),
+            Some(t.base.score),
             model.header.kept.as_ref().and_then(|k| k.score)
         );
+        // The worst trial's share and network feet are part of the figures.
+        let [lo, hi] = t.scores.step_share_range.expect("stepping trials ran");
+        assert!(lo <= t.scores.step_progress && t.scores.step_progress <= hi);
+        assert!(t.scores.network_fse_cm.is_some_and(f64::is_finite));
     }
     assert!((candidates[0].punch_strength - 4.0).abs() < 1e-6);
     assert!((candidates[1].velocity_blend - 0.7).abs() < 1e-6);
@@ -615,19 +622,20 @@ fn the_kept_weights_take_other_controller_settings_only_when_they_do_better() {
     assert_eq!(candidates[1].path_feedback, 0.0);
     assert!((candidates[4].path_feedback - 0.5).abs() < 1e-6);
     assert!((candidates[4].punch_strength - 4.0).abs() < 1e-6);
-    // Best score first.
-    assert!(
-        tried
-            .windows(2)
-            .all(|w| w[0].scores.score <= w[1].scores.score)
-    );
-    // Soaked only when it scored better and none before it passed; chosen only when its
-    // soak missed no goal the kept weights' own soak met; at most one chosen.
+    assert!((candidates[6].velocity_blend - 0.85).abs() < 1e-6);
+    assert!((candidates[6].path_feedback - 1.0).abs() < 1e-6);
+    // Fewest missed stepping goals first, then best score.
+    assert!(tried.windows(2).all(|w| {
+        let (a, b) = (w[0].scores.rank(), w[1].scores.rank());
+        a.0 < b.0 || (a.0 == b.0 && a.1 <= b.1)
+    }));
+    // Soaked only when it beat the check's own settings and none before it passed; chosen
+    // only when its soak missed no goal the kept weights' own soak met; at most one chosen.
     let mut passed_before = false;
     for t in &tried {
         assert_eq!(
             t.failures.is_some(),
-            t.scores.score < t.base_score && !passed_before
+            t.scores.beats(&t.base) && !passed_before
         );
         assert_eq!(
             t.chosen,

@@ -468,6 +468,14 @@ pub struct ClosedLoopScores {
     pub fse_cm: f64,
     /// Mean share of the asked distance the stepping trials covered.
     pub step_progress: f64,
+    /// The least and the most share of the asked distance one stepping trial covered
+    /// (records before it have none).
+    #[serde(default)]
+    pub step_share_range: Option<[f64; 2]>,
+    /// The worst stepping trial's FSE of the network's own feet, before the foot lock, cm
+    /// (records before it have none).
+    #[serde(default)]
+    pub network_fse_cm: Option<f64>,
     /// Trials that hit the divergence guard.
     pub diverged_trials: usize,
     /// Of those, the ones that fell apart (see [`crate::evaluate::Evaluation::fallen_apart_trials`]).

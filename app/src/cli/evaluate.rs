@@ -413,7 +413,7 @@ fn print_report(
             s.network_fse_cm,
             s.progress_m,
             s.asked_m,
-            100.0 * s.progress_m / s.asked_m.max(1e-6)
+            100.0 * s.share()
         );
     }
     if let Some(s) = &result.soak {
@@ -428,21 +428,7 @@ fn print_report(
             s.longest_pinned_expert_s,
             s.pinned_expert
                 .map_or(String::new(), |k| format!(" (expert {k})")),
-            s.settle_s.map_or_else(
-                || format!(
-                    "did not settle into guard before the end{}",
-                    s.closest_text()
-                        .map_or(String::new(), |t| format!(" ({t})"))
-                ),
-                |t| format!(
-                    "back in guard {t:.2} s after the last command{}",
-                    if s.settled_mirrored {
-                        " (in the mirrored stance)"
-                    } else {
-                        ""
-                    }
-                )
-            )
+            s.settle_text()
         );
     }
     println!(

@@ -517,7 +517,7 @@ fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
                 "{:.2} of {:.2} m ({:.0} %)",
                 s.progress_m,
                 s.asked_m,
-                100.0 * s.progress_m / s.asked_m.max(1e-6)
+                100.0 * s.share()
             ));
             ui.label(format!("{:.2} cm", s.spe_cm));
             ui.label(format!("{:.3} cm", s.fse_cm))
@@ -536,14 +536,7 @@ fn results_ui(ui: &mut Ui, o: &EvalOutcome) {
             s.worst_bone_error_m * 1000.0,
             s.guard.events
         ));
-        ui.label(format!(
-            "{}; {}",
-            s.pelvis_text(),
-            s.settle_s.map_or_else(
-                || "not back in guard before the end".to_owned(),
-                |t| format!("back in guard {t:.2} s after the last command")
-            )
-        ));
+        ui.label(format!("{}; {}", s.pelvis_text(), s.settle_text()));
         let failures = s.failures();
         if failures.is_empty() {
             ui.colored_label(super::theme::HIT, "the soak meets its goals");

@@ -16,7 +16,7 @@ use crate::control_settings::ControlSettings;
 use crate::controller::{ControllerError, ControllerState};
 use std::sync::Arc;
 
-use crate::evaluate::{EvalSettings, Evaluation, TrialStart};
+use crate::evaluate::{EvalSettings, Evaluation, StepTrial, TrialStart};
 use crate::model::Model;
 use crate::recovery::RecoveryPoses;
 use crate::soak::SoakReport;
@@ -197,7 +197,63 @@ impl ClosedLoopCheck {
     }
 }
 
+/// The most the network's own feet may skate in the check's worst stepping trial, cm,
+/// before the foot lock: above it the lock carries the legs rather than correcting them
+/// (the thesis measured 0.285-0.67 cm).
+pub const NETWORK_FSE_GOAL_CM: f64 = 0.7;
+
+/// The share of the asked distance each stepping trial must cover.
+pub const STEP_SHARE_GOAL: [f64; 2] = [0.9, 1.1];
+
 impl ClosedLoopScores {
+    /// The stepping goals it misses, one sentence each: the network's own feet within
+    /// [`NETWORK_FSE_GOAL_CM`] and every trial's share of the way within [`STEP_SHARE_GOAL`]
+    /// (none for records that lack the figures).
+    #[must_use]
+    pub fn missed_step_goals(&self) -> Vec<String> {
+        let mut missed = Vec::new();
+        if let Some(fse) = self
+            .network_fse_cm
+            .filter(|f| f.is_nan() || *f > NETWORK_FSE_GOAL_CM)
+        {
+            missed.push(format!(
+                "the network's feet skate {fse:.2} cm (at most {NETWORK_FSE_GOAL_CM})"
+            ));
+        }
+        if let Some([lo, hi]) = self.step_share_range {
+            let [min, max] = STEP_SHARE_GOAL;
+            if lo.is_nan() || hi.is_nan() || lo < min || hi > max {
+                missed.push(format!(
+                    "stepping {:.0}-{:.0} % of the way ({:.0}-{:.0})",
+                    lo * 100.0,
+                    hi * 100.0,
+                    min * 100.0,
+                    max * 100.0
+                ));
+            }
+        }
+        missed
+    }
+
+    /// Whether it beats `other`: fewer missed stepping goals, or as many and a lower score.
+    #[must_use]
+    pub fn beats(&self, other: &Self) -> bool {
+        self.cmp_rank(other).is_lt()
+    }
+
+    /// Missed stepping goals, then score: the order candidates are tried in.
+    #[must_use]
+    pub fn rank(&self) -> (usize, f64) {
+        (self.missed_step_goals().len(), self.score)
+    }
+
+    /// [`Self::rank`] as an ordering, for sorting.
+    #[must_use]
+    pub fn cmp_rank(&self, other: &Self) -> std::cmp::Ordering {
+        let (a, b) = (self.rank(), other.rank());
+        a.0.cmp(&b.0).then(a.1.total_cmp(&b.1))
+    }
+
     /// The figures of an evaluation after `epoch` epochs.
     #[must_use]
     pub fn of(e: &Evaluation, epoch: usize) -> Self {
@@ -209,7 +265,11 @@ impl ClosedLoopScores {
             pe_cm: e.every_punch_score().error_cm.unwrap_or(0.0),
             spe_cm: e.step_mean(|s| s.spe_cm),
             fse_cm: e.step_mean(|s| s.fse_cm),
-            step_progress: e.step_mean(|s| f64::from(s.progress_m / s.asked_m.max(1e-6))),
+            step_progress: e.step_mean(StepTrial::share),
+            step_share_range: e.steps.iter().map(StepTrial::share).fold(None, |r, x| {
+                Some(r.map_or([x, x], |[lo, hi]: [f64; 2]| [lo.min(x), hi.max(x)]))
+            }),
+            network_fse_cm: e.steps.iter().map(|s| s.network_fse_cm).reduce(f64::max),
             diverged_trials: e.diverged_trials().len(),
             fallen_apart_trials: e.fallen_apart_trials(),
             feet_on_floor: e.soak.as_ref().map_or(1.0, |s| s.feet_on_floor_share),
@@ -220,14 +280,19 @@ impl ClosedLoopScores {
     #[must_use]
     pub fn line(&self) -> String {
         format!(
-            "closed loop: score {:.1} (PA {:.0} % dataset, {:.0} % uniform, PE {:.1} cm; SPE {:.1} cm, {:.0} % of the way, FSE {:.2} cm; feet down {:.0} %{})",
+            "closed loop: score {:.1} (PA {:.0} % dataset, {:.0} % uniform, PE {:.1} cm; SPE {:.1} cm, {} of the way, FSE {:.2} cm{}; feet down {:.0} %{})",
             self.score,
             self.dataset_pa,
             self.uniform_pa,
             self.pe_cm,
             self.spe_cm,
-            self.step_progress * 100.0,
+            match self.step_share_range {
+                Some([lo, hi]) => format!("{:.0}-{:.0} %", lo * 100.0, hi * 100.0),
+                None => format!("{:.0} %", self.step_progress * 100.0),
+            },
             self.fse_cm,
+            self.network_fse_cm
+                .map_or_else(String::new, |f| format!(", the network's {f:.2} cm")),
             self.feet_on_floor * 100.0,
             if self.diverged_trials > 0 {
                 format!(

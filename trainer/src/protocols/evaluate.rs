@@ -266,6 +266,14 @@ pub struct StepTrial {
     pub frame_time_s: f64,
 }
 
+impl StepTrial {
+    /// The share of the asked distance it covered (1: all of it).
+    #[must_use]
+    pub fn share(&self) -> f64 {
+        f64::from(self.progress_m) / f64::from(self.asked_m.max(1e-6))
+    }
+}
+
 /// The punches of one protocol and their scores.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TargetTrials {

@@ -28,6 +28,23 @@ pub fn quiet_tail(frames: usize) -> usize {
     QUIET_FRAMES.max(SETTLE_WINDOW_FRAMES.min(frames / 10))
 }
 
+/// A soak of at least twice as many frames also stops asking for [`SETTLE_WINDOW_FRAMES`]
+/// before every multiple of this (2 minutes at 60 Hz) and measures the settle there: a
+/// 10-minute soak measures it five times, after five different last commands, not once.
+/// (Once, the settle was one draw: seed 9595's model settled in 0.98 s from one take and
+/// 2.42 s from another with the same settings.)
+pub const SETTLE_BREAK_EVERY_FRAMES: usize = 7200;
+
+/// Whether frame `f` of a soak of `frames` frames, before its quiet tail `active`, falls in
+/// a settle break.
+fn in_settle_break(f: usize, frames: usize, active: usize) -> bool {
+    let every = SETTLE_BREAK_EVERY_FRAMES;
+    frames >= 2 * every
+        && f < active
+        && (f + 1).next_multiple_of(every) <= active
+        && f % every >= every - SETTLE_WINDOW_FRAMES
+}
+
 /// A pose this close to a guard (mean joint distance, character-local, metres) is in it.
 const SETTLED_M: f32 = 0.08;
 
@@ -71,8 +88,14 @@ pub struct SoakReport {
     /// seconds, how the boxer rests when asked nothing; the start pose in a short soak), or
     /// of their mirror images for a
     /// model trained on mirrored takes (which has learnt both stances); `None` when it does
-    /// not settle before the end.
+    /// not settle before the end. The slowest of [`Self::settles_s`]; the fields below are
+    /// of that same wait.
     pub settle_s: Option<f32>,
+    /// Every settle measured: after each settle break ([`SETTLE_BREAK_EVERY_FRAMES`]) and
+    /// at the end, seconds (`None`: not back in guard before commands resumed or the soak
+    /// ended).
+    #[serde(default)]
+    pub settles_s: Vec<Option<f32>>,
     /// The pose it settled into was a guard pose's mirror image (the other stance).
     #[serde(default)]
     pub settled_mirrored: bool,
@@ -113,6 +136,42 @@ impl SoakReport {
             "pelvis {lo:.2}-{hi:.2} m ({own}start {:.2} m)",
             self.start_pelvis_height_m
         )
+    }
+
+    /// The settle as text: `back in guard 1.02 s after the last command` (the slowest of
+    /// several breaks with each one's time), or `not back in guard ...` with how close it
+    /// came.
+    #[must_use]
+    pub fn settle_text(&self) -> String {
+        let each = if self.settles_s.len() > 1 {
+            let times: Vec<String> = self
+                .settles_s
+                .iter()
+                .map(|t| t.map_or_else(|| "never".to_owned(), |t| format!("{t:.2}")))
+                .collect();
+            format!(
+                " (the slowest of {} quiet breaks: {} s)",
+                times.len(),
+                times.join(", ")
+            )
+        } else {
+            String::new()
+        };
+        match self.settle_s {
+            Some(t) => format!(
+                "back in guard {t:.2} s after the last command{}{each}",
+                if self.settled_mirrored {
+                    " (in the mirrored stance)"
+                } else {
+                    ""
+                }
+            ),
+            None => format!(
+                "not back in guard before commands resumed or the soak ended{each}{}",
+                self.closest_text()
+                    .map_or(String::new(), |t| format!("; {t}"))
+            ),
+        }
     }
 
     /// How close the pose came to a guard after the last command, when, and the joints
@@ -343,6 +402,7 @@ pub fn soak(
         longest_pinned_expert_s: 0.0,
         pinned_expert: None,
         settle_s: None,
+        settles_s: Vec::new(),
         settled_mirrored: false,
         closest_to_guard: None,
         farthest_from_guard: Vec::new(),
@@ -353,6 +413,9 @@ pub fn soak(
     let mut last_command = 0usize;
     // Per frame since the last command: in a guard (its own or the mirrored one), and which.
     let mut guarded: Vec<(bool, bool)> = Vec::new();
+    // Since the last command: the closest to a guard, when, and what kept it out.
+    let mut closest: Option<(f32, f32)> = None;
+    let mut farthest_there = Vec::new();
     let mut script = Script {
         rng: &mut rng,
         targets,
@@ -361,7 +424,7 @@ pub fn soak(
     };
     for f in 0..frames {
         let mut input = ControlInput::default();
-        if f >= lead_in && f < active {
+        if f >= lead_in && f < active && !in_settle_break(f, frames, active) {
             let (scripted, commanded) = script.input(&c, &mut report.commands);
             input = scripted;
             if commanded {
@@ -411,27 +474,44 @@ pub fn soak(
         let (in_guard, in_mirrored) = (to_guard <= SETTLED_M, to_mirrored <= SETTLED_M);
         if f == last_command {
             guarded.clear();
-            report.closest_to_guard = None;
+            closest = None;
         } else {
             guarded.push((in_guard || in_mirrored, in_mirrored && !in_guard));
-            let closest = to_guard.min(to_mirrored);
-            if report.closest_to_guard.is_none_or(|(d, _)| closest < d) {
-                report.closest_to_guard = Some((closest, guarded.len() as f32 * dt));
+            let nearest_now = to_guard.min(to_mirrored);
+            if closest.is_none_or(|(d, _)| nearest_now < d) {
+                closest = Some((nearest_now, guarded.len() as f32 * dt));
                 let nearest = match nearest_mirrored {
                     Some(g) if to_mirrored < to_guard => g,
                     _ => nearest.unwrap_or(&now),
                 };
-                report.farthest_from_guard = farthest(&now, nearest, &layout.joint_names);
+                farthest_there = farthest(&now, nearest, &layout.joint_names);
+            }
+        }
+        // The end of a settle break, or of the soak: how that wait went.
+        let break_ends =
+            in_settle_break(f, frames, active) && !in_settle_break(f + 1, frames, active);
+        if (break_ends || f + 1 == frames) && !guarded.is_empty() {
+            let settled = settled_at(&guarded);
+            let time = settled.map(|(frame, _)| frame as f32 * dt);
+            // The slowest wait so far (never settling is the slowest) is the one reported.
+            let slower = report.settles_s.is_empty()
+                || match (time, report.settle_s) {
+                    (None, Some(_)) => true,
+                    (Some(t), Some(worst)) => t > worst,
+                    _ => false,
+                };
+            report.settles_s.push(time);
+            if slower {
+                report.settle_s = time;
+                report.settled_mirrored = settled.is_some_and(|(_, m)| m);
+                report.closest_to_guard = closest;
+                report.farthest_from_guard.clone_from(&farthest_there);
             }
         }
     }
     report.guard = c.guard_report;
     report.feet_on_floor_share = on_floor as f64 / frames.max(1) as f64;
     report.longest_pinned_expert_s = longest as f32 * dt;
-    if let Some((frame, mirrored)) = settled_at(&guarded) {
-        report.settle_s = Some(frame as f32 * dt);
-        report.settled_mirrored = mirrored;
-    }
     Ok(report)
 }
 
@@ -513,6 +593,26 @@ mod tests {
 
     fn pose(x: f32) -> Vec<Vec3> {
         vec![Vec3::new(x, 1.0, 0.0), Vec3::new(x, 0.0, 0.0)]
+    }
+
+    #[test]
+    fn a_ten_minute_soak_breaks_four_times_to_settle_and_a_short_one_never() {
+        let frames = 36_000;
+        let active = frames - quiet_tail(frames);
+        let breaks: Vec<usize> = (0..frames)
+            .filter(|&f| in_settle_break(f, frames, active))
+            .collect();
+        assert_eq!(breaks.len(), 4 * SETTLE_WINDOW_FRAMES);
+        // Each break is the 300 frames before a multiple of two minutes.
+        for k in 1..=4 {
+            let end = k * SETTLE_BREAK_EVERY_FRAMES;
+            assert!(breaks.contains(&(end - SETTLE_WINDOW_FRAMES)));
+            assert!(breaks.contains(&(end - 1)));
+            assert!(!breaks.contains(&end));
+            assert!(!breaks.contains(&(end - SETTLE_WINDOW_FRAMES - 1)));
+        }
+        // A one-minute soak (the check's between epochs) keeps its one settle at the end.
+        assert!((0..3600).all(|f| !in_settle_break(f, 3600, 3600 - quiet_tail(3600))));
     }
 
     #[test]

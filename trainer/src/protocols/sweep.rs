@@ -223,8 +223,7 @@ impl CellResult {
                     direction: s.direction,
                     spe_cm: s.spe_cm,
                     fse_cm: s.fse_cm,
-                    progress_percent: 100.0 * f64::from(s.progress_m)
-                        / f64::from(s.asked_m.max(1e-6)),
+                    progress_percent: 100.0 * s.share(),
                 })
                 .collect(),
             diverged_trials: e.diverged_trials().len(),

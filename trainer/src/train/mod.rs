@@ -263,7 +263,7 @@ pub enum Event {
         failures: Vec<String>,
     },
     /// The kept weights were driven with other controller settings than the check's.
-    ControlTried(ControlTrial),
+    ControlTried(Box<ControlTrial>),
 }
 
 /// The kept weights driven with other controller settings than the check's.
@@ -273,8 +273,8 @@ pub struct ControlTrial {
     pub settings: ControlSettings,
     /// The check's figures with them.
     pub scores: ClosedLoopScores,
-    /// The check's score with its own settings.
-    pub base_score: f64,
+    /// The check's figures with its own settings.
+    pub base: ClosedLoopScores,
     /// The goals the long soak missed with them, each with its sentence (`None`: not
     /// soaked, as the score was no better or better settings had passed already).
     pub failures: Option<Vec<(SoakGoal, String)>>,
@@ -301,16 +301,22 @@ impl ControlTrial {
             (Some(f), false) => {
                 format!("failed the long soak: {}", texts(f))
             }
-            (None, false) if self.scores.score < self.base_score => {
+            (None, false) if self.scores.beats(&self.base) => {
                 "not soaked: better settings passed already".to_owned()
             }
             (None, false) => "no better".to_owned(),
         };
+        let goals = |s: &ClosedLoopScores| match s.missed_step_goals() {
+            m if m.is_empty() => String::new(),
+            m => format!(" (missing: {})", m.join(", ")),
+        };
         format!(
-            "controller with {}: score {:.1} against {:.1}; {verdict}",
+            "controller with {}: score {:.1}{} against {:.1}{}; {verdict}",
             self.settings.differences_text(),
             self.scores.score,
-            self.base_score
+            goals(&self.scores),
+            self.base.score,
+            goals(&self.base)
         )
     }
 }
@@ -698,7 +704,12 @@ fn first_to_pass_the_soak(
 ///   takes; at 1, 98 %, but seed 7676's network feet skated 0.78-0.80 cm stepping forward
 ///   instead of 0.55-0.61; docs/benchmarks.md, "The speed correction's path term"). No
 ///   default: the tests' quick-preset model, asked for more than it can step, lifts its
-///   feet.
+///   feet;
+/// - the full pull with 85 % of each joint's new position from the velocity, the speed
+///   correction at 1.5 and the path term at 0.5 and at 1: the network's own feet where the
+///   0.7 blend leaves them skating (seed 9595 stepping backward from an unseen take, 0.74 cm
+///   at 0.7, 0.58 at 0.85; on five models from three unseen takes 0.19-0.65 cm against
+///   0.28-0.80; docs/benchmarks.md, "Selection that holds the network's feet").
 #[must_use]
 pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
     let full_pull = ControlSettings {
@@ -710,16 +721,19 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
         speed_feedback: 1.5,
         ..s
     };
-    let path = |s: ControlSettings| ControlSettings {
-        path_feedback: 0.5,
-        ..s
+    let path = |path_feedback: f32, s: ControlSettings| ControlSettings { path_feedback, ..s };
+    let stiff = |s: ControlSettings| ControlSettings {
+        velocity_blend: 0.85,
+        ..blend(s)
     };
     vec![
         full_pull,
         blend(*base),
         blend(full_pull),
-        path(blend(*base)),
-        path(blend(full_pull)),
+        path(0.5, blend(*base)),
+        path(0.5, blend(full_pull)),
+        path(0.5, stiff(full_pull)),
+        path(1.0, stiff(full_pull)),
     ]
 }
 
@@ -727,16 +741,19 @@ pub fn control_candidates(base: &ControlSettings) -> Vec<ControlSettings> {
 type Missed = Option<Vec<(SoakGoal, String)>>;
 
 /// Drives the kept weights with each of [`control_candidates`] through the check; then,
-/// best score first, those that beat `base_score` (the check's with its own settings)
-/// through the long soak: the first to pass becomes the model's own settings (the fields
-/// that differ from the defaults, for its header). Where the kept weights missed soak goals
+/// best first, those that beat `base` (the check's figures with its own settings) through
+/// the long soak: the first to pass becomes the model's own settings (the fields that
+/// differ from the defaults, for its header). Best and beating are
+/// [`ClosedLoopScores::beats`]: fewer missed stepping goals (the network's own feet, each
+/// way's share of the asked distance), then the score, so that a candidate that holds the
+/// legs is not passed over for one that punches closer. Where the kept weights missed soak goals
 /// with the check's settings (`kept_missed`: no epoch passed), passing means missing no
 /// other goal: a candidate is held to what the weights it runs met, not to more.
 fn choose_control(
     config: &TrainConfig,
     check: &ClosedLoopCheck,
     model: &Model,
-    (base_score, kept_missed): (f64, &[SoakGoal]),
+    (base, kept_missed): (&ClosedLoopScores, &[SoakGoal]),
     on_event: &mut impl FnMut(&Event) -> Flow,
 ) -> Result<Option<serde_json::Value>, TrainError> {
     let epoch = model
@@ -771,26 +788,26 @@ fn choose_control(
     if let Some(e) = failed {
         return Err(e.into());
     }
-    scored.sort_by(|a, b| a.2.score.total_cmp(&b.2.score));
+    scored.sort_by(|a, b| a.2.cmp_rank(&b.2));
     // The soak of each candidate that beats the check, best first, up to the first to pass;
     // each candidate's event as soon as its outcome is known.
     let mut chosen_at = None;
     let mut reported = 0;
     let mut report_until = |end: usize, missed: &mut [Missed], chosen_at: Option<usize>| {
         for (i, (settings, _, scores)) in scored.iter().enumerate().take(end).skip(reported) {
-            on_event(&Event::ControlTried(ControlTrial {
+            on_event(&Event::ControlTried(Box::new(ControlTrial {
                 settings: *settings,
                 scores: *scores,
-                base_score,
+                base: *base,
                 failures: missed[i].take(),
                 chosen: chosen_at == Some(i),
-            }));
+            })));
         }
         reported = reported.max(end);
     };
     let mut missed: Vec<Missed> = vec![None; scored.len()];
     let better: Vec<usize> = (0..scored.len())
-        .filter(|&i| scored[i].2.score < base_score)
+        .filter(|&i| scored[i].2.beats(base))
         .collect();
     side_by_side::in_order(
         better,
@@ -1210,16 +1227,20 @@ fn finish(
         }
     }
     let (kept_net, kept) = kept_weights(config, soaked, best, net, epochs, last, &history);
+    // The kept epoch's check with the check's own settings.
+    let base = history
+        .iter()
+        .find(|r| r.epoch == kept.epoch)
+        .and_then(|r| r.closed_loop);
     let mut model = model_of(&kept_net, config, dataset, epochs, kept.losses);
     model.header.history = history;
-    let base_score = kept.score;
     model.header.kept = Some(kept);
     // The kept weights with other controller settings, where the long soak ran.
     if let (Keep::Best, Some(check), true, Some(base)) =
-        (config.keep, check, config.final_soak_frames > 0, base_score)
+        (config.keep, check, config.final_soak_frames > 0, base)
     {
         model.header.control =
-            choose_control(config, check, &model, (base, &kept_missed), on_event)?;
+            choose_control(config, check, &model, (&base, &kept_missed), on_event)?;
     }
     Ok(model)
 }
