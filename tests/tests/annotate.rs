@@ -759,8 +759,12 @@ fn annotation_holds_on_takes_aimed_over_the_thesis_volume() {
             .filter(|(l, t)| kind_class(l.punch_kind.expect("kind")) == kind_class(t.kind))
             .count() as f64
             / n;
+        let mut confusion = [[0usize; 4]; 4];
+        for (l, t) in &pairs {
+            confusion[t.kind as usize][l.punch_kind.expect("kind") as usize] += 1;
+        }
         println!(
-            "seed {seed}: {found} found, {} true, precision {precision:.3}, recall {recall:.3}, apex within 2 frames and target within 3 cm {placed:.3}, class {same_class:.3}, kind {same_kind:.3}",
+            "seed {seed}: {found} found, {} true, precision {precision:.3}, recall {recall:.3}, apex within 2 frames and target within 3 cm {placed:.3}, class {same_class:.3}, kind {same_kind:.3}; confusion (truth rows jab, cross, hook, uppercut) {confusion:?}",
             truth.len(),
         );
         assert!(precision >= 0.94 && recall >= 0.95, "seed {seed}");

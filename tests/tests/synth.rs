@@ -310,5 +310,34 @@ fn punch_targets_fill_the_thesis_volume_per_hand() {
             .count();
         println!("{hand:?}: {near} of 64 grid points have a target within 10 cm");
         assert!(near >= 50, "{hand:?}: {near}");
+        // What the reach clamp took off, as the truth keeps it: a third of the whole
+        // punches aim more than 3 cm beyond reach (the far and high faces), none by more
+        // than the box's depth.
+        let beyond: Vec<f32> = take
+            .truth
+            .punches
+            .iter()
+            .filter(|p| p.hand == hand && !p.half)
+            .map(|p| p.beyond_reach_m)
+            .collect();
+        let short = beyond.iter().filter(|&&m| m > 0.03).count() as f64 / beyond.len() as f64;
+        let worst = beyond.iter().copied().fold(0.0_f32, f32::max);
+        println!(
+            "{hand:?}: {:.1} % of whole punches aimed more than 3 cm beyond reach, the farthest {:.1} cm",
+            short * 100.0,
+            worst * 100.0
+        );
+        assert!(
+            (0.1..=0.5).contains(&short) && worst > 0.03 && worst < b.size().z,
+            "{hand:?}: {short} {worst}"
+        );
     }
+    // Narrow aiming places every target within reach.
+    let narrow = synthesize(&SynthParams {
+        minutes: 2.0,
+        seed: 7,
+        ..SynthParams::default()
+    })
+    .expect("synthesize");
+    assert!(narrow.truth.punches.iter().all(|p| p.beyond_reach_m == 0.0));
 }

@@ -69,6 +69,19 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<ExitCode> {
         halves,
         t.steps.len()
     );
+    if params.target_volume.is_some() {
+        let whole: Vec<_> = t.punches.iter().filter(|p| !p.half).collect();
+        let short = whole.iter().filter(|p| p.beyond_reach_m > 0.03).count();
+        let worst = whole
+            .iter()
+            .map(|p| p.beyond_reach_m)
+            .fold(0.0_f32, f32::max);
+        println!(
+            "target volume: {short} of {} whole punches aimed more than 3 cm beyond reach (the farthest {:.1} cm)",
+            whole.len(),
+            worst * 100.0
+        );
+    }
     for path in written {
         println!("wrote {}", path.display());
     }

@@ -483,6 +483,7 @@ impl<'a> Body<'a> {
                 .length()
                 .clamp(least * self.arm_length, 0.97 * self.arm_length);
             p.target = shoulder + to.normalize_or(Vec3::Z) * reach;
+            p.beyond_reach_m = (to.length() - 0.97 * self.arm_length).max(0.0);
             self.pose_torso(poser, &torso[p.start], &mut || Quat::IDENTITY);
             p.from = self.guard(poser, p.hand);
         }
@@ -774,8 +775,10 @@ fn make_truth(
                 end: p.end,
                 target_world: p.target.to_array(),
                 target_local: frames_local[p.apex].point_to_local(p.target).to_array(),
+                target_start_local: frames_local[p.start].point_to_local(p.target).to_array(),
                 peak_wrist_speed_m_s: peak,
                 half: p.half,
+                beyond_reach_m: p.beyond_reach_m,
             }
         })
         .collect();

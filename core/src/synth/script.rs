@@ -66,6 +66,8 @@ pub struct PunchPlan {
     pub sink_m: f32,
     /// Target, world (filled once the torso is known).
     pub target: Vec3,
+    /// Aiming over a target volume: how far the aimed point lay beyond reach, metres.
+    pub beyond_reach_m: f32,
     /// The wrist's guard position when the punch starts, world (filled with the target).
     pub from: Vec3,
 }
@@ -209,6 +211,7 @@ impl Planner<'_> {
             bend: Vec3::ZERO,
             sink_m: 0.0,
             target: Vec3::ZERO,
+            beyond_reach_m: 0.0,
             from: Vec3::ZERO,
         });
         // Over a wide volume, a few frames back in guard before the same hand punches again

@@ -23,10 +23,20 @@ pub struct TruthPunch {
     pub target_world: [f32; 3],
     /// Target in the character-local frame of the apex frame, metres.
     pub target_local: [f32; 3],
+    /// Target in the character-local frame of the start frame, metres: where it was asked
+    /// for, as a user or an evaluation's target set asks (the shoulders turn with the
+    /// punch, a cross's by about 0.45 rad; files before it have none).
+    #[serde(default)]
+    pub target_start_local: [f32; 3],
     /// Peak wrist speed during the punch in the clean take, m/s.
     pub peak_wrist_speed_m_s: f32,
     /// A too-slow half punch (the keep-or-drop dilemma).
     pub half: bool,
+    /// Aiming over a target volume: how far the aimed point lay beyond the arm's reach
+    /// once the upper body had bent towards it, metres (0: within reach; files before it
+    /// have none).
+    #[serde(default)]
+    pub beyond_reach_m: f32,
 }
 
 /// One foot leaving the floor and landing.
