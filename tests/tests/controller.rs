@@ -12,7 +12,7 @@ use ringside_core::features::dataset::{
 };
 use ringside_core::features::{FrameSource, RowBuilder};
 use ringside_trainer::closed_loop::{CheckPart, ClosedLoopCheck, between_epochs};
-use ringside_trainer::controller::{ControlInput, Controller, ControllerState};
+use ringside_trainer::controller::{ControlInput, ControlSettings, Controller, ControllerState};
 use ringside_trainer::evaluate::{EvalSettings, TrialStart, evaluate, punch_score};
 use ringside_trainer::model::Model;
 use ringside_trainer::model::RunRecord;
@@ -232,6 +232,51 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     }
     println!("a punch at a target 8 m away ended after {frames} frames");
     assert!((c.settings.min_punch_frames..=c.settings.punch_frames).contains(&frames));
+}
+
+/// A punch at a target beyond the arm's reach steps in towards it (the default), and
+/// without the step-in the boxer stands and falls short: the root's travel and the wrist's
+/// closest approach, each way, from the same start.
+#[test]
+fn a_punch_beyond_reach_steps_in() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let start = f.take.row_frames(layout).start + 400;
+    let right = layout.effectors.hands[1];
+    let drive = |reach_step_m_s: f32| {
+        let state = ControllerState::from_recording(&f.take, layout, start);
+        let mut c = Controller::new(&f.model, state, &f.parents, 2).expect("controller");
+        c.settings.reach_step_m_s = reach_step_m_s;
+        let lf = c.state.current;
+        // Straight ahead at head height, 0.95 m in front of the hips: a step beyond reach.
+        let target = lf.point_to_world(Vec3::new(-0.1, 1.5, 0.95));
+        c.step(&ControlInput {
+            velocity: Vec3::ZERO,
+            punch: Some((1, target)),
+        });
+        let mut closest = f32::INFINITY;
+        let mut frames = 1;
+        while c.punching(1) {
+            closest = closest.min((c.pose().positions[right] - target).length());
+            c.step(&ControlInput::default());
+            frames += 1;
+            assert!(frames <= 100);
+        }
+        let travel = (c.state.current.origin - lf.origin).length();
+        (closest, travel)
+    };
+    let (still, still_travel) = drive(0.0);
+    let (stepped, stepped_travel) = drive(ControlSettings::default().reach_step_m_s);
+    println!(
+        "standing: closest {still:.3} m, root moved {still_travel:.3} m; stepping in: closest {stepped:.3} m, root moved {stepped_travel:.3} m"
+    );
+    // The tests' quick model: 0.441 m short standing (the root 2 cm off), 0.157 m stepping
+    // in (the root 0.54 m on).
+    assert!(
+        stepped_travel > still_travel + 0.05,
+        "{stepped_travel} {still_travel}"
+    );
+    assert!(stepped < still - 0.03, "{stepped} {still}");
 }
 
 #[test]

@@ -13,7 +13,7 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `path_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `foot_lock` {`enabled`,
+    /// `speed_feedback`, `path_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `reach_step_m_s`, `foot_lock` {`enabled`,
     /// `release_frames`, `max_slip_m`, `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
@@ -49,6 +49,10 @@ pub struct ControlArgs {
     /// Let the pelvis go where the network puts it (no pelvis hold).
     #[arg(long)]
     pub no_pelvis_hold: bool,
+    /// Step in for a punch beyond the arm's reach (by up to half a metre), at up to this
+    /// speed, m/s (0 to 2; default 1; 0: none).
+    #[arg(long, value_name = "M_S")]
+    pub reach_step: Option<f32>,
 }
 
 impl ControlArgs {
@@ -96,6 +100,9 @@ impl ControlArgs {
         if self.no_pelvis_hold {
             s.pelvis_margin_m = None;
         }
+        if let Some(v) = self.reach_step {
+            s.reach_step_m_s = v;
+        }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
@@ -105,6 +112,7 @@ impl ControlArgs {
                 "velocity_blend" => "--velocity-blend",
                 "contact_blend" => "--contact-blend",
                 "pelvis_margin_m" => "--pelvis-margin",
+                "reach_step_m_s" => "--reach-step",
                 _ => "--settings",
             };
             anyhow::anyhow!("{flag}: {e}")

@@ -105,6 +105,13 @@ impl DriveSettings {
             d.speed_feedback,
         );
         out.path_feedback = fit(c.path_feedback, *path.start(), *path.end(), d.path_feedback);
+        let reach = ControlSettings::REACH_STEP_M_S;
+        out.reach_step_m_s = fit(
+            c.reach_step_m_s,
+            *reach.start(),
+            *reach.end(),
+            d.reach_step_m_s,
+        );
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
         out.contact_blend = fit(c.contact_blend, 0.0, 1.0, d.contact_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);
@@ -429,6 +436,9 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
             .on_hover_text("how much of the root's shortfall against the asked speed is asked again");
         ui.add(egui::Slider::new(&mut c.path_feedback, 0.0..=2.0).text("stepping path correction"))
             .on_hover_text("how much of the root's lag behind the path asked since the request began is asked again, times the speed correction (0: none; training tries 0.5)");
+        let reach = ControlSettings::REACH_STEP_M_S;
+        ui.add(egui::Slider::new(&mut c.reach_step_m_s, reach).text("step in for far punches (m/s)"))
+            .on_hover_text("while a punch runs at a target beyond the arm's reach (by up to half a metre), step towards it at up to this speed (0: none)");
         ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
             .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))

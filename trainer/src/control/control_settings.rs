@@ -77,6 +77,17 @@ pub struct ControlSettings {
     /// way (docs/benchmarks.md, "Soaks side by side, and the guard as a resting motion");
     /// the soak reports the network's own pelvis beside it.
     pub pelvis_margin_m: Option<f32>,
+    /// Step in for a punch whose target lies beyond the arm's reach (by up to half a
+    /// metre): while the punch runs, the controller also asks for a step towards the
+    /// target, at up to this speed (m/s) and enough to bring it within 90 % of the arm of
+    /// the shoulder in a quarter second (see [`crate::controller::reach_step`]; 0: none).
+    /// 1: the synthesizer's boxer reaches only 97 % of the arm with its upper body bent,
+    /// and the thesis' box reaches 20 cm beyond that; with it seed 9595's model punched the
+    /// thesis' 128 targets from unseen take 7272 at 100 % within 10 cm instead of 91.4 %,
+    /// PE 2.14 cm instead of 3.86, the random targets at 100 % instead of 98.4 %, with the
+    /// shown feet skating at most 0.06 cm (docs/benchmarks.md, "Stepping in for far
+    /// punches").
+    pub reach_step_m_s: f32,
 }
 
 impl ControlSettings {
@@ -87,6 +98,8 @@ impl ControlSettings {
     pub const SPEED_FEEDBACK: std::ops::RangeInclusive<f32> = 0.0..=5.0;
     /// Its path term's gains allowed ([`Self::path_feedback`]).
     pub const PATH_FEEDBACK: std::ops::RangeInclusive<f32> = 0.0..=4.0;
+    /// The step-in speeds allowed ([`Self::reach_step_m_s`]).
+    pub const REACH_STEP_M_S: std::ops::RangeInclusive<f32> = 0.0..=2.0;
 
     /// Checks every field; the error names it, its value and what it allows.
     pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
@@ -126,6 +139,12 @@ impl ControlSettings {
             self.path_feedback,
             *path.start(),
             *path.end(),
+        )?;
+        within(
+            "reach_step_m_s",
+            self.reach_step_m_s,
+            *Self::REACH_STEP_M_S.start(),
+            *Self::REACH_STEP_M_S.end(),
         )?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
@@ -256,6 +275,7 @@ impl Default for ControlSettings {
             velocity_blend: 0.5,
             contact_blend: 0.0,
             pelvis_margin_m: Some(0.0),
+            reach_step_m_s: 1.0,
         }
     }
 }

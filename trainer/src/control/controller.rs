@@ -212,6 +212,9 @@ pub struct Controller<'m> {
     bones: Vec<Option<(usize, f32)>>,
     /// The legs whose planted feet are held (none when the skeleton has no hip-knee-ankle).
     legs: Option<[Leg; 2]>,
+    /// Each arm's shoulder joint and reach (upper arm and forearm), for the step-in; none
+    /// when a wrist has no grandparent.
+    arms: Option<[(usize, f32); 2]>,
     foot_lock: FootLock,
     /// The pose shown and measured: the newest frame of history with its feet held.
     shown: PastFrame,
@@ -317,6 +320,14 @@ impl<'m> Controller<'m> {
             .enumerate()
             .map(|(j, p)| p.map(|p| (p, (pose[j] - pose[p]).length())))
             .collect();
+        let arm = |wrist: usize| {
+            let elbow = parents[wrist]?;
+            let shoulder = parents[elbow]?;
+            let length = |j: usize, p: usize| (pose[j] - pose[p]).length();
+            Some((shoulder, length(wrist, elbow) + length(elbow, shoulder)))
+        };
+        let [left, right] = builder.layout.effectors.hands;
+        let arms = arm(left).zip(arm(right)).map(|(l, r)| [l, r]);
         let feet = builder.layout.effectors.feet;
         let legs = Leg::from_parents(feet[0], feet[1], parents)
             .zip(Leg::from_parents(feet[2], feet[3], parents))
@@ -324,6 +335,7 @@ impl<'m> Controller<'m> {
         Ok(Self {
             bones,
             legs,
+            arms,
             foot_lock: FootLock::default(),
             shown: state.past[state.past.len() - 1].clone(),
             predictor: model.predictor_with(threads, precision),
@@ -623,7 +635,8 @@ impl<'m> Controller<'m> {
                 closest: f32::INFINITY,
             });
         }
-        let velocity = self.corrected_velocity(input.velocity);
+        let step_in = self.step_in();
+        let velocity = self.corrected_velocity(input.velocity + step_in);
         let s = &mut self.state;
         let sample_time = (s.step_frames as f64 * s.frame_time_s) as f32;
         blend_steps(&mut s.future, velocity, sample_time, self.settings.tau);
@@ -633,6 +646,26 @@ impl<'m> Controller<'m> {
             pull_wrist(&mut s.future, hand, p.target, self.settings.punch_strength);
             s.past[last].punch[hand] = (1.0, p.target);
         }
+    }
+
+    /// The step towards the targets of running punches beyond reach (see
+    /// [`ControlSettings::reach_step_m_s`]); zero when off or within reach.
+    fn step_in(&self) -> Vec3 {
+        let top = self.settings.reach_step_m_s;
+        let (Some(arms), Some(pose)) = (self.arms, self.state.past.back()) else {
+            return Vec3::ZERO;
+        };
+        if top <= 0.0 {
+            return Vec3::ZERO;
+        }
+        self.punches
+            .iter()
+            .zip(arms)
+            .filter_map(|(punch, (shoulder, reach))| {
+                let p = punch.as_ref()?;
+                Some(reach_step(pose.positions[shoulder], reach, p.target, top))
+            })
+            .sum()
     }
 
     /// The asked velocity corrected by the root's shortfall over the last half second and
@@ -785,6 +818,27 @@ pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32
     }
 }
 
+/// Seconds in which the step-in asks to bring a target beyond reach within reach.
+pub const REACH_STEP_TIME_S: f32 = 0.25;
+
+/// The farthest beyond reach a target may lie for the step-in to go after it, metres: a
+/// boxer steps in for a target half a metre away, not across the room.
+pub const REACH_STEP_MAX_M: f32 = 0.5;
+
+/// The step towards `target` (world) for a shoulder at `shoulder` with an arm of `reach`
+/// metres: horizontal, towards the target, fast enough to bring it within 90 % of the arm in
+/// [`REACH_STEP_TIME_S`], at most `top` m/s; zero within reach and for a target more than
+/// [`REACH_STEP_MAX_M`] beyond it.
+#[must_use]
+pub fn reach_step(shoulder: Vec3, reach: f32, target: Vec3, top: f32) -> Vec3 {
+    let to = target - shoulder;
+    let beyond = to.length() - 0.9 * reach;
+    if beyond <= 0.0 || beyond > REACH_STEP_MAX_M || !beyond.is_finite() {
+        return Vec3::ZERO;
+    }
+    horizontal(to).normalize_or_zero() * (beyond / REACH_STEP_TIME_S).min(top)
+}
+
 /// The most the root may lag behind the asked path before the path is pulled after it,
 /// metres (a second of stepping at 0.5 m/s: a root held up by a wall or a punch is not
 /// chased across the room afterwards).
@@ -853,7 +907,7 @@ pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, streng
 mod tests {
     use glam::Vec3;
 
-    use super::{FutureSample, StepPath, blend_steps, pull_wrist, speed_corrected};
+    use super::{FutureSample, StepPath, blend_steps, pull_wrist, reach_step, speed_corrected};
 
     fn standing(samples: usize) -> Vec<FutureSample> {
         vec![
@@ -953,6 +1007,36 @@ mod tests {
             );
             assert!((b - with).abs() < 0.015, "gain {gain}: {b} with it");
         }
+    }
+
+    #[test]
+    fn the_step_in_goes_level_towards_a_target_just_beyond_reach_only() {
+        let shoulder = Vec3::new(0.0, 1.45, 0.0);
+        // An arm of 0.6 m: within 0.54 m nothing is asked.
+        assert_eq!(
+            reach_step(shoulder, 0.6, shoulder + Vec3::Z * 0.5, 1.0),
+            Vec3::ZERO
+        );
+        // 0.64 m away, 0.10 beyond: 0.4 m/s, level, towards it.
+        let v = reach_step(shoulder, 0.6, Vec3::new(0.0, 1.45, 0.64), 1.0);
+        assert!((v - Vec3::Z * 0.4).length() < 1e-5, "{v}");
+        // Higher and to the side: the floor's part of the way, capped at the top speed.
+        let v = reach_step(shoulder, 0.6, Vec3::new(0.8, 1.75, 0.0), 1.0);
+        assert!((v - Vec3::X).length() < 1e-5, "{v}");
+        // Straight above: no way along the floor brings it nearer.
+        assert_eq!(
+            reach_step(shoulder, 0.6, shoulder + Vec3::Y, 1.0),
+            Vec3::ZERO
+        );
+        // More than half a metre beyond reach is not gone after.
+        assert_eq!(
+            reach_step(shoulder, 0.6, shoulder + Vec3::Z * 1.1, 1.0),
+            Vec3::ZERO
+        );
+        assert_eq!(
+            reach_step(shoulder, 0.6, shoulder + Vec3::Z * 0.8, 0.0),
+            Vec3::ZERO
+        );
     }
 
     /// The path starts where the root stands, runs ahead at the asked velocity, is pulled
