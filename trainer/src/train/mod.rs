@@ -307,11 +307,11 @@ impl ControlTrial {
             (None, false) => "no better".to_owned(),
         };
         let goals = |s: &ClosedLoopScores| match s.missed_step_goals() {
-            m if m.is_empty() => String::new(),
-            m => format!(" (missing: {})", m.join(", ")),
+            m if m.is_empty() => "meeting the stepping goals".to_owned(),
+            m => format!("missing {}", m.join(", ")),
         };
         format!(
-            "controller with {}: score {:.1}{} against {:.1}{}; {verdict}",
+            "controller with {}: score {:.1}, {}; the check's own settings {:.1}, {}; {verdict}",
             self.settings.differences_text(),
             self.scores.score,
             goals(&self.scores),
