@@ -45,6 +45,15 @@ pub fn within(field: &str, v: f32, lo: f32, hi: f32) -> Result<(), ParamError> {
     }
 }
 
+/// [`within`] a range kept as a constant (`ControlSettings::SPEED_FEEDBACK`, ...).
+pub fn within_range(
+    field: &str,
+    v: f32,
+    range: &std::ops::RangeInclusive<f32>,
+) -> Result<(), ParamError> {
+    within(field, v, *range.start(), *range.end())
+}
+
 /// A count (frames, samples) within `lo..=hi`: windows of `usize::MAX` frames or 0-frame
 /// filters are refused before an algorithm allocates or divides by them.
 pub fn count_within(field: &str, v: usize, lo: usize, hi: usize) -> Result<(), ParamError> {

@@ -313,15 +313,9 @@ fn punch_targets_fill_the_thesis_volume_per_hand() {
         // What the reach clamp took off, as the truth keeps it: a third of the whole
         // punches aim more than 3 cm beyond reach (the far and high faces), none by more
         // than the box's depth.
-        let beyond: Vec<f32> = take
-            .truth
-            .punches
-            .iter()
-            .filter(|p| p.hand == hand && !p.half)
-            .map(|p| p.beyond_reach_m)
-            .collect();
-        let short = beyond.iter().filter(|&&m| m > 0.03).count() as f64 / beyond.len() as f64;
-        let worst = beyond.iter().copied().fold(0.0_f32, f32::max);
+        let r = take.truth.reach_shortfall(Some(hand));
+        let short = r.short as f64 / r.whole as f64;
+        let worst = r.farthest_m;
         println!(
             "{hand:?}: {:.1} % of whole punches aimed more than 3 cm beyond reach, the farthest {:.1} cm",
             short * 100.0,

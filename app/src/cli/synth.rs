@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::Args;
 use ringside_core::annotate::TargetVolume;
-use ringside_core::synth::{ArtifactParams, SynthParams, synthesize, write_take};
+use ringside_core::synth::{ArtifactParams, ReachShortfall, SynthParams, synthesize, write_take};
 
 /// Arguments of `ringside synth`.
 #[derive(Debug, Args)]
@@ -70,16 +70,13 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<ExitCode> {
         t.steps.len()
     );
     if params.target_volume.is_some() {
-        let whole: Vec<_> = t.punches.iter().filter(|p| !p.half).collect();
-        let short = whole.iter().filter(|p| p.beyond_reach_m > 0.03).count();
-        let worst = whole
-            .iter()
-            .map(|p| p.beyond_reach_m)
-            .fold(0.0_f32, f32::max);
+        let r = t.reach_shortfall(None);
         println!(
-            "target volume: {short} of {} whole punches aimed more than 3 cm beyond reach (the farthest {:.1} cm)",
-            whole.len(),
-            worst * 100.0
+            "target volume: {} of {} whole punches aimed more than {:.0} cm beyond reach (the farthest {:.1} cm)",
+            r.short,
+            r.whole,
+            ReachShortfall::SHORT_M * 100.0,
+            r.farthest_m * 100.0
         );
     }
     for path in written {

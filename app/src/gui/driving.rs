@@ -82,34 +82,32 @@ impl DriveSettings {
         let fit = |v: f32, lo: f32, hi: f32, default: f32| {
             if v.is_nan() { default } else { v.clamp(lo, hi) }
         };
+        let fit_in = |v: f32, r: std::ops::RangeInclusive<f32>, default: f32| {
+            fit(v, *r.start(), *r.end(), default)
+        };
         let mut out = *c;
         out.tau = fit(c.tau, 0.01, 10.0, d.tau);
-        let strength = ControlSettings::PUNCH_STRENGTH;
-        out.punch_strength = fit(
+        out.punch_strength = fit_in(
             c.punch_strength,
-            *strength.start(),
-            *strength.end(),
+            ControlSettings::PUNCH_STRENGTH,
             d.punch_strength,
         );
         out.punch_frames = c.punch_frames.clamp(1, 600);
         out.min_punch_frames = c.min_punch_frames.min(out.punch_frames);
         out.input_clamp_std = c.input_clamp_std.map(|k| fit(k, 0.1, 1000.0, 8.0));
-        let (speed, path) = (
-            ControlSettings::SPEED_FEEDBACK,
-            ControlSettings::PATH_FEEDBACK,
-        );
-        out.speed_feedback = fit(
+        out.speed_feedback = fit_in(
             c.speed_feedback,
-            *speed.start(),
-            *speed.end(),
+            ControlSettings::SPEED_FEEDBACK,
             d.speed_feedback,
         );
-        out.path_feedback = fit(c.path_feedback, *path.start(), *path.end(), d.path_feedback);
-        let reach = ControlSettings::REACH_STEP_M_S;
-        out.reach_step_m_s = fit(
+        out.path_feedback = fit_in(
+            c.path_feedback,
+            ControlSettings::PATH_FEEDBACK,
+            d.path_feedback,
+        );
+        out.reach_step_m_s = fit_in(
             c.reach_step_m_s,
-            *reach.start(),
-            *reach.end(),
+            ControlSettings::REACH_STEP_M_S,
             d.reach_step_m_s,
         );
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);

@@ -31,7 +31,7 @@ use crate::rig::skeleton::Skeleton;
 use crate::rng::Rng;
 pub use params::{ArtifactParams, SynthParams};
 use script::{PunchPlan, Script};
-pub use truth::{Truth, TruthContacts, TruthPunch, TruthStep};
+pub use truth::{ReachShortfall, Truth, TruthContacts, TruthPunch, TruthStep};
 
 /// Forward lean of the hips in guard, radians.
 const HIPS_LEAN: f32 = 0.08;

@@ -95,5 +95,45 @@ pub struct Truth {
     pub contacts: TruthContacts,
 }
 
+/// How many whole punches of a take were aimed more than [`ReachShortfall::SHORT_M`] beyond
+/// reach, of how many, and the farthest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReachShortfall {
+    /// Whole (not half) punches counted.
+    pub whole: usize,
+    /// Of those, aimed more than [`Self::SHORT_M`] beyond reach.
+    pub short: usize,
+    /// The farthest any was aimed beyond reach, metres.
+    pub farthest_m: f32,
+}
+
+impl ReachShortfall {
+    /// Beyond reach by more than this counts as short, metres.
+    pub const SHORT_M: f32 = 0.03;
+}
+
+impl Truth {
+    /// What the reach clamp cut short among the whole punches of `hand` (both: `None`).
+    #[must_use]
+    pub fn reach_shortfall(&self, hand: Option<Side>) -> ReachShortfall {
+        let whole = self
+            .punches
+            .iter()
+            .filter(|p| !p.half && hand.is_none_or(|h| p.hand == h));
+        whole.fold(
+            ReachShortfall {
+                whole: 0,
+                short: 0,
+                farthest_m: 0.0,
+            },
+            |r, p| ReachShortfall {
+                whole: r.whole + 1,
+                short: r.short + usize::from(p.beyond_reach_m > ReachShortfall::SHORT_M),
+                farthest_m: r.farthest_m.max(p.beyond_reach_m),
+            },
+        )
+    }
+}
+
 /// Current schema version of truth files.
 pub const TRUTH_VERSION: u32 = 1;

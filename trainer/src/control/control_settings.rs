@@ -103,7 +103,7 @@ impl ControlSettings {
 
     /// Checks every field; the error names it, its value and what it allows.
     pub fn validate(&self) -> Result<(), ringside_core::ParamError> {
-        use ringside_core::param_check::{count_within, within};
+        use ringside_core::param_check::{count_within, within, within_range};
         if !(self.tau.is_finite() && self.tau > 0.0 && self.tau <= 10.0) {
             return Err(ringside_core::ParamError::new(
                 "tau",
@@ -111,12 +111,7 @@ impl ControlSettings {
                 "in (0, 10]",
             ));
         }
-        within(
-            "punch_strength",
-            self.punch_strength,
-            *Self::PUNCH_STRENGTH.start(),
-            *Self::PUNCH_STRENGTH.end(),
-        )?;
+        within_range("punch_strength", self.punch_strength, &Self::PUNCH_STRENGTH)?;
         count_within("punch_frames", self.punch_frames, 1, 600)?;
         count_within(
             "min_punch_frames",
@@ -127,25 +122,9 @@ impl ControlSettings {
         if let Some(k) = self.input_clamp_std {
             within("input_clamp_std", k, 0.1, 1000.0)?;
         }
-        let (speed, path) = (Self::SPEED_FEEDBACK, Self::PATH_FEEDBACK);
-        within(
-            "speed_feedback",
-            self.speed_feedback,
-            *speed.start(),
-            *speed.end(),
-        )?;
-        within(
-            "path_feedback",
-            self.path_feedback,
-            *path.start(),
-            *path.end(),
-        )?;
-        within(
-            "reach_step_m_s",
-            self.reach_step_m_s,
-            *Self::REACH_STEP_M_S.start(),
-            *Self::REACH_STEP_M_S.end(),
-        )?;
+        within_range("speed_feedback", self.speed_feedback, &Self::SPEED_FEEDBACK)?;
+        within_range("path_feedback", self.path_feedback, &Self::PATH_FEEDBACK)?;
+        within_range("reach_step_m_s", self.reach_step_m_s, &Self::REACH_STEP_M_S)?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
         if let Some(m) = self.pelvis_margin_m {

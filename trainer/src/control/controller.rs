@@ -315,16 +315,15 @@ impl<'m> Controller<'m> {
             });
         }
         let pose = &state.past[state.past.len() - 1].positions;
-        let bones = parents
+        let bones: Vec<Option<(usize, f32)>> = parents
             .iter()
             .enumerate()
             .map(|(j, p)| p.map(|p| (p, (pose[j] - pose[p]).length())))
             .collect();
         let arm = |wrist: usize| {
-            let elbow = parents[wrist]?;
-            let shoulder = parents[elbow]?;
-            let length = |j: usize, p: usize| (pose[j] - pose[p]).length();
-            Some((shoulder, length(wrist, elbow) + length(elbow, shoulder)))
+            let (elbow, forearm) = bones[wrist]?;
+            let (shoulder, upper_arm) = bones[elbow]?;
+            Some((shoulder, forearm + upper_arm))
         };
         let [left, right] = builder.layout.effectors.hands;
         let arms = arm(left).zip(arm(right)).map(|(l, r)| [l, r]);

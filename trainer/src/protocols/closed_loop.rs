@@ -206,33 +206,38 @@ pub const NETWORK_FSE_GOAL_CM: f64 = 0.7;
 pub const STEP_SHARE_GOAL: [f64; 2] = [0.9, 1.1];
 
 impl ClosedLoopScores {
+    /// The figures that miss the stepping goals: the network's FSE above
+    /// [`NETWORK_FSE_GOAL_CM`], and the range of shares of the way when a trial lies
+    /// outside [`STEP_SHARE_GOAL`] (neither for records that lack the figures).
+    fn step_misses(&self) -> (Option<f64>, Option<[f64; 2]>) {
+        let [min, max] = STEP_SHARE_GOAL;
+        (
+            self.network_fse_cm
+                .filter(|f| f.is_nan() || *f > NETWORK_FSE_GOAL_CM),
+            self.step_share_range
+                .filter(|[lo, hi]| lo.is_nan() || hi.is_nan() || *lo < min || *hi > max),
+        )
+    }
+
     /// The stepping goals it misses, one sentence each: the network's own feet within
     /// [`NETWORK_FSE_GOAL_CM`] and every trial's share of the way within [`STEP_SHARE_GOAL`]
     /// (none for records that lack the figures).
     #[must_use]
     pub fn missed_step_goals(&self) -> Vec<String> {
-        let mut missed = Vec::new();
-        if let Some(fse) = self
-            .network_fse_cm
-            .filter(|f| f.is_nan() || *f > NETWORK_FSE_GOAL_CM)
-        {
-            missed.push(format!(
-                "the network's feet skate {fse:.2} cm (at most {NETWORK_FSE_GOAL_CM})"
-            ));
-        }
-        if let Some([lo, hi]) = self.step_share_range {
-            let [min, max] = STEP_SHARE_GOAL;
-            if lo.is_nan() || hi.is_nan() || lo < min || hi > max {
-                missed.push(format!(
+        let (fse, share) = self.step_misses();
+        let [min, max] = STEP_SHARE_GOAL;
+        fse.map(|f| format!("the network's feet skate {f:.2} cm (at most {NETWORK_FSE_GOAL_CM})"))
+            .into_iter()
+            .chain(share.map(|[lo, hi]| {
+                format!(
                     "stepping {:.0}-{:.0} % of the way ({:.0}-{:.0})",
                     lo * 100.0,
                     hi * 100.0,
                     min * 100.0,
                     max * 100.0
-                ));
-            }
-        }
-        missed
+                )
+            }))
+            .collect()
     }
 
     /// Whether it beats `other`: fewer missed stepping goals, or as many and a lower score.
@@ -244,7 +249,11 @@ impl ClosedLoopScores {
     /// Missed stepping goals, then score: the order candidates are tried in.
     #[must_use]
     pub fn rank(&self) -> (usize, f64) {
-        (self.missed_step_goals().len(), self.score)
+        let (fse, share) = self.step_misses();
+        (
+            usize::from(fse.is_some()) + usize::from(share.is_some()),
+            self.score,
+        )
     }
 
     /// [`Self::rank`] as an ordering, for sorting.
