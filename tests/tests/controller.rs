@@ -138,6 +138,7 @@ fn drive(velocity: Vec3, frames: usize) -> (Vec<Vec3>, f32) {
     let input = ControlInput {
         velocity,
         punch: None,
+        facing: None,
     };
     let mut worst = 0.0_f32;
     let path = (0..frames)
@@ -193,12 +194,14 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     c.step(&ControlInput {
         velocity: Vec3::ZERO,
         punch: Some((1, target)),
+        facing: None,
     });
     assert_eq!(c.punch_target(1), Some(target));
     // A second request while it runs is refused.
     c.step(&ControlInput {
         velocity: Vec3::ZERO,
         punch: Some((1, target + Vec3::X)),
+        facing: None,
     });
     assert_eq!(c.punch_target(1), Some(target));
     let mut closest = f32::INFINITY;
@@ -213,8 +216,8 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     println!(
         "right wrist {before:.3} m from the target, closest {closest:.3} m, the punch ended after {frames} frames"
     );
-    // A hit by the thesis' measure (within 0.10 m): measured 0.089 m from 0.317 m, ending
-    // when the wrist turned back (20 frames).
+    // A hit by the thesis' measure (within 0.10 m): measured 0.078 m from 0.317 m, ending
+    // when the wrist turned back (22 frames).
     assert!(closest < 0.10, "{closest} {before}");
     assert!(!c.punching(1) && frames < c.settings.punch_frames);
 
@@ -223,6 +226,7 @@ fn punches_reach_out_end_and_refuse_a_second_request_meanwhile() {
     c.step(&ControlInput {
         velocity: Vec3::ZERO,
         punch: Some((0, far)),
+        facing: None,
     });
     let mut frames = 1;
     while c.punching(0) {
@@ -253,6 +257,7 @@ fn a_punch_beyond_reach_steps_in() {
         c.step(&ControlInput {
             velocity: Vec3::ZERO,
             punch: Some((1, target)),
+            facing: None,
         });
         let mut closest = f32::INFINITY;
         let mut frames = 1;
@@ -386,6 +391,7 @@ fn a_diverging_model_never_puts_nan_or_a_stretched_bone_into_the_pose() {
             c.step(&ControlInput {
                 velocity: Vec3::Z,
                 punch: (frame == 10).then(|| (1, origin + Vec3::new(0.0, 1.5, 0.5))),
+                facing: None,
             });
             let pose = c.pose();
             assert!(
@@ -739,6 +745,7 @@ fn a_controller_whose_predictions_go_bad_for_a_few_frames_recovers_within_30_fra
     let walk = ControlInput {
         velocity: c.state.current.facing() * 0.5,
         punch: None,
+        facing: None,
     };
     for _ in 0..60 {
         c.step(&walk);
@@ -857,4 +864,110 @@ fn the_pelvis_hold_keeps_a_soak_within_the_takes_heights() {
         "the network's {own:?}, shown {held:?}"
     );
     println!("pelvis: free {free:?}, held {held:?}, the network's while held {own:?}");
+}
+
+/// The guard the controller pulls idle hands to is where the take's hands rest between
+/// punches: the median over its quiet recorded states lies within 5 cm of the mean over
+/// every quiet frame worked out here (no punch within half a second, the root under
+/// 0.2 m/s), in front of the chest, the left hand left of the right.
+#[test]
+fn the_guard_wrists_are_where_the_takes_hands_rest_between_punches() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let recovery = RecoveryPoses::from_take(&f.take, layout).expect("recorded states");
+    let guard = recovery.guard_wrists().expect("quiet frames");
+    let rows = f.take.row_frames(layout);
+    let hands = layout.effectors.hands;
+    let quiet = rows.clone().filter(|&i| {
+        let near = i.saturating_sub(30)..(i + 30).min(rows.end);
+        let v = f.take.root_velocity(i);
+        near.clone()
+            .all(|j| f.take.punch(j, 0).0 <= 0.0 && f.take.punch(j, 1).0 <= 0.0)
+            && Vec3::new(v.x, 0.0, v.z).length() < 0.2
+    });
+    let mut sums = [Vec3::ZERO; 2];
+    let mut n = 0usize;
+    for i in quiet {
+        for (hand, sum) in sums.iter_mut().enumerate() {
+            *sum += f
+                .take
+                .local(i)
+                .point_to_local(f.take.joint_position(i, hands[hand]));
+        }
+        n += 1;
+    }
+    assert!(n > 100, "{n} quiet frames");
+    for (hand, sum) in sums.iter().enumerate() {
+        let mean = *sum / n as f32;
+        let g = guard[hand];
+        println!("hand {hand}: guard {g:.3}, mean of {n} quiet frames {mean:.3}");
+        assert!(
+            (g - mean).length() < 0.05,
+            "hand {hand}: {g} against {mean}"
+        );
+        assert!(
+            (1.0..1.8).contains(&g.y) && (0.0..0.6).contains(&g.z),
+            "{g}"
+        );
+    }
+    assert!(guard[0].x > guard[1].x, "{guard:?}");
+}
+
+/// A boxer asked nothing keeps facing where it faced (within 0.15 rad over 5 s with the
+/// facing held); asked to face half a radian to its left, it turns there (within 0.15 rad
+/// after 2 s; the held facing turns at 1.5 rad/s).
+#[test]
+fn a_boxer_asked_nothing_keeps_its_facing_and_turns_when_asked() {
+    let f = fixture();
+    let layout = &f.dataset.header.layout;
+    let recovery = RecoveryPoses::from_take(&f.take, layout).map(Arc::new);
+    let start = f.take.row_frames(layout).start + 400;
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let mut c = Controller::new(&f.model, state, &f.parents, 1)
+        .expect("controller")
+        .with_recovery(recovery);
+    let yaw0 = c.state.current.yaw;
+    let off = |yaw: f32, from: f32| {
+        (yaw - from + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI
+    };
+    let mut worst = 0.0_f32;
+    for _ in 0..300 {
+        c.step(&ControlInput::default());
+        worst = worst.max(off(c.state.current.yaw, yaw0).abs());
+    }
+    println!("asked nothing: facing within {worst:.3} rad of the start over 5 s");
+    assert!(worst < 0.15, "{worst}");
+    let held = c.heading();
+    let asked = glam::Quat::from_rotation_y(0.5) * held;
+    c.step(&ControlInput {
+        facing: Some(asked),
+        ..ControlInput::default()
+    });
+    for _ in 0..119 {
+        c.step(&ControlInput::default());
+    }
+    let target = held.x.atan2(held.z) + 0.5;
+    let miss = off(c.state.current.yaw, target);
+    println!("asked 0.5 rad left: {miss:.3} rad off after 2 s");
+    assert!((c.heading() - asked).length() < 1e-4);
+    assert!(miss.abs() < 0.15, "{miss}");
+    assert_eq!(c.guard_report.events, 0);
+    // Without the hold the network turns as it likes: asked the same, it does not turn
+    // there by itself (more than 0.3 rad off after the same 5 s and 2 s).
+    let state = ControllerState::from_recording(&f.take, layout, start);
+    let mut free = Controller::new(&f.model, state, &f.parents, 1).expect("controller");
+    free.settings.facing_hold = 0.0;
+    for _ in 0..300 {
+        free.step(&ControlInput::default());
+    }
+    free.step(&ControlInput {
+        facing: Some(asked),
+        ..ControlInput::default()
+    });
+    for _ in 0..119 {
+        free.step(&ControlInput::default());
+    }
+    let free_miss = off(free.state.current.yaw, target);
+    println!("without the hold: {free_miss:.3} rad off");
+    assert!(free_miss.abs() > 0.3, "{free_miss}");
 }

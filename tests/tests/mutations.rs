@@ -182,6 +182,7 @@ fn drive(path: &Path) -> Result<(), String> {
         c.step(&ControlInput {
             velocity: Vec3::new(0.0, 0.0, 0.5),
             punch: (i == 2).then_some((i % 2, target)),
+            facing: None,
         });
     }
     Ok(())

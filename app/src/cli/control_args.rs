@@ -13,7 +13,7 @@ use ringside_trainer::controller::ControlSettings;
 pub struct ControlArgs {
     /// Controller settings as JSON (any subset of the fields of `ControlSettings`: `tau`,
     /// `punch_strength`, `punch_frames`, `min_punch_frames`, `input_clamp_std`,
-    /// `speed_feedback`, `path_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `reach_step_m_s`, `foot_lock` {`enabled`,
+    /// `speed_feedback`, `path_feedback`, `velocity_blend`, `contact_blend`, `pelvis_margin_m`, `reach_step_m_s`, `facing_hold`, `guard_hold`, `foot_lock` {`enabled`,
     /// `release_frames`, `max_slip_m`, `lift_m`}); the flags below override it.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
@@ -53,6 +53,15 @@ pub struct ControlArgs {
     /// speed, m/s (0 to 2; default 1; 0: none).
     #[arg(long, value_name = "M_S")]
     pub reach_step: Option<f32>,
+    /// Hold the facing asked last, or while no step is asked the one the boxer stopped
+    /// stepping with: the share of the way the far future facing is turned there (0 to 1;
+    /// default 1; 0: the network turns as it likes).
+    #[arg(long, value_name = "SHARE")]
+    pub facing_hold: Option<f32>,
+    /// Pull the future wrists of a hand not punching towards the take's guard: the share of
+    /// the way at the far future sample (0 to 1; default 0.25; 0: none).
+    #[arg(long, value_name = "SHARE")]
+    pub guard_hold: Option<f32>,
 }
 
 impl ControlArgs {
@@ -103,6 +112,12 @@ impl ControlArgs {
         if let Some(v) = self.reach_step {
             s.reach_step_m_s = v;
         }
+        if let Some(v) = self.facing_hold {
+            s.facing_hold = v;
+        }
+        if let Some(v) = self.guard_hold {
+            s.guard_hold = v;
+        }
         s.validate().map_err(|e| {
             let flag = match e.field.as_str() {
                 "tau" => "--tau",
@@ -113,6 +128,8 @@ impl ControlArgs {
                 "contact_blend" => "--contact-blend",
                 "pelvis_margin_m" => "--pelvis-margin",
                 "reach_step_m_s" => "--reach-step",
+                "facing_hold" => "--facing-hold",
+                "guard_hold" => "--guard-hold",
                 _ => "--settings",
             };
             anyhow::anyhow!("{flag}: {e}")

@@ -184,6 +184,16 @@ pub enum ClientCommand {
         #[serde(default)]
         space: Space,
     },
+    /// Turn to face the direction `[x, z]` and hold it: in the character's frame (`[1, 0]`
+    /// a quarter turn to its left; the default) or in world coordinates. The character
+    /// turns at up to 1.5 rad/s (`MAX_TURN_RAD_S`) and keeps facing there until asked again.
+    Face {
+        /// The direction (any length but zero).
+        direction: [f32; 2],
+        /// The direction's space (default: the character's frame).
+        #[serde(default)]
+        space: Space,
+    },
     /// Start again from a frame of the take (default: the start frame).
     Reset {
         /// The frame.
@@ -304,6 +314,8 @@ pub struct Session<'m> {
     velocity_space: Space,
     /// A punch asked and not yet passed on (hand, world target).
     punch: Option<(usize, Vec3)>,
+    /// A facing asked and not yet passed on (world direction).
+    facing: Option<Vec3>,
     lockstep: bool,
     frame: u64,
     /// This frame's local rotations, and last frame's (empty before the first) for the
@@ -351,6 +363,7 @@ impl<'m> Session<'m> {
                 velocity: [0.0; 2],
                 velocity_space: Space::Character,
                 punch: None,
+                facing: None,
                 lockstep: false,
                 frame: 0,
                 rotations: Vec::new(),
@@ -401,6 +414,20 @@ impl<'m> Session<'m> {
                     ));
                 }
                 (self.velocity, self.velocity_space) = (velocity, space);
+                (Vec::new(), 0)
+            }
+            ClientCommand::Face { direction, space } => {
+                let [x, z] = direction;
+                let d = Vec3::new(x, 0.0, z);
+                if !(d.is_finite() && d.length() > 1e-6) {
+                    return error(format!(
+                        "face direction {direction:?}: expected a finite, non-zero [x, z]"
+                    ));
+                }
+                self.facing = Some(match space {
+                    Space::Character => self.controller.state.current.rotation() * d,
+                    Space::World => d,
+                });
                 (Vec::new(), 0)
             }
             ClientCommand::Punch {
@@ -525,6 +552,7 @@ impl<'m> Session<'m> {
                 Space::World => velocity,
             },
             punch: self.punch.take(),
+            facing: self.facing.take(),
         }
     }
 
@@ -1054,6 +1082,15 @@ mod tests {
                 ..
             }
         ));
+        let c: ClientCommand =
+            serde_json::from_str(r#"{"cmd": "face", "direction": [1, 0]}"#).expect("face");
+        assert_eq!(
+            c,
+            ClientCommand::Face {
+                direction: [1.0, 0.0],
+                space: Space::Character,
+            }
+        );
         let c: ClientCommand = serde_json::from_str(r#"{"cmd": "tick"}"#).expect("tick");
         assert_eq!(c, ClientCommand::Tick { frames: None });
         assert!(serde_json::from_str::<ClientCommand>(r#"{"cmd": "jump"}"#).is_err());

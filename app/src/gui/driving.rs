@@ -11,7 +11,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use egui::Ui;
-use glam::Vec3;
+use glam::{Quat, Vec3};
 use ringside_core::features::dataset::EdgeMode;
 use ringside_core::kinematics::local_frame::LocalFrame;
 use ringside_trainer::controller::{
@@ -111,6 +111,8 @@ impl DriveSettings {
             d.reach_step_m_s,
         );
         out.velocity_blend = fit(c.velocity_blend, 0.0, 1.0, d.velocity_blend);
+        out.facing_hold = fit(c.facing_hold, 0.0, 1.0, d.facing_hold);
+        out.guard_hold = fit(c.guard_hold, 0.0, 1.0, d.guard_hold);
         out.contact_blend = fit(c.contact_blend, 0.0, 1.0, d.contact_blend);
         let (l, dl) = (&c.foot_lock, &d.foot_lock);
         out.foot_lock.release_frames = l.release_frames.clamp(1, 60);
@@ -150,6 +152,8 @@ pub struct DriveView {
 #[derive(Default)]
 struct Shared {
     velocity: Vec3,
+    /// Turning asked: 1 left, -1 right, 0 none.
+    turn: i8,
     punch: Option<(usize, Vec3)>,
     view: DriveView,
     /// The driven poses and what was asked, while recording.
@@ -263,6 +267,12 @@ impl DriveJob {
         lock(&self.shared).velocity = v;
     }
 
+    /// Turns the boxer while `turn` is non-zero (1 left, -1 right) and stops it turning
+    /// when it is back to 0.
+    pub fn set_turn(&self, turn: i8) {
+        lock(&self.shared).turn = turn.signum();
+    }
+
     /// Changes the controller's settings from the next frame on.
     pub fn set_control(&self, control: ControlSettings) {
         lock(&self.shared).control = Some(control);
@@ -328,15 +338,25 @@ fn drive(
     let mut next = Instant::now();
     let mut total = Duration::ZERO;
     let mut steps = 0u32;
+    let mut turning = 0i8;
     while !outbox.stop_requested() {
         let input = {
             let mut s = lock(shared);
             if let Some(control) = s.control.take() {
                 controller.settings = control;
             }
+            // Turning asks for a facing a little ahead of the held one (so it turns at the
+            // controller's fastest); letting go asks for the facing reached.
+            let facing = match (s.turn, turning) {
+                (0, 0) => None,
+                (0, _) => Some(controller.heading()),
+                (t, _) => Some(Quat::from_rotation_y(f32::from(t) * 0.5) * controller.heading()),
+            };
+            turning = s.turn;
             ControlInput {
                 velocity: s.velocity,
                 punch: s.punch.take(),
+                facing,
             }
         };
         let t = Instant::now();
@@ -398,8 +418,8 @@ pub fn drive_ui(
     control_section(ui, job, settings);
     let action = run_buttons(ui, job, doc);
     ui.label(
-        "W/A/S/D step (as seen from the camera); J and K punch left and right straight \
-         ahead; in the viewport, click to punch there (left button left hand, right button \
+        "W/A/S/D step (as seen from the camera); Q and E turn left and right; J and K \
+         punch left and right straight ahead; in the viewport, click to punch there (left button left hand, right button \
          right hand).",
     );
     TabOutput {
@@ -437,6 +457,10 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
         let reach = ControlSettings::REACH_STEP_M_S;
         ui.add(egui::Slider::new(&mut c.reach_step_m_s, reach).text("step in for far punches (m/s)"))
             .on_hover_text("while a punch runs at a target beyond the arm's reach (by up to half a metre), step towards it at up to this speed (0: none)");
+        ui.add(egui::Slider::new(&mut c.facing_hold, 0.0..=1.0).text("hold the facing"))
+            .on_hover_text("keep facing the way asked last (Q and E turn), or while no step is asked the way the boxer stopped stepping (0: the network turns as it likes)");
+        ui.add(egui::Slider::new(&mut c.guard_hold, 0.0..=1.0).text("pull idle hands to guard"))
+            .on_hover_text("share of the way a hand not punching is pulled towards the take's guard at the far future sample (0: none)");
         ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
             .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))

@@ -88,6 +88,25 @@ pub struct ControlSettings {
     /// shown feet skating at most 0.06 cm (docs/benchmarks.md, "Stepping in for far
     /// punches").
     pub reach_step_m_s: f32,
+    /// Hold the facing: turn the future facings towards the facing held, sample `i` of `K`
+    /// `facing_hold (i / K)^tau` of the way (see [`crate::controller::hold_facing`]). The
+    /// facing held is the one asked last ([`crate::controller::ControlInput::facing`]), else,
+    /// while no step is asked, the one the boxer had when it stopped stepping; 0: the
+    /// network turns as it likes. 1: without it, a boxer asked nothing turned up to 2 rad
+    /// in 5 s on the spot, its planted feet left twisted out of its stance (seed 3737 from
+    /// take 4343); with it and [`Self::guard_hold`], seeds 8484, 2929, 3737 and 6060 were
+    /// back in guard within 0.88 s after each of the 5 settle breaks of 10-minute soaks from
+    /// takes 4343 and 5656, against up to 2.82 s (docs/benchmarks.md, "Holding the facing
+    /// and the guard").
+    pub facing_hold: f32,
+    /// Pull the future wrists of a hand not punching towards its guard, the median of the
+    /// take's quiet frames (see [`crate::recovery::RecoveryPoses::guard_wrists`]): sample
+    /// `i` of `K` moves `guard_hold i / K` of the way (0: none). 0.25: without it, a boxer
+    /// asked nothing swung its wrists 25-50 cm out of guard about every half second (seeds
+    /// 6060 and 8484 from take 4343); at 0.5 (tried with the facing held while stepping
+    /// too) seeds 8484, 6060 and 3737 kept a foot on the floor in only 93.6-96.8 % of
+    /// their soaks' frames, at 1 two of them refused 432 and 668 frames.
+    pub guard_hold: f32,
 }
 
 impl ControlSettings {
@@ -125,6 +144,8 @@ impl ControlSettings {
         within_range("speed_feedback", self.speed_feedback, &Self::SPEED_FEEDBACK)?;
         within_range("path_feedback", self.path_feedback, &Self::PATH_FEEDBACK)?;
         within_range("reach_step_m_s", self.reach_step_m_s, &Self::REACH_STEP_M_S)?;
+        within("facing_hold", self.facing_hold, 0.0, 1.0)?;
+        within("guard_hold", self.guard_hold, 0.0, 1.0)?;
         within("velocity_blend", self.velocity_blend, 0.0, 1.0)?;
         within("contact_blend", self.contact_blend, 0.0, 1.0)?;
         if let Some(m) = self.pelvis_margin_m {
@@ -255,6 +276,8 @@ impl Default for ControlSettings {
             contact_blend: 0.0,
             pelvis_margin_m: Some(0.0),
             reach_step_m_s: 1.0,
+            facing_hold: 1.0,
+            guard_hold: 0.25,
         }
     }
 }

@@ -195,7 +195,16 @@ pub struct ControlInput {
     /// A new punch: hand (0 left, 1 right) and world target. Refused while that hand's
     /// punch is still running.
     pub punch: Option<(usize, Vec3)>,
+    /// Turn to face this world direction (horizontal; kept until another is asked), at up
+    /// to [`MAX_TURN_RAD_S`]; `None` keeps the facing asked last (at the start, the start
+    /// frame's). Only with [`ControlSettings::facing_hold`] on.
+    pub facing: Option<Vec3>,
 }
+
+/// The fastest the held facing turns towards a facing asked, radians per second (1.5:
+/// about 86 degrees; the synthesizer's pivots turn 0.3-0.6 rad during a foot swing of
+/// 15-25 frames, 0.7-2.4 rad/s).
+pub const MAX_TURN_RAD_S: f32 = 1.5;
 
 /// A punch in progress.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -252,6 +261,15 @@ pub struct Controller<'m> {
     /// How far the root lags behind the path asked since stepping began (the speed
     /// correction's memory).
     step_path: StepPath,
+    /// The world facing held (see [`ControlSettings::facing_hold`]): turning towards
+    /// `facing_asked` at up to [`MAX_TURN_RAD_S`] once one was asked; before, the facing the
+    /// boxer had when it last stopped stepping (or at the start).
+    heading: Vec3,
+    /// The world facing asked last ([`ControlInput::facing`]), if any was.
+    facing_asked: Option<Vec3>,
+    /// Where the wrists rest in guard, character-local (see
+    /// [`ControlSettings::guard_hold`]).
+    guard_wrists: Option<[Vec3; 2]>,
 }
 
 /// Frames over which the shown pose fades from where it was to a restarted state.
@@ -331,6 +349,7 @@ impl<'m> Controller<'m> {
         let legs = Leg::from_parents(feet[0], feet[1], parents)
             .zip(Leg::from_parents(feet[2], feet[3], parents))
             .map(|(l, r)| [l, r]);
+        let heading = state.current.facing();
         Ok(Self {
             bones,
             legs,
@@ -356,6 +375,9 @@ impl<'m> Controller<'m> {
             threads,
             precision,
             step_path: StepPath::default(),
+            heading,
+            facing_asked: None,
+            guard_wrists: None,
         })
     }
 
@@ -384,8 +406,16 @@ impl<'m> Controller<'m> {
     #[must_use]
     pub fn with_recovery(mut self, recovery: Option<Arc<RecoveryPoses>>) -> Self {
         self.pelvis_range = recovery.as_ref().and_then(|r| r.pelvis_range());
+        self.guard_wrists = recovery.as_ref().and_then(|r| r.guard_wrists());
         self.recovery = recovery;
         self
+    }
+
+    /// The world facing the controller holds (see [`ControlSettings::facing_hold`]),
+    /// turning towards the one asked last.
+    #[must_use]
+    pub fn heading(&self) -> Vec3 {
+        self.heading
     }
 
     /// The feature layout the model reads.
@@ -634,17 +664,55 @@ impl<'m> Controller<'m> {
                 closest: f32::INFINITY,
             });
         }
+        let hold_facing_now = self.update_heading(input);
         let step_in = self.step_in();
         let velocity = self.corrected_velocity(input.velocity + step_in);
         let s = &mut self.state;
         let sample_time = (s.step_frames as f64 * s.frame_time_s) as f32;
         blend_steps(&mut s.future, velocity, sample_time, self.settings.tau);
+        if self.settings.facing_hold > 0.0 && hold_facing_now {
+            let (hold, tau) = (self.settings.facing_hold, self.settings.tau);
+            let now = s.current.facing();
+            hold_facing(&mut s.future, now, self.heading, (hold, tau, sample_time));
+        }
         let last = s.past.len() - 1;
+        let hold = self.settings.guard_hold;
+        if let Some(guard) = self.guard_wrists.filter(|_| hold > 0.0) {
+            for (hand, wrist) in guard.iter().enumerate() {
+                if self.punches[hand].is_none() {
+                    hold_guard(&mut s.future, hand, *wrist, hold);
+                }
+            }
+        }
         for (hand, punch) in self.punches.iter().enumerate() {
             let Some(p) = punch else { continue };
             pull_wrist(&mut s.future, hand, p.target, self.settings.punch_strength);
             s.past[last].punch[hand] = (1.0, p.target);
         }
+    }
+
+    /// Moves the held facing on for this frame's `input` and says whether to hold it (never
+    /// while a punch runs): a facing asked (now or before) is turned towards and held;
+    /// without one, the facing is held while no step is asked, where the boxer faced when it
+    /// stopped stepping. (Held
+    /// while stepping too, at the start frame's facing, seed 8484 stepped with its rear
+    /// foot dragging, the shown FSE 0.32 and 0.37 cm from two takes against 0.15 and 0.13:
+    /// the network steps "forward" with its shoulders turned up to 0.6 rad from the way it
+    /// goes; docs/benchmarks.md, "Holding the facing and the guard".)
+    fn update_heading(&mut self, input: &ControlInput) -> bool {
+        if let Some(f) = input.facing.map(horizontal).filter(|f| f.length() > 1e-6) {
+            self.facing_asked = Some(f.normalize());
+        }
+        if let Some(asked) = self.facing_asked {
+            let dt = self.state.frame_time_s as f32;
+            self.heading = turned_towards(self.heading, asked, MAX_TURN_RAD_S * dt);
+        } else if horizontal(input.velocity).length() > 1e-3 {
+            self.heading = self.state.current.facing();
+            return false;
+        }
+        // A punch turns the shoulders (the facing) with it: held through it, the quick
+        // model's right wrist came within 12.5 cm of a target instead of 7.8.
+        self.punches.iter().all(Option::is_none)
     }
 
     /// The step towards the targets of running punches beyond reach (see
@@ -817,6 +885,56 @@ pub fn blend_steps(future: &mut [FutureSample], velocity: Vec3, sample_time: f32
     }
 }
 
+/// The fastest turn a facing hold asks of the trajectory, radians per second (3: the
+/// synthesizer's pivots reach 2.4 rad/s; asked the whole way at once, or at 6 rad/s, the
+/// quick model of the controller tests turned 0.6 rad in one frame, which the guard
+/// refuses, 104 times in a 20-second soak).
+pub const HOLD_TURN_RAD_S: f32 = 3.0;
+
+/// Turns the future facings towards `heading` (world, horizontal unit) from `now` (the
+/// facing now): sample `i` of `K`, `i` samples of `sample_time` seconds ahead, turns
+/// `hold (i / K)^tau` of the way (as [`blend_steps`] does the root velocity) towards
+/// `heading` as far as [`HOLD_TURN_RAD_S`] reaches from `now` by then.
+pub fn hold_facing(
+    future: &mut [FutureSample],
+    now: Vec3,
+    heading: Vec3,
+    (hold, tau, sample_time): (f32, f32, f32),
+) {
+    let k = future.len().saturating_sub(1).max(1) as f32;
+    for (i, sample) in future.iter_mut().enumerate().skip(1) {
+        let b = (hold * (i as f32 / k).powf(tau)).clamp(0.0, 1.0);
+        let reachable = turned_towards(now, heading, HOLD_TURN_RAD_S * sample_time * i as f32);
+        sample.facing = horizontal(sample.facing.lerp(reachable, b)).normalize_or(sample.facing);
+    }
+}
+
+/// `from` (horizontal unit) turned towards `to` about the vertical by at most `max_rad`.
+#[must_use]
+pub fn turned_towards(from: Vec3, to: Vec3, max_rad: f32) -> Vec3 {
+    use ringside_core::kinematics::local_frame::yaw_of;
+    let delta = (yaw_of(to) - yaw_of(from) + std::f32::consts::PI)
+        .rem_euclid(std::f32::consts::TAU)
+        - std::f32::consts::PI;
+    let yaw = yaw_of(from) + delta.clamp(-max_rad, max_rad);
+    Vec3::new(yaw.sin(), 0.0, yaw.cos())
+}
+
+/// Pulls `hand`'s future wrist samples towards its guard (`wrist`, in the character-local
+/// frame of each sample's root and facing): sample `i` of `K` moves `hold i / K` of the way.
+pub fn hold_guard(future: &mut [FutureSample], hand: usize, wrist: Vec3, hold: f32) {
+    let k = future.len().saturating_sub(1).max(1) as f32;
+    for (i, sample) in future.iter_mut().enumerate().skip(1) {
+        let frame = LocalFrame {
+            origin: sample.root,
+            yaw: ringside_core::kinematics::local_frame::yaw_of(sample.facing),
+        };
+        let pull = (hold * i as f32 / k).clamp(0.0, 1.0);
+        let at = frame.point_to_world(wrist);
+        sample.wrists[hand] += (at - sample.wrists[hand]) * pull;
+    }
+}
+
 /// Seconds in which the step-in asks to bring a target beyond reach within reach.
 pub const REACH_STEP_TIME_S: f32 = 0.25;
 
@@ -906,7 +1024,10 @@ pub fn pull_wrist(future: &mut [FutureSample], hand: usize, target: Vec3, streng
 mod tests {
     use glam::Vec3;
 
-    use super::{FutureSample, StepPath, blend_steps, pull_wrist, reach_step, speed_corrected};
+    use super::{
+        FutureSample, StepPath, blend_steps, hold_facing, hold_guard, pull_wrist, reach_step,
+        speed_corrected, turned_towards,
+    };
 
     fn standing(samples: usize) -> Vec<FutureSample> {
         vec![
@@ -1074,5 +1195,61 @@ mod tests {
                 .iter()
                 .all(|s| s.wrists[0] == Vec3::new(-0.2, 1.3, 0.2))
         );
+    }
+
+    #[test]
+    fn the_held_facing_turns_the_short_way_and_no_faster_than_asked() {
+        let yaw = |v: glam::Vec3| v.x.atan2(v.z);
+        // From +z a quarter turn to the left (+x) is reached in steps of 0.1 rad.
+        let mut f = glam::Vec3::Z;
+        for _ in 0..15 {
+            f = turned_towards(f, glam::Vec3::X, 0.1);
+        }
+        assert!((yaw(f) - 1.5).abs() < 1e-5, "{}", yaw(f));
+        f = turned_towards(f, glam::Vec3::X, 0.1);
+        assert!((yaw(f) - std::f32::consts::FRAC_PI_2).abs() < 1e-5);
+        // Across +-pi it goes the short way: from 170 to -170 degrees is 20 degrees on.
+        let from = glam::Vec3::new(170f32.to_radians().sin(), 0.0, 170f32.to_radians().cos());
+        let to = glam::Vec3::new(
+            (-170f32).to_radians().sin(),
+            0.0,
+            (-170f32).to_radians().cos(),
+        );
+        let next = turned_towards(from, to, 0.1);
+        assert!((next - from).length() < 0.11 && (next - to).length() < (from - to).length());
+        assert!((turned_towards(from, to, 1.0) - to).length() < 1e-5);
+    }
+
+    #[test]
+    fn holding_the_facing_and_the_guard_moves_the_far_future_most() {
+        // Five samples facing +z; the facing held is +x; the left guard 30 cm ahead of the
+        // sample's root at chest height.
+        let mut future = standing(5);
+        for (i, s) in future.iter_mut().enumerate() {
+            s.root = glam::Vec3::new(0.0, 0.0, 0.1 * i as f32);
+        }
+        let mut held = future.clone();
+        // Held at +x from +z, a quarter turn: sample 4 (4 s ahead at 1 s a sample) is
+        // there, sample 2 halfway (tau 1) towards where 3 rad/s reaches in 2 s (all of it).
+        hold_facing(&mut held, glam::Vec3::Z, glam::Vec3::X, (1.0, 1.0, 1.0));
+        assert_eq!(held[0].facing, glam::Vec3::Z);
+        assert!((held[4].facing - glam::Vec3::X).length() < 1e-6);
+        assert!((held[2].facing.x - held[2].facing.z).abs() < 1e-6);
+        // Samples 3 frames apart at 60 Hz: sample 4 (0.2 s ahead) reaches 0.6 rad, no more.
+        let mut quick = standing(5);
+        hold_facing(&mut quick, glam::Vec3::Z, glam::Vec3::X, (1.0, 1.0, 0.05));
+        let yaw = quick[4].facing.x.atan2(quick[4].facing.z);
+        assert!((yaw - 0.6).abs() < 1e-5, "{yaw}");
+        let guard = glam::Vec3::new(0.2, 1.3, 0.3);
+        hold_guard(&mut future, 0, guard, 1.0);
+        // The far sample's wrist is at the guard in its own frame (root 0.4 m on, facing
+        // +z), the present one untouched, the right hand too.
+        assert!((future[4].wrists[0] - glam::Vec3::new(0.2, 1.3, 0.7)).length() < 1e-6);
+        assert_eq!(future[0].wrists[0], glam::Vec3::new(-0.2, 1.3, 0.2));
+        assert_eq!(future[4].wrists[1], glam::Vec3::new(0.2, 1.3, 0.2));
+        // At a quarter of the way: sample 4 moves a quarter from (-0.2, 1.3, 0.2).
+        let mut weak = standing(5);
+        hold_guard(&mut weak, 0, guard, 0.25);
+        assert!((weak[4].wrists[0] - glam::Vec3::new(-0.1, 1.3, 0.225)).length() < 1e-6);
     }
 }

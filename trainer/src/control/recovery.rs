@@ -22,6 +22,8 @@ pub struct RecoveryPoses {
     states: Vec<ControllerState>,
     /// Each state's newest pose in its own character-local frame.
     keys: Vec<Vec<Vec3>>,
+    /// Where the take's wrists rest in guard (see [`Self::guard_wrists`]).
+    guard_wrists: Option<[Vec3; 2]>,
 }
 
 impl std::fmt::Debug for RecoveryPoses {
@@ -37,6 +39,36 @@ fn local_pose(frame: &PastFrame) -> Vec<Vec3> {
         .iter()
         .map(|&p| frame.local.point_to_local(p))
         .collect()
+}
+
+/// The median character-local wrist positions (`hands`: the wrist joints) of the quiet
+/// `states` (see [`RecoveryPoses::guard_wrists`]).
+fn guard_wrists(states: &[ControllerState], hands: [usize; 2]) -> Option<[Vec3; 2]> {
+    let quiet: Vec<&PastFrame> = states
+        .iter()
+        .filter(|s| {
+            s.past
+                .iter()
+                .all(|p| p.punch.iter().all(|(label, _)| *label <= 0.0))
+        })
+        .filter_map(|s| s.past.back())
+        .filter(|p| Vec3::new(p.root_velocity.x, 0.0, p.root_velocity.z).length() < 0.2)
+        .collect();
+    if quiet.is_empty() {
+        return None;
+    }
+    let median = |values: &mut Vec<f32>| {
+        values.sort_by(f32::total_cmp);
+        values[values.len() / 2]
+    };
+    Some(hands.map(|h| {
+        let local: Vec<Vec3> = quiet
+            .iter()
+            .filter_map(|p| p.positions.get(h).map(|&q| p.local.point_to_local(q)))
+            .collect();
+        let axis = |a: fn(Vec3) -> f32| median(&mut local.iter().map(|&v| a(v)).collect());
+        Vec3::new(axis(|v| v.x), axis(|v| v.y), axis(|v| v.z))
+    }))
 }
 
 impl RecoveryPoses {
@@ -57,7 +89,20 @@ impl RecoveryPoses {
             .iter()
             .filter_map(|s| s.past.back().map(local_pose))
             .collect();
-        Some(Self { states, keys })
+        let guard_wrists = guard_wrists(&states, layout.effectors.hands);
+        Some(Self {
+            states,
+            keys,
+            guard_wrists,
+        })
+    }
+
+    /// Where the take's wrists rest in guard: per hand, the median character-local position
+    /// over its states with no punch in their history and the root nearly still (under
+    /// 0.2 m/s); `None` when no state is that quiet.
+    #[must_use]
+    pub fn guard_wrists(&self) -> Option<[Vec3; 2]> {
+        self.guard_wrists
     }
 
     /// The lowest and highest pelvis (root joint) height of its states, metres.

@@ -528,6 +528,7 @@ impl Trials<'_> {
         c.step(&ControlInput {
             velocity: Vec3::ZERO,
             punch: Some((hand, target)),
+            facing: None,
         });
         let mut closest = (c.pose().positions[hands[hand]] - target).length();
         let mut closest_frame = 0;
@@ -582,6 +583,7 @@ impl Trials<'_> {
             c.step(&ControlInput {
                 velocity,
                 punch: None,
+                facing: None,
             });
             let pose = c.pose();
             if settings.keep_poses {

@@ -73,13 +73,15 @@ impl RingsideApp {
         v
     }
 
-    /// W/A/S/D step the driven boxer (as seen from the camera), J and K punch straight ahead.
+    /// W/A/S/D step the driven boxer (as seen from the camera), Q and E turn it left and
+    /// right, J and K punch straight ahead.
     fn drive_keys(&mut self, ctx: &egui::Context) {
         let Some(job) = self.driving.as_ref() else {
             return;
         };
         let typing = ctx.egui_wants_keyboard_input();
-        let (w, a, s, d, j, k) = ctx.input(|i| {
+        let (w, a, s, d, j, k, q, e) = ctx.input(|i| {
+            let plain = !i.modifiers.command && !i.modifiers.ctrl;
             (
                 i.key_down(Key::W),
                 i.key_down(Key::A),
@@ -87,6 +89,8 @@ impl RingsideApp {
                 i.key_down(Key::D),
                 i.key_pressed(Key::J),
                 i.key_pressed(Key::K),
+                plain && i.key_down(Key::Q),
+                plain && i.key_down(Key::E),
             )
         });
         let camera = &self.persisted.camera;
@@ -103,6 +107,7 @@ impl RingsideApp {
             }
         }
         job.set_velocity(wish.normalize_or_zero() * self.persisted.drive.speed_m_s);
+        job.set_turn(if typing { 0 } else { i8::from(q) - i8::from(e) });
         if !typing && (j || k) {
             let view = job.view();
             let settings = &self.persisted.drive;
