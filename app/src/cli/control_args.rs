@@ -58,8 +58,9 @@ pub struct ControlArgs {
     /// default 1; 0: the network turns as it likes).
     #[arg(long, value_name = "SHARE")]
     pub facing_hold: Option<f32>,
-    /// Pull the future wrists of a hand not punching towards the take's guard: the share of
-    /// the way at the far future sample (0 to 1; default 0.25; 0: none).
+    /// While no step is asked, pull the future wrists of a hand not punching towards the
+    /// take's guard: the share of the way at the far future sample (0 to 1; default 0.25;
+    /// 0: none).
     #[arg(long, value_name = "SHARE")]
     pub guard_hold: Option<f32>,
 }

@@ -460,7 +460,7 @@ fn control_section(ui: &mut Ui, job: Option<&DriveJob>, settings: &mut DriveSett
         ui.add(egui::Slider::new(&mut c.facing_hold, 0.0..=1.0).text("hold the facing"))
             .on_hover_text("keep facing the way asked last (Q and E turn), or while no step is asked the way the boxer stopped stepping (0: the network turns as it likes)");
         ui.add(egui::Slider::new(&mut c.guard_hold, 0.0..=1.0).text("pull idle hands to guard"))
-            .on_hover_text("share of the way a hand not punching is pulled towards the take's guard at the far future sample (0: none)");
+            .on_hover_text("while no step is asked, share of the way a hand not punching is pulled towards the take's guard at the far future sample (0: none)");
         ui.add(egui::Slider::new(&mut c.velocity_blend, 0.0..=1.0).text("velocity blend"))
             .on_hover_text("share of each joint's new position taken from its last one moved on by the predicted velocity (MANN: 0.5)");
         ui.add(egui::Slider::new(&mut c.tau, 0.05..=1.0).text("stepping blend tau"))

@@ -99,9 +99,10 @@ pub struct ControlSettings {
     /// takes 4343 and 5656, against up to 2.82 s (docs/benchmarks.md, "Holding the facing
     /// and the guard").
     pub facing_hold: f32,
-    /// Pull the future wrists of a hand not punching towards its guard, the median of the
-    /// take's quiet frames (see [`crate::recovery::RecoveryPoses::guard_wrists`]): sample
-    /// `i` of `K` moves `guard_hold i / K` of the way (0: none). 0.25: without it, a boxer
+    /// While no step is asked, pull the future wrists of a hand not punching towards its
+    /// guard, the median of the take's quiet frames (see
+    /// [`crate::recovery::RecoveryPoses::guard_wrists`]): sample `i` of `K` moves
+    /// `guard_hold i / K` of the way (0: none). 0.25: without it, a boxer
     /// asked nothing swung its wrists 25-50 cm out of guard about every half second (seeds
     /// 6060 and 8484 from take 4343); at 0.5 (tried with the facing held while stepping
     /// too) seeds 8484, 6060 and 3737 kept a foot on the floor in only 93.6-96.8 % of

@@ -676,8 +676,11 @@ impl<'m> Controller<'m> {
             hold_facing(&mut s.future, now, self.heading, (hold, tau, sample_time));
         }
         let last = s.past.len() - 1;
+        // Only while no step is asked: pulled while stepping too, seed 1515's network
+        // skated 0.71 cm stepping backward from take 6565 against 0.46 cm.
         let hold = self.settings.guard_hold;
-        if let Some(guard) = self.guard_wrists.filter(|_| hold > 0.0) {
+        let standing = horizontal(input.velocity).length() <= 1e-3;
+        if let Some(guard) = self.guard_wrists.filter(|_| hold > 0.0 && standing) {
             for (hand, wrist) in guard.iter().enumerate() {
                 if self.punches[hand].is_none() {
                     hold_guard(&mut s.future, hand, *wrist, hold);
