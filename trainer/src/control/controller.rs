@@ -697,11 +697,11 @@ impl<'m> Controller<'m> {
     /// Moves the held facing on for this frame's `input` and says whether to hold it (never
     /// while a punch runs): a facing asked (now or before) is turned towards and held;
     /// without one, the facing is held while no step is asked, where the boxer faced when it
-    /// stopped stepping. (Held
-    /// while stepping too, at the start frame's facing, seed 8484 stepped with its rear
-    /// foot dragging, the shown FSE 0.32 and 0.37 cm from two takes against 0.15 and 0.13:
-    /// the network steps "forward" with its shoulders turned up to 0.6 rad from the way it
-    /// goes; docs/benchmarks.md, "Holding the facing and the guard".)
+    /// stopped stepping. (Held while stepping too, at the start frame's facing, seed 8484
+    /// stepped with its rear foot dragging, the shown FSE 0.32 and 0.37 cm from two takes
+    /// against 0.15 and 0.13: the network steps "forward" with its shoulders turned up to
+    /// 0.6 rad from the way it goes; docs/benchmarks.md, "Holding the facing and the
+    /// guard".)
     fn update_heading(&mut self, input: &ControlInput) -> bool {
         if let Some(f) = input.facing.map(horizontal).filter(|f| f.length() > 1e-6) {
             self.facing_asked = Some(f.normalize());
