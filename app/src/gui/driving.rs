@@ -419,8 +419,8 @@ pub fn drive_ui(
     let action = run_buttons(ui, job, doc);
     ui.label(
         "W/A/S/D step (as seen from the camera); Q and E turn left and right; J and K \
-         punch left and right straight ahead; in the viewport, click to punch there (left button left hand, right button \
-         right hand).",
+         punch left and right straight ahead; in the viewport, click to punch there (left \
+         button left hand, right button right hand).",
     );
     TabOutput {
         message: status(ui, job, settings),

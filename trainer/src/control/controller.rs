@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use glam::Vec3;
 use ringside_core::features::{FeatureLayout, OutputFrame, RowBuilder};
-use ringside_core::kinematics::local_frame::{LocalFrame, horizontal};
+use ringside_core::kinematics::local_frame::{LocalFrame, horizontal, yaw_of};
 
 use crate::foot_lock::{FootLock, Leg};
 use crate::model::Model;
@@ -675,7 +675,6 @@ impl<'m> Controller<'m> {
             let now = s.current.facing();
             hold_facing(&mut s.future, now, self.heading, (hold, tau, sample_time));
         }
-        let last = s.past.len() - 1;
         // Only while no step is asked: pulled while stepping too, seed 1515's network
         // skated 0.71 cm stepping backward from take 6565 against 0.46 cm.
         let hold = self.settings.guard_hold;
@@ -687,6 +686,7 @@ impl<'m> Controller<'m> {
                 }
             }
         }
+        let last = s.past.len() - 1;
         for (hand, punch) in self.punches.iter().enumerate() {
             let Some(p) = punch else { continue };
             pull_wrist(&mut s.future, hand, p.target, self.settings.punch_strength);
@@ -915,7 +915,6 @@ pub fn hold_facing(
 /// `from` (horizontal unit) turned towards `to` about the vertical by at most `max_rad`.
 #[must_use]
 pub fn turned_towards(from: Vec3, to: Vec3, max_rad: f32) -> Vec3 {
-    use ringside_core::kinematics::local_frame::yaw_of;
     let delta = (yaw_of(to) - yaw_of(from) + std::f32::consts::PI)
         .rem_euclid(std::f32::consts::TAU)
         - std::f32::consts::PI;
@@ -930,7 +929,7 @@ pub fn hold_guard(future: &mut [FutureSample], hand: usize, wrist: Vec3, hold: f
     for (i, sample) in future.iter_mut().enumerate().skip(1) {
         let frame = LocalFrame {
             origin: sample.root,
-            yaw: ringside_core::kinematics::local_frame::yaw_of(sample.facing),
+            yaw: yaw_of(sample.facing),
         };
         let pull = (hold * i as f32 / k).clamp(0.0, 1.0);
         let at = frame.point_to_world(wrist);

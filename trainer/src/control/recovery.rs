@@ -9,7 +9,7 @@
 use glam::{Quat, Vec3};
 use ringside_core::features::FeatureLayout;
 use ringside_core::features::dataset::RecordedTake;
-use ringside_core::kinematics::local_frame::LocalFrame;
+use ringside_core::kinematics::local_frame::{LocalFrame, horizontal};
 
 use crate::control_state::{ControllerState, FutureSample, PastFrame};
 
@@ -42,31 +42,35 @@ fn local_pose(frame: &PastFrame) -> Vec<Vec3> {
 }
 
 /// The median character-local wrist positions (`hands`: the wrist joints) of the quiet
-/// `states` (see [`RecoveryPoses::guard_wrists`]).
-fn guard_wrists(states: &[ControllerState], hands: [usize; 2]) -> Option<[Vec3; 2]> {
-    let quiet: Vec<&PastFrame> = states
+/// `states`, read from their `keys` (see [`RecoveryPoses::guard_wrists`]).
+fn guard_wrists(
+    states: &[ControllerState],
+    keys: &[Vec<Vec3>],
+    hands: [usize; 2],
+) -> Option<[Vec3; 2]> {
+    let quiet: Vec<&Vec<Vec3>> = states
         .iter()
-        .filter(|s| {
+        .zip(keys)
+        .filter(|(s, _)| {
             s.past
                 .iter()
                 .all(|p| p.punch.iter().all(|(label, _)| *label <= 0.0))
+                && s.past
+                    .back()
+                    .is_some_and(|p| horizontal(p.root_velocity).length() < 0.2)
         })
-        .filter_map(|s| s.past.back())
-        .filter(|p| Vec3::new(p.root_velocity.x, 0.0, p.root_velocity.z).length() < 0.2)
+        .map(|(_, key)| key)
         .collect();
     if quiet.is_empty() {
         return None;
     }
-    let median = |values: &mut Vec<f32>| {
+    let median = |mut values: Vec<f32>| {
         values.sort_by(f32::total_cmp);
         values[values.len() / 2]
     };
     Some(hands.map(|h| {
-        let local: Vec<Vec3> = quiet
-            .iter()
-            .filter_map(|p| p.positions.get(h).map(|&q| p.local.point_to_local(q)))
-            .collect();
-        let axis = |a: fn(Vec3) -> f32| median(&mut local.iter().map(|&v| a(v)).collect());
+        let local: Vec<Vec3> = quiet.iter().filter_map(|key| key.get(h).copied()).collect();
+        let axis = |a: fn(Vec3) -> f32| median(local.iter().map(|&v| a(v)).collect());
         Vec3::new(axis(|v| v.x), axis(|v| v.y), axis(|v| v.z))
     }))
 }
@@ -85,11 +89,11 @@ impl RecoveryPoses {
             .step_by(stride)
             .map(|f| ControllerState::from_recording(take, layout, f))
             .collect();
-        let keys = states
+        let keys: Vec<Vec<Vec3>> = states
             .iter()
             .filter_map(|s| s.past.back().map(local_pose))
             .collect();
-        let guard_wrists = guard_wrists(&states, layout.effectors.hands);
+        let guard_wrists = guard_wrists(&states, &keys, layout.effectors.hands);
         Some(Self {
             states,
             keys,
